@@ -1,0 +1,59 @@
+# blurlib: `make figures` and `make test` are the two commands a user needs; both create
+# the environment first if it is missing or out of date.  `make help` lists every target.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DATA_STAMP := data/synthetic/.complete
+NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
+EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
+export MPLBACKEND := Agg
+
+.DEFAULT_GOAL := help
+.PHONY: help env data data-real figures test lab bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
+	  awk 'BEGIN {FS = ":.*## "}; {printf "  make %-10s %s\n", $$1, $$2}'
+
+env: $(STAMP)  ## create .venv from environment.txt and register the python3 kernel
+
+$(STAMP): environment.txt pyproject.toml
+	@test -n "$(PYTHON)" || { echo "error: Python 3.11 not found (set PYTHON=...)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -r environment.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (blurlib)"
+	@touch $@
+
+data: $(DATA_STAMP)  ## render the six synthetic approach sequences into data/synthetic/
+
+$(DATA_STAMP): $(STAMP) $(wildcard blurlib/*.py)
+	$(BIN)/python -m blurlib.experiment make-data --out data/synthetic
+	@touch $@
+
+data-real:  ## fetch the real fpd-xp005 frames into data/fpd-xp005 (needs internet and git)
+	bash scripts/fetch_fpd_xp005.sh data/fpd-xp005
+
+build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
+	@mkdir -p build/notebooks figures
+	$(BIN)/papermill -k python3 --cwd notebooks --log-output $< $@ > $@.log 2>&1 || { tail -40 $@.log; exit 1; }
+	@echo "  ran $<"
+
+figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv)
+	$(BIN)/python -m blurlib.experiment summary --figures figures
+	@echo "figures written to figures/"
+
+test: $(STAMP)  ## run the test suite (unit, property, notebook execution)
+	$(BIN)/python -m pytest -q
+
+lab: $(STAMP)  ## open JupyterLab on the repository
+	$(BIN)/jupyter lab --notebook-dir=.
+
+bench: $(STAMP)  ## time the blur estimator against its own re-blur convolutions
+	$(BIN)/python benchmarks/bench_blur.py
+
+clean:  ## remove executed notebooks and generated data (keeps .venv and committed figures)
+	rm -rf build data/synthetic .pytest_cache
