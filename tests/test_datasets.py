@@ -1,0 +1,410 @@
+"""Tests of blurlib.datasets: the real fpd-xp005 loader, a user's folder, rendered sequences.
+
+The real frames are read where they are (``../shared/data/fpd-xp005`` next to the
+repository); they are never copied into the repository or into pytest's tmp_path. Folder and
+synthetic-loader tests write their own tiny images into tmp_path.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from blurlib import datasets
+from blurlib.datasets import (
+    FPD_XP005_ENV,
+    FPD_XP005_RANGE_OFFSET_MM,
+    ImageSequence,
+    LazyFrames,
+    load_fpd_xp005,
+    load_image_folder,
+    load_synthetic,
+    natural_sort_key,
+    read_image,
+)
+
+REPO = Path(datasets.__file__).resolve().parent.parent
+SHARED_FPD = REPO.parent / "shared" / "data" / "fpd-xp005"
+needs_fpd = pytest.mark.skipif(
+    not (SHARED_FPD / "img" / "rep1").is_dir(),
+    reason=f"fpd-xp005 frames absent at {SHARED_FPD} (always present in CI; `make data-real`)",
+)
+
+
+@pytest.fixture
+def no_env(monkeypatch):
+    monkeypatch.delenv(FPD_XP005_ENV, raising=False)
+
+
+# --- helpers -------------------------------------------------------------------------------
+def _write_png(path: Path, img: np.ndarray) -> Path:
+    """Write ``img`` given in RGB(A) order (OpenCV wants BGR(A))."""
+    if img.ndim == 3 and img.shape[2] == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+    elif img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_RGBA2BGRA)
+    assert cv2.imwrite(str(path), img)
+    return path
+
+
+def _frame(i: int, shape=(6, 5, 3)) -> np.ndarray:
+    """A small distinct RGB frame: channel c holds 10 i + c, so order and RGB are checkable."""
+    img = np.zeros(shape, np.uint8)
+    for c in range(shape[2]):
+        img[..., c] = 10 * i + c
+    return img
+
+
+def _make_synthetic(root: Path, lens="25mm", test=1, n=4, frame_col=lambda k: str(k)) -> Path:
+    folder = root / lens / f"test{test}"
+    folder.mkdir(parents=True)
+    rows = []
+    for k in range(n):
+        _write_png(folder / f"frame_{k:03d}.png", _frame(k))
+        rows.append(
+            {"frame": frame_col(k), "range_mm": 1000 - 100 * k, "focus_mm": 1000,
+             "blur_circle_px": 0.5 * k, "sigma_px": 0.4 + 0.1 * k, "seed": 7 + k}
+        )
+    with open(folder / "metadata.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return folder
+
+
+# --- read_image ----------------------------------------------------------------------------
+def test_read_image_rgb_order(tmp_path):
+    img = _frame(3)
+    got = read_image(_write_png(tmp_path / "a.png", img))
+    assert got.dtype == np.uint8 and got.shape == img.shape
+    np.testing.assert_array_equal(got, img)  # R stays in channel 0
+
+
+def test_read_image_keeps_16_bit(tmp_path):
+    img = (np.arange(4 * 5 * 3).reshape(4, 5, 3) * 1000).astype(np.uint16)
+    got = read_image(_write_png(tmp_path / "deep.png", img))
+    assert got.dtype == np.uint16
+    np.testing.assert_array_equal(got, img)
+    grey = np.array([[0, 65535], [1234, 40000]], np.uint16)
+    got = read_image(_write_png(tmp_path / "grey16.png", grey))
+    assert got.dtype == np.uint16 and got.ndim == 2
+    np.testing.assert_array_equal(got, grey)
+
+
+def test_read_image_keeps_alpha(tmp_path):
+    img = _frame(2, shape=(3, 4, 4))
+    img[..., 3] = [[0, 50, 100, 255]] * 3
+    got = read_image(_write_png(tmp_path / "rgba.png", img))
+    assert got.shape == (3, 4, 4)
+    np.testing.assert_array_equal(got, img)  # RGBA order, alpha as stored
+
+
+def test_read_image_missing_file_names_it(tmp_path):
+    p = tmp_path / "nope.png"
+    with pytest.raises(FileNotFoundError, match="nope.png"):
+        read_image(p)
+
+
+def test_read_image_text_file_named_png(tmp_path):
+    p = tmp_path / "notes.png"
+    p.write_text("this is not an image\n")
+    with pytest.raises(ValueError, match=r"notes\.png.*decode"):
+        read_image(p)
+
+
+def test_read_image_truncated_png(tmp_path):
+    rng = np.random.default_rng(0)
+    full = _write_png(tmp_path / "full.png", rng.integers(0, 256, (64, 64, 3), dtype=np.uint8))
+    data = full.read_bytes()
+    cut = tmp_path / "cut.png"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match=r"cut\.png.*truncated"):
+        read_image(cut)
+
+
+def test_read_image_truncated_jpeg(tmp_path):
+    rng = np.random.default_rng(1)
+    p = tmp_path / "full.jpg"
+    assert cv2.imwrite(str(p), rng.integers(0, 256, (64, 64, 3), dtype=np.uint8))
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(p.read_bytes()[:-200])
+    with pytest.raises(ValueError, match=r"cut\.jpg.*truncated"):
+        read_image(cut)
+
+
+def test_read_image_empty_file_and_directory(tmp_path):
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"empty\.png.*empty"):
+        read_image(tmp_path / "empty.png")
+    with pytest.raises(ValueError, match="not a regular file"):
+        read_image(tmp_path)
+
+
+# --- LazyFrames and ImageSequence ----------------------------------------------------------
+def test_lazy_frames_read_on_access_only(tmp_path, monkeypatch):
+    paths = [_write_png(tmp_path / f"f{i}.png", _frame(i)) for i in range(5)]
+    calls = []
+    real = datasets.read_image
+    monkeypatch.setattr(datasets, "read_image", lambda p: calls.append(Path(p).name) or real(p))
+    lazy = LazyFrames(paths)
+    assert len(lazy) == 5 and calls == []
+    np.testing.assert_array_equal(lazy[-1], _frame(4))
+    assert calls == ["f4.png"]
+    sub = lazy[1:3]
+    assert isinstance(sub, LazyFrames) and len(sub) == 2 and len(calls) == 1
+    stack = np.stack(list(lazy))
+    assert stack.shape == (5, 6, 5, 3) and len(calls) == 6
+    np.testing.assert_array_equal(stack[2], _frame(2))
+    with pytest.raises(IndexError, match="out of range"):
+        lazy[5]
+    with pytest.raises(AttributeError):
+        lazy.extra = 1
+
+
+def test_image_sequence_validates_lengths(tmp_path):
+    paths = [tmp_path / f"f{i}.png" for i in range(3)]
+    with pytest.raises(ValueError, match=r"range_mm has 2 values.*3 frames"):
+        ImageSequence(paths=tuple(paths), range_mm=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"z_mm has 4 values"):
+        ImageSequence(paths=tuple(paths), z_mm=[1, 2, 3, 4])
+    with pytest.raises(ValueError, match="frames has 2 entries but paths has 3"):
+        ImageSequence(paths=tuple(paths), frames=[np.zeros((2, 2))] * 2)
+    seq = ImageSequence(paths=tuple(paths), range_mm=[3, 2, 1])
+    assert seq.range_mm.dtype == float and not seq.range_mm.flags.writeable
+    assert seq.settings == {} and seq.z_mm is None and len(seq) == 3
+    with pytest.raises(AttributeError):
+        seq.name = "other"
+
+
+def test_image_sequence_in_memory_frames():
+    frames = [np.zeros((2, 2)), np.ones((2, 2))]
+    seq = ImageSequence(frames=frames, range_mm=[2.0, 1.0], settings={"k": 1})
+    assert len(seq) == 2 and seq.paths == () and seq.settings == {"k": 1}
+
+
+# --- load_image_folder ---------------------------------------------------------------------
+def test_natural_sort_key():
+    names = ["frame_10.png", "frame_2.png", "Frame_1.png", "frame_100.png", "frame_9.png"]
+    assert sorted(names, key=natural_sort_key) == [
+        "Frame_1.png", "frame_2.png", "frame_9.png", "frame_10.png", "frame_100.png"]
+
+
+def test_load_image_folder_natural_order(tmp_path):
+    for i in (10, 2, 1, 33):
+        _write_png(tmp_path / f"frame_{i}.png", _frame(i % 25))
+    (tmp_path / "notes.txt").write_text("ignored")
+    seq = load_image_folder(tmp_path, range_mm=[900, 800, 700, 600])
+    names = [p.name for p in seq.paths]
+    assert names == ["frame_1.png", "frame_2.png", "frame_10.png", "frame_33.png"]
+    np.testing.assert_array_equal(seq.frames[2], _frame(10))
+    np.testing.assert_array_equal(seq.range_mm, [900, 800, 700, 600])
+    assert seq.settings == {} and seq.name == tmp_path.name
+    plain = load_image_folder(tmp_path, sort="name")
+    names = [p.name for p in plain.paths]
+    assert names == ["frame_1.png", "frame_10.png", "frame_2.png", "frame_33.png"]
+
+
+def test_load_image_folder_pattern_and_settings(tmp_path):
+    _write_png(tmp_path / "a_1.png", _frame(1))
+    _write_png(tmp_path / "b_1.png", _frame(2))
+    seq = load_image_folder(tmp_path, "b_*.png", settings={"sigma_max": 8})
+    assert [p.name for p in seq.paths] == ["b_1.png"] and seq.settings == {"sigma_max": 8}
+    assert seq.range_mm is None
+
+
+def test_load_image_folder_range_length_mismatch(tmp_path):
+    for i in range(3):
+        _write_png(tmp_path / f"f{i}.png", _frame(i))
+    with pytest.raises(ValueError, match=r"range_mm has 2 values.*3 files"):
+        load_image_folder(tmp_path, range_mm=[1.0, 2.0])
+
+
+def test_load_image_folder_empty_and_missing(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"no files in folder .* match pattern '\*\.png'"):
+        load_image_folder(tmp_path)
+    missing = tmp_path / "absent"
+    with pytest.raises(FileNotFoundError, match="absent"):
+        load_image_folder(missing)
+    with pytest.raises(ValueError, match="sort must be"):
+        load_image_folder(tmp_path, sort="random")
+
+
+def test_load_image_folder_corrupt_frame_names_file(tmp_path):
+    _write_png(tmp_path / "f1.png", _frame(1))
+    (tmp_path / "f2.png").write_text("garbage")
+    seq = load_image_folder(tmp_path)  # lazy: listing does not read
+    seq.frames[0]
+    with pytest.raises(ValueError, match=r"f2\.png"):
+        seq.frames[1]
+
+
+# --- load_synthetic ------------------------------------------------------------------------
+def test_load_synthetic_reads_folder_and_csv(tmp_path):
+    _make_synthetic(tmp_path, n=4)
+    seq = load_synthetic(tmp_path, "25mm", 1)
+    assert [p.name for p in seq.paths] == [f"frame_{k:03d}.png" for k in range(4)]
+    np.testing.assert_array_equal(seq.range_mm, [1000, 900, 800, 700])
+    cols = seq.metadata["columns"]
+    np.testing.assert_allclose(cols["sigma_px"], [0.4, 0.5, 0.6, 0.7])
+    assert cols["seed"].dtype.kind == "i" and list(cols["seed"]) == [7, 8, 9, 10]
+    np.testing.assert_array_equal(seq.frames[3], _frame(3))
+    assert seq.z_mm is None and seq.settings == {}
+
+
+def test_load_synthetic_frame_column_as_file_name(tmp_path):
+    _make_synthetic(tmp_path, lens="8mm", test=2, n=3, frame_col=lambda k: f"frame_{k:03d}.png")
+    seq = load_synthetic(tmp_path, lens="8mm", test=2)
+    assert len(seq) == 3 and seq.paths[0].name == "frame_000.png"
+
+
+def test_load_synthetic_missing_says_make_data(tmp_path):
+    with pytest.raises(FileNotFoundError, match="make data"):
+        load_synthetic(tmp_path / "nowhere")
+    _make_synthetic(tmp_path, n=2)
+    with pytest.raises(FileNotFoundError, match=r"Available: 25mm/test1.*make data"):
+        load_synthetic(tmp_path, "25mm", test=3)
+    (tmp_path / "25mm" / "test1" / "metadata.csv").unlink()
+    with pytest.raises(FileNotFoundError, match=r"metadata\.csv.*make data"):
+        load_synthetic(tmp_path)
+
+
+def test_load_synthetic_relative_root_is_repo_relative(tmp_path, monkeypatch):
+    _make_synthetic(tmp_path / "data" / "synthetic", n=2)
+    monkeypatch.setattr(datasets, "_REPO_ROOT", tmp_path)
+    monkeypatch.chdir(tmp_path / "data")  # e.g. running from notebooks/
+    assert len(load_synthetic()) == 2
+
+
+def test_load_synthetic_bad_csv(tmp_path):
+    folder = _make_synthetic(tmp_path, n=2)
+    (folder / "metadata.csv").write_text("frame,range_mm\n0,1000\n1,900\n")
+    with pytest.raises(ValueError, match=r"lacks column.*sigma_px"):
+        load_synthetic(tmp_path)
+    folder2 = _make_synthetic(tmp_path, test=2, n=2)
+    (folder2 / "frame_001.png").unlink()
+    with pytest.raises(FileNotFoundError, match=r"\[1\]"):
+        load_synthetic(tmp_path, test=2)
+    with pytest.raises(ValueError, match="test must be an integer >= 1"):
+        load_synthetic(tmp_path, test=0)
+
+
+# --- load_fpd_xp005: the real frames, read in place ------------------------------------------
+@needs_fpd
+def test_fpd_layout_and_approach_order(no_env):
+    seq = load_fpd_xp005(SHARED_FPD, usable_only=False)
+    assert len(seq) == 131
+    np.testing.assert_array_equal(seq.z_mm, np.arange(20, -111, -1))
+    assert np.all(np.diff(seq.z_mm) < 0) and np.all(np.diff(seq.range_mm) < 0)
+    np.testing.assert_allclose(seq.range_mm, seq.z_mm + FPD_XP005_RANGE_OFFSET_MM)
+    np.testing.assert_allclose(seq.range_mm[0], 126.1)
+    assert seq.paths[0].name == "XP005_Z20X0Y0@1#1.jpg"
+    assert seq.paths[-1].name == "XP005_Z-110X0Y0@1#1.jpg"
+    assert seq.metadata["licence"] == "MIT" and "firepick1" in seq.metadata["copyright"]
+    assert "fpd-vision" in seq.metadata["source"] and seq.settings == {}
+
+
+@needs_fpd
+def test_fpd_usable_only_drops_dark_frames(no_env):
+    seq = load_fpd_xp005(SHARED_FPD)
+    assert seq.z_mm.min() == -95 and seq.z_mm.max() == 20 and len(seq) == 116
+    assert not np.any(seq.z_mm < -95)
+    assert np.all(seq.range_mm > 0)
+    dark = load_fpd_xp005(SHARED_FPD, usable_only=False)
+    # the frames dropped really are the dark end: the last is nearly black
+    assert dark.frames[-1].mean() < 5 < seq.frames[-1].mean()
+
+
+@needs_fpd
+def test_fpd_frames_are_lazy_uint8_rgb(no_env, monkeypatch):
+    seq = load_fpd_xp005(SHARED_FPD)
+    assert isinstance(seq.frames, LazyFrames)
+    held = [getattr(seq.frames, s) for s in LazyFrames.__slots__]
+    assert not any(isinstance(v, np.ndarray) for v in held)
+    calls = []
+    real = datasets.read_image
+    monkeypatch.setattr(datasets, "read_image", lambda p: calls.append(p) or real(p))
+    img = seq.frames[50]
+    assert len(calls) == 1
+    assert img.dtype == np.uint8 and img.shape == (400, 400, 3)
+    # RGB order: identical to OpenCV's BGR read, reversed
+    bgr = cv2.imread(str(seq.paths[50]), cv2.IMREAD_UNCHANGED)
+    np.testing.assert_array_equal(img, bgr[..., ::-1])
+
+
+@needs_fpd
+def test_fpd_three_frames_per_z(no_env):
+    seqs = [load_fpd_xp005(SHARED_FPD, frame=n, usable_only=False) for n in (1, 2, 3)]
+    for n, s in enumerate(seqs, start=1):
+        assert len(s) == 131 and s.paths[0].parent.name == f"img{n}"
+        assert all(p.name.endswith(f"#{n}.jpg") for p in s.paths)
+        np.testing.assert_array_equal(s.z_mm, seqs[0].z_mm)
+    # the three frames at one Z show the same scene but are separate exposures
+    a, b = (s.frames[70].astype(float) for s in seqs[:2])
+    assert 0 < np.abs(a - b).mean() < 20
+
+
+@needs_fpd
+def test_fpd_grid_pitch_follows_pinhole_fit(no_env):
+    seq = load_fpd_xp005(SHARED_FPD)
+    pitch = seq.metadata["grid_pitch_px"]
+    ok = np.isfinite(pitch)
+    assert ok.sum() > 40
+    pred = datasets.FPD_XP005_PINHOLE_K_PX_MM / seq.range_mm[ok]
+    assert np.max(np.abs(pitch[ok] / pred - 1)) < 0.03  # README: largest residual 2.3 %
+
+
+@needs_fpd
+def test_fpd_env_var_and_argument_precedence(monkeypatch, tmp_path):
+    monkeypatch.setenv(FPD_XP005_ENV, str(SHARED_FPD))
+    monkeypatch.setattr(datasets, "_REPO_ROOT", tmp_path / "repo")  # no default copies
+    seq = load_fpd_xp005()
+    assert seq.metadata["root"] == str(SHARED_FPD) and len(seq) == 116
+    # an explicit argument beats the environment variable
+    monkeypatch.setenv(FPD_XP005_ENV, str(tmp_path / "elsewhere"))
+    assert len(load_fpd_xp005(SHARED_FPD)) == 116
+    # a wrong environment variable is reported, not silently skipped
+    with pytest.raises(FileNotFoundError, match=rf"{FPD_XP005_ENV}=.*elsewhere.*make data-real"):
+        load_fpd_xp005()
+
+
+@needs_fpd
+def test_fpd_rep_and_frame_validation(no_env):
+    with pytest.raises(FileNotFoundError, match=r"rep=2.*available reps: \[1\]"):
+        load_fpd_xp005(SHARED_FPD, rep=2)
+    with pytest.raises(ValueError, match=r"frame must be in 1\.\.3.*4"):
+        load_fpd_xp005(SHARED_FPD, frame=4)
+    with pytest.raises(ValueError, match="rep must be an integer >= 1"):
+        load_fpd_xp005(SHARED_FPD, rep=0)
+    with pytest.raises(TypeError, match="frame must be an integer"):
+        load_fpd_xp005(SHARED_FPD, frame=1.0)
+
+
+def test_fpd_missing_root_says_make_data_real(monkeypatch, tmp_path, no_env):
+    monkeypatch.setattr(datasets, "_REPO_ROOT", tmp_path / "repo")
+    with pytest.raises(FileNotFoundError) as err:
+        load_fpd_xp005()
+    msg = str(err.value)
+    assert "make data-real" in msg and FPD_XP005_ENV in msg
+    assert str(tmp_path / "shared" / "data" / "fpd-xp005") in msg
+    assert str(tmp_path / "repo" / "data" / "fpd-xp005") in msg
+    with pytest.raises(FileNotFoundError, match=r"nowhere.*make data-real"):
+        load_fpd_xp005(tmp_path / "nowhere")
+
+
+def test_fpd_reads_any_rep_layout(tmp_path, no_env):
+    """Any repetition folder is read: a tiny fake rep2 of 8x8 JPEGs written to tmp_path."""
+    for n in (1, 2, 3):
+        d = tmp_path / "img" / "rep2" / f"img{n}"
+        d.mkdir(parents=True)
+        for z in (5, -3, 0, -100):
+            grey = np.full((8, 8, 3), 128, np.uint8)
+            assert cv2.imwrite(str(d / f"XP005_Z{z}X0Y0@2#{n}.jpg"), grey)
+    seq = load_fpd_xp005(tmp_path, rep=2, frame=2)
+    np.testing.assert_array_equal(seq.z_mm, [5, 0, -3])
+    assert np.isnan(seq.metadata["grid_pitch_px"]).all()
+    with pytest.raises(FileNotFoundError, match=r"available reps: \[2\]"):
+        load_fpd_xp005(tmp_path, rep=1)
