@@ -247,8 +247,8 @@ def true_looming(range_mm, dt=1.0, *, zero_at_mm=None) -> np.ndarray:
     if wrong.size:
         i = int(wrong[0]) + 1
         raise ValueError(
-            f"range_mm must be strictly monotone (mm), got {float(R[i - 1])!r} then {float(R[i])!r} "
-            f"at index {i} in {_abbrev(range_mm)}"
+            f"range_mm must be strictly monotone (mm), got {float(R[i - 1])!r} then "
+            f"{float(R[i])!r} at index {i} in {_abbrev(range_mm)}"
         )
     out[1:] = step / (dt * R[1:])
     if z0 is not None:
