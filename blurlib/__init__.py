@@ -2,10 +2,46 @@
 
 A reproduction, and extension, of "Monocular Vision, Optical Blur and Visual Looming as a
 Basis for Mobile Robot Obstacle Avoidance". Data flows one way:
-``optics -> camera -> estimate -> looming -> filters -> experiment -> plotting``.
+``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> plotting``.
+
+The names most users need are re-exported here::
+
+    import blurlib
+    bm = blurlib.blur_map(image)            # per-block blur sigma (px), NaN + reason
+    r = blurlib.mean_blur(image)            # the paper's window average (px)
+    L = blurlib.looming(blur_series)        # L = dr / r per frame
+    Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import optics
-from .optics import LENS_4_3MM, LENS_8MM, LENS_25MM, PAPER_LENSES, Camera, Lens, paper_camera
+from . import datasets, estimate, filters, looming as _looming_module, optics, patterns
+from .datasets import ImageSequence, load_fpd_xp005, load_image_folder, load_synthetic, read_image
+from .estimate import (
+    DEFAULT_LEVELS,
+    BlockStatus,
+    BlurMap,
+    WindowStats,
+    blur_map,
+    central_window,
+    invert_ratio,
+    mean_blur,
+    reblur_ratio,
+)
+from .filters import kalman_filter, moving_average
+from .looming import collision_warning, looming, looming_threshold, time_to_contact, true_looming
+from .optics import (
+    LENS_4_3MM,
+    LENS_8MM,
+    LENS_25MM,
+    PAPER_LENSES,
+    Camera,
+    Lens,
+    blur_at_infinity_mm,
+    blur_circle_mm,
+    blur_circle_px,
+    blur_sigma_px,
+    depth_of_field,
+    magnification,
+    paper_camera,
+)
 
 __version__ = "0.1.0"

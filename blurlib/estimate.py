@@ -1,0 +1,768 @@
+"""Blur estimation by re-blurring (Hu & de Haan), with an exact inversion and scale selection.
+
+The method
+----------
+A step edge of amplitude ``a`` blurred by a Gaussian of std ``sigma`` is re-blurred with
+``sigma_a < sigma_b``.  Hu & de Haan [1]_ form the ratio of differences
+``r = (I - I_a) / (I_a - I_b)``, independent of ``a`` and of the offset, and largest at the
+edge, where (SCIENCE.md section 3)
+
+    r_0(sigma) = (1/sigma - 1/sqrt(sigma^2 + sigma_a^2))
+                 / (1/sqrt(sigma^2 + sigma_a^2) - 1/sqrt(sigma^2 + sigma_b^2)).
+
+At the edge centre numerator and denominator of the intensity ratio both vanish; their limit
+is the same ratio of the *gradients*, since the gradient of a blurred step peaks at
+``a / (sqrt(2 pi) sigma)``. blurlib evaluates the ratio in that well-defined form:
+
+1. Three derivative images at the total scales ``t = (presmooth, sigma_a, sigma_b)``: the
+   image is pre-smoothed by ``presmooth = sigma_a / 2`` (so the finest derivative is well
+   sampled; the inversion removes it exactly). Each derivative is a sampled Gaussian
+   derivative *across* the edge's dominant axis and a fixed 1 px Gaussian *along* it, the
+   same at every scale: a modulation along the edge (a checkerboard corner, a junction)
+   then multiplies the three measurements alike and cancels in the ratio.
+2. Edge pixels are the local maxima of the middle derivative along the dominant axis above a
+   noise-adaptive threshold (the noise is estimated from the image, so the result does not
+   depend on the grey-level scale).
+3. Each derivative's peak is read at the sub-pixel edge position by a three-point
+   log-quadratic interpolation (exact for the Gaussian profile of a blurred step).
+4. Per block, ``r = sum(g_0 - g_a) / sum(g_a - g_b)`` over its edge pixels.
+5. ``inversion="exact"`` inverts ``r(sigma)`` (the formula above with the pre-smoothing
+   included, :func:`reblur_ratio`) by a monotone lookup table; an oblique edge's profile
+   along the axis is stretched by ``1/cos(theta)``, which is undone with the edge direction.
+   ``inversion="approx"`` uses the published closed form
+   ``sigma ~ sigma_a sigma_b / ((sigma_b - sigma_a) r + sigma_b)`` on the original image,
+   which assumes ``sigma << sigma_a`` and saturates below ``sigma_a``.
+
+Scale selection
+---------------
+One re-blur pair serves about an octave and a half of blur. By default three levels are
+computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16)`` px. For every block and level the
+estimate's relative std is predicted from the image noise, the block's edge strength and the
+slope of the model; the block takes the finest level that is precise to ``precision``
+(default 5 %) with an estimate below ``3 sigma_a``, else the most precise level if within
+four times that. Fine scales see fewer neighbouring edges; coarse scales are needed where
+the blur is large. A block whose blur exceeds what the coarsest level can resolve is marked
+``BEYOND_RANGE`` (NaN): with the default levels that happens between about 12 and 24 px,
+depending on noise and contrast. A pair given by the caller is used as it is, as one level.
+
+References
+----------
+.. [1] H. Hu and G. de Haan, "Low cost robust blur estimator", Proc. IEEE International
+       Conference on Image Processing (ICIP), 2006, pp. 617-620,
+       doi:10.1109/ICIP.2006.312411.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from enum import IntEnum
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "BlockStatus",
+    "BlurMap",
+    "WindowStats",
+    "blur_map",
+    "mean_blur",
+    "central_window",
+    "reblur_ratio",
+    "invert_ratio",
+    "DEFAULT_LEVELS",
+    "EstimatorSettings",
+]
+
+#: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first.
+DEFAULT_LEVELS: tuple[tuple[float, float], ...] = ((2.0, 4.0), (4.0, 8.0), (8.0, 16.0))
+#: A level is trusted up to this multiple of its sigma_a.
+LEVEL_UPPER = 3.0
+#: Relative change of the coarse gradient allowed along a straight edge (over +-t2).
+STRAIGHT_TOL = 0.03
+#: Smoothing (px) along the edge, the same at every scale, so that a modulation along the
+#: edge (a corner, a junction) multiplies all three measurements alike and cancels.
+ALONG_EDGE = 1.0
+#: Smallest blur the inversion reports (px); below it the block is marked BELOW_RANGE.
+SIGMA_MIN = 0.05
+
+
+class BlockStatus(IntEnum):
+    """Why a block of a :class:`BlurMap` holds a value or NaN."""
+
+    VALID = 0
+    NO_EDGE = 1  #: no edge pixel above the noise threshold in the block
+    BEYOND_RANGE = 2  #: blur larger than the coarsest level can measure
+    SATURATED = 3  #: the only edges touch clipped (saturated) pixels
+    UNSTABLE = 4  #: the edge model failed (non-monotone gradients across scales)
+    BELOW_RANGE = 5  #: ratio above the model's maximum: blur below SIGMA_MIN
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """Settings of :func:`blur_map` (all lengths in pixels).
+
+    Parameters
+    ----------
+    levels : tuple of (sigma_a, sigma_b)
+        Re-blur pairs, finest first.
+    presmooth : float or None
+        Pre-smoothing sigma (px); None means sigma_a / 2 of each level.
+    block : int
+        Block size (px) of the map's grid.
+    snr : float
+        Edge pixels need a middle-scale gradient of at least ``snr`` times its noise std.
+    min_edge_pixels : int
+        Edge pixels a block needs at a level.
+    inversion : {"exact", "approx"}
+    """
+
+    levels: tuple = DEFAULT_LEVELS
+    presmooth: float | None = None
+    block: int = 16
+    snr: float = 8.0
+    min_edge_pixels: int = 4
+    inversion: str = "exact"
+
+
+@dataclass(frozen=True)
+class WindowStats:
+    """Blur statistics of the valid blocks in a window (pixels)."""
+
+    mean: float
+    std: float
+    median: float
+    n_valid: int
+    n_blocks: int
+
+
+@dataclass(frozen=True)
+class BlurMap:
+    """Per-block Gaussian blur estimates of an image.
+
+    Attributes
+    ----------
+    sigma : numpy.ndarray
+        ``(n_rows, n_cols)`` float array: blur sigma (px) per block, NaN where invalid.
+    status : numpy.ndarray
+        ``(n_rows, n_cols)`` int8 array of :class:`BlockStatus` codes: why a block is NaN.
+    level : numpy.ndarray
+        Index into ``levels`` of the re-blur pair each block used (-1 where none).
+    n_edge : numpy.ndarray
+        Edge pixels the chosen level found in each block.
+    block : int
+        Block size (px); block (i, j) covers rows ``i*block:(i+1)*block``.
+    image_shape : tuple of int
+        (height, width) of the image (px).
+    levels : tuple of (sigma_a, sigma_b)
+        The re-blur pairs (px).
+    inversion : str
+    noise_sigma : float
+        The image's estimated noise std, in the units of the luminance in [0, 1].
+    """
+
+    sigma: np.ndarray
+    status: np.ndarray
+    level: np.ndarray
+    n_edge: np.ndarray
+    block: int
+    image_shape: tuple
+    levels: tuple
+    inversion: str
+    noise_sigma: float
+    _extra: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Boolean mask of blocks holding an estimate."""
+        return self.status == BlockStatus.VALID
+
+    def reasons(self) -> dict:
+        """Count of blocks per :class:`BlockStatus` name."""
+        codes, counts = np.unique(self.status, return_counts=True)
+        return {BlockStatus(int(c)).name: int(n) for c, n in zip(codes, counts)}
+
+    def block_mask(self, window=None) -> np.ndarray:
+        """Blocks whose centre lies inside ``window`` (see :func:`central_window`)."""
+        x0, y0, x1, y1 = _resolve_window(window, self.image_shape)
+        b = self.block
+        cy = (np.arange(self.sigma.shape[0]) + 0.5) * b
+        cx = (np.arange(self.sigma.shape[1]) + 0.5) * b
+        return ((cy >= y0) & (cy < y1))[:, None] & ((cx >= x0) & (cx < x1))[None, :]
+
+    def stats(self, window=None) -> WindowStats:
+        """Mean, std, median and count of the valid blocks in ``window`` (px)."""
+        m = self.block_mask(window)
+        vals = self.sigma[m & self.valid]
+        n = int(vals.size)
+        if n == 0:
+            return WindowStats(math.nan, math.nan, math.nan, 0, int(m.sum()))
+        return WindowStats(
+            float(vals.mean()),
+            float(vals.std(ddof=1)) if n > 1 else math.nan,
+            float(np.median(vals)),
+            n,
+            int(m.sum()),
+        )
+
+    def to_image(self) -> np.ndarray:
+        """The map at image resolution (each block's value repeated), NaN where invalid."""
+        b = self.block
+        full = np.repeat(np.repeat(self.sigma, b, axis=0), b, axis=1)
+        h, w = self.image_shape
+        out = np.full((h, w), np.nan)
+        out[: full.shape[0], : full.shape[1]] = full[:h, :w]
+        return out
+
+
+# --- input handling ---------------------------------------------------------------------------
+def _describe(x) -> str:
+    if isinstance(x, np.ndarray):
+        return f"array of shape {x.shape} and dtype {x.dtype}"
+    s = repr(x)
+    return s if len(s) < 60 else s[:57] + "..."
+
+
+def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
+    """Convert an image to float32 luminance in [0, 1] and a mask of clipped pixels.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA (alpha dropped); uint8,
+        uint16 or float. Integer images are scaled by their dtype's maximum, so the result
+        does not depend on the bit depth; floats are used as they are.
+
+    Returns
+    -------
+    lum : numpy.ndarray
+        float32 ``(H, W)``.
+    clipped : numpy.ndarray or None
+        Pixels at the integer dtype's minimum or maximum in any channel (None for floats).
+    """
+    if image is None or not isinstance(image, np.ndarray):
+        raise TypeError(f"image must be a numpy array (H, W) or (H, W, 3|4), got {_describe(image)}")
+    if image.dtype.kind not in "uif" or image.dtype == np.bool_:
+        raise TypeError(
+            f"image must have an unsigned integer or float dtype, got {_describe(image)}"
+        )
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        rgb = image[..., :3]
+    elif image.ndim == 2:
+        rgb = None
+    else:
+        raise ValueError(
+            f"image must be 2-D (H, W) or 3-D (H, W, 3|4), got {_describe(image)}"
+        )
+    if image.size == 0:
+        raise ValueError(f"image must not be empty, got {_describe(image)}")
+    clipped = None
+    if image.dtype.kind in "ui":
+        info = np.iinfo(image.dtype)
+        if image.dtype.kind == "i" and image.min() < 0:
+            raise ValueError(f"image of signed integer dtype must be >= 0, got min {image.min()}")
+        src = image if rgb is None else rgb
+        hi = info.max
+        clipped = (src == hi) | (src == 0)
+        if clipped.ndim == 3:
+            clipped = clipped.any(axis=2)
+        scale = 1.0 / hi
+    else:
+        if not np.all(np.isfinite(image)):
+            raise ValueError("image must hold finite values; got NaN or inf pixels")
+        scale = 1.0
+    if rgb is None:
+        lum = image.astype(np.float32) * np.float32(scale)
+    else:
+        w = np.array([0.299, 0.587, 0.114], np.float32) * np.float32(scale)
+        lum = rgb.astype(np.float32) @ w
+    return np.ascontiguousarray(lum, dtype=np.float32), clipped
+
+
+def noise_sigma(lum: np.ndarray) -> float:
+    """Robust noise std of an image (its units), from the median of a Laplacian difference.
+
+    Immerkaer's operator ``[[1,-2,1],[-2,4,-2],[1,-2,1]]`` cancels smooth structure; its
+    response to white noise of std ``s`` has std ``6 s``. The median (not the mean) of its
+    absolute value keeps edges from inflating the estimate.
+
+    References
+    ----------
+    .. [1] J. Immerkaer, "Fast noise variance estimation", Computer Vision and Image
+           Understanding 64(2), 1996, doi:10.1006/cviu.1996.0060.
+    """
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)[1:-1, 1:-1]
+    if resp.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(resp)) / 6.0)
+
+
+# --- the model --------------------------------------------------------------------------------
+def reblur_ratio(sigma, scales) -> np.ndarray:
+    """Ratio of gradient differences at an edge of blur ``sigma`` (px) for ``scales``.
+
+    Parameters
+    ----------
+    sigma : float or array_like
+        Edge blur (px).
+    scales : (t0, t1, t2)
+        Total Gaussian scales (px) of the three measurements, ``t0 < t1 < t2``; ``t0 = 0``
+        is the original image of Hu & de Haan.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(1/sqrt(s^2+t0^2) - 1/sqrt(s^2+t1^2)) / (1/sqrt(s^2+t1^2) - 1/sqrt(s^2+t2^2))``.
+        With ``t0 = 0`` this is the ``r_0`` of SCIENCE.md section 3: decreasing in sigma,
+        tending to ``t1^2 / (t2^2 - t1^2)`` as sigma grows.
+    """
+    s = np.asarray(sigma, dtype=float)
+    t0, t1, t2 = scales
+    g0 = 1.0 / np.sqrt(s * s + t0 * t0)
+    g1 = 1.0 / np.sqrt(s * s + t1 * t1)
+    g2 = 1.0 / np.sqrt(s * s + t2 * t2)
+    return (g0 - g1) / (g1 - g2)
+
+
+@lru_cache(maxsize=64)
+def _lut(scales: tuple) -> tuple[np.ndarray, np.ndarray]:
+    grid = np.geomspace(SIGMA_MIN, 400.0, 4096)
+    r = reblur_ratio(grid, scales)
+    return r[::-1].copy(), grid[::-1].copy()  # increasing r
+
+
+def invert_ratio(r, scales, inversion: str = "exact") -> np.ndarray:
+    """Blur sigma (px) from a measured ratio ``r`` at ``scales`` = (t0, t1, t2).
+
+    ``"exact"`` inverts :func:`reblur_ratio` by a monotone lookup table (4096 log-spaced
+    nodes, linear interpolation: relative error below 1e-5 over 0.05-400 px). ``"approx"``
+    applies Hu & de Haan's closed form to the pre-smoothed image and removes the
+    pre-smoothing in quadrature. Ratios beyond the model's range give NaN.
+    """
+    r = np.asarray(r, dtype=float)
+    t0, t1, t2 = scales
+    if inversion == "exact":
+        rr, ss = _lut(tuple(float(t) for t in scales))
+        out = np.interp(r, rr, ss, left=np.nan, right=np.nan)
+        return out
+    if inversion == "approx":
+        sa = math.sqrt(t1 * t1 - t0 * t0)
+        sb = math.sqrt(t2 * t2 - t0 * t0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sp = sa * sb / ((sb - sa) * r + sb)
+            out = np.sqrt(np.maximum(sp * sp - t0 * t0, 0.0))
+        return np.where(r > 0, out, np.nan)
+    raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
+
+
+# --- filters ----------------------------------------------------------------------------------
+@lru_cache(maxsize=64)
+def _kernels(t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sampled Gaussian and Gaussian-derivative kernels of std ``t`` (px), unit gain."""
+    if t <= 0:
+        return np.array([0.0, 1.0, 0.0], np.float32), np.array([0.5, 0.0, -0.5], np.float32)
+    rad = max(1, int(math.ceil(4.0 * t)))
+    x = np.arange(-rad, rad + 1, dtype=np.float64)
+    g = np.exp(-(x * x) / (2.0 * t * t))
+    g /= g.sum()
+    dg = -x * g / (t * t)
+    dg /= -(x * dg).sum()  # a unit ramp has unit derivative
+    # cv2 correlates: flip the odd kernel so the response is +d/dx
+    return g.astype(np.float32), dg[::-1].copy().astype(np.float32)
+
+
+def _gradient(lum: np.ndarray, t: float):
+    g, dg = _kernels(float(t))
+    gx = cv2.sepFilter2D(lum, cv2.CV_32F, dg, g, borderType=cv2.BORDER_REFLECT)
+    gy = cv2.sepFilter2D(lum, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)
+    return gx, gy
+
+
+def _gradient_noise_aniso(t: float) -> float:
+    """Std of the across-edge derivative at scale t (ALONG_EDGE along) for unit noise."""
+    g, dg = _kernels(float(t))
+    ge, _ = _kernels(ALONG_EDGE)
+    return float(np.sqrt((dg.astype(float) ** 2).sum() * (ge.astype(float) ** 2).sum()))
+
+
+@lru_cache(maxsize=256)
+def _diff_noise(ta: float, tb: float) -> float:
+    """Variance of the difference of 1-D derivative filters at scales ta, tb (unit noise)."""
+    ga, da = _kernels(float(ta))
+    gb, db = _kernels(float(tb))
+    n = max(ga.size, gb.size)
+
+    def pad(k):
+        k = k.astype(float)
+        p = (n - k.size) // 2
+        return np.pad(k, (p, p))
+
+    da, db = pad(da), pad(db)
+    return float((da - db) @ (da - db))
+
+
+def _peak(mag: np.ndarray, ys, xs, horiz, delta) -> np.ndarray:
+    """Gradient magnitude at sub-pixel offset ``delta`` across the edge.
+
+    A log-quadratic interpolation through three samples: exact for a Gaussian profile, which
+    is what the gradient of a Gaussian-blurred step is. The offset comes from the middle scale
+    (:func:`_edge_offset`), where it is best determined, so noisy or flat profiles at other
+    scales are interpolated, never extrapolated to a vertex of their own.
+    """
+    lm, l0, lp = _log3(mag, ys, xs, horiz)
+    return np.exp(l0 + 0.5 * delta * (lp - lm) + 0.5 * delta * delta * (lp - 2.0 * l0 + lm))
+
+
+# --- the estimator ----------------------------------------------------------------------------
+def _check_block(block, shape):
+    if isinstance(block, bool) or not isinstance(block, (int, np.integer)):
+        raise TypeError(f"block must be an integer number of pixels, got {block!r}")
+    if block < 1 or block > min(shape):
+        raise ValueError(
+            f"block must be between 1 and the image's smaller side {min(shape)} px, got {block}"
+        )
+
+
+def _resolve_levels(sigma_a, sigma_b, presmooth):
+    if sigma_a is None and sigma_b is None:
+        pairs = DEFAULT_LEVELS
+    elif sigma_a is None or sigma_b is None:
+        raise ValueError(
+            f"give both sigma_a and sigma_b, or neither for automatic scales; "
+            f"got sigma_a={sigma_a!r}, sigma_b={sigma_b!r}"
+        )
+    else:
+        for name, v in (("sigma_a", sigma_a), ("sigma_b", sigma_b)):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"{name} must be a number (px), got {v!r}")
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number of pixels, got {v!r}")
+        if not sigma_b > sigma_a:
+            raise ValueError(
+                f"sigma_b must be larger than sigma_a, got sigma_a={sigma_a!r}, sigma_b={sigma_b!r}"
+            )
+        pairs = ((float(sigma_a), float(sigma_b)),)
+    if presmooth is not None:
+        if isinstance(presmooth, bool) or not isinstance(presmooth, (int, float, np.integer, np.floating)):
+            raise TypeError(f"presmooth must be a number (px) or None, got {presmooth!r}")
+        if not (math.isfinite(presmooth) and 0 <= presmooth < min(a for a, _ in pairs)):
+            raise ValueError(
+                f"presmooth must be >= 0 and below sigma_a, got presmooth={presmooth!r}"
+            )
+    scales = []
+    for a, b in pairs:
+        t0 = a / 2.0 if presmooth is None else float(presmooth)
+        scales.append((t0, a, b))
+    return pairs, scales
+
+
+def blur_map(
+    image,
+    sigma_a: float | None = None,
+    sigma_b: float | None = None,
+    block: int = 16,
+    inversion: str = "exact",
+    *,
+    presmooth: float | None = None,
+    snr: float = 8.0,
+    min_edge_pixels: int = 4,
+    precision: float = 0.05,
+) -> BlurMap:
+    """Per-block Gaussian blur (px) of an image by the re-blur method of Hu & de Haan.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored); uint8,
+        uint16 or float. RGB is converted to luminance (Rec. 601 weights).
+    sigma_a, sigma_b : float, optional
+        Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) selects a scale
+        per block from :data:`DEFAULT_LEVELS`, measuring blur from below 0.5 px to 12 px.
+    block : int
+        Block size (px) of the output grid. Default 16.
+    inversion : {"exact", "approx"}
+        Exact inversion of the edge model (default) or Hu & de Haan's closed form.
+    presmooth : float, optional
+        Gaussian pre-smoothing (px) of the image before the ratio; default ``sigma_a / 2``
+        per level with the exact inversion, 0 (the original image, differentiated by
+        central differences, as published) with the approximate one.
+    snr : float
+        Edge pixels need a gradient (at ``sigma_a``) of at least ``snr`` times the noise std
+        of that gradient; the noise is estimated from the image. Default 8.
+    min_edge_pixels : int
+        Edge pixels a block needs to be measured. Default 4.
+    precision : float
+        Scale selection: each block takes the finest level whose predicted relative std
+        (from the image's noise and the block's edge strength) is at most ``precision``,
+        else the most precise level if within four times that. Default 0.05.
+
+    Returns
+    -------
+    BlurMap
+        ``sigma`` per block (px), NaN where ``status`` says why.
+
+    Notes
+    -----
+    See the module docstring for the method; the estimate is valid at edges only, so blocks
+    without an edge pixel are NaN with status ``NO_EDGE``.
+
+    References
+    ----------
+    .. [1] H. Hu and G. de Haan, "Low cost robust blur estimator", ICIP 2006,
+           doi:10.1109/ICIP.2006.312411.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.special import erf
+    >>> x = np.arange(128) - 64.3
+    >>> edge = 60 + 130 * 0.5 * (1 + erf(x / (np.sqrt(2) * 3.0)))
+    >>> img = np.tile(edge, (128, 1)).round().astype(np.uint8)
+    >>> round(float(np.nanmedian(blur_map(img).sigma)), 1)
+    3.0
+    """
+    lum, clipped = as_luminance(image)
+    if inversion not in ("exact", "approx"):
+        raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
+    if presmooth is None and inversion == "approx":
+        presmooth = 0.0  # the published method works on the original image
+    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth)
+    H, W = lum.shape
+    if min(H, W) < 8:
+        raise ValueError(
+            f"image must be at least 8 x 8 px to hold an edge and its re-blur kernels, got {H} x {W}"
+        )
+    _check_block(block, (H, W))
+    if isinstance(min_edge_pixels, bool) or not isinstance(min_edge_pixels, (int, np.integer)) or min_edge_pixels < 1:
+        raise ValueError(f"min_edge_pixels must be a positive integer, got {min_edge_pixels!r}")
+    if not (isinstance(snr, (int, float, np.integer, np.floating)) and math.isfinite(snr) and snr >= 0):
+        raise ValueError(f"snr must be a non-negative number, got {snr!r}")
+
+    nby, nbx = H // block, W // block
+    if nby == 0 or nbx == 0:
+        raise ValueError(f"block {block} px is larger than the image {H} x {W}")
+    nblocks = nby * nbx
+    sig_n = noise_sigma(lum)
+    lo, hi = np.percentile(lum, [0.5, 99.5])
+    contrast = float(hi - lo)
+    sat = None
+    if clipped is not None and clipped.any():
+        sat = clipped.astype(np.uint8)
+
+    # edge direction from an isotropic gradient at the along-edge scale
+    gxi, gyi = _gradient(lum, ALONG_EDGE)
+    horiz = np.abs(gxi) >= np.abs(gyi)
+    cos2 = gxi * gxi / np.maximum(gxi * gxi + gyi * gyi, 1e-30)
+    grads: dict[float, tuple] = {}
+
+    def grad(t):
+        """|d/dx| and |d/dy| at scale t across, ALONG_EDGE along the axis."""
+        if t not in grads:
+            g, dg = _kernels(float(t))
+            ge, _ = _kernels(ALONG_EDGE)
+            gx = cv2.sepFilter2D(lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
+            gy = cv2.sepFilter2D(lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
+            grads[t] = (np.abs(gx), np.abs(gy))
+        return grads[t]
+
+    nlev = len(scales)
+    est = np.full((nlev, nblocks), np.nan)
+    cnt = np.zeros((nlev, nblocks), np.int64)
+    had_sat = np.zeros(nblocks, bool)
+    had_unstable = np.zeros(nblocks, bool)
+    below = np.zeros((nlev, nblocks), bool)
+    over = np.zeros((nlev, nblocks), bool)
+    eps = np.full((nlev, nblocks), np.inf)
+    ge_norm2 = float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
+    for j, sc in enumerate(scales):
+        t0, t1, t2 = sc
+        ax1, ay1 = grad(t1)
+        thr = max(snr * sig_n * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1, 1.0))
+        c = np.where(horiz, ax1, ay1)[1:-1, 1:-1]
+        hz = horiz[1:-1, 1:-1]
+        left = np.where(hz, ax1[1:-1, :-2], ay1[:-2, 1:-1])
+        right = np.where(hz, ax1[1:-1, 2:], ay1[2:, 1:-1])
+        edge = np.zeros((H, W), bool)
+        edge[1:-1, 1:-1] = (c >= left) & (c > right) & (c > thr)
+        margin = int(math.ceil(2.0 * t2)) + 1  # mirrored borders distort the coarse scale
+        edge[:margin] = False
+        edge[-margin:] = False
+        edge[:, :margin] = False
+        edge[:, -margin:] = False
+        ys, xs = np.nonzero(edge)
+        inside = (ys < nby * block) & (xs < nbx * block)
+        ys, xs = ys[inside], xs[inside]
+        bid_all = (ys // block) * nbx + (xs // block)
+        if sat is not None:
+            rad = int(math.ceil(2.0 * t2))
+            near = cv2.dilate(sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
+            bad = near[ys, xs].astype(bool)
+            had_sat |= np.bincount(bid_all[bad], minlength=nblocks) > 0
+            ys, xs, bid_all = ys[~bad], xs[~bad], bid_all[~bad]
+        h = horiz[ys, xs]
+        ax1, ay1 = grad(t1)
+        delta = np.where(h, _edge_offset(ax1, ys, xs, np.ones_like(h)),
+                         _edge_offset(ay1, ys, xs, np.zeros_like(h)))
+        p = []
+        for t in (t0, t1, t2):
+            ax, ay = grad(t)
+            p.append(np.where(h, _peak(ax, ys, xs, np.ones_like(h), delta),
+                              _peak(ay, ys, xs, np.zeros_like(h), delta)))
+        num = p[0] - p[1]
+        den = p[1] - p[2]
+        mono = (num > 0) & (den > 0)
+        had_unstable |= np.bincount(bid_all[~mono], minlength=nblocks) > 0
+        b = bid_all[mono]
+        c2 = cos2[ys, xs][mono]
+        c2 = np.where(h[mono], c2, 1.0 - c2)  # cos^2 of the angle to the profile's axis
+        snum = np.bincount(b, weights=num[mono], minlength=nblocks)
+        sden = np.bincount(b, weights=den[mono], minlength=nblocks)
+        cnt[j] = np.bincount(b, minlength=nblocks)
+        sw = np.bincount(b, weights=den[mono] * c2, minlength=nblocks)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mc2 = np.where(sden > 0, sw / sden, 1.0)
+        ok = (cnt[j] >= min_edge_pixels) & (sden > 0)
+        r = np.full(nblocks, np.nan)
+        r[ok] = snum[ok] / sden[ok]
+        rr, _ = _lut(tuple(float(t) for t in sc))
+        below[j] = ok & (r > rr[-1])
+        sx = invert_ratio(r, sc, inversion)  # blur of the profile along the axis (px)
+        with np.errstate(invalid="ignore"):
+            est[j] = np.sqrt(np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0))
+        est[j][~np.isfinite(sx)] = np.nan
+        over[j] = ok & ((r <= rr[0]) | (est[j] > LEVEL_UPPER * pairs[j][0]))
+        # predicted relative std of the estimate from the image noise: the ratio's noise
+        # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
+        # the slope of the model
+        v_num, v_den = _diff_noise(t0, t1) * ge_norm2, _diff_noise(t1, t2) * ge_norm2
+        n_eff = np.maximum(cnt[j] / max(1.0, 2.0 * math.sqrt(math.pi) * t1), 1.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean_den = sden / np.maximum(cnt[j], 1)
+            dr = sig_n * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
+            s_hi = invert_ratio(r - dr, sc, "exact")
+            s_lo = invert_ratio(r + dr, sc, "exact")
+            eps[j] = 0.5 * (s_hi - s_lo) / sx
+        eps[j][~np.isfinite(eps[j])] = np.inf
+
+    sigma = np.full(nblocks, np.nan)
+    status = np.full(nblocks, BlockStatus.NO_EDGE, np.int8)
+    level = np.full(nblocks, -1, np.int8)
+    n_edge = np.zeros(nblocks, np.int64)
+    has = cnt >= min_edge_pixels
+    in_band = has & np.isfinite(est) & ~over
+    if nlev == 1:
+        in_band = has & np.isfinite(est)
+    undecided = np.ones(nblocks, bool)
+
+    def take(j, mask):
+        sigma[mask] = est[j][mask]
+        status[mask] = BlockStatus.VALID
+        level[mask] = j
+        n_edge[mask] = cnt[j][mask]
+
+    # 1. the finest level precise enough; 2. else the most precise one, if within 4x
+    for j in range(nlev):
+        t = undecided & in_band[j] & (eps[j] <= precision)
+        take(j, t)
+        undecided &= ~t
+    best = np.argmin(np.where(in_band, eps, np.inf), axis=0)
+    best_eps = np.min(np.where(in_band, eps, np.inf), axis=0)
+    for j in range(nlev):
+        t = undecided & (best == j) & (best_eps <= 4.0 * precision)
+        take(j, t)
+        undecided &= ~t
+    any_edges = has.any(axis=0)
+    bel = undecided & below[0]
+    status[bel] = BlockStatus.BELOW_RANGE
+    undecided &= ~bel
+    rest = undecided & any_edges
+    status[rest & over.any(axis=0)] = BlockStatus.BEYOND_RANGE
+    status[rest & ~over.any(axis=0)] = BlockStatus.UNSTABLE
+    n_edge[undecided] = cnt.max(axis=0)[undecided]
+    status[undecided & ~any_edges & had_sat] = BlockStatus.SATURATED
+    status[undecided & ~any_edges & ~had_sat & had_unstable] = BlockStatus.UNSTABLE
+
+    shape = (nby, nbx)
+    return BlurMap(
+        sigma=sigma.reshape(shape),
+        status=status.reshape(shape),
+        level=level.reshape(shape),
+        n_edge=n_edge.reshape(shape),
+        block=int(block),
+        image_shape=(H, W),
+        levels=tuple(pairs),
+        inversion=inversion,
+        noise_sigma=sig_n,
+    )
+
+
+# --- windows ----------------------------------------------------------------------------------
+def central_window(image_shape, fraction: float = 0.5) -> tuple[int, int, int, int]:
+    """The central rectangle ``(x0, y0, x1, y1)`` (px) covering ``fraction`` of each side.
+
+    The paper averages blur "in a rectangle in the centre"; blurlib's default is the middle
+    half of the width and of the height (a quarter of the frame).
+    """
+    if not (isinstance(fraction, (int, float, np.integer, np.floating)) and 0 < fraction <= 1):
+        raise ValueError(f"window fraction must be in (0, 1], got {fraction!r}")
+    h, w = image_shape[:2]
+    ww, hh = w * fraction, h * fraction
+    x0, y0 = int(round((w - ww) / 2)), int(round((h - hh) / 2))
+    return x0, y0, int(round(x0 + ww)), int(round(y0 + hh))
+
+
+def _resolve_window(window, image_shape) -> tuple[int, int, int, int]:
+    h, w = image_shape[:2]
+    if window is None:
+        return central_window((h, w))
+    if isinstance(window, (float, np.floating)) and not isinstance(window, bool):
+        return central_window((h, w), float(window))
+    try:
+        x0, y0, x1, y1 = (int(v) for v in window)
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"window must be None, a fraction in (0, 1] or (x0, y0, x1, y1) in px, got {window!r}"
+        ) from None
+    if not (0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h):
+        raise ValueError(
+            f"window must be a non-empty rectangle inside the {w} x {h} image "
+            f"(0 <= x0 < x1 <= {w}, 0 <= y0 < y1 <= {h}), got {tuple(window)!r}"
+        )
+    return x0, y0, x1, y1
+
+
+def mean_blur(image, window=None, **kwargs) -> float:
+    """Average blur sigma (px) over the valid blocks in a window: the paper's blur measure.
+
+    Parameters
+    ----------
+    image : numpy.ndarray or BlurMap
+        An image (see :func:`blur_map`) or a map already computed.
+    window : None, float or (x0, y0, x1, y1)
+        ``None``: the central half of the width and height (:func:`central_window`); a float:
+        that fraction of each side, centred; a tuple: a rectangle in pixels. Blocks whose
+        centre lies inside count.
+    **kwargs
+        Passed to :func:`blur_map`.
+
+    Returns
+    -------
+    float
+        The mean over valid blocks (px); NaN, with a ``RuntimeWarning`` naming the blocks'
+        reasons, when the window has no valid block.
+    """
+    bm = image if isinstance(image, BlurMap) else blur_map(image, **kwargs)
+    st = bm.stats(window)
+    if st.n_valid == 0:
+        m = bm.block_mask(window)
+        codes, counts = np.unique(bm.status[m], return_counts=True)
+        why = ", ".join(f"{BlockStatus(int(c)).name}: {int(n)}" for c, n in zip(codes, counts))
+        warnings.warn(
+            f"mean_blur: no valid block in the window ({st.n_blocks} blocks; {why}); returning NaN",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return st.mean
