@@ -404,6 +404,26 @@ def _diff_noise(ta: float, tb: float) -> float:
     return float((da - db) @ (da - db))
 
 
+def _log3(mag: np.ndarray, ys, xs, horiz):
+    """Log magnitudes at an edge pixel and its two neighbours along the dominant axis."""
+    dy = np.where(horiz, 0, 1)
+    dx = np.where(horiz, 1, 0)
+    tiny = np.float32(1e-12)
+    lm = np.log(np.maximum(mag[ys - dy, xs - dx], tiny))
+    l0 = np.log(np.maximum(mag[ys, xs], tiny))
+    lp = np.log(np.maximum(mag[ys + dy, xs + dx], tiny))
+    return lm, l0, lp
+
+
+def _edge_offset(mag: np.ndarray, ys, xs, horiz) -> np.ndarray:
+    """Sub-pixel position of the derivative's peak along the axis (px, in [-0.5, 0.5])."""
+    lm, l0, lp = _log3(mag, ys, xs, horiz)
+    curv = lm - 2.0 * l0 + lp
+    ok = curv < -1e-9
+    d = np.where(ok, (lm - lp) / (2.0 * np.where(ok, curv, -1.0)), 0.0)
+    return np.clip(d, -0.5, 0.5)
+
+
 def _peak(mag: np.ndarray, ys, xs, horiz, delta) -> np.ndarray:
     """Gradient magnitude at sub-pixel offset ``delta`` across the edge.
 
