@@ -38,12 +38,16 @@ Scale selection
 One re-blur pair serves about an octave and a half of blur. By default three levels are
 computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16)`` px. For every block and level the
 estimate's relative std is predicted from the image noise, the block's edge strength and the
-slope of the model; the block takes the finest level that is precise to ``precision``
-(default 5 %) with an estimate below ``3 sigma_a``, else the most precise level if within
-four times that. Fine scales see fewer neighbouring edges; coarse scales are needed where
-the blur is large. A block whose blur exceeds what the coarsest level can resolve is marked
-``BEYOND_RANGE`` (NaN): with the default levels that happens between about 12 and 24 px,
-depending on noise and contrast. A pair given by the caller is used as it is, as one level.
+slope of the model; levels worse than 4 x ``precision`` (default 5 %) or with an estimate
+above ``3 sigma_a`` are not used. The finest remaining level whose estimate is at most
+``2 sigma_a`` gives a reference blur, and the levels are blended in log-blur with triangular
+weights one octave wide, a level weighing most where the blur equals its ``sigma_a``. Fine
+scales see fewer neighbouring edges; coarse scales are needed where the blur is large; the
+blending keeps the estimate continuous in the blur even for a non-Gaussian PSF (a defocus
+disc reads about 1.2-1.4 x its moment-matched sigma, slightly differently at each scale).
+A block whose blur exceeds what the coarsest level can resolve is ``BEYOND_RANGE`` (NaN):
+with the default levels, somewhere between 12 and 24 px, depending on noise and contrast.
+A pair given by the caller is used as it is, as one level.
 
 References
 ----------
@@ -78,6 +82,8 @@ __all__ = [
 
 #: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first.
 DEFAULT_LEVELS: tuple[tuple[float, float], ...] = ((2.0, 4.0), (4.0, 8.0), (8.0, 16.0))
+#: A level has full weight where the blur equals this multiple of its sigma_a (px/px).
+LEVEL_CENTRE = 1.0
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
 #: Relative change of the coarse gradient allowed along a straight edge (over +-t2).
@@ -677,23 +683,37 @@ def blur_map(
         in_band = has & np.isfinite(est)
     undecided = np.ones(nblocks, bool)
 
-    def take(j, mask):
-        sigma[mask] = est[j][mask]
-        status[mask] = BlockStatus.VALID
-        level[mask] = j
-        n_edge[mask] = cnt[j][mask]
-
-    # 1. the finest level precise enough; 2. else the most precise one, if within 4x
-    for j in range(nlev):
-        t = undecided & in_band[j] & (eps[j] <= precision)
-        take(j, t)
-        undecided &= ~t
-    best = np.argmin(np.where(in_band, eps, np.inf), axis=0)
-    best_eps = np.min(np.where(in_band, eps, np.inf), axis=0)
-    for j in range(nlev):
-        t = undecided & (best == j) & (best_eps <= 4.0 * precision)
-        take(j, t)
-        undecided &= ~t
+    # The finest usable level whose estimate is at most 2 sigma_a gives a reference blur;
+    # levels are then blended in log-blur with triangular weights one octave wide, centred
+    # where the reference equals a level's sigma_a (LEVEL_CENTRE). The result is
+    # continuous in the blur even when the PSF is not Gaussian (a defocus disc reads
+    # differently at different scales), so a change of level makes no step; the finest level
+    # also covers smaller blur, the coarsest larger blur up to LEVEL_UPPER * sigma_a. Only
+    # levels predicted precise to 4 x ``precision`` take part.
+    usable = in_band & (eps <= 4.0 * precision)
+    if nlev > 1:
+        a_arr = np.array([pa for pa, _ in pairs])[:, None]
+        fits = usable & ((est <= 2.0 * LEVEL_CENTRE * a_arr) | (np.arange(nlev)[:, None] == nlev - 1))
+        jref = np.argmax(fits, axis=0)
+        ref = np.where(fits.any(axis=0), est[jref, np.arange(nblocks)], np.nan)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pos = np.log2(ref[None, :] / (LEVEL_CENTRE * a_arr))
+        pos[0] = np.maximum(pos[0], 0.0)
+        pos[-1] = np.minimum(pos[-1], 0.0)
+        w = np.where(usable & np.isfinite(pos), np.clip(1.0 - np.abs(pos), 0.0, 1.0), 0.0)
+    else:
+        w = usable.astype(float)
+    wsum = w.sum(axis=0)
+    ok = undecided & (wsum > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        logest = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)), 0.0)
+        blended = np.exp((w * logest).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
+    jbest = np.argmax(w, axis=0)
+    sigma[ok] = blended[ok]
+    status[ok] = BlockStatus.VALID
+    level[ok] = jbest[ok]
+    n_edge[ok] = cnt[jbest, np.arange(nblocks)][ok]
+    undecided &= ~ok
     any_edges = has.any(axis=0)
     bel = undecided & below[0]
     status[bel] = BlockStatus.BELOW_RANGE

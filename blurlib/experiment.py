@@ -1,0 +1,529 @@
+"""The paper's approach experiment: hand focusing, the approach sequence and tidy tables.
+
+A camera placed at 1000 mm is focused "by hand" on a planar checkerboard (the focus setting
+that minimises the estimated blur), then approaches it in 20 mm steps (dt = 1 per frame).
+Each frame's blur is averaged over a central window; looming follows from the blur series
+(L = dr / r), raw, smoothed by a moving average (window 15) and by a Kalman filter, and is
+compared with the true looming 20 / R.
+
+Two stages, as in the paper: rendering frames (:func:`simulate_approach`, ``make data``)
+and measuring them (:func:`sequence_blur`, :func:`looming_table`), which never sees the
+ground truth except to compute the true looming and the errors.
+
+Command line::
+
+    python -m blurlib.experiment make-data --out data/synthetic
+    python -m blurlib.experiment summary --figures figures
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from . import camera as _camera
+from .datasets import ImageSequence, load_synthetic
+from .estimate import BlockStatus, blur_map
+from .filters import kalman_filter, moving_average
+from .looming import looming, true_looming
+from .optics import PAPER_LENSES, blur_at_infinity_mm, paper_camera
+
+__all__ = [
+    "ApproachConfig",
+    "PAPER",
+    "REPO_ROOT",
+    "hand_focus",
+    "simulate_approach",
+    "write_sequence",
+    "make_data",
+    "sequence_blur",
+    "looming_table",
+    "paper_results",
+    "summarise",
+    "run_seed",
+]
+
+#: The repository root (the parent of the package): paths in the config are relative to it.
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class ApproachConfig:
+    """The paper's experiment, every number in one place.
+
+    Parameters
+    ----------
+    start_mm : float
+        First range (mm): where the camera is focused by hand. Default 1000 (the paper).
+    step_mm : float
+        Approach step (mm per frame). Default 20 (the paper).
+    stop_mm : float
+        Closest range (mm). Default 200: far enough that the 25 mm lens passes the point where
+        its blur (about 31 px disc, sigma 8 px at 500 mm, 31 px at 200 mm) is too large to
+        estimate, and the paper's plots end near there.
+    lenses : tuple of str
+        Preset names (:data:`blurlib.optics.PAPER_LENSES`).
+    tests : int
+        Independent tests per lens: each its own hand focusing and noise draws.
+    square_mm : float
+        Checkerboard square (mm). Default 30.
+    window : float
+        Central window, as a fraction of each image side (the paper: "a rectangle in the
+        centre"). Default 0.5: the middle half of the width and of the height.
+    focus_settings : int
+        Focus-ring positions tried by hand focusing, evenly spaced in 1/s_f between
+        ``focus_near_mm`` and ``focus_far_mm``.
+    focus_near_mm, focus_far_mm : float
+        The range of the focus sweep (mm).
+    ma_window : int
+        Moving-average window (frames). Default 15 (the paper).
+    ma_mode : {"centred", "trailing"}
+        Centred (default, for the figures: the paper smoothed offline, and a centred window
+        does not lag) or trailing (what a robot can run online; lags by 7 frames).
+    psf : {"disc", "gaussian"}
+        Defocus PSF of the simulated lens. Default "disc" (real defocus is close to a pillbox).
+    seed : int
+        Base seed; run (lens, test) uses :func:`run_seed`.
+    """
+
+    start_mm: float = 1000.0
+    step_mm: float = 20.0
+    stop_mm: float = 200.0
+    lenses: tuple = ("25mm", "8mm", "4.3mm")
+    tests: int = 2
+    square_mm: float = 30.0
+    window: float = 0.5
+    focus_settings: int = 25
+    focus_near_mm: float = 600.0
+    focus_far_mm: float = 2500.0
+    ma_window: int = 15
+    ma_mode: str = "centred"
+    psf: str = "disc"
+    seed: int = 2026
+
+    def __post_init__(self):
+        if not (self.start_mm > self.stop_mm > 0):
+            raise ValueError(
+                f"need start_mm > stop_mm > 0, got start_mm={self.start_mm!r}, stop_mm={self.stop_mm!r}"
+            )
+        if not self.step_mm > 0:
+            raise ValueError(f"step_mm must be > 0 mm, got {self.step_mm!r}")
+        for name in self.lenses:
+            if name not in PAPER_LENSES:
+                raise ValueError(f"lenses must be among {sorted(PAPER_LENSES)}, got {name!r}")
+        if not (isinstance(self.tests, int) and self.tests >= 1):
+            raise ValueError(f"tests must be a positive integer, got {self.tests!r}")
+
+    @property
+    def ranges_mm(self) -> np.ndarray:
+        """The approach: start_mm down to stop_mm in step_mm steps (mm)."""
+        n = int(math.floor((self.start_mm - self.stop_mm) / self.step_mm + 1e-9)) + 1
+        return self.start_mm - self.step_mm * np.arange(n)
+
+    def key(self) -> str:
+        """A short hash of the configuration (for caches)."""
+        return hashlib.sha1(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+
+
+#: The paper's experiment with blurlib's documented choices.
+PAPER = ApproachConfig()
+
+
+def run_seed(config: ApproachConfig, lens: str, test: int) -> int:
+    """The integer seed of one run: distinct per (base seed, lens, test)."""
+    idx = sorted(PAPER_LENSES).index(lens)
+    return int(np.random.SeedSequence([config.seed, idx, test]).generate_state(1)[0])
+
+
+def _target(config: ApproachConfig):
+    return _camera.Checkerboard(square_mm=config.square_mm)
+
+
+def _window_blur(image, window, **settings):
+    bm = blur_map(image, **settings)
+    st = bm.stats(window)
+    m = bm.block_mask(window)
+    beyond = int(np.sum(bm.status[m] == BlockStatus.BEYOND_RANGE))
+    return bm, st, beyond
+
+
+def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_mm: float = 600.0,
+               far_mm: float = 2500.0, window=0.5, psf: str = "disc", seed=None):
+    """Focus 'by hand': the focus setting that minimises the estimated mean blur.
+
+    Like the paper's operator, the sweep looks only at the returned blur of the target, so
+    focusing errors come out of the estimator and the noise: a short lens whose blur barely
+    changes with focus is focused poorly.
+
+    Parameters
+    ----------
+    camera : blurlib.optics.Camera
+        The camera (its focus is ignored).
+    target : Checkerboard or TextureTarget
+    distance_mm : float
+        Where the target is (mm).
+    settings : int
+        Focus positions tried, evenly spaced in 1/s_f between ``near_mm`` and ``far_mm``.
+    window : float or tuple
+        The averaging window (see :func:`blurlib.estimate.mean_blur`).
+    psf : str
+        Simulated defocus PSF.
+    seed : int or numpy.random.SeedSequence
+        Noise seed of the sweep (one independent draw per setting).
+
+    Returns
+    -------
+    focus_mm : float
+        The chosen focus distance (mm).
+    sweep : pandas.DataFrame
+        ``focus_mm`` and ``blur_mean`` (px) of every setting tried.
+    """
+    inv = np.linspace(1.0 / far_mm, 1.0 / near_mm, int(settings))
+    focus = 1.0 / inv
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    blurs = []
+    for sf, child in zip(focus, ss.spawn(len(focus))):
+        fr = _camera.render(camera.focused_at(float(sf)), target, distance_mm, psf=psf,
+                            seed=np.random.default_rng(child))
+        _, st, _ = _window_blur(fr.image, window)
+        blurs.append(st.mean)
+    blurs = np.array(blurs)
+    if not np.any(np.isfinite(blurs)):
+        raise RuntimeError("hand_focus: no focus setting gave a measurable blur")
+    best = int(np.nanargmin(blurs))
+    return float(focus[best]), pd.DataFrame({"focus_mm": focus, "blur_mean": blurs})
+
+
+def simulate_approach(config: ApproachConfig, lens: str, test: int):
+    """Render one run of the approach: hand focusing at ``start_mm``, then every frame.
+
+    Returns
+    -------
+    frames : list of blurlib.camera.Frame
+    info : dict
+        ``lens``, ``test``, ``seed``, ``focus_mm`` (the hand focus), ``sweep`` (DataFrame).
+    """
+    seed = run_seed(config, lens, test)
+    ss_focus, ss_frames = np.random.SeedSequence(seed).spawn(2)
+    cam0 = paper_camera(lens)
+    target = _target(config)
+    focus_mm, sweep = hand_focus(cam0, target, config.start_mm, settings=config.focus_settings,
+                                 near_mm=config.focus_near_mm, far_mm=config.focus_far_mm,
+                                 window=config.window, psf=config.psf, seed=ss_focus)
+    cam = cam0.focused_at(focus_mm)
+    ranges = config.ranges_mm
+    frames = [
+        _camera.render(cam, target, float(s), psf=config.psf, seed=np.random.default_rng(child))
+        for s, child in zip(ranges, ss_frames.spawn(len(ranges)))
+    ]
+    return frames, {"lens": lens, "test": test, "seed": seed, "focus_mm": focus_mm, "sweep": sweep}
+
+
+METADATA_COLUMNS = ["frame", "range_mm", "focus_mm", "blur_circle_px", "sigma_px",
+                    "sigma_total_px", "seed", "lens", "test", "psf"]
+
+
+def write_sequence(frames, info, out_dir) -> Path:
+    """Write ``frame_NNN.png`` and ``metadata.csv`` for one run into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "metadata.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(METADATA_COLUMNS)
+        for i, fr in enumerate(frames):
+            name = f"frame_{i:03d}.png"
+            if not cv2.imwrite(str(out / name), fr.image):
+                raise OSError(f"could not write {out / name}")
+            w.writerow([name, f"{fr.distance_mm:.3f}", f"{fr.focus_mm:.3f}", f"{fr.blur_circle_px:.6f}",
+                        f"{fr.sigma_px:.6f}", f"{fr.sigma_total_px:.6f}", info["seed"], info["lens"],
+                        info["test"], fr.psf])
+    info["sweep"].to_csv(out / "focus_sweep.csv", index=False, float_format="%.6f")
+    return out
+
+
+def _make_one(args):
+    config, lens, test, root = args
+    t = time.perf_counter()
+    frames, info = simulate_approach(config, lens, test)
+    write_sequence(frames, info, Path(root) / lens / f"test{test}")
+    return lens, test, info["focus_mm"], time.perf_counter() - t
+
+
+def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, workers: int | None = None,
+              verbose: bool = True) -> dict:
+    """Render every (lens, test) sequence of ``config`` into ``out_dir``.
+
+    Deterministic: the same config gives byte-identical PNGs. ``workers`` processes render
+    runs in parallel (default: the machine's cores, at most the number of runs).
+    """
+    root = Path(out_dir)
+    if not root.is_absolute():
+        root = REPO_ROOT / root
+    jobs = [(config, lens, t, str(root)) for lens in config.lenses for t in range(1, config.tests + 1)]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as ex:
+            done = list(ex.map(_make_one, jobs))
+    else:
+        done = [_make_one(j) for j in jobs]
+    elapsed = time.perf_counter() - t0
+    if verbose:
+        for lens, test, f, dt in done:
+            print(f"  {lens:>5} test{test}: hand focus {f:7.1f} mm, rendered in {dt:5.1f} s")
+        n = len(config.ranges_mm) * len(jobs)
+        print(f"make data: {len(jobs)} sequences, {n} frames, {elapsed:.1f} s wall with {workers} workers")
+    (root / "config.json").write_text(json.dumps(asdict(config), indent=1))
+    return {"elapsed_s": elapsed, "runs": done}
+
+
+# --- measuring a sequence ---------------------------------------------------------------------
+def _blur_row(image, window, settings):
+    bm, st, beyond = _window_blur(image, window, **settings)
+    return {
+        "blur_mean": st.mean,
+        "blur_std": st.std,
+        "blur_median": st.median,
+        "n_valid_blocks": st.n_valid,
+        "n_window_blocks": st.n_blocks,
+        "n_beyond_range": beyond,
+    }
+
+
+def _blur_frame(args):
+    frames, i, window, settings = args
+    return _blur_row(frames[i], window, settings)
+
+
+def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None = None,
+                  progress: bool | None = None, workers: int = 1) -> pd.DataFrame:
+    """Per-frame blur statistics of an image sequence, one row per frame.
+
+    Parameters
+    ----------
+    sequence : blurlib.datasets.ImageSequence
+        Frames in approach order (read lazily), with optional ``range_mm``. Its
+        ``settings`` (estimator keyword arguments chosen for that camera) are used unless
+        ``settings`` is given.
+    window : float or (x0, y0, x1, y1)
+        The averaging window (:func:`blurlib.estimate.mean_blur`). Default: central half.
+    settings : dict, optional
+        Keyword arguments for :func:`blurlib.estimate.blur_map`, overriding the sequence's.
+    progress : bool, optional
+        Show a tqdm progress bar; default: for sequences of more than 50 frames.
+    workers : int
+        Processes (frames are independent); results are identical to serial.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``frame``, ``range_mm`` (NaN if unknown), ``blur_mean``, ``blur_std`` (spread over the
+        valid blocks), ``blur_median`` (px), ``n_valid_blocks``, ``n_window_blocks``,
+        ``n_beyond_range``.
+    """
+    if not isinstance(sequence, ImageSequence):
+        raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence, got {type(sequence).__name__}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    opts = dict(sequence.settings)
+    if settings:
+        opts.update(settings)
+    n = len(sequence.frames)
+    show = (n > 50) if progress is None else bool(progress)
+    it = range(n)
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as ex:
+            rows = ex.map(_blur_frame, [(sequence.frames, i, window, opts) for i in it], chunksize=4)
+            rows = list(_progress(rows, n, show, sequence.name))
+    else:
+        rows = [_blur_row(sequence.frames[i], window, opts) for i in _progress(it, n, show, sequence.name)]
+    df = pd.DataFrame(rows)
+    df.insert(0, "frame", np.arange(n))
+    rng = sequence.range_mm if sequence.range_mm is not None else np.full(n, np.nan)
+    df.insert(1, "range_mm", np.asarray(rng, float))
+    return df
+
+
+def _progress(iterable, total, show, name):
+    if not show:
+        return iterable
+    from tqdm.auto import tqdm
+
+    return tqdm(iterable, total=total, desc=f"blur {name}".strip(), leave=False)
+
+
+# --- looming tables ---------------------------------------------------------------------------
+def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, ma_mode: str = "centred",
+                  offset: float = 0.0, zero_at_mm: float | None = None, min_valid_blocks: int = 3,
+                  max_beyond_fraction: float = 0.5) -> pd.DataFrame:
+    """Add looming columns to a per-frame blur table.
+
+    Parameters
+    ----------
+    blur : pandas.DataFrame
+        From :func:`sequence_blur`: ``range_mm``, ``blur_mean``, ``n_valid_blocks``,
+        ``n_window_blocks``, ``n_beyond_range``.
+    dt : float
+        Time per frame (the paper: 1).
+    ma_window, ma_mode
+        Moving average (:func:`blurlib.filters.moving_average`).
+    offset : float
+        Finite-focus correction c_f in the blur's units (0: the paper's L = dr/r).
+    zero_at_mm : float, optional
+        Also give the true looming 'zeroed' at this range (the paper's 1 m).
+    min_valid_blocks, max_beyond_fraction
+        A frame's blur is *valid* when its window holds at least ``min_valid_blocks`` valid
+        blocks and fewer than ``max_beyond_fraction`` of its edge blocks are beyond the
+        estimator's range. Invalid frames keep their row but their blur enters the looming
+        as NaN (a dropped frame).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The input plus ``blur_valid``, ``looming_raw``, ``looming_ma``, ``looming_kalman``,
+        ``looming_true`` (and ``looming_true_zeroed``), and ``error_raw``, ``error_ma``,
+        ``error_kalman`` (estimate minus true).
+    """
+    df = blur.copy()
+    edge_blocks = df["n_valid_blocks"] + df["n_beyond_range"]
+    frac_beyond = df["n_beyond_range"] / edge_blocks.where(edge_blocks > 0, np.nan)
+    valid = (df["n_valid_blocks"] >= min_valid_blocks) & ~(frac_beyond >= max_beyond_fraction)
+    df["blur_valid"] = valid.to_numpy()
+    g = df["blur_mean"].where(valid, np.nan).to_numpy(float)
+    raw = looming(g, dt, offset=offset)
+    df["looming_raw"] = raw
+    df["looming_ma"] = moving_average(raw, ma_window, mode=ma_mode)
+    df["looming_kalman"] = kalman_filter(raw, dt)
+    rng = df["range_mm"].to_numpy(float)
+    if np.all(np.isfinite(rng)):
+        df["looming_true"] = true_looming(rng, dt)
+        if zero_at_mm is not None:
+            df["looming_true_zeroed"] = true_looming(rng, dt, zero_at_mm=zero_at_mm)
+        for f in ("raw", "ma", "kalman"):
+            df[f"error_{f}"] = df[f"looming_{f}"] - df["looming_true"]
+    return df
+
+
+def _synthetic_sequences(config: ApproachConfig, data_root):
+    for lens in config.lenses:
+        for test in range(1, config.tests + 1):
+            yield lens, test, load_synthetic(data_root, lens=lens, test=test)
+
+
+def _data_fingerprint(data_root, config) -> str:
+    h = hashlib.sha1(config.key().encode())
+    est_src = (Path(__file__).parent / "estimate.py").read_bytes()
+    h.update(est_src)
+    root = Path(data_root)
+    if not root.is_absolute():
+        root = REPO_ROOT / root
+    for lens in config.lenses:
+        for test in range(1, config.tests + 1):
+            meta = root / lens / f"test{test}" / "metadata.csv"
+            if meta.exists():
+                h.update(meta.read_bytes())
+                for p in sorted(meta.parent.glob("frame_*.png")):
+                    st = p.stat()
+                    h.update(f"{p.name}:{st.st_size}:{int(st.st_mtime)}".encode())
+    return h.hexdigest()[:16]
+
+
+def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *, cache="build/cache",
+                  workers: int | None = None, zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+    """The paper's experiment measured on the rendered sequences: one tidy table.
+
+    Reads ``<data_root>/<lens>/test<k>`` (``make data``), measures every frame
+    (:func:`sequence_blur`) and adds the looming columns (:func:`looming_table`). One row per
+    frame with columns ``lens``, ``test``, ``focus_mm`` (the hand focus), ``sigma_true_px``
+    (the rendered blur, for reference only) and those of :func:`looming_table`.
+
+    The measured table is cached under ``cache`` (relative to the repository), keyed by the
+    configuration, the estimator's source and the data files; ``cache=None`` disables it.
+    """
+    cache_file = None
+    if cache is not None:
+        cdir = Path(cache)
+        if not cdir.is_absolute():
+            cdir = REPO_ROOT / cdir
+        cache_file = cdir / f"paper_results_{_data_fingerprint(data_root, config)}.csv"
+        if cache_file.exists():
+            return pd.read_csv(cache_file)
+    tables = []
+    workers = workers or (os.cpu_count() or 1)
+    for lens, test, seq in _synthetic_sequences(config, data_root):
+        blur = sequence_blur(seq, window=config.window, workers=workers, progress=False)
+        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, zero_at_mm=zero_at_mm)
+        cols = seq.metadata["columns"]
+        tab.insert(0, "lens", lens)
+        tab.insert(1, "test", test)
+        tab.insert(2, "focus_mm", np.asarray(cols["focus_mm"], float))
+        tab["sigma_true_px"] = np.asarray(cols["sigma_total_px"], float)
+        tables.append(tab)
+    df = pd.concat(tables, ignore_index=True)
+    if cache_file is not None:
+        cache_file.parent.mkdir(parents=True, exist_ok=True)
+        df.to_csv(cache_file, index=False, float_format="%.9g")
+    return df
+
+
+def summarise(results: pd.DataFrame, method: str = "paper") -> pd.DataFrame:
+    """Looming error per lens x test x filter over the frames where the blur is valid.
+
+    Columns: ``method``, ``lens``, ``test``, ``filter`` (raw, ma, kalman),
+    ``mean_abs_error``, ``max_abs_error``, ``min_range_mm``, ``max_range_mm``, ``n_frames``.
+    """
+    rows = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        for f in ("raw", "ma", "kalman"):
+            e = g[f"error_{f}"]
+            m = g["blur_valid"].astype(bool) & e.notna()
+            ee = e[m].abs()
+            rows.append({
+                "method": method, "lens": lens, "test": int(test), "filter": f,
+                "mean_abs_error": float(ee.mean()) if len(ee) else math.nan,
+                "max_abs_error": float(ee.max()) if len(ee) else math.nan,
+                "min_range_mm": float(g.loc[m, "range_mm"].min()) if m.any() else math.nan,
+                "max_range_mm": float(g.loc[m, "range_mm"].max()) if m.any() else math.nan,
+                "n_frames": int(m.sum()),
+            })
+    return pd.DataFrame(rows)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m blurlib.experiment", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("make-data", help="render the synthetic approach sequences")
+    d.add_argument("--out", default="data/synthetic")
+    d.add_argument("--workers", type=int, default=None)
+    s = sub.add_parser("summary", help="write figures/summary.csv from the measured runs")
+    s.add_argument("--data", default="data/synthetic")
+    s.add_argument("--figures", default="figures")
+    a = p.parse_args(argv)
+    if a.cmd == "make-data":
+        make_data(a.out, PAPER, workers=a.workers)
+    else:
+        res = paper_results(PAPER, a.data)
+        out = Path(a.figures)
+        out.mkdir(parents=True, exist_ok=True)
+        summ = summarise(res)
+        summ.to_csv(out / "summary.csv", index=False, float_format="%.6g")
+        print(summ.to_string(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
