@@ -287,12 +287,14 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     return np.ascontiguousarray(lum, dtype=np.float32), clipped
 
 
-def noise_sigma(lum: np.ndarray) -> float:
+def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int | None = None) -> float:
     """Robust noise std of an image (its units), from the median of a Laplacian difference.
 
     Immerkaer's operator ``[[1,-2,1],[-2,4,-2],[1,-2,1]]`` cancels smooth structure; its
     response to white noise of std ``s`` has std ``6 s``. The median (not the mean) of its
-    absolute value keeps edges from inflating the estimate.
+    absolute value keeps edges from inflating the estimate. Pixels next to ``clipped`` ones
+    are left out (a clipped area has no noise), and for an integer image of ``levels`` grey
+    levels the result is at least the quantisation noise, 1 / (levels - 1) / sqrt(12).
 
     References
     ----------
@@ -300,10 +302,18 @@ def noise_sigma(lum: np.ndarray) -> float:
            Understanding 64(2), 1996, doi:10.1006/cviu.1996.0060.
     """
     k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
-    resp = cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)[1:-1, 1:-1]
-    if resp.size == 0:
-        return 0.0
-    return float(1.4826 * np.median(np.abs(resp)) / 6.0)
+    resp = np.abs(cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT))
+    keep = np.ones(lum.shape, bool)
+    keep[[0, -1], :] = False
+    keep[:, [0, -1]] = False
+    if clipped is not None and clipped.any():
+        near = cv2.dilate(clipped.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        keep &= ~near
+    vals = resp[keep]
+    est = float(1.4826 * np.median(vals) / 6.0) if vals.size else 0.0
+    if levels:
+        est = max(est, 1.0 / (levels - 1) / math.sqrt(12.0))
+    return est
 
 
 # --- the model --------------------------------------------------------------------------------
@@ -571,7 +581,8 @@ def blur_map(
     if nby == 0 or nbx == 0:
         raise ValueError(f"block {block} px is larger than the image {H} x {W}")
     nblocks = nby * nbx
-    sig_n = noise_sigma(lum)
+    levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
+    sig_n = noise_sigma(lum, clipped, levels_q)
     lo, hi = np.percentile(lum, [0.5, 99.5])
     contrast = float(hi - lo)
     sat = None
@@ -659,6 +670,9 @@ def blur_map(
         with np.errstate(invalid="ignore"):
             est[j] = np.sqrt(np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0))
         est[j][~np.isfinite(sx)] = np.nan
+        tiny = np.isfinite(est[j]) & (est[j] < SIGMA_MIN)
+        below[j] |= tiny
+        est[j][tiny] = np.nan
         over[j] = ok & ((r <= rr[0]) | (est[j] > LEVEL_UPPER * pairs[j][0]))
         # predicted relative std of the estimate from the image noise: the ratio's noise
         # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
@@ -672,6 +686,9 @@ def blur_map(
             s_lo = invert_ratio(r + dr, sc, "exact")
             eps[j] = 0.5 * (s_hi - s_lo) / sx
         eps[j][~np.isfinite(eps[j])] = np.inf
+        # 'blur below range' only where the edge stands well out of the noise
+        strong = mean_den * np.sqrt(n_eff) >= 10.0 * sig_n * math.sqrt(v_den)
+        below[j] &= strong
 
     sigma = np.full(nblocks, np.nan)
     status = np.full(nblocks, BlockStatus.NO_EDGE, np.int8)

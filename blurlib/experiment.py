@@ -161,6 +161,17 @@ def _window_blur(image, window, **settings):
     return bm, st, beyond
 
 
+def _crop_window(image, window, margin: int = 48):
+    """The window plus a margin (px) for the re-blur kernels, and the window inside it."""
+    from .estimate import _resolve_window
+
+    h, w = image.shape[:2]
+    x0, y0, x1, y1 = _resolve_window(window, (h, w))
+    cx0, cy0 = max(0, x0 - margin), max(0, y0 - margin)
+    cx1, cy1 = min(w, x1 + margin), min(h, y1 + margin)
+    return image[cy0:cy1, cx0:cx1], (x0 - cx0, y0 - cy0, x1 - cx0, y1 - cy0)
+
+
 def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_mm: float = 600.0,
                far_mm: float = 2500.0, window=0.5, psf: str = "disc", seed=None):
     """Focus 'by hand': the focus setting that minimises the estimated mean blur.
@@ -199,7 +210,8 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     for sf, child in zip(focus, ss.spawn(len(focus))):
         fr = _camera.render(camera.focused_at(float(sf)), target, distance_mm, psf=psf,
                             seed=np.random.default_rng(child))
-        _, st, _ = _window_blur(fr.image, window)
+        crop, inner = _crop_window(fr.image, window)
+        _, st, _ = _window_blur(crop, inner)
         blurs.append(st.mean)
     blurs = np.array(blurs)
     if not np.any(np.isfinite(blurs)):
