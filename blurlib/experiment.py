@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from . import camera as _camera
-from .datasets import ImageSequence, load_synthetic
+from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
 from .filters import kalman_filter, moving_average
 from .looming import looming, true_looming
@@ -317,8 +317,9 @@ def _blur_row(image, window, settings):
 
 
 def _blur_frame(args):
-    frames, i, window, settings = args
-    return _blur_row(frames[i], window, settings)
+    item, window, settings = args
+    image = read_image(item) if isinstance(item, (str, Path)) else item
+    return _blur_row(image, window, settings)
 
 
 def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None = None,
@@ -359,7 +360,9 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
     it = range(n)
     if workers > 1:
         with ProcessPoolExecutor(workers) as ex:
-            rows = ex.map(_blur_frame, [(sequence.frames, i, window, opts) for i in it], chunksize=4)
+            # send paths when the frames are on disk (cheap to pickle), else the arrays
+            items = (sequence.paths[i] if len(sequence.paths) == n else sequence.frames[i] for i in it)
+            rows = ex.map(_blur_frame, ((x, window, opts) for x in items), chunksize=4)
             rows = list(_progress(rows, n, show, sequence.name))
     else:
         rows = [_blur_row(sequence.frames[i], window, opts) for i in _progress(it, n, show, sequence.name)]
