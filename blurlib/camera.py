@@ -34,9 +34,11 @@ would count the pixel aperture twice. Two rules keep both the shape and the seco
   kernel sampled on that grid, and the cells are averaged to pixels, so the result is a
   sampling of ``box * PSF_n * scene`` with the kernel ``PSF_n`` sampled every ``1/n`` px. The
   grid has at least 8 cells per sigma of the optics: ``n`` is the smallest power of two
-  ``>= 8 / sigma``, at most 8 (checkerboard) or 4 (texture), 1 for sigma >= 8 px. The error
+  ``>= 8 / sigma``, at most 16 (checkerboard) or 4 (texture), 1 for sigma >= 8 px. The error
   of an edge profile falls as ``1/n**2``; against an independent 1-D computation it stays
-  below 0.15 % of the step for every disc from 0 to 30 px (0.5 % for textures at the floor).
+  below 0.07 % of the step (0.1 DN) for every disc from 0 to 30 px on the checkerboard, and
+  below 0.5 % for a texture at the in-focus floor (where the edge's second moment can be off
+  by up to 4 %, depending on the edge's sub-pixel phase; under 1 % from a 5 px disc up).
 * **moment matching.** The disc's weights are its cell-coverage fractions (anti-aliased edge),
   and the Gaussian that follows is sampled with its width tuned so that the discrete per-axis
   variance of the whole kernel equals the continuous one, ``(c/2)**2 / 4 + sigma0**2`` (disc)
@@ -87,8 +89,9 @@ __all__ = [
 #: of a rendered edge profile falls as 1/n^2 (about 0.08 / n^2 of the step at the 0.4 px
 #: floor, see ``tests/test_camera.py``).
 _CELLS_PER_SIGMA = 8.0
-#: Largest n for the separable (checkerboard) path, where fine grids cost almost nothing.
-_MAX_CELLS_SEPARABLE = 8
+#: Largest n for the separable (checkerboard) path, where fine grids cost almost nothing
+#: (the 1-D filters grow with n, the 2-D work does not).
+_MAX_CELLS_SEPARABLE = 16
 #: Largest n for the general 2-D path (textures), where a grid of n^2 cells per pixel is
 #: convolved in 2-D.
 _MAX_CELLS_2D = 4
@@ -310,11 +313,12 @@ class TextureTarget:
             arr = img.astype(np.float64) / 255.0
         elif img.dtype.kind in "fiu" and img.dtype != np.bool_:
             arr = img.astype(np.float64)
-            if not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
+            if not np.all(np.isfinite(arr)):
+                raise ValueError("image must hold finite reflectances in [0, 1], got NaN or inf")
+            if arr.min() < 0 or arr.max() > 1:
                 raise ValueError(
                     "image must hold reflectances in [0, 1] (or be uint8), got values in "
-                    f"[{np.nanmin(arr)!r}, {np.nanmax(arr)!r}]"
-                    + ("" if np.all(np.isfinite(arr)) else " with NaN or inf")
+                    f"[{arr.min()!r}, {arr.max()!r}]"
                 )
         else:
             raise TypeError(f"image must be a float or uint8 array, got dtype {img.dtype}")
@@ -511,7 +515,7 @@ def _gauss_1d(var_cells: float) -> np.ndarray:
             lo = mid
         else:
             hi = mid
-        if hi - lo < 1e-10 * hi:
+        if hi - lo < 1e-14 * hi:
             break
     return make(0.5 * (lo + hi))
 
