@@ -141,6 +141,30 @@ def test_default_board_fills_the_frame_as_the_geometry_says(lens, distance_mm, f
         assert img[img.shape[0] // 2, img.shape[1] // 2] <= light
 
 
+@pytest.mark.parametrize("shape", [(48, 64), (47, 63), (48, 63)])
+@pytest.mark.parametrize("separable", [True, False], ids=["svd", "2d"])
+def test_optical_axis_is_the_image_centre(shape, separable):
+    """A target centred on the axis renders mirror-symmetric, for even and odd sizes."""
+    cam = dataclasses.replace(paper_camera("25mm"), height_px=shape[0], width_px=shape[1])
+    patch = Checkerboard(square_mm=6.0, n_cols=1, n_rows=1, dark=0.9, light=0.9,
+                         background=0.1, offset_mm=(0.0, 0.0))
+    c = 3.0
+    img, _ = bc._optical(cam, patch, 1000.0, "disc", 4, c, c / 4, separable=separable)
+    assert np.allclose(img, img[::-1, ::-1], atol=1e-6)
+    assert img[0, 0] == pytest.approx(0.1) and img.max() > 0.85
+
+
+def test_large_blur_sees_past_the_frame_edge():
+    """With a 130 px disc the border pixels mix in scene from outside the field of view, as
+    a camera's would: the image equals the centre crop of a render on a larger sensor."""
+    cam = paper_camera("25mm")
+    big = dataclasses.replace(cam, width_px=cam.width_px + 200, height_px=cam.height_px + 200)
+    fr = render(cam, Checkerboard(), 200.0, noise=False)
+    assert fr.blur_circle_px > 120
+    ref = render(big, Checkerboard(), 200.0, noise=False).image[100:-100, 100:-100]
+    assert np.abs(fr.image.astype(int) - ref).max() <= 1
+
+
 def test_frame_ground_truth_matches_optics():
     cam = paper_camera("25mm")
     fr = render(cam, Checkerboard(), 750.0, seed=3)
