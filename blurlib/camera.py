@@ -406,8 +406,8 @@ class Frame:
     sigma_px : float
         Gaussian-equivalent sigma of the optics, ``sqrt(sigma_d**2 + sigma0**2)`` with
         ``sigma_d = psf_factor * c / 2`` (px); equal to ``optics.blur_sigma_px`` without
-        overrides. (For ``psf="disc"`` the rendered disc's own per-axis standard deviation is ``c / 4``,
-        which equals ``sigma_d`` for the default ``psf_factor = 0.5``.)
+        overrides. (For ``psf="disc"`` the rendered disc's own per-axis standard deviation
+        is ``c / 4``, which equals ``sigma_d`` for the default ``psf_factor = 0.5``.)
     sigma_total_px : float
         ``sqrt(sigma_px**2 + 1/12)`` (px): the blur an image-based estimator can measure,
         including the pixel's area integration.
