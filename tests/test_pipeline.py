@@ -1,0 +1,111 @@
+"""End-to-end checks of the synthetic experiment: camera -> estimator -> looming tables."""
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import spearmanr
+
+import blurlib
+from blurlib import camera, experiment, optics
+from blurlib.datasets import load_synthetic
+
+SMALL = experiment.ApproachConfig(lenses=("25mm",), tests=1, stop_mm=900.0, focus_settings=3)
+
+
+@pytest.mark.parametrize("sigma", [0.7, 1.0, 2.0, 3.0, 4.5, 6.0])
+def test_gaussian_render_recovers_sigma(sigma):
+    """Issue check: a Gaussian-PSF render of known sigma is recovered within 5 %."""
+    cam = optics.paper_camera("25mm")
+    fr = camera.render(cam, camera.Checkerboard(square_mm=30.0), 600.0, psf="gaussian",
+                       sigma_px=sigma, seed=3)
+    est = blurlib.mean_blur(fr.image)
+    assert est == pytest.approx(fr.sigma_total_px, rel=0.05)
+
+
+def test_config_ranges_and_validation():
+    assert experiment.PAPER.ranges_mm[0] == 1000.0
+    assert experiment.PAPER.ranges_mm[-1] == 200.0
+    assert np.allclose(np.diff(experiment.PAPER.ranges_mm), -20.0)
+    with pytest.raises(ValueError, match="stop_mm"):
+        experiment.ApproachConfig(start_mm=100.0, stop_mm=200.0)
+    with pytest.raises(ValueError, match="lenses"):
+        experiment.ApproachConfig(lenses=("50mm",))
+    with pytest.raises(ValueError, match="step_mm"):
+        experiment.ApproachConfig(step_mm=0.0)
+
+
+def test_run_seeds_are_distinct():
+    seeds = {experiment.run_seed(experiment.PAPER, lens, t) for lens in optics.PAPER_LENSES for t in (1, 2)}
+    assert len(seeds) == 6
+
+
+def test_make_data_is_byte_reproducible(tmp_path):
+    """Same config, same seed: byte-identical PNGs and identical measured tables."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    experiment.make_data(a, SMALL, workers=1, verbose=False)
+    experiment.make_data(b, SMALL, workers=1, verbose=False)
+    fa = sorted((a / "25mm" / "test1").glob("*"))
+    assert len(fa) >= 6
+    for f in fa:
+        assert f.read_bytes() == (b / "25mm" / "test1" / f.name).read_bytes(), f.name
+    ra = experiment.summarise(experiment.paper_results(SMALL, a, cache=None, workers=1))
+    rb = experiment.summarise(experiment.paper_results(SMALL, b, cache=None, workers=1))
+    pd.testing.assert_frame_equal(ra, rb)
+    # a different base seed gives different noise
+    other = experiment.ApproachConfig(**{**SMALL.__dict__, "seed": SMALL.seed + 1})
+    c = tmp_path / "c"
+    experiment.make_data(c, other, workers=1, verbose=False)
+    f0 = "frame_000.png"
+    assert (a / "25mm/test1" / f0).read_bytes() != (c / "25mm/test1" / f0).read_bytes()
+
+
+def test_sequence_blur_parallel_equals_serial(tmp_path):
+    experiment.make_data(tmp_path, SMALL, workers=1, verbose=False)
+    seq = load_synthetic(tmp_path, "25mm", 1)
+    s1 = experiment.sequence_blur(seq, workers=1)
+    s2 = experiment.sequence_blur(seq, workers=2)
+    pd.testing.assert_frame_equal(s1, s2)
+    assert list(s1.columns[:3]) == ["frame", "range_mm", "blur_mean"]
+    assert len(s1) == len(SMALL.ranges_mm)
+
+
+def test_sequence_blur_rejects_bad_input():
+    with pytest.raises(TypeError, match="sequence"):
+        experiment.sequence_blur([np.zeros((32, 32), np.uint8)])
+    seq = blurlib.ImageSequence(frames=[np.zeros((32, 32), np.uint8)])
+    with pytest.raises(ValueError, match="workers"):
+        experiment.sequence_blur(seq, workers=0)
+
+
+def test_looming_table_treats_invalid_frames_as_dropped():
+    n = 20
+    rng = np.linspace(1000, 620, n)
+    blur = pd.DataFrame({
+        "range_mm": rng, "blur_mean": 1000.0 / rng, "n_valid_blocks": 10, "n_window_blocks": 10,
+        "n_beyond_range": 0,
+    })
+    blur.loc[7, "n_valid_blocks"] = 0  # a frame with no valid block
+    tab = experiment.looming_table(blur, ma_window=5)
+    assert not tab.loc[7, "blur_valid"]
+    assert np.isnan(tab.loc[7, "looming_raw"]) and np.isnan(tab.loc[8, "looming_raw"])
+    ok = tab["looming_raw"].notna()
+    # blur proportional to 1/R: looming equals the true looming exactly where defined
+    np.testing.assert_allclose(tab.loc[ok, "looming_raw"], tab.loc[ok, "looming_true"], rtol=1e-12)
+    assert np.isfinite(tab.loc[7, "looming_ma"])  # the moving average bridges the gap
+
+
+def test_generated_25mm_blur_rises_with_approach():
+    """Issue check on the real `make data` sequences (generated here if missing)."""
+    root = experiment.REPO_ROOT / "data" / "synthetic"
+    if not (root / "25mm" / "test2" / "metadata.csv").exists():
+        experiment.make_data(root, experiment.PAPER)
+    res = experiment.paper_results(experiment.PAPER, root)
+    for test, g in res[res.lens == "25mm"].groupby("test"):
+        v = g[g.blur_valid]
+        rho = spearmanr(v.blur_mean, 1.0 / v.range_mm).statistic
+        assert rho >= 0.95, (test, rho)
+        # the documented closest valid range: the 25 mm lens leaves the estimator's range
+        assert 350.0 <= v.range_mm.min() <= 600.0
+        assert not g[g.range_mm < 350].blur_valid.any()
