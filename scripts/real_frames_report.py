@@ -1,0 +1,176 @@
+"""Blur, range and looming on the real fixed-focus approach (fpd-xp005, rep 1).
+
+For img1, img2, img3: :func:`blurlib.experiment.sequence_blur` with the sequence's own
+settings (library defaults) over the central window (0.5, the documented choice; 1.0, the
+whole frame, is reported beside it), then
+
+* Spearman rho between the window blur (mean and median) and the thin-lens defocus
+  |1/R - 1/R_f|, R_f = 56 mm (best focus near Z = -50), separately on the near side
+  (Z = -52 ... -95, blur should grow as the camera approaches) and the far side
+  (Z = -48 ... +20, blur should shrink as it approaches);
+* range from blur on the near side: blur = K (1/R - 1/R_f) written as blur = K/R + b, fitted
+  by least squares on img1, inverted for img2 and img3 (median relative range error);
+* near-side looming with :func:`blurlib.experiment.looming_table`, the paper's form
+  (offset 0, L = dr/r) and the finite-focus form (offset c_f = -b, L = dr/(r + c_f)),
+  mean absolute error of the raw, moving-average and Kalman looming against the true
+  looming per step.
+
+Prints everything, asserts nothing. Usage::
+
+    .venv/bin/python scripts/real_frames_report.py [--root PATH] [--workers N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pandas as pd
+from scipy.stats import spearmanr
+
+from blurlib.datasets import load_fpd_xp005
+from blurlib.experiment import looming_table, sequence_blur
+
+R_FOCUS_MM = 56.0
+NEAR = (-95.0, -52.0)   # Z range (mm), inclusive
+FAR = (-48.0, 20.0)
+FRAMES = (1, 2, 3)
+WINDOWS = (0.5, 1.0)
+CHOSEN_WINDOW = 0.5
+
+
+def side_mask(z, side):
+    lo, hi = NEAR if side == "near" else FAR
+    return (z >= lo) & (z <= hi)
+
+
+def defocus(range_mm, r_focus=R_FOCUS_MM):
+    """Thin-lens defocus |1/R - 1/R_f| (1/mm)."""
+    return np.abs(1.0 / np.asarray(range_mm, float) - 1.0 / r_focus)
+
+
+def measure(frames=FRAMES, windows=WINDOWS, root=None, workers=1):
+    """{(frame, window): DataFrame} with a ``z_mm`` column added, and runtimes (s)."""
+    out, times = {}, {}
+    for n in frames:
+        seq = load_fpd_xp005(root, rep=1, frame=n)
+        for w in windows:
+            t0 = time.perf_counter()
+            df = sequence_blur(seq, window=w, workers=workers, progress=False)
+            times[(n, w)] = time.perf_counter() - t0
+            df["z_mm"] = np.asarray(seq.z_mm, float)
+            out[(n, w)] = df
+    return out, times
+
+
+def rho_table(results):
+    rows = []
+    for (n, w), df in results.items():
+        z = df["z_mm"].to_numpy()
+        d = defocus(df["range_mm"])
+        for side in ("near", "far"):
+            m = side_mask(z, side)
+            for stat in ("blur_mean", "blur_median"):
+                b = df[stat].to_numpy()
+                ok = m & np.isfinite(b)
+                rho = spearmanr(b[ok], d[ok]).statistic if ok.sum() > 2 else np.nan
+                rows.append({"window": w, "frame": f"img{n}", "side": side, "stat": stat,
+                             "rho": rho, "n_valid": int(ok.sum()), "n_frames": int(m.sum())})
+    return pd.DataFrame(rows)
+
+
+def calibrate(df, stat="blur_mean"):
+    """Near-side least squares blur = K / R + b; returns (K, b, c_f = -b)."""
+    m = side_mask(df["z_mm"].to_numpy(), "near") & np.isfinite(df[stat].to_numpy())
+    K, b = np.polyfit(1.0 / df["range_mm"].to_numpy()[m], df[stat].to_numpy()[m], 1)
+    return float(K), float(b), float(-b)
+
+
+def range_from_blur(blur, K, b):
+    """Invert blur = K / R + b (mm); NaN where blur <= b (at or beyond focus)."""
+    blur = np.asarray(blur, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = K / (blur - b)
+    return np.where(blur > b, r, np.nan)
+
+
+def range_errors(results, window, stat="blur_mean", frames=FRAMES):
+    K, b, cf = calibrate(results[(frames[0], window)], stat)
+    rows = []
+    for n in frames[1:]:
+        df = results[(n, window)]
+        m = side_mask(df["z_mm"].to_numpy(), "near")
+        r_true = df["range_mm"].to_numpy()[m]
+        r_est = range_from_blur(df[stat].to_numpy()[m], K, b)
+        rel = np.abs(r_est - r_true) / r_true
+        rows.append({"frame": f"img{n}", "median_rel_error": float(np.nanmedian(rel)),
+                     "n_inverted": int(np.isfinite(rel).sum()), "n_frames": int(m.sum())})
+    return (K, b, cf), pd.DataFrame(rows)
+
+
+def near_looming(df, offset):
+    """looming_table on the near side only (approach order), MA centred, window 15."""
+    near = df[side_mask(df["z_mm"].to_numpy(), "near")].reset_index(drop=True)
+    return looming_table(near, ma_window=15, ma_mode="centred", offset=offset)
+
+
+def looming_errors(results, window, cf, frames=FRAMES):
+    rows = []
+    for n in frames:
+        for form, off in (("paper (offset 0)", 0.0), (f"finite focus (c_f={cf:.3g})", cf)):
+            lt = near_looming(results[(n, window)], off)
+            row = {"frame": f"img{n}", "form": form}
+            for f in ("raw", "ma", "kalman"):
+                row[f"mae_{f}"] = float(np.nanmean(np.abs(lt[f"error_{f}"])))
+            row["mean_true"] = float(np.nanmean(lt["looming_true"]))
+            row["n_valid_frames"] = int(lt["blur_valid"].sum())
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", default=None, help="fpd-xp005 folder (default: ../shared copy)")
+    ap.add_argument("--workers", type=int, default=1)
+    args = ap.parse_args(argv)
+    pd.set_option("display.width", 160)
+    pd.set_option("display.max_columns", 20)
+
+    results, times = measure(root=args.root, workers=args.workers)
+    print("== runtime (s per sequence of 116 frames, workers=%d)" % args.workers)
+    for k, t in times.items():
+        print(f"  img{k[0]} window={k[1]}: {t:.1f} s")
+    print(f"  total: {sum(times.values()):.1f} s")
+
+    print("\n== valid frames (finite blur_mean) and blocks")
+    for (n, w), df in results.items():
+        fin = np.isfinite(df["blur_mean"]).sum()
+        print(f"  img{n} window={w}: {fin}/{len(df)} frames finite; median valid blocks "
+              f"{df['n_valid_blocks'].median():.0f} of {df['n_window_blocks'].iloc[0]}; "
+              f"frames with beyond-range blocks {int((df['n_beyond_range'] > 0).sum())}")
+
+    rt = rho_table(results)
+    print(f"\n== Spearman rho(blur, |1/R - 1/R_f|), R_f = {R_FOCUS_MM} mm; near Z {NEAR}, far Z {FAR}")
+    piv = rt.pivot_table(index=["window", "frame"], columns=["side", "stat"], values="rho")
+    print(piv.round(3).to_string())
+    print(rt.pivot_table(index=["window", "frame"], columns="side", values="n_valid", aggfunc="min").to_string())
+
+    for w in WINDOWS:
+        for stat in ("blur_mean", "blur_median"):
+            (K, b, cf), re = range_errors(results, w, stat)
+            tag = " (chosen)" if w == CHOSEN_WINDOW else ""
+            print(f"\n== range from blur, window={w}{tag}, {stat}: calibrated on img1 near side: "
+                  f"blur = {K:.1f} mm px / R + ({b:.3f} px); K(1/R-1/R_f) form gives R_f = "
+                  f"{(-K / b if b < 0 else float('nan')):.1f} mm; c_f = {cf:.3f} px")
+            print(re.round(3).to_string(index=False))
+
+    for w in WINDOWS:
+        (K, b, cf), _ = range_errors(results, w, "blur_mean")
+        print(f"\n== near-side looming, window={w}, blur_mean, MA centred 15; MAE vs true looming per step")
+        print(looming_errors(results, w, cf).round(4).to_string(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
