@@ -1,0 +1,369 @@
+"""Figures of the paper, one function per figure, and the shared style.
+
+Every ``figNN_*`` function draws onto a new figure and returns ``(fig, data)``, where
+``data`` is the :class:`pandas.DataFrame` that was plotted; :func:`save_figure` writes both
+(``figNN_<name>.png`` at 150 dpi and ``figNN_<name>.csv``), so a test can check the numbers
+rather than the pixels. The per-frame figures take the tidy table of
+:func:`blurlib.experiment.paper_results` (one row per frame).
+
+Conventions of every "vs range" figure: one line per lens (colour, :data:`LENS_COLORS`) and
+test (line style, :data:`TEST_STYLES`); the x axis is range in mm, **decreasing from left to
+right** like the approach; frames whose blur is not valid (``blur_valid`` False: too few
+valid blocks or most edges beyond the estimator's range) are left out, which leaves a gap.
+
+Nothing in the library imports this module (figures are a consumer, not a dependency).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import matplotlib.pyplot as plt  # the backend comes from MPLBACKEND (Agg in headless runs)
+import numpy as np
+import pandas as pd
+from matplotlib.patches import Ellipse, Rectangle
+
+from . import experiment as _experiment
+from .optics import blur_circle_px, paper_camera
+
+__all__ = [
+    "DPI", "LENS_COLORS", "TEST_STYLES", "use_style", "save_figure", "select", "lines_vs_range",
+    "fig01_circle_of_confusion", "fig02_blur_map", "fig03_blur_mean", "fig04_blur_std",
+    "fig05_looming_raw", "fig06_looming_ma", "fig07_looming_kalman", "fig08_error_raw",
+    "fig09_error_ma", "fig10_error_kalman", "calibrate_focus_offset", "corrected_results",
+    "fig11_looming_corrected", "error_table",
+]
+
+#: Resolution of every saved figure (dots per inch).
+DPI = 150
+#: One colour per lens preset.
+LENS_COLORS = {"25mm": "#1f4e9c", "8mm": "#d1495b", "4.3mm": "#2a9d5c"}
+#: One line style per test.
+TEST_STYLES = {1: "-", 2: ":"}
+_TRUE_STYLE = {"color": "black", "lw": 1.6, "alpha": 0.8}
+_ZEROED_STYLE = {"color": "black", "lw": 1.4, "ls": "--", "alpha": 0.8}
+_NAME = re.compile(r"^fig\d\d_[A-Za-z0-9_]+$")
+
+
+def use_style() -> None:
+    """Set the shared figure style (fixed DPI, readable fonts, light grid); Agg-safe."""
+    plt.rcParams.update({
+        "figure.dpi": DPI, "savefig.dpi": DPI, "figure.figsize": (6.4, 4.0),
+        "font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 8,
+        "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
+        "savefig.bbox": "tight", "image.cmap": "gray",
+    })
+
+
+def save_figure(fig, data: pd.DataFrame, name: str, out_dir) -> tuple[Path, Path]:
+    """Write ``out_dir/<name>.png`` (150 dpi) and ``out_dir/<name>.csv`` (the plotted data).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    data : pandas.DataFrame
+        What the figure plots.
+    name : str
+        ``figNN_<name>``, e.g. ``"fig03_blur_mean"``.
+    out_dir : str or os.PathLike
+        Created if missing.
+
+    Returns
+    -------
+    (png_path, csv_path)
+    """
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"name must look like 'figNN_<name>' (letters, digits, _), got {name!r}")
+    if not isinstance(data, pd.DataFrame):
+        raise TypeError(f"data must be a pandas.DataFrame, got {type(data).__name__}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    png, csv = out / f"{name}.png", out / f"{name}.csv"
+    fig.savefig(png, dpi=DPI)
+    data.to_csv(csv, index=False, float_format="%.6g")
+    return png, csv
+
+
+def select(results: pd.DataFrame, lenses=None, tests=None) -> pd.DataFrame:
+    """The rows of ``results`` for the given lenses and tests (None: all)."""
+    m = np.ones(len(results), bool)
+    if lenses is not None:
+        m &= results["lens"].isin(list(lenses)).to_numpy()
+    if tests is not None:
+        m &= results["test"].isin([int(t) for t in tests]).to_numpy()
+    return results.loc[m].reset_index(drop=True)
+
+
+def _approach_axis(ax, ylabel: str, title: str) -> None:
+    ax.set_xlabel("range to target (mm), approach from left to right")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if not ax.xaxis_inverted():
+        ax.invert_xaxis()
+
+
+def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool = True) -> pd.DataFrame:
+    """Draw one line per lens x test of ``column`` against ``range_mm``; return the plotted rows.
+
+    Frames with ``blur_valid`` False are left out when ``valid_only`` (their points are set to
+    NaN, so the line has a gap); rows where ``column`` is NaN are dropped from the returned data.
+    """
+    for c in ("lens", "test", "range_mm", column):
+        if c not in results.columns:
+            raise ValueError(f"results must have a {c!r} column, got columns {list(results.columns)}")
+    parts = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        y = g[column].to_numpy(float).copy()
+        if valid_only and "blur_valid" in g:
+            y[~g["blur_valid"].astype(bool).to_numpy()] = np.nan
+        ax.plot(g["range_mm"], y, color=LENS_COLORS.get(lens, "grey"),
+                ls=TEST_STYLES.get(int(test), "-."), lw=1.3, label=f"{lens} test {int(test)}")
+        d = pd.DataFrame({"lens": lens, "test": int(test), "frame": g["frame"].to_numpy(),
+                          "range_mm": g["range_mm"].to_numpy(float), column: y})
+        parts.append(d[np.isfinite(y)])
+    return pd.concat(parts, ignore_index=True)
+
+
+def _true_curves(ax, results: pd.DataFrame, zeroed: bool = True) -> pd.DataFrame:
+    """The true looming (and the zeroed one) of the first run: the same approach for all."""
+    lens, test = results[["lens", "test"]].iloc[0]
+    g = results[(results["lens"] == lens) & (results["test"] == test)]
+    out = pd.DataFrame({"range_mm": g["range_mm"].to_numpy(float),
+                        "looming_true": g["looming_true"].to_numpy(float)})
+    ax.plot(out["range_mm"], out["looming_true"], label="true looming 20/R", **_TRUE_STYLE)
+    if zeroed and "looming_true_zeroed" in g:
+        out["looming_true_zeroed"] = g["looming_true_zeroed"].to_numpy(float)
+        ax.plot(out["range_mm"], out["looming_true_zeroed"], label="true looming, zeroed at 1 m",
+                **_ZEROED_STYLE)
+    return out
+
+
+def _per_frame_figure(results, column, ylabel, title, *, truth=False, zero_line=False, ylim=None):
+    fig, ax = plt.subplots()
+    data = lines_vs_range(ax, results, column)
+    if truth:
+        t = _true_curves(ax, results)
+        data = data.merge(t, on="range_mm", how="left")
+    if zero_line:
+        ax.axhline(0.0, color="black", lw=0.8)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    _approach_axis(ax, ylabel, title)
+    ax.legend(ncol=2, loc="best")
+    fig.tight_layout()
+    return fig, data
+
+
+# --- figure 1: the thin lens ------------------------------------------------------------------
+def _schematic(ax) -> None:
+    """Thin-lens diagram (arbitrary units, f = 1): an out-of-focus point and its blur circle."""
+    f, sf, s, A = 1.0, 4.0, 2.2, 1.3
+    vf = 1.0 / (1.0 / f - 1.0 / sf)  # sensor: the image of the focus plane
+    v = 1.0 / (1.0 / f - 1.0 / s)    # the image of the nearer point, behind the sensor
+    half_c = (A / 2) * (v - vf) / v
+    ax.axhline(0, color="grey", lw=0.6)
+    ax.add_patch(Ellipse((0, 0), 0.18, A * 1.1, fc="#cde3f5", ec="#1f4e9c", lw=1.2))
+    ax.plot([-sf, -sf], [-0.9, 0.9], color="grey", ls="--", lw=1)
+    ax.text(-sf, 0.95, "focus plane $s_f$", ha="center", va="bottom", fontsize=8)
+    ax.plot([vf, vf], [-0.9, 0.9], color="black", lw=2)
+    ax.text(vf, 0.95, "sensor", ha="center", va="bottom", fontsize=8)
+    for y in (A / 2, -A / 2):  # in-focus point: rays meet on the sensor
+        ax.plot([-sf, 0, vf], [0, y, 0], color="grey", lw=0.8)
+    for y in (A / 2, -A / 2):  # nearer point: rays meet behind the sensor
+        ax.plot([-s, 0, v], [0, y, 0], color="#d1495b", lw=1.1)
+    ax.plot([-s], [0], "o", color="#d1495b", ms=4)
+    ax.text(-s, -0.12, "object $s$", ha="center", va="top", fontsize=8, color="#d1495b")
+    ax.annotate("", xy=(vf + 0.12, half_c), xytext=(vf + 0.12, -half_c),
+                arrowprops={"arrowstyle": "<->", "color": "#d1495b"})
+    ax.text(vf + 0.2, 0.0, "blur circle $c$", va="center", fontsize=9, color="#d1495b")
+    ax.text(0, -A * 0.62, "lens, aperture $A=f/N$", ha="center", va="top", fontsize=8)
+    ax.set_xlim(-sf - 0.4, v + 1.3)
+    ax.set_ylim(-1.1, 1.2)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    ax.set_title("circle of confusion: $c = A f\\,|s - s_f| / (s (s_f - f))$")
+
+
+def fig01_circle_of_confusion(lenses=("25mm", "8mm", "4.3mm"), focus_mm: float = 1000.0,
+                              ranges_mm=None):
+    """Thin-lens schematic and blur-circle diameter (px) vs range for each lens focused at ``focus_mm``.
+
+    Parameters
+    ----------
+    lenses : sequence of str
+        Presets of :func:`blurlib.optics.paper_camera`.
+    focus_mm : float
+        Focus distance (mm). Default 1000 (the paper's hand focus).
+    ranges_mm : array_like, optional
+        Ranges (mm); default 200 to 2000 mm in 10 mm steps.
+
+    Returns
+    -------
+    fig, data : data has ``lens``, ``range_mm``, ``blur_circle_px``.
+    """
+    r = np.arange(200.0, 2000.0 + 1e-9, 10.0) if ranges_mm is None else np.asarray(ranges_mm, float)
+    data = pd.concat([pd.DataFrame({"lens": lens, "range_mm": r,
+                                    "blur_circle_px": blur_circle_px(paper_camera(lens, focus_mm), r)})
+                      for lens in lenses], ignore_index=True)
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4.0), gridspec_kw={"width_ratios": [1.25, 1]})
+    _schematic(a0)
+    for lens, g in data.groupby("lens", sort=False):
+        a1.plot(g["range_mm"], g["blur_circle_px"], color=LENS_COLORS.get(lens, "grey"), label=lens)
+    a1.axvline(focus_mm, color="grey", ls="--", lw=0.8)
+    a1.set_yscale("log")
+    a1.set_ylim(0.05, None)
+    _approach_axis(a1, "blur-circle diameter c (px)", f"thin-lens blur, focused at {focus_mm:g} mm")
+    a1.legend()
+    fig.tight_layout()
+    return fig, data
+
+
+# --- figure 2: an image and its blur map --------------------------------------------------------
+def fig02_blur_map(image, bmap, window=0.5):
+    """Image beside its block blur map (light = more blur, NaN blocks hatched red, window drawn).
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        The frame (grey or colour, any dtype).
+    bmap : blurlib.estimate.BlurMap
+        Its blur map (:func:`blurlib.blur_map`).
+    window : float or (x0, y0, x1, y1)
+        The averaging window drawn as a rectangle (fraction of each side, or px).
+
+    Returns
+    -------
+    fig, data : one row per block: ``row``, ``col``, ``x0_px``, ``y0_px``, ``sigma_px``,
+        ``status`` (name), ``in_window``.
+    """
+    from .estimate import BlockStatus, central_window
+
+    h, w = bmap.image_shape
+    x0, y0, x1, y1 = central_window((h, w), window) if np.isscalar(window) else tuple(window)
+    in_win = bmap.block_mask((x0, y0, x1, y1))
+    ii, jj = np.indices(bmap.sigma.shape)
+    data = pd.DataFrame({
+        "row": ii.ravel(), "col": jj.ravel(), "x0_px": jj.ravel() * bmap.block,
+        "y0_px": ii.ravel() * bmap.block, "sigma_px": bmap.sigma.ravel(),
+        "status": [BlockStatus(int(s)).name for s in bmap.status.ravel()],
+        "in_window": in_win.ravel(),
+    })
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4.0))
+    a0.imshow(image, cmap="gray", vmin=0, vmax=255 if np.asarray(image).dtype == np.uint8 else None)
+    a0.set_title("input image")
+    img = bmap.to_image()
+    cmap = plt.get_cmap("gray").copy()
+    cmap.set_bad("#e07a5f")  # NaN blocks: a colour no blur value takes
+    im = a1.imshow(np.ma.masked_invalid(img), cmap=cmap, interpolation="nearest")
+    fig.colorbar(im, ax=a1, label="blur sigma (px)", fraction=0.04)
+    a1.set_title("blur map (light = more blur; orange = no estimate)")
+    for a in (a0, a1):
+        a.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#ffb000", lw=1.5))
+        a.set_xticks([]), a.set_yticks([])
+        a.grid(False)
+    fig.tight_layout()
+    return fig, data
+
+
+# --- figures 3-10: per-frame series -------------------------------------------------------------
+def fig03_blur_mean(results):
+    """Mean blur sigma (px) in the central window vs range, valid frames only."""
+    return _per_frame_figure(results, "blur_mean", "mean blur sigma (px)", "mean blur vs range")
+
+
+def fig04_blur_std(results):
+    """Standard deviation of the block blur (px) in the window vs range, valid frames only."""
+    return _per_frame_figure(results, "blur_std", "std of block blur (px)", "spread of blur vs range")
+
+
+def fig05_looming_raw(results):
+    """Raw looming L = Δr/r vs range, with the true looming and the zeroed true looming."""
+    return _per_frame_figure(results, "looming_raw", "looming (1/frame)", "raw looming vs range",
+                             truth=True)
+
+
+def fig06_looming_ma(results):
+    """Moving-average looming vs range, with the true and zeroed true looming."""
+    return _per_frame_figure(results, "looming_ma", "looming (1/frame)",
+                             "moving-average looming vs range", truth=True)
+
+
+def fig07_looming_kalman(results):
+    """Kalman-filtered looming vs range, with the true and zeroed true looming."""
+    return _per_frame_figure(results, "looming_kalman", "looming (1/frame)",
+                             "Kalman-filtered looming vs range", truth=True)
+
+
+def fig08_error_raw(results):
+    """Raw looming error (estimate minus true) vs range."""
+    return _per_frame_figure(results, "error_raw", "looming error (1/frame)",
+                             "raw looming error vs range", zero_line=True)
+
+
+def fig09_error_ma(results):
+    """Moving-average looming error (estimate minus true) vs range."""
+    return _per_frame_figure(results, "error_ma", "looming error (1/frame)",
+                             "moving-average looming error vs range", zero_line=True)
+
+
+def fig10_error_kalman(results):
+    """Kalman looming error (estimate minus true) vs range."""
+    return _per_frame_figure(results, "error_kalman", "looming error (1/frame)",
+                             "Kalman looming error vs range", zero_line=True)
+
+
+# --- finite-focus correction ----------------------------------------------------------------------
+def calibrate_focus_offset(results: pd.DataFrame) -> pd.DataFrame:
+    """Per run, the blur offset c_f from a straight-line fit of blur against 1/range.
+
+    Nearer than focus, ``c + c_f = K / s`` (SCIENCE.md section 4): a least-squares line
+    ``blur_mean = slope / range_mm + intercept`` over the valid frames gives
+    ``offset = -intercept`` (px) and ``slope`` (px mm).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``lens``, ``test``, ``offset``, ``slope``, ``n_frames``.
+    """
+    rows = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        m = g["blur_valid"].astype(bool) & g["blur_mean"].notna()
+        x, y = 1.0 / g.loc[m, "range_mm"].to_numpy(float), g.loc[m, "blur_mean"].to_numpy(float)
+        slope, icpt = np.polyfit(x, y, 1) if len(x) >= 2 else (np.nan, np.nan)
+        rows.append({"lens": lens, "test": int(test), "offset": float(-icpt), "slope": float(slope),
+                     "n_frames": int(m.sum())})
+    return pd.DataFrame(rows)
+
+
+def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window: int = 15,
+                      ma_mode: str = "centred") -> pd.DataFrame:
+    """The looming columns recomputed with the finite-focus offset, ``L = ċ / (c + c_f)``.
+
+    Calls :func:`blurlib.experiment.looming_table` per run with ``offset`` from ``offsets``
+    (:func:`calibrate_focus_offset`); same columns as ``results``.
+    """
+    blur_cols = ["frame", "range_mm", "blur_mean", "blur_std", "blur_median", "n_valid_blocks",
+                 "n_window_blocks", "n_beyond_range"]
+    off = {(r.lens, int(r.test)): float(r.offset) for r in offsets.itertuples()}
+    parts = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        tab = _experiment.looming_table(g[blur_cols].reset_index(drop=True), ma_window=ma_window,
+                                        ma_mode=ma_mode, offset=off[(lens, int(test))],
+                                        zero_at_mm=1000.0)
+        tab.insert(0, "lens", lens)
+        tab.insert(1, "test", int(test))
+        parts.append(tab)
+    return pd.concat(parts, ignore_index=True)
+
+
+def fig11_looming_corrected(corrected: pd.DataFrame):
+    """Moving-average looming with the finite-focus offset (:func:`corrected_results`) vs range."""
+    return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
+                             "MA looming, corrected L = dc/(c + c_f)", truth=True)
+
+
+def error_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """Mean absolute looming error per lens (rows) and filter (columns), averaged over tests."""
+    t = summary.pivot_table(index="lens", columns="filter", values="mean_abs_error", aggfunc="mean")
+    return t.reindex(columns=[c for c in ("raw", "ma", "kalman") if c in t.columns])
