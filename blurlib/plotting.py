@@ -174,11 +174,11 @@ def _schematic(ax) -> None:
         ax.plot([-s, 0, v], [0, y, 0], color="#d1495b", lw=1.1)
     ax.plot([-s], [0], "o", color="#d1495b", ms=4)
     ax.text(-s, -0.12, "object $s$", ha="center", va="top", fontsize=8, color="#d1495b")
-    ax.annotate("", xy=(vf + 0.12, half_c), xytext=(vf + 0.12, -half_c),
+    ax.annotate("", xy=(vf - 0.08, half_c), xytext=(vf - 0.08, -half_c),
                 arrowprops={"arrowstyle": "<->", "color": "#d1495b"})
-    ax.text(vf + 0.2, 0.0, "blur circle $c$", va="center", fontsize=9, color="#d1495b")
+    ax.text(v + 0.1, 0.0, "blur circle $c$", va="center", fontsize=9, color="#d1495b")
     ax.text(0, -A * 0.62, "lens, aperture $A=f/N$", ha="center", va="top", fontsize=8)
-    ax.set_xlim(-sf - 0.4, v + 1.3)
+    ax.set_xlim(-sf - 0.4, v + 1.4)
     ax.set_ylim(-1.1, 1.2)
     ax.set_aspect("equal")
     ax.axis("off")
