@@ -253,8 +253,7 @@ def fig02_blur_map(image, bmap, window=0.5):
     a0.imshow(image, cmap="gray", vmin=0, vmax=255 if np.asarray(image).dtype == np.uint8 else None)
     a0.set_title("input image")
     img = bmap.to_image()
-    cmap = plt.get_cmap("gray").copy()
-    cmap.set_bad("#e07a5f")  # NaN blocks: a colour no blur value takes
+    cmap = plt.get_cmap("gray").with_extremes(bad="#e07a5f")  # NaN blocks: a colour no blur takes
     im = a1.imshow(np.ma.masked_invalid(img), cmap=cmap, interpolation="nearest")
     fig.colorbar(im, ax=a1, label="blur sigma (px)", fraction=0.04)
     a1.set_title("blur map (light = more blur; orange = no estimate)")
@@ -351,9 +350,10 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
         tab = _experiment.looming_table(g[blur_cols].reset_index(drop=True), ma_window=ma_window,
                                         ma_mode=ma_mode, offset=off[(lens, int(test))],
                                         zero_at_mm=1000.0)
-        tab.insert(0, "lens", lens)
-        tab.insert(1, "test", int(test))
-        parts.append(tab)
+        out = g.reset_index(drop=True).copy()
+        for col in tab.columns.difference(blur_cols):
+            out[col] = tab[col].to_numpy()
+        parts.append(out)
     return pd.concat(parts, ignore_index=True)
 
 

@@ -1,0 +1,88 @@
+"""The notebooks: committed clean, one parameters cell, and each one runs and writes its figures.
+
+Execution uses papermill with the ``python3`` kernel (the venv's, ``make env``) and
+``cwd = notebooks/``; figures go to a temporary folder. The measured table is cached by
+:func:`blurlib.experiment.paper_results`, so the six notebooks run in well under a minute
+once the cache exists.
+"""
+
+import os
+from pathlib import Path
+
+import nbformat
+import pandas as pd
+import pytest
+
+from blurlib import experiment
+
+ROOT = Path(__file__).resolve().parent.parent
+NB_DIR = ROOT / "notebooks"
+NOTEBOOKS = sorted(NB_DIR.glob("[0-9][0-9]_*.ipynb"))
+
+LOOM = ["lens", "test", "range_mm", "looming_true", "looming_true_zeroed"]
+ERR = ["lens", "test", "range_mm"]
+EXPECTED = {
+    "01_thin_lens_and_blur_map": {
+        "fig01_circle_of_confusion": ["lens", "range_mm", "blur_circle_px"],
+        "fig02_blur_map": ["row", "col", "sigma_px", "status", "in_window"],
+    },
+    "02_blur_vs_range": {"fig03_blur_mean": ERR + ["blur_mean"]},
+    "03_blur_spread_vs_range": {"fig04_blur_std": ERR + ["blur_std"]},
+    "04_looming_raw": {"fig05_looming_raw": LOOM + ["looming_raw"], "fig08_error_raw": ERR + ["error_raw"]},
+    "05_looming_moving_average": {"fig06_looming_ma": LOOM + ["looming_ma"],
+                                  "fig09_error_ma": ERR + ["error_ma"]},
+    "06_looming_kalman": {"fig07_looming_kalman": LOOM + ["looming_kalman"],
+                          "fig10_error_kalman": ERR + ["error_kalman"],
+                          "fig11_looming_corrected": LOOM + ["looming_ma"]},
+}
+
+
+def test_every_expected_notebook_exists():
+    missing = set(EXPECTED) - {p.stem for p in NOTEBOOKS}
+    assert not missing, f"notebooks missing: {sorted(missing)}"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_is_clean_with_one_parameters_cell(path):
+    nb = nbformat.read(path, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert code, f"{path.name} has no code cells"
+    for c in code:
+        assert c.outputs == [], f"{path.name}: a code cell has outputs"
+        assert c.execution_count is None, f"{path.name}: a code cell has an execution count"
+    tagged = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(tagged) == 1, f"{path.name}: {len(tagged)} cells tagged 'parameters'"
+    assert tagged[0].cell_type == "code"
+    # plain literals only: every statement is `name = <literal>`
+    import ast
+
+    for stmt in ast.parse(tagged[0].source).body:
+        assert isinstance(stmt, ast.Assign), f"{path.name}: parameters cell holds {ast.dump(stmt)[:60]}"
+        ast.literal_eval(stmt.value)
+
+
+@pytest.fixture(scope="session")
+def synthetic_data():
+    root = ROOT / "data" / "synthetic"
+    complete = all((root / lens / f"test{t}" / "metadata.csv").exists()
+                   for lens in experiment.PAPER.lenses for t in range(1, experiment.PAPER.tests + 1))
+    if not complete:
+        experiment.make_data("data/synthetic")
+    return root
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_runs_and_writes_its_figures(path, tmp_path, synthetic_data, monkeypatch):
+    papermill = pytest.importorskip("papermill")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    out_dir = tmp_path / "figures"
+    papermill.execute_notebook(str(path), str(tmp_path / path.name), kernel_name="python3",
+                               cwd=str(NB_DIR), parameters={"output_dir": str(out_dir)},
+                               progress_bar=False)
+    for name, columns in EXPECTED.get(path.stem, {}).items():  # others: must just run
+        png, csv = out_dir / f"{name}.png", out_dir / f"{name}.csv"
+        assert png.exists() and png.stat().st_size > 1000, f"{png.name} missing or empty"
+        data = pd.read_csv(csv)
+        assert len(data) > 0, f"{csv.name} has no rows"
+        missing = set(columns) - set(data.columns)
+        assert not missing, f"{csv.name} lacks columns {sorted(missing)}"

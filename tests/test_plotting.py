@@ -1,0 +1,108 @@
+"""Figure functions return a figure and the plotted data; save_figure writes PNG and CSV."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from blurlib import plotting  # noqa: E402
+from blurlib.estimate import blur_map  # noqa: E402
+from blurlib.patterns import checkerboard  # noqa: E402
+
+
+def _results():
+    """A small tidy table shaped like experiment.paper_results: blur + c_f ∝ 1/R exactly."""
+    rows = []
+    rng = np.arange(1000.0, 399.0, -20.0)
+    for lens, K, cf in (("25mm", 15000.0, 15.0), ("8mm", 1500.0, 1.5)):
+        for test in (1, 2):
+            blur = K / rng - cf + 0.5
+            df = pd.DataFrame({"lens": lens, "test": test, "focus_mm": 1000.0, "frame": np.arange(rng.size),
+                               "range_mm": rng, "blur_mean": blur, "blur_std": 0.01 * blur,
+                               "blur_median": blur, "n_valid_blocks": 96, "n_window_blocks": 300,
+                               "n_beyond_range": 0, "blur_valid": True})
+            df.loc[df.index[-3:], "blur_valid"] = False
+            true = np.r_[np.nan, 20.0 / rng[1:]]
+            for f, scale in (("raw", 1.3), ("ma", 1.2), ("kalman", 1.1)):
+                df[f"looming_{f}"] = scale * true
+                df[f"error_{f}"] = df[f"looming_{f}"] - true
+            df["looming_true"] = true
+            df["looming_true_zeroed"] = true - 0.02
+            df["sigma_true_px"] = blur
+            rows.append(df)
+    return pd.concat(rows, ignore_index=True)
+
+
+FIGS = ["fig03_blur_mean", "fig04_blur_std", "fig05_looming_raw", "fig06_looming_ma",
+        "fig07_looming_kalman", "fig08_error_raw", "fig09_error_ma", "fig10_error_kalman"]
+
+
+@pytest.mark.parametrize("name", FIGS)
+def test_per_frame_figures_return_figure_and_data(name):
+    res = _results()
+    fig, data = getattr(plotting, name)(res)
+    assert isinstance(fig, Figure)
+    assert isinstance(data, pd.DataFrame) and len(data) > 0
+    # invalid frames are left out of the plotted data
+    assert len(data) <= int(res["blur_valid"].sum())
+    assert {"lens", "test", "range_mm"} <= set(data.columns)
+    assert fig.axes[0].xaxis_inverted()  # approach: range decreasing left to right
+
+
+def test_fig01_blur_circle_zero_at_focus_and_ordered_by_focal_length():
+    fig, data = plotting.fig01_circle_of_confusion(ranges_mm=[500.0, 1000.0])
+    assert isinstance(fig, Figure) and len(data) == 6
+    at = data.set_index(["lens", "range_mm"])["blur_circle_px"]
+    assert at[("25mm", 1000.0)] == pytest.approx(0.0, abs=1e-9)
+    assert at[("25mm", 500.0)] > at[("8mm", 500.0)] > at[("4.3mm", 500.0)] > 0
+
+
+def test_fig02_blur_map_data_has_one_row_per_block():
+    img = checkerboard(1.5, 24, (240, 320), seed=0)
+    bm = blur_map(img)
+    fig, data = plotting.fig02_blur_map(img, bm, 0.5)
+    assert isinstance(fig, Figure)
+    assert len(data) == bm.sigma.size
+    assert data["in_window"].any() and not data["in_window"].all()
+
+
+def test_save_figure_writes_png_and_csv(tmp_path):
+    fig, data = plotting.fig03_blur_mean(_results())
+    png, csv = plotting.save_figure(fig, data, "fig03_blur_mean", tmp_path / "new")
+    assert png.name == "fig03_blur_mean.png" and png.stat().st_size > 1000
+    back = pd.read_csv(csv)
+    assert list(back.columns) == list(data.columns) and len(back) == len(data)
+
+
+def test_save_figure_rejects_bad_name(tmp_path):
+    fig, data = plotting.fig03_blur_mean(_results())
+    with pytest.raises(ValueError, match="figNN"):
+        plotting.save_figure(fig, data, "blur", tmp_path)
+
+
+def test_calibrate_focus_offset_recovers_offset_and_slope():
+    off = plotting.calibrate_focus_offset(_results()).set_index(["lens", "test"])
+    # blur = K/R - c_f + 0.5, so the fitted offset is c_f - 0.5 and the slope K
+    assert off.loc[("25mm", 1), "offset"] == pytest.approx(14.5, rel=1e-9)
+    assert off.loc[("8mm", 2), "slope"] == pytest.approx(1500.0, rel=1e-9)
+
+
+def test_corrected_looming_is_exact_for_an_exact_cue():
+    res = _results()
+    cor = plotting.corrected_results(res, plotting.calibrate_focus_offset(res))
+    assert set(res.columns) <= set(cor.columns)
+    ok = cor["blur_valid"] & cor["error_raw"].notna()
+    assert np.abs(cor.loc[ok, "error_raw"]).max() < 1e-9
+    fig, data = plotting.fig11_looming_corrected(cor)
+    assert isinstance(fig, Figure) and len(data) > 0
+
+
+def test_error_table_columns():
+    summ = pd.DataFrame({"lens": ["a", "a", "a"], "test": 1, "filter": ["kalman", "raw", "ma"],
+                         "mean_abs_error": [3.0, 1.0, 2.0]})
+    t = plotting.error_table(summ)
+    assert list(t.columns) == ["raw", "ma", "kalman"] and t.loc["a", "ma"] == 2.0
