@@ -32,7 +32,7 @@ __all__ = [
     "fig01_circle_of_confusion", "fig02_blur_map", "fig03_blur_mean", "fig04_blur_std",
     "fig05_looming_raw", "fig06_looming_ma", "fig07_looming_kalman", "fig08_error_raw",
     "fig09_error_ma", "fig10_error_kalman", "calibrate_focus_offset", "corrected_results",
-    "fig11_looming_corrected", "error_table",
+    "fig15_looming_corrected", "error_table",
 ]
 
 #: Resolution of every saved figure (dots per inch).
@@ -357,7 +357,7 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
     return pd.concat(parts, ignore_index=True)
 
 
-def fig11_looming_corrected(corrected: pd.DataFrame):
+def fig15_looming_corrected(corrected: pd.DataFrame):
     """Moving-average looming with the finite-focus offset (:func:`corrected_results`) vs range."""
     return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
                              "MA looming, corrected L = dc/(c + c_f)", truth=True)

@@ -33,7 +33,7 @@ EXPECTED = {
                                   "fig09_error_ma": ERR + ["error_ma"]},
     "06_looming_kalman": {"fig07_looming_kalman": LOOM + ["looming_kalman"],
                           "fig10_error_kalman": ERR + ["error_kalman"],
-                          "fig11_looming_corrected": LOOM + ["looming_ma"]},
+                          "fig15_looming_corrected": LOOM + ["looming_ma"]},
 }
 
 

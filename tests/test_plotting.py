@@ -97,7 +97,7 @@ def test_corrected_looming_is_exact_for_an_exact_cue():
     assert set(res.columns) <= set(cor.columns)
     ok = cor["blur_valid"] & cor["error_raw"].notna()
     assert np.abs(cor.loc[ok, "error_raw"]).max() < 1e-9
-    fig, data = plotting.fig11_looming_corrected(cor)
+    fig, data = plotting.fig15_looming_corrected(cor)
     assert isinstance(fig, Figure) and len(data) > 0
 
 
