@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ._checks import _abbrev, _number, _positive, _series
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
@@ -36,46 +38,6 @@ KALMAN_Q = 1e-6
 #: Default measurement-noise variance r of :func:`kalman_filter` ((1/frame)²): raw looming
 #: noise with standard deviation about 0.03 per frame.
 KALMAN_R = 1e-3
-
-
-# --- validation (same conventions as blurlib.looming) ---------------------------------------
-def _abbrev(value, limit: int = 60) -> str:
-    text = " ".join(repr(value).split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _number(name: str, value, expected: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(
-            f"{name} must be {expected}, got {_abbrev(value)} ({type(value).__name__})"
-        )
-    return float(value)
-
-
-def _positive(name: str, value) -> float:
-    v = _number(name, value, "a positive finite number")
-    if not (v > 0 and math.isfinite(v)):
-        raise ValueError(f"{name} must be a positive finite number, got {_abbrev(value)}")
-    return v
-
-
-def _series(name: str, value) -> np.ndarray:
-    """A numeric 1-D array-like as float64, or TypeError/ValueError naming ``name``."""
-    expected = "a numeric 1-D array-like"
-    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
-        raise TypeError(f"{name} must be {expected}, got {_abbrev(value)}")
-    try:
-        arr = np.asarray(value)
-    except (ValueError, TypeError) as exc:  # ragged nested sequences
-        raise ValueError(f"{name} must be {expected}, got {_abbrev(value)} ({exc})") from None
-    if arr.dtype.kind not in "iuf":
-        raise TypeError(
-            f"{name} must be {expected} of real numbers, got {_abbrev(value)} "
-            f"(dtype {arr.dtype})"
-        )
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be {expected}, got {_abbrev(value)} (shape {arr.shape})")
-    return arr.astype(float, copy=False)
 
 
 # --- moving average -------------------------------------------------------------------------
