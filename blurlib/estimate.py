@@ -552,11 +552,11 @@ def blur_map(
 
     Examples
     --------
+    A step edge blurred by a Gaussian of 3 px (8-bit, noise std 1 grey level):
+
     >>> import numpy as np
-    >>> from scipy.special import erf
-    >>> x = np.arange(128) - 64.3
-    >>> edge = 60 + 130 * 0.5 * (1 + erf(x / (np.sqrt(2) * 3.0)))
-    >>> img = np.tile(edge, (128, 1)).round().astype(np.uint8)
+    >>> from blurlib.patterns import step_edge
+    >>> img = step_edge(3.0, (128, 128), theta=0.3, seed=0)
     >>> round(float(np.nanmedian(blur_map(img).sigma)), 1)
     3.0
     """
