@@ -23,6 +23,10 @@ is the same ratio of the *gradients*, since the gradient of a blurred step peaks
 2. Edge pixels are the local maxima of the middle derivative along the dominant axis above a
    noise-adaptive threshold (the noise is estimated from the image, so the result does not
    depend on the grey-level scale).
+   An edge pixel with an opposite-signed edge within ``2.5 sigma_b`` along the profile
+   (the other side of a thin line, fine texture) is not used at that level: the step model
+   does not hold there, and the coarse gradient would fall faster than the fine one and read
+   as a large blur. A block whose edges all fail this is ``AMBIGUOUS``.
 3. Each derivative's peak is read at the sub-pixel edge position by a three-point
    log-quadratic interpolation (exact for the Gaussian profile of a blurred step).
 4. Per block, ``r = sum(g_0 - g_a) / sum(g_a - g_b)`` over its edge pixels.
@@ -91,6 +95,11 @@ STRAIGHT_TOL = 0.03
 #: Smoothing (px) along the edge, the same at every scale, so that a modulation along the
 #: edge (a corner, a junction) multiplies all three measurements alike and cancels.
 ALONG_EDGE = 1.0
+#: An opposite-signed edge nearer than LINE_REACH * sigma_b (px) makes an edge pixel
+#: ambiguous at that level; at 2.5 sigma_b it would still lower the coarse gradient by ~4 %.
+LINE_REACH = 2.5
+#: ... when its derivative is at least this fraction of the edge's own (weaker ones bias little).
+LINE_RATIO = 0.3
 #: Smallest blur the inversion reports (px); below it the block is marked BELOW_RANGE.
 SIGMA_MIN = 0.05
 
@@ -104,6 +113,7 @@ class BlockStatus(IntEnum):
     SATURATED = 3  #: the only edges touch clipped (saturated) pixels
     UNSTABLE = 4  #: the edge model failed (non-monotone gradients across scales)
     BELOW_RANGE = 5  #: ratio above the model's maximum: blur below SIGMA_MIN
+    AMBIGUOUS = 6  #: every edge had an opposite edge within reach (thin lines, fine texture)
 
 
 @dataclass(frozen=True)
@@ -594,6 +604,7 @@ def blur_map(
     horiz = np.abs(gxi) >= np.abs(gyi)
     cos2 = gxi * gxi / np.maximum(gxi * gxi + gyi * gyi, 1e-30)
     grads: dict[float, tuple] = {}
+    signed: dict[float, tuple] = {}
 
     def grad(t):
         """|d/dx| and |d/dy| at scale t across, ALONG_EDGE along the axis."""
@@ -603,6 +614,7 @@ def blur_map(
             gx = cv2.sepFilter2D(lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
             gy = cv2.sepFilter2D(lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
             grads[t] = (np.abs(gx), np.abs(gy))
+            signed[t] = (gx, gy)
         return grads[t]
 
     nlev = len(scales)
@@ -610,6 +622,7 @@ def blur_map(
     cnt = np.zeros((nlev, nblocks), np.int64)
     had_sat = np.zeros(nblocks, bool)
     had_unstable = np.zeros(nblocks, bool)
+    had_ambiguous = np.zeros(nblocks, bool)
     below = np.zeros((nlev, nblocks), bool)
     over = np.zeros((nlev, nblocks), bool)
     eps = np.full((nlev, nblocks), np.inf)
@@ -640,6 +653,22 @@ def blur_map(
             had_sat |= np.bincount(bid_all[bad], minlength=nblocks) > 0
             ys, xs, bid_all = ys[~bad], xs[~bad], bid_all[~bad]
         h = horiz[ys, xs]
+        # The step-edge model needs the edge alone within reach of the coarsest scale: an
+        # opposite-signed edge (the other side of a thin line, fine texture) nearer than
+        # LINE_REACH * t2 along the profile lowers the coarse gradient more than the fine
+        # one and reads as a large blur. Such pixels are not used at this level.
+        sx1, sy1 = signed[t1]
+        v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
+        reach = int(math.ceil(LINE_REACH * t2))
+        lonely = np.ones(ys.size, bool)
+        for k in range(1, reach + 1):
+            for sgn in (-1, 1):
+                yk = np.clip(ys + sgn * k * (~h), 0, H - 1)
+                xk = np.clip(xs + sgn * k * h, 0, W - 1)
+                vk = np.where(h, sx1[yk, xk], sy1[yk, xk])
+                lonely &= ~((vk * v0 < 0) & (np.abs(vk) >= LINE_RATIO * np.abs(v0)))
+        had_ambiguous |= np.bincount(bid_all[~lonely], minlength=nblocks) > 0
+        ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
         ax1, ay1 = grad(t1)
         delta = np.where(h, _edge_offset(ax1, ys, xs, np.ones_like(h)),
                          _edge_offset(ay1, ys, xs, np.zeros_like(h)))
@@ -741,6 +770,7 @@ def blur_map(
     n_edge[undecided] = cnt.max(axis=0)[undecided]
     status[undecided & ~any_edges & had_sat] = BlockStatus.SATURATED
     status[undecided & ~any_edges & ~had_sat & had_unstable] = BlockStatus.UNSTABLE
+    status[undecided & ~any_edges & ~had_sat & ~had_unstable & had_ambiguous] = BlockStatus.AMBIGUOUS
 
     shape = (nby, nbx)
     return BlurMap(

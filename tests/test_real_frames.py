@@ -1,13 +1,16 @@
 """The estimator on the real fixed-focus approach (fpd-xp005 rep 1, img1, ../shared copy).
 
-Asserts only what was measured to hold with margin on img1, img2 and img3 (see
-scripts/real_frames_report.py): one finite row per frame, and the focus crossing, read with
-the window *median* (the window mean on the far side is dominated by a few coarse-level
-outlier blocks near focus and does not follow the defocus; see notebooks/07_real_camera).
+The issue's targets, on each of the three frames with one fixed set of settings (the library
+defaults, window 0.5): Spearman rho between the window's mean blur and the defocus
+|1/R - 1/R_f| of at least 0.95 on the near side and on the far side. Before the estimator
+recognised thin lines (an opposite edge within reach of the coarse scale), the far side read
+about 0.0-0.07: the grid's 3-4 px dark lines gave large-blur outliers near focus.
 """
 
 import numpy as np
 import pytest
+
+import blurlib
 from scipy.stats import spearmanr
 
 from blurlib.datasets import fpd_xp005_root, load_fpd_xp005
@@ -24,12 +27,21 @@ pytestmark = pytest.mark.skipif(not HAVE, reason="fpd-xp005 frames not present")
 R_FOCUS_MM = 56.0
 
 
-@pytest.fixture(scope="module")
-def img1():
-    seq = load_fpd_xp005(frame=1)
-    df = sequence_blur(seq, window=0.5, progress=False)
+def _measure(frame):
+    seq = load_fpd_xp005(frame=frame)
+    df = sequence_blur(seq, window=0.5, progress=False, workers=2)
     df["z_mm"] = np.asarray(seq.z_mm, float)
     return seq, df
+
+
+@pytest.fixture(scope="module")
+def img1():
+    return _measure(1)
+
+
+@pytest.fixture(scope="module", params=[1, 2, 3], ids=["img1", "img2", "img3"])
+def each_frame(request):
+    return _measure(request.param)
 
 
 def _around(df, z, col="blur_median", half=2):
@@ -42,9 +54,29 @@ def test_one_row_per_frame_finite(img1):
     assert len(df) == len(seq.frames) == 116
     assert np.array_equal(df["frame"], np.arange(len(df)))
     assert np.allclose(df["range_mm"], df["z_mm"] + 106.1)
-    # measured: every usable frame has a finite mean and > 80 valid blocks of 169
-    assert np.isfinite(df["blur_mean"]).mean() >= 0.95
-    assert (df["n_valid_blocks"] >= 20).mean() >= 0.95
+    # measured: every usable frame has a finite mean and at least 13 valid blocks of 169
+    assert np.isfinite(df["blur_mean"]).all()
+    assert (df["n_valid_blocks"] >= 10).all()
+
+
+def test_thin_lines_are_ambiguous_not_large_blur(img1):
+    """Near focus the grid lines must not read as large blur (they did, up to 28 blocks)."""
+    seq, _ = img1
+    z = list(seq.z_mm)
+    for Z in (-30, -50, -60):
+        bm = blurlib.blur_map(seq.frames[z.index(Z)])
+        m = bm.block_mask(0.5)
+        assert np.nanmax(bm.sigma[m & bm.valid]) < 2.0, Z  # measured at most 1.3 px
+        assert (bm.status[m] == blurlib.BlockStatus.AMBIGUOUS).sum() > 50, Z  # measured 90-122
+
+
+@pytest.mark.parametrize("side, zlim", [("near", (-95, -52)), ("far", (-48, 20))])
+def test_blur_follows_defocus_on_both_sides(each_frame, side, zlim):
+    _, df = each_frame
+    sel = (df["z_mm"] >= zlim[0]) & (df["z_mm"] <= zlim[1])
+    d = np.abs(1 / df["range_mm"][sel] - 1 / R_FOCUS_MM)
+    # measured rho (mean): near 0.998, far 0.993-0.995 on img1-img3
+    assert spearmanr(df["blur_mean"][sel], d).statistic >= 0.95
 
 
 def test_focus_crossing_in_median_blur(img1):
@@ -67,5 +99,5 @@ def test_far_side_median_follows_defocus(img1):
     _, df = img1
     far = (df["z_mm"] >= -48) & (df["z_mm"] <= 20)
     d = np.abs(1 / df["range_mm"][far] - 1 / R_FOCUS_MM)
-    # measured rho 0.95-0.96 (window 0.5) on img1-img3; the mean gives about 0 (not asserted)
+    # measured rho 0.965-0.980 (window 0.5) on img1-img3 (0.95-0.96 before thin lines)
     assert spearmanr(df["blur_median"][far], d).statistic > 0.8
