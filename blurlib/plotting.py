@@ -24,14 +24,13 @@ import numpy as np
 import pandas as pd
 from matplotlib.patches import Ellipse, Rectangle
 
-from . import experiment as _experiment
 from .optics import blur_circle_px, paper_camera
 
 __all__ = [
     "DPI", "LENS_COLORS", "TEST_STYLES", "use_style", "save_figure", "select", "lines_vs_range",
     "fig01_circle_of_confusion", "fig02_blur_map", "fig03_blur_mean", "fig04_blur_std",
     "fig05_looming_raw", "fig06_looming_ma", "fig07_looming_kalman", "fig08_error_raw",
-    "fig09_error_ma", "fig10_error_kalman", "calibrate_focus_offset", "corrected_results",
+    "fig09_error_ma", "fig10_error_kalman",
     "fig15_looming_corrected", "error_table",
 ]
 
@@ -312,53 +311,12 @@ def fig10_error_kalman(results):
                              "Kalman looming error vs range", zero_line=True)
 
 
-# --- finite-focus correction ----------------------------------------------------------------------
-def calibrate_focus_offset(results: pd.DataFrame) -> pd.DataFrame:
-    """Per run, the blur offset c_f from a straight-line fit of blur against 1/range.
-
-    Nearer than focus, ``c + c_f = K / s`` (SCIENCE.md section 4): a least-squares line
-    ``blur_mean = slope / range_mm + intercept`` over the valid frames gives
-    ``offset = -intercept`` (px) and ``slope`` (px mm).
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``lens``, ``test``, ``offset``, ``slope``, ``n_frames``.
-    """
-    rows = []
-    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
-        m = g["blur_valid"].astype(bool) & g["blur_mean"].notna()
-        x, y = 1.0 / g.loc[m, "range_mm"].to_numpy(float), g.loc[m, "blur_mean"].to_numpy(float)
-        slope, icpt = np.polyfit(x, y, 1) if len(x) >= 2 else (np.nan, np.nan)
-        rows.append({"lens": lens, "test": int(test), "offset": float(-icpt), "slope": float(slope),
-                     "n_frames": int(m.sum())})
-    return pd.DataFrame(rows)
-
-
-def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window: int = 15,
-                      ma_mode: str = "centred") -> pd.DataFrame:
-    """The looming columns recomputed with the finite-focus offset, ``L = ċ / (c + c_f)``.
-
-    Calls :func:`blurlib.experiment.looming_table` per run with ``offset`` from ``offsets``
-    (:func:`calibrate_focus_offset`); same columns as ``results``.
-    """
-    blur_cols = ["frame", "range_mm", "blur_mean", "blur_std", "blur_median", "n_valid_blocks",
-                 "n_window_blocks", "n_beyond_range"]
-    off = {(r.lens, int(r.test)): float(r.offset) for r in offsets.itertuples()}
-    parts = []
-    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
-        tab = _experiment.looming_table(g[blur_cols].reset_index(drop=True), ma_window=ma_window,
-                                        ma_mode=ma_mode, offset=off[(lens, int(test))],
-                                        zero_at_mm=1000.0)
-        out = g.reset_index(drop=True).copy()
-        for col in tab.columns.difference(blur_cols):
-            out[col] = tab[col].to_numpy()
-        parts.append(out)
-    return pd.concat(parts, ignore_index=True)
-
-
+# --- finite-focus correction (the offsets and tables come from blurlib.calibrate) ----------------
 def fig15_looming_corrected(corrected: pd.DataFrame):
-    """Moving-average looming with the finite-focus offset (:func:`corrected_results`) vs range."""
+    """Moving-average looming with the finite-focus offset vs range.
+
+    ``corrected`` is the table of :func:`blurlib.calibrate.corrected_results`.
+    """
     return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
                              "MA looming, corrected L = dc/(c + c_f)", truth=True)
 

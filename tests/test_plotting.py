@@ -9,7 +9,7 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from blurlib import plotting  # noqa: E402
+from blurlib import calibrate, plotting  # noqa: E402
 from blurlib.estimate import blur_map  # noqa: E402
 from blurlib.patterns import checkerboard  # noqa: E402
 
@@ -84,21 +84,18 @@ def test_save_figure_rejects_bad_name(tmp_path):
         plotting.save_figure(fig, data, "blur", tmp_path)
 
 
-def test_calibrate_focus_offset_recovers_offset_and_slope():
-    off = plotting.calibrate_focus_offset(_results()).set_index(["lens", "test"])
-    # blur = K/R - c_f + 0.5, so the fitted offset is c_f - 0.5 and the slope K
-    assert off.loc[("25mm", 1), "offset"] == pytest.approx(14.5, rel=1e-9)
-    assert off.loc[("8mm", 2), "slope"] == pytest.approx(1500.0, rel=1e-9)
-
-
-def test_corrected_looming_is_exact_for_an_exact_cue():
+def test_fig15_plots_a_corrected_table():
+    # plotting only consumes the table of blurlib.calibrate.corrected_results
     res = _results()
-    cor = plotting.corrected_results(res, plotting.calibrate_focus_offset(res))
-    assert set(res.columns) <= set(cor.columns)
-    ok = cor["blur_valid"] & cor["error_raw"].notna()
-    assert np.abs(cor.loc[ok, "error_raw"]).max() < 1e-9
+    cor = calibrate.corrected_results(res, calibrate.calibrate_focus_offset(res))
     fig, data = plotting.fig15_looming_corrected(cor)
-    assert isinstance(fig, Figure) and len(data) > 0
+    assert isinstance(fig, Figure) and len(data) == int(cor["blur_valid"].sum())
+    assert {"looming_ma", "looming_true", "looming_true_zeroed"} <= set(data.columns)
+
+
+def test_plotting_no_longer_holds_the_calibration():
+    assert not hasattr(plotting, "calibrate_focus_offset")
+    assert not hasattr(plotting, "corrected_results")
 
 
 def test_error_table_columns():

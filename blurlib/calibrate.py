@@ -1,0 +1,384 @@
+"""Calibration of blur against range: defocus, side of focus, the blur-vs-1/R line, c_f.
+
+Thin lens (SCIENCE.md sections 2 and 4): a target at range R seen through a lens focused at
+R_f has a blur-circle diameter proportional to the defocus ``|1/R - 1/R_f|``. Nearer than
+focus the blur is therefore a straight line in ``1/R``::
+
+    blur = K / R + b,        b = -K / R_f (plus the estimator's in-focus floor),
+
+and ``c_f = -b`` is the finite-focus offset of the looming ``L = dc / (c + c_f)``. This module
+fits that line (:func:`fit_blur_vs_inverse_range`, a :class:`BlurRangeCalibration` that also
+inverts it: range from blur), splits a sweep that crosses focus into its near and far side
+(:func:`select_side`), ranks blur against defocus per side (:func:`spearman_by_side`) and
+recomputes a run's looming with the fitted offset (:func:`calibrate_focus_offset`,
+:func:`corrected_results`).
+
+The fits use the known ranges of the frames: they are a calibration, not part of the
+estimator (which never sees the ground truth).
+
+References
+----------
+The looming cue and the paper's form ``L = dr / r``: "Monocular Vision, Optical Blur and
+Visual Looming as a Basis for Mobile Robot Obstacle Avoidance".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from . import experiment as _experiment
+from ._checks import _abbrev, _number, _positive, _series
+
+__all__ = [
+    "BlurRangeCalibration",
+    "defocus",
+    "select_side",
+    "fit_blur_vs_inverse_range",
+    "spearman_by_side",
+    "calibrate_focus_offset",
+    "corrected_results",
+]
+
+SIDES = ("near", "far")
+
+
+def defocus(range_mm, focus_mm):
+    """Thin-lens defocus ``|1/R - 1/R_f|`` (1/mm).
+
+    The blur-circle diameter of a thin lens is proportional to it (SCIENCE.md section 2).
+
+    Parameters
+    ----------
+    range_mm : float or array_like
+        Range R of the target (mm), positive; NaN passes through as NaN.
+    focus_mm : float
+        Focus distance R_f (mm), positive; ``inf`` for a lens focused at infinity.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ``|1/R - 1/R_f|`` (1/mm), a float for a scalar ``range_mm``.
+
+    Examples
+    --------
+    >>> round(defocus(50.0, 100.0), 12)
+    0.01
+    >>> defocus([25.0, 100.0, 200.0], 100.0).round(12).tolist()
+    [0.03, 0.0, 0.005]
+    """
+    r = _series("range_mm", range_mm, allow_scalar=True)
+    f = _positive("focus_mm", focus_mm, allow_inf=True)
+    if np.any(r[np.isfinite(r)] <= 0) or np.any(np.isinf(r)):
+        raise ValueError(f"range_mm must be positive finite ranges (mm), got {_abbrev(range_mm)}")
+    d = np.abs(1.0 / r - 1.0 / f)
+    return float(d) if d.ndim == 0 else d
+
+
+def _interval(name: str, value) -> tuple[float, float]:
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a pair (lo, hi) of numbers, got {_abbrev(value)}") from None
+    lo = _number(name, lo, "a pair (lo, hi) of numbers")
+    hi = _number(name, hi, "a pair (lo, hi) of numbers")
+    if not (lo <= hi):
+        raise ValueError(f"{name} must be a pair (lo, hi) with lo <= hi, got {_abbrev(value)}")
+    return lo, hi
+
+
+def select_side(table: pd.DataFrame, side: str, *, near, far, column: str = "z_mm") -> pd.DataFrame:
+    """The rows of ``table`` on one side of focus: ``lo <= table[column] <= hi``.
+
+    A sweep that crosses focus gives the same blur at two ranges, one each side of R_f, so
+    calibration and looming use one side only; the intervals are given explicitly (they are
+    a property of the data set, not something the blur can tell).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per frame, with ``column``.
+    side : {"near", "far"}
+        Which interval to keep.
+    near, far : (float, float)
+        Inclusive intervals ``(lo, hi)`` of ``column`` (its units, e.g. mm of machine Z).
+    column : str
+        The column the intervals refer to (default ``"z_mm"``; ``"range_mm"`` also works).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The selected rows in their original order, index reset.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"z_mm": [10.0, -50.0, -60.0, -70.0]})
+    >>> select_side(t, "near", near=(-95, -52), far=(-48, 20))["z_mm"].tolist()
+    [-60.0, -70.0]
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"table must be a pandas.DataFrame, got {type(table).__name__}")
+    if side not in SIDES:
+        raise ValueError(f"side must be 'near' or 'far', got {_abbrev(side)}")
+    intervals = {"near": _interval("near", near), "far": _interval("far", far)}
+    if column not in table.columns:
+        raise ValueError(f"column must name a column of table, got {column!r} "
+                         f"(columns {list(table.columns)})")
+    lo, hi = intervals[side]
+    v = table[column].to_numpy(float)
+    return table.loc[(v >= lo) & (v <= hi)].reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class BlurRangeCalibration:
+    """The straight line ``blur = slope_px_mm / R + intercept_px`` fitted nearer than focus.
+
+    Attributes
+    ----------
+    slope_px_mm : float
+        K (px mm): blur per unit of inverse range.
+    intercept_px : float
+        b (px): the blur the line gives at infinite range; ``-K / R_f`` for an ideal thin
+        lens plus whatever in-focus floor the estimator adds.
+    n_frames : int
+        Number of finite (range, blur) pairs the line was fitted to. NaN slope and
+        intercept when fewer than two distinct ranges were available.
+    """
+
+    slope_px_mm: float
+    intercept_px: float
+    n_frames: int
+
+    @property
+    def focus_offset_px(self) -> float:
+        """c_f = -b (px): the finite-focus offset of ``L = dc / (c + c_f)`` (SCIENCE.md §4)."""
+        return -self.intercept_px
+
+    @property
+    def implied_focus_mm(self) -> float:
+        """R_f = K / c_f (mm) implied by the line; NaN unless c_f > 0."""
+        c_f = self.focus_offset_px
+        return self.slope_px_mm / c_f if c_f > 0 else math.nan
+
+    def blur_at(self, range_mm):
+        """The fitted blur ``K / R + b`` (px) at ``range_mm`` (mm)."""
+        r = _series("range_mm", range_mm, allow_scalar=True)
+        out = self.slope_px_mm / r + self.intercept_px
+        return float(out) if out.ndim == 0 else out
+
+    def range_from_blur(self, blur):
+        """Invert the line: ``R = K / (blur - b)`` (mm), NaN where ``blur <= b`` or NaN.
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Window blur (px), the statistic the line was fitted to.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            Range (mm).
+        """
+        g = _series("blur", blur, allow_scalar=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(g > self.intercept_px, self.slope_px_mm / (g - self.intercept_px), np.nan)
+        return float(r) if r.ndim == 0 else r
+
+    def relative_range_error(self, range_mm, blur):
+        """``(R_from_blur - R) / R`` per frame (dimensionless), NaN where not invertible.
+
+        Parameters
+        ----------
+        range_mm : array_like
+            True range (mm).
+        blur : array_like
+            Window blur (px), same length.
+        """
+        r = _series("range_mm", range_mm, allow_scalar=True)
+        g = _series("blur", blur, allow_scalar=True)
+        if r.shape != g.shape:
+            raise ValueError(f"range_mm and blur must have the same length, got {r.shape} and {g.shape}")
+        return (self.range_from_blur(g) - r) / r
+
+
+def fit_blur_vs_inverse_range(range_mm, blur) -> BlurRangeCalibration:
+    """Least-squares line ``blur = K / R + b`` over the finite (range, blur) pairs.
+
+    Nearer than focus the thin-lens blur is ``K |1/R - 1/R_f| = K/R - K/R_f`` (SCIENCE.md
+    §4: ``c + c_f`` proportional to ``1/s``), a straight line in ``x = 1/R``. Pairs where
+    either value is NaN are left out.
+
+    Parameters
+    ----------
+    range_mm : array_like
+        Range of each frame (mm), positive.
+    blur : array_like
+        Window blur of each frame (px), same length; NaN for frames without an estimate.
+
+    Returns
+    -------
+    BlurRangeCalibration
+        ``slope_px_mm`` K, ``intercept_px`` b, ``n_frames``; NaN K and b when fewer than
+        two distinct finite ranges remain.
+
+    Examples
+    --------
+    >>> r = np.array([20.0, 25.0, 40.0, 50.0])
+    >>> cal = fit_blur_vs_inverse_range(r, 100.0 / r - 1.5)
+    >>> round(cal.slope_px_mm, 9), round(cal.intercept_px, 9), cal.n_frames
+    (100.0, -1.5, 4)
+    >>> round(cal.range_from_blur(2.5), 9)
+    25.0
+    """
+    r = _series("range_mm", range_mm)
+    g = _series("blur", blur)
+    if r.shape != g.shape:
+        raise ValueError(f"range_mm and blur must have the same length, got {r.size} and {g.size}")
+    if np.any(r[np.isfinite(r)] <= 0):
+        raise ValueError(f"range_mm must be positive ranges (mm), got {_abbrev(range_mm)}")
+    ok = np.isfinite(r) & np.isfinite(g)
+    x, y = 1.0 / r[ok], g[ok]
+    n = int(ok.sum())
+    if n < 2:
+        return BlurRangeCalibration(math.nan, math.nan, n)
+    dx = x - x.mean()
+    sxx = float(dx @ dx)
+    if sxx == 0.0:
+        return BlurRangeCalibration(math.nan, math.nan, n)
+    slope = float(dx @ (y - y.mean())) / sxx
+    return BlurRangeCalibration(slope, float(y.mean() - slope * x.mean()), n)
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman rank correlation (average ranks for ties) of two finite arrays."""
+    ra = pd.Series(a).rank().to_numpy()
+    rb = pd.Series(b).rank().to_numpy()
+    if ra.std() == 0 or rb.std() == 0:
+        return math.nan
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def spearman_by_side(table: pd.DataFrame, focus_mm: float, *, near, far, column: str = "z_mm",
+                     stats=("blur_mean", "blur_median")) -> pd.DataFrame:
+    """Spearman rho between each blur statistic and the defocus ``|1/R - 1/R_f|``, per side.
+
+    On both sides of focus the thin-lens blur grows with the defocus, so rho near 1 on each
+    side means the blur ranks the frames the way the optics says.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per frame: ``range_mm`` (mm), ``column`` and the ``stats`` columns (px).
+    focus_mm : float
+        Focus distance R_f (mm).
+    near, far, column
+        As in :func:`select_side`.
+    stats : sequence of str
+        Blur columns to rank (default the window mean and median).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per side x stat: ``side``, ``stat``, ``rho``, ``n_valid`` (frames with a
+        finite blur), ``n_frames``; rho is NaN with fewer than 3 valid frames.
+    """
+    rows = []
+    for side in SIDES:
+        part = select_side(table, side, near=near, far=far, column=column)
+        d = defocus(part["range_mm"].to_numpy(float), focus_mm)
+        for stat in stats:
+            if stat not in part.columns:
+                raise ValueError(f"stats must name columns of table, got {stat!r}")
+            b = part[stat].to_numpy(float)
+            ok = np.isfinite(b) & np.isfinite(d)
+            rho = _spearman(b[ok], d[ok]) if ok.sum() > 2 else math.nan
+            rows.append({"side": side, "stat": stat, "rho": rho, "n_valid": int(ok.sum()),
+                         "n_frames": len(part)})
+    return pd.DataFrame(rows)
+
+
+def _require(results, columns, name="results"):
+    if not isinstance(results, pd.DataFrame):
+        raise TypeError(f"{name} must be a pandas.DataFrame, got {type(results).__name__}")
+    missing = [c for c in columns if c not in results.columns]
+    if missing:
+        raise ValueError(f"{name} must have columns {missing}, got columns {list(results.columns)}")
+
+
+def calibrate_focus_offset(results: pd.DataFrame) -> pd.DataFrame:
+    """Per run, the blur offset c_f from a straight-line fit of blur against 1/range.
+
+    Nearer than focus, ``c + c_f = K / s`` (SCIENCE.md section 4): the least-squares line
+    ``blur_mean = slope / range_mm + intercept`` (:func:`fit_blur_vs_inverse_range`) over
+    the valid frames (``blur_valid``) of each lens x test gives ``offset = -intercept`` (px)
+    and ``slope`` (px mm).
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Tidy per-frame table (:func:`blurlib.experiment.paper_results`): ``lens``, ``test``,
+        ``range_mm`` (mm), ``blur_mean`` (px), ``blur_valid``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``lens``, ``test``, ``offset`` (px), ``slope`` (px mm), ``n_frames``.
+    """
+    _require(results, ["lens", "test", "range_mm", "blur_mean", "blur_valid"])
+    rows = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        blur = g["blur_mean"].where(g["blur_valid"].astype(bool)).to_numpy(float)
+        cal = fit_blur_vs_inverse_range(g["range_mm"].to_numpy(float), blur)
+        rows.append({"lens": lens, "test": int(test), "offset": cal.focus_offset_px,
+                     "slope": cal.slope_px_mm, "n_frames": cal.n_frames})
+    return pd.DataFrame(rows)
+
+
+_BLUR_COLUMNS = ["frame", "range_mm", "blur_mean", "blur_std", "blur_median", "n_valid_blocks",
+                 "n_window_blocks", "n_beyond_range"]
+
+
+def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window: int = 15,
+                      ma_mode: str = "centred", zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+    """The looming columns recomputed with the finite-focus offset, ``L = dc / (c + c_f)``.
+
+    Calls :func:`blurlib.experiment.looming_table` per run with ``offset`` from ``offsets``
+    (:func:`calibrate_focus_offset`).
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Tidy per-frame table (:func:`blurlib.experiment.paper_results`).
+    offsets : pandas.DataFrame
+        ``lens``, ``test``, ``offset`` (px), one row per run of ``results``.
+    ma_window : int
+        Moving-average window (frames).
+    ma_mode : str
+        Moving-average mode (:func:`blurlib.filters.moving_average`).
+    zero_at_mm : float, optional
+        Range (mm) at which the zeroed true looming is zero (the paper's 1 m).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Same rows and columns as ``results``, looming and error columns replaced.
+    """
+    _require(results, ["lens", "test"] + _BLUR_COLUMNS)
+    _require(offsets, ["lens", "test", "offset"], "offsets")
+    off = {(r.lens, int(r.test)): float(r.offset) for r in offsets.itertuples()}
+    parts = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        if (lens, int(test)) not in off:
+            raise ValueError(f"offsets must have a row for every run of results, "
+                             f"got none for lens {lens!r} test {int(test)}")
+        tab = _experiment.looming_table(g[_BLUR_COLUMNS].reset_index(drop=True), ma_window=ma_window,
+                                        ma_mode=ma_mode, offset=off[(lens, int(test))],
+                                        zero_at_mm=zero_at_mm)
+        out = g.reset_index(drop=True).copy()
+        for col in tab.columns.difference(_BLUR_COLUMNS):
+            out[col] = tab[col].to_numpy()
+        parts.append(out)
+    return pd.concat(parts, ignore_index=True)

@@ -1,0 +1,217 @@
+"""blurlib.calibrate: defocus, side of focus, the blur-vs-1/R line and the focus offset c_f."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from blurlib import calibrate
+from blurlib.calibrate import (
+    BlurRangeCalibration,
+    calibrate_focus_offset,
+    corrected_results,
+    defocus,
+    fit_blur_vs_inverse_range,
+    select_side,
+    spearman_by_side,
+)
+
+NEAR, FAR = (-95.0, -52.0), (-48.0, 20.0)
+
+
+# --- defocus ------------------------------------------------------------------------------------
+def test_defocus_hand_worked_numbers():
+    # |1/50 - 1/100| = 0.01 /mm; |1/200 - 1/100| = 0.005 /mm; zero at focus
+    assert defocus(50.0, 100.0) == pytest.approx(0.01, abs=1e-15)
+    assert isinstance(defocus(50.0, 100.0), float)
+    np.testing.assert_allclose(defocus([25.0, 100.0, 200.0], 100.0), [0.03, 0.0, 0.005], atol=1e-15)
+    assert defocus(40.0, math.inf) == pytest.approx(0.025)  # focused at infinity: 1/R
+
+
+def test_defocus_same_value_either_side_of_focus():
+    # the ambiguity of blur: 1/R = 1/R_f -/+ d give the same defocus
+    rf, d = 56.0, 0.004
+    assert defocus(1 / (1 / rf + d), rf) == pytest.approx(defocus(1 / (1 / rf - d), rf), rel=1e-12)
+
+
+def test_defocus_nan_passes_through():
+    out = defocus([50.0, np.nan], 100.0)
+    assert np.isnan(out[1]) and out[0] == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize("kw, exc, word", [
+    ({"range_mm": [10.0, -1.0], "focus_mm": 56.0}, ValueError, "range_mm"),
+    ({"range_mm": 0.0, "focus_mm": 56.0}, ValueError, "range_mm"),
+    ({"range_mm": "far", "focus_mm": 56.0}, TypeError, "range_mm"),
+    ({"range_mm": 10.0, "focus_mm": 0.0}, ValueError, "focus_mm"),
+    ({"range_mm": 10.0, "focus_mm": None}, TypeError, "focus_mm"),
+])
+def test_defocus_bad_inputs_name_the_argument(kw, exc, word):
+    with pytest.raises(exc, match=word):
+        defocus(**kw)
+
+
+# --- the blur-vs-1/R line --------------------------------------------------------------------------
+def test_fit_recovers_slope_and_intercept_and_inverts():
+    K, b = 157.0, -1.7
+    r = np.arange(11.0, 55.0, 1.0)
+    cal = fit_blur_vs_inverse_range(r, K / r + b)
+    assert isinstance(cal, BlurRangeCalibration)
+    assert cal.slope_px_mm == pytest.approx(K, rel=1e-9)
+    assert cal.intercept_px == pytest.approx(b, abs=1e-9)
+    assert cal.focus_offset_px == pytest.approx(1.7, abs=1e-9)
+    assert cal.implied_focus_mm == pytest.approx(157.0 / 1.7, rel=1e-9)
+    assert cal.n_frames == r.size
+    np.testing.assert_allclose(cal.range_from_blur(K / r + b), r, rtol=1e-9)
+    np.testing.assert_allclose(cal.relative_range_error(r, cal.blur_at(r)), 0.0, atol=1e-9)
+
+
+def test_fit_hand_worked_two_points():
+    # through (1/20, 4) and (1/40, 2): slope (4 - 2) / (1/20 - 1/40) = 80, intercept 4 - 80/20 = 0
+    cal = fit_blur_vs_inverse_range([20.0, 40.0], [4.0, 2.0])
+    assert cal.slope_px_mm == pytest.approx(80.0, rel=1e-12)
+    assert cal.intercept_px == pytest.approx(0.0, abs=1e-12)
+    assert cal.range_from_blur(1.0) == pytest.approx(80.0)
+
+
+def test_fit_ignores_nan_pairs_and_agrees_with_polyfit():
+    rng = np.random.default_rng(0)
+    r = np.linspace(12.0, 50.0, 30)
+    g = 150.0 / r - 1.2 + rng.normal(0, 0.1, r.size)
+    g_nan = g.copy()
+    g_nan[[3, 7]] = np.nan
+    cal = fit_blur_vs_inverse_range(r, g_nan)
+    keep = np.isfinite(g_nan)
+    K, b = np.polyfit(1 / r[keep], g[keep], 1)  # an independent implementation
+    assert cal.n_frames == 28
+    assert cal.slope_px_mm == pytest.approx(K, rel=1e-9)
+    assert cal.intercept_px == pytest.approx(b, rel=1e-9)
+
+
+def test_range_from_blur_is_nan_at_or_below_the_intercept():
+    cal = BlurRangeCalibration(slope_px_mm=100.0, intercept_px=-1.0, n_frames=2)
+    out = cal.range_from_blur([-2.0, -1.0, 0.0, 1.0, np.nan])
+    assert np.isnan(out[[0, 1, 4]]).all()
+    np.testing.assert_allclose(out[[2, 3]], [100.0, 50.0])
+    assert BlurRangeCalibration(100.0, 1.0, 2).implied_focus_mm != BlurRangeCalibration(100.0, 1.0, 2).implied_focus_mm
+
+
+def test_fit_too_few_points_gives_nan():
+    cal = fit_blur_vs_inverse_range([20.0, 30.0], [1.0, np.nan])
+    assert math.isnan(cal.slope_px_mm) and math.isnan(cal.intercept_px) and cal.n_frames == 1
+    same = fit_blur_vs_inverse_range([20.0, 20.0], [1.0, 2.0])
+    assert math.isnan(same.slope_px_mm)
+
+
+def test_calibration_is_frozen():
+    cal = BlurRangeCalibration(1.0, 0.0, 2)
+    with pytest.raises(AttributeError):
+        cal.slope_px_mm = 2.0
+
+
+@pytest.mark.parametrize("args, exc, word", [
+    (([10.0, 20.0], [1.0]), ValueError, "same length"),
+    (([10.0, -20.0], [1.0, 2.0]), ValueError, "range_mm"),
+    ((None, [1.0, 2.0]), TypeError, "range_mm"),
+    (([10.0, 20.0], "blur"), TypeError, "blur"),
+    (([[10.0, 20.0]], [[1.0, 2.0]]), ValueError, "range_mm"),
+])
+def test_fit_bad_inputs_name_the_argument(args, exc, word):
+    with pytest.raises(exc, match=word):
+        fit_blur_vs_inverse_range(*args)
+
+
+# --- sides of focus ----------------------------------------------------------------------------------
+def _sweep():
+    z = np.arange(20.0, -96.0, -1.0)
+    r = z + 106.1
+    return pd.DataFrame({"z_mm": z, "range_mm": r, "blur_mean": 50.0 * defocus(r, 56.0) + 1.0,
+                         "blur_median": 40.0 * defocus(r, 56.0) + 1.0})
+
+
+def test_select_side_keeps_the_inclusive_interval_in_order():
+    t = _sweep()
+    near = select_side(t, "near", near=NEAR, far=FAR)
+    far = select_side(t, "far", near=NEAR, far=FAR)
+    assert near["z_mm"].iloc[0] == -52.0 and near["z_mm"].iloc[-1] == -95.0 and len(near) == 44
+    assert far["z_mm"].iloc[0] == 20.0 and far["z_mm"].iloc[-1] == -48.0 and len(far) == 69
+    assert list(near.index) == list(range(44))
+    by_range = select_side(t, "near", near=(11.0, 54.5), far=(58.0, 127.0), column="range_mm")
+    assert len(by_range) == 44
+
+
+@pytest.mark.parametrize("kw, exc, word", [
+    ({"side": "left"}, ValueError, "side"),
+    ({"near": (-52.0, -95.0)}, ValueError, "near"),
+    ({"far": 5.0}, TypeError, "far"),
+    ({"column": "nope"}, ValueError, "column"),
+])
+def test_select_side_bad_inputs_name_the_argument(kw, exc, word):
+    args = {"side": "near", "near": NEAR, "far": FAR} | kw
+    with pytest.raises(exc, match=word):
+        select_side(_sweep(), **args)
+
+
+def test_spearman_by_side_is_one_for_a_thin_lens_blur_and_minus_one_reversed():
+    t = _sweep()
+    tab = spearman_by_side(t, 56.0, near=NEAR, far=FAR).set_index(["side", "stat"])
+    assert np.allclose(tab["rho"], 1.0)
+    assert tab.loc[("near", "blur_mean"), "n_frames"] == 44
+    t["blur_mean"] = -t["blur_mean"]
+    t.loc[3, "blur_median"] = np.nan
+    tab = spearman_by_side(t, 56.0, near=NEAR, far=FAR).set_index(["side", "stat"])
+    assert np.allclose(tab.xs("blur_mean", level="stat")["rho"], -1.0)
+    assert tab.loc[("far", "blur_median"), "n_valid"] == 68
+
+
+def test_spearman_matches_scipy():
+    scipy_stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=40), rng.normal(size=40)
+    a[5] = a[6]  # a tie
+    assert calibrate._spearman(a, b) == pytest.approx(scipy_stats.spearmanr(a, b).statistic, abs=1e-12)
+
+
+# --- per-run focus offset and corrected looming --------------------------------------------------------
+def _runs():
+    rows = []
+    rng = np.arange(1000.0, 399.0, -20.0)
+    for lens, K, cf in (("25mm", 15000.0, 15.0), ("8mm", 1500.0, 1.5)):
+        for test in (1, 2):
+            blur = K / rng - cf + 0.5
+            df = pd.DataFrame({"lens": lens, "test": test, "frame": np.arange(rng.size),
+                               "range_mm": rng, "blur_mean": blur, "blur_std": 0.01 * blur,
+                               "blur_median": blur, "n_valid_blocks": 96, "n_window_blocks": 300,
+                               "n_beyond_range": 0, "blur_valid": True})
+            df.loc[df.index[-3:], ["blur_valid", "blur_mean", "n_valid_blocks"]] = [False, 99.0, 0]  # left out
+            rows.append(df)
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_calibrate_focus_offset_recovers_offset_and_slope():
+    off = calibrate_focus_offset(_runs()).set_index(["lens", "test"])
+    assert list(off.columns) == ["offset", "slope", "n_frames"]
+    # blur = K/R - c_f + 0.5, so the fitted offset is c_f - 0.5 and the slope K
+    assert off.loc[("25mm", 1), "offset"] == pytest.approx(14.5, rel=1e-9)
+    assert off.loc[("8mm", 2), "slope"] == pytest.approx(1500.0, rel=1e-9)
+    assert off.loc[("8mm", 2), "n_frames"] == 28
+
+
+def test_corrected_looming_is_exact_for_an_exact_cue():
+    res = _runs()
+    cor = corrected_results(res, calibrate_focus_offset(res))
+    assert set(res.columns) <= set(cor.columns) and len(cor) == len(res)
+    ok = cor["blur_valid"] & cor["error_raw"].notna()
+    assert ok.sum() > 20
+    assert np.abs(cor.loc[ok, "error_raw"]).max() < 1e-9
+
+
+def test_corrected_results_bad_inputs():
+    res = _runs()
+    with pytest.raises(ValueError, match="offsets"):
+        corrected_results(res, pd.DataFrame({"lens": ["25mm"], "test": [1], "offset": [1.0]}))
+    with pytest.raises(ValueError, match="results"):
+        corrected_results(res.drop(columns="blur_std"), calibrate_focus_offset(res))
+    with pytest.raises(TypeError, match="results"):
+        calibrate_focus_offset({"lens": []})
