@@ -39,6 +39,7 @@ __all__ = [
     "select_side",
     "fit_blur_vs_inverse_range",
     "spearman_by_side",
+    "focus_from_both_sides",
     "calibrate_focus_offset",
     "corrected_results",
 ]
@@ -382,3 +383,41 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
             out[col] = tab[col].to_numpy()
         parts.append(out)
     return pd.concat(parts, ignore_index=True)
+
+
+def focus_from_both_sides(near: BlurRangeCalibration, far: BlurRangeCalibration) -> dict:
+    """Focus distance and in-focus floor from the blur-vs-1/R lines fitted on each side.
+
+    With the thin lens and an additive floor f0, nearer than focus ``blur = K/R - K/R_f + f0``
+    and beyond focus ``blur = -K/R + K/R_f + f0``: the two slopes are ``+K`` and ``-K`` and
+    the intercepts ``f0 -/+ K/R_f``. So ``K = (K_near - K_far) / 2``,
+    ``f0 = (b_near + b_far) / 2`` and ``R_f = K / ((b_far - b_near) / 2)``.
+
+    Parameters
+    ----------
+    near, far : BlurRangeCalibration
+        :func:`fit_blur_vs_inverse_range` on the near side and on the far side.
+
+    Returns
+    -------
+    dict
+        ``slope_px_mm`` (K, px mm), ``slope_asymmetry`` ((K_near + K_far) / K, 0 for a
+        symmetric lens), ``floor_px`` (f0, px) and ``focus_mm`` (R_f, mm; NaN unless the
+        intercepts straddle the floor).
+
+    Examples
+    --------
+    >>> n = BlurRangeCalibration(100.0, -1.5, 10)   # 100/R - 100/50 + 0.5
+    >>> f = BlurRangeCalibration(-100.0, 2.5, 10)   # -100/R + 100/50 + 0.5
+    >>> {k: round(v, 9) for k, v in focus_from_both_sides(n, f).items()}
+    {'slope_px_mm': 100.0, 'slope_asymmetry': 0.0, 'floor_px': 0.5, 'focus_mm': 50.0}
+    """
+    for name, cal in (("near", near), ("far", far)):
+        if not isinstance(cal, BlurRangeCalibration):
+            raise TypeError(f"{name} must be a BlurRangeCalibration, got {type(cal).__name__}")
+    k = 0.5 * (near.slope_px_mm - far.slope_px_mm)
+    half_gap = 0.5 * (far.intercept_px - near.intercept_px)
+    return {"slope_px_mm": k,
+            "slope_asymmetry": (near.slope_px_mm + far.slope_px_mm) / k if k else math.nan,
+            "floor_px": 0.5 * (near.intercept_px + far.intercept_px),
+            "focus_mm": k / half_gap if half_gap > 0 and k > 0 else math.nan}

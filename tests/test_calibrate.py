@@ -215,3 +215,18 @@ def test_corrected_results_bad_inputs():
         corrected_results(res.drop(columns="blur_std"), calibrate_focus_offset(res))
     with pytest.raises(TypeError, match="results"):
         calibrate_focus_offset({"lens": []})
+
+
+def test_focus_from_both_sides_recovers_a_thin_lens_with_a_floor():
+    t = _sweep()
+    t["blur_mean"] = 160.0 * defocus(t["range_mm"], 56.0) + 0.6
+    near = select_side(t, "near", near=NEAR, far=FAR)
+    far = select_side(t, "far", near=NEAR, far=FAR)
+    out = calibrate.focus_from_both_sides(fit_blur_vs_inverse_range(near["range_mm"], near["blur_mean"]),
+                                          fit_blur_vs_inverse_range(far["range_mm"], far["blur_mean"]))
+    assert out["slope_px_mm"] == pytest.approx(160.0, rel=1e-9)
+    assert out["slope_asymmetry"] == pytest.approx(0.0, abs=1e-9)
+    assert out["floor_px"] == pytest.approx(0.6, rel=1e-9)
+    assert out["focus_mm"] == pytest.approx(56.0, rel=1e-9)
+    with pytest.raises(TypeError, match="far"):
+        calibrate.focus_from_both_sides(fit_blur_vs_inverse_range([20.0, 40.0], [4.0, 2.0]), None)
