@@ -3,9 +3,10 @@
     python benchmarks/bench_blur.py [--runs N]
 
 Single-threaded (cv2.setNumThreads(1)); median of N runs after a warm-up. The 'filters'
-column times the separable Gaussian-derivative convolutions the estimator performs (the same
-scales and kernels, float32, cv2.sepFilter2D), so the ratio estimator / filters shows what the
-rest (edge selection, peaks, inversion, scale blending) costs on top.
+column times exactly the filtering the estimator performs (luminance, the Gaussian pyramid and
+the separable Gaussian-derivative convolutions, float32, `estimate._reblur_filters`), so the
+ratio estimator / filters shows what the rest (noise estimate, edge selection, line check,
+peaks, inversion, scale blending) costs on top.
 """
 
 from __future__ import annotations
@@ -32,16 +33,6 @@ def _median_time(fn, runs):
     return statistics.median(ts)
 
 
-def _filters_only(lum):
-    """The estimator's own convolutions: two separable derivatives per unique scale."""
-    scales = sorted({t for a, b in estimate.DEFAULT_LEVELS for t in (a / 2, a, b)} | {estimate.ALONG_EDGE})
-    ge, _ = estimate._kernels(estimate.ALONG_EDGE)
-    for t in scales:
-        g, dg = estimate._kernels(float(t))
-        cv2.sepFilter2D(lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
-        cv2.sepFilter2D(lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
-
-
 def frames():
     cam = optics.paper_camera("25mm")
     vga = camera.render(cam, camera.Checkerboard(), 800.0, seed=1).image
@@ -65,10 +56,9 @@ def main(argv=None):
     print(f"{'frame':24s} {'blur_map ms':>11s} {'mean_blur ms':>12s} {'filters ms':>10s} {'ratio':>6s} {'fps':>6s}")
     summary = {}
     for name, img in frames().items():
-        lum = img.astype(np.float32) / 255.0
         t_map = _median_time(lambda: blurlib.blur_map(img), a.runs)
         t_mean = _median_time(lambda: blurlib.mean_blur(img), a.runs)
-        t_f = _median_time(lambda: _filters_only(lum), a.runs)
+        t_f = _median_time(lambda: estimate._reblur_filters(img), a.runs)
         ratio = t_map / t_f
         print(f"{name:24s} {1e3 * t_map:11.1f} {1e3 * t_mean:12.1f} {1e3 * t_f:10.1f} {ratio:6.2f} {1 / t_map:6.1f}")
         summary[name] = (1 / t_map, ratio)

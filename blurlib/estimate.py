@@ -319,7 +319,9 @@ def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int 
     if clipped is not None and clipped.any():
         near = cv2.dilate(clipped.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         keep &= ~near
-    vals = resp[keep]
+    # every second row and column: a median of a quarter of the pixels is as robust and 4x
+    # cheaper; the subsampling is fixed, so the result stays deterministic
+    vals = resp[::2, ::2][keep[::2, ::2]]
     est = float(1.4826 * np.median(vals) / 6.0) if vals.size else 0.0
     if levels:
         est = max(est, 1.0 / (levels - 1) / math.sqrt(12.0))
@@ -435,9 +437,9 @@ def _log3(mag: np.ndarray, ys, xs, horiz):
     dy = np.where(horiz, 0, 1)
     dx = np.where(horiz, 1, 0)
     tiny = np.float32(1e-12)
-    lm = np.log(np.maximum(mag[ys - dy, xs - dx], tiny))
-    l0 = np.log(np.maximum(mag[ys, xs], tiny))
-    lp = np.log(np.maximum(mag[ys + dy, xs + dx], tiny))
+    lm = np.log(np.maximum(np.abs(mag[ys - dy, xs - dx]), tiny))
+    l0 = np.log(np.maximum(np.abs(mag[ys, xs]), tiny))
+    lp = np.log(np.maximum(np.abs(mag[ys + dy, xs + dx]), tiny))
     return lm, l0, lp
 
 
@@ -505,6 +507,179 @@ def _resolve_levels(sigma_a, sigma_b, presmooth):
     return pairs, scales
 
 
+# --- pyramid planes and the per-plane measurement ----------------------------------------------
+#: Variance (px^2, of the plane it is applied to) of OpenCV's pyrDown 5-tap binomial filter.
+PYRDOWN_VAR = 1.0
+#: A level runs on the pyramid plane where its sigma_a is at least this (plane px).
+PYRAMID_MIN_SIGMA_A = 2.0
+
+
+def _pyramid_depth(scales) -> int:
+    """Pyramid plane for a level: halve while sigma_a stays >= PYRAMID_MIN_SIGMA_A."""
+    a = scales[1]
+    d = 0
+    while a / 2.0 ** (d + 1) >= PYRAMID_MIN_SIGMA_A - 1e-9:
+        d += 1
+    return d
+
+
+class _Plane:
+    """One pyramid plane: the image at 1/2^d resolution and what the measurement needs."""
+
+    def __init__(self, lum, depth, prefilter_var, sat, noise):
+        self.lum = lum
+        self.depth = depth
+        self.prefilter_var = prefilter_var  # blur the pyramid added, in full-resolution px^2
+        self.sat = sat
+        self.noise = noise
+        self._gxi, self._gyi = _gradient(lum, ALONG_EDGE)
+        self.horiz = np.abs(self._gxi) >= np.abs(self._gyi)
+        self.ge_norm2 = float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
+        self._abs: dict = {}
+        self._signed: dict = {}
+
+    def cos2(self, ys, xs) -> np.ndarray:
+        """cos^2 of the edge normal's angle to the x axis at the given pixels."""
+        gx, gy = self._gxi[ys, xs].astype(float), self._gyi[ys, xs].astype(float)
+        return gx * gx / np.maximum(gx * gx + gy * gy, 1e-30)
+
+    def signed(self, t):
+        """d/dx and d/dy at scale t (plane px) across, ALONG_EDGE along the axis."""
+        if t not in self._signed:
+            g, dg = _kernels(float(t))
+            ge, _ = _kernels(ALONG_EDGE)
+            gx = cv2.sepFilter2D(self.lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
+            gy = cv2.sepFilter2D(self.lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
+            self._signed[t] = (gx, gy)
+        return self._signed[t]
+
+    def grad(self, t):
+        """|d/dx| and |d/dy| (whole arrays: only the middle scale needs them, for NMS)."""
+        if t not in self._abs:
+            gx, gy = self.signed(t)
+            self._abs[t] = (np.abs(gx), np.abs(gy))
+        return self._abs[t]
+
+
+class _Pyramid:
+    """Planes made on demand: plane d+1 is cv2.pyrDown of plane d."""
+
+    def __init__(self, lum, sat, noise0):
+        self._planes = {0: _Plane(lum, 0, 0.0, sat, noise0)}
+        self._noise0 = noise0
+
+    def get(self, d: int) -> _Plane:
+        if d not in self._planes:
+            prev = self.get(d - 1)
+            lum = cv2.pyrDown(prev.lum, borderType=cv2.BORDER_REFLECT)
+            sat = None
+            if prev.sat is not None:
+                sat = cv2.dilate(prev.sat, np.ones((3, 3), np.uint8))[::2, ::2]
+                sat = np.ascontiguousarray(sat[: lum.shape[0], : lum.shape[1]])
+            # the binomial filter's variance is 1 px^2 of the finer plane = 4^(d-1) full px^2
+            var = prev.prefilter_var + PYRDOWN_VAR * 4.0 ** (d - 1)
+            # The plane's noise is the full-resolution noise, low-passed and decimated: no
+            # longer white, so a Laplacian estimate on the plane would under-read it (~3x at
+            # d = 2). For the smooth derivative filters used on it, it acts like white noise
+            # of std noise0 / 2^d (a derivative at plane scale t is one at full scale 2^d t,
+            # per plane px): the precision prediction uses that.
+            noise = self._noise0 / 2.0**d
+            self._planes[d] = _Plane(lum, d, var, sat, noise)
+        return self._planes[d]
+
+
+def _reblur_filters(image, levels=DEFAULT_LEVELS, pyramid: bool = True) -> None:
+    """Only the filtering :func:`blur_map` does (luminance, pyramid, derivative filters).
+
+    For benchmarks: the floor under the estimator's cost. Returns nothing.
+    """
+    lum, _ = as_luminance(image)
+    planes = _Pyramid(lum, None, 0.0)
+    for a, b in levels:
+        sc = (a / 2.0, a, b)
+        d = _pyramid_depth(sc) if pyramid else 0
+        pl = planes.get(d)
+        for t in sc:
+            pl.signed(t / 2.0**d)
+
+
+def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast) -> dict:
+    """Edge pixels of one level on one plane and their per-block sums."""
+    nblocks = nby * nbx
+    f = 2**d
+    t0, t1, t2 = scl
+    H, W = pl.lum.shape
+    ax1, ay1 = pl.grad(t1)
+    horiz = pl.horiz
+    thr = max(snr * pl.noise * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
+    cx, cy = ax1[1:-1, 1:-1], ay1[1:-1, 1:-1]
+    hz = horiz[1:-1, 1:-1]
+    max_x = (cx >= ax1[1:-1, :-2]) & (cx > ax1[1:-1, 2:]) & (cx > thr)
+    max_y = (cy >= ay1[:-2, 1:-1]) & (cy > ay1[2:, 1:-1]) & (cy > thr)
+    edge = np.zeros((H, W), bool)
+    edge[1:-1, 1:-1] = np.where(hz, max_x, max_y)
+    margin = int(math.ceil(2.0 * t2)) + 1  # mirrored borders distort the coarse scale
+    edge[:margin] = False
+    edge[-margin:] = False
+    edge[:, :margin] = False
+    edge[:, -margin:] = False
+    ys, xs = np.nonzero(edge)
+    fy, fx = ys * f, xs * f  # full-resolution position of the plane pixel
+    inside = (fy < nby * block) & (fx < nbx * block)
+    ys, xs = ys[inside], xs[inside]
+    bid_all = (fy[inside] // block) * nbx + (fx[inside] // block)
+    had_sat = np.zeros(nblocks, bool)
+    if pl.sat is not None:
+        rad = int(math.ceil(2.0 * t2))
+        near = cv2.dilate(pl.sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
+        bad = near[ys, xs].astype(bool)
+        had_sat = np.bincount(bid_all[bad], minlength=nblocks) > 0
+        ys, xs, bid_all = ys[~bad], xs[~bad], bid_all[~bad]
+    h = horiz[ys, xs]
+    # The step-edge model needs the edge alone within reach of the coarsest scale: an
+    # opposite-signed edge (the other side of a thin line, fine texture) nearer than
+    # LINE_REACH * t2 along the profile lowers the coarse gradient more than the fine
+    # one and reads as a large blur. Such pixels are not used at this level.
+    sx1, sy1 = pl.signed(t1)
+    reach = int(math.ceil(LINE_REACH * t2))
+    v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
+    # the strongest opposite-signed derivative within +-reach along each axis: a running
+    # maximum (grey dilation) of the positive and of the negative part
+    opp = np.zeros(ys.size, np.float32)
+    for axis_is_x, g in ((True, sx1), (False, sy1)):
+        sel = h if axis_is_x else ~h
+        if not sel.any():
+            continue
+        kern = np.ones((1, 2 * reach + 1) if axis_is_x else (2 * reach + 1, 1), np.uint8)
+        pos_run = cv2.dilate(np.maximum(g, 0), kern, borderType=cv2.BORDER_REPLICATE)
+        neg_run = cv2.dilate(np.maximum(-g, 0), kern, borderType=cv2.BORDER_REPLICATE)
+        yy, xx = ys[sel], xs[sel]
+        opp[sel] = np.where(v0[sel] > 0, neg_run[yy, xx], pos_run[yy, xx])
+    lonely = opp < LINE_RATIO * np.abs(v0)
+    had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
+    ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
+    ones, zeros = np.ones_like(h), np.zeros_like(h)
+    delta = np.where(h, _edge_offset(ax1, ys, xs, ones), _edge_offset(ay1, ys, xs, zeros))
+    p = []
+    for t in (t0, t1, t2):
+        gx, gy = pl.signed(t)
+        p.append(np.where(h, _peak(gx, ys, xs, ones, delta), _peak(gy, ys, xs, zeros, delta)))
+    num = p[0] - p[1]
+    den = p[1] - p[2]
+    mono = (num > 0) & (den > 0)
+    had_unstable = np.bincount(bid_all[~mono], minlength=nblocks) > 0
+    b = bid_all[mono]
+    c2 = pl.cos2(ys[mono], xs[mono])
+    c2 = np.where(h[mono], c2, 1.0 - c2)  # cos^2 of the angle to the profile's axis
+    snum = np.bincount(b, weights=num[mono], minlength=nblocks)
+    sden = np.bincount(b, weights=den[mono], minlength=nblocks)
+    sw = np.bincount(b, weights=den[mono] * c2, minlength=nblocks)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mc2 = np.where(sden > 0, sw / sden, 1.0)
+    return {"snum": snum, "sden": sden, "cnt": np.bincount(b, minlength=nblocks), "mc2": mc2,
+            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
+
+
 def blur_map(
     image,
     sigma_a: float | None = None,
@@ -516,6 +691,7 @@ def blur_map(
     snr: float = 8.0,
     min_edge_pixels: int = 4,
     precision: float = 0.05,
+    pyramid: bool = True,
 ) -> BlurMap:
     """Per-block Gaussian blur (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -544,6 +720,12 @@ def blur_map(
         Scale selection: each block takes the finest level whose predicted relative std
         (from the image's noise and the block's edge strength) is at most ``precision``,
         else the most precise level if within four times that. Default 0.05.
+
+    pyramid : bool
+        Run each level whose sigma_a is 4 px or more on a Gaussian pyramid plane (halved
+        until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
+        scale invariant and the pyramid's own blur is removed in the inversion. Default
+        True; False filters the full image at every scale (slower; the same model).
 
     Returns
     -------
@@ -593,29 +775,11 @@ def blur_map(
     nblocks = nby * nbx
     levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
     sig_n = noise_sigma(lum, clipped, levels_q)
-    lo, hi = np.percentile(lum, [0.5, 99.5])
+    lo, hi = np.percentile(lum[::2, ::2], [0.5, 99.5])
     contrast = float(hi - lo)
     sat = None
     if clipped is not None and clipped.any():
         sat = clipped.astype(np.uint8)
-
-    # edge direction from an isotropic gradient at the along-edge scale
-    gxi, gyi = _gradient(lum, ALONG_EDGE)
-    horiz = np.abs(gxi) >= np.abs(gyi)
-    cos2 = gxi * gxi / np.maximum(gxi * gxi + gyi * gyi, 1e-30)
-    grads: dict[float, tuple] = {}
-    signed: dict[float, tuple] = {}
-
-    def grad(t):
-        """|d/dx| and |d/dy| at scale t across, ALONG_EDGE along the axis."""
-        if t not in grads:
-            g, dg = _kernels(float(t))
-            ge, _ = _kernels(ALONG_EDGE)
-            gx = cv2.sepFilter2D(lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
-            gy = cv2.sepFilter2D(lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
-            grads[t] = (np.abs(gx), np.abs(gy))
-            signed[t] = (gx, gy)
-        return grads[t]
 
     nlev = len(scales)
     est = np.full((nlev, nblocks), np.nan)
@@ -626,97 +790,50 @@ def blur_map(
     below = np.zeros((nlev, nblocks), bool)
     over = np.zeros((nlev, nblocks), bool)
     eps = np.full((nlev, nblocks), np.inf)
-    ge_norm2 = float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
+    planes = _Pyramid(lum, sat, sig_n)
     for j, sc in enumerate(scales):
-        t0, t1, t2 = sc
-        ax1, ay1 = grad(t1)
-        thr = max(snr * sig_n * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1, 1.0))
-        c = np.where(horiz, ax1, ay1)[1:-1, 1:-1]
-        hz = horiz[1:-1, 1:-1]
-        left = np.where(hz, ax1[1:-1, :-2], ay1[:-2, 1:-1])
-        right = np.where(hz, ax1[1:-1, 2:], ay1[2:, 1:-1])
-        edge = np.zeros((H, W), bool)
-        edge[1:-1, 1:-1] = (c >= left) & (c > right) & (c > thr)
-        margin = int(math.ceil(2.0 * t2)) + 1  # mirrored borders distort the coarse scale
-        edge[:margin] = False
-        edge[-margin:] = False
-        edge[:, :margin] = False
-        edge[:, -margin:] = False
-        ys, xs = np.nonzero(edge)
-        inside = (ys < nby * block) & (xs < nbx * block)
-        ys, xs = ys[inside], xs[inside]
-        bid_all = (ys // block) * nbx + (xs // block)
-        if sat is not None:
-            rad = int(math.ceil(2.0 * t2))
-            near = cv2.dilate(sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
-            bad = near[ys, xs].astype(bool)
-            had_sat |= np.bincount(bid_all[bad], minlength=nblocks) > 0
-            ys, xs, bid_all = ys[~bad], xs[~bad], bid_all[~bad]
-        h = horiz[ys, xs]
-        # The step-edge model needs the edge alone within reach of the coarsest scale: an
-        # opposite-signed edge (the other side of a thin line, fine texture) nearer than
-        # LINE_REACH * t2 along the profile lowers the coarse gradient more than the fine
-        # one and reads as a large blur. Such pixels are not used at this level.
-        sx1, sy1 = signed[t1]
-        v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
-        reach = int(math.ceil(LINE_REACH * t2))
-        lonely = np.ones(ys.size, bool)
-        for k in range(1, reach + 1):
-            for sgn in (-1, 1):
-                yk = np.clip(ys + sgn * k * (~h), 0, H - 1)
-                xk = np.clip(xs + sgn * k * h, 0, W - 1)
-                vk = np.where(h, sx1[yk, xk], sy1[yk, xk])
-                lonely &= ~((vk * v0 < 0) & (np.abs(vk) >= LINE_RATIO * np.abs(v0)))
-        had_ambiguous |= np.bincount(bid_all[~lonely], minlength=nblocks) > 0
-        ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
-        ax1, ay1 = grad(t1)
-        delta = np.where(h, _edge_offset(ax1, ys, xs, np.ones_like(h)),
-                         _edge_offset(ay1, ys, xs, np.zeros_like(h)))
-        p = []
-        for t in (t0, t1, t2):
-            ax, ay = grad(t)
-            p.append(np.where(h, _peak(ax, ys, xs, np.ones_like(h), delta),
-                              _peak(ay, ys, xs, np.zeros_like(h), delta)))
-        num = p[0] - p[1]
-        den = p[1] - p[2]
-        mono = (num > 0) & (den > 0)
-        had_unstable |= np.bincount(bid_all[~mono], minlength=nblocks) > 0
-        b = bid_all[mono]
-        c2 = cos2[ys, xs][mono]
-        c2 = np.where(h[mono], c2, 1.0 - c2)  # cos^2 of the angle to the profile's axis
-        snum = np.bincount(b, weights=num[mono], minlength=nblocks)
-        sden = np.bincount(b, weights=den[mono], minlength=nblocks)
-        cnt[j] = np.bincount(b, minlength=nblocks)
-        sw = np.bincount(b, weights=den[mono] * c2, minlength=nblocks)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mc2 = np.where(sden > 0, sw / sden, 1.0)
+        # a level whose scales are 2^d times the base pair runs on pyramid plane d, with
+        # scales divided by 2^d (the estimator is scale invariant); the plane's own blur
+        # (the pyramid's anti-alias filter) is removed in the inversion
+        d = _pyramid_depth(sc) if pyramid else 0
+        pl = planes.get(d)
+        f = 2.0**d
+        scl = tuple(t / f for t in sc)
+        m = _measure_plane(pl, scl, d, block, nby, nbx, snr, contrast)
+        had_sat |= m["had_sat"]
+        had_unstable |= m["had_unstable"]
+        had_ambiguous |= m["had_ambiguous"]
+        snum, sden, cnt[j], mc2 = m["snum"], m["sden"], m["cnt"], m["mc2"]
         ok = (cnt[j] >= min_edge_pixels) & (sden > 0)
         r = np.full(nblocks, np.nan)
         r[ok] = snum[ok] / sden[ok]
-        rr, _ = _lut(tuple(float(t) for t in sc))
+        rr, _ = _lut(tuple(float(t) for t in scl))
         below[j] = ok & (r > rr[-1])
-        sx = invert_ratio(r, sc, inversion)  # blur of the profile along the axis (px)
+        sx = invert_ratio(r, scl, inversion)  # blur of the profile along the plane's axis
         with np.errstate(invalid="ignore"):
-            est[j] = np.sqrt(np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0))
+            s_plane2 = np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0)
+            s_full2 = f * f * s_plane2 - pl.prefilter_var
+            est[j] = np.sqrt(np.maximum(s_full2, 0.0))
         est[j][~np.isfinite(sx)] = np.nan
-        tiny = np.isfinite(est[j]) & (est[j] < SIGMA_MIN)
+        tiny = np.isfinite(est[j]) & ((est[j] < SIGMA_MIN) | (s_full2 <= 0))
         below[j] |= tiny
         est[j][tiny] = np.nan
         over[j] = ok & ((r <= rr[0]) | (est[j] > LEVEL_UPPER * pairs[j][0]))
         # predicted relative std of the estimate from the image noise: the ratio's noise
         # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
-        # the slope of the model
-        v_num, v_den = _diff_noise(t0, t1) * ge_norm2, _diff_noise(t1, t2) * ge_norm2
+        # the slope of the model, then through the removal of the pyramid's blur
+        t0, t1, t2 = scl
+        v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
         n_eff = np.maximum(cnt[j] / max(1.0, 2.0 * math.sqrt(math.pi) * t1), 1.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             mean_den = sden / np.maximum(cnt[j], 1)
-            dr = sig_n * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
-            s_hi = invert_ratio(r - dr, sc, "exact")
-            s_lo = invert_ratio(r + dr, sc, "exact")
-            eps[j] = 0.5 * (s_hi - s_lo) / sx
+            dr = pl.noise * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
+            s_hi = invert_ratio(r - dr, scl, "exact")
+            s_lo = invert_ratio(r + dr, scl, "exact")
+            eps[j] = 0.5 * (s_hi - s_lo) / sx * (f * f * s_plane2 / np.maximum(s_full2, 1e-12))
         eps[j][~np.isfinite(eps[j])] = np.inf
         # 'blur below range' only where the edge stands well out of the noise
-        strong = mean_den * np.sqrt(n_eff) >= 10.0 * sig_n * math.sqrt(v_den)
+        strong = mean_den * np.sqrt(n_eff) >= 10.0 * pl.noise * math.sqrt(v_den)
         below[j] &= strong
 
     sigma = np.full(nblocks, np.nan)

@@ -214,12 +214,16 @@ def test_rotations_and_flips(name, theta, offset, sigma):
     m0, m1 = _median_valid(bm), _median_valid(bt)
     assert np.isfinite(m0)
     assert m1 == pytest.approx(m0, rel=0.02)
-    # the map itself moves with the image
-    expect = f(bm.sigma)
-    both = np.isfinite(expect) & np.isfinite(bt.sigma)
-    assert both.sum() >= 1
-    np.testing.assert_allclose(bt.sigma[both], expect[both], rtol=1e-3)
-    assert np.sum(np.isfinite(expect) != np.isfinite(bt.sigma)) <= 1
+    # the map itself moves with the image: exactly at full resolution; with the pyramid the
+    # coarse planes sample even pixels, which a flip maps to odd ones (measured <= 0.2 %)
+    for kwargs, rtol in (({"pyramid": False}, 1e-3), ({}, 1e-2)):
+        bm = blur_map(img, **kwargs)
+        bt = blur_map(np.ascontiguousarray(f(img)), **kwargs)
+        expect = f(bm.sigma)
+        both = np.isfinite(expect) & np.isfinite(bt.sigma)
+        assert both.sum() >= 1
+        np.testing.assert_allclose(bt.sigma[both], expect[both], rtol=rtol)
+        assert np.sum(np.isfinite(expect) != np.isfinite(bt.sigma)) <= 1
 
 
 @PROPS
