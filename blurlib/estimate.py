@@ -436,10 +436,10 @@ def _log3(mag: np.ndarray, ys, xs, horiz):
     """Log magnitudes at an edge pixel and its two neighbours along the dominant axis."""
     dy = np.where(horiz, 0, 1)
     dx = np.where(horiz, 1, 0)
-    tiny = np.float32(1e-12)
-    lm = np.log(np.maximum(np.abs(mag[ys - dy, xs - dx]), tiny))
-    l0 = np.log(np.maximum(np.abs(mag[ys, xs]), tiny))
-    lp = np.log(np.maximum(np.abs(mag[ys + dy, xs + dx]), tiny))
+    tiny = 1e-12  # float64 from here on: only edge pixels, and the ratio takes differences
+    lm = np.log(np.maximum(np.abs(mag[ys - dy, xs - dx].astype(np.float64)), tiny))
+    l0 = np.log(np.maximum(np.abs(mag[ys, xs].astype(np.float64)), tiny))
+    lp = np.log(np.maximum(np.abs(mag[ys + dy, xs + dx].astype(np.float64)), tiny))
     return lm, l0, lp
 
 
@@ -752,6 +752,15 @@ def blur_map(
     >>> round(float(np.nanmedian(blur_map(img).sigma)), 1)
     3.0
     """
+    return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
+                          min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
+                          measure=_measure_plane)
+
+
+def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
+                   precision, pyramid, measure) -> BlurMap:
+    """The body of :func:`blur_map`; ``measure`` is the per-plane edge measurement (the fast
+    :func:`_measure_plane`, or the loop-by-loop reference in :mod:`blurlib._reference`)."""
     lum, clipped = as_luminance(image)
     if inversion not in ("exact", "approx"):
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
@@ -799,7 +808,7 @@ def blur_map(
         pl = planes.get(d)
         f = 2.0**d
         scl = tuple(t / f for t in sc)
-        m = _measure_plane(pl, scl, d, block, nby, nbx, snr, contrast)
+        m = measure(pl, scl, d, block, nby, nbx, snr, contrast)
         had_sat |= m["had_sat"]
         had_unstable |= m["had_unstable"]
         had_ambiguous |= m["had_ambiguous"]

@@ -1,0 +1,108 @@
+"""A plain, loop-by-loop reference of the estimator's edge measurement, for testing.
+
+:func:`blurlib.estimate.blur_map` measures the edge pixels of a pyramid plane with array
+tricks (shifted comparisons for non-maximum suppression, a grey dilation for the
+opposite-edge check, fancy indexing for the peaks, ``bincount`` for the block sums). This
+module does the same steps one pixel at a time, in the order the module docstring of
+:mod:`blurlib.estimate` describes them, so that a test can check the fast path against it.
+It shares only the filtered planes (the same OpenCV filters) and the inversion and
+scale-selection stage, and is far too slow for anything but small test images.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import estimate as E
+
+__all__ = ["reference_blur_map"]
+
+
+def _log_peak(values3, delta):
+    """Log-quadratic interpolation of |g| at offset delta through samples at -1, 0, +1."""
+    lm, l0, lp = (math.log(max(abs(float(v)), 1e-12)) for v in values3)
+    return math.exp(l0 + 0.5 * delta * (lp - lm) + 0.5 * delta * delta * (lp - 2.0 * l0 + lm))
+
+
+def _offset(values3):
+    lm, l0, lp = (math.log(max(abs(float(v)), 1e-12)) for v in values3)
+    curv = lm - 2.0 * l0 + lp
+    if not curv < -1e-9:
+        return 0.0
+    return min(0.5, max(-0.5, (lm - lp) / (2.0 * curv)))
+
+
+def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict:
+    nblocks = nby * nbx
+    f = 2**d
+    t0, t1, t2 = scl
+    H, W = pl.lum.shape
+    gx1, gy1 = pl.signed(t1)
+    thr = max(snr * pl.noise * E._gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
+    margin = int(math.ceil(2.0 * t2)) + 1
+    reach = int(math.ceil(E.LINE_REACH * t2))
+    sat_near = None
+    if pl.sat is not None:
+        rad = int(math.ceil(2.0 * t2))
+    out = {k: np.zeros(nblocks) for k in ("snum", "sden", "sw")}
+    cnt = np.zeros(nblocks, np.int64)
+    had = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
+    for y in range(max(1, margin), min(H - 1, H - margin)):
+        for x in range(max(1, margin), min(W - 1, W - margin)):
+            horiz = bool(pl.horiz[y, x])
+            g = gx1 if horiz else gy1
+            dy, dx = (0, 1) if horiz else (1, 0)
+            c, lft, rgt = abs(g[y, x]), abs(g[y - dy, x - dx]), abs(g[y + dy, x + dx])
+            if not (c >= lft and c > rgt and c > thr):
+                continue
+            fy, fx = y * f, x * f
+            if fy >= nby * block or fx >= nbx * block:
+                continue
+            bid = (fy // block) * nbx + fx // block
+            if pl.sat is not None:
+                win = pl.sat[max(0, y - rad): y + rad + 1, max(0, x - rad): x + rad + 1]
+                if win.any():
+                    had["had_sat"][bid] = True
+                    continue
+            # opposite-signed edge within reach along the profile (replicated border)
+            v0 = float(g[y, x])
+            lonely = True
+            for k in range(-reach, reach + 1):
+                yy = min(H - 1, max(0, y + k * dy))
+                xx = min(W - 1, max(0, x + k * dx))
+                vk = float(g[yy, xx])
+                if vk * v0 < 0 and abs(vk) >= E.LINE_RATIO * abs(v0):
+                    lonely = False
+                    break
+            if not lonely:
+                had["had_ambiguous"][bid] = True
+                continue
+            delta = _offset([g[y - dy, x - dx], g[y, x], g[y + dy, x + dx]])
+            p = []
+            for t in (t0, t1, t2):
+                gt = pl.signed(t)[0 if horiz else 1]
+                p.append(_log_peak([gt[y - dy, x - dx], gt[y, x], gt[y + dy, x + dx]], delta))
+            num, den = p[0] - p[1], p[1] - p[2]
+            if not (num > 0 and den > 0):
+                had["had_unstable"][bid] = True
+                continue
+            gxa, gya = float(pl._gxi[y, x]), float(pl._gyi[y, x])
+            c2 = gxa * gxa / max(gxa * gxa + gya * gya, 1e-30)
+            if not horiz:
+                c2 = 1.0 - c2
+            out["snum"][bid] += num
+            out["sden"][bid] += den
+            out["sw"][bid] += den * c2
+            cnt[bid] += 1
+    mc2 = np.where(out["sden"] > 0, out["sw"] / np.where(out["sden"] > 0, out["sden"], 1.0), 1.0)
+    return {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had}
+
+
+def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,
+                       presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True):
+    """:func:`blurlib.estimate.blur_map` with the loop-by-loop edge measurement."""
+    return E._blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
+                            min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
+                            measure=_measure_plane_reference)
