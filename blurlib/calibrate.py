@@ -40,6 +40,7 @@ __all__ = [
     "fit_blur_vs_inverse_range",
     "spearman_by_side",
     "focus_from_both_sides",
+    "thin_lens_blur",
     "calibrate_focus_offset",
     "corrected_results",
 ]
@@ -421,3 +422,27 @@ def focus_from_both_sides(near: BlurRangeCalibration, far: BlurRangeCalibration)
             "slope_asymmetry": (near.slope_px_mm + far.slope_px_mm) / k if k else math.nan,
             "floor_px": 0.5 * (near.intercept_px + far.intercept_px),
             "focus_mm": k / half_gap if half_gap > 0 and k > 0 else math.nan}
+
+
+def thin_lens_blur(range_mm, slope_px_mm: float, focus_mm: float, floor_px: float = 0.0):
+    """Model blur ``K |1/R - 1/R_f| + f0`` (px), on both sides of focus.
+
+    Parameters
+    ----------
+    range_mm : float or array_like
+        Range R (mm), positive.
+    slope_px_mm : float
+        K (px mm), e.g. ``focus_from_both_sides(...)["slope_px_mm"]``.
+    focus_mm : float
+        R_f (mm).
+    floor_px : float
+        Additive in-focus floor f0 (px).
+
+    Examples
+    --------
+    >>> round(thin_lens_blur(50.0, 100.0, 100.0, 0.5), 12)
+    1.5
+    """
+    k = _number("slope_px_mm", slope_px_mm, "a number (px mm)")
+    f0 = _number("floor_px", floor_px, "a number (px)")
+    return k * defocus(range_mm, focus_mm) + f0

@@ -11,6 +11,11 @@ test (line style, :data:`TEST_STYLES`); the x axis is range in mm, **decreasing 
 right** like the approach; frames whose blur is not valid (``blur_valid`` False: too few
 valid blocks or most edges beyond the estimator's range) are left out, which leaves a gap.
 
+The real-camera figures (11-14, notebook 07) take tidy tables with a ``sequence`` column
+(one label per image sequence, e.g. ``"img1"``), built by the notebook from
+:mod:`blurlib.experiment` and :mod:`blurlib.calibrate`; this module computes nothing but the
+drawing.
+
 Nothing in the library imports this module (figures are a consumer, not a dependency).
 """
 
@@ -31,7 +36,8 @@ __all__ = [
     "fig01_circle_of_confusion", "fig02_blur_map", "fig03_blur_mean", "fig04_blur_std",
     "fig05_looming_raw", "fig06_looming_ma", "fig07_looming_kalman", "fig08_error_raw",
     "fig09_error_ma", "fig10_error_kalman",
-    "fig15_looming_corrected", "error_table",
+    "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
+    "fig13_real_looming", "fig14_real_range_from_blur",
 ]
 
 #: Resolution of every saved figure (dots per inch).
@@ -325,3 +331,202 @@ def error_table(summary: pd.DataFrame) -> pd.DataFrame:
     """Mean absolute looming error per lens (rows) and filter (columns), averaged over tests."""
     t = summary.pivot_table(index="lens", columns="filter", values="mean_abs_error", aggfunc="mean")
     return t.reindex(columns=[c for c in ("raw", "ma", "kalman") if c in t.columns])
+
+
+# --- figures 11-14: the real fixed-focus camera (notebook 07) ----------------------------------
+#: Colours of :class:`blurlib.estimate.BlockStatus` codes 0..5 in the status panels.
+STATUS_COLORS = ("#4c72b0", "#dddddd", "#c44e52", "#8172b2", "#dd8452", "#55a868")
+
+
+def _require(table, columns, name):
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"{name} must be a pandas.DataFrame, got {type(table).__name__}")
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise ValueError(f"{name} must have columns {missing}, got columns {list(table.columns)}")
+
+
+def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: float = 10.0):
+    """Frames (top), their block blur maps (middle) and block status (bottom), one column each.
+
+    Parameters
+    ----------
+    images : sequence of numpy.ndarray
+        The frames.
+    bmaps : sequence of blurlib.estimate.BlurMap
+        Their blur maps, same length.
+    z_mm, range_mm : sequence of float
+        Machine Z and range (mm) of each frame, for the titles and the data.
+    window : float or (x0, y0, x1, y1)
+        The averaging window; the title gives the median valid blur inside it (px).
+    vmax_px : float
+        Top of the blur colour scale (px).
+
+    Returns
+    -------
+    fig, data : one row per block and frame: ``z_mm``, ``range_mm``, ``block_row``,
+        ``block_col``, ``sigma_px``, ``status`` (name), ``level``, ``in_window``.
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from .estimate import BlockStatus
+
+    images, bmaps = list(images), list(bmaps)
+    z_mm, range_mm = list(z_mm), list(range_mm)
+    if not (len(images) == len(bmaps) == len(z_mm) == len(range_mm)) or not images:
+        raise ValueError(f"images, bmaps, z_mm and range_mm must have the same non-zero length, got "
+                         f"{len(images)}, {len(bmaps)}, {len(z_mm)}, {len(range_mm)}")
+    names = [s.name for s in BlockStatus]
+    cmap_status = ListedColormap(list(STATUS_COLORS[: len(names)]))
+    k = len(images)
+    fig, ax = plt.subplots(3, k, figsize=(3.2 * k, 9.6), squeeze=False)
+    parts, im = [], None
+    for j, (img, bm, z, r) in enumerate(zip(images, bmaps, z_mm, range_mm)):
+        in_win = bm.block_mask(window)
+        ax[0, j].imshow(img)
+        ax[0, j].set_title(f"Z = {z:+.0f} mm, R = {r:.0f} mm")
+        im = ax[1, j].imshow(bm.to_image(), cmap="gray", vmin=0, vmax=vmax_px)
+        ax[1, j].set_title(f"window median σ = {np.nanmedian(bm.sigma[in_win & bm.valid]):.2f} px")
+        h, w = img.shape[:2]
+        codes = np.repeat(np.repeat(bm.status, bm.block, 0), bm.block, 1)[:h, :w]
+        ax[2, j].imshow(codes, cmap=cmap_status, vmin=-0.5, vmax=len(names) - 0.5,
+                        interpolation="nearest")
+        ax[2, j].set_title(", ".join(f"{n[:6]} {c}" for n, c in bm.reasons().items()), fontsize=7)
+        for a in ax[:, j]:
+            a.set_xticks([]), a.set_yticks([])
+            a.grid(False)
+        ii, jj = np.indices(bm.sigma.shape)
+        parts.append(pd.DataFrame({
+            "z_mm": float(z), "range_mm": float(r), "block_row": ii.ravel(), "block_col": jj.ravel(),
+            "sigma_px": bm.sigma.ravel(), "status": [BlockStatus(int(c)).name for c in bm.status.ravel()],
+            "level": bm.level.ravel().astype(int), "in_window": in_win.ravel()}))
+    fig.colorbar(im, ax=ax[1, :].tolist(), shrink=0.8, label="blur σ (px)")
+    fig.legend(handles=[Patch(color=cmap_status(i), label=n) for i, n in enumerate(names)],
+               loc="lower center", ncol=len(names))
+    return fig, pd.concat(parts, ignore_index=True)
+
+
+def fig12_real_blur_vs_range(blur: pd.DataFrame, model: pd.DataFrame | None = None,
+                             focus_mm: float | None = None, model_label: str = "model"):
+    """Window mean (left) and median (right) blur vs range for each sequence, across focus.
+
+    Parameters
+    ----------
+    blur : pandas.DataFrame
+        ``sequence``, ``z_mm``, ``range_mm``, ``blur_mean``, ``blur_median``, ``blur_std``,
+        ``n_valid_blocks``, ``defocus_per_mm`` (one row per frame).
+    model : pandas.DataFrame, optional
+        ``range_mm`` and ``blur_px``: a model curve drawn dashed on both panels.
+    focus_mm : float, optional
+        Focus distance R_f (mm), drawn as a vertical line.
+    model_label : str
+        Legend of the model curve.
+
+    Returns
+    -------
+    fig, data : the rows of ``blur`` with ``blur_mean_px``, ``blur_median_px``, ``blur_std_px``.
+    """
+    cols = ["sequence", "z_mm", "range_mm", "blur_mean", "blur_median", "blur_std", "n_valid_blocks",
+            "defocus_per_mm"]
+    _require(blur, cols, "blur")
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for seq, g in blur.groupby("sequence", sort=False):
+        for a, stat in zip(ax, ("blur_mean", "blur_median")):
+            a.plot(g["range_mm"], g[stat], ".-", ms=3, lw=0.8, label=str(seq))
+    for a, stat in zip(ax, ("mean", "median")):
+        if model is not None:
+            _require(model, ["range_mm", "blur_px"], "model")
+            a.plot(model["range_mm"], model["blur_px"], "k--", lw=1, label=model_label)
+        if focus_mm is not None:
+            a.axvline(focus_mm, color="grey", lw=0.8)
+            a.annotate("focus R_f", (focus_mm, 0.97), xycoords=("data", "axes fraction"),
+                       xytext=(3, 0), textcoords="offset points", color="grey", va="top")
+        a.set_xlabel("range R (mm)")
+        a.set_title(f"window {stat} of block σ")
+        a.legend(fontsize=8)
+    ax[0].set_ylabel("blur σ (px)")
+    fig.tight_layout()
+    data = blur[cols].rename(columns={"blur_mean": "blur_mean_px", "blur_median": "blur_median_px",
+                                      "blur_std": "blur_std_px"}).reset_index(drop=True)
+    return fig, data
+
+
+def fig13_real_looming(loom: pd.DataFrame, ylim=(-0.1, 0.3)):
+    """Looming vs range, one panel per looming form: raw (first sequence), MA and Kalman, truth.
+
+    Parameters
+    ----------
+    loom : pandas.DataFrame
+        ``form`` (panel title), ``sequence``, ``offset_px``, ``range_mm``, ``looming_true``,
+        ``looming_raw``, ``looming_ma``, ``looming_kalman`` (1/frame), one row per frame,
+        as :func:`blurlib.experiment.looming_table` gives them.
+    ylim : (float, float)
+        Looming axis limits (1/frame).
+
+    Returns
+    -------
+    fig, data : those columns of ``loom``.
+    """
+    cols = ["form", "sequence", "offset_px", "range_mm", "looming_true", "looming_raw", "looming_ma",
+            "looming_kalman"]
+    _require(loom, cols, "loom")
+    forms = list(dict.fromkeys(loom["form"]))
+    fig, ax = plt.subplots(1, len(forms), figsize=(6.5 * len(forms), 4.8), sharey=True, squeeze=False)
+    for a, form in zip(ax[0], forms):
+        part = loom[loom["form"] == form]
+        for i, (seq, g) in enumerate(part.groupby("sequence", sort=False)):
+            if i == 0:
+                a.plot(g["range_mm"], g["looming_raw"], ".", ms=3, color="0.6", label=f"raw {seq}")
+                truth = g
+            a.plot(g["range_mm"], g["looming_ma"], "-", lw=1.2, label=f"MA {seq}")
+            a.plot(g["range_mm"], g["looming_kalman"], ":", lw=1.2, label=f"Kalman {seq}")
+        a.plot(truth["range_mm"], truth["looming_true"], "k-", lw=2, label="true looming")
+        a.set_title(str(form))
+        a.set_xlabel("range (mm)")
+        a.set_ylim(*ylim)
+        if not a.xaxis_inverted():
+            a.invert_xaxis()
+        a.legend(fontsize=7, ncol=2)
+    ax[0, 0].set_ylabel("looming (1/frame)")
+    fig.tight_layout()
+    return fig, loom[cols].reset_index(drop=True)
+
+
+def fig14_real_range_from_blur(ranges: pd.DataFrame, title: str = "", calibration: str | None = None):
+    """Range from blur against the true range (left) and its relative error (right).
+
+    Parameters
+    ----------
+    ranges : pandas.DataFrame
+        ``sequence``, ``range_mm`` (true, mm), ``range_est_mm`` (from blur, mm), ``rel_error``,
+        ``blur_mean`` (px), one row per frame.
+    title : str
+        Figure title (e.g. the calibration line).
+    calibration : str, optional
+        The sequence the line was fitted on, marked in the legend.
+
+    Returns
+    -------
+    fig, data : those columns, ``range_mm`` renamed ``range_true_mm`` and ``blur_mean`` renamed
+        ``blur_mean_px``.
+    """
+    cols = ["sequence", "range_mm", "range_est_mm", "rel_error", "blur_mean"]
+    _require(ranges, cols, "ranges")
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    for seq, g in ranges.groupby("sequence", sort=False):
+        tag = " (calibration)" if seq == calibration else ""
+        ax[0].plot(g["range_mm"], g["range_est_mm"], ".", ms=4, label=f"{seq}{tag}")
+        ax[1].plot(g["range_mm"], g["rel_error"], ".-", ms=3, lw=0.7, label=str(seq))
+    hi = float(np.nanmax(ranges["range_mm"])) * 1.1
+    ax[0].plot([0, hi], [0, hi], "k--", lw=0.8)
+    ax[0].set_xlabel("true range (mm)"), ax[0].set_ylabel("range from blur (mm)")
+    ax[1].axhline(0, color="k", lw=0.8)
+    ax[1].set_xlabel("true range (mm)"), ax[1].set_ylabel("relative error (R_blur - R) / R")
+    for a in ax:
+        a.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    data = ranges[cols].rename(columns={"range_mm": "range_true_mm", "blur_mean": "blur_mean_px"})
+    return fig, data.reset_index(drop=True)

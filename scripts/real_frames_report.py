@@ -27,8 +27,7 @@ import time
 
 import numpy as np
 import pandas as pd
-from scipy.stats import spearmanr
-
+from blurlib.calibrate import fit_blur_vs_inverse_range, select_side, spearman_by_side
 from blurlib.datasets import load_fpd_xp005
 from blurlib.experiment import looming_table, sequence_blur
 
@@ -40,14 +39,9 @@ WINDOWS = (0.5, 1.0)
 CHOSEN_WINDOW = 0.5
 
 
-def side_mask(z, side):
-    lo, hi = NEAR if side == "near" else FAR
-    return (z >= lo) & (z <= hi)
-
-
-def defocus(range_mm, r_focus=R_FOCUS_MM):
-    """Thin-lens defocus |1/R - 1/R_f| (1/mm)."""
-    return np.abs(1.0 / np.asarray(range_mm, float) - 1.0 / r_focus)
+def side(df, name):
+    """The rows of ``df`` on one side of focus (:func:`blurlib.calibrate.select_side`)."""
+    return select_side(df, name, near=NEAR, far=FAR, column="z_mm")
 
 
 def measure(frames=FRAMES, windows=WINDOWS, root=None, workers=1):
@@ -65,54 +59,33 @@ def measure(frames=FRAMES, windows=WINDOWS, root=None, workers=1):
 
 
 def rho_table(results):
-    rows = []
-    for (n, w), df in results.items():
-        z = df["z_mm"].to_numpy()
-        d = defocus(df["range_mm"])
-        for side in ("near", "far"):
-            m = side_mask(z, side)
-            for stat in ("blur_mean", "blur_median"):
-                b = df[stat].to_numpy()
-                ok = m & np.isfinite(b)
-                rho = spearmanr(b[ok], d[ok]).statistic if ok.sum() > 2 else np.nan
-                rows.append({"window": w, "frame": f"img{n}", "side": side, "stat": stat,
-                             "rho": rho, "n_valid": int(ok.sum()), "n_frames": int(m.sum())})
-    return pd.DataFrame(rows)
+    """Spearman rho per window, frame, side and stat (:func:`blurlib.calibrate.spearman_by_side`)."""
+    parts = [spearman_by_side(df, R_FOCUS_MM, near=NEAR, far=FAR).assign(window=w, frame=f"img{n}")
+             for (n, w), df in results.items()]
+    return pd.concat(parts, ignore_index=True)
 
 
 def calibrate(df, stat="blur_mean"):
-    """Near-side least squares blur = K / R + b; returns (K, b, c_f = -b)."""
-    m = side_mask(df["z_mm"].to_numpy(), "near") & np.isfinite(df[stat].to_numpy())
-    K, b = np.polyfit(1.0 / df["range_mm"].to_numpy()[m], df[stat].to_numpy()[m], 1)
-    return float(K), float(b), float(-b)
-
-
-def range_from_blur(blur, K, b):
-    """Invert blur = K / R + b (mm); NaN where blur <= b (at or beyond focus)."""
-    blur = np.asarray(blur, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = K / (blur - b)
-    return np.where(blur > b, r, np.nan)
+    """Near-side least squares blur = K / R + b (:func:`blurlib.calibrate.fit_blur_vs_inverse_range`)."""
+    near = side(df, "near")
+    return fit_blur_vs_inverse_range(near["range_mm"], near[stat])
 
 
 def range_errors(results, window, stat="blur_mean", frames=FRAMES):
-    K, b, cf = calibrate(results[(frames[0], window)], stat)
+    """Calibrate on the first frame's near side, invert on the others: median |relative error|."""
+    cal = calibrate(results[(frames[0], window)], stat)
     rows = []
     for n in frames[1:]:
-        df = results[(n, window)]
-        m = side_mask(df["z_mm"].to_numpy(), "near")
-        r_true = df["range_mm"].to_numpy()[m]
-        r_est = range_from_blur(df[stat].to_numpy()[m], K, b)
-        rel = np.abs(r_est - r_true) / r_true
+        near = side(results[(n, window)], "near")
+        rel = np.abs(cal.relative_range_error(near["range_mm"], near[stat]))
         rows.append({"frame": f"img{n}", "median_rel_error": float(np.nanmedian(rel)),
-                     "n_inverted": int(np.isfinite(rel).sum()), "n_frames": int(m.sum())})
-    return (K, b, cf), pd.DataFrame(rows)
+                     "n_inverted": int(np.isfinite(rel).sum()), "n_frames": len(near)})
+    return cal, pd.DataFrame(rows)
 
 
 def near_looming(df, offset):
     """looming_table on the near side only (approach order), MA centred, window 15."""
-    near = df[side_mask(df["z_mm"].to_numpy(), "near")].reset_index(drop=True)
-    return looming_table(near, ma_window=15, ma_mode="centred", offset=offset)
+    return looming_table(side(df, "near"), ma_window=15, ma_mode="centred", offset=offset)
 
 
 def looming_errors(results, window, cf, frames=FRAMES):
@@ -158,17 +131,17 @@ def main(argv=None):
 
     for w in WINDOWS:
         for stat in ("blur_mean", "blur_median"):
-            (K, b, cf), re = range_errors(results, w, stat)
+            cal, re = range_errors(results, w, stat)
             tag = " (chosen)" if w == CHOSEN_WINDOW else ""
             print(f"\n== range from blur, window={w}{tag}, {stat}: calibrated on img1 near side: "
-                  f"blur = {K:.1f} mm px / R + ({b:.3f} px); K(1/R-1/R_f) form gives R_f = "
-                  f"{(-K / b if b < 0 else float('nan')):.1f} mm; c_f = {cf:.3f} px")
+                  f"blur = {cal.slope_px_mm:.1f} mm px / R + ({cal.intercept_px:.3f} px); K(1/R-1/R_f) "
+                  f"form gives R_f = {cal.implied_focus_mm:.1f} mm; c_f = {cal.focus_offset_px:.3f} px")
             print(re.round(3).to_string(index=False))
 
     for w in WINDOWS:
-        (K, b, cf), _ = range_errors(results, w, "blur_mean")
+        cal, _ = range_errors(results, w, "blur_mean")
         print(f"\n== near-side looming, window={w}, blur_mean, MA centred 15; MAE vs true looming per step")
-        print(looming_errors(results, w, cf).round(4).to_string(index=False))
+        print(looming_errors(results, w, cal.focus_offset_px).round(4).to_string(index=False))
     return 0
 
 

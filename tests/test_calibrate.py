@@ -230,3 +230,11 @@ def test_focus_from_both_sides_recovers_a_thin_lens_with_a_floor():
     assert out["focus_mm"] == pytest.approx(56.0, rel=1e-9)
     with pytest.raises(TypeError, match="far"):
         calibrate.focus_from_both_sides(fit_blur_vs_inverse_range([20.0, 40.0], [4.0, 2.0]), None)
+
+
+def test_thin_lens_blur_hand_worked_and_symmetric():
+    # 100 * |1/50 - 1/100| + 0.5 = 1.5 px; the same defocus beyond focus gives the same blur
+    assert calibrate.thin_lens_blur(50.0, 100.0, 100.0, 0.5) == pytest.approx(1.5, abs=1e-12)
+    np.testing.assert_allclose(calibrate.thin_lens_blur([50.0, 1e12], 100.0, 100.0), [1.0, 1.0], rtol=1e-9)
+    with pytest.raises(TypeError, match="slope_px_mm"):
+        calibrate.thin_lens_blur(50.0, "K", 100.0)

@@ -34,7 +34,19 @@ EXPECTED = {
     "06_looming_kalman": {"fig07_looming_kalman": LOOM + ["looming_kalman"],
                           "fig10_error_kalman": ERR + ["error_kalman"],
                           "fig15_looming_corrected": LOOM + ["looming_ma"]},
+    "07_real_camera": {
+        "fig11_real_blur_maps": ["z_mm", "range_mm", "block_row", "block_col", "sigma_px", "status",
+                                 "level", "in_window"],
+        "fig12_real_blur_vs_range": ["sequence", "z_mm", "range_mm", "blur_mean_px", "blur_median_px",
+                                     "blur_std_px", "n_valid_blocks", "defocus_per_mm"],
+        "fig13_real_looming": ["form", "sequence", "offset_px", "range_mm", "looming_true",
+                               "looming_raw", "looming_ma", "looming_kalman"],
+        "fig14_real_range_from_blur": ["sequence", "range_true_mm", "range_est_mm", "rel_error",
+                                       "blur_mean_px"],
+    },
 }
+#: Notebooks that need a data set which may be absent (skipped, not failed, without it).
+NEEDS_DATA = {"07_real_camera": "fpd_xp005"}
 
 
 def test_every_expected_notebook_exists():
@@ -74,6 +86,12 @@ def synthetic_data():
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs_and_writes_its_figures(path, tmp_path, synthetic_data, monkeypatch):
     papermill = pytest.importorskip("papermill")
+    if NEEDS_DATA.get(path.stem) == "fpd_xp005":
+        from blurlib.datasets import fpd_xp005_root
+        try:
+            fpd_xp005_root()
+        except FileNotFoundError:
+            pytest.skip("fpd-xp005 frames not present")
     monkeypatch.setenv("MPLBACKEND", "Agg")
     out_dir = tmp_path / "figures"
     papermill.execute_notebook(str(path), str(tmp_path / path.name), kernel_name="python3",

@@ -103,3 +103,48 @@ def test_error_table_columns():
                          "mean_abs_error": [3.0, 1.0, 2.0]})
     t = plotting.error_table(summ)
     assert list(t.columns) == ["raw", "ma", "kalman"] and t.loc["a", "ma"] == 2.0
+
+
+def _real_tables():
+    z = np.arange(20.0, -96.0, -1.0)
+    r = z + 106.1
+    d = np.abs(1 / r - 1 / 56.0)
+    blur = pd.concat([pd.DataFrame({"sequence": s, "frame": np.arange(z.size), "z_mm": z, "range_mm": r,
+                                    "blur_mean": 180 * d + 0.5, "blur_median": 170 * d + 0.5,
+                                    "blur_std": 0.1, "n_valid_blocks": 20, "defocus_per_mm": d})
+                      for s in ("img1", "img2")], ignore_index=True)
+    return blur
+
+
+def test_fig12_real_blur_vs_range_returns_the_plotted_rows():
+    blur = _real_tables()
+    model = pd.DataFrame({"range_mm": [20.0, 56.0, 120.0], "blur_px": [1.0, 0.0, 1.0]})
+    fig, data = plotting.fig12_real_blur_vs_range(blur, model, focus_mm=56.0)
+    assert isinstance(fig, Figure) and len(data) == len(blur)
+    assert {"sequence", "blur_mean_px", "blur_median_px", "defocus_per_mm"} <= set(data.columns)
+    with pytest.raises(ValueError, match="blur"):
+        plotting.fig12_real_blur_vs_range(blur.drop(columns="defocus_per_mm"))
+
+
+def test_fig13_and_fig14_real_figures():
+    near = _real_tables().query("z_mm <= -52").reset_index(drop=True)
+    loom = pd.concat([near.assign(form=f, offset_px=o, looming_true=1 / near["range_mm"],
+                                  looming_raw=1.0 / near["range_mm"], looming_ma=1.0 / near["range_mm"],
+                                  looming_kalman=1.0 / near["range_mm"])
+                      for f, o in (("paper", 0.0), ("finite", 3.0))], ignore_index=True)
+    fig, data = plotting.fig13_real_looming(loom)
+    assert len(fig.axes) == 2 and len(data) == len(loom) and fig.axes[0].xaxis_inverted()
+    ranges = near.assign(range_est_mm=near["range_mm"] * 1.02, rel_error=0.02)
+    fig, data = plotting.fig14_real_range_from_blur(ranges, title="t", calibration="img1")
+    assert {"range_true_mm", "range_est_mm", "rel_error", "blur_mean_px"} <= set(data.columns)
+    assert np.allclose(data["rel_error"], 0.02)
+
+
+def test_fig11_real_blur_maps_one_row_per_block_and_frame():
+    imgs = [checkerboard(s, 24, (240, 320), seed=0) for s in (1.0, 2.0)]
+    bms = [blur_map(i) for i in imgs]
+    fig, data = plotting.fig11_real_blur_maps(imgs, bms, [0.0, -10.0], [106.1, 96.1], 0.5)
+    assert isinstance(fig, Figure) and len(data) == sum(b.sigma.size for b in bms)
+    assert set(data["z_mm"]) == {0.0, -10.0} and data["in_window"].any()
+    with pytest.raises(ValueError, match="same non-zero length"):
+        plotting.fig11_real_blur_maps(imgs, bms[:1], [0.0], [1.0])
