@@ -536,7 +536,8 @@ class _Plane:
         self.horiz = np.abs(self._gxi) >= np.abs(self._gyi)
         self.ge_norm2 = float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
         self._abs: dict = {}
-        self._signed: dict = {}
+        # the isotropic gradient at ALONG_EDGE is also the across-edge derivative at that scale
+        self._signed: dict = {float(ALONG_EDGE): (self._gxi, self._gyi)}
 
     def cos2(self, ys, xs) -> np.ndarray:
         """cos^2 of the edge normal's angle to the x axis at the given pixels."""
@@ -545,8 +546,9 @@ class _Plane:
 
     def signed(self, t):
         """d/dx and d/dy at scale t (plane px) across, ALONG_EDGE along the axis."""
+        t = float(t)
         if t not in self._signed:
-            g, dg = _kernels(float(t))
+            g, dg = _kernels(t)
             ge, _ = _kernels(ALONG_EDGE)
             gx = cv2.sepFilter2D(self.lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
             gy = cv2.sepFilter2D(self.lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
@@ -555,6 +557,7 @@ class _Plane:
 
     def grad(self, t):
         """|d/dx| and |d/dy| (whole arrays: only the middle scale needs them, for NMS)."""
+        t = float(t)
         if t not in self._abs:
             gx, gy = self.signed(t)
             self._abs[t] = (np.abs(gx), np.abs(gy))
@@ -643,18 +646,24 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast) -> dict:
     sx1, sy1 = pl.signed(t1)
     reach = int(math.ceil(LINE_REACH * t2))
     v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
-    # the strongest opposite-signed derivative within +-reach along each axis: a running
-    # maximum (grey dilation) of the positive and of the negative part
+    # the most opposite derivative within +-reach along each axis: a running maximum (grey
+    # dilation) for negative edges, a running minimum (erosion) for positive ones
     opp = np.zeros(ys.size, np.float32)
     for axis_is_x, g in ((True, sx1), (False, sy1)):
         sel = h if axis_is_x else ~h
         if not sel.any():
             continue
         kern = np.ones((1, 2 * reach + 1) if axis_is_x else (2 * reach + 1, 1), np.uint8)
-        pos_run = cv2.dilate(np.maximum(g, 0), kern, borderType=cv2.BORDER_REPLICATE)
-        neg_run = cv2.dilate(np.maximum(-g, 0), kern, borderType=cv2.BORDER_REPLICATE)
         yy, xx = ys[sel], xs[sel]
-        opp[sel] = np.where(v0[sel] > 0, neg_run[yy, xx], pos_run[yy, xx])
+        pos = v0[sel] > 0
+        vals = np.empty(yy.size, np.float32)
+        if pos.any():
+            run_min = cv2.erode(g, kern, borderType=cv2.BORDER_REPLICATE)
+            vals[pos] = -run_min[yy[pos], xx[pos]]
+        if (~pos).any():
+            run_max = cv2.dilate(g, kern, borderType=cv2.BORDER_REPLICATE)
+            vals[~pos] = run_max[yy[~pos], xx[~pos]]
+        opp[sel] = vals
     lonely = opp < LINE_RATIO * np.abs(v0)
     had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
     ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
@@ -784,8 +793,9 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     nblocks = nby * nbx
     levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
     sig_n = noise_sigma(lum, clipped, levels_q)
-    lo, hi = np.percentile(lum[::2, ::2], [0.5, 99.5])
-    contrast = float(hi - lo)
+    # the grey-level span, only for a tiny threshold floor on noise-free images
+    sub = lum[::4, ::4]
+    contrast = float(sub.max() - sub.min())
     sat = None
     if clipped is not None and clipped.any():
         sat = clipped.astype(np.uint8)
