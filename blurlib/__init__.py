@@ -2,7 +2,8 @@
 
 A reproduction, and extension, of "Monocular Vision, Optical Blur and Visual Looming as a
 Basis for Mobile Robot Obstacle Avoidance". Data flows one way:
-``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> plotting``.
+``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> calibrate``,
+with ``plotting`` a consumer that nothing in the library imports.
 
 The names most users need are re-exported here::
 
@@ -13,7 +14,18 @@ The names most users need are re-exported here::
     Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import datasets, estimate, filters, looming as _looming_module, optics, patterns
+from . import calibrate, datasets, estimate, filters, looming as _looming_module, optics, patterns
+from .calibrate import (
+    BlurRangeCalibration,
+    calibrate_focus_offset,
+    corrected_results,
+    defocus,
+    fit_blur_vs_inverse_range,
+    focus_from_both_sides,
+    select_side,
+    spearman_by_side,
+    thin_lens_blur,
+)
 from .datasets import ImageSequence, load_fpd_xp005, load_image_folder, load_synthetic, read_image
 from .estimate import (
     DEFAULT_LEVELS,

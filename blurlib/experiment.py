@@ -352,10 +352,18 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence, got {type(sequence).__name__}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if settings is not None and not isinstance(settings, dict):
+        raise TypeError(f"settings must be a dict of blur_map keyword arguments or None, got {settings!r}")
     opts = dict(sequence.settings)
     if settings:
         opts.update(settings)
     n = len(sequence.frames)
+    if n:
+        # fail on a bad window or setting now, naming it, not in a worker at frame k
+        first = sequence.frames[0]
+        from .estimate import _resolve_window
+
+        _resolve_window(window, np.asarray(first).shape[:2])
     show = (n > 50) if progress is None else bool(progress)
     it = range(n)
     if workers > 1:
@@ -413,6 +421,17 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
         ``looming_true`` (and ``looming_true_zeroed``), and ``error_raw``, ``error_ma``,
         ``error_kalman`` (estimate minus true).
     """
+    if not isinstance(blur, pd.DataFrame):
+        raise TypeError(f"blur must be a pandas DataFrame from sequence_blur, got {type(blur).__name__}")
+    missing = [c for c in ("range_mm", "blur_mean", "n_valid_blocks", "n_beyond_range") if c not in blur]
+    if missing:
+        raise ValueError(f"blur is missing the columns {missing} (expected sequence_blur's table), "
+                         f"got columns {list(blur.columns)}")
+    for name, v in (("min_valid_blocks", min_valid_blocks),):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    if not (isinstance(max_beyond_fraction, (int, float)) and 0 < max_beyond_fraction <= 1):
+        raise ValueError(f"max_beyond_fraction must be in (0, 1], got {max_beyond_fraction!r}")
     df = blur.copy()
     edge_blocks = df["n_valid_blocks"] + df["n_beyond_range"]
     frac_beyond = df["n_beyond_range"] / edge_blocks.where(edge_blocks > 0, np.nan)
@@ -469,6 +488,8 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     The measured table is cached under ``cache`` (relative to the repository), keyed by the
     configuration, the estimator's source and the data files; ``cache=None`` disables it.
     """
+    if not isinstance(config, ApproachConfig):
+        raise TypeError(f"config must be an ApproachConfig, got {type(config).__name__}")
     cache_file = None
     if cache is not None:
         cdir = Path(cache)

@@ -109,3 +109,26 @@ def test_generated_25mm_blur_rises_with_approach():
         # the documented closest valid range: the 25 mm lens leaves the estimator's range
         assert 350.0 <= v.range_mm.min() <= 600.0
         assert not g[g.range_mm < 350].blur_valid.any()
+
+
+def test_looming_table_and_paper_results_reject_bad_input():
+    with pytest.raises(TypeError, match="blur must be a pandas DataFrame"):
+        experiment.looming_table([1.0, 2.0])
+    with pytest.raises(ValueError, match="missing the columns"):
+        experiment.looming_table(pd.DataFrame({"range_mm": [1000.0], "blur_mean": [1.0]}))
+    ok = pd.DataFrame({"range_mm": [1000.0, 980.0], "blur_mean": [1.0, 1.1], "n_valid_blocks": [5, 5],
+                       "n_window_blocks": [9, 9], "n_beyond_range": [0, 0]})
+    with pytest.raises(ValueError, match="min_valid_blocks"):
+        experiment.looming_table(ok, min_valid_blocks=0)
+    with pytest.raises(ValueError, match="max_beyond_fraction"):
+        experiment.looming_table(ok, max_beyond_fraction=1.5)
+    with pytest.raises(TypeError, match="config must be an ApproachConfig"):
+        experiment.paper_results({"lenses": ("25mm",)})
+
+
+def test_sequence_blur_checks_window_before_processing():
+    seq = blurlib.ImageSequence(frames=[np.zeros((64, 64), np.uint8)] * 3)
+    with pytest.raises(ValueError, match="window"):
+        experiment.sequence_blur(seq, window=(0, 0, 500, 500))
+    with pytest.raises(TypeError, match="settings"):
+        experiment.sequence_blur(seq, settings=[("block", 8)])

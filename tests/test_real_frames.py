@@ -75,7 +75,7 @@ def test_blur_follows_defocus_on_both_sides(each_frame, side, zlim):
     _, df = each_frame
     sel = (df["z_mm"] >= zlim[0]) & (df["z_mm"] <= zlim[1])
     d = np.abs(1 / df["range_mm"][sel] - 1 / R_FOCUS_MM)
-    # measured rho (mean): near 0.998, far 0.993-0.995 on img1-img3
+    # measured rho (mean): near 0.999-1.000, far 0.994-0.995 on img1-img3
     assert spearmanr(df["blur_mean"][sel], d).statistic >= 0.95
 
 
@@ -99,5 +99,5 @@ def test_far_side_median_follows_defocus(img1):
     _, df = img1
     far = (df["z_mm"] >= -48) & (df["z_mm"] <= 20)
     d = np.abs(1 / df["range_mm"][far] - 1 / R_FOCUS_MM)
-    # measured rho 0.965-0.980 (window 0.5) on img1-img3 (0.95-0.96 before thin lines)
+    # measured rho 0.966-0.979 (window 0.5) on img1-img3 (0.95-0.96 before thin lines)
     assert spearmanr(df["blur_median"][far], d).statistic > 0.8

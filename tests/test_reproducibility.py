@@ -1,0 +1,40 @@
+"""Same seed, same figures: a figure notebook run twice from the data gives identical CSVs.
+
+This is `make figures` on a reduced scale: notebook 05 (moving-average looming, figs 6 and 9)
+executed twice by papermill with the results cache off, so both runs measure every frame
+again from the PNGs, and the plotted data must match byte for byte.
+"""
+
+import papermill
+import pytest
+
+from blurlib import experiment
+
+NOTEBOOKS = experiment.REPO_ROOT / "notebooks"
+
+
+@pytest.fixture(scope="module")
+def data_root():
+    root = experiment.REPO_ROOT / "data" / "synthetic"
+    if not all((root / lens / f"test{t}" / "metadata.csv").exists()
+               for lens in experiment.PAPER.lenses for t in range(1, experiment.PAPER.tests + 1)):
+        experiment.make_data(root, experiment.PAPER, verbose=False)
+    return root
+
+
+def test_figure_csvs_identical_across_runs(tmp_path, data_root):
+    outs = []
+    for k in (1, 2):
+        out = tmp_path / f"run{k}"
+        papermill.execute_notebook(
+            str(NOTEBOOKS / "05_looming_moving_average.ipynb"), str(tmp_path / f"nb{k}.ipynb"),
+            kernel_name="python3", cwd=str(NOTEBOOKS), progress_bar=False,
+            parameters={"output_dir": str(out), "data_root": str(data_root), "use_cache": False},
+        )
+        outs.append(out)
+    csvs = sorted(p.name for p in outs[0].glob("*.csv"))
+    assert csvs == ["fig06_looming_ma.csv", "fig09_error_ma.csv"]
+    for name in csvs:
+        a, b = (outs[0] / name).read_bytes(), (outs[1] / name).read_bytes()
+        assert len(a) > 1000
+        assert a == b, name
