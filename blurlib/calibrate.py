@@ -30,7 +30,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import experiment as _experiment
 from ._checks import _abbrev, _number, _positive, _series
 
 __all__ = [
@@ -368,6 +367,8 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
     pandas.DataFrame
         Same rows and columns as ``results``, looming and error columns replaced.
     """
+    from .experiment import looming_table  # here, not at import: experiment's CLI imports blurlib
+
     _require(results, ["lens", "test"] + _BLUR_COLUMNS)
     _require(offsets, ["lens", "test", "offset"], "offsets")
     off = {(r.lens, int(r.test)): float(r.offset) for r in offsets.itertuples()}
@@ -376,7 +377,7 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
         if (lens, int(test)) not in off:
             raise ValueError(f"offsets must have a row for every run of results, "
                              f"got none for lens {lens!r} test {int(test)}")
-        tab = _experiment.looming_table(g[_BLUR_COLUMNS].reset_index(drop=True), ma_window=ma_window,
+        tab = looming_table(g[_BLUR_COLUMNS].reset_index(drop=True), ma_window=ma_window,
                                         ma_mode=ma_mode, offset=off[(lens, int(test))],
                                         zero_at_mm=zero_at_mm)
         out = g.reset_index(drop=True).copy()

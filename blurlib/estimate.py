@@ -40,18 +40,21 @@ is the same ratio of the *gradients*, since the gradient of a blurred step peaks
 Scale selection
 ---------------
 One re-blur pair serves about an octave and a half of blur. By default three levels are
-computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16)`` px. For every block and level the
-estimate's relative std is predicted from the image noise, the block's edge strength and the
-slope of the model; levels worse than 4 x ``precision`` (default 5 %) or with an estimate
-above ``3 sigma_a`` are not used. The finest remaining level whose estimate is at most
-``2 sigma_a`` gives a reference blur, and the levels are blended in log-blur with triangular
-weights one octave wide, a level weighing most where the blur equals its ``sigma_a``. Fine
-scales see fewer neighbouring edges; coarse scales are needed where the blur is large; the
-blending keeps the estimate continuous in the blur even for a non-Gaussian PSF (a defocus
-disc reads about 1.2-1.4 x its moment-matched sigma, slightly differently at each scale).
-A block whose blur exceeds what the coarsest level can resolve is ``BEYOND_RANGE`` (NaN):
-with the default levels, somewhere between 12 and 24 px, depending on noise and contrast.
-A pair given by the caller is used as it is, as one level.
+computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16)`` px; the coarse two run on a
+Gaussian pyramid (planes halved by ``cv2.pyrDown``) with the same small kernels, which the
+scale invariance of the model allows; the pyramid's own blur is removed in the inversion.
+For every block and level the estimate's relative std is predicted from the image noise, the
+block's edge strength and the slope of the model. The levels are then blended in log-blur:
+a level weighs most where the blur is half its ``sigma_a`` (its pre-smoothing scale, where
+even a non-Gaussian PSF is seen through a kernel at least as wide as itself), its weight
+falls to zero two octaves away, it also needs its *own* estimate inside that band, and it
+fades out as its predicted precision goes from ``precision`` (default 5 %) to four times
+that. The weights are taken at the blend itself (a fixed point). Every part of this is
+continuous, so the estimate has no steps when the blur passes from one level to the next,
+even for a defocus disc (which reads about 1.2-1.3 x its moment-matched sigma). A block
+whose blur exceeds what the coarsest level resolves is ``BEYOND_RANGE`` (NaN): with the
+default levels, somewhere between 12 and 24 px, depending on noise and contrast. A pair
+given by the caller is used as it is, as one level.
 
 References
 ----------
@@ -86,8 +89,12 @@ __all__ = [
 
 #: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first.
 DEFAULT_LEVELS: tuple[tuple[float, float], ...] = ((2.0, 4.0), (4.0, 8.0), (8.0, 16.0))
-#: A level has full weight where the blur equals this multiple of its sigma_a (px/px).
-LEVEL_CENTRE = 1.0
+#: A level has full weight where the blur is this multiple of its sigma_a (px/px).
+LEVEL_CENTRE = 0.5
+#: Half-width (octaves) of a level's triangular blending weight.
+BLEND_OCTAVES = 2.0
+#: Fixed-point steps of the scale blending (see blur_map's selection stage).
+BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
 #: Relative change of the coarse gradient allowed along a straight edge (over +-t2).
@@ -591,6 +598,15 @@ class _Pyramid:
         return self._planes[d]
 
 
+def _blend(w, est):
+    """Weighted geometric mean over levels (axis 0); NaN where all weights are zero."""
+    wsum = w.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        logest = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)), 0.0)
+        out = np.exp((w * logest).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
+    return np.where(wsum > 0, out, np.nan)
+
+
 def _reblur_filters(image, levels=DEFAULT_LEVELS, pyramid: bool = True) -> None:
     """Only the filtering :func:`blur_map` does (luminance, pyramid, derivative filters).
 
@@ -865,31 +881,49 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         in_band = has & np.isfinite(est)
     undecided = np.ones(nblocks, bool)
 
-    # The finest usable level whose estimate is at most 2 sigma_a gives a reference blur;
-    # levels are then blended in log-blur with triangular weights one octave wide, centred
-    # where the reference equals a level's sigma_a (LEVEL_CENTRE). The result is
-    # continuous in the blur even when the PSF is not Gaussian (a defocus disc reads
-    # differently at different scales), so a change of level makes no step; the finest level
-    # also covers smaller blur, the coarsest larger blur up to LEVEL_UPPER * sigma_a. Only
-    # levels predicted precise to 4 x ``precision`` take part.
+    # Scale blending (module docstring): a reference blur from the finest level that fits,
+    # triangular weights in log-blur around LEVEL_CENTRE * sigma_a, BLEND_OCTAVES wide, times
+    # the level's own-estimate weight and its precision quality, iterated to a fixed point.
     usable = in_band & (eps <= 4.0 * precision)
+    # a level's weight fades from 1 (predicted precision <= precision) to 0 (>= 4 x): a level
+    # that becomes precise enough joins the blend gradually, not with a step
+    quality = np.clip((4.0 * precision - eps) / (3.0 * precision), 0.0, 1.0)
     if nlev > 1:
         a_arr = np.array([pa for pa, _ in pairs])[:, None]
-        fits = usable & ((est <= 2.0 * LEVEL_CENTRE * a_arr) | (np.arange(nlev)[:, None] == nlev - 1))
+        fits = usable & ((est <= 2.0**BLEND_OCTAVES * LEVEL_CENTRE * a_arr) | (np.arange(nlev)[:, None] == nlev - 1))
         jref = np.argmax(fits, axis=0)
         ref = np.where(fits.any(axis=0), est[jref, np.arange(nblocks)], np.nan)
+        # a level also needs its *own* estimate inside its band (the same triangle): where
+        # the levels disagree (a PSF far from Gaussian, read differently at each scale) the
+        # one that reads its blur far outside its band fades out continuously
         with np.errstate(invalid="ignore", divide="ignore"):
-            pos = np.log2(ref[None, :] / (LEVEL_CENTRE * a_arr))
-        pos[0] = np.maximum(pos[0], 0.0)
-        pos[-1] = np.minimum(pos[-1], 0.0)
-        w = np.where(usable & np.isfinite(pos), np.clip(1.0 - np.abs(pos), 0.0, 1.0), 0.0)
+            own_pos = np.log2(est / (LEVEL_CENTRE * a_arr))
+        own_pos[0] = np.maximum(own_pos[0], 0.0)
+        own_pos[-1] = np.minimum(own_pos[-1], 0.0)
+        own = np.where(np.isfinite(own_pos), np.clip(1.0 - np.abs(own_pos) / BLEND_OCTAVES, 0.0, 1.0), 0.0)
+
+        def weights(ref):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                pos = np.log2(ref[None, :] / (LEVEL_CENTRE * a_arr))
+            pos[0] = np.maximum(pos[0], 0.0)
+            pos[-1] = np.minimum(pos[-1], 0.0)
+            tri = np.clip(1.0 - np.abs(pos) / BLEND_OCTAVES, 0.0, 1.0)
+            return np.where(usable & np.isfinite(pos), tri * own * quality, 0.0)
+
+        # The weights are taken at the blend itself (a fixed point, reached by a few steps
+        # from the reference): a reference read from one level or its neighbour on either
+        # side of a change of level then leads to the same blend, so a PSF that reads a
+        # little differently at each scale makes no step in the blur curve.
+        w = weights(ref)
+        for _ in range(BLEND_STEPS):
+            b = _blend(w, est)
+            w_new = weights(b)
+            w = np.where((w_new.sum(axis=0) > 0)[None, :], w_new, w)
     else:
         w = usable.astype(float)
     wsum = w.sum(axis=0)
     ok = undecided & (wsum > 0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        logest = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)), 0.0)
-        blended = np.exp((w * logest).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
+    blended = _blend(w, est)
     jbest = np.argmax(w, axis=0)
     sigma[ok] = blended[ok]
     status[ok] = BlockStatus.VALID
