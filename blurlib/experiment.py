@@ -545,7 +545,7 @@ def main(argv=None) -> int:
     d = sub.add_parser("make-data", help="render the synthetic approach sequences")
     d.add_argument("--out", default="data/synthetic")
     d.add_argument("--workers", type=int, default=None)
-    s = sub.add_parser("summary", help="write figures/summary.csv from the measured runs")
+    s = sub.add_parser("summary", help="write figures/summary.csv (paper and finite-focus looming errors)")
     s.add_argument("--data", default="data/synthetic")
     s.add_argument("--figures", default="figures")
     a = p.parse_args(argv)
@@ -555,7 +555,13 @@ def main(argv=None) -> int:
         res = paper_results(PAPER, a.data)
         out = Path(a.figures)
         out.mkdir(parents=True, exist_ok=True)
-        summ = summarise(res)
+        from .calibrate import calibrate_focus_offset, corrected_results
+
+        # the paper's L = dc / c, and the finite-focus form L = dc / (c + c_f) with c_f from a
+        # per-run straight-line fit of blur against 1 / range (blurlib.calibrate)
+        corrected = corrected_results(res, calibrate_focus_offset(res))
+        summ = pd.concat([summarise(res, "paper"), summarise(corrected, "finite_focus")],
+                         ignore_index=True)
         summ.to_csv(out / "summary.csv", index=False, float_format="%.6g")
         print(summ.to_string(index=False))
     return 0

@@ -132,3 +132,16 @@ def test_sequence_blur_checks_window_before_processing():
         experiment.sequence_blur(seq, window=(0, 0, 500, 500))
     with pytest.raises(TypeError, match="settings"):
         experiment.sequence_blur(seq, settings=[("block", 8)])
+
+
+def test_summary_cli_writes_both_looming_forms(tmp_path):
+    root = experiment.REPO_ROOT / "data" / "synthetic"
+    if not (root / "25mm" / "test2" / "metadata.csv").exists():
+        experiment.make_data(root, experiment.PAPER)
+    assert experiment.main(["summary", "--figures", str(tmp_path)]) == 0
+    summ = pd.read_csv(tmp_path / "summary.csv")
+    assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
+                                  "min_range_mm", "max_range_mm", "n_frames"]
+    assert set(summ["method"]) == {"paper", "finite_focus"}
+    assert len(summ) == 2 * 3 * 2 * 3  # methods x lenses x tests x filters
+    assert summ["mean_abs_error"].notna().all() and (summ["n_frames"] > 0).all()
