@@ -145,6 +145,10 @@ PAPER = ApproachConfig()
 
 def run_seed(config: ApproachConfig, lens: str, test: int) -> int:
     """The integer seed of one run: distinct per (base seed, lens, test)."""
+    if lens not in PAPER_LENSES:
+        raise ValueError(f"lens must be one of {sorted(PAPER_LENSES)}, got {lens!r}")
+    if isinstance(test, bool) or not isinstance(test, (int, np.integer)) or test < 1:
+        raise ValueError(f"test must be a positive integer, got {test!r}")
     idx = sorted(PAPER_LENSES).index(lens)
     return int(np.random.SeedSequence([config.seed, idx, test]).generate_state(1)[0])
 
@@ -203,6 +207,10 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     sweep : pandas.DataFrame
         ``focus_mm`` and ``blur_mean`` (px) of every setting tried.
     """
+    if isinstance(settings, bool) or not isinstance(settings, (int, np.integer)) or settings < 2:
+        raise ValueError(f"settings must be an integer >= 2 (focus positions to try), got {settings!r}")
+    if not (0 < near_mm < far_mm):
+        raise ValueError(f"need 0 < near_mm < far_mm (mm), got near_mm={near_mm!r}, far_mm={far_mm!r}")
     inv = np.linspace(1.0 / far_mm, 1.0 / near_mm, int(settings))
     focus = 1.0 / inv
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
@@ -522,6 +530,12 @@ def summarise(results: pd.DataFrame, method: str = "paper") -> pd.DataFrame:
     Columns: ``method``, ``lens``, ``test``, ``filter`` (raw, ma, kalman),
     ``mean_abs_error``, ``max_abs_error``, ``min_range_mm``, ``max_range_mm``, ``n_frames``.
     """
+    if not isinstance(results, pd.DataFrame):
+        raise TypeError(f"results must be a pandas DataFrame (paper_results), got {type(results).__name__}")
+    need = ["lens", "test", "range_mm", "blur_valid"] + [f"error_{f}" for f in ("raw", "ma", "kalman")]
+    missing = [c for c in need if c not in results]
+    if missing:
+        raise ValueError(f"results is missing the columns {missing} (expected paper_results' table)")
     rows = []
     for (lens, test), g in results.groupby(["lens", "test"], sort=False):
         for f in ("raw", "ma", "kalman"):

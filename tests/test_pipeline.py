@@ -145,3 +145,19 @@ def test_summary_cli_writes_both_looming_forms(tmp_path):
     assert set(summ["method"]) == {"paper", "finite_focus"}
     assert len(summ) == 2 * 3 * 2 * 3  # methods x lenses x tests x filters
     assert summ["mean_abs_error"].notna().all() and (summ["n_frames"] > 0).all()
+
+
+def test_run_seed_hand_focus_and_summarise_reject_bad_input():
+    with pytest.raises(ValueError, match="lens must be one of"):
+        experiment.run_seed(experiment.PAPER, "50mm", 1)
+    with pytest.raises(ValueError, match="test must be a positive integer"):
+        experiment.run_seed(experiment.PAPER, "25mm", 0)
+    cam = optics.paper_camera("25mm")
+    with pytest.raises(ValueError, match="settings"):
+        experiment.hand_focus(cam, camera.Checkerboard(), 1000.0, settings=1)
+    with pytest.raises(ValueError, match="near_mm"):
+        experiment.hand_focus(cam, camera.Checkerboard(), 1000.0, near_mm=2000.0, far_mm=1000.0)
+    with pytest.raises(TypeError, match="results must be a pandas DataFrame"):
+        experiment.summarise([1, 2])
+    with pytest.raises(ValueError, match="missing the columns"):
+        experiment.summarise(pd.DataFrame({"lens": ["25mm"]}))
