@@ -1,0 +1,265 @@
+"""Closed-loop obstacle avoidance: drive at a wall, stop when the looming warning fires.
+
+A robot drives straight at a wall carrying the checkerboard at a constant speed ``v``
+(mm/frame). Each frame is rendered (:func:`blurlib.camera.render`, seeded per frame), a cue
+is measured from the image alone, the looming is formed online (:func:`blurlib.looming.looming`
+on the frames so far, then a *trailing* moving average, :func:`blurlib.filters.moving_average`:
+only past frames, what a robot can run), and the robot stops at the first frame where
+:func:`blurlib.looming.collision_warning` fires, ``L > v / R_min`` (paper section 2.1).
+
+Cues (``cue``):
+
+* ``"blur"``: the paper's ``L = Δr / r`` on the mean blur (:func:`blurlib.estimate.mean_blur`);
+* ``"blur_finite"``: the finite-focus form ``L = Δr / (r + r_f)``, ``r_f = offset_px`` given
+  by the caller (SCIENCE.md section 4; e.g. from :func:`blurlib.calibrate.calibrate_focus_offset`
+  or the optics);
+* ``"scale"``: the projected texture scale (:func:`blurlib.cues.projected_scale`), ``power=1``.
+
+The trajectory does not depend on the cue until the robot stops, so :func:`closed_loop_cues`
+runs several cues on one drive (the same frames): each cue's result is exactly what a
+separate run with that cue would give.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ._checks import _abbrev, _number, _positive
+from .camera import Checkerboard, render
+from .cues import projected_scale
+from .estimate import mean_blur
+from .filters import moving_average
+from .looming import collision_warning, looming, looming_threshold, true_looming
+from .optics import Camera
+
+__all__ = ["CUES", "AvoidanceResult", "closed_loop", "closed_loop_cues"]
+
+#: The cues a robot can run, see the module docstring.
+CUES = ("blur", "blur_finite", "scale")
+
+
+@dataclass(frozen=True)
+class AvoidanceResult:
+    """One cue's run of the closed loop.
+
+    Attributes
+    ----------
+    cue : str
+        ``"blur"``, ``"blur_finite"`` or ``"scale"``.
+    stopped : bool
+        Whether the warning fired before the drive ended.
+    stop_range_mm : float
+        Range to the wall (mm) at the frame where the warning fired; NaN if it never did.
+    stop_frame : int
+        Index of that frame (frame 0 at ``start_mm``); -1 if it never fired.
+    n_frames : int
+        Frames rendered for this cue (up to and including the stop frame).
+    crashed : bool
+        The warning never fired and the robot reached the bumper range.
+    speed_mm : float
+        Speed v (mm/frame).
+    r_min_mm : float
+        Minimum safe range (mm).
+    threshold : float
+        The warning threshold ``v / R_min`` (1/frame).
+    log : pandas.DataFrame
+        Per frame: ``frame``, ``range_mm``, ``cue_value`` (px), ``looming_raw``,
+        ``looming_ma`` (trailing), ``looming_true`` (1/frame), ``warning``.
+    """
+
+    cue: str
+    stopped: bool
+    stop_range_mm: float
+    stop_frame: int
+    n_frames: int
+    crashed: bool
+    speed_mm: float
+    r_min_mm: float
+    threshold: float
+    log: pd.DataFrame = field(repr=False, compare=False)
+
+    def summary(self) -> dict:
+        """The scalar fields as a dict (one table row)."""
+        return {k: getattr(self, k) for k in ("cue", "stopped", "stop_range_mm", "stop_frame",
+                                              "n_frames", "crashed", "speed_mm", "r_min_mm",
+                                              "threshold")}
+
+
+def _int(name, value, lo, hi):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int in [{lo}, {hi}], got {_abbrev(value)}")
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must be an int in [{lo}, {hi}], got {value!r}")
+    return int(value)
+
+
+def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start_mm: float = 1000.0,
+                     speed_mm: float = 20.0, r_min_mm: float = 300.0, ma_window: int = 15,
+                     window=0.5, scale_window=1.0, seed: int = 0, target=None,
+                     bumper_mm: float = 100.0, max_frames: int = 60) -> dict:
+    """Drive at the wall once and run several cues' warnings on the same frames.
+
+    Parameters
+    ----------
+    camera : blurlib.optics.Camera
+        The robot's camera (lens, focus, sensor); frames are 640 x 480 for the paper camera.
+    cues : sequence of str
+        Any of :data:`CUES`, each at most once.
+    offset_px : float
+        Blur offset ``r_f`` (px, the unit of :func:`blurlib.estimate.mean_blur`) of the
+        ``"blur_finite"`` cue, finite and >= 0.
+    start_mm : float
+        Range to the wall at frame 0 (mm).
+    speed_mm : float
+        Constant speed v (mm/frame), > 0.
+    r_min_mm : float
+        Minimum safe range R_min (mm), > 0. One larger than ``start_mm`` makes the robot stop
+        at the first frame with a looming value (frame 1).
+    ma_window : int
+        Trailing moving-average window (frames), 1-100.
+    window : float or (x0, y0, x1, y1)
+        Blur window (:func:`blurlib.estimate.mean_blur`; default the central half).
+    scale_window : float or (x0, y0, x1, y1)
+        Projected-scale window (:func:`blurlib.cues.projected_scale`; default the whole frame,
+        which keeps two edge lines in view to a nearer range).
+    seed : int
+        Seed of the sensor noise; frame ``k`` uses child ``k`` of ``SeedSequence(seed)``.
+    target : blurlib.camera.Checkerboard, optional
+        The wall's texture; default the paper's 30 mm checkerboard.
+    bumper_mm : float
+        The drive ends (a crash, for cues that have not fired) when the next step would bring
+        the range below this (mm); > focal length.
+    max_frames : int
+        At most this many frames (2-1000).
+
+    Returns
+    -------
+    dict of str to AvoidanceResult
+        One result per cue, in the order given.
+
+    Raises
+    ------
+    TypeError
+        ``camera`` is not a Camera, a cue is not a str, a number is not a real number, or
+        ``ma_window`` / ``max_frames`` / ``seed`` is not an int.
+    ValueError
+        An unknown or repeated cue, no cue, a non-positive speed, range or ``r_min_mm``,
+        ``start_mm <= bumper_mm``, ``bumper_mm`` not beyond the focal length, a negative or
+        non-finite ``offset_px``, or an int out of range.
+    """
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
+    if isinstance(cues, str) or not hasattr(cues, "__iter__"):
+        raise TypeError(f"cues must be a sequence of names from {CUES}, got {_abbrev(cues)}")
+    cues = list(cues)
+    if not cues:
+        raise ValueError(f"cues must name at least one of {CUES}, got {cues!r}")
+    for c in cues:
+        if not isinstance(c, str):
+            raise TypeError(f"cues must be names from {CUES}, got {_abbrev(c)} in {cues!r}")
+        if c not in CUES:
+            raise ValueError(f"cues must be names from {CUES}, got {c!r}")
+    if len(set(cues)) != len(cues):
+        raise ValueError(f"cues must not repeat a name, got {cues!r}")
+    off = _number("offset_px", offset_px, "a finite number >= 0 (px)")
+    if not (math.isfinite(off) and off >= 0):
+        raise ValueError(f"offset_px must be a finite number >= 0 (px), got {offset_px!r}")
+    start = _positive("start_mm", start_mm)
+    v = _positive("speed_mm", speed_mm)
+    r_min = _positive("r_min_mm", r_min_mm)
+    bumper = _positive("bumper_mm", bumper_mm)
+    if bumper <= camera.lens.focal_length_mm:
+        raise ValueError(f"bumper_mm must exceed the focal length {camera.lens.focal_length_mm} mm, "
+                         f"got {bumper_mm!r}")
+    if start <= bumper:
+        raise ValueError(f"start_mm must exceed bumper_mm ({bumper} mm), got {start_mm!r}")
+    ma_window = _int("ma_window", ma_window, 1, 100)
+    max_frames = _int("max_frames", max_frames, 2, 1000)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise TypeError(f"seed must be a non-negative int, got {_abbrev(seed)}")
+    target = Checkerboard() if target is None else target
+
+    thr = looming_threshold(v, r_min)
+    children = np.random.SeedSequence(int(seed)).spawn(max_frames)
+    values = {c: [] for c in cues}
+    raw = {c: [] for c in cues}
+    ma = {c: [] for c in cues}
+    warn = {c: [] for c in cues}
+    fired = {c: -1 for c in cues}
+    ranges = []
+    offsets = {"blur": 0.0, "blur_finite": off}
+    crashed = False
+    for k in range(max_frames):
+        R = start - k * v
+        ranges.append(R)
+        img = render(camera, target, float(R), seed=np.random.default_rng(children[k])).image
+        blur = np.nan
+        if "blur" in cues or "blur_finite" in cues:
+            with warnings.catch_warnings():  # no valid block: NaN, a dropped frame, in the log
+                warnings.simplefilter("ignore", RuntimeWarning)
+                blur = mean_blur(img, window)
+        scale = projected_scale(img, scale_window) if "scale" in cues else np.nan
+        for c in cues:
+            if fired[c] >= 0:
+                continue
+            values[c].append(scale if c == "scale" else blur)
+            L = looming(np.asarray(values[c], float), offset=offsets.get(c, 0.0))
+            raw[c].append(L[-1])
+            ma[c].append(moving_average(L, ma_window, mode="trailing")[-1])
+            w = bool(collision_warning(ma[c][-1], v, r_min))
+            warn[c].append(w)
+            if w:
+                fired[c] = k
+        if all(f >= 0 for f in fired.values()):
+            break
+        if R - v < bumper:
+            crashed = True
+            break
+
+    out = {}
+    for c in cues:
+        n = len(values[c])
+        rng = np.asarray(ranges[:n])
+        log = pd.DataFrame({"frame": np.arange(n), "range_mm": rng, "cue_value": values[c],
+                            "looming_raw": raw[c], "looming_ma": ma[c],
+                            "looming_true": true_looming(rng), "warning": warn[c]})
+        k = fired[c]
+        out[c] = AvoidanceResult(cue=c, stopped=k >= 0, stop_range_mm=float(rng[k]) if k >= 0 else np.nan,
+                                 stop_frame=k, n_frames=n, crashed=(k < 0 and crashed),
+                                 speed_mm=v, r_min_mm=r_min, threshold=thr, log=log)
+    return out
+
+
+def closed_loop(camera: Camera, cue: str = "blur", **kwargs) -> AvoidanceResult:
+    """One cue's closed-loop run: drive at the wall, stop when its warning fires.
+
+    Parameters
+    ----------
+    camera : blurlib.optics.Camera
+        The robot's camera.
+    cue : {"blur", "blur_finite", "scale"}
+        The cue (module docstring); ``"blur_finite"`` takes ``offset_px``.
+    **kwargs
+        As :func:`closed_loop_cues` (``offset_px``, ``start_mm``, ``speed_mm``, ``r_min_mm``,
+        ``ma_window``, ``window``, ``scale_window``, ``seed``, ``target``, ``bumper_mm``,
+        ``max_frames``).
+
+    Returns
+    -------
+    AvoidanceResult
+
+    Examples
+    --------
+    >>> from blurlib.optics import paper_camera
+    >>> r = closed_loop(paper_camera("4.3mm"), "scale", start_mm=500.0, r_min_mm=1000.0, seed=1)
+    >>> r.stopped, r.stop_frame
+    (True, 1)
+    """
+    if not isinstance(cue, str):
+        raise TypeError(f"cue must be one of {CUES}, got {_abbrev(cue)}")
+    return closed_loop_cues(camera, [cue], **kwargs)[cue]
