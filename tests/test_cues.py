@@ -1,0 +1,98 @@
+"""Projected-scale cue: matches X m / p on rendered checkerboards, gives looming, refuses bad input."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from blurlib import cues
+from blurlib.camera import Checkerboard, render
+from blurlib.looming import looming, true_looming
+from blurlib.optics import magnification, paper_camera
+
+
+def _expected_px(cam, s):
+    return 30.0 * magnification(cam.lens, s) / cam.pixel_pitch_mm
+
+
+@pytest.mark.parametrize("lens,s", [("25mm", 1000.0), ("25mm", 800.0), ("8mm", 900.0),
+                                    ("8mm", 350.0), ("4.3mm", 1000.0), ("4.3mm", 220.0)])
+def test_scale_matches_magnification_within_1_percent(lens, s):
+    cam = paper_camera(lens)
+    img = render(cam, Checkerboard(), s, seed=11).image
+    got = cues.projected_scale(img)
+    assert abs(got / _expected_px(cam, s) - 1) < 0.01
+
+
+def test_scale_hand_number_and_whole_frame():
+    # 4.3 mm at 1000 mm: m = 4.3 / 995.7, square 30 mm -> 30 * 0.0043186 / 0.0074 = 17.51 px
+    cam = paper_camera("4.3mm")
+    img = render(cam, Checkerboard(), 1000.0, seed=2).image
+    assert cues.projected_scale(img, 1.0) == pytest.approx(17.508, rel=0.01)
+
+
+def test_scale_nan_when_texture_coarser_than_window():
+    cam = paper_camera("25mm")  # square 368 px at 300 mm: one edge line per axis
+    img = render(cam, Checkerboard(), 300.0, seed=3).image
+    assert np.isnan(cues.projected_scale(img))
+    assert np.isnan(cues.projected_scale(np.full((100, 100), 128, np.uint8)))
+
+
+def test_scale_rgb_equals_grey():
+    cam = paper_camera("8mm")
+    img = render(cam, Checkerboard(), 600.0, seed=4).image
+    rgb = np.repeat(img[..., None], 3, axis=2)
+    assert cues.projected_scale(rgb) == pytest.approx(cues.projected_scale(img), abs=1e-12)
+
+
+def test_looming_from_scale_tracks_true_looming_on_an_approach():
+    cam = paper_camera("4.3mm")
+    R = np.arange(1000.0, 199.0, -40.0)
+    frames = [render(cam, Checkerboard(), float(s), seed=100 + i).image for i, s in enumerate(R)]
+    tab = cues.cue_looming_table(cues.sequence_cues(frames, 0.5).assign(range_mm=R), ma_window=1)
+    L = tab["looming_scale_raw"].to_numpy()[1:]
+    f = cam.lens.focal_length_mm
+    exact = true_looming(R - f)[1:]  # the cue is exact for the range from the focal point
+    assert np.all(np.isfinite(L))
+    assert np.max(np.abs(L / exact - 1)) < 0.05
+    assert np.max(np.abs(L - true_looming(R)[1:])) < 0.01
+    # area cue, exact discrete form, equals the scale form
+    La = looming(tab["area_px2"].to_numpy(), power=2)[1:]
+    np.testing.assert_allclose(La, L, rtol=1e-9)
+
+
+def test_edge_line_positions_subpixel():
+    x = np.arange(200.0)
+    prof = sum(np.exp(-0.5 * ((x - c) / 2.0) ** 2) for c in (40.3, 90.3, 140.3))
+    pos = cues.edge_line_positions(prof)
+    np.testing.assert_allclose(pos, [40.3, 90.3, 140.3], atol=0.05)  # centroid of samples: < 0.05 px
+    np.testing.assert_allclose(np.diff(pos), 50.0, atol=1e-9)  # same phase, same bias: exact spacing
+
+
+@pytest.mark.parametrize("bad,exc", [(None, TypeError), ("img", TypeError), (np.zeros(10), ValueError),
+                                     (np.zeros((4, 4)), ValueError),
+                                     (np.array([["a"] * 9] * 9), TypeError)])
+def test_bad_images(bad, exc):
+    with pytest.raises(exc, match="image"):
+        cues.projected_scale(bad)
+
+
+def test_bad_arguments():
+    img = np.zeros((64, 64))
+    with pytest.raises(ValueError, match="window"):
+        cues.projected_scale(img, 1.5)
+    with pytest.raises(ValueError, match="window"):
+        cues.projected_scale(img, (0, 0, 100, 100))
+    with pytest.raises(TypeError, match="window"):
+        cues.projected_scale(img, "half")
+    with pytest.raises(ValueError, match="min_lines"):
+        cues.projected_scale(img, min_lines=1)
+    with pytest.raises(TypeError, match="min_lines"):
+        cues.projected_scale(img, min_lines=2.0)
+    with pytest.raises(ValueError, match="rel_threshold"):
+        cues.edge_line_positions(np.ones(10), 1.5)
+    with pytest.raises(TypeError, match="sequence"):
+        cues.sequence_cues("frames")
+    with pytest.raises(ValueError, match="scale_px"):
+        cues.cue_looming_table(pd.DataFrame({"range_mm": [1.0]}))
+    with pytest.raises(TypeError, match="cues"):
+        cues.cue_looming_table([1, 2])
