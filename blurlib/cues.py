@@ -36,7 +36,7 @@ from ._checks import _abbrev, _number
 from .filters import moving_average
 from .looming import looming, true_looming
 
-__all__ = ["projected_scale", "edge_line_positions", "sequence_cues", "cue_looming_table"]
+__all__ = ["projected_scale", "edge_line_positions", "sequence_cues", "cue_looming_table", "synthetic_cues"]
 
 
 def _image(image) -> np.ndarray:
@@ -306,3 +306,38 @@ def cue_looming_table(cues: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 1
         for c in ("scale", "area"):
             df[f"error_{c}_ma"] = df[f"looming_{c}_ma"] - df["looming_true"]
     return df
+
+
+def synthetic_cues(data_root="data/synthetic", lenses=("25mm", "8mm", "4.3mm"), tests=(1, 2), *,
+                   window=1.0, ma_window: int = 15, ma_mode: str = "centred") -> pd.DataFrame:
+    """The projected-scale cue and its looming on the ``make data`` sequences, one tidy table.
+
+    Parameters
+    ----------
+    data_root : str or os.PathLike
+        Root of the rendered sequences (:func:`blurlib.datasets.load_synthetic`).
+    lenses : sequence of str
+        Lens names.
+    tests : sequence of int
+        Test runs per lens.
+    window : float or (x0, y0, x1, y1)
+        Measurement window (:func:`projected_scale`); default the whole frame.
+    ma_window, ma_mode
+        Moving average (:func:`cue_looming_table`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``lens``, ``test`` and the columns of :func:`cue_looming_table`, one row per frame.
+    """
+    from .datasets import load_synthetic
+
+    parts = []
+    for lens in lenses:
+        for test in tests:
+            seq = load_synthetic(data_root, lens, int(test))
+            tab = cue_looming_table(sequence_cues(seq, window), ma_window=ma_window, ma_mode=ma_mode)
+            tab.insert(0, "lens", lens)
+            tab.insert(1, "test", int(test))
+            parts.append(tab)
+    return pd.concat(parts, ignore_index=True)
