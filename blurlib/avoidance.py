@@ -37,7 +37,7 @@ from .filters import moving_average
 from .looming import collision_warning, looming, looming_threshold, true_looming
 from .optics import Camera
 
-__all__ = ["CUES", "AvoidanceResult", "closed_loop", "closed_loop_cues"]
+__all__ = ["CUES", "AvoidanceResult", "closed_loop", "closed_loop_cues", "stop_table"]
 
 #: The cues a robot can run, see the module docstring.
 CUES = ("blur", "blur_finite", "scale")
@@ -112,7 +112,8 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
         Any of :data:`CUES`, each at most once.
     offset_px : float
         Blur offset ``r_f`` (px, the unit of :func:`blurlib.estimate.mean_blur`) of the
-        ``"blur_finite"`` cue, finite and >= 0.
+        ``"blur_finite"`` cue, finite. Usually >= 0; a fitted offset can be slightly
+        negative when the in-focus floor outweighs the focus term (the 4.3 mm lens).
     start_mm : float
         Range to the wall at frame 0 (mm).
     speed_mm : float
@@ -149,8 +150,8 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
         ``ma_window`` / ``max_frames`` / ``seed`` is not an int.
     ValueError
         An unknown or repeated cue, no cue, a non-positive speed, range or ``r_min_mm``,
-        ``start_mm <= bumper_mm``, ``bumper_mm`` not beyond the focal length, a negative or
-        non-finite ``offset_px``, or an int out of range.
+        ``start_mm <= bumper_mm``, ``bumper_mm`` not beyond the focal length, a non-finite
+        ``offset_px``, or an int out of range.
     """
     if not isinstance(camera, Camera):
         raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
@@ -166,9 +167,9 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
             raise ValueError(f"cues must be names from {CUES}, got {c!r}")
     if len(set(cues)) != len(cues):
         raise ValueError(f"cues must not repeat a name, got {cues!r}")
-    off = _number("offset_px", offset_px, "a finite number >= 0 (px)")
-    if not (math.isfinite(off) and off >= 0):
-        raise ValueError(f"offset_px must be a finite number >= 0 (px), got {offset_px!r}")
+    off = _number("offset_px", offset_px, "a finite number (px)")
+    if not math.isfinite(off):
+        raise ValueError(f"offset_px must be a finite number (px), got {offset_px!r}")
     start = _positive("start_mm", start_mm)
     v = _positive("speed_mm", speed_mm)
     r_min = _positive("r_min_mm", r_min_mm)
@@ -263,3 +264,56 @@ def closed_loop(camera: Camera, cue: str = "blur", **kwargs) -> AvoidanceResult:
     if not isinstance(cue, str):
         raise TypeError(f"cue must be one of {CUES}, got {_abbrev(cue)}")
     return closed_loop_cues(camera, [cue], **kwargs)[cue]
+
+
+def stop_table(lenses=("25mm", "8mm", "4.3mm"), *, offsets_px=None, ma_windows=(15,), cues=CUES,
+               focus_mm: float = 1000.0, **kwargs):
+    """Where each cue stops the robot, per lens and moving-average window.
+
+    Parameters
+    ----------
+    lenses : sequence of str
+        Paper lens names (:func:`blurlib.optics.paper_camera`).
+    offsets_px : dict of str to float, optional
+        ``r_f`` (px) per lens for ``"blur_finite"``; required if that cue is run.
+    ma_windows : sequence of int
+        Trailing moving-average windows (frames); one drive per lens and window.
+    cues : sequence of str
+        As :func:`closed_loop_cues`.
+    focus_mm : float
+        Focus distance of the robot's camera (mm).
+    **kwargs
+        Passed to :func:`closed_loop_cues` (``start_mm``, ``speed_mm``, ``r_min_mm``,
+        ``seed``, ...).
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        One row per lens x window x cue: ``lens``, ``ma_window`` and
+        :meth:`AvoidanceResult.summary`, plus ``ideal_stop_mm``, the first range of the drive
+        below ``r_min_mm`` (where a perfect looming would fire).
+    logs : pandas.DataFrame
+        The per-frame logs, with ``lens``, ``ma_window`` and ``cue`` columns.
+    """
+    from .optics import paper_camera
+
+    cues = list(cues)
+    if "blur_finite" in cues and not isinstance(offsets_px, dict):
+        raise TypeError(f"offsets_px must be a dict lens -> r_f (px) for the 'blur_finite' cue, "
+                        f"got {_abbrev(offsets_px)}")
+    rows, logs = [], []
+    for lens in lenses:
+        cam = paper_camera(lens, focus_mm=focus_mm)
+        if "blur_finite" in cues and lens not in offsets_px:
+            raise ValueError(f"offsets_px must have an entry for lens {lens!r}, got keys {sorted(offsets_px)}")
+        off = float(offsets_px[lens]) if "blur_finite" in cues else 0.0
+        for w in ma_windows:
+            res = closed_loop_cues(cam, cues, offset_px=off, ma_window=w, **kwargs)
+            for c, r in res.items():
+                s = r.summary()
+                start = r.log["range_mm"].iloc[0]
+                k = math.floor((start - r.r_min_mm) / r.speed_mm) + 1
+                s["ideal_stop_mm"] = start - k * r.speed_mm if start >= r.r_min_mm else start - r.speed_mm
+                rows.append({"lens": lens, "ma_window": int(w), **s})
+                logs.append(r.log.assign(lens=lens, ma_window=int(w), cue=c))
+    return pd.DataFrame(rows), pd.concat(logs, ignore_index=True)

@@ -50,7 +50,7 @@ def test_never_fires_crashes_at_bumper():
     (dict(cues=("sonar",)), ValueError, "cues"), (dict(cues=()), ValueError, "cues"),
     (dict(cues="blur"), TypeError, "cues"), (dict(cues=("blur", "blur")), ValueError, "repeat"),
     (dict(speed_mm=0.0), ValueError, "speed_mm"), (dict(r_min_mm=-1.0), ValueError, "r_min_mm"),
-    (dict(offset_px=-1.0), ValueError, "offset_px"), (dict(offset_px="x"), TypeError, "offset_px"),
+    (dict(offset_px=float("inf")), ValueError, "offset_px"), (dict(offset_px="x"), TypeError, "offset_px"),
     (dict(start_mm=90.0), ValueError, "start_mm"), (dict(bumper_mm=2.0), ValueError, "bumper_mm"),
     (dict(ma_window=0), ValueError, "ma_window"), (dict(max_frames=1.5), TypeError, "max_frames"),
     (dict(seed=-1), TypeError, "seed")])
