@@ -14,7 +14,8 @@ The names most users need are re-exported here::
     Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import calibrate, datasets, estimate, filters, looming as _looming_module, optics, patterns
+from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns
+from .avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
 from .calibrate import (
     BlurRangeCalibration,
     calibrate_focus_offset,
@@ -26,6 +27,7 @@ from .calibrate import (
     spearman_by_side,
     thin_lens_blur,
 )
+from .cues import cue_looming_table, edge_line_positions, projected_scale, sequence_cues, synthetic_cues
 from .datasets import ImageSequence, load_fpd_xp005, load_image_folder, load_synthetic, read_image
 from .estimate import (
     DEFAULT_LEVELS,

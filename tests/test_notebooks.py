@@ -44,6 +44,11 @@ EXPECTED = {
         "fig14_real_range_from_blur": ["sequence", "range_true_mm", "range_est_mm", "rel_error",
                                        "blur_mean_px"],
     },
+    "08_looming_cues": {"fig16_looming_cues": ["lens", "test", "frame", "range_mm", "looming_true",
+                                               "blur_paper", "blur_finite", "scale", "area"]},
+    "09_closed_loop_avoidance": {"fig17_closed_loop": ["lens", "ma_window", "cue", "frame", "range_mm",
+                                                       "cue_value", "looming_raw", "looming_ma",
+                                                       "looming_true", "warning"]},
 }
 #: Notebooks that need a data set which may be absent (skipped, not failed, without it).
 NEEDS_DATA = {"07_real_camera": "fpd_xp005"}
