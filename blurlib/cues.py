@@ -36,7 +36,8 @@ from ._checks import _abbrev, _number
 from .filters import moving_average
 from .looming import looming, true_looming
 
-__all__ = ["projected_scale", "edge_line_positions", "sequence_cues", "cue_looming_table", "synthetic_cues"]
+__all__ = ["projected_scale", "edge_line_positions", "sequence_cues", "cue_looming_table", "synthetic_cues",
+           "compare_cues", "cue_errors", "COMPARED_FORMS"]
 
 
 def _image(image) -> np.ndarray:
@@ -341,3 +342,59 @@ def synthetic_cues(data_root="data/synthetic", lenses=("25mm", "8mm", "4.3mm"), 
             tab.insert(1, "test", int(test))
             parts.append(tab)
     return pd.concat(parts, ignore_index=True)
+
+
+#: The looming forms compared in :func:`compare_cues` (columns of its table).
+COMPARED_FORMS = ("blur_paper", "blur_finite", "scale", "area")
+
+
+def compare_cues(results: pd.DataFrame, finite: pd.DataFrame, scale: pd.DataFrame) -> pd.DataFrame:
+    """One table of the smoothed looming of every cue, per frame, side by side.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        :func:`blurlib.experiment.paper_results` (blur looming in the paper's form).
+    finite : pandas.DataFrame
+        :func:`blurlib.calibrate.corrected_results` (blur looming with the focus offset).
+    scale : pandas.DataFrame
+        :func:`synthetic_cues` (projected-scale and area looming).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``lens``, ``test``, ``frame``, ``range_mm``, ``looming_true`` and the moving-average
+        looming (1/frame) of each form in :data:`COMPARED_FORMS`. A form is NaN on frames
+        whose own cue was not measured (a blur not valid, no scale), although the moving
+        average would bridge such gaps: each form is judged only where it saw something.
+    """
+    for name, df, cols in (("results", results, ["range_mm", "blur_valid", "looming_true", "looming_ma"]),
+                           ("finite", finite, ["looming_ma"]),
+                           ("scale", scale, ["scale_px", "looming_scale_ma", "looming_area_ma"])):
+        if not isinstance(df, pd.DataFrame):
+            raise TypeError(f"{name} must be a pandas DataFrame, got {type(df).__name__}")
+        missing = [c for c in ["lens", "test", "frame"] + cols if c not in df]
+        if missing:
+            raise ValueError(f"{name} is missing the columns {missing}")
+    keys = ["lens", "test", "frame"]
+    table = (results[keys + ["range_mm", "blur_valid", "looming_true", "looming_ma"]]
+             .rename(columns={"looming_ma": "blur_paper"})
+             .merge(finite[keys + ["looming_ma"]].rename(columns={"looming_ma": "blur_finite"}), on=keys)
+             .merge(scale[keys + ["scale_px", "looming_scale_ma", "looming_area_ma"]]
+                    .rename(columns={"looming_scale_ma": "scale", "looming_area_ma": "area"}), on=keys))
+    valid = table["blur_valid"].astype(bool)
+    table.loc[~valid, ["blur_paper", "blur_finite"]] = np.nan
+    table.loc[table["scale_px"].isna(), ["scale", "area"]] = np.nan
+    return table
+
+
+def cue_errors(table: pd.DataFrame, forms=COMPARED_FORMS) -> pd.DataFrame:
+    """Mean |looming - true| (1/frame) and coverage (fraction of frames with a value) per
+    lens and form of a :func:`compare_cues` table; index (lens, cue)."""
+    missing = [c for c in ["lens", "looming_true", *forms] if c not in table]
+    if missing:
+        raise ValueError(f"table is missing the columns {missing} (expected compare_cues' table)")
+    long = table.melt(id_vars=["lens", "looming_true"], value_vars=list(forms), var_name="cue", value_name="L")
+    long["abs_error"] = (long["L"] - long["looming_true"]).abs()
+    return long.groupby(["lens", "cue"]).agg(mae=("abs_error", "mean"),
+                                             coverage=("L", lambda s: s.notna().mean()))

@@ -37,7 +37,7 @@ __all__ = [
     "fig05_looming_raw", "fig06_looming_ma", "fig07_looming_kalman", "fig08_error_raw",
     "fig09_error_ma", "fig10_error_kalman",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
-    "fig13_real_looming", "fig14_real_range_from_blur",
+    "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
 ]
 
 #: Resolution of every saved figure (dots per inch).
@@ -530,3 +530,46 @@ def fig14_real_range_from_blur(ranges: pd.DataFrame, title: str = "", calibratio
     fig.tight_layout()
     data = ranges[cols].rename(columns={"range_mm": "range_true_mm", "blur_mean": "blur_mean_px"})
     return fig, data.reset_index(drop=True)
+
+
+# --- extensions: other looming cues, closed loop (notebooks 08 and 09) ---------------------------
+def fig16_looming_cues(table: pd.DataFrame, lenses, test: int = 1,
+                       forms=("blur_paper", "blur_finite", "scale", "area")):
+    """Smoothed looming of each cue vs range, one panel per lens (``cues.compare_cues``)."""
+    fig, axes = plt.subplots(1, len(lenses), figsize=(4.2 * len(lenses), 3.6), sharey=True, squeeze=False)
+    for ax, lens in zip(axes[0], lenses):
+        d = table[(table["lens"] == lens) & (table["test"] == test)]
+        ax.plot(d["range_mm"], d["looming_true"], "k-", lw=2, label="true 20/R")
+        for f in forms:
+            ax.plot(d["range_mm"], d[f], ".-", ms=3, label=f)
+        ax.set(title=lens, xlabel="range (mm)", ylim=(-0.02, 0.3))
+        ax.invert_xaxis()
+    axes[0][0].set_ylabel("looming (1/frame), MA 15 centred")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    keys = ["lens", "test", "frame", "range_mm", "looming_true"]
+    return fig, table[keys + list(forms)].reset_index(drop=True)
+
+
+def fig17_closed_loop(logs: pd.DataFrame, stops: pd.DataFrame, lenses, ma_window: int,
+                      speed_mm: float, r_min_mm: float):
+    """Online (trailing-MA) looming of each cue during the closed-loop drives, stops circled."""
+    fig, axes = plt.subplots(1, len(lenses), figsize=(4.2 * len(lenses), 3.6), sharey=True, squeeze=False)
+    for ax, lens in zip(axes[0], lenses):
+        d = logs[(logs["lens"] == lens) & (logs["ma_window"] == ma_window)]
+        full = d[d["cue"] == d.groupby("cue").size().idxmax()]
+        ax.plot(full["range_mm"], full["looming_true"], "k-", lw=2, label="true 20/R")
+        ax.axhline(speed_mm / r_min_mm, color="0.4", ls="--", lw=1, label="v / R_min")
+        for cue, g in d.groupby("cue", sort=False):
+            line, = ax.plot(g["range_mm"], g["looming_ma"], ".-", ms=3, label=cue)
+            s = stops[(stops["lens"] == lens) & (stops["ma_window"] == ma_window) & (stops["cue"] == cue)]
+            if len(s) and bool(s["stopped"].iloc[0]):
+                ax.plot(s["stop_range_mm"].iloc[0], g["looming_ma"].iloc[-1], "o", ms=9, mfc="none",
+                        color=line.get_color())
+        ax.axvline(r_min_mm, color="0.7", lw=1)
+        ax.set(title=f"{lens}, trailing MA {ma_window}", xlabel="range (mm)", ylim=(-0.02, 0.2))
+        ax.invert_xaxis()
+    axes[0][0].set_ylabel("looming (1/frame)")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig, logs.reset_index(drop=True)

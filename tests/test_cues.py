@@ -96,3 +96,50 @@ def test_bad_arguments():
         cues.cue_looming_table(pd.DataFrame({"range_mm": [1.0]}))
     with pytest.raises(TypeError, match="cues"):
         cues.cue_looming_table([1, 2])
+
+
+def _tables():
+    import pandas as pd
+    keys = {"lens": ["25mm"] * 3, "test": [1] * 3, "frame": [0, 1, 2]}
+    results = pd.DataFrame({**keys, "range_mm": [1000.0, 980.0, 960.0], "blur_valid": [True, False, True],
+                            "looming_true": [np.nan, 20 / 980, 20 / 960], "looming_ma": [np.nan, 0.03, 0.04]})
+    finite = pd.DataFrame({**keys, "looming_ma": [np.nan, 0.021, 0.022]})
+    scale = pd.DataFrame({**keys, "scale_px": [100.0, np.nan, 104.0], "looming_scale_ma": [np.nan, 0.02, 0.021],
+                          "looming_area_ma": [np.nan, 0.02, 0.021]})
+    return results, finite, scale
+
+
+def test_compare_cues_masks_each_form_where_its_cue_was_missing():
+    from blurlib.cues import compare_cues, cue_errors
+    table = compare_cues(*_tables())
+    assert list(table["frame"]) == [0, 1, 2]
+    # frame 1: blur not valid -> both blur forms NaN; no scale -> scale and area NaN
+    assert table.loc[1, ["blur_paper", "blur_finite", "scale", "area"]].isna().all()
+    assert table.loc[2, "blur_paper"] == 0.04 and table.loc[2, "scale"] == 0.021
+    err = cue_errors(table)
+    assert err.loc[("25mm", "scale"), "mae"] == pytest.approx(abs(0.021 - 20 / 960))
+    assert err.loc[("25mm", "blur_paper"), "coverage"] == pytest.approx(1 / 3)
+
+
+def test_compare_cues_rejects_bad_tables():
+    from blurlib.cues import compare_cues
+    results, finite, scale = _tables()
+    with pytest.raises(TypeError, match="finite must be a pandas DataFrame"):
+        compare_cues(results, [1], scale)
+    with pytest.raises(ValueError, match="scale is missing the columns"):
+        compare_cues(results, finite, scale.drop(columns="scale_px"))
+
+
+def test_fig16_and_fig17_draw_and_return_their_data():
+    import pandas as pd
+    from blurlib import plotting
+    from blurlib.cues import compare_cues
+    fig, data = plotting.fig16_looming_cues(compare_cues(*_tables()), ["25mm"], 1)
+    assert len(fig.axes) == 1 and len(data) == 3
+    logs = pd.DataFrame({"lens": ["8mm"] * 4, "ma_window": [5] * 4, "cue": ["blur"] * 2 + ["scale"] * 2,
+                         "range_mm": [1000.0, 980.0] * 2, "looming_true": [0.02, 0.0204] * 2,
+                         "looming_ma": [0.02, 0.07, 0.02, 0.03]})
+    stops = pd.DataFrame({"lens": ["8mm"] * 2, "ma_window": [5] * 2, "cue": ["blur", "scale"],
+                          "stopped": [True, False], "stop_range_mm": [980.0, np.nan]})
+    fig, data = plotting.fig17_closed_loop(logs, stops, ["8mm"], 5, 20.0, 300.0)
+    assert len(fig.axes) == 1 and len(data) == 4
