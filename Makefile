@@ -43,7 +43,7 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
 	@echo "  ran $<"
 
 figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv)
-	$(BIN)/python -m blurlib.experiment summary --figures figures
+	$(BIN)/python -m blurlib.report --figures figures
 	@echo "figures written to figures/"
 
 test: $(STAMP)  ## run the test suite (unit, property, notebook execution)

@@ -2,7 +2,8 @@
 
 A reproduction, and extension, of "Monocular Vision, Optical Blur and Visual Looming as a
 Basis for Mobile Robot Obstacle Avoidance". Data flows one way:
-``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> calibrate``,
+``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> calibrate
+-> report``,
 with ``plotting`` a consumer that nothing in the library imports.
 
 The names most users need are re-exported here::
@@ -14,7 +15,7 @@ The names most users need are re-exported here::
     Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns
+from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns, report
 from .avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
 from .calibrate import (
     BlurRangeCalibration,

@@ -11,7 +11,7 @@ Cues (``cue``):
 
 * ``"blur"``: the paper's ``L = Δr / r`` on the mean blur (:func:`blurlib.estimate.mean_blur`);
 * ``"blur_finite"``: the finite-focus form ``L = Δr / (r + r_f)``, ``r_f = offset_px`` given
-  by the caller (SCIENCE.md section 4; e.g. from :func:`blurlib.calibrate.calibrate_focus_offset`
+  by the caller (docs/theory.md, "Looming"; e.g. from :func:`blurlib.calibrate.calibrate_focus_offset`
   or the optics);
 * ``"scale"``: the projected texture scale (:func:`blurlib.cues.projected_scale`), ``power=1``.
 

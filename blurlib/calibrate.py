@@ -1,6 +1,6 @@
 """Calibration of blur against range: defocus, side of focus, the blur-vs-1/R line, c_f.
 
-Thin lens (SCIENCE.md sections 2 and 4): a target at range R seen through a lens focused at
+Thin lens (docs/theory.md, "Thin lens and the circle of confusion" and "Looming"): a target at range R seen through a lens focused at
 R_f has a blur-circle diameter proportional to the defocus ``|1/R - 1/R_f|``. Nearer than
 focus the blur is therefore a straight line in ``1/R``::
 
@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ._checks import _abbrev, _number, _positive, _series
+from .experiment import looming_table
 
 __all__ = [
     "BlurRangeCalibration",
@@ -50,7 +51,7 @@ SIDES = ("near", "far")
 def defocus(range_mm, focus_mm):
     """Thin-lens defocus ``|1/R - 1/R_f|`` (1/mm).
 
-    The blur-circle diameter of a thin lens is proportional to it (SCIENCE.md section 2).
+    The blur-circle diameter of a thin lens is proportional to it (docs/theory.md, "Thin lens and the circle of confusion").
 
     Parameters
     ----------
@@ -155,7 +156,7 @@ class BlurRangeCalibration:
 
     @property
     def focus_offset_px(self) -> float:
-        """c_f = -b (px): the finite-focus offset of ``L = dc / (c + c_f)`` (SCIENCE.md §4)."""
+        """c_f = -b (px): the finite-focus offset of ``L = dc / (c + c_f)`` (docs/theory.md, "Looming")."""
         return -self.intercept_px
 
     @property
@@ -208,8 +209,7 @@ class BlurRangeCalibration:
 def fit_blur_vs_inverse_range(range_mm, blur) -> BlurRangeCalibration:
     """Least-squares line ``blur = K / R + b`` over the finite (range, blur) pairs.
 
-    Nearer than focus the thin-lens blur is ``K |1/R - 1/R_f| = K/R - K/R_f`` (SCIENCE.md
-    §4: ``c + c_f`` proportional to ``1/s``), a straight line in ``x = 1/R``. Pairs where
+    Nearer than focus the thin-lens blur is ``K |1/R - 1/R_f| = K/R - K/R_f`` (docs/theory.md, "Looming": ``c + c_f`` proportional to ``1/s``), a straight line in ``x = 1/R``. Pairs where
     either value is NaN are left out.
 
     Parameters
@@ -312,7 +312,7 @@ def _require(results, columns, name="results"):
 def calibrate_focus_offset(results: pd.DataFrame) -> pd.DataFrame:
     """Per run, the blur offset c_f from a straight-line fit of blur against 1/range.
 
-    Nearer than focus, ``c + c_f = K / s`` (SCIENCE.md section 4): the least-squares line
+    Nearer than focus, ``c + c_f = K / s`` (docs/theory.md, "Looming"): the least-squares line
     ``blur_mean = slope / range_mm + intercept`` (:func:`fit_blur_vs_inverse_range`) over
     the valid frames (``blur_valid``) of each lens x test gives ``offset = -intercept`` (px)
     and ``slope`` (px mm).
@@ -367,8 +367,6 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
     pandas.DataFrame
         Same rows and columns as ``results``, looming and error columns replaced.
     """
-    from .experiment import looming_table  # here, not at import: experiment's CLI imports blurlib
-
     _require(results, ["lens", "test"] + _BLUR_COLUMNS)
     _require(offsets, ["lens", "test", "offset"], "offsets")
     off = {(r.lens, int(r.test)): float(r.offset) for r in offsets.itertuples()}

@@ -2,7 +2,7 @@
 
 The paper's experiment is a camera focused at 1 m stepping towards a checkerboard on a wall.
 This module makes those frames synthetically, with the thin-lens geometry of
-:mod:`blurlib.optics` (``SCIENCE.md`` section 2), a defocus point-spread function (PSF), the
+:mod:`blurlib.optics` (docs/theory.md, "Thin lens and the circle of confusion"), a defocus point-spread function (PSF), the
 area integration of each pixel and the sensor's shot and read noise.
 
 Image formation, per frame (lengths in mm, image quantities in pixels):

@@ -5,7 +5,7 @@ The method
 A step edge of amplitude ``a`` blurred by a Gaussian of std ``sigma`` is re-blurred with
 ``sigma_a < sigma_b``.  Hu & de Haan [1]_ form the ratio of differences
 ``r = (I - I_a) / (I_a - I_b)``, independent of ``a`` and of the offset, and largest at the
-edge, where (SCIENCE.md section 3)
+edge, where (docs/theory.md, "The re-blur estimator")
 
     r_0(sigma) = (1/sigma - 1/sqrt(sigma^2 + sigma_a^2))
                  / (1/sqrt(sigma^2 + sigma_a^2) - 1/sqrt(sigma^2 + sigma_b^2)).
@@ -351,7 +351,7 @@ def reblur_ratio(sigma, scales) -> np.ndarray:
     -------
     numpy.ndarray
         ``(1/sqrt(s^2+t0^2) - 1/sqrt(s^2+t1^2)) / (1/sqrt(s^2+t1^2) - 1/sqrt(s^2+t2^2))``.
-        With ``t0 = 0`` this is the ``r_0`` of SCIENCE.md section 3: decreasing in sigma,
+        With ``t0 = 0`` this is the ``r_0`` of docs/theory.md, "The re-blur estimator": decreasing in sigma,
         tending to ``t1^2 / (t2^2 - t1^2)`` as sigma grows.
     """
     s = np.asarray(sigma, dtype=float)

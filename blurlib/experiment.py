@@ -10,10 +10,10 @@ Two stages, as in the paper: rendering frames (:func:`simulate_approach`, ``make
 and measuring them (:func:`sequence_blur`, :func:`looming_table`), which never sees the
 ground truth except to compute the true looming and the errors.
 
-Command line::
+Command line (the looming-error summary, which needs :mod:`blurlib.calibrate`, a consumer
+of these tables, is written by :mod:`blurlib.report`)::
 
     python -m blurlib.experiment make-data --out data/synthetic
-    python -m blurlib.experiment summary --figures figures
 """
 
 from __future__ import annotations
@@ -559,25 +559,8 @@ def main(argv=None) -> int:
     d = sub.add_parser("make-data", help="render the synthetic approach sequences")
     d.add_argument("--out", default="data/synthetic")
     d.add_argument("--workers", type=int, default=None)
-    s = sub.add_parser("summary", help="write figures/summary.csv (paper and finite-focus looming errors)")
-    s.add_argument("--data", default="data/synthetic")
-    s.add_argument("--figures", default="figures")
     a = p.parse_args(argv)
-    if a.cmd == "make-data":
-        make_data(a.out, PAPER, workers=a.workers)
-    else:
-        res = paper_results(PAPER, a.data)
-        out = Path(a.figures)
-        out.mkdir(parents=True, exist_ok=True)
-        from .calibrate import calibrate_focus_offset, corrected_results
-
-        # the paper's L = dc / c, and the finite-focus form L = dc / (c + c_f) with c_f from a
-        # per-run straight-line fit of blur against 1 / range (blurlib.calibrate)
-        corrected = corrected_results(res, calibrate_focus_offset(res))
-        summ = pd.concat([summarise(res, "paper"), summarise(corrected, "finite_focus")],
-                         ignore_index=True)
-        summ.to_csv(out / "summary.csv", index=False, float_format="%.6g")
-        print(summ.to_string(index=False))
+    make_data(a.out, PAPER, workers=a.workers)
     return 0
 
 

@@ -1,6 +1,6 @@
 """Smoothing a raw looming series: the paper's moving average and Kalman filter.
 
-Raw blur looming is noisy (``SCIENCE.md`` section 5; the paper's Fig. 5): both filters here
+Raw blur looming is noisy (docs/theory.md, "Filters"; the paper's Fig. 5): both filters here
 take a 1-D series sampled every ``dt`` (one frame by default), treat NaN as a missing sample
 (a frame where the cue could not be measured) and return a series of the same length.
 
@@ -176,7 +176,7 @@ def kalman_filter(
     """Constant-velocity Kalman filter of a looming series.
 
     State ``x = [L, dL/dt]``, transition ``F = [[1, dt], [0, 1]]``, measurement
-    ``H = [[1, 0]]`` (``SCIENCE.md`` section 5), process noise
+    ``H = [[1, 0]]`` (docs/theory.md, "Filters"), process noise
     ``Q = Q_discrete_white_noise(dim=2, dt=dt, var=q)`` (a white, piecewise-constant
     acceleration of L), measurement noise ``R = [[r]]``, run with
     :class:`filterpy.kalman.KalmanFilter`.

@@ -1,7 +1,7 @@
 """Visual looming: from any image cue, from known range, and what a robot does with it.
 
 Looming is ``L = -(dR/dt) / R`` (units 1/time), positive while the object approaches
-(``SCIENCE.md`` section 4, eq. 1 of the paper). An image quantity ``g`` that is a power of the
+(docs/theory.md, "Looming", eq. 1 of the paper). An image quantity ``g`` that is a power of the
 range, ``g ∝ R**(-p)``, gives ``L = (dg/dt) / (p g)`` with no camera calibration:
 
 * ``p = 1``: blur-circle size with the lens focused at infinity, ``c = A f / s``; the paper's

@@ -1,7 +1,7 @@
 """Thin-lens optics: lenses, cameras, the blur circle and the paper's three lenses.
 
 All lengths are in millimetres measured from the lens, image quantities in pixels.
-The formulas are those of ``SCIENCE.md`` section 2 (thin lens, circle of confusion):
+The formulas are those of docs/theory.md, "Thin lens and the circle of confusion" (thin lens, circle of confusion):
 
 * aperture diameter ``A = f / N``;
 * blur-circle diameter on the sensor ``c = A f |s - s_f| / (s (s_f - f))``;
@@ -100,7 +100,7 @@ class Camera:
         Distance s_f from the lens at which the lens is focused (mm). Default 1000.
     psf_factor : float
         k in sigma = k (c/2) / p: the Gaussian sigma of a defocus disc of diameter c. 0.5 matches
-        the second moment of a uniform disc (SCIENCE.md section 2). Default 0.5.
+        the second moment of a uniform disc (docs/theory.md, "Thin lens and the circle of confusion"). Default 0.5.
     sigma0_px : float
         In-focus blur floor of the optics (aberrations and diffraction), a Gaussian sigma in
         pixels that adds in quadrature to the defocus blur. Pixel integration is not included:
@@ -283,7 +283,7 @@ the rest qualitatively: blur must grow smoothly for all three, the 25 mm lens mu
 distinct 'layers' of blur and pass the point where blur is too large to estimate, and the
 4.3 mm lens must barely change. Depth of field scales as f^2 / N, so with the common
 machine-vision apertures f/2.8 (25 mm) and f/2 (8 mm, 4.3 mm) on a 1/3-inch VGA CCD with 7.4 um
-pixels the blur-circle diameters at the close end are (SCIENCE.md section 2):
+pixels the blur-circle diameters at the close end are (docs/theory.md, "Thin lens and the circle of confusion"):
 25 mm at 800 mm: 7.7 px, at 500 mm: 31 px; 8 mm at 400 mm: 6.5 px; 4.3 mm at 200 mm: 5.0 px.
 With k = 0.5 these are Gaussian sigmas of about 1.9, 7.7, 1.6 and 1.25 px: the 25 mm lens
 leaves the estimator's range (about 8-12 px) near 450 mm, the 8 mm lens reaches a few pixels,

@@ -1,4 +1,4 @@
-"""Tests for blurlib.estimate: the re-blur blur estimator of Hu & de Haan (SCIENCE.md section 3).
+"""Tests for blurlib.estimate: the re-blur blur estimator of Hu & de Haan (docs/theory.md, "The re-blur estimator").
 
 Accuracy on analytic inputs (blurlib.patterns: the erf image of a Gaussian-blurred step or
 checkerboard sampled at pixel centres, 130 grey levels on 60, noise std 1, rounded to uint8),
@@ -121,7 +121,7 @@ def test_exact_inversion_round_trip_with_presmoothing():
 
 
 def test_approx_inversion_saturates_as_published():
-    # SCIENCE.md: "with sigma_a=1, sigma_b=2 a true sigma of 2 reads 0.78";
+    # docs/theory.md: "with sigma_a=1, sigma_b=2 a true sigma of 2 reads 0.78";
     # by hand r_0(2) = 0.05279 / 0.09366 = 0.5636, 1*2 / (1*0.5636 + 2) = 0.780
     got = float(invert_ratio(reblur_ratio(2.0, (0, 1, 2)), (0, 1, 2), "approx"))
     assert got == pytest.approx(0.78, abs=0.01)

@@ -8,7 +8,7 @@ import pytest
 from scipy.stats import spearmanr
 
 import blurlib
-from blurlib import camera, experiment, optics
+from blurlib import camera, experiment, optics, report
 from blurlib.datasets import load_synthetic
 
 SMALL = experiment.ApproachConfig(lenses=("25mm",), tests=1, stop_mm=900.0, focus_settings=3)
@@ -138,7 +138,7 @@ def test_summary_cli_writes_both_looming_forms(tmp_path):
     root = experiment.REPO_ROOT / "data" / "synthetic"
     if not (root / "25mm" / "test2" / "metadata.csv").exists():
         experiment.make_data(root, experiment.PAPER)
-    assert experiment.main(["summary", "--figures", str(tmp_path)]) == 0
+    assert report.main(["--data", str(root), "--figures", str(tmp_path)]) == 0
     summ = pd.read_csv(tmp_path / "summary.csv")
     assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
                                   "min_range_mm", "max_range_mm", "n_frames"]
