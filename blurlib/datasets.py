@@ -47,6 +47,7 @@ __all__ = [
     "FPD_XP005_FRAMES_PER_Z",
     "FPD_XP005_SETTINGS",
     "FPD_XP005_SOURCE",
+    "fpd_xp005_frames",
     "SYNTHETIC_COLUMNS",
 ]
 
@@ -87,9 +88,10 @@ _FPD_NAME = re.compile(
     re.IGNORECASE,
 )
 _FPD_HOWTO = (
-    "Get the data with `make data-real` (a sparse clone of the public repository "
-    "firepick1/fpd-vision, folder XP005-focal-range, into data/fpd-xp005), or set the "
-    f"environment variable {FPD_XP005_ENV} to the folder that holds img/rep1/..."
+    "The repository carries a sample in data/fpd-xp005 (restore it with `git checkout -- "
+    "data/fpd-xp005`); `make data-real` fetches the full set (a sparse clone of the public "
+    "repository firepick1/fpd-vision, folder XP005-focal-range) into the same folder; or set "
+    f"the environment variable {FPD_XP005_ENV} to a folder that holds img/rep1/..."
 )
 
 # --- synthetic sequences -------------------------------------------------------------------
@@ -551,8 +553,11 @@ def fpd_xp005_root(root=None) -> Path:
 
     1. ``root``, when given;
     2. the environment variable ``BLURLIB_FPD_XP005``, when set;
-    3. ``<repo>/../shared/data/fpd-xp005`` (a shared copy next to the repository);
-    4. ``<repo>/data/fpd-xp005`` (where ``make data-real`` puts it).
+    3. ``<repo>/data/fpd-xp005``: the sample the repository carries (rep 1: img1 at even Z,
+       img2 at odd Z), completed to the full set by ``make data-real``.
+
+    Nothing outside the repository is looked in unless the argument or the environment
+    variable says so.
 
     An explicit ``root`` or environment variable is taken at its word: if it does not hold
     ``img/``, that is an error rather than a silent fall-back to another copy.
@@ -582,10 +587,7 @@ def fpd_xp005_root(root=None) -> Path:
             f"fpd-xp005 data not found at {FPD_XP005_ENV}={env!r} (expected {str(p / 'img')!r}). "
             f"{_FPD_HOWTO}"
         )
-    candidates = [
-        (_REPO_ROOT.parent / "shared" / "data" / "fpd-xp005"),
-        (_REPO_ROOT / "data" / "fpd-xp005"),
-    ]
+    candidates = [_REPO_ROOT / "data" / "fpd-xp005"]
     for p in candidates:
         if _has_img(p):
             return p
@@ -593,6 +595,19 @@ def fpd_xp005_root(root=None) -> Path:
         ["root argument (not given)", f"${FPD_XP005_ENV} (not set)"] + [str(p) for p in candidates]
     )
     raise FileNotFoundError(f"fpd-xp005 data not found. Looked in: {looked}. {_FPD_HOWTO}")
+
+
+def fpd_xp005_frames(root=None, rep: int = 1) -> list[int]:
+    """The frame folders (``img<n>``, n in 1-3) that repetition ``rep`` holds at ``root``.
+
+    The repository's sample gives ``[1, 2]`` (img1 at even Z, img2 at odd Z); the full
+    data set (``make data-real``) gives ``[1, 2, 3]``. ``root`` is resolved as in
+    :func:`fpd_xp005_root`; a missing repetition gives an empty list.
+    """
+    rep = _positive_int("rep", rep)
+    rep_dir = fpd_xp005_root(root) / "img" / f"rep{rep}"
+    return [n for n in range(1, FPD_XP005_FRAMES_PER_Z + 1)
+            if any(_FPD_NAME.match(q.name) for q in (rep_dir / f"img{n}").glob("XP005_Z*.jpg"))]
 
 
 def _positive_int(name: str, value) -> int:
@@ -628,13 +643,14 @@ def load_fpd_xp005(
     ----------
     root : str or os.PathLike, optional
         The fpd-xp005 folder (holding ``img/``). Default: resolved by :func:`fpd_xp005_root`
-        (argument, then ``$BLURLIB_FPD_XP005``, then ``<repo>/../shared/data/fpd-xp005``,
-        then ``<repo>/data/fpd-xp005``).
+        (argument, then ``$BLURLIB_FPD_XP005``, then the repository's ``data/fpd-xp005``).
     rep : int
-        Repetition N >= 1 (folder ``img/rep<N>``; the shared copy holds rep 1 only, the
-        upstream repository reps 1-3).
+        Repetition N >= 1 (folder ``img/rep<N>``; the repository's sample holds rep 1 only,
+        the upstream repository reps 1-3).
     frame : int
-        Which of the three frames taken at each Z, 1-3 (folder ``img<n>``).
+        Which of the three frames taken at each Z, 1-3 (folder ``img<n>``). The repository's
+        sample holds img1 at even Z and img2 at odd Z (:func:`fpd_xp005_frames` lists the
+        folders a root holds); the full set holds all three at every Z.
     usable_only : bool
         Drop the frames below Z = -95 mm (:data:`FPD_XP005_LAST_USABLE_Z_MM`), where the
         camera nearly touches the target and the frames go dark (data README: unusable).

@@ -13,8 +13,10 @@
 # folder's figures).
 #
 # Usage: scripts/fetch_fpd_xp005.sh DEST        (make data-real uses DEST=data/fpd-xp005)
-# Needs git >= 2.25 and internet access. Refuses to overwrite an existing DEST.
-# The frames keep their own licence: DEST is git-ignored data, never commit it.
+# Needs git >= 2.25 and internet access. DEST may already hold the repository's sample (or
+# an earlier fetch): files that are already there must be byte-identical to upstream's and
+# are kept; the missing ones are added. A file that differs stops the script, unchanged.
+# The frames keep their own licence: what this adds to data/fpd-xp005 stays untracked.
 set -euo pipefail
 
 REPO_URL="${FPD_VISION_URL:-https://github.com/firepick1/fpd-vision}"
@@ -22,11 +24,11 @@ FOLDER="XP005-focal-range"
 
 die() { echo "fetch_fpd_xp005: error: $*" >&2; exit 1; }
 
-[ $# -eq 1 ] || die "usage: $0 DEST   (DEST must not exist yet)"
+[ $# -eq 1 ] || die "usage: $0 DEST"
 DEST="$1"
 [ -n "$DEST" ] || die "DEST is empty"
-if [ -e "$DEST" ] || [ -L "$DEST" ]; then
-  die "DEST '$DEST' already exists; refusing to overwrite it (remove it first to re-fetch)"
+if [ -e "$DEST" ] && [ ! -d "$DEST" ]; then
+  die "DEST '$DEST' exists and is not a folder"
 fi
 command -v git >/dev/null 2>&1 || die "git not found; install git >= 2.25 (sparse-checkout)"
 
@@ -96,9 +98,22 @@ fi
   echo "Repetitions: ${reps[*]}. Not to be committed to the blurlib repository."
 } > "$STAGE/FETCHED.txt"
 
-if [ -e "$DEST" ]; then
-  die "DEST '$DEST' appeared while fetching; refusing to overwrite it"
-fi
-mv -- "$STAGE" "$DEST"
+# Merge the staged tree into DEST: every file already in DEST must equal upstream's (the
+# repository's sample is upstream's bytes); check them all before adding anything.
+(cd "$STAGE" && find . -type f ! -name FETCHED.txt) | sort > "$TMP/files.txt"
+while IFS= read -r f; do
+  if [ -e "$DEST/$f" ] && ! cmp -s -- "$STAGE/$f" "$DEST/$f"; then
+    die "$DEST/${f#./} differs from upstream's file; nothing was changed (move it away to re-fetch)"
+  fi
+done < "$TMP/files.txt"
+added=0
+while IFS= read -r f; do
+  if [ ! -e "$DEST/$f" ]; then
+    mkdir -p -- "$(dirname -- "$DEST/$f")"
+    mv -- "$STAGE/$f" "$DEST/$f.part" && mv -- "$DEST/$f.part" "$DEST/$f"
+    added=$((added + 1))
+  fi
+done < "$TMP/files.txt"
+mv -- "$STAGE/FETCHED.txt" "$DEST/FETCHED.txt"
 total="$(find "$DEST/img" -name 'XP005_Z*.jpg' | wc -l)"
-echo "fetch_fpd_xp005: wrote $DEST (${reps[*]}; $total frames)"
+echo "fetch_fpd_xp005: $DEST now holds ${reps[*]}: $total frames ($added files added)"

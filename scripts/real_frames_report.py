@@ -1,6 +1,7 @@
 """Blur, range and looming on the real fixed-focus approach (fpd-xp005, rep 1).
 
-For img1, img2, img3: :func:`blurlib.experiment.sequence_blur` with the sequence's own
+For every frame folder the data holds (img1, img2 in the repository's sample; img1-img3 in
+the full set): :func:`blurlib.experiment.sequence_blur` with the sequence's own
 settings (library defaults) over the central window (0.5, the documented choice; 1.0, the
 whole frame, is reported beside it), then
 
@@ -9,7 +10,7 @@ whole frame, is reported beside it), then
   (Z = -52 ... -95, blur should grow as the camera approaches) and the far side
   (Z = -48 ... +20, blur should shrink as it approaches);
 * range from blur on the near side: blur = K (1/R - 1/R_f) written as blur = K/R + b, fitted
-  by least squares on img1, inverted for img2 and img3 (median relative range error);
+  by least squares on img1, inverted for the other folders (median relative range error);
 * near-side looming with :func:`blurlib.experiment.looming_table`, the paper's form
   (offset 0, L = dr/r) and the finite-focus form (offset c_f = -b, L = dr/(r + c_f)),
   mean absolute error of the raw, moving-average and Kalman looming against the true
@@ -28,13 +29,12 @@ import time
 import numpy as np
 import pandas as pd
 from blurlib.calibrate import fit_blur_vs_inverse_range, select_side, spearman_by_side
-from blurlib.datasets import load_fpd_xp005
+from blurlib.datasets import fpd_xp005_frames, load_fpd_xp005
 from blurlib.experiment import looming_table, sequence_blur
 
 R_FOCUS_MM = 56.0
 NEAR = (-95.0, -52.0)   # Z range (mm), inclusive
 FAR = (-48.0, 20.0)
-FRAMES = (1, 2, 3)
 WINDOWS = (0.5, 1.0)
 CHOSEN_WINDOW = 0.5
 
@@ -44,9 +44,13 @@ def side(df, name):
     return select_side(df, name, near=NEAR, far=FAR, column="z_mm")
 
 
-def measure(frames=FRAMES, windows=WINDOWS, root=None, workers=1):
-    """{(frame, window): DataFrame} with a ``z_mm`` column added, and runtimes (s)."""
+def measure(frames=None, windows=WINDOWS, root=None, workers=1):
+    """{(frame, window): DataFrame} with a ``z_mm`` column added, and runtimes (s).
+
+    ``frames=None``: every frame folder the data holds (:func:`blurlib.datasets.fpd_xp005_frames`).
+    """
     out, times = {}, {}
+    frames = frames or fpd_xp005_frames(root)
     for n in frames:
         seq = load_fpd_xp005(root, rep=1, frame=n)
         for w in windows:
@@ -71,8 +75,13 @@ def calibrate(df, stat="blur_mean"):
     return fit_blur_vs_inverse_range(near["range_mm"], near[stat])
 
 
-def range_errors(results, window, stat="blur_mean", frames=FRAMES):
+def _frames(results):
+    return sorted({n for n, _ in results})
+
+
+def range_errors(results, window, stat="blur_mean"):
     """Calibrate on the first frame's near side, invert on the others: median |relative error|."""
+    frames = _frames(results)
     cal = calibrate(results[(frames[0], window)], stat)
     rows = []
     for n in frames[1:]:
@@ -88,8 +97,9 @@ def near_looming(df, offset):
     return looming_table(side(df, "near"), ma_window=15, ma_mode="centred", offset=offset)
 
 
-def looming_errors(results, window, cf, frames=FRAMES):
+def looming_errors(results, window, cf):
     rows = []
+    frames = _frames(results)
     for n in frames:
         for form, off in (("paper (offset 0)", 0.0), (f"finite focus (c_f={cf:.3g})", cf)):
             lt = near_looming(results[(n, window)], off)
@@ -104,14 +114,14 @@ def looming_errors(results, window, cf, frames=FRAMES):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--root", default=None, help="fpd-xp005 folder (default: ../shared copy)")
+    ap.add_argument("--root", default=None, help="fpd-xp005 folder (default: $BLURLIB_FPD_XP005, else the repository's data/fpd-xp005)")
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args(argv)
     pd.set_option("display.width", 160)
     pd.set_option("display.max_columns", 20)
 
     results, times = measure(root=args.root, workers=args.workers)
-    print("== runtime (s per sequence of 116 frames, workers=%d)" % args.workers)
+    print("== runtime (s per sequence, workers=%d)" % args.workers)
     for k, t in times.items():
         print(f"  img{k[0]} window={k[1]}: {t:.1f} s")
     print(f"  total: {sum(times.values()):.1f} s")

@@ -1,13 +1,15 @@
 """Tests of blurlib.datasets: the real fpd-xp005 loader, a user's folder, rendered sequences.
 
-The real frames are read where they are (``../shared/data/fpd-xp005`` next to the
-repository); they are never copied into the repository or into pytest's tmp_path. Folder and
-synthetic-loader tests write their own tiny images into tmp_path.
+The real frames are the sample the repository carries in ``data/fpd-xp005`` (img1 at even Z,
+img2 at odd Z, original bytes) or, when ``BLURLIB_FPD_XP005`` points to one, a fuller copy;
+they are read in place, never copied. Folder and synthetic-loader tests write their own tiny
+images into tmp_path.
 """
 
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import cv2
@@ -28,11 +30,9 @@ from blurlib.datasets import (
 )
 
 REPO = Path(datasets.__file__).resolve().parent.parent
-SHARED_FPD = REPO.parent / "shared" / "data" / "fpd-xp005"
-needs_fpd = pytest.mark.skipif(
-    not (SHARED_FPD / "img" / "rep1").is_dir(),
-    reason=f"fpd-xp005 frames absent at {SHARED_FPD} (always present in CI; `make data-real`)",
-)
+SAMPLE = REPO / "data" / "fpd-xp005"
+#: The frames these tests read: the sample, or the fuller copy the environment points to.
+FPD = datasets.fpd_xp005_root()
 
 
 @pytest.fixture
@@ -293,34 +293,62 @@ def test_load_synthetic_bad_csv(tmp_path):
 
 
 # --- load_fpd_xp005: the real frames, read in place ------------------------------------------
-@needs_fpd
-def test_fpd_layout_and_approach_order(no_env):
-    seq = load_fpd_xp005(SHARED_FPD, usable_only=False)
-    assert len(seq) == 131
-    np.testing.assert_array_equal(seq.z_mm, np.arange(20, -111, -1))
+def test_fpd_layout_and_approach_order():
+    seq = load_fpd_xp005(FPD, usable_only=False)
+    assert len(seq) >= 58
     assert np.all(np.diff(seq.z_mm) < 0) and np.all(np.diff(seq.range_mm) < 0)
+    assert seq.z_mm[0] == 20 and set(seq.z_mm) <= set(range(-110, 21))
     np.testing.assert_allclose(seq.range_mm, seq.z_mm + FPD_XP005_RANGE_OFFSET_MM)
     np.testing.assert_allclose(seq.range_mm[0], 126.1)
     assert seq.paths[0].name == "XP005_Z20X0Y0@1#1.jpg"
-    assert seq.paths[-1].name == "XP005_Z-110X0Y0@1#1.jpg"
     assert seq.metadata["licence"] == "MIT" and "firepick1" in seq.metadata["copyright"]
     assert "fpd-vision" in seq.metadata["source"] and seq.settings == {}
 
 
-@needs_fpd
+def test_repository_sample_is_original_bytes_and_documented_split(no_env):
+    """data/fpd-xp005 holds img1 at even Z and img2 at odd Z of the usable sweep, unchanged."""
+    import hashlib
+
+    assert datasets.fpd_xp005_root() == SAMPLE  # found without anything beside the clone
+    sums = {}
+    for line in (SAMPLE / "SHA256SUMS").read_text().splitlines():
+        digest, name = line.split(maxsplit=1)
+        sums[name] = digest
+    jpgs = sorted(str(q.relative_to(SAMPLE)) for q in (SAMPLE / "img").rglob("*.jpg"))
+    sample_jpgs = [j for j in jpgs if j in sums]
+    assert len(sums) == 116 and len(sample_jpgs) == 116  # a fetch may add more beside them
+    for name, digest in sums.items():
+        assert hashlib.sha256((SAMPLE / name).read_bytes()).hexdigest() == digest, name
+    z1 = {int(re.search(r"_Z(-?\d+)X", n).group(1)) for n in sums if "/img1/" in n}
+    z2 = {int(re.search(r"_Z(-?\d+)X", n).group(1)) for n in sums if "/img2/" in n}
+    assert z1 == set(range(-94, 21, 2)) and z2 == set(range(-95, 20, 2))
+    assert (SAMPLE / "LICENSE").read_text().startswith("The MIT License")
+    assert (SAMPLE / "SOURCE-README.md").is_file() and (SAMPLE / "img/rep1/img1/gridx.csv").is_file()
+    assert datasets.fpd_xp005_frames(SAMPLE) in ([1, 2], [1, 2, 3])
+    total = sum((SAMPLE / n).stat().st_size for n in sums)
+    assert total < 15e6  # the size cap, with room for LICENSE and READMEs
+
+
 def test_fpd_usable_only_drops_dark_frames(no_env):
-    seq = load_fpd_xp005(SHARED_FPD)
-    assert seq.z_mm.min() == -95 and seq.z_mm.max() == 20 and len(seq) == 116
-    assert not np.any(seq.z_mm < -95)
+    seq = load_fpd_xp005(FPD)
+    assert seq.z_mm.min() >= -95 and seq.z_mm.max() == 20
     assert np.all(seq.range_mm > 0)
-    dark = load_fpd_xp005(SHARED_FPD, usable_only=False)
-    # the frames dropped really are the dark end: the last is nearly black
-    assert dark.frames[-1].mean() < 5 < seq.frames[-1].mean()
+    everything = load_fpd_xp005(FPD, usable_only=False)
+    assert set(everything.z_mm) - set(seq.z_mm) == {z for z in everything.z_mm if z < -95}
 
 
-@needs_fpd
+def test_fpd_usable_only_drops_dark_frames_on_a_fake_sweep(tmp_path, no_env):
+    """Frames below Z = -95 are dropped (the real ones are nearly black: data README)."""
+    d = tmp_path / "img" / "rep1" / "img1"
+    d.mkdir(parents=True)
+    for z in (3, -95, -96, -110):
+        assert cv2.imwrite(str(d / f"XP005_Z{z}X0Y0@1#1.jpg"), np.full((8, 8, 3), 90, np.uint8))
+    np.testing.assert_array_equal(load_fpd_xp005(tmp_path).z_mm, [3, -95])
+    np.testing.assert_array_equal(load_fpd_xp005(tmp_path, usable_only=False).z_mm, [3, -95, -96, -110])
+
+
 def test_fpd_frames_are_lazy_uint8_rgb(no_env, monkeypatch):
-    seq = load_fpd_xp005(SHARED_FPD)
+    seq = load_fpd_xp005(FPD)
     assert isinstance(seq.frames, LazyFrames)
     held = [getattr(seq.frames, s) for s in LazyFrames.__slots__]
     assert not any(isinstance(v, np.ndarray) for v in held)
@@ -335,52 +363,59 @@ def test_fpd_frames_are_lazy_uint8_rgb(no_env, monkeypatch):
     np.testing.assert_array_equal(img, bgr[..., ::-1])
 
 
-@needs_fpd
-def test_fpd_three_frames_per_z(no_env):
-    seqs = [load_fpd_xp005(SHARED_FPD, frame=n, usable_only=False) for n in (1, 2, 3)]
-    for n, s in enumerate(seqs, start=1):
-        assert len(s) == 131 and s.paths[0].parent.name == f"img{n}"
+def test_fpd_frame_folders_hold_their_own_exposures(no_env):
+    frames = datasets.fpd_xp005_frames(FPD)
+    seqs = [load_fpd_xp005(FPD, frame=n) for n in frames]
+    for n, s in zip(frames, seqs):
+        assert len(s) >= 58 and s.paths[0].parent.name == f"img{n}"
         assert all(p.name.endswith(f"#{n}.jpg") for p in s.paths)
-        np.testing.assert_array_equal(s.z_mm, seqs[0].z_mm)
-    # the three frames at one Z show the same scene but are separate exposures
-    a, b = (s.frames[70].astype(float) for s in seqs[:2])
+    # neighbouring positions in two folders show the same scene, separately exposed
+    a = seqs[0].frames[int(np.argmin(np.abs(seqs[0].z_mm + 30)))].astype(float)
+    b = seqs[1].frames[int(np.argmin(np.abs(seqs[1].z_mm + 30)))].astype(float)
     assert 0 < np.abs(a - b).mean() < 20
 
 
-@needs_fpd
 def test_fpd_grid_pitch_follows_pinhole_fit(no_env):
-    seq = load_fpd_xp005(SHARED_FPD)
+    seq = load_fpd_xp005(FPD)
     pitch = seq.metadata["grid_pitch_px"]
     ok = np.isfinite(pitch)
-    assert ok.sum() > 40
+    assert ok.sum() >= 24  # gridx.csv covers Z = -10 ... -58; the sample's img1 every second Z
     pred = datasets.FPD_XP005_PINHOLE_K_PX_MM / seq.range_mm[ok]
     assert np.max(np.abs(pitch[ok] / pred - 1)) < 0.03  # README: largest residual 2.3 %
 
 
-@needs_fpd
 def test_fpd_env_var_and_argument_precedence(monkeypatch, tmp_path):
-    monkeypatch.setenv(FPD_XP005_ENV, str(SHARED_FPD))
-    monkeypatch.setattr(datasets, "_REPO_ROOT", tmp_path / "repo")  # no default copies
+    monkeypatch.setenv(FPD_XP005_ENV, str(FPD))
+    monkeypatch.setattr(datasets, "_REPO_ROOT", tmp_path / "repo")  # no repository copy
     seq = load_fpd_xp005()
-    assert seq.metadata["root"] == str(SHARED_FPD) and len(seq) == 116
+    assert seq.metadata["root"] == str(FPD) and len(seq) >= 58
     # an explicit argument beats the environment variable
     monkeypatch.setenv(FPD_XP005_ENV, str(tmp_path / "elsewhere"))
-    assert len(load_fpd_xp005(SHARED_FPD)) == 116
+    assert len(load_fpd_xp005(FPD)) == len(seq)
     # a wrong environment variable is reported, not silently skipped
     with pytest.raises(FileNotFoundError, match=rf"{FPD_XP005_ENV}=.*elsewhere.*make data-real"):
         load_fpd_xp005()
 
 
-@needs_fpd
+def test_fpd_never_looks_beside_the_repository(monkeypatch, tmp_path, no_env):
+    """A copy in ../shared next to the repository is not found: only the repository's own."""
+    fake = tmp_path / "shared" / "data" / "fpd-xp005" / "img" / "rep1" / "img1"
+    fake.mkdir(parents=True)
+    assert cv2.imwrite(str(fake / "XP005_Z0X0Y0@1#1.jpg"), np.full((8, 8, 3), 90, np.uint8))
+    monkeypatch.setattr(datasets, "_REPO_ROOT", tmp_path / "repo")
+    with pytest.raises(FileNotFoundError):
+        load_fpd_xp005()
+
+
 def test_fpd_rep_and_frame_validation(no_env):
     with pytest.raises(FileNotFoundError, match=r"rep=2.*available reps: \[1\]"):
-        load_fpd_xp005(SHARED_FPD, rep=2)
+        load_fpd_xp005(FPD, rep=2)
     with pytest.raises(ValueError, match=r"frame must be in 1\.\.3.*4"):
-        load_fpd_xp005(SHARED_FPD, frame=4)
+        load_fpd_xp005(FPD, frame=4)
     with pytest.raises(ValueError, match="rep must be an integer >= 1"):
-        load_fpd_xp005(SHARED_FPD, rep=0)
+        load_fpd_xp005(FPD, rep=0)
     with pytest.raises(TypeError, match="frame must be an integer"):
-        load_fpd_xp005(SHARED_FPD, frame=1.0)
+        load_fpd_xp005(FPD, frame=1.0)
 
 
 def test_fpd_missing_root_says_make_data_real(monkeypatch, tmp_path, no_env):
@@ -389,7 +424,7 @@ def test_fpd_missing_root_says_make_data_real(monkeypatch, tmp_path, no_env):
         load_fpd_xp005()
     msg = str(err.value)
     assert "make data-real" in msg and FPD_XP005_ENV in msg
-    assert str(tmp_path / "shared" / "data" / "fpd-xp005") in msg
+    assert "shared" not in msg
     assert str(tmp_path / "repo" / "data" / "fpd-xp005") in msg
     with pytest.raises(FileNotFoundError, match=r"nowhere.*make data-real"):
         load_fpd_xp005(tmp_path / "nowhere")

@@ -50,8 +50,6 @@ EXPECTED = {
                                                        "cue_value", "looming_raw", "looming_ma",
                                                        "looming_true", "warning"]},
 }
-#: Notebooks that need a data set which may be absent (skipped, not failed, without it).
-NEEDS_DATA = {"07_real_camera": "fpd_xp005"}
 
 
 def test_every_expected_notebook_exists():
@@ -90,13 +88,8 @@ def synthetic_data():
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs_and_writes_its_figures(path, tmp_path, synthetic_data, monkeypatch):
-    papermill = pytest.importorskip("papermill")
-    if NEEDS_DATA.get(path.stem) == "fpd_xp005":
-        from blurlib.datasets import fpd_xp005_root
-        try:
-            fpd_xp005_root()
-        except FileNotFoundError:
-            pytest.skip("fpd-xp005 frames not present")
+    import papermill
+
     monkeypatch.setenv("MPLBACKEND", "Agg")
     out_dir = tmp_path / "figures"
     papermill.execute_notebook(str(path), str(tmp_path / path.name), kernel_name="python3",

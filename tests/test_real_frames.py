@@ -1,7 +1,8 @@
-"""The estimator on the real fixed-focus approach (fpd-xp005 rep 1, img1, ../shared copy).
+"""The estimator on the real fixed-focus approach (fpd-xp005 rep 1).
 
-The issue's targets, on each of the three frames with one fixed set of settings (the library
-defaults, window 0.5): Spearman rho between the window's mean blur and the defocus
+The frames are the repository's sample (img1 at even Z, img2 at odd Z), or the fuller copy
+``BLURLIB_FPD_XP005`` points to (img1-img3 at every Z). The targets, on each frame folder,
+with one fixed set of settings (the library defaults, window 0.5): Spearman rho between the window's mean blur and the defocus
 |1/R - 1/R_f| of at least 0.95 on the near side and on the far side. Before the estimator
 recognised thin lines (an opposite edge within reach of the coarse scale), the far side read
 about 0.0-0.07: the grid's 3-4 px dark lines gave large-blur outliers near focus.
@@ -13,16 +14,10 @@ import pytest
 import blurlib
 from scipy.stats import spearmanr
 
-from blurlib.datasets import fpd_xp005_root, load_fpd_xp005
+from blurlib.datasets import fpd_xp005_frames, load_fpd_xp005
 from blurlib.experiment import sequence_blur
 
-try:
-    fpd_xp005_root()
-    HAVE = True
-except FileNotFoundError:
-    HAVE = False
-
-pytestmark = pytest.mark.skipif(not HAVE, reason="fpd-xp005 frames not present")
+FRAMES = fpd_xp005_frames()  # [1, 2] for the sample, [1, 2, 3] for the full set
 
 R_FOCUS_MM = 56.0
 
@@ -39,7 +34,7 @@ def img1():
     return _measure(1)
 
 
-@pytest.fixture(scope="module", params=[1, 2, 3], ids=["img1", "img2", "img3"])
+@pytest.fixture(scope="module", params=FRAMES, ids=[f"img{n}" for n in FRAMES])
 def each_frame(request):
     return _measure(request.param)
 
@@ -51,7 +46,7 @@ def _around(df, z, col="blur_median", half=2):
 
 def test_one_row_per_frame_finite(img1):
     seq, df = img1
-    assert len(df) == len(seq.frames) == 116
+    assert len(df) == len(seq.frames) >= 58
     assert np.array_equal(df["frame"], np.arange(len(df)))
     assert np.allclose(df["range_mm"], df["z_mm"] + 106.1)
     # measured: every usable frame has a finite mean and at least 13 valid blocks of 169
@@ -63,7 +58,7 @@ def test_thin_lines_are_ambiguous_not_large_blur(img1):
     """Near focus the grid lines must not read as large blur (they did, up to 28 blocks)."""
     seq, _ = img1
     z = list(seq.z_mm)
-    for Z in (-30, -50, -60):
+    for Z in (-30, -50, -60):  # even Z: in the sample's img1
         bm = blurlib.blur_map(seq.frames[z.index(Z)])
         m = bm.block_mask(0.5)
         assert np.nanmax(bm.sigma[m & bm.valid]) < 2.0, Z  # measured at most 1.3 px
@@ -75,7 +70,7 @@ def test_blur_follows_defocus_on_both_sides(each_frame, side, zlim):
     _, df = each_frame
     sel = (df["z_mm"] >= zlim[0]) & (df["z_mm"] <= zlim[1])
     d = np.abs(1 / df["range_mm"][sel] - 1 / R_FOCUS_MM)
-    # measured rho (mean): near 0.999-1.000, far 0.994-0.995 on img1-img3
+    # measured rho (mean): near 0.999-1.000, far 0.994-0.995 on img1-img3 of the full set
     assert spearmanr(df["blur_mean"][sel], d).statistic >= 0.95
 
 
