@@ -30,8 +30,8 @@ $(STAMP): environment.txt pyproject.toml
 
 data: $(DATA_STAMP)  ## render the six synthetic approach sequences into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py blurlib/estimate.py blurlib/experiment.py
-	$(BIN)/python -m blurlib.experiment make-data --out data/synthetic
+$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py blurlib/estimate.py blurlib/experiment.py blurlib/report.py
+	$(BIN)/python -m blurlib.report make-data --out data/synthetic
 	@touch $@
 
 data-real:  ## fetch the real fpd-xp005 frames into data/fpd-xp005 (needs internet and git)
@@ -43,7 +43,7 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
 	@echo "  ran $<"
 
 figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv)
-	$(BIN)/python -m blurlib.report --figures figures
+	$(BIN)/python -m blurlib.report summary --figures figures
 	@echo "figures written to figures/"
 
 test: $(STAMP)  ## run the test suite (unit, property, notebook execution)

@@ -10,10 +10,8 @@ Two stages, as in the paper: rendering frames (:func:`simulate_approach`, ``make
 and measuring them (:func:`sequence_blur`, :func:`looming_table`), which never sees the
 ground truth except to compute the true looming and the errors.
 
-Command line (the looming-error summary, which needs :mod:`blurlib.calibrate`, a consumer
-of these tables, is written by :mod:`blurlib.report`)::
-
-    python -m blurlib.experiment make-data --out data/synthetic
+The command line that renders the data and writes the summary is :mod:`blurlib.report`
+(``make data``, ``make figures``).
 """
 
 from __future__ import annotations
@@ -551,18 +549,3 @@ def summarise(results: pd.DataFrame, method: str = "paper") -> pd.DataFrame:
                 "n_frames": int(m.sum()),
             })
     return pd.DataFrame(rows)
-
-
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m blurlib.experiment", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="cmd", required=True)
-    d = sub.add_parser("make-data", help="render the synthetic approach sequences")
-    d.add_argument("--out", default="data/synthetic")
-    d.add_argument("--workers", type=int, default=None)
-    a = p.parse_args(argv)
-    make_data(a.out, PAPER, workers=a.workers)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

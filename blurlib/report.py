@@ -1,10 +1,14 @@
-"""The reproduction's summary table: looming error per lens, test, filter and method.
+"""The reproduction's command line and summary table: looming error per lens, test, filter, method.
 
-The last stage of the data flow (``experiment -> calibrate -> report``): it reads the
-per-frame tables of :func:`blurlib.experiment.paper_results`, applies the corrections of
-:mod:`blurlib.calibrate` and writes ``figures/summary.csv``. ``make figures`` runs it::
+The last stage of the data flow (``experiment -> calibrate -> report``): it renders the
+approach sequences (:func:`blurlib.experiment.make_data`), reads the per-frame tables of
+:func:`blurlib.experiment.paper_results`, applies the corrections of :mod:`blurlib.calibrate`
+and writes ``figures/summary.csv``. ``make data`` and ``make figures`` run it::
 
-    python -m blurlib.report --data data/synthetic --figures figures
+    python -m blurlib.report make-data --out data/synthetic
+    python -m blurlib.report summary --data data/synthetic --figures figures
+
+Like :mod:`blurlib.plotting`, it is a consumer: ``import blurlib`` does not import it.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from .calibrate import calibrate_focus_offset, corrected_results
-from .experiment import PAPER, ApproachConfig, paper_results, summarise
+from .experiment import PAPER, ApproachConfig, make_data, paper_results, summarise
 
 
 def summary_table(results: pd.DataFrame) -> pd.DataFrame:
@@ -66,11 +70,19 @@ def write_summary(data_root="data/synthetic", figures="figures",
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m blurlib.report",
-                                description="write figures/summary.csv (looming errors per method)")
-    p.add_argument("--data", default="data/synthetic", help="rendered sequences (make data)")
-    p.add_argument("--figures", default="figures", help="output folder")
+                                description="render the approach data; write figures/summary.csv")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("make-data", help="render the synthetic approach sequences")
+    d.add_argument("--out", default="data/synthetic", help="output folder")
+    d.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    s = sub.add_parser("summary", help="write summary.csv (looming errors per method)")
+    s.add_argument("--data", default="data/synthetic", help="rendered sequences (make data)")
+    s.add_argument("--figures", default="figures", help="output folder")
     a = p.parse_args(argv)
-    print(write_summary(a.data, a.figures).to_string(index=False))
+    if a.cmd == "make-data":
+        make_data(a.out, PAPER, workers=a.workers)
+    else:
+        print(write_summary(a.data, a.figures).to_string(index=False))
     return 0
 
 

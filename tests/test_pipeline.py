@@ -138,7 +138,7 @@ def test_summary_cli_writes_both_looming_forms(tmp_path):
     root = experiment.REPO_ROOT / "data" / "synthetic"
     if not (root / "25mm" / "test2" / "metadata.csv").exists():
         experiment.make_data(root, experiment.PAPER)
-    assert report.main(["--data", str(root), "--figures", str(tmp_path)]) == 0
+    assert report.main(["summary", "--data", str(root), "--figures", str(tmp_path)]) == 0
     summ = pd.read_csv(tmp_path / "summary.csv")
     assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
                                   "min_range_mm", "max_range_mm", "n_frames"]
