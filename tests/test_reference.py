@@ -10,7 +10,7 @@ import pytest
 
 from blurlib import blur_map, camera, optics
 from blurlib._reference import reference_blur_map
-from blurlib.datasets import fpd_xp005_root, load_fpd_xp005
+from blurlib.datasets import load_fpd_xp005
 from blurlib.patterns import checkerboard, step_edge
 
 
@@ -53,13 +53,9 @@ def test_fast_equals_reference(case, kwargs):
 
 
 def test_fast_equals_reference_on_a_real_frame():
-    try:
-        fpd_xp005_root()
-    except FileNotFoundError:
-        pytest.skip("fpd-xp005 frames not present")
-    seq = load_fpd_xp005()
+    seq = load_fpd_xp005()  # the repository's sample: img1 at even Z
     z = list(seq.z_mm)
-    for Z in (10, -50, -85):
+    for Z in (10, -50, -84):
         img = seq.frames[z.index(Z)][100:260, 100:260]
         fast, ref = blur_map(img), reference_blur_map(img)
         np.testing.assert_array_equal(fast.status, ref.status)
