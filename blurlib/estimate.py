@@ -74,6 +74,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from ._images import estimator_input
+
 __all__ = [
     "BlockStatus",
     "BlurMap",
@@ -254,9 +256,10 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     Parameters
     ----------
     image : numpy.ndarray
-        ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA (alpha dropped); uint8,
-        uint16 or float. Integer images are scaled by their dtype's maximum, so the result
-        does not depend on the bit depth; floats are used as they are.
+        ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA (alpha dropped); any
+        integer or float dtype, read by the rule of :func:`blur_map` (uint8 and uint16 are
+        scaled by their maximum, other integers read as the smallest of the two that holds
+        their values, floats used as they are).
 
     Returns
     -------
@@ -265,36 +268,18 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     clipped : numpy.ndarray or None
         Pixels at the integer dtype's minimum or maximum in any channel (None for floats).
     """
-    if image is None or not isinstance(image, np.ndarray):
-        raise TypeError(f"image must be a numpy array (H, W) or (H, W, 3|4), got {_describe(image)}")
-    if image.dtype.kind not in "uif" or image.dtype == np.bool_:
-        raise TypeError(
-            f"image must have an unsigned integer or float dtype, got {_describe(image)}"
-        )
-    if image.ndim == 3 and image.shape[2] in (3, 4):
-        rgb = image[..., :3]
-    elif image.ndim == 2:
-        rgb = None
-    else:
-        raise ValueError(
-            f"image must be 2-D (H, W) or 3-D (H, W, 3|4), got {_describe(image)}"
-        )
-    if image.size == 0:
-        raise ValueError(f"image must not be empty, got {_describe(image)}")
+    image = estimator_input(image)  # the dtype rule (blurlib._images): uint8, uint16 or float
+    rgb = image if image.ndim == 3 else None
     clipped = None
     if image.dtype.kind in "ui":
         info = np.iinfo(image.dtype)
-        if image.dtype.kind == "i" and image.min() < 0:
-            raise ValueError(f"image of signed integer dtype must be >= 0, got min {image.min()}")
-        src = image if rgb is None else rgb
+        src = image
         hi = info.max
         clipped = (src == hi) | (src == 0)
         if clipped.ndim == 3:
             clipped = clipped.any(axis=2)
         scale = 1.0 / hi
     else:
-        if not np.all(np.isfinite(image)):
-            raise ValueError("image must hold finite values; got NaN or inf pixels")
         scale = 1.0
     if rgb is None:
         lum = image.astype(np.float32) * np.float32(scale)
@@ -723,8 +708,9 @@ def blur_map(
     Parameters
     ----------
     image : numpy.ndarray
-        Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored); uint8,
-        uint16 or float. RGB is converted to luminance (Rec. 601 weights).
+        Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored), of any
+        integer or float dtype (see "Input dtypes" in the Notes). RGB is converted to
+        luminance (Rec. 601 weights).
     sigma_a, sigma_b : float, optional
         Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) selects a scale
         per block from :data:`DEFAULT_LEVELS`, measuring blur from below 0.5 px to 12 px.
@@ -762,6 +748,17 @@ def blur_map(
     See the module docstring for the method; the estimate is valid at edges only, so blocks
     without an edge pixel are NaN with status ``NO_EDGE``.
 
+    Input dtypes (``docs/inputs.md``). uint8 and uint16 keep their full-scale meaning, and a
+    pixel at 0 or at the dtype's maximum (in any colour channel) counts as clipped. Every
+    other integer dtype (int8-int64, uint32, uint64) is read by value: its pixels must lie
+    in 0..65535 and are read as the smallest of uint8 (all <= 255) or uint16 that holds
+    them, so they give the same map as those pixels in uint8, bit for bit; a negative value
+    or one above 65535 is a ValueError naming the dtype and the range. Floats (float16-64)
+    are used as they are, on any scale, with no clipped pixels and no quantisation floor;
+    NaN, inf or a magnitude above float32's maximum is a ValueError. Byte order, strides
+    and ``numpy.memmap`` do not change the result; bool, complex, object and masked
+    arrays are a TypeError.
+
     References
     ----------
     .. [1] H. Hu and G. de Haan, "Low cost robust blur estimator", ICIP 2006,
@@ -786,6 +783,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
                    precision, pyramid, measure) -> BlurMap:
     """The body of :func:`blur_map`; ``measure`` is the per-plane edge measurement (the fast
     :func:`_measure_plane`, or the loop-by-loop reference in :mod:`blurlib._reference`)."""
+    image = estimator_input(image)
     lum, clipped = as_luminance(image)
     if inversion not in ("exact", "approx"):
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
