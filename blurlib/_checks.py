@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -33,26 +34,66 @@ def _positive(name: str, value, *, allow_inf: bool = False) -> float:
     return v
 
 
+def _is_missing(x) -> bool:
+    """None or pandas.NA (checked by type name: this module does not import pandas)."""
+    return x is None or type(x).__name__ == "NAType"
+
+
+def _object_to_float(name: str, arr: np.ndarray, value, expected: str) -> np.ndarray:
+    """An object array of numbers and missing values (None, pandas.NA) as float64, NaN missing."""
+    out = np.empty(arr.shape, float)
+    flat, dst = arr.reshape(-1), out.reshape(-1)
+    for i, x in enumerate(flat):
+        if _is_missing(x):
+            dst[i] = np.nan
+        elif isinstance(x, (numbers.Real, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_)):
+            dst[i] = float(x)
+        else:
+            raise TypeError(
+                f"{name} must be {expected} of real numbers (None for a missing value), got "
+                f"{_abbrev(x)} ({type(x).__name__}) at index {i} in {_abbrev(value)}"
+            )
+    return out
+
+
 def _series(name: str, value, *, allow_scalar: bool = False) -> np.ndarray:
     """A numeric 1-D array-like (or a scalar, if allowed) as a float64 array.
 
-    Raises TypeError for None, strings, booleans, complex or object data and ValueError for
-    the wrong number of dimensions, each naming the argument, the value and the expectation.
+    Accepted alike: lists, tuples, NumPy arrays of any integer or float dtype and pandas
+    Series (numpy-backed or nullable ``Int64``/``Float64``). The values are taken in their
+    order: a Series' index is dropped (positions, not labels; the result is a NumPy array).
+    A missing value (``None`` or ``pandas.NA`` in a list or an object Series, NA in a
+    nullable Series) becomes NaN, which every series function treats as a missing sample.
+
+    Raises TypeError for None itself, strings, booleans, complex, datetime or other
+    non-numeric elements (naming the first one and its index) and ValueError for the wrong
+    number of dimensions, each naming the argument, the value and the expectation.
     """
     expected = "a numeric 1-D array-like" + (" or a number" if allow_scalar else "")
     if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
         raise TypeError(f"{name} must be {expected}, got {_abbrev(value)}")
+    dtype = getattr(value, "dtype", None)
+    if hasattr(value, "to_numpy") and dtype is not None and not isinstance(dtype, np.dtype):
+        # a pandas extension dtype (Int64, Float64, boolean, string, category ...)
+        if getattr(dtype, "kind", "O") in "iuf":
+            value = value.to_numpy(dtype=float, na_value=np.nan)
+        else:
+            raise TypeError(
+                f"{name} must be {expected} of real numbers, got {_abbrev(value)} (dtype {dtype})"
+            )
     try:
         arr = np.asarray(value)
     except (ValueError, TypeError) as exc:  # ragged nested sequences
         raise ValueError(f"{name} must be {expected}, got {_abbrev(value)} ({exc})") from None
+    if arr.ndim > 1 or (arr.ndim == 0 and not allow_scalar):
+        raise ValueError(
+            f"{name} must be {expected}, got {_abbrev(value)} (shape {arr.shape})"
+        )
+    if arr.dtype == object:
+        return _object_to_float(name, arr, value, expected)
     if arr.dtype.kind not in "iuf":
         raise TypeError(
             f"{name} must be {expected} of real numbers, got {_abbrev(value)} "
             f"(dtype {arr.dtype})"
-        )
-    if arr.ndim > 1 or (arr.ndim == 0 and not allow_scalar):
-        raise ValueError(
-            f"{name} must be {expected}, got {_abbrev(value)} (shape {arr.shape})"
         )
     return arr.astype(float, copy=False)

@@ -144,7 +144,7 @@ BAD_SERIES = [
     (True, TypeError),
     ([True, False], TypeError),
     ([1j, 2j], TypeError),
-    (np.array([0.1, None], dtype=object), TypeError),
+    (np.array([0.1, "a"], dtype=object), TypeError),  # None is a missing value (NaN): test_inputs
     (0.5, ValueError),
     ([[0.1, 0.2]], ValueError),
     ([0.1, [0.2]], ValueError),

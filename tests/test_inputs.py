@@ -272,3 +272,93 @@ def test_fuzz_blur_map_raises_only_documented_errors_and_explains_every_nan(img,
     np.testing.assert_array_equal(np.isnan(s), ~valid)  # every NaN has a reason, no other
     assert set(np.unique(bm.status)) <= {int(c) for c in BlockStatus}
     assert np.all(bm.n_edge >= 0)
+
+
+# --- 3. series arguments: lists, tuples, arrays, pandas Series alike ------------------------------
+import pandas as pd  # noqa: E402
+
+from blurlib import (  # noqa: E402
+    collision_warning,
+    kalman_filter,
+    looming,
+    moving_average,
+    time_to_contact,
+    true_looming,
+)
+
+_RANGE = 1000.0 - 20.0 * np.arange(12)
+_BLUR = 4000.0 / _RANGE + np.random.default_rng(7).normal(0, 0.05, 12)
+_LOOM = np.diff(_RANGE, prepend=np.nan) / -_RANGE
+_SERIES_FUNCS = [
+    ("looming", lambda x: looming(x), _BLUR),
+    ("looming power 2 offset", lambda x: looming(x, power=2.0, offset=0.5), _BLUR),
+    ("true_looming", lambda x: true_looming(x), _RANGE),
+    ("true_looming zeroed", lambda x: true_looming(x, zero_at_mm=1000.0), _RANGE),
+    ("moving_average", lambda x: moving_average(x, 5), _LOOM),
+    ("moving_average centred", lambda x: moving_average(x, 5, mode="centred"), _LOOM),
+    ("kalman_filter", lambda x: kalman_filter(x), _LOOM),
+    ("collision_warning", lambda x: collision_warning(x, speed=20.0, r_min=900.0), _LOOM),
+    ("time_to_contact", lambda x: time_to_contact(x), _LOOM),
+]
+_IDS = [f[0] for f in _SERIES_FUNCS]
+
+
+def _containers(values):
+    """The same values as list, tuple, array, float32 array and pandas Series (three kinds)."""
+    n = len(values)
+    labels = np.arange(100, 100 + n)[::-1]  # a descending, non-default index: it is dropped
+    return {
+        "list": list(values), "tuple": tuple(float(v) for v in values),
+        "array": np.asarray(values), "array big-endian": np.asarray(values, ">f8"),
+        "series": pd.Series(values, index=labels),
+        "series Float64": pd.Series(values, index=labels, dtype="Float64"),
+        "series object": pd.Series(list(values), index=labels, dtype=object),
+    }
+
+
+@pytest.mark.parametrize("name,func,values", _SERIES_FUNCS, ids=_IDS)
+def test_series_arguments_take_every_container_alike(name, func, values):
+    ref = func(np.asarray(values, float))
+    for kind, x in _containers(values).items():
+        out = func(x)
+        assert isinstance(out, np.ndarray), kind  # a plain array: the Series' index is dropped
+        np.testing.assert_array_equal(out, ref, err_msg=kind)
+
+
+@pytest.mark.parametrize("name,func,values", [f for f in _SERIES_FUNCS if "true" not in f[0]],
+                         ids=[i for i in _IDS if "true" not in i])
+def test_none_in_a_list_is_a_missing_value(name, func, values):
+    """None (or pandas.NA) in a list, or NA in a nullable Series, is NaN: a missing sample."""
+    with_nan = np.asarray(values, float).copy()
+    with_nan[[3, 7]] = np.nan
+    ref = func(with_nan)
+    as_list = [None if i in (3, 7) else float(v) for i, v in enumerate(values)]
+    np.testing.assert_array_equal(func(as_list), ref)
+    as_na = [pd.NA if v is None else v for v in as_list]
+    np.testing.assert_array_equal(func(as_na), ref)
+    np.testing.assert_array_equal(func(pd.Series(as_list, dtype="Float64")), ref)
+    assert not np.isnan(ref).all()  # the test compares something
+
+
+def test_none_in_a_range_is_an_error_naming_its_index():
+    rng = [float(r) for r in _RANGE]
+    rng[4] = None
+    with pytest.raises(ValueError, match=r"range_mm must be positive and finite.*nan at index 4"):
+        true_looming(rng)
+
+
+@pytest.mark.parametrize("bad,exc,match", [
+    ([0.1, "a", 0.3], TypeError, r"dtype <U"),
+    (np.array([0.1, "a", 0.3], dtype=object), TypeError, r"'a' \(str\) at index 1"),
+    ([0.1, True, None], None, None),  # numpy makes this an object array: True is refused below
+    (pd.Series(["0.1", "0.2"]), TypeError, r"dtype str"),
+    (pd.Series([True, False], dtype="boolean"), TypeError, r"dtype boolean"),
+    (pd.Series(pd.to_datetime(["2020-01-01", "2020-01-02"])), TypeError, r"datetime64"),
+    (pd.DataFrame({"a": [1.0, 2.0], "b": [3.0, 4.0]}), ValueError, r"shape \(2, 2\)"),
+    (None, TypeError, r"got None"),
+])
+def test_series_arguments_refuse_what_is_not_a_number(bad, exc, match):
+    if exc is None:
+        exc, match = TypeError, r"True \(bool\) at index 1"
+    with pytest.raises(exc, match=r"^g must be a numeric 1-D array-like.*" + match):
+        looming(bad)
