@@ -3,6 +3,9 @@
 Raw blur looming is noisy (docs/theory.md, "Filters"; the paper's Fig. 5): both filters here
 take a 1-D series sampled every ``dt`` (one frame by default), treat NaN as a missing sample
 (a frame where the cue could not be measured) and return a series of the same length.
+The series may be a list, tuple, NumPy array or pandas Series alike; a Series' index is
+dropped (values in their order, a NumPy array out) and ``None`` in a list is a missing
+sample, NaN (:mod:`blurlib.looming`, ``docs/inputs.md``).
 
 * :func:`moving_average`: the paper's 15-sample window, NaN-aware, trailing (what a robot
   can run online) or centred (what an offline plot of a whole approach uses).
