@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from . import camera as _camera
+from ._io import MARKER, atomic_folder, atomic_write_text
 from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
 from .filters import kalman_filter, moving_average
@@ -49,6 +50,8 @@ __all__ = [
     "hand_focus",
     "simulate_approach",
     "write_sequence",
+    "FRAME_FIELDS",
+    "INFO_KEYS",
     "make_data",
     "sequence_blur",
     "looming_table",
@@ -257,21 +260,81 @@ METADATA_COLUMNS = ["frame", "range_mm", "focus_mm", "blur_circle_px", "sigma_px
                     "sigma_total_px", "seed", "lens", "test", "psf"]
 
 
+#: Attributes of a frame :func:`write_sequence` writes (those of :class:`blurlib.camera.Frame`).
+FRAME_FIELDS = ("image", "distance_mm", "focus_mm", "blur_circle_px", "sigma_px", "sigma_total_px",
+                "psf")
+#: Keys of the run information :func:`write_sequence` writes (from :func:`simulate_approach`).
+INFO_KEYS = ("seed", "lens", "test", "sweep")
+
+
+def _check_sequence_input(frames, info) -> None:
+    """Name what is missing from ``frames`` or ``info``, with what was given."""
+    if isinstance(frames, (str, bytes)) or not hasattr(frames, "__len__") or not hasattr(frames, "__getitem__"):
+        raise TypeError(f"frames must be a sequence of blurlib.camera.Frame, got {type(frames).__name__}")
+    if len(frames) == 0:
+        raise ValueError("frames must hold at least one frame, got an empty sequence")
+    for i, fr in enumerate(frames):
+        missing = [a for a in FRAME_FIELDS if not hasattr(fr, a)]
+        if missing:
+            given = sorted(a for a in dir(fr) if not a.startswith("_"))
+            raise ValueError(f"frames[{i}] lacks the fields {missing} (a blurlib.camera.Frame has "
+                             f"{list(FRAME_FIELDS)}), got a {type(fr).__name__} with {given}")
+        img = fr.image
+        if not isinstance(img, np.ndarray) or img.dtype not in (np.uint8, np.uint16) or not (
+                img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (3, 4))):
+            what = f"dtype {img.dtype}, shape {img.shape}" if isinstance(img, np.ndarray) else type(img).__name__
+            raise TypeError(f"frames[{i}].image must be a uint8 or uint16 array (H, W) or (H, W, 3|4) "
+                            f"to write as PNG, got {what}")
+    if not isinstance(info, dict):
+        raise TypeError(f"info must be a dict (from simulate_approach), got {type(info).__name__}")
+    missing = [k for k in INFO_KEYS if k not in info]
+    if missing:
+        raise ValueError(f"info is missing the keys {missing} (expected {list(INFO_KEYS)}), "
+                         f"got keys {list(info)}")
+    if not isinstance(info["sweep"], pd.DataFrame):
+        raise TypeError(f"info['sweep'] must be a pandas DataFrame (the focus sweep), "
+                        f"got {type(info['sweep']).__name__}")
+
+
 def write_sequence(frames, info, out_dir) -> Path:
-    """Write ``frame_NNN.png`` and ``metadata.csv`` for one run into ``out_dir``."""
+    """Write ``frame_NNN.png``, ``metadata.csv`` and ``focus_sweep.csv`` of one run, atomically.
+
+    The folder is built under a temporary name beside ``out_dir`` and swapped in whole,
+    with its completeness marker (:mod:`blurlib._io`, :func:`blurlib._io.atomic_folder`)
+    written last, so an interrupted write never leaves a sequence that looks complete: at
+    ``out_dir`` there is the previous complete sequence, or none. The bytes depend only on
+    the frames and ``info``.
+
+    Parameters
+    ----------
+    frames : sequence of blurlib.camera.Frame
+        The rendered frames (:data:`FRAME_FIELDS`; images uint8 or uint16).
+    info : dict
+        ``seed``, ``lens``, ``test`` and ``sweep`` (a DataFrame), as from
+        :func:`simulate_approach`.
+    out_dir : str or os.PathLike
+        The sequence folder (replaced if it exists).
+
+    Raises
+    ------
+    TypeError, ValueError
+        A frame lacks a field or ``info`` a key (the message names them and lists what was
+        given), or an image cannot be written as PNG.
+    """
+    _check_sequence_input(frames, info)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "metadata.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(METADATA_COLUMNS)
-        for i, fr in enumerate(frames):
-            name = f"frame_{i:03d}.png"
-            if not cv2.imwrite(str(out / name), fr.image):
-                raise OSError(f"could not write {out / name}")
-            w.writerow([name, f"{fr.distance_mm:.3f}", f"{fr.focus_mm:.3f}", f"{fr.blur_circle_px:.6f}",
-                        f"{fr.sigma_px:.6f}", f"{fr.sigma_total_px:.6f}", info["seed"], info["lens"],
-                        info["test"], fr.psf])
-    info["sweep"].to_csv(out / "focus_sweep.csv", index=False, float_format="%.6f")
+    with atomic_folder(out) as tmp:
+        with open(tmp / "metadata.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(METADATA_COLUMNS)
+            for i, fr in enumerate(frames):
+                name = f"frame_{i:03d}.png"
+                if not cv2.imwrite(str(tmp / name), fr.image):
+                    raise OSError(f"could not write {out / name}")
+                w.writerow([name, f"{fr.distance_mm:.3f}", f"{fr.focus_mm:.3f}", f"{fr.blur_circle_px:.6f}",
+                            f"{fr.sigma_px:.6f}", f"{fr.sigma_total_px:.6f}", info["seed"], info["lens"],
+                            info["test"], fr.psf])
+        info["sweep"].to_csv(tmp / "focus_sweep.csv", index=False, float_format="%.6f")
     return out
 
 
@@ -289,10 +352,18 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
 
     Deterministic: the same config gives byte-identical PNGs. ``workers`` processes render
     runs in parallel (default: the machine's cores, at most the number of runs).
+
+    Nothing is half-written: each sequence is written atomically (:func:`write_sequence`),
+    ``config.json`` too, and ``<out_dir>/.complete`` (the configuration key and the
+    sequences) is removed first and written last, so it exists only after an uninterrupted
+    run. A re-run after an interruption gives the same bytes as an uninterrupted run.
     """
     root = Path(out_dir)
     if not root.is_absolute():
         root = REPO_ROOT / root
+    # the whole data set is complete only once every sequence is: its marker goes first
+    root.mkdir(parents=True, exist_ok=True)
+    (root / MARKER).unlink(missing_ok=True)
     jobs = [(config, lens, t, str(root)) for lens in config.lenses for t in range(1, config.tests + 1)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
@@ -307,7 +378,9 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
             print(f"  {lens:>5} test{test}: hand focus {f:7.1f} mm, rendered in {dt:5.1f} s")
         n = len(config.ranges_mm) * len(jobs)
         print(f"make data: {len(jobs)} sequences, {n} frames, {elapsed:.1f} s wall with {workers} workers")
-    (root / "config.json").write_text(json.dumps(asdict(config), indent=1))
+    atomic_write_text(root / "config.json", json.dumps(asdict(config), indent=1))
+    seqs = sorted(f"{lens}/test{test}" for lens, test, _, _ in done)
+    atomic_write_text(root / MARKER, json.dumps({"config": config.key(), "sequences": seqs}, indent=1) + "\n")
     return {"elapsed_s": elapsed, "runs": done}
 
 
