@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import inspect
 import json
 import math
 import os
@@ -36,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from . import camera as _camera
+from ._images import FRAME_ERRORS, frame_error_reason
 from ._io import MARKER, atomic_folder, atomic_write_text
 from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
@@ -397,14 +399,59 @@ def _blur_row(image, window, settings):
     }
 
 
+#: The measured columns of :func:`sequence_blur`, NaN in the row of a frame that failed.
+BLUR_COLUMNS = ("blur_mean", "blur_std", "blur_median", "n_valid_blocks", "n_window_blocks",
+                "n_beyond_range")
+_ON_ERROR = ("raise", "nan")
+
+
+class _Unreadable:
+    """Stands for a frame the parent process could not even fetch (its reason, picklable)."""
+
+    def __init__(self, exc):
+        self.exc = exc
+
+
 def _blur_frame(args):
-    item, window, settings = args
-    image = read_image(item) if isinstance(item, (str, Path)) else item
-    return _blur_row(image, window, settings)
+    """One frame's row: the image (or its path) measured; with ``on_error="nan"`` a frame
+    that cannot be read or measured gives NaN in every measured column and its reason."""
+    item, window, settings, on_error, name = args
+    try:
+        if isinstance(item, _Unreadable):
+            raise item.exc
+        image = read_image(item) if isinstance(item, (str, Path)) else item
+        row = _blur_row(image, window, settings)
+    except FRAME_ERRORS as exc:
+        if on_error == "raise":
+            exc.add_note(f"sequence_blur: while measuring {name}")  # here, in the worker,
+            raise  # the frame is known (a failed chunk of ex.map yields no row at all)
+        return {**{c: math.nan for c in BLUR_COLUMNS}, "error": frame_error_reason(exc)}
+    if on_error == "nan":
+        row["error"] = ""
+    return row
+
+
+def _frame_name(sequence: ImageSequence, i: int) -> str:
+    return f"frame {i} ({str(sequence.paths[i])!r})" if len(sequence.paths) == len(sequence.frames) \
+        else f"frame {i} (in memory)"
+
+
+def _fetch(sequence: ImageSequence, i: int, on_error: str):
+    """The frame (or its path, cheap to send to a worker) or, with "nan", what went wrong."""
+    if len(sequence.paths) == len(sequence.frames):
+        return sequence.paths[i]
+    try:
+        return sequence.frames[i]
+    except FRAME_ERRORS as exc:
+        if on_error == "raise":
+            exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
+            raise
+        return _Unreadable(exc)
 
 
 def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None = None,
-                  progress: bool | None = None, workers: int = 1) -> pd.DataFrame:
+                  progress: bool | None = None, workers: int = 1,
+                  on_error: str = "raise") -> pd.DataFrame:
     """Per-frame blur statistics of an image sequence, one row per frame.
 
     Parameters
@@ -421,13 +468,24 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         Show a tqdm progress bar; default: for sequences of more than 50 frames.
     workers : int
         Processes (frames are independent); results are identical to serial.
+    on_error : {"raise", "nan"}
+        What a frame that cannot be read (missing, truncated or corrupt file) or measured
+        (not an image the estimator accepts: a wrong dtype, shape or size, a window that
+        does not fit it) does. ``"raise"`` (default): the error propagates, with a note
+        naming the frame and its file. ``"nan"``: that frame's row holds NaN in every
+        measured column and its reason in an ``error`` column (``""`` for the frames that
+        were measured), a ``RuntimeWarning`` names the frame and its file, and every other
+        row is kept; the same in the serial and the ``workers`` paths. Only the errors of a
+        frame count (:data:`blurlib._images.FRAME_ERRORS`: OSError, ValueError, TypeError,
+        cv2.error); an interrupt or a bug still stops the run.
 
     Returns
     -------
     pandas.DataFrame
         ``frame``, ``range_mm`` (NaN if unknown), ``blur_mean``, ``blur_std`` (spread over the
         valid blocks), ``blur_median`` (px), ``n_valid_blocks``, ``n_window_blocks``,
-        ``n_beyond_range``.
+        ``n_beyond_range``, and with ``on_error="nan"`` ``error``. (A NaN row makes the
+        count columns float.) :func:`looming_table` treats a NaN row as a dropped frame.
     """
     if not isinstance(sequence, ImageSequence):
         raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence, got {type(sequence).__name__}")
@@ -435,30 +493,59 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if settings is not None and not isinstance(settings, dict):
         raise TypeError(f"settings must be a dict of blur_map keyword arguments or None, got {settings!r}")
+    if not isinstance(on_error, str):
+        raise TypeError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
+    if on_error not in _ON_ERROR:
+        raise ValueError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
     opts = dict(sequence.settings)
     if settings:
         opts.update(settings)
+    unknown = sorted(set(opts) - set(inspect.signature(blur_map).parameters) - {"image"})
+    if unknown:  # a typo must not turn every frame into a NaN row
+        raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
+                        f"got settings {opts!r}")
     n = len(sequence.frames)
-    if n:
-        # fail on a bad window or setting now, naming it, not in a worker at frame k
-        first = sequence.frames[0]
-        from .estimate import _resolve_window
+    from .estimate import _resolve_window
 
-        _resolve_window(window, np.asarray(first).shape[:2])
+    # fail on a bad window now, naming it, not in a worker at frame k: checked on the first
+    # frame that reads (with "nan", unreadable ones are skipped here and reported below)
+    for i in range(n):
+        try:
+            first = sequence.frames[i]
+        except FRAME_ERRORS as exc:
+            if on_error == "raise":
+                exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
+                raise
+            continue
+        if isinstance(first, np.ndarray) and first.ndim >= 2:
+            _resolve_window(window, first.shape[:2])
+        break
     show = (n > 50) if progress is None else bool(progress)
-    it = range(n)
     if workers > 1:
         with ProcessPoolExecutor(workers) as ex:
             # send paths when the frames are on disk (cheap to pickle), else the arrays
-            items = (sequence.paths[i] if len(sequence.paths) == n else sequence.frames[i] for i in it)
-            rows = ex.map(_blur_frame, ((x, window, opts) for x in items), chunksize=4)
-            rows = list(_progress(rows, n, show, sequence.name))
+            args = ((_fetch(sequence, i, on_error), window, opts, on_error, _frame_name(sequence, i))
+                    for i in range(n))
+            rows = list(_progress(ex.map(_blur_frame, args, chunksize=4), n, show, sequence.name))
     else:
-        rows = [_blur_row(sequence.frames[i], window, opts) for i in _progress(it, n, show, sequence.name)]
-    df = pd.DataFrame(rows)
+        rows = []
+        for i in _progress(range(n), n, show, sequence.name):
+            try:
+                item = sequence.frames[i]
+            except FRAME_ERRORS as exc:
+                if on_error == "raise":
+                    exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
+                    raise
+                item = _Unreadable(exc)
+            rows.append(_blur_frame((item, window, opts, on_error, _frame_name(sequence, i))))
+    df = pd.DataFrame(rows, columns=list(BLUR_COLUMNS) + (["error"] if on_error == "nan" else []))
     df.insert(0, "frame", np.arange(n))
     rng = sequence.range_mm if sequence.range_mm is not None else np.full(n, np.nan)
     df.insert(1, "range_mm", np.asarray(rng, float))
+    if on_error == "nan":
+        for i in np.flatnonzero(df["error"].to_numpy() != ""):
+            warnings.warn(f"sequence_blur: {_frame_name(sequence, int(i))} skipped, its row is NaN: "
+                          f"{df['error'].iat[i]}", RuntimeWarning, stacklevel=2)
     return df
 
 
