@@ -90,8 +90,21 @@ def save_figure(fig, data: pd.DataFrame, name: str, out_dir) -> tuple[Path, Path
     return png, csv
 
 
+def _require(table, columns, name, *, rows: bool = False):
+    """A table check: TypeError if not a DataFrame, ValueError naming the missing columns
+    (and listing the columns given), or, with ``rows``, saying the table is empty."""
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"{name} must be a pandas.DataFrame, got {type(table).__name__}")
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise ValueError(f"{name} must have columns {missing}, got columns {list(table.columns)}")
+    if rows and len(table) == 0:
+        raise ValueError(f"{name} has no rows (columns {list(table.columns)}); nothing to plot")
+
+
 def select(results: pd.DataFrame, lenses=None, tests=None) -> pd.DataFrame:
     """The rows of ``results`` for the given lenses and tests (None: all)."""
+    _require(results, [c for c, v in (("lens", lenses), ("test", tests)) if v is not None], "results")
     m = np.ones(len(results), bool)
     if lenses is not None:
         m &= results["lens"].isin(list(lenses)).to_numpy()
@@ -114,9 +127,7 @@ def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool =
     Frames with ``blur_valid`` False are left out when ``valid_only`` (their points are set to
     NaN, so the line has a gap); rows where ``column`` is NaN are dropped from the returned data.
     """
-    for c in ("lens", "test", "range_mm", column):
-        if c not in results.columns:
-            raise ValueError(f"results must have a {c!r} column, got columns {list(results.columns)}")
+    _require(results, ["lens", "test", "frame", "range_mm", column], "results", rows=True)
     parts = []
     for (lens, test), g in results.groupby(["lens", "test"], sort=False):
         y = g[column].to_numpy(float).copy()
@@ -132,6 +143,7 @@ def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool =
 
 def _true_curves(ax, results: pd.DataFrame, zeroed: bool = True) -> pd.DataFrame:
     """The true looming (and the zeroed one) of the first run: the same approach for all."""
+    _require(results, ["lens", "test", "range_mm", "looming_true"], "results", rows=True)
     lens, test = results[["lens", "test"]].iloc[0]
     g = results[(results["lens"] == lens) & (results["test"] == test)]
     out = pd.DataFrame({"range_mm": g["range_mm"].to_numpy(float),
@@ -145,6 +157,8 @@ def _true_curves(ax, results: pd.DataFrame, zeroed: bool = True) -> pd.DataFrame
 
 
 def _per_frame_figure(results, column, ylabel, title, *, truth=False, zero_line=False, ylim=None):
+    need = ["lens", "test", "frame", "range_mm", column] + (["looming_true"] if truth else [])
+    _require(results, need, "results", rows=True)  # before a figure is opened
     fig, ax = plt.subplots()
     data = lines_vs_range(ax, results, column)
     if truth:
@@ -242,8 +256,10 @@ def fig02_blur_map(image, bmap, window=0.5):
     fig, data : one row per block: ``row``, ``col``, ``x0_px``, ``y0_px``, ``sigma_px``,
         ``status`` (name), ``in_window``.
     """
-    from .estimate import BlockStatus, central_window
+    from .estimate import BlockStatus, BlurMap, central_window
 
+    if not isinstance(bmap, BlurMap):
+        raise TypeError(f"bmap must be a blurlib.BlurMap (blurlib.blur_map(image)), got {type(bmap).__name__}")
     h, w = bmap.image_shape
     x0, y0, x1, y1 = central_window((h, w), window) if np.isscalar(window) else tuple(window)
     in_win = bmap.block_mask((x0, y0, x1, y1))
@@ -329,6 +345,7 @@ def fig15_looming_corrected(corrected: pd.DataFrame):
 
 def error_table(summary: pd.DataFrame) -> pd.DataFrame:
     """Mean absolute looming error per lens (rows) and filter (columns), averaged over tests."""
+    _require(summary, ["lens", "filter", "mean_abs_error"], "summary")
     t = summary.pivot_table(index="lens", columns="filter", values="mean_abs_error", aggfunc="mean")
     return t.reindex(columns=[c for c in ("raw", "ma", "kalman") if c in t.columns])
 
@@ -336,14 +353,6 @@ def error_table(summary: pd.DataFrame) -> pd.DataFrame:
 # --- figures 11-14: the real fixed-focus camera (notebook 07) ----------------------------------
 #: Colours of :class:`blurlib.estimate.BlockStatus` codes 0..5 in the status panels.
 STATUS_COLORS = ("#4c72b0", "#dddddd", "#c44e52", "#8172b2", "#dd8452", "#55a868")
-
-
-def _require(table, columns, name):
-    if not isinstance(table, pd.DataFrame):
-        raise TypeError(f"{name} must be a pandas.DataFrame, got {type(table).__name__}")
-    missing = [c for c in columns if c not in table.columns]
-    if missing:
-        raise ValueError(f"{name} must have columns {missing}, got columns {list(table.columns)}")
 
 
 def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: float = 10.0):
@@ -370,9 +379,13 @@ def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: flo
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    from .estimate import BlockStatus
+    from .estimate import BlockStatus, BlurMap
 
     images, bmaps = list(images), list(bmaps)
+    bad = [i for i, b in enumerate(bmaps) if not isinstance(b, BlurMap)]
+    if bad:
+        raise TypeError(f"bmaps must hold blurlib.BlurMap objects, got {type(bmaps[bad[0]]).__name__} "
+                        f"at index {bad[0]}")
     z_mm, range_mm = list(z_mm), list(range_mm)
     if not (len(images) == len(bmaps) == len(z_mm) == len(range_mm)) or not images:
         raise ValueError(f"images, bmaps, z_mm and range_mm must have the same non-zero length, got "
@@ -536,6 +549,7 @@ def fig14_real_range_from_blur(ranges: pd.DataFrame, title: str = "", calibratio
 def fig16_looming_cues(table: pd.DataFrame, lenses, test: int = 1,
                        forms=("blur_paper", "blur_finite", "scale", "area")):
     """Smoothed looming of each cue vs range, one panel per lens (``cues.compare_cues``)."""
+    _require(table, ["lens", "test", "frame", "range_mm", "looming_true", *forms], "table", rows=True)
     fig, axes = plt.subplots(1, len(lenses), figsize=(4.2 * len(lenses), 3.6), sharey=True, squeeze=False)
     for ax, lens in zip(axes[0], lenses):
         d = table[(table["lens"] == lens) & (table["test"] == test)]
@@ -554,6 +568,9 @@ def fig16_looming_cues(table: pd.DataFrame, lenses, test: int = 1,
 def fig17_closed_loop(logs: pd.DataFrame, stops: pd.DataFrame, lenses, ma_window: int,
                       speed_mm: float, r_min_mm: float):
     """Online (trailing-MA) looming of each cue during the closed-loop drives, stops circled."""
+    _require(logs, ["lens", "ma_window", "cue", "range_mm", "looming_true", "looming_ma"], "logs",
+             rows=True)
+    _require(stops, ["lens", "ma_window", "cue", "stopped", "stop_range_mm"], "stops")
     fig, axes = plt.subplots(1, len(lenses), figsize=(4.2 * len(lenses), 3.6), sharey=True, squeeze=False)
     for ax, lens in zip(axes[0], lenses):
         d = logs[(logs["lens"] == lens) & (logs["ma_window"] == ma_window)]
