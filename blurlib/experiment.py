@@ -38,7 +38,7 @@ import pandas as pd
 
 from . import camera as _camera
 from ._images import FRAME_ERRORS, frame_error_reason
-from ._io import MARKER, atomic_folder, atomic_write_text
+from ._io import MARKER, atomic_folder, atomic_open, atomic_write_text
 from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
 from .filters import kalman_filter, moving_average
@@ -680,7 +680,8 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     df = pd.concat(tables, ignore_index=True)
     if cache_file is not None:
         cache_file.parent.mkdir(parents=True, exist_ok=True)
-        df.to_csv(cache_file, index=False, float_format="%.9g")
+        with atomic_open(cache_file, "w", newline="") as fh:  # a killed run leaves no half cache
+            df.to_csv(fh, index=False, float_format="%.9g")
     return df
 
 
