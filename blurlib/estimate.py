@@ -266,7 +266,8 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     lum : numpy.ndarray
         float32 ``(H, W)``.
     clipped : numpy.ndarray or None
-        Pixels at the integer dtype's minimum or maximum in any channel (None for floats).
+        Pixels at 0 or at the maximum of uint8/uint16 (the dtype an integer image is read
+        as) in any colour channel; None for floats.
     """
     image = estimator_input(image)  # the dtype rule (blurlib._images): uint8, uint16 or float
     rgb = image if image.ndim == 3 else None
