@@ -1,5 +1,6 @@
 """Inputs users pass every day (issue 15): every NumPy dtype and layout of an image, and
-what the estimator does with random images (fuzzing). The rule is in blurlib._images and
+what the estimator does with random images (fuzzing), and series arguments (lists, tuples,
+arrays, pandas Series; None as a missing value). The rule is in blurlib._images and
 docs/inputs.md; every random draw is seeded and hypothesis runs derandomized.
 """
 
@@ -8,11 +9,21 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from blurlib import blur_map, mean_blur
+from blurlib import (
+    blur_map,
+    collision_warning,
+    kalman_filter,
+    looming,
+    mean_blur,
+    moving_average,
+    time_to_contact,
+    true_looming,
+)
 from blurlib._images import FLOAT_SAFE, estimator_input
 from blurlib.estimate import BlockStatus, as_luminance
 from blurlib.patterns import checkerboard, step_edge
@@ -275,17 +286,6 @@ def test_fuzz_blur_map_raises_only_documented_errors_and_explains_every_nan(img,
 
 
 # --- 3. series arguments: lists, tuples, arrays, pandas Series alike ------------------------------
-import pandas as pd  # noqa: E402
-
-from blurlib import (  # noqa: E402
-    collision_warning,
-    kalman_filter,
-    looming,
-    moving_average,
-    time_to_contact,
-    true_looming,
-)
-
 _RANGE = 1000.0 - 20.0 * np.arange(12)
 _BLUR = 4000.0 / _RANGE + np.random.default_rng(7).normal(0, 0.05, 12)
 _LOOM = np.diff(_RANGE, prepend=np.nan) / -_RANGE
