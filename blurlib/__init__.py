@@ -29,7 +29,7 @@ from .calibrate import (
     thin_lens_blur,
 )
 from .cues import cue_looming_table, edge_line_positions, projected_scale, sequence_cues, synthetic_cues
-from .datasets import ImageSequence, load_fpd_xp005, load_image_folder, load_synthetic, read_image
+from .datasets import ImageSequence, VideoFrames, load_fpd_xp005, load_image_folder, load_synthetic, load_video, read_image
 from .estimate import (
     DEFAULT_LEVELS,
     BlockStatus,
@@ -43,6 +43,7 @@ from .estimate import (
 )
 from .filters import kalman_filter, moving_average
 from .looming import collision_warning, looming, looming_threshold, time_to_contact, true_looming
+from .monitor import BlurMeasurement, LoomingMonitor, MonitorState
 from .optics import (
     LENS_4_3MM,
     LENS_8MM,

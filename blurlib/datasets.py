@@ -21,9 +21,11 @@ References
 from __future__ import annotations
 
 import csv
+import math
 import operator
 import os
 import re
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +39,8 @@ __all__ = [
     "read_image",
     "natural_sort_key",
     "load_image_folder",
+    "load_video",
+    "VideoFrames",
     "load_synthetic",
     "load_fpd_xp005",
     "fpd_xp005_root",
@@ -397,6 +401,224 @@ def load_image_folder(folder, pattern: str = "*.png", *, range_mm=None, settings
         settings={} if settings is None else settings,
         name=p.name,
         metadata={"source": str(p), "pattern": pattern, "sort": sort},
+    )
+
+
+# --- a video file --------------------------------------------------------------------------
+class VideoFrames(Sequence):
+    """A read-only sequence of the frames of a video file, decoded by OpenCV on access.
+
+    Holds the path and one open ``cv2.VideoCapture``, never pixel data: ``len()`` is free,
+    ``frames[i]`` decodes frame ``i`` (seeking only when ``i`` is not the next frame, so
+    iteration and increasing indices decode sequentially), frames come back in RGB order like
+    :func:`read_image`. Slicing gives another ``VideoFrames`` over the same file. Picklable
+    (the capture is reopened where it is unpickled), so a process pool or a Dask worker can
+    take it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The video file.
+    index : range, optional
+        The video's frame numbers this view covers (default all, from the header's count).
+    grey : bool, optional
+        Return grey ``(H, W)`` frames instead of RGB. Default False.
+
+    Attributes
+    ----------
+    fps : float
+        Frame rate from the container (frames per second; NaN when it gives none).
+    frame_count : int
+        Frames in the file according to the container (``len`` of the full view).
+    """
+
+    def __init__(self, path, index=None, grey: bool = False):
+        self._path = Path(path)
+        self._grey = bool(grey)
+        self._lock = threading.Lock()
+        self._cap = None
+        self._pos = -1
+        cap = self._open()
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        if n <= 0:  # the container does not say: count by demuxing every frame
+            n = 0
+            while cap.grab():
+                n += 1
+            cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        fps = float(cap.get(cv2.CAP_PROP_FPS))
+        self.fps = fps if fps > 0 and math.isfinite(fps) else math.nan
+        self.frame_count = n
+        self.width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+        self.height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        code = int(cap.get(cv2.CAP_PROP_FOURCC))
+        self.fourcc = "".join(chr((code >> 8 * i) & 0xFF) for i in range(4)).strip("\x00 ") if code > 0 else ""
+        self._index = range(n) if index is None else index
+        self._pos = 0
+
+    def _open(self):
+        cap = cv2.VideoCapture(str(self._path))
+        if not cap.isOpened():
+            cap.release()
+            raise ValueError(
+                f"cannot open video {str(self._path)!r}: OpenCV could not open it (not a video, "
+                "a container or codec this OpenCV build cannot decode, or a corrupt file)"
+            )
+        self._cap = cap
+        self._pos = 0
+        return cap
+
+    @property
+    def path(self) -> Path:
+        """The video file."""
+        return self._path
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def _read(self, j: int) -> np.ndarray:
+        with self._lock:
+            cap = self._cap if self._cap is not None else self._open()
+            if j != self._pos:
+                cap.set(cv2.CAP_PROP_POS_FRAMES, j)
+            ok, img = cap.read()
+            if not ok or img is None:
+                self._pos = -1  # unknown: seek next time
+                raise ValueError(
+                    f"cannot read frame {j} of video {str(self._path)!r} ({self.frame_count} frames "
+                    "in its header): OpenCV returned no frame (a truncated or corrupt file)"
+                )
+            self._pos = j + 1
+        if img.ndim == 3 and img.shape[2] == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if self._grey else cv2.COLOR_BGR2RGB)
+        return img
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            view = object.__new__(VideoFrames)
+            view.__setstate__({**self.__getstate__(), "_index": self._index[index]})
+            return view
+        try:
+            i = operator.index(index)
+        except TypeError:
+            raise TypeError(
+                f"index must be an int or a slice, got {index!r} ({type(index).__name__})"
+            ) from None
+        n = len(self._index)
+        if not -n <= i < n:
+            raise IndexError(f"frame index {i} out of range for a video of {n} frames")
+        return self._read(self._index[i])
+
+    def __iter__(self):
+        for j in self._index:
+            yield self._read(j)
+
+    def close(self) -> None:
+        """Release the OpenCV capture (it reopens on the next access)."""
+        with self._lock:
+            if self._cap is not None:
+                self._cap.release()
+            self._cap = None
+
+    def __getstate__(self):
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_cap", "_lock")}
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+        self._cap = None
+        self._pos = -1
+
+    def __del__(self):
+        cap = self.__dict__.get("_cap")
+        if cap is not None:
+            cap.release()
+
+    def __repr__(self) -> str:
+        return f"VideoFrames({self._path.name!r}, n={len(self)}, fps={self.fps:g})"
+
+
+def load_video(path, *, range_mm=None, settings=None, grey: bool = False) -> ImageSequence:
+    """A video file as an approach sequence: lazy frames decoded by OpenCV.
+
+    ``sequence_blur``, :class:`blurlib.LoomingMonitor` and the rest take the result as they
+    take a folder of images (:func:`load_image_folder`); see docs/realtime.md.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A video file OpenCV (its FFmpeg back end) can decode: AVI (MJPG, FFV1, XVID), MP4
+        (mp4v), ... A live camera is not a file: read it with ``cv2.VideoCapture(0)`` and
+        feed the frames to the monitor (docs/realtime.md).
+    range_mm : array_like, optional
+        Lens-to-target distance of each frame (mm), one per frame.
+    settings : dict, optional
+        Blur-estimator keyword arguments for this camera; default: library defaults.
+    grey : bool, optional
+        Decode to grey ``(H, W)`` uint8 frames instead of RGB. Default False.
+
+    Returns
+    -------
+    ImageSequence
+        ``frames`` a :class:`VideoFrames` (``len`` the frame count from the container);
+        ``paths`` empty; ``name`` the file's stem; ``metadata`` holds ``source`` (the path),
+        ``fps`` (frames/s, NaN if unknown), ``frame_count``, ``width``, ``height`` (px),
+        ``fourcc`` and ``duration_s``.
+
+    Raises
+    ------
+    TypeError
+        ``path`` is not a str or os.PathLike, or ``grey`` is not a bool.
+    FileNotFoundError
+        The file does not exist (named).
+    ValueError
+        OpenCV cannot open it (not a video, an unsupported codec, a corrupt file), it holds
+        no frame, or its first frame cannot be decoded; ``range_mm`` does not have one value
+        per frame. Each message names the file.
+
+    Notes
+    -----
+    The frame count is the container's; where a truncated file holds fewer frames than its
+    header says, reading a missing frame raises ``ValueError`` naming the frame and the file
+    (``sequence_blur(on_error="nan")`` and ``LoomingMonitor(on_error="nan")`` turn it into a
+    NaN row).
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {path!r} ({type(path).__name__})")
+    if not isinstance(grey, (bool, np.bool_)):
+        raise TypeError(f"grey must be a bool, got {grey!r}")
+    p = Path(path).expanduser()
+    if not p.exists():
+        raise FileNotFoundError(f"video file not found: {str(p)!r}")
+    if not p.is_file():
+        raise ValueError(f"cannot open video {str(p)!r}: not a regular file")
+    frames = VideoFrames(p, grey=bool(grey))
+    if len(frames) == 0:
+        raise ValueError(f"video {str(p)!r} holds no frame")
+    try:
+        frames[0]
+    except ValueError:
+        raise ValueError(
+            f"cannot read video {str(p)!r}: OpenCV opened it but could not decode its first "
+            "frame (a corrupt file or a codec this OpenCV build lacks)"
+        ) from None
+    n = len(frames)
+    if range_mm is not None:
+        r = np.asarray(range_mm, dtype=float)
+        if r.ndim != 1 or r.shape[0] != n:
+            raise ValueError(
+                f"range_mm has {r.size} values (shape {r.shape}) but video {str(p)!r} has "
+                f"{n} frames; expected one range per frame"
+            )
+    fps = frames.fps
+    return ImageSequence(
+        frames=frames,
+        range_mm=range_mm,
+        settings={} if settings is None else settings,
+        name=p.stem,
+        metadata={"source": str(p), "fps": fps, "frame_count": n, "width": frames.width,
+                  "height": frames.height, "fourcc": frames.fourcc,
+                  "duration_s": n / fps if fps == fps else math.nan},
     )
 
 

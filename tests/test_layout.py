@@ -16,6 +16,8 @@ FORBIDDEN = {
     "estimate": {"camera", "experiment", "calibrate", "report", "plotting", "datasets", "avoidance", "cues"},
     "experiment": {"calibrate", "report", "plotting"},
     "calibrate": {"report", "plotting"},
+    # the online monitor measures frames as a robot does: it never sees the ground truth
+    "monitor": {"camera", "experiment", "calibrate", "report", "plotting", "avoidance", "cues"},
 }
 
 

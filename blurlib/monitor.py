@@ -1,0 +1,564 @@
+"""The online looming monitor: one frame in, one looming state out, as a robot runs it.
+
+:class:`LoomingMonitor` is the offline pipeline of the paper run one frame at a time, in the
+spirit of filterpy's ``predict``/``update`` objects: each :meth:`LoomingMonitor.update`
+measures the frame's mean blur over a central window (:func:`blurlib.estimate.mean_blur`),
+forms the looming against the previous frame (:func:`blurlib.looming.looming`, ``L = Δr / r``
+or, with ``offset``, the finite-focus form ``Δr / (r + r_f)``), smooths it with the trailing
+moving average (:func:`blurlib.filters.moving_average` with ``mode="trailing"``, only past
+frames) and, optionally, the Kalman filter (:func:`blurlib.filters.kalman_filter`, one
+filterpy ``predict``/``update`` per frame), and raises the collision warning
+``L > v / R_min`` (:func:`blurlib.looming.collision_warning`) with the time to contact
+``1 / L`` (:func:`blurlib.looming.time_to_contact`).
+
+The states equal the offline functions run on the whole series, bit for bit, including the
+start-up (the first frame has no looming; the first ``ma_window - 1`` averages are over the
+frames so far) and dropped frames (a NaN blur costs two looming values and shrinks the
+average's count). Memory and time per frame are constant: the monitor keeps the previous
+blur, the last ``ma_window`` running sums and, if asked, a bounded history of states.
+
+See docs/realtime.md (a robot's loop, a live camera, videos) and docs/theory.md
+("Looming", "Filters").
+
+References
+----------
+.. [1] D. Raviv and K. Joarder, "The visual looming navigation cue: a unified approach",
+       Computer Vision and Image Understanding 79(3), 2000, doi:10.1006/cviu.2000.0868.
+.. [2] H. Hu and G. de Haan, "Low cost robust blur estimator", Proc. IEEE International
+       Conference on Image Processing, 2006, doi:10.1109/ICIP.2006.312411.
+.. [3] R. Labbe, ``filterpy``, https://github.com/rlabbe/filterpy (the predict/update style).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import os
+import warnings
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+
+from ._checks import _abbrev, _number, _positive
+from .datasets import read_image
+from .estimate import BlockStatus, _resolve_window, blur_map
+from .filters import KALMAN_Q, KALMAN_R, _initial_cov
+from .looming import collision_warning, looming, looming_threshold, time_to_contact
+
+__all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
+
+#: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
+ON_ERROR = ("raise", "nan")
+_WARN_ON = ("ma", "kalman")
+#: The blur_map keyword arguments the monitor does not take as blur settings.
+_NOT_SETTINGS = {"image"}
+
+
+@dataclass(frozen=True)
+class BlurMeasurement:
+    """One frame's blur over the monitor's window.
+
+    Attributes
+    ----------
+    blur : float
+        Mean blur sigma (px) of the valid blocks in the window, as
+        :func:`blurlib.estimate.mean_blur` gives it; NaN when the frame is not valid (see
+        ``reason``).
+    n_valid_blocks : int
+        Valid blocks in the window (0 when the frame could not be measured).
+    n_window_blocks : int
+        Blocks whose centre lies in the window (0 when the frame could not be measured).
+    n_beyond_range : int
+        Blocks in the window whose blur is beyond the estimator's range.
+    reason : str
+        Empty when ``blur`` is a number; else why it is NaN.
+    """
+
+    blur: float
+    n_valid_blocks: int
+    n_window_blocks: int
+    n_beyond_range: int
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class MonitorState:
+    """The monitor's output for one frame (looming in 1/time unit of ``dt``; 1/frame by default).
+
+    Attributes
+    ----------
+    frame : int
+        Index of the frame since the start or the last :meth:`LoomingMonitor.reset` (0 first).
+    blur : float
+        The frame's cue: the mean blur (px) for :meth:`LoomingMonitor.update`, the value given
+        to :meth:`LoomingMonitor.update_cue`; NaN when the frame is not valid.
+    n_valid_blocks, n_window_blocks, n_beyond_range : int
+        See :class:`BlurMeasurement` (-1 when a cue value was given without them).
+    reason : str
+        Empty when ``blur`` is a number; else why it is NaN (no valid block and the blocks'
+        reasons, too few valid blocks, or the error that kept the frame from being read).
+    looming_raw : float
+        ``L = Δr / (r + offset)`` against the previous frame; NaN on the first frame and next
+        to a NaN blur.
+    looming : float
+        Trailing moving average of ``looming_raw`` over the last ``ma_window`` frames (NaN
+        while the window holds no valid value).
+    looming_kalman : float
+        The Kalman filter's level (NaN when the monitor runs without Kalman, and before the
+        first finite ``looming_raw``).
+    warning : bool
+        ``looming_used > speed / r_min``: the object is nearer than ``r_min``. NaN looming
+        gives False.
+    time_to_contact : float
+        ``1 / looming_used`` (time units; frames by default); +inf when not approaching, NaN
+        when the looming is NaN.
+    """
+
+    frame: int
+    blur: float
+    n_valid_blocks: int
+    n_window_blocks: int
+    n_beyond_range: int
+    reason: str
+    looming_raw: float
+    looming: float
+    looming_kalman: float
+    warning: bool
+    time_to_contact: float
+
+    @property
+    def blur_valid(self) -> bool:
+        """Whether the frame's blur entered the looming (``blur`` is a number)."""
+        return not math.isnan(self.blur)
+
+
+def _int(name, value, lo, hi=None):
+    expected = f"an int >= {lo}" if hi is None else f"an int in [{lo}, {hi}]"
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be {expected}, got {_abbrev(value)} ({type(value).__name__})")
+    if value < lo or (hi is not None and value > hi):
+        raise ValueError(f"{name} must be {expected}, got {value!r}")
+    return int(value)
+
+
+def _choice(name, value, options):
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be one of {options}, got {_abbrev(value)} ({type(value).__name__})")
+    if value not in options:
+        raise ValueError(f"{name} must be one of {options}, got {value!r}")
+    return value
+
+
+def _check_window(window):
+    """Validate a window up front (a rectangle is checked against each frame's size)."""
+    if window is None:
+        return None
+    if isinstance(window, (float, np.floating)) and not isinstance(window, bool):
+        if not 0 < float(window) <= 1:
+            raise ValueError(f"window must be a fraction in (0, 1], got {window!r}")
+        return float(window)
+    if isinstance(window, (str, bytes)) or not hasattr(window, "__len__") or len(window) != 4:
+        raise TypeError(
+            f"window must be None, a fraction in (0, 1] or (x0, y0, x1, y1) in px, got {_abbrev(window)}"
+        )
+    vals = []
+    for v in window:
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"window must be (x0, y0, x1, y1) in whole px, got {_abbrev(window)}")
+        vals.append(int(v))
+    x0, y0, x1, y1 = vals
+    if not (0 <= x0 < x1 and 0 <= y0 < y1):
+        raise ValueError(f"window must be a non-empty rectangle (0 <= x0 < x1, 0 <= y0 < y1), got {tuple(window)!r}")
+    return tuple(vals)
+
+
+_BLUR_MAP_PARAMS = set(inspect.signature(blur_map).parameters) - _NOT_SETTINGS
+
+
+class LoomingMonitor:
+    """Online looming from blur, one frame at a time, equal to the offline pipeline.
+
+    Parameters
+    ----------
+    speed : float
+        Approach speed v (mm per time unit of ``dt``; mm/frame by default), > 0.
+    r_min : float
+        Minimum safe range R_min (mm), > 0: the warning fires when ``L > speed / r_min``.
+    ma_window : int, optional
+        Trailing moving-average window (frames), >= 1. Default 15, the paper's.
+    offset : float, optional
+        Finite-focus blur offset ``r_f`` (px, the unit of the blur), finite: looming is
+        ``Δr / (r + offset)``. Default 0, the paper's ``Δr / r``.
+    window : float or (x0, y0, x1, y1), optional
+        The blur window (:func:`blurlib.estimate.mean_blur`): a fraction of each side,
+        centred, or a rectangle (px). Default 0.5, the central half.
+    psf : str, optional
+        The point-spread-function model of the blur estimator. Default ``"gaussian"``, the
+        model of the paper's re-blur estimator (the only one before the PSF-aware
+        estimator).
+    dt : float, optional
+        Time between frames (time units; default 1, one frame).
+    power : float, optional
+        Exponent of the cue's power law in range (:func:`blurlib.looming.looming`); 1 for
+        blur (default).
+    min_valid_blocks : int, optional
+        A frame's blur counts only with at least this many valid blocks in the window.
+        Default 1 (what :func:`blurlib.estimate.mean_blur` returns); 3 is
+        :func:`blurlib.experiment.looming_table`'s default.
+    max_beyond_fraction : float, optional
+        ... and with fewer than this fraction of its edge blocks beyond the estimator's range,
+        in (0, 1]. Default 1.0 (no such rule); 0.5 is ``looming_table``'s default.
+    kalman : bool, optional
+        Also run the Kalman filter (filterpy, one predict/update per frame), equal to
+        :func:`blurlib.filters.kalman_filter` on the raw looming. Default False.
+    kalman_q, kalman_r : float, optional
+        Its process- and measurement-noise variances (:data:`blurlib.filters.KALMAN_Q`,
+        :data:`blurlib.filters.KALMAN_R`).
+    warn_on : {"ma", "kalman"}, optional
+        Which smoothed looming the warning and the time to contact use. Default ``"ma"``, the
+        paper's; ``"kalman"`` needs ``kalman=True``.
+    on_error : {"raise", "nan"}, optional
+        A frame that cannot be read or measured (a missing or corrupt file, ``None`` from a
+        camera, an array that is not an image): ``"raise"`` (default) raises the error;
+        ``"nan"`` gives a state with NaN blur and the error as its ``reason``, warns
+        (``RuntimeWarning`` naming the frame) and keeps going.
+    history : int or None, optional
+        States kept for :meth:`history` (a bounded deque): the last ``history`` frames
+        (default 1000; 0 keeps none). None keeps every state (memory grows with the run).
+    **settings
+        Keyword arguments for :func:`blurlib.estimate.blur_map` (``block``, ``snr``,
+        ``min_edge_pixels``, ``precision``, ...).
+
+    Raises
+    ------
+    TypeError, ValueError
+        An argument of the wrong type or value; the message names it, the value and what
+        was expected. An unknown blur setting is a TypeError naming it.
+
+    Notes
+    -----
+    Equality with the offline pipeline: for frames ``f`` the states give
+
+    * ``blur``: ``mean_blur(f, window, **settings)`` (NaN for an invalid frame);
+    * ``looming_raw``: ``looming(blur, dt, power=power, offset=offset)``;
+    * ``looming``: ``moving_average(looming_raw, ma_window, mode="trailing")``;
+    * ``looming_kalman``: ``kalman_filter(looming_raw, dt, q=kalman_q, r=kalman_r)``;
+    * ``warning``: ``collision_warning(looming, speed, r_min)``;
+    * ``time_to_contact``: ``time_to_contact(looming)``,
+
+    the same floating-point operations in the same order, so the numbers are identical
+    (tests/test_monitor.py). The moving average keeps the offline running sums (of ``L - L_ref``,
+    ``L_ref`` the first finite looming) in a deque of ``ma_window`` entries.
+
+    Examples
+    --------
+    >>> m = LoomingMonitor(speed=20.0, r_min=400.0, ma_window=3)
+    >>> [round(m.update_cue(b).looming_raw, 4) for b in (5.0, 5.1, 5.25)][1:]
+    [0.02, 0.0294]
+    """
+
+    def __init__(self, speed, r_min, ma_window=15, offset=0.0, window=0.5, psf="gaussian", *,
+                 dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
+                 kalman_q=KALMAN_Q, kalman_r=KALMAN_R, warn_on="ma", on_error="raise",
+                 history=1000, **settings):
+        self.speed = _positive("speed", speed)
+        self.r_min = _positive("r_min", r_min)
+        self.threshold = looming_threshold(self.speed, self.r_min)
+        self.ma_window = _int("ma_window", ma_window, 1)
+        off = _number("offset", offset, "a finite number (px)")
+        if not math.isfinite(off):
+            raise ValueError(f"offset must be a finite number (px), got {_abbrev(offset)}")
+        self.offset = off
+        self.window = _check_window(window)
+        if not isinstance(psf, str):
+            raise TypeError(f"psf must be the name of a PSF model such as 'gaussian', got {_abbrev(psf)}")
+        if "psf" not in _BLUR_MAP_PARAMS and psf != "gaussian":
+            raise ValueError(f"psf must be 'gaussian' (the estimator's only model), got {psf!r}")
+        self.psf = psf
+        self.dt = _positive("dt", dt)
+        p = _number("power", power, "a nonzero finite number")
+        if p == 0 or not math.isfinite(p):
+            raise ValueError(f"power must be a nonzero finite number, got {_abbrev(power)}")
+        self.power = p
+        self.min_valid_blocks = _int("min_valid_blocks", min_valid_blocks, 1)
+        mbf = _number("max_beyond_fraction", max_beyond_fraction, "a number in (0, 1]")
+        if not 0 < mbf <= 1:
+            raise ValueError(f"max_beyond_fraction must be a number in (0, 1], got {_abbrev(max_beyond_fraction)}")
+        self.max_beyond_fraction = mbf
+        if not isinstance(kalman, (bool, np.bool_)):
+            raise TypeError(f"kalman must be a bool, got {_abbrev(kalman)}")
+        self.kalman = bool(kalman)
+        q = _number("kalman_q", kalman_q, "a non-negative finite number")
+        if not (q >= 0 and math.isfinite(q)):
+            raise ValueError(f"kalman_q must be a non-negative finite number, got {_abbrev(kalman_q)}")
+        self.kalman_q = q
+        self.kalman_r = _positive("kalman_r", kalman_r)
+        self.warn_on = _choice("warn_on", warn_on, _WARN_ON)
+        if self.warn_on == "kalman" and not self.kalman:
+            raise ValueError("warn_on='kalman' needs kalman=True, got kalman=False")
+        self.on_error = _choice("on_error", on_error, ON_ERROR)
+        if history is not None:
+            history = _int("history", history, 0)
+        self._history_len = history
+        unknown = sorted(set(settings) - _BLUR_MAP_PARAMS)
+        if unknown:
+            raise TypeError(
+                f"unknown blur setting(s) {unknown}: expected keyword arguments of "
+                f"blurlib.estimate.blur_map, one of {sorted(_BLUR_MAP_PARAMS)}"
+            )
+        self.settings = dict(settings)
+        if "psf" in _BLUR_MAP_PARAMS:
+            self.settings["psf"] = psf
+        # a bad setting fails here, naming itself, not at every frame (nor as a NaN frame)
+        blk = self.settings.get("block", 16)
+        side = 2 * int(blk) if isinstance(blk, (int, np.integer)) and 32 <= blk <= 4096 else 64
+        blur_map(np.zeros((side, side)), **self.settings)
+        self.reset()
+
+    # --- state ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget every frame: the next frame is frame 0 again (settings are kept)."""
+        self._k = 0
+        self._prev = math.nan  # the previous frame's blur
+        # moving average: the running sum of (L - ref) and count of finite L, and the last
+        # ma_window of each (the offline cumulative sums at the window's left edge)
+        self._ref = None
+        self._csum = 0.0
+        self._ccount = 0
+        self._sums = deque(maxlen=self.ma_window)
+        self._counts = deque(maxlen=self.ma_window)
+        self._kf = None
+        self._states = deque(maxlen=self._history_len)
+        self.last = None
+
+    @property
+    def n_frames(self) -> int:
+        """Frames seen since the start or the last :meth:`reset`."""
+        return self._k
+
+    # --- measuring ------------------------------------------------------------------------------
+    def measure(self, frame) -> BlurMeasurement:
+        """The blur of one frame over the window, without changing the monitor's state.
+
+        Parameters
+        ----------
+        frame : numpy.ndarray or str or os.PathLike
+            An image (see :func:`blurlib.estimate.blur_map`) or a file to read
+            (:func:`blurlib.datasets.read_image`).
+
+        Returns
+        -------
+        BlurMeasurement
+            With NaN blur and a reason when the window holds no valid block or the frame
+            fails the ``min_valid_blocks`` / ``max_beyond_fraction`` rules.
+
+        Raises
+        ------
+        TypeError, ValueError, OSError
+            The frame cannot be read or is not an image (whatever ``on_error``).
+        """
+        return self._summarise(self._blur_map(frame))
+
+    def _blur_map(self, frame):
+        if frame is None:
+            raise TypeError("frame must be an image array or a file path, got None (no frame)")
+        image = read_image(frame) if isinstance(frame, (str, os.PathLike)) else frame
+        return blur_map(image, **self.settings)
+
+    def _summarise(self, bm) -> BlurMeasurement:
+        window = self.window
+        if isinstance(window, tuple):
+            _resolve_window(window, bm.image_shape)  # a rectangle must fit this frame
+        st = bm.stats(window)
+        status = bm.status[bm.block_mask(window)]
+        beyond = int(np.count_nonzero(status == BlockStatus.BEYOND_RANGE))
+        edge_blocks = st.n_valid + beyond
+        reason = ""
+        if st.n_valid == 0:
+            codes, counts = np.unique(status, return_counts=True)
+            why = ", ".join(f"{BlockStatus(int(c)).name}: {int(n)}" for c, n in zip(codes, counts))
+            reason = f"no valid block in the window ({st.n_blocks} blocks; {why})"
+        elif st.n_valid < self.min_valid_blocks:
+            reason = (f"{st.n_valid} valid blocks in the window, fewer than "
+                      f"min_valid_blocks={self.min_valid_blocks}")
+        elif edge_blocks > 0 and beyond / edge_blocks >= self.max_beyond_fraction:
+            reason = (f"{beyond} of {edge_blocks} edge blocks beyond the estimator's range, "
+                      f"at least max_beyond_fraction={self.max_beyond_fraction:g}")
+        blur = math.nan if reason else float(st.mean)
+        return BlurMeasurement(blur, st.n_valid, st.n_blocks, beyond, reason)
+
+    # --- updating -------------------------------------------------------------------------------
+    def update(self, frame) -> MonitorState:
+        """Measure one frame and advance the looming: the state after this frame.
+
+        Parameters
+        ----------
+        frame : numpy.ndarray, str, os.PathLike or None
+            The next frame: an image, a file to read, or None for a frame the camera did not
+            deliver (``cap.read()`` returning ``(False, None)``).
+
+        Returns
+        -------
+        MonitorState
+
+        Raises
+        ------
+        TypeError, ValueError, OSError
+            With ``on_error="raise"``, a frame that cannot be read or measured. With
+            ``on_error="nan"`` the state has NaN blur and the error as its reason, and a
+            ``RuntimeWarning`` names the frame. A window rectangle that does not fit the
+            frame is a setting's error and raises whatever ``on_error``.
+        """
+        return self._update(lambda: frame, frame)
+
+    def _update(self, get, frame) -> MonitorState:
+        try:
+            bm = self._blur_map(get())
+        except (TypeError, ValueError, OSError) as exc:
+            if self.on_error == "raise":
+                raise
+            what = f"{str(frame)!r}" if isinstance(frame, (str, os.PathLike)) else "the frame"
+            reason = f"cannot measure {what}: {type(exc).__name__}: {exc}"
+            warnings.warn(f"LoomingMonitor: frame {self._k}: {reason}; its blur is NaN",
+                          RuntimeWarning, stacklevel=3)
+            return self._step(BlurMeasurement(math.nan, 0, 0, 0, reason))
+        return self._step(self._summarise(bm))
+
+    def update_cue(self, value, *, reason: str = "") -> MonitorState:
+        """Advance the looming with a cue value measured elsewhere (no image is read).
+
+        Parameters
+        ----------
+        value : float or BlurMeasurement
+            The frame's cue: a blur (px) from :func:`blurlib.estimate.mean_blur` or any
+            power-law cue (the projected scale, px); NaN marks a frame without a value. A
+            :class:`BlurMeasurement` (from :meth:`measure`) keeps its block counts.
+        reason : str, optional
+            Why ``value`` is NaN (stored in the state).
+
+        Returns
+        -------
+        MonitorState
+        """
+        if isinstance(value, BlurMeasurement):
+            return self._step(value)
+        v = _number("value", value, "a real number (the cue, e.g. blur in px; NaN if missing)")
+        if not math.isfinite(v):
+            v = math.nan
+            reason = reason or "no cue value"
+        return self._step(BlurMeasurement(v, -1, -1, -1, "" if not math.isnan(v) else str(reason)))
+
+    def _step(self, m: BlurMeasurement) -> MonitorState:
+        k = self._k
+        cur = m.blur
+        # looming against the previous frame: the offline function on the last two values
+        raw = math.nan if k == 0 else float(looming(np.array([self._prev, cur]), self.dt,
+                                                   power=self.power, offset=self.offset)[1])
+        self._prev = cur
+        # trailing moving average: offline cumulative sums of where(valid, L - ref, 0)
+        self._sums.append(self._csum)
+        self._counts.append(self._ccount)
+        finite = math.isfinite(raw)
+        if finite:
+            if self._ref is None:
+                self._ref = raw
+            self._csum = self._csum + (raw - self._ref)
+            self._ccount += 1
+        count = self._ccount - self._counts[0]
+        if count > 0:
+            total = self._csum - self._sums[0]
+            ma = self._ref + total / count
+        else:
+            ma = math.nan
+        kal = self._kalman_step(raw, finite) if self.kalman else math.nan
+        used = kal if self.warn_on == "kalman" else ma
+        state = MonitorState(
+            frame=k, blur=cur, n_valid_blocks=m.n_valid_blocks, n_window_blocks=m.n_window_blocks,
+            n_beyond_range=m.n_beyond_range, reason=m.reason, looming_raw=raw, looming=ma,
+            looming_kalman=kal, warning=bool(collision_warning(used, self.speed, self.r_min)),
+            time_to_contact=float(time_to_contact(used)),
+        )
+        self._k = k + 1
+        self._states.append(state)
+        self.last = state
+        return state
+
+    def _kalman_step(self, z: float, finite: bool) -> float:
+        if self._kf is None:  # not started: the first finite measurement starts it
+            if not finite:
+                return math.nan
+            kf = KalmanFilter(dim_x=2, dim_z=1)
+            kf.F = np.array([[1.0, self.dt], [0.0, 1.0]])
+            kf.H = np.array([[1.0, 0.0]])
+            kf.Q = Q_discrete_white_noise(dim=2, dt=self.dt, var=self.kalman_q)
+            kf.R = np.array([[self.kalman_r]])
+            kf.P = _initial_cov(None, self.kalman_r, self.dt)
+            kf.x = np.array([[z], [0.0]])
+            self._kf = kf
+            return float(kf.x[0, 0])
+        self._kf.predict()
+        if finite:
+            self._kf.update(z)
+        return float(self._kf.x[0, 0])
+
+    # --- many frames and the record -----------------------------------------------------------
+    def run(self, frames):
+        """Update with every frame of an iterable and return the new states as a DataFrame.
+
+        Parameters
+        ----------
+        frames : iterable
+            Frames (arrays or paths), e.g. a :class:`blurlib.datasets.ImageSequence`'s
+            ``frames``, a video from :func:`blurlib.datasets.load_video` or a generator
+            reading a camera. An ``ImageSequence`` itself is accepted. From a sequence
+            (``len`` and indexing, such as lazy frames) each frame is read inside the
+            ``on_error`` handling, so with ``"nan"`` a frame that cannot be read is a NaN row.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per frame of this call (see :meth:`history`).
+        """
+        from .datasets import ImageSequence
+
+        if isinstance(frames, ImageSequence):
+            frames = frames.frames
+        if isinstance(frames, (str, bytes, os.PathLike, np.ndarray)) or not hasattr(frames, "__iter__"):
+            raise TypeError(f"frames must be an iterable of frames (arrays or paths), got {_abbrev(frames)}")
+        if isinstance(frames, Sequence):  # read each frame inside the error handling
+            states = [self._update(lambda k=k: frames[k], "the frame") for k in range(len(frames))]
+        else:
+            states = [self._update(lambda f=f: f, f) for f in frames]
+        return _frame(states)
+
+    @property
+    def states(self) -> tuple:
+        """The kept states (see ``history``), oldest first."""
+        return tuple(self._states)
+
+    def history(self):
+        """The kept states as a pandas DataFrame, one row per frame, the fields as columns.
+
+        Columns: ``frame``, ``blur`` (px), ``n_valid_blocks``, ``n_window_blocks``,
+        ``n_beyond_range``, ``reason``, ``looming_raw``, ``looming``, ``looming_kalman``
+        (1/time unit), ``warning``, ``time_to_contact`` (time units).
+        """
+        return _frame(self._states)
+
+    def __repr__(self) -> str:
+        return (f"LoomingMonitor(speed={self.speed:g}, r_min={self.r_min:g}, ma_window={self.ma_window}, "
+                f"offset={self.offset:g}, window={self.window!r}, psf={self.psf!r}, kalman={self.kalman}, "
+                f"n_frames={self._k})")
+
+
+def _frame(states):
+    import pandas as pd
+
+    cols = [f.name for f in fields(MonitorState)]
+    if not states:
+        return pd.DataFrame({c: [] for c in cols})
+    return pd.DataFrame([asdict(s) for s in states], columns=cols)
