@@ -2,10 +2,12 @@
 
 A robot drives straight at a wall carrying the checkerboard at a constant speed ``v``
 (mm/frame). Each frame is rendered (:func:`blurlib.camera.render`, seeded per frame), a cue
-is measured from the image alone, the looming is formed online (:func:`blurlib.looming.looming`
-on the frames so far, then a *trailing* moving average, :func:`blurlib.filters.moving_average`:
-only past frames, what a robot can run), and the robot stops at the first frame where
-:func:`blurlib.looming.collision_warning` fires, ``L > v / R_min`` (paper section 2.1).
+is measured from the image alone, the looming is formed online by a
+:class:`blurlib.monitor.LoomingMonitor` per cue (:func:`blurlib.looming.looming` against the
+previous frame, then a *trailing* moving average, :func:`blurlib.filters.moving_average`: only
+past frames, what a robot can run, at constant cost per frame), and the robot stops at the
+first frame where :func:`blurlib.looming.collision_warning` fires, ``L > v / R_min`` (paper
+section 2.1).
 
 Cues (``cue``):
 
@@ -23,7 +25,6 @@ separate run with that cue would give.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,9 +33,8 @@ import pandas as pd
 from ._checks import _abbrev, _number, _positive
 from .camera import Checkerboard, render
 from .cues import projected_scale
-from .estimate import mean_blur
-from .filters import moving_average
-from .looming import collision_warning, looming, looming_threshold, true_looming
+from .looming import looming_threshold, true_looming
+from .monitor import LoomingMonitor
 from .optics import Camera
 
 __all__ = ["CUES", "AvoidanceResult", "closed_loop", "closed_loop_cues", "stop_table"]
@@ -187,34 +187,27 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
 
     thr = looming_threshold(v, r_min)
     children = np.random.SeedSequence(int(seed)).spawn(max_frames)
-    values = {c: [] for c in cues}
-    raw = {c: [] for c in cues}
-    ma = {c: [] for c in cues}
-    warn = {c: [] for c in cues}
+    offsets = {"blur": 0.0, "blur_finite": off}
+    # one online monitor per cue (blurlib.monitor): constant work per frame, and exactly the
+    # offline looming -> trailing moving average -> warning on the frames so far
+    monitors = {c: LoomingMonitor(speed=v, r_min=r_min, ma_window=ma_window, offset=offsets.get(c, 0.0),
+                                  window=window, history=None) for c in cues}
+    blur_cues = [c for c in cues if c != "scale"]
     fired = {c: -1 for c in cues}
     ranges = []
-    offsets = {"blur": 0.0, "blur_finite": off}
     crashed = False
     for k in range(max_frames):
         R = start - k * v
         ranges.append(R)
         img = render(camera, target, float(R), seed=np.random.default_rng(children[k])).image
-        blur = np.nan
-        if "blur" in cues or "blur_finite" in cues:
-            with warnings.catch_warnings():  # no valid block: NaN, a dropped frame, in the log
-                warnings.simplefilter("ignore", RuntimeWarning)
-                blur = mean_blur(img, window)
+        if blur_cues:  # measured once per frame, shared by the blur cues (no valid block: NaN)
+            blur = monitors[blur_cues[0]].measure(img)
         scale = projected_scale(img, scale_window) if "scale" in cues else np.nan
         for c in cues:
             if fired[c] >= 0:
                 continue
-            values[c].append(scale if c == "scale" else blur)
-            L = looming(np.asarray(values[c], float), offset=offsets.get(c, 0.0))
-            raw[c].append(L[-1])
-            ma[c].append(moving_average(L, ma_window, mode="trailing")[-1])
-            w = bool(collision_warning(ma[c][-1], v, r_min))
-            warn[c].append(w)
-            if w:
+            state = monitors[c].update_cue(scale if c == "scale" else blur)
+            if state.warning:
                 fired[c] = k
         if all(f >= 0 for f in fired.values()):
             break
@@ -224,11 +217,13 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
 
     out = {}
     for c in cues:
-        n = len(values[c])
+        hist = monitors[c].history()
+        n = len(hist)
         rng = np.asarray(ranges[:n])
-        log = pd.DataFrame({"frame": np.arange(n), "range_mm": rng, "cue_value": values[c],
-                            "looming_raw": raw[c], "looming_ma": ma[c],
-                            "looming_true": true_looming(rng), "warning": warn[c]})
+        log = pd.DataFrame({"frame": np.arange(n), "range_mm": rng, "cue_value": hist["blur"].to_numpy(float),
+                            "looming_raw": hist["looming_raw"].to_numpy(float),
+                            "looming_ma": hist["looming"].to_numpy(float),
+                            "looming_true": true_looming(rng), "warning": hist["warning"].to_numpy(bool)})
         k = fired[c]
         out[c] = AvoidanceResult(cue=c, stopped=k >= 0, stop_range_mm=float(rng[k]) if k >= 0 else np.nan,
                                  stop_frame=k, n_frames=n, crashed=(k < 0 and crashed),

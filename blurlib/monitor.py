@@ -167,7 +167,8 @@ def _check_window(window):
         )
     vals = []
     for v in window:
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not float(v).is_integer():
             raise TypeError(f"window must be (x0, y0, x1, y1) in whole px, got {_abbrev(window)}")
         vals.append(int(v))
     x0, y0, x1, y1 = vals
