@@ -197,6 +197,9 @@ class LazyFrames(Sequence):
     def __setattr__(self, name, value):
         raise AttributeError("LazyFrames is read-only")
 
+    def __reduce__(self):  # picklable (process pools, Dask workers) despite the read-only guard
+        return (LazyFrames, (self._paths,))
+
     @property
     def paths(self) -> tuple[Path, ...]:
         """The image files (tuple of pathlib.Path)."""
