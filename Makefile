@@ -30,7 +30,7 @@ $(STAMP): environment.txt pyproject.toml
 
 data: $(DATA_STAMP)  ## render the six synthetic approach sequences into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py blurlib/estimate.py blurlib/experiment.py
+$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py
 	$(BIN)/python -m blurlib.experiment make-data --out data/synthetic
 	@touch $@
 

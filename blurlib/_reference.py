@@ -4,7 +4,7 @@
 tricks (shifted comparisons for non-maximum suppression, a grey dilation for the
 opposite-edge check, fancy indexing for the peaks, ``bincount`` for the block sums). This
 module does the same steps one pixel at a time, in the order the module docstring of
-:mod:`blurlib.estimate` describes them, so that a test can check the fast path against it.
+:mod:`blurlib.estimate` describes them (stages in :mod:`blurlib.estimate.edges`), so that a test can check the fast path against it.
 It shares only the filtered planes (the same OpenCV filters) and the inversion and
 scale-selection stage, and is far too slow for anything but small test images.
 """
@@ -15,7 +15,9 @@ import math
 
 import numpy as np
 
-from . import estimate as E
+from .estimate import _blur_map_impl
+from .estimate.derivatives import _gradient_noise_aniso
+from .estimate.edges import LINE_RATIO, LINE_REACH
 
 __all__ = ["reference_blur_map"]
 
@@ -40,9 +42,9 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
     t0, t1, t2 = scl
     H, W = pl.lum.shape
     gx1, gy1 = pl.signed(t1)
-    thr = max(snr * pl.noise * E._gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
+    thr = max(snr * pl.noise * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
     margin = int(math.ceil(2.0 * t2)) + 1
-    reach = int(math.ceil(E.LINE_REACH * t2))
+    reach = int(math.ceil(LINE_REACH * t2))
     sat_near = None
     if pl.sat is not None:
         rad = int(math.ceil(2.0 * t2))
@@ -73,7 +75,7 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
                 yy = min(H - 1, max(0, y + k * dy))
                 xx = min(W - 1, max(0, x + k * dx))
                 vk = float(g[yy, xx])
-                if vk * v0 < 0 and abs(vk) >= E.LINE_RATIO * abs(v0):
+                if vk * v0 < 0 and abs(vk) >= LINE_RATIO * abs(v0):
                     lonely = False
                     break
             if not lonely:
@@ -101,8 +103,9 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
 
 
 def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,
-                       presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True):
+                       presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True,
+                       psf="gaussian"):
     """:func:`blurlib.estimate.blur_map` with the loop-by-loop edge measurement."""
-    return E._blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
-                            min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                            measure=_measure_plane_reference)
+    return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
+                          min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
+                          measure=_measure_plane_reference, psf=psf)

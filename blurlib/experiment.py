@@ -468,8 +468,9 @@ def _synthetic_sequences(config: ApproachConfig, data_root):
 
 def _data_fingerprint(data_root, config) -> str:
     h = hashlib.sha1(config.key().encode())
-    est_src = (Path(__file__).parent / "estimate.py").read_bytes()
-    h.update(est_src)
+    est_dir = Path(__file__).parent / "estimate"  # the estimator's code and inversion tables
+    for src in sorted([*est_dir.glob("*.py"), *est_dir.glob("tables/*.npz")]):
+        h.update(src.read_bytes())
     root = Path(data_root)
     if not root.is_absolute():
         root = REPO_ROOT / root

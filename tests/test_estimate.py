@@ -475,6 +475,8 @@ def test_sixteen_bit_accepted():
         ({"block": True}, TypeError, "block"),
         ({"inversion": "foo"}, ValueError, r"inversion.*'foo'"),
         ({"presmooth": 5.0}, ValueError, "presmooth"),
+        ({"psf": "foo"}, ValueError, r"psf.*'foo'"),
+        ({"psf": 3}, TypeError, r"psf.*3"),
     ],
 )
 def test_bad_arguments(kwargs, exc, match):

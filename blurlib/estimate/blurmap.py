@@ -1,0 +1,187 @@
+"""The estimator's result: :class:`BlurMap`, :class:`BlockStatus`, :class:`WindowStats`, windows.
+
+Part of :mod:`blurlib.estimate`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+__all__ = ["BlockStatus", "BlurMap", "WindowStats", "central_window"]
+
+
+class BlockStatus(IntEnum):
+    """Why a block of a :class:`BlurMap` holds a value or NaN."""
+
+    VALID = 0
+    NO_EDGE = 1  #: no edge pixel above the noise threshold in the block
+    BEYOND_RANGE = 2  #: blur larger than the coarsest level can measure
+    SATURATED = 3  #: the only edges touch clipped (saturated) pixels
+    UNSTABLE = 4  #: the edge model failed (non-monotone gradients across scales)
+    BELOW_RANGE = 5  #: ratio above the model's maximum: blur below SIGMA_MIN
+    AMBIGUOUS = 6  #: every edge had an opposite edge within reach (thin lines, fine texture)
+
+
+@dataclass(frozen=True)
+class WindowStats:
+    """Blur statistics of the valid blocks in a window (pixels)."""
+
+    mean: float
+    std: float
+    median: float
+    n_valid: int
+    n_blocks: int
+
+
+@dataclass(frozen=True)
+class BlurMap:
+    """Per-block Gaussian blur estimates of an image.
+
+    Attributes
+    ----------
+    sigma : numpy.ndarray
+        ``(n_rows, n_cols)`` float array: blur sigma (px) per block, NaN where invalid.
+    status : numpy.ndarray
+        ``(n_rows, n_cols)`` int8 array of :class:`BlockStatus` codes: why a block is NaN.
+    level : numpy.ndarray
+        Index into ``levels`` of the re-blur pair each block used (-1 where none).
+    n_edge : numpy.ndarray
+        Edge pixels the chosen level found in each block.
+    block : int
+        Block size (px); block (i, j) covers rows ``i*block:(i+1)*block``.
+    image_shape : tuple of int
+        (height, width) of the image (px).
+    levels : tuple of (sigma_a, sigma_b)
+        The re-blur pairs (px).
+    inversion : str
+    noise_sigma : float
+        The image's estimated noise std, in the units of the luminance in [0, 1].
+    """
+
+    sigma: np.ndarray
+    status: np.ndarray
+    level: np.ndarray
+    n_edge: np.ndarray
+    block: int
+    image_shape: tuple
+    levels: tuple
+    inversion: str
+    noise_sigma: float
+    _extra: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Boolean mask of blocks holding an estimate."""
+        return self.status == BlockStatus.VALID
+
+    def reasons(self) -> dict:
+        """Count of blocks per :class:`BlockStatus` name."""
+        codes, counts = np.unique(self.status, return_counts=True)
+        return {BlockStatus(int(c)).name: int(n) for c, n in zip(codes, counts)}
+
+    def block_mask(self, window=None) -> np.ndarray:
+        """Blocks whose centre lies inside ``window`` (see :func:`central_window`)."""
+        x0, y0, x1, y1 = _resolve_window(window, self.image_shape)
+        b = self.block
+        cy = (np.arange(self.sigma.shape[0]) + 0.5) * b
+        cx = (np.arange(self.sigma.shape[1]) + 0.5) * b
+        return ((cy >= y0) & (cy < y1))[:, None] & ((cx >= x0) & (cx < x1))[None, :]
+
+    def stats(self, window=None) -> WindowStats:
+        """Mean, std, median and count of the valid blocks in ``window`` (px)."""
+        m = self.block_mask(window)
+        vals = self.sigma[m & self.valid]
+        n = int(vals.size)
+        if n == 0:
+            return WindowStats(math.nan, math.nan, math.nan, 0, int(m.sum()))
+        return WindowStats(
+            float(vals.mean()),
+            float(vals.std(ddof=1)) if n > 1 else math.nan,
+            float(np.median(vals)),
+            n,
+            int(m.sum()),
+        )
+
+    def to_image(self) -> np.ndarray:
+        """The map at image resolution (each block's value repeated), NaN where invalid."""
+        b = self.block
+        full = np.repeat(np.repeat(self.sigma, b, axis=0), b, axis=1)
+        h, w = self.image_shape
+        out = np.full((h, w), np.nan)
+        out[: full.shape[0], : full.shape[1]] = full[:h, :w]
+        return out
+
+
+# --- windows ----------------------------------------------------------------------------------
+def central_window(image_shape, fraction: float = 0.5) -> tuple[int, int, int, int]:
+    """The central rectangle ``(x0, y0, x1, y1)`` (px) covering ``fraction`` of each side.
+
+    The paper averages blur "in a rectangle in the centre"; blurlib's default is the middle
+    half of the width and of the height (a quarter of the frame).
+    """
+    if not (isinstance(fraction, (int, float, np.integer, np.floating)) and 0 < fraction <= 1):
+        raise ValueError(f"window fraction must be in (0, 1], got {fraction!r}")
+    h, w = image_shape[:2]
+    ww, hh = w * fraction, h * fraction
+    x0, y0 = int(round((w - ww) / 2)), int(round((h - hh) / 2))
+    return x0, y0, int(round(x0 + ww)), int(round(y0 + hh))
+
+
+def _resolve_window(window, image_shape) -> tuple[int, int, int, int]:
+    h, w = image_shape[:2]
+    if window is None:
+        return central_window((h, w))
+    if isinstance(window, (float, np.floating)) and not isinstance(window, bool):
+        return central_window((h, w), float(window))
+    try:
+        x0, y0, x1, y1 = (int(v) for v in window)
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"window must be None, a fraction in (0, 1] or (x0, y0, x1, y1) in px, got {window!r}"
+        ) from None
+    if not (0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h):
+        raise ValueError(
+            f"window must be a non-empty rectangle inside the {w} x {h} image "
+            f"(0 <= x0 < x1 <= {w}, 0 <= y0 < y1 <= {h}), got {tuple(window)!r}"
+        )
+    return x0, y0, x1, y1
+
+
+def _classify_blocks(w, blended, cnt, below, over, had_sat, had_unstable, had_ambiguous,
+                     min_edge_pixels):
+    """Per block (flat arrays): sigma, status, level and edge-pixel count of the map.
+
+    ``w`` (levels x blocks) are the blending weights and ``blended`` the blended blur (px);
+    a block with a positive weight is VALID, every other gets the reason it is NaN.
+    """
+    nblocks = blended.size
+    sigma = np.full(nblocks, np.nan)
+    status = np.full(nblocks, BlockStatus.NO_EDGE, np.int8)
+    level = np.full(nblocks, -1, np.int8)
+    n_edge = np.zeros(nblocks, np.int64)
+    has = cnt >= min_edge_pixels
+    undecided = np.ones(nblocks, bool)
+    wsum = w.sum(axis=0)
+    ok = undecided & (wsum > 0)
+    jbest = np.argmax(w, axis=0)
+    sigma[ok] = blended[ok]
+    status[ok] = BlockStatus.VALID
+    level[ok] = jbest[ok]
+    n_edge[ok] = cnt[jbest, np.arange(nblocks)][ok]
+    undecided &= ~ok
+    any_edges = has.any(axis=0)
+    bel = undecided & below[0]
+    status[bel] = BlockStatus.BELOW_RANGE
+    undecided &= ~bel
+    rest = undecided & any_edges
+    status[rest & over.any(axis=0)] = BlockStatus.BEYOND_RANGE
+    status[rest & ~over.any(axis=0)] = BlockStatus.UNSTABLE
+    n_edge[undecided] = cnt.max(axis=0)[undecided]
+    status[undecided & ~any_edges & had_sat] = BlockStatus.SATURATED
+    status[undecided & ~any_edges & ~had_sat & had_unstable] = BlockStatus.UNSTABLE
+    status[undecided & ~any_edges & ~had_sat & ~had_unstable & had_ambiguous] = BlockStatus.AMBIGUOUS
+    return sigma, status, level, n_edge

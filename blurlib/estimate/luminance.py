@@ -1,0 +1,108 @@
+"""Stage 0 of the estimator: an image as float luminance, its clipped pixels and its noise.
+
+Part of :mod:`blurlib.estimate` (see its docstring for the whole method and docs/theory.md,
+"The re-blur estimator").
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+__all__ = ["as_luminance", "noise_sigma"]
+
+
+def _describe(x) -> str:
+    if isinstance(x, np.ndarray):
+        return f"array of shape {x.shape} and dtype {x.dtype}"
+    s = repr(x)
+    return s if len(s) < 60 else s[:57] + "..."
+
+
+def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
+    """Convert an image to float32 luminance in [0, 1] and a mask of clipped pixels.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA (alpha dropped); uint8,
+        uint16 or float. Integer images are scaled by their dtype's maximum, so the result
+        does not depend on the bit depth; floats are used as they are.
+
+    Returns
+    -------
+    lum : numpy.ndarray
+        float32 ``(H, W)``.
+    clipped : numpy.ndarray or None
+        Pixels at the integer dtype's minimum or maximum in any channel (None for floats).
+    """
+    if image is None or not isinstance(image, np.ndarray):
+        raise TypeError(f"image must be a numpy array (H, W) or (H, W, 3|4), got {_describe(image)}")
+    if image.dtype.kind not in "uif" or image.dtype == np.bool_:
+        raise TypeError(
+            f"image must have an unsigned integer or float dtype, got {_describe(image)}"
+        )
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        rgb = image[..., :3]
+    elif image.ndim == 2:
+        rgb = None
+    else:
+        raise ValueError(
+            f"image must be 2-D (H, W) or 3-D (H, W, 3|4), got {_describe(image)}"
+        )
+    if image.size == 0:
+        raise ValueError(f"image must not be empty, got {_describe(image)}")
+    clipped = None
+    if image.dtype.kind in "ui":
+        info = np.iinfo(image.dtype)
+        if image.dtype.kind == "i" and image.min() < 0:
+            raise ValueError(f"image of signed integer dtype must be >= 0, got min {image.min()}")
+        src = image if rgb is None else rgb
+        hi = info.max
+        clipped = (src == hi) | (src == 0)
+        if clipped.ndim == 3:
+            clipped = clipped.any(axis=2)
+        scale = 1.0 / hi
+    else:
+        if not np.all(np.isfinite(image)):
+            raise ValueError("image must hold finite values; got NaN or inf pixels")
+        scale = 1.0
+    if rgb is None:
+        lum = image.astype(np.float32) * np.float32(scale)
+    else:
+        w = np.array([0.299, 0.587, 0.114], np.float32) * np.float32(scale)
+        lum = rgb.astype(np.float32) @ w
+    return np.ascontiguousarray(lum, dtype=np.float32), clipped
+
+
+def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int | None = None) -> float:
+    """Robust noise std of an image (its units), from the median of a Laplacian difference.
+
+    Immerkaer's operator ``[[1,-2,1],[-2,4,-2],[1,-2,1]]`` cancels smooth structure; its
+    response to white noise of std ``s`` has std ``6 s``. The median (not the mean) of its
+    absolute value keeps edges from inflating the estimate. Pixels next to ``clipped`` ones
+    are left out (a clipped area has no noise), and for an integer image of ``levels`` grey
+    levels the result is at least the quantisation noise, 1 / (levels - 1) / sqrt(12).
+
+    References
+    ----------
+    .. [1] J. Immerkaer, "Fast noise variance estimation", Computer Vision and Image
+           Understanding 64(2), 1996, doi:10.1006/cviu.1996.0060.
+    """
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = np.abs(cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT))
+    keep = np.ones(lum.shape, bool)
+    keep[[0, -1], :] = False
+    keep[:, [0, -1]] = False
+    if clipped is not None and clipped.any():
+        near = cv2.dilate(clipped.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        keep &= ~near
+    # every second row and column: a median of a quarter of the pixels is as robust and 4x
+    # cheaper; the subsampling is fixed, so the result stays deterministic
+    vals = resp[::2, ::2][keep[::2, ::2]]
+    est = float(1.4826 * np.median(vals) / 6.0) if vals.size else 0.0
+    if levels:
+        est = max(est, 1.0 / (levels - 1) / math.sqrt(12.0))
+    return est

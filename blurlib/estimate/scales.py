@@ -1,0 +1,187 @@
+"""Stages 4 and 5 of the estimator: per-level inversion, predicted precision, blending of levels.
+
+Part of :mod:`blurlib.estimate` (see its docstring, "Scale selection"). Each level's
+per-block sums (:mod:`.edges`) become a blur estimate in full-resolution pixels and a
+predicted relative std; the levels are then blended in log-blur with continuous weights.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .derivatives import ALONG_EDGE, _diff_noise
+from .models import SIGMA_MIN, _lut, invert_ratio
+
+__all__ = ["DEFAULT_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER"]
+
+#: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first.
+DEFAULT_LEVELS: tuple[tuple[float, float], ...] = ((2.0, 4.0), (4.0, 8.0), (8.0, 16.0))
+#: A level has full weight where the blur is this multiple of its sigma_a (px/px).
+LEVEL_CENTRE = 0.5
+#: Half-width (octaves) of a level's triangular blending weight.
+BLEND_OCTAVES = 2.0
+#: Fixed-point steps of the scale blending (see blur_map's selection stage).
+BLEND_STEPS = 6
+#: A level is trusted up to this multiple of its sigma_a.
+LEVEL_UPPER = 3.0
+
+
+def _resolve_levels(sigma_a, sigma_b, presmooth):
+    if sigma_a is None and sigma_b is None:
+        pairs = DEFAULT_LEVELS
+    elif sigma_a is None or sigma_b is None:
+        raise ValueError(
+            f"give both sigma_a and sigma_b, or neither for automatic scales; "
+            f"got sigma_a={sigma_a!r}, sigma_b={sigma_b!r}"
+        )
+    else:
+        for name, v in (("sigma_a", sigma_a), ("sigma_b", sigma_b)):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"{name} must be a number (px), got {v!r}")
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number of pixels, got {v!r}")
+        if not sigma_b > sigma_a:
+            raise ValueError(
+                f"sigma_b must be larger than sigma_a, got sigma_a={sigma_a!r}, sigma_b={sigma_b!r}"
+            )
+        pairs = ((float(sigma_a), float(sigma_b)),)
+    if presmooth is not None:
+        if isinstance(presmooth, bool) or not isinstance(presmooth, (int, float, np.integer, np.floating)):
+            raise TypeError(f"presmooth must be a number (px) or None, got {presmooth!r}")
+        if not (math.isfinite(presmooth) and 0 <= presmooth < min(a for a, _ in pairs)):
+            raise ValueError(
+                f"presmooth must be >= 0 and below sigma_a, got presmooth={presmooth!r}"
+            )
+    scales = []
+    for a, b in pairs:
+        t0 = a / 2.0 if presmooth is None else float(presmooth)
+        scales.append((t0, a, b))
+    return pairs, scales
+
+
+
+@dataclass(frozen=True)
+class _LevelReading:
+    """One level's per-block result (flat arrays over blocks).
+
+    ``est``: blur (full-resolution px), NaN where not measured; ``eps``: predicted relative
+    std (inf where unknown); ``cnt``: edge pixels used; ``below`` / ``over``: the ratio says
+    the blur is below SIGMA_MIN / beyond what the level resolves.
+    """
+
+    est: np.ndarray
+    eps: np.ndarray
+    cnt: np.ndarray
+    below: np.ndarray
+    over: np.ndarray
+
+
+def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int) -> _LevelReading:
+    """Per-block blur (full-resolution px) and predicted relative std of one level.
+
+    ``m`` holds the level's per-block sums (:func:`blurlib.estimate.edges._measure_plane`),
+    ``pl`` the pyramid plane it was measured on, ``scl`` the plane scales (t0, t1, t2) and
+    ``f = 2^depth`` the plane's decimation factor.
+    """
+    snum, sden, cnt, mc2 = m["snum"], m["sden"], m["cnt"], m["mc2"]
+    nblocks = snum.size
+    ok = (cnt >= min_edge_pixels) & (sden > 0)
+    r = np.full(nblocks, np.nan)
+    r[ok] = snum[ok] / sden[ok]
+    rr, _ = _lut(tuple(float(t) for t in scl))
+    below = ok & (r > rr[-1])
+    sx = invert_ratio(r, scl, inversion)  # blur of the profile along the plane's axis
+    with np.errstate(invalid="ignore"):
+        s_plane2 = np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0)
+        s_full2 = f * f * s_plane2 - pl.prefilter_var
+        est = np.sqrt(np.maximum(s_full2, 0.0))
+    est[~np.isfinite(sx)] = np.nan
+    tiny = np.isfinite(est) & ((est < SIGMA_MIN) | (s_full2 <= 0))
+    below |= tiny
+    est[tiny] = np.nan
+    over = ok & ((r <= rr[0]) | (est > LEVEL_UPPER * pair[0]))
+    # predicted relative std of the estimate from the image noise: the ratio's noise
+    # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
+    # the slope of the model, then through the removal of the pyramid's blur
+    t0, t1, t2 = scl
+    v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
+    n_eff = np.maximum(cnt / max(1.0, 2.0 * math.sqrt(math.pi) * t1), 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_den = sden / np.maximum(cnt, 1)
+        dr = pl.noise * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
+        s_hi = invert_ratio(r - dr, scl, "exact")
+        s_lo = invert_ratio(r + dr, scl, "exact")
+        eps = 0.5 * (s_hi - s_lo) / sx * (f * f * s_plane2 / np.maximum(s_full2, 1e-12))
+    eps[~np.isfinite(eps)] = np.inf
+    # 'blur below range' only where the edge stands well out of the noise
+    strong = mean_den * np.sqrt(n_eff) >= 10.0 * pl.noise * math.sqrt(v_den)
+    below &= strong
+    return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over)
+
+
+def _blend(w, est):
+    """Weighted geometric mean over levels (axis 0); NaN where all weights are zero."""
+    wsum = w.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        logest = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)), 0.0)
+        out = np.exp((w * logest).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
+    return np.where(wsum > 0, out, np.nan)
+
+
+def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
+    """Blending weights ``w`` (levels x blocks) and the blended blur (px, NaN where none).
+
+    A reference blur from the finest level that fits, triangular weights in log-blur around
+    LEVEL_CENTRE * sigma_a, BLEND_OCTAVES wide, times the level's own-estimate weight and its
+    precision quality, iterated to a fixed point (module docstring, "Scale selection").
+    """
+    est = np.stack([rd.est for rd in readings])
+    eps = np.stack([rd.eps for rd in readings])
+    cnt = np.stack([rd.cnt for rd in readings])
+    over = np.stack([rd.over for rd in readings])
+    nlev, nblocks = est.shape
+    has = cnt >= min_edge_pixels
+    in_band = has & np.isfinite(est) & ~over
+    if nlev == 1:
+        in_band = has & np.isfinite(est)
+    usable = in_band & (eps <= 4.0 * precision)
+    # a level's weight fades from 1 (predicted precision <= precision) to 0 (>= 4 x): a level
+    # that becomes precise enough joins the blend gradually, not with a step
+    quality = np.clip((4.0 * precision - eps) / (3.0 * precision), 0.0, 1.0)
+    if nlev > 1:
+        a_arr = np.array([pa for pa, _ in pairs])[:, None]
+        fits = usable & ((est <= 2.0**BLEND_OCTAVES * LEVEL_CENTRE * a_arr) | (np.arange(nlev)[:, None] == nlev - 1))
+        jref = np.argmax(fits, axis=0)
+        ref = np.where(fits.any(axis=0), est[jref, np.arange(nblocks)], np.nan)
+        # a level also needs its *own* estimate inside its band (the same triangle): where
+        # the levels disagree (a PSF far from Gaussian, read differently at each scale) the
+        # one that reads its blur far outside its band fades out continuously
+        with np.errstate(invalid="ignore", divide="ignore"):
+            own_pos = np.log2(est / (LEVEL_CENTRE * a_arr))
+        own_pos[0] = np.maximum(own_pos[0], 0.0)
+        own_pos[-1] = np.minimum(own_pos[-1], 0.0)
+        own = np.where(np.isfinite(own_pos), np.clip(1.0 - np.abs(own_pos) / BLEND_OCTAVES, 0.0, 1.0), 0.0)
+
+        def weights(ref):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                pos = np.log2(ref[None, :] / (LEVEL_CENTRE * a_arr))
+            pos[0] = np.maximum(pos[0], 0.0)
+            pos[-1] = np.minimum(pos[-1], 0.0)
+            tri = np.clip(1.0 - np.abs(pos) / BLEND_OCTAVES, 0.0, 1.0)
+            return np.where(usable & np.isfinite(pos), tri * own * quality, 0.0)
+
+        # The weights are taken at the blend itself (a fixed point, reached by a few steps
+        # from the reference): a reference read from one level or its neighbour on either
+        # side of a change of level then leads to the same blend, so a PSF that reads a
+        # little differently at each scale makes no step in the blur curve.
+        w = weights(ref)
+        for _ in range(BLEND_STEPS):
+            b = _blend(w, est)
+            w_new = weights(b)
+            w = np.where((w_new.sum(axis=0) > 0)[None, :], w_new, w)
+    else:
+        w = usable.astype(float)
+    return w, _blend(w, est)
