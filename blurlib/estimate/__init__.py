@@ -83,7 +83,7 @@ import numpy as np
 from .blurmap import BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH, _measure_plane
-from .luminance import as_luminance, noise_sigma
+from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import SIGMA_MIN, invert_ratio, reblur_ratio
 from .scales import (
     BLEND_OCTAVES,
@@ -93,6 +93,7 @@ from .scales import (
     LEVEL_UPPER,
     _blend_levels,
     _invert_level,
+    _measure_levels,
     _resolve_levels,
 )
 
@@ -147,16 +148,6 @@ class EstimatorSettings:
     psf: str = "gaussian"
 
 
-# --- argument checks --------------------------------------------------------------------------
-def _check_block(block, shape):
-    if isinstance(block, bool) or not isinstance(block, (int, np.integer)):
-        raise TypeError(f"block must be an integer number of pixels, got {block!r}")
-    if block < 1 or block > min(shape):
-        raise ValueError(
-            f"block must be between 1 and the image's smaller side {min(shape)} px, got {block}"
-        )
-
-
 def _check_psf(psf):
     """The PSF model named by ``psf``; a clear error for anything else."""
     if not isinstance(psf, str):
@@ -164,75 +155,6 @@ def _check_psf(psf):
     if psf not in PSF_NAMES:
         raise ValueError(f"psf must be one of {PSF_NAMES}, got {psf!r}")
     return psf
-
-
-@dataclass(frozen=True)
-class _Prepared:
-    """An image ready for the per-level measurement, and the resolved settings."""
-
-    lum: np.ndarray
-    sat: np.ndarray | None
-    pairs: tuple
-    scales: list
-    shape: tuple
-    nby: int
-    nbx: int
-    noise: float
-    contrast: float
-    inversion: str
-
-
-def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels) -> _Prepared:
-    """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span."""
-    lum, clipped = as_luminance(image)
-    if inversion not in ("exact", "approx"):
-        raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
-    if presmooth is None and inversion == "approx":
-        presmooth = 0.0  # the published method works on the original image
-    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth)
-    H, W = lum.shape
-    if min(H, W) < 8:
-        raise ValueError(
-            f"image must be at least 8 x 8 px to hold an edge and its re-blur kernels, got {H} x {W}"
-        )
-    _check_block(block, (H, W))
-    if isinstance(min_edge_pixels, bool) or not isinstance(min_edge_pixels, (int, np.integer)) or min_edge_pixels < 1:
-        raise ValueError(f"min_edge_pixels must be a positive integer, got {min_edge_pixels!r}")
-    if not (isinstance(snr, (int, float, np.integer, np.floating)) and math.isfinite(snr) and snr >= 0):
-        raise ValueError(f"snr must be a non-negative number, got {snr!r}")
-    nby, nbx = H // block, W // block
-    if nby == 0 or nbx == 0:
-        raise ValueError(f"block {block} px is larger than the image {H} x {W}")
-    levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
-    sig_n = noise_sigma(lum, clipped, levels_q)
-    # the grey-level span, only for a tiny threshold floor on noise-free images
-    sub = lum[::4, ::4]
-    contrast = float(sub.max() - sub.min())
-    sat = None
-    if clipped is not None and clipped.any():
-        sat = clipped.astype(np.uint8)
-    return _Prepared(lum, sat, tuple(pairs), scales, (H, W), nby, nbx, sig_n, contrast, inversion)
-
-
-def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measure):
-    """Stages 1-4 per level: plane, edge measurement, inversion. Readings and block flags."""
-    nblocks = prep.nby * prep.nbx
-    flags = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
-    readings = []
-    planes = _Pyramid(prep.lum, prep.sat, prep.noise)
-    for pair, sc in zip(prep.pairs, prep.scales):
-        # a level whose scales are 2^d times the base pair runs on pyramid plane d, with
-        # scales divided by 2^d (the estimator is scale invariant); the plane's own blur
-        # (the pyramid's anti-alias filter) is removed in the inversion
-        d = _pyramid_depth(sc) if pyramid else 0
-        pl = planes.get(d)
-        f = 2.0**d
-        scl = tuple(t / f for t in sc)
-        m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast)
-        for k in flags:
-            flags[k] |= m[k]
-        readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels))
-    return readings, flags
 
 
 def blur_map(

@@ -1,4 +1,4 @@
-"""Stage 0 of the estimator: an image as float luminance, its clipped pixels and its noise.
+"""Stage 0 of the estimator: an image as float luminance, its clipped pixels, its noise, checks.
 
 Part of :mod:`blurlib.estimate` (see its docstring for the whole method and docs/theory.md,
 "The re-blur estimator").
@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import math
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
+
+from .scales import _resolve_levels
 
 __all__ = ["as_luminance", "noise_sigma"]
 
@@ -106,3 +110,61 @@ def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int 
     if levels:
         est = max(est, 1.0 / (levels - 1) / math.sqrt(12.0))
     return est
+
+
+# --- argument checks and the prepared image --------------------------------------------------------------------------
+def _check_block(block, shape):
+    if isinstance(block, bool) or not isinstance(block, (int, np.integer)):
+        raise TypeError(f"block must be an integer number of pixels, got {block!r}")
+    if block < 1 or block > min(shape):
+        raise ValueError(
+            f"block must be between 1 and the image's smaller side {min(shape)} px, got {block}"
+        )
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """An image ready for the per-level measurement, and the resolved settings."""
+
+    lum: np.ndarray
+    sat: np.ndarray | None
+    pairs: tuple
+    scales: list
+    shape: tuple
+    nby: int
+    nbx: int
+    noise: float
+    contrast: float
+    inversion: str
+
+
+def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels) -> _Prepared:
+    """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span."""
+    lum, clipped = as_luminance(image)
+    if inversion not in ("exact", "approx"):
+        raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
+    if presmooth is None and inversion == "approx":
+        presmooth = 0.0  # the published method works on the original image
+    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth)
+    H, W = lum.shape
+    if min(H, W) < 8:
+        raise ValueError(
+            f"image must be at least 8 x 8 px to hold an edge and its re-blur kernels, got {H} x {W}"
+        )
+    _check_block(block, (H, W))
+    if isinstance(min_edge_pixels, bool) or not isinstance(min_edge_pixels, (int, np.integer)) or min_edge_pixels < 1:
+        raise ValueError(f"min_edge_pixels must be a positive integer, got {min_edge_pixels!r}")
+    if not (isinstance(snr, (int, float, np.integer, np.floating)) and math.isfinite(snr) and snr >= 0):
+        raise ValueError(f"snr must be a non-negative number, got {snr!r}")
+    nby, nbx = H // block, W // block
+    if nby == 0 or nbx == 0:
+        raise ValueError(f"block {block} px is larger than the image {H} x {W}")
+    levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
+    sig_n = noise_sigma(lum, clipped, levels_q)
+    # the grey-level span, only for a tiny threshold floor on noise-free images
+    sub = lum[::4, ::4]
+    contrast = float(sub.max() - sub.min())
+    sat = None
+    if clipped is not None and clipped.any():
+        sat = clipped.astype(np.uint8)
+    return _Prepared(lum, sat, tuple(pairs), scales, (H, W), nby, nbx, sig_n, contrast, inversion)

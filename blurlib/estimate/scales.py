@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .derivatives import ALONG_EDGE, _diff_noise
+from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
 from .models import SIGMA_MIN, _lut, invert_ratio
 
 __all__ = ["DEFAULT_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER"]
@@ -185,3 +185,24 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
     else:
         w = usable.astype(float)
     return w, _blend(w, est)
+
+
+def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measure):
+    """Stages 1-4 per level: plane, edge measurement, inversion. Readings and block flags."""
+    nblocks = prep.nby * prep.nbx
+    flags = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
+    readings = []
+    planes = _Pyramid(prep.lum, prep.sat, prep.noise)
+    for pair, sc in zip(prep.pairs, prep.scales):
+        # a level whose scales are 2^d times the base pair runs on pyramid plane d, with
+        # scales divided by 2^d (the estimator is scale invariant); the plane's own blur
+        # (the pyramid's anti-alias filter) is removed in the inversion
+        d = _pyramid_depth(sc) if pyramid else 0
+        pl = planes.get(d)
+        f = 2.0**d
+        scl = tuple(t / f for t in sc)
+        m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast)
+        for k in flags:
+            flags[k] |= m[k]
+        readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels))
+    return readings, flags
