@@ -45,7 +45,7 @@ from filterpy.kalman import KalmanFilter
 
 from ._checks import _abbrev, _number, _positive
 from .datasets import read_image
-from .estimate import BlockStatus, _resolve_window, blur_map
+from .estimate import BlockStatus, _check_psf, _resolve_window, blur_map
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
 
@@ -55,7 +55,7 @@ __all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
 ON_ERROR = ("raise", "nan")
 _WARN_ON = ("ma", "kalman")
 #: The blur_map keyword arguments the monitor does not take as blur settings.
-_NOT_SETTINGS = {"image"}
+_NOT_SETTINGS = {"image", "psf"}  # psf is the monitor's own argument
 
 
 @dataclass(frozen=True)
@@ -198,9 +198,9 @@ class LoomingMonitor:
         The blur window (:func:`blurlib.estimate.mean_blur`): a fraction of each side,
         centred, or a rectangle (px). Default 0.5, the central half.
     psf : str, optional
-        The point-spread-function model of the blur estimator. Default ``"gaussian"``, the
-        model of the paper's re-blur estimator (the only one before the PSF-aware
-        estimator).
+        The point-spread-function model of the blur estimator, one of
+        :data:`blurlib.estimate.PSF_NAMES`, passed to :func:`blurlib.estimate.blur_map`.
+        Default ``"gaussian"``, the model of the paper's re-blur estimator.
     dt : float, optional
         Time between frames (time units; default 1, one frame).
     power : float, optional
@@ -275,11 +275,7 @@ class LoomingMonitor:
             raise ValueError(f"offset must be a finite number (px), got {_abbrev(offset)}")
         self.offset = off
         self.window = _check_window(window)
-        if not isinstance(psf, str):
-            raise TypeError(f"psf must be the name of a PSF model such as 'gaussian', got {_abbrev(psf)}")
-        if "psf" not in _BLUR_MAP_PARAMS and psf != "gaussian":
-            raise ValueError(f"psf must be 'gaussian' (the estimator's only model), got {psf!r}")
-        self.psf = psf
+        self.psf = _check_psf(psf)
         self.dt = _positive("dt", dt)
         p = _number("power", power, "a nonzero finite number")
         if p == 0 or not math.isfinite(p):
@@ -311,9 +307,7 @@ class LoomingMonitor:
                 f"unknown blur setting(s) {unknown}: expected keyword arguments of "
                 f"blurlib.estimate.blur_map, one of {sorted(_BLUR_MAP_PARAMS)}"
             )
-        self.settings = dict(settings)
-        if "psf" in _BLUR_MAP_PARAMS:
-            self.settings["psf"] = psf
+        self.settings = dict(settings, psf=self.psf)
         # a bad setting fails here, naming itself, not at every frame (nor as a NaN frame)
         blk = self.settings.get("block", 16)
         side = 2 * int(blk) if isinstance(blk, (int, np.integer)) and 32 <= blk <= 4096 else 64

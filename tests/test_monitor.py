@@ -78,6 +78,14 @@ def test_blur_equals_mean_blur_on_one_frame(approach, online):
     assert hist["blur"].iloc[k] == mean_blur(approach.frames[k], 0.5)
 
 
+@pytest.mark.parametrize("psf", blurlib.estimate.PSF_NAMES)
+def test_psf_is_passed_to_the_estimator(approach, psf):
+    mon = LoomingMonitor(speed=SPEED, r_min=R_MIN, psf=psf, block=32)
+    frame = approach.frames[3]
+    assert mon.settings["psf"] == psf
+    assert mon.update(frame).blur == mean_blur(frame, 0.5, psf=psf, block=32)
+
+
 @pytest.mark.parametrize("kw", [
     dict(ma_window=1), dict(ma_window=4, offset=0.3), dict(ma_window=15, offset=-0.1, dt=0.5),
     dict(ma_window=7, power=2.0), dict(ma_window=40),
@@ -204,6 +212,7 @@ def test_unreadable_frames_nan_or_raise(approach, tmp_path):
     (dict(ma_window=2.0), TypeError, "ma_window"), (dict(offset=math.inf), ValueError, "offset"),
     (dict(window=1.5), ValueError, "window"), (dict(window="centre"), TypeError, "window"),
     (dict(window=(10, 10, 5, 20)), ValueError, "window"), (dict(psf=3), TypeError, "psf"),
+    (dict(psf="no-such-psf"), ValueError, "psf"),
     (dict(dt=0.0), ValueError, "dt"), (dict(power=0.0), ValueError, "power"),
     (dict(min_valid_blocks=0), ValueError, "min_valid_blocks"),
     (dict(max_beyond_fraction=0.0), ValueError, "max_beyond_fraction"),
