@@ -60,9 +60,11 @@ def blur_sequences(sequences, client=None, **kwargs):
 
     Examples
     --------
-    >>> from dask.distributed import Client                        # doctest: +SKIP
-    >>> client = Client(n_workers=4, threads_per_worker=1)          # doctest: +SKIP
-    >>> tables = blur_sequences([load_video(p) for p in videos], client)  # doctest: +SKIP
+    With a cluster of four single-threaded worker processes on this machine::
+
+        from dask.distributed import Client
+        client = Client(n_workers=4, threads_per_worker=1)
+        tables = blur_sequences([load_video(p) for p in videos], client)
     """
     if isinstance(sequences, Mapping):
         keys, seqs = list(sequences), list(sequences.values())
