@@ -39,6 +39,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 
+import cv2
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
@@ -51,6 +52,9 @@ from .looming import collision_warning, looming, looming_threshold, time_to_cont
 
 __all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
 
+#: Exceptions that make one frame unusable (an unreadable file, an array that is not an image)
+#: rather than the run: what ``on_error="nan"`` turns into a NaN state with its reason.
+_FRAME_ERRORS = (OSError, ValueError, TypeError, cv2.error)
 #: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
 ON_ERROR = ("raise", "nan")
 _WARN_ON = ("ma", "kalman")
@@ -413,13 +417,15 @@ class LoomingMonitor:
     def _update(self, get, frame) -> MonitorState:
         try:
             bm = self._blur_map(get())
-        except (TypeError, ValueError, OSError) as exc:
+        except _FRAME_ERRORS as exc:
             if self.on_error == "raise":
                 raise
-            what = f"{str(frame)!r}" if isinstance(frame, (str, os.PathLike)) else "the frame"
-            reason = f"cannot measure {what}: {type(exc).__name__}: {exc}"
-            warnings.warn(f"LoomingMonitor: frame {self._k}: {reason}; its blur is NaN",
-                          RuntimeWarning, stacklevel=3)
+            # the reason as sequence_blur(on_error="nan") writes it: "<ExceptionType>: <message>"
+            msg = " ".join(str(exc).split())
+            reason = f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+            what = f" ({str(frame)!r})" if isinstance(frame, (str, os.PathLike)) else ""
+            warnings.warn(f"LoomingMonitor: frame {self._k}{what} cannot be measured, its blur is NaN: "
+                          f"{reason}", RuntimeWarning, stacklevel=3)
             return self._step(BlurMeasurement(math.nan, 0, 0, 0, reason))
         return self._step(self._summarise(bm))
 

@@ -7,7 +7,6 @@ import pandas as pd
 import pytest
 from distributed import Client
 
-import blurlib
 from blurlib import batch, experiment
 from blurlib.datasets import ImageSequence, load_synthetic
 

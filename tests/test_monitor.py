@@ -1,8 +1,7 @@
 """The online monitor equals the offline pipeline exactly, frame by frame, on a real approach."""
 
 import math
-import shutil
-import sys
+import re
 import warnings
 
 import numpy as np
@@ -187,8 +186,8 @@ def test_unreadable_frames_nan_or_raise(approach, tmp_path):
     mon = LoomingMonitor(speed=SPEED, r_min=R_MIN, on_error="nan", history=None)
     with pytest.warns(RuntimeWarning, match="LoomingMonitor: frame") as rec:
         hist = mon.run(frames)
-    named = [str(w.message).split(":")[1].strip() for w in rec if "LoomingMonitor" in str(w.message)]
-    assert named == ["frame 2", "frame 3", "frame 4"]
+    named = [re.match(r"LoomingMonitor: (frame \d+)", str(w.message)) for w in rec]
+    assert [m.group(1) for m in named if m] == ["frame 2", "frame 3", "frame 4"]
     assert hist["blur"].isna().tolist() == [False, False, True, True, True, False]
     assert "frame_bad.png" in hist["reason"].iloc[2] and "None" in hist["reason"].iloc[3]
     blur = hist["blur"].to_numpy(float)
@@ -200,6 +199,10 @@ def test_unreadable_frames_nan_or_raise(approach, tmp_path):
         strict.update(bad)
     with pytest.raises(TypeError, match="None"):
         strict.update(None)
+    with pytest.warns(RuntimeWarning, match=r"frame 1 \('.*frame_bad.png'\) cannot be measured"):
+        m = LoomingMonitor(speed=SPEED, r_min=R_MIN, on_error="nan")
+        m.update_cue(1.0)
+        assert m.update(bad).reason.startswith("ValueError: cannot read image")
     # a window rectangle too large for the frame is a setting's error, raised even with "nan"
     big = LoomingMonitor(speed=SPEED, r_min=R_MIN, window=(0, 0, 5000, 5000), on_error="nan")
     with pytest.raises(ValueError, match="window"):

@@ -1,6 +1,5 @@
 """Videos read lazily through OpenCV: the same blur as the frames they were written from."""
 
-import math
 import pickle
 
 import cv2
