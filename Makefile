@@ -52,7 +52,7 @@ test: $(STAMP)  ## run the test suite (unit, property, notebook execution)
 lab: $(STAMP)  ## open JupyterLab on the repository
 	$(BIN)/jupyter lab --notebook-dir=.
 
-bench: $(STAMP)  ## time blur_map, the central window and a monitor update at 3 sizes; writes benchmarks/results.csv
+bench: $(STAMP)  ## time the blur estimator against its own re-blur convolutions
 	$(BIN)/python benchmarks/bench_blur.py
 
 clean:  ## remove executed notebooks and generated data (keeps .venv and committed figures)

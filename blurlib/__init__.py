@@ -15,9 +15,8 @@ The names most users need are re-exported here::
     Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import avoidance, batch, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns, report
+from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns, report
 from .avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
-from .batch import blur_sequences
 from .calibrate import (
     BlurRangeCalibration,
     calibrate_focus_offset,
@@ -44,7 +43,6 @@ from .estimate import (
 )
 from .filters import kalman_filter, moving_average
 from .looming import collision_warning, looming, looming_threshold, time_to_contact, true_looming
-from .monitor import BlurMeasurement, LoomingMonitor, MonitorState
 from .optics import (
     LENS_4_3MM,
     LENS_8MM,
@@ -60,5 +58,10 @@ from .optics import (
     magnification,
     paper_camera,
 )
+
+# the online monitor, videos and many recordings (docs/realtime.md)
+from . import batch, monitor
+from .batch import blur_sequences
+from .monitor import BlurMeasurement, LoomingMonitor, MonitorState
 
 __version__ = "0.1.0"
