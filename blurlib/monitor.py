@@ -279,7 +279,8 @@ class LoomingMonitor:
             raise ValueError(f"offset must be a finite number (px), got {_abbrev(offset)}")
         self.offset = off
         self.window = _check_window(window)
-        self.psf = _check_psf(psf)
+        _check_psf(psf)  # the estimator's own check: a name of PSF_NAMES (or its model object)
+        self.psf = psf
         self.dt = _positive("dt", dt)
         p = _number("power", power, "a nonzero finite number")
         if p == 0 or not math.isfinite(p):

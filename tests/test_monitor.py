@@ -2,6 +2,7 @@
 
 import math
 import re
+from collections.abc import Sequence
 import warnings
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 
 import blurlib
 from blurlib import experiment
-from blurlib.datasets import load_synthetic
+from blurlib.datasets import ImageSequence, load_synthetic
 from blurlib.estimate import mean_blur
 from blurlib.filters import kalman_filter, moving_average
 from blurlib.looming import collision_warning, looming, time_to_contact
@@ -20,12 +21,37 @@ ROOT = experiment.REPO_ROOT / "data" / "synthetic"
 SPEED, R_MIN = 20.0, 400.0
 
 
+#: Frames replaced by a flat grey image (no edge, so no valid block: a NaN blur), among them a
+#: run of two and the first frames of the moving average's start-up.
+BLANK = (2, 9, 10, 26)
+
+
+class _WithBlanks(Sequence):
+    """A sequence's lazy frames with the frames in BLANK replaced by flat grey."""
+
+    def __init__(self, frames):
+        self.frames = frames
+
+    def __len__(self):
+        return len(self.frames)
+
+    def __getitem__(self, i):
+        img = self.frames[i]
+        return np.full_like(img, 128) if i in BLANK else img
+
+
 @pytest.fixture(scope="module")
-def approach():
-    """The make-data 25 mm approach (1000 -> 200 mm; no valid blur below ~350 mm: NaN frames)."""
+def rendered():
+    """The make-data 25 mm approach (1000 -> 200 mm), frames on disk."""
     if not (ROOT / "25mm" / "test1" / "metadata.csv").exists():
         experiment.make_data(ROOT, experiment.PAPER)
     return load_synthetic(ROOT, "25mm", 1)
+
+
+@pytest.fixture(scope="module")
+def approach(rendered):
+    """... with blank frames: NaN blur where they are."""
+    return ImageSequence(frames=_WithBlanks(rendered.frames), range_mm=rendered.range_mm, name=rendered.name)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +74,8 @@ def _eq(a, b):
 def test_monitor_equals_offline_pipeline_on_an_approach(offline, online):
     mon, hist = online
     blur = offline["blur_mean"].to_numpy(float)
-    assert np.isnan(blur).sum() >= 3 and np.isfinite(blur).sum() >= 15  # NaN frames are exercised
+    assert set(BLANK) <= set(np.flatnonzero(np.isnan(blur)))  # NaN frames are exercised
+    assert np.isfinite(blur).sum() >= 15
     _eq(hist["blur"], blur)
     raw = looming(blur, offset=0.0)
     ma = moving_average(raw, 15, mode="trailing")
@@ -179,7 +206,8 @@ def test_memory_is_constant_per_frame():
     assert len(mon._states) == 10 and len(mon._sums) == len(mon._counts) == 15
 
 
-def test_unreadable_frames_nan_or_raise(approach, tmp_path):
+def test_unreadable_frames_nan_or_raise(rendered, tmp_path):
+    approach = rendered
     bad = tmp_path / "frame_bad.png"
     bad.write_bytes(b"\x89PNG\r\n\x1a\n not really")
     frames = [approach.paths[0], approach.paths[1], bad, None, np.zeros((4,), np.uint8), approach.paths[2]]
