@@ -29,7 +29,7 @@ from .calibrate import (
     thin_lens_blur,
 )
 from .cues import cue_looming_table, edge_line_positions, projected_scale, sequence_cues, synthetic_cues
-from .datasets import ImageSequence, load_fpd_xp005, load_image_folder, load_synthetic, read_image
+from .datasets import ImageSequence, VideoFrames, load_fpd_xp005, load_image_folder, load_synthetic, load_video, read_image
 from .estimate import (
     DEFAULT_LEVELS,
     BlockStatus,
@@ -58,5 +58,10 @@ from .optics import (
     magnification,
     paper_camera,
 )
+
+# the online monitor, videos and many recordings (docs/realtime.md)
+from . import batch, monitor
+from .batch import blur_sequences
+from .monitor import BlurMeasurement, LoomingMonitor, MonitorState
 
 __version__ = "0.1.0"
