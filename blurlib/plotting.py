@@ -38,6 +38,7 @@ __all__ = [
     "fig09_error_ma", "fig10_error_kalman",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
     "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
+    "fig20_defocus_explorer", "defocus_explorer", "approach_animation",
 ]
 
 #: Resolution of every saved figure (dots per inch).
@@ -573,3 +574,357 @@ def fig17_closed_loop(logs: pd.DataFrame, stops: pd.DataFrame, lenses, ma_window
     axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
     return fig, logs.reset_index(drop=True)
+
+
+# --- teaching: the defocus explorer (notebook 10) and the approach animation --------------------
+#: Top of the estimator's measuring range (px), drawn as a guide (:func:`blurlib.blur_map`).
+ESTIMATOR_TOP_PX = 12.0
+_FORM_COLORS = {"true": "black", "paper": "#d1495b", "finite": "#1f4e9c"}
+
+
+def _ray_panel(ax, view) -> None:
+    """Schematic thin-lens ray diagram of a state (not to scale), with its real numbers."""
+    o, st = view.optics, view.state
+    f, s, sf = st.focal_length_mm, float(st.range_mm), float(st.focus_mm)
+    half = 0.5 * min(1.6, max(0.12, 2.8 / st.f_number))  # drawn aperture: 1 at f/2.8
+    x_obj = -min(9.0, max(0.4, 4.0 * s / sf))            # focus plane at -4, linear in s
+    x_img = min(6.0, 1.0 + (sf - f) / (s - f))           # F at 1, sensor at 2: stretched image side
+    ax.axhline(0, color="grey", lw=0.6)
+    ax.add_patch(Ellipse((0, 0), 0.22, 2 * half * 1.1, fc="#cde3f5", ec="#1f4e9c", lw=1.2))
+    ax.plot([-4, -4], [-0.95, 0.95], color="grey", ls="--", lw=1)
+    ax.text(-4, 1.0, f"focus plane\n$s_f$ = {sf:g} mm", ha="center", va="bottom", fontsize=7)
+    ax.plot([2, 2], [-0.95, 0.95], color="black", lw=2)
+    ax.text(2, 1.0, f"sensor\n$v_f$ = {o['sensor_mm']:.2f} mm", ha="center", va="bottom", fontsize=7)
+    for y in (half, -half):
+        ax.plot([-4, 0, 2], [0, y, 0], color="grey", lw=0.7)
+        x_end = max(x_img, 2.0)  # rays meet at the image, then spread on to the sensor if beyond
+        ax.plot([x_obj, 0, x_end], [0, y, y * (1 - x_end / x_img)], color="#d1495b", lw=1.1)
+    ax.plot([x_obj], [0], "o", color="#d1495b", ms=4)
+    ax.text(x_obj, -0.12, f"target\ns = {s:g} mm", ha="center", va="top", fontsize=7, color="#d1495b")
+    c_half = half * abs(x_img - 2.0) / x_img
+    ax.plot([2, 2], [-c_half, c_half], color="#d1495b", lw=4, solid_capstyle="butt")
+    ax.text(2.15, -0.55, f"blur circle c = {1000 * o['blur_circle_mm']:.1f} µm\n"
+                         f"= {o['blur_circle_px']:.2f} px", fontsize=7, color="#d1495b", va="top")
+    ax.text(0, -half * 1.15 - 0.05, f"f = {f:g} mm, f/{st.f_number:g}\nA = {o['aperture_mm']:.2f} mm",
+            ha="center", va="top", fontsize=7)
+    ax.set_xlim(-9.6, 6.4)
+    ax.set_ylim(-1.35, 1.45)
+    ax.axis("off")
+    ax.set_title(f"thin lens (not to scale; image side stretched), target {o['side']} focus")
+
+
+def _coc_panel(ax, view) -> None:
+    """The blur circle on the sensor's pixel grid, to scale, with the Gaussian model sigma."""
+    from matplotlib.patches import Circle
+
+    o = view.optics
+    c, sig = o["blur_circle_px"], o["sigma_px"]
+    half = max(3.0, 0.7 * c)
+    step = 1 if half <= 12 else (5 if half <= 60 else 20)
+    for k in np.arange(-np.ceil(half), np.ceil(half) + 1, step):
+        ax.axvline(k - 0.5, color="0.85", lw=0.5)
+        ax.axhline(k - 0.5, color="0.85", lw=0.5)
+    ax.add_patch(Circle((0, 0), max(c / 2, 1e-3), fc="#f3c4c9", ec="#d1495b", lw=1.2,
+                        label=f"disc c = {c:.2f} px"))
+    ax.add_patch(Circle((0, 0), sig, fill=False, ec="#1f4e9c", ls="--", lw=1.2,
+                        label=f"Gaussian σ = {sig:.2f} px"))
+    ax.set_xlim(-half, half)
+    ax.set_ylim(-half, half)
+    ax.set_aspect("equal")
+    ax.grid(False)
+    ax.set_xticks([]), ax.set_yticks([])
+    grid = "1 px" if step == 1 else f"{step} px"
+    ax.set_title(f"circle of confusion (grid {grid})")
+    ax.legend(loc="upper right", fontsize=6)
+
+
+def fig20_defocus_explorer(view):
+    """The defocus explorer: ray diagram, blur circle, frame, blur map, blur and looming vs range.
+
+    Parameters
+    ----------
+    view : blurlib.teaching.DefocusView
+        From :func:`blurlib.teaching.explore`.
+
+    Returns
+    -------
+    fig, data : data is ``view.table()``: the model curves along the approach and one row for
+        the current range (``current`` True) with the measured window blur.
+    """
+    o, st, cur = view.optics, view.state, view.curves
+    fig = plt.figure(figsize=(13, 7.6))
+    gs = fig.add_gridspec(2, 4, height_ratios=[1, 1.05], hspace=0.35, wspace=0.28)
+    a_ray, a_coc = fig.add_subplot(gs[0, :2]), fig.add_subplot(gs[0, 2])
+    a_img, a_map = fig.add_subplot(gs[0, 3]), fig.add_subplot(gs[1, 3])
+    a_blur, a_loom = fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[1, 1:3])
+    _ray_panel(a_ray, view)
+    _coc_panel(a_coc, view)
+
+    img, bm = view.frame.image, view.bmap
+    from .estimate import central_window
+
+    x0, y0, x1, y1 = central_window(img.shape, st.window)
+    a_img.imshow(img, cmap="gray", vmin=0, vmax=255)
+    a_img.set_title(f"rendered frame, true σ = {view.frame.sigma_total_px:.2f} px", fontsize=9)
+    cmap = plt.get_cmap("gray").with_extremes(bad="#e07a5f")
+    im = a_map.imshow(np.ma.masked_invalid(bm.to_image()), cmap=cmap, interpolation="nearest",
+                      vmin=0, vmax=max(1.0, 1.5 * o["sigma_px"]))
+    fig.colorbar(im, ax=a_map, fraction=0.035, label="σ (px)")
+    m = view.measured
+    a_map.set_title(f"blur map: window mean {m.mean:.2f} px\n({m.n_valid} of {m.n_blocks} blocks valid)"
+                    if m.n_valid else "blur map: no valid block\nin the window", fontsize=9)
+    for a in (a_img, a_map):
+        a.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#ffb000", lw=1.2))
+        a.set_xticks([]), a.set_yticks([])
+        a.grid(False)
+
+    a_blur.axvspan(max(o["dof_near_mm"], cur["range_mm"].min()),
+                   min(o["dof_far_mm"], cur["range_mm"].max()), color="#2a9d5c", alpha=0.15,
+                   label="depth of field (c ≤ 1 px)")
+    a_blur.plot(cur["range_mm"], cur["sigma_px"], color="#1f4e9c", lw=1.4, label="model σ (thin lens + floor)")
+    a_blur.axhline(ESTIMATOR_TOP_PX, color="0.4", ls=":", lw=1, label="estimator's range ends")
+    a_blur.axvline(st.focus_mm, color="grey", ls="--", lw=0.8)
+    a_blur.plot([st.range_mm], [o["sigma_px"]], "o", color="#1f4e9c", ms=6)
+    if np.isfinite(m.mean):
+        a_blur.plot([st.range_mm], [m.mean], "x", color="#d1495b", ms=8, mew=2, label="measured (window mean)")
+    a_blur.set_yscale("log")
+    a_blur.set_ylim(0.2, max(50.0, 1.2 * float(cur["sigma_px"].max())))
+    _approach_axis(a_blur, "blur σ (px)", "blur vs range")
+    a_blur.legend(fontsize=6, loc="upper left")
+
+    lmax = float(np.nanmax(cur["looming_true"]))
+    a_loom.plot(cur["range_mm"], cur["looming_true"], color=_FORM_COLORS["true"], lw=2.2,
+                label=f"true looming v/R (v = {st.speed_mm:g} mm/frame)")
+    a_loom.plot(cur["range_mm"], cur["looming_paper"], color=_FORM_COLORS["paper"], lw=1.3,
+                label="paper's form dc / c")
+    a_loom.plot(cur["range_mm"], cur["looming_finite"], color=_FORM_COLORS["finite"], lw=1.3, ls="--",
+                label="finite-focus form dc / (c ± c_f)")
+    a_loom.axvline(st.focus_mm, color="grey", ls="--", lw=0.8)
+    a_loom.axvline(st.range_mm, color="#ffb000", lw=1.2)
+    for key in ("true", "paper", "finite"):
+        a_loom.plot([st.range_mm], [o[f"looming_{key}"]], "o", color=_FORM_COLORS[key], ms=5)
+    a_loom.set_ylim(-0.5 * lmax, 2.0 * lmax)
+    _approach_axis(a_loom, "looming (1/frame)", f"looming from blur; now: true {o['looming_true']:.3f}, "
+                   f"paper {o['looming_paper']:.3f}, finite {o['looming_finite']:.3f}")
+    a_loom.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"f = {st.focal_length_mm:g} mm, f/{st.f_number:g}, focused at {st.focus_mm:g} mm, "
+                 f"target at {st.range_mm:g} mm", fontsize=12)
+    return fig, view.table()
+
+
+def defocus_explorer(focal_length_mm: float = 25.0, f_number: float = 2.8, focus_mm: float = 1000.0,
+                     range_mm: float = 700.0, **state):
+    """The explorer figure for slider values: :func:`blurlib.teaching.explore`, then :func:`fig20_defocus_explorer`.
+
+    Parameters
+    ----------
+    focal_length_mm, f_number, focus_mm, range_mm : float
+        The sliders (mm, dimensionless, mm, mm).
+    **state
+        Other fields of :class:`blurlib.teaching.DefocusState` (render size, speed, seed...).
+
+    Returns
+    -------
+    fig, data : as :func:`fig20_defocus_explorer`.
+    """
+    from .teaching import explore
+
+    return fig20_defocus_explorer(explore(focal_length_mm=focal_length_mm, f_number=f_number,
+                                          focus_mm=focus_mm, range_mm=range_mm, **state))
+
+
+def _gif_writer(fps: float, colors: int, hold_last_s: float):
+    """A PillowWriter that quantises every frame to ``colors`` colours and holds the last one.
+
+    Median-cut quantisation without dithering is deterministic, so the same frames give the
+    same bytes; fewer colours and no dither noise also make the GIF much smaller.
+    """
+    from matplotlib.animation import PillowWriter
+    from PIL import Image
+
+    class _Writer(PillowWriter):
+        def finish(self):
+            frames = [im.convert("RGB").quantize(colors=colors, method=Image.Quantize.MEDIANCUT,
+                                                 dither=Image.Dither.NONE) for im in self._frames]
+            step = int(round(1000 / self.fps))
+            durations = [step] * len(frames)
+            durations[-1] = max(step, int(round(1000 * hold_last_s)))
+            frames[0].save(self.outfile, save_all=True, append_images=frames[1:], duration=durations,
+                           loop=0, optimize=False)
+
+    return _Writer(fps=fps)
+
+
+def approach_animation(movie, out_path, *, fps: float = 4.0, dpi: int = 90, colors: int = 64,
+                       hold_last_s: float = 2.0, ylim=None):
+    """Write a GIF of an approach: the frame, its blur map and the looming trace filling in.
+
+    Each animation frame shows one camera frame of ``movie`` (the central window drawn), its
+    blur map, and below the looming so far against range: raw ``dr / (r + c_f)`` (grey dots),
+    the trailing moving average a robot runs (blue), the true looming (black) and the
+    threshold ``v / R_min`` (dashed). From the first frame where the moving average exceeds
+    the threshold the panel says so in red and marks that frame.
+
+    Parameters
+    ----------
+    movie : blurlib.teaching.ApproachMovie
+        From :func:`blurlib.teaching.approach_movie`.
+    out_path : str or os.PathLike
+        The ``.gif`` to write (its folder is created).
+    fps : float
+        Animation frames per second (> 0). Default 4.
+    dpi : int
+        Resolution; the figure is 8 x 4.8 inches, so 90 dpi gives 720 x 432 px. Default 90.
+    colors : int
+        Colours per GIF frame, 2-256 (median cut, no dither). Default 64.
+    hold_last_s : float
+        How long the last frame stays (s). Default 2.
+    ylim : (float, float), optional
+        Looming axis limits (1/frame); default from the true looming and the threshold.
+
+    Returns
+    -------
+    pathlib.Path
+        The GIF. Deterministic: the same movie gives the same bytes.
+    """
+    from matplotlib.animation import FuncAnimation
+
+    if not (isinstance(fps, (int, float)) and fps > 0):
+        raise ValueError(f"fps must be a positive number, got {fps!r}")
+    if isinstance(colors, bool) or not isinstance(colors, int) or not 2 <= colors <= 256:
+        raise ValueError(f"colors must be an integer between 2 and 256, got {colors!r}")
+    out = Path(out_path)
+    if out.suffix.lower() != ".gif":
+        raise ValueError(f"out_path must end in .gif, got {str(out_path)!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    from .estimate import central_window
+
+    tab = movie.table
+    r = tab["range_mm"].to_numpy(float)
+    thr = movie.threshold
+    if ylim is None:
+        top = max(float(np.nanmax(tab["looming_true"])), thr) * 1.9
+        ylim = (-0.2 * top, top)
+    vmax = float(np.nanmax([np.nanmax(b.sigma) if np.isfinite(b.sigma).any() else 0.0
+                            for b in movie.bmaps] + [1.0]))
+    vmax = min(vmax, ESTIMATOR_TOP_PX)
+
+    with plt.rc_context({"figure.dpi": dpi, "savefig.bbox": None, "font.size": 8, "axes.titlesize": 9}):
+        fig = plt.figure(figsize=(8, 4.8))
+        gs = fig.add_gridspec(2, 2, height_ratios=[1.15, 1], hspace=0.32, wspace=0.1,
+                              left=0.08, right=0.97, top=0.87, bottom=0.1)
+        a_img, a_map, a_loom = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1]), fig.add_subplot(gs[1, :])
+        img0, bm0 = movie.images[0], movie.bmaps[0]
+        x0, y0, x1, y1 = central_window(np.asarray(img0).shape[:2], movie.window)
+        h_img = a_img.imshow(img0, cmap="gray", vmin=0, vmax=255)
+        cmap = plt.get_cmap("magma").with_extremes(bad="#3a3a3a")
+        h_map = a_map.imshow(np.ma.masked_invalid(bm0.to_image()), cmap=cmap, vmin=0, vmax=vmax,
+                             interpolation="nearest")
+        fig.colorbar(h_map, ax=a_map, fraction=0.035, pad=0.02)
+        for a in (a_img, a_map):
+            a.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#ffb000", lw=1.2))
+            a.set_xticks([]), a.set_yticks([])
+            a.grid(False)
+        a_map.set_title("blur map, σ in px (grey: no estimate)")
+        a_loom.plot(r, tab["looming_true"], color="black", lw=1.6, label="true looming v/R")
+        a_loom.axhline(thr, color="#d1495b", ls="--", lw=1, label=f"warning: v / R_min (R_min = {movie.r_min_mm:g} mm)")
+        h_raw, = a_loom.plot([], [], ".", color="0.6", ms=3, label="raw looming from blur")
+        h_ma, = a_loom.plot([], [], "-", color="#1f4e9c", lw=1.8, label=f"trailing MA {movie.ma_window}")
+        h_now, = a_loom.plot([], [], "o", color="#1f4e9c", ms=5)
+        h_warn = a_loom.axvline(np.nan, color="#d1495b", lw=1.5)
+        a_loom.set_xlim(r.max() + 10, r.min() - 10)
+        a_loom.set_ylim(*ylim)
+        a_loom.set_xlabel("range to target (mm)")
+        a_loom.set_ylabel("looming (1/frame)")
+        a_loom.legend(loc="upper left", fontsize=7, ncol=2)
+        title = fig.suptitle("", fontsize=10, y=0.985)
+        form = "dr / r" if movie.offset_px == 0 else f"dr / (r + {movie.offset_px:.2f} px)"
+
+        def draw(j):
+            k = movie.shown[j]
+            h_img.set_data(movie.images[j])
+            h_map.set_data(np.ma.masked_invalid(movie.bmaps[j].to_image()))
+            upto = tab.iloc[: k + 1]
+            h_raw.set_data(upto["range_mm"], upto["looming_raw"])
+            h_ma.set_data(upto["range_mm"], upto["looming_ma"])
+            h_now.set_data([r[k]], [tab["looming_ma"].iloc[k]])
+            blur = tab["blur_mean"].iloc[k]
+            a_img.set_title(f"frame {k}: range {r[k]:.0f} mm, window blur "
+                            + (f"{blur:.2f} px" if np.isfinite(blur) else "n/a"))
+            fired = 0 <= movie.first_warning <= k
+            if fired:
+                rw = r[movie.first_warning]
+                h_warn.set_xdata([rw, rw])
+                title.set_text(f"WARNING since {rw:.0f} mm: looming {form} > v / R_min")
+                title.set_color("#d1495b")
+            else:
+                h_warn.set_xdata([np.nan, np.nan])
+                title.set_text(f"{movie.name}: approaching at {movie.speed_mm:g} mm/frame, looming {form}")
+                title.set_color("black")
+            return h_img, h_map, h_raw, h_ma, h_now, h_warn, title
+
+        anim = FuncAnimation(fig, draw, frames=len(movie.shown), blit=False)
+        anim.save(out, writer=_gif_writer(fps, colors, hold_last_s), dpi=dpi)
+        plt.close(fig)
+    return out
+
+
+def main(argv=None) -> int:
+    """``python -m blurlib.plotting animate``: the approach GIF that ``make figures`` writes.
+
+    Measures the rendered approach ``<data>/<lens>/test<test>`` (``make data``; the measured
+    table is :func:`blurlib.experiment.paper_results`, cached), calibrates the finite-focus
+    offset c_f on another test of the same lens (:func:`blurlib.calibrate.calibrate_focus_offset`),
+    and writes :func:`approach_animation` of :func:`blurlib.teaching.approach_movie` with a
+    CSV of the plotted table beside the GIF.
+    """
+    import argparse
+    import sys
+    import time
+
+    from . import calibrate, experiment, teaching
+    from .datasets import load_synthetic
+
+    p = argparse.ArgumentParser(prog="python -m blurlib.plotting",
+                                description="figures that are not a notebook's: the approach animation")
+    sub = p.add_subparsers(dest="command", required=True)
+    a = sub.add_parser("animate", help="write a GIF of an approach (frame, blur map, looming, warning)")
+    a.add_argument("--data", default="data/synthetic", help="the rendered approaches (make data)")
+    a.add_argument("--lens", default="8mm", help="lens preset of the sequence shown (default 8mm)")
+    a.add_argument("--test", type=int, default=1, help="test shown (default 1)")
+    a.add_argument("--calibrate-test", type=int, default=2,
+                   help="test whose blur-vs-1/R line gives c_f (default 2); 0: the paper's form, c_f = 0")
+    a.add_argument("--r-min-mm", type=float, default=400.0, help="minimum safe range R_min (mm)")
+    a.add_argument("--ma-window", type=int, default=15, help="trailing moving-average window (frames)")
+    a.add_argument("--every", type=int, default=2, help="show every N-th frame (default 2)")
+    a.add_argument("--out", default="figures/approach_8mm.gif", help="the GIF to write")
+    args = p.parse_args(argv)
+    t0 = time.time()
+    config = experiment.PAPER
+    results = experiment.paper_results(config, args.data, cache="build/cache")
+    run = results[(results["lens"] == args.lens) & (results["test"] == args.test)].reset_index(drop=True)
+    if run.empty:
+        print(f"error: no run lens={args.lens!r} test={args.test} in {args.data}", file=sys.stderr)
+        return 2
+    offset = 0.0
+    if args.calibrate_test:
+        cal = results[(results["lens"] == args.lens) & (results["test"] == args.calibrate_test)]
+        if cal.empty:
+            print(f"error: no run lens={args.lens!r} test={args.calibrate_test} to calibrate on",
+                  file=sys.stderr)
+            return 2
+        offset = float(calibrate.calibrate_focus_offset(cal)["offset"].iloc[0])
+    seq = load_synthetic(args.data, lens=args.lens, test=args.test)
+    movie = teaching.approach_movie(seq, r_min_mm=args.r_min_mm, offset_px=offset, ma_window=args.ma_window,
+                                    every=args.every, window=config.window, blur=run)
+    out = approach_animation(movie, args.out)
+    movie.table.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
+    fw = movie.first_warning
+    when = f"at frame {fw}, {movie.table['range_mm'].iloc[fw]:.0f} mm" if fw >= 0 else "never"
+    print(f"{out}: {len(movie.shown)} frames, {out.stat().st_size / 1e6:.2f} MB, warning {when}, "
+          f"c_f = {offset:.3f} px, {time.time() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
