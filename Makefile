@@ -42,15 +42,16 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
 	$(BIN)/papermill -k python3 --cwd notebooks --log-output $< $@ > $@.log 2>&1 || { tail -40 $@.log; exit 1; }
 	@echo "  ran $<"
 
-figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv)
+figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv, the approach GIF)
 	$(BIN)/python -m blurlib.report --figures figures
+	$(BIN)/python -m blurlib.plotting animate --data data/synthetic --out figures/approach_8mm.gif
 	@echo "figures written to figures/"
 
 test: $(STAMP)  ## run the test suite (unit, property, notebook execution)
 	$(BIN)/python -m pytest -q
 
 lab: $(STAMP)  ## open JupyterLab on the repository
-	$(BIN)/jupyter lab --notebook-dir=.
+	env -u MPLBACKEND $(BIN)/jupyter lab --notebook-dir=.  # inline figures: not the headless Agg
 
 bench: $(STAMP)  ## time the blur estimator against its own re-blur convolutions
 	$(BIN)/python benchmarks/bench_blur.py

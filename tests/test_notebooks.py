@@ -49,7 +49,27 @@ EXPECTED = {
     "09_closed_loop_avoidance": {"fig17_closed_loop": ["lens", "ma_window", "cue", "frame", "range_mm",
                                                        "cue_value", "looming_raw", "looming_ma",
                                                        "looming_true", "warning"]},
+    "10_interactive_defocus_and_looming": {"fig20_defocus_explorer": [
+        "focal_length_mm", "f_number", "focus_mm", "range_mm", "current", "blur_circle_px", "sigma_px",
+        "looming_true", "looming_paper", "looming_finite", "blur_measured_px"]},
 }
+
+
+def _check_explorer(out_dir):
+    """Notebook 10's default state: the current row's blur circle is the thin lens's, and measured."""
+    from blurlib import optics
+
+    data = pd.read_csv(out_dir / "fig20_defocus_explorer.csv")
+    now = data[data["current"]].iloc[0]
+    cam = optics.Camera(optics.Lens(now["focal_length_mm"], now["f_number"]), focus_mm=now["focus_mm"],
+                        pixel_pitch_mm=optics.SENSOR_PITCH_MM)
+    assert abs(now["blur_circle_px"] - optics.blur_circle_px(cam, now["range_mm"])) < 1e-4
+    assert now["blur_measured_px"] > 0 and now["n_valid_blocks"] > 0
+    assert (data.loc[~data["current"], "looming_finite"] - data.loc[~data["current"], "looming_true"]).abs().max() < 1e-6
+
+
+#: Checks of a notebook's CSVs beyond their columns, given its output folder.
+CSV_CHECKS = {"10_interactive_defocus_and_looming": _check_explorer}
 #: Notebooks that need a data set which may be absent (skipped, not failed, without it).
 NEEDS_DATA = {"07_real_camera": "fpd_xp005"}
 
@@ -109,3 +129,5 @@ def test_notebook_runs_and_writes_its_figures(path, tmp_path, synthetic_data, mo
         assert len(data) > 0, f"{csv.name} has no rows"
         missing = set(columns) - set(data.columns)
         assert not missing, f"{csv.name} lacks columns {sorted(missing)}"
+    if path.stem in CSV_CHECKS:
+        CSV_CHECKS[path.stem](out_dir)
