@@ -610,7 +610,8 @@ def _ray_panel(ax, view) -> None:
     ax.set_xlim(-9.6, 6.4)
     ax.set_ylim(-1.35, 1.45)
     ax.axis("off")
-    ax.set_title(f"thin lens (not to scale; image side stretched), target {o['side']} focus")
+    where = {"near": "nearer than focus", "far": "beyond focus", "focus": "in focus"}[o["side"]]
+    ax.set_title(f"thin lens (not to scale; image side stretched): target {where}")
 
 
 def _coc_panel(ax, view) -> None:
