@@ -829,6 +829,7 @@ def approach_animation(movie, out_path, *, fps: float = 4.0, dpi: int = 90, colo
         a_map.set_title("blur map, σ in px (grey: no estimate)")
         a_loom.plot(r, tab["looming_true"], color="black", lw=1.6, label="true looming v/R")
         a_loom.axhline(thr, color="#d1495b", ls="--", lw=1, label=f"warning: v / R_min (R_min = {movie.r_min_mm:g} mm)")
+        a_loom.axvline(movie.r_min_mm, color="0.55", ls=":", lw=1, label="R_min: where an ideal warning fires")
         h_raw, = a_loom.plot([], [], ".", color="0.6", ms=3, label="raw looming from blur")
         h_ma, = a_loom.plot([], [], "-", color="#1f4e9c", lw=1.8, label=f"trailing MA {movie.ma_window}")
         h_now, = a_loom.plot([], [], "o", color="#1f4e9c", ms=5)
