@@ -30,7 +30,7 @@ Blur and Visual Looming as a Basis for Mobile Robot Obstacle Avoidance".
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -272,8 +272,6 @@ def explore(state: DefocusState | None = None, **changes) -> DefocusView:
         unknown = sorted(set(changes) - set(DefocusState.__dataclass_fields__))
         if unknown:
             raise TypeError(f"explore got unknown fields {unknown}; expected fields of DefocusState")
-        from dataclasses import replace
-
         state = replace(state, **changes)
     cam = state.camera
     f, s, sf = cam.lens.focal_length_mm, float(state.range_mm), cam.focus_mm
