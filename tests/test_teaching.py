@@ -117,10 +117,11 @@ def test_explorer_figure_draws_every_panel_for_several_states(sliders, tmp_path)
         assert cur["blur_circle_px"].iloc[0] == pytest.approx(optics.blur_circle_px(st.camera, st.range_mm),
                                                               rel=1e-12)
         assert len(data) == len(st.approach_mm) + 1
-        png, csv = plotting.save_figure(fig, data, "fig20_defocus_explorer", tmp_path)
-        assert png.stat().st_size > 10_000
-        back = pd.read_csv(csv)
-        assert list(back.columns) == list(data.columns)
+        if not sliders:  # writing the PNG is the slow part: once is enough
+            png, csv = plotting.save_figure(fig, data, "fig20_defocus_explorer", tmp_path)
+            assert png.stat().st_size > 10_000
+            back = pd.read_csv(csv)
+            assert list(back.columns) == list(data.columns)
     finally:
         plt.close(fig)
 
