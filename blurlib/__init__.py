@@ -15,7 +15,7 @@ The names most users need are re-exported here::
     Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns, report, teaching
+from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns, report
 from .avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
 from .calibrate import (
     BlurRangeCalibration,
