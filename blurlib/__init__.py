@@ -34,11 +34,14 @@ from .estimate import (
     DEFAULT_LEVELS,
     BlockStatus,
     BlurMap,
+    PSFFit,
+    PSFModel,
     WindowStats,
     blur_map,
     central_window,
     invert_ratio,
     mean_blur,
+    psf_fit,
     reblur_ratio,
 )
 from .filters import kalman_filter, moving_average

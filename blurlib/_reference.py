@@ -17,7 +17,7 @@ import numpy as np
 
 from .estimate import _blur_map_impl
 from .estimate.derivatives import _gradient_noise_aniso
-from .estimate.edges import LINE_RATIO, LINE_REACH
+from .estimate.edges import LINE_RATIO, LINE_REACH, _straight
 
 __all__ = ["reference_blur_map"]
 
@@ -36,7 +36,7 @@ def _offset(values3):
     return min(0.5, max(-0.5, (lm - lp) / (2.0 * curv)))
 
 
-def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict:
+def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straight=False) -> dict:
     nblocks = nby * nbx
     f = 2**d
     t0, t1, t2 = scl
@@ -79,6 +79,10 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
                     lonely = False
                     break
             if not lonely:
+                had["had_ambiguous"][bid] = True
+                continue
+            # (the straightness check of a tabulated model is the fast path's own helper)
+            if straight and not _straight(pl, t1, t2, np.array([y]), np.array([x]), np.array([horiz]))[0]:
                 had["had_ambiguous"][bid] = True
                 continue
             delta = _offset([g[y - dy, x - dx], g[y, x], g[y + dy, x + dx]])

@@ -1,8 +1,11 @@
-"""Analytic test patterns: Gaussian-blurred step edges and checkerboards, sampled at pixels.
+"""Test patterns: step edges and checkerboards blurred by a Gaussian or a defocus disc.
 
-These are the validation inputs of the estimator (no camera model, no optics): the exact
-erf profile of a step blurred by a Gaussian, sampled at pixel centres, with optional additive
-noise and 8-bit rounding. The physical renderer is :mod:`blurlib.camera`.
+These are the validation inputs of the estimator. :func:`step_edge` and :func:`checkerboard`
+are analytic (no camera model, no optics): the exact erf profile of a step blurred by a
+Gaussian, sampled at pixel centres, with optional additive noise and 8-bit rounding.
+:func:`disc_step_edge` and :func:`disc_checkerboard` are blurred by a uniform disc through
+the optics of :mod:`blurlib.camera` (sub-pixel PSF grid, pixel-area integration, no in-focus
+floor), with the same grey levels and noise as the Gaussian ones.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import math
 import numpy as np
 from scipy.special import erf
 
-__all__ = ["step_edge", "checkerboard"]
+__all__ = ["step_edge", "checkerboard", "disc_step_edge", "disc_checkerboard", "disc_diameter"]
 
 
 def _rng(seed):
@@ -130,3 +133,111 @@ def checkerboard(
     board = 0.5 * (1.0 + sy[:, None] * sx[None, :])
     img = low + amplitude * board
     return _finish(img, noise, quantise, _rng(seed))
+
+
+# --- defocus-disc patterns, through the camera's optics -----------------------------------------
+def disc_diameter(sigma: float) -> float:
+    """Disc diameter (px) whose image through square pixels has moment-matched ``sigma`` (px).
+
+    A disc of radius rho has a per-axis variance rho^2 / 4, the pixel's area adds 1/12:
+    ``sigma^2 = (c / 4)^2 + 1/12`` for a diameter ``c``; ``sigma`` must exceed sqrt(1/12).
+    """
+    if not (sigma > math.sqrt(1.0 / 12.0)):
+        raise ValueError(f"sigma must exceed sqrt(1/12) = 0.289 px (the pixel alone), got {sigma!r}")
+    return 4.0 * math.sqrt(sigma * sigma - 1.0 / 12.0)
+
+
+def _disc_camera(shape):
+    from dataclasses import replace
+
+    from .optics import paper_camera
+
+    h, w = shape
+    return replace(paper_camera("25mm"), width_px=int(w), height_px=int(h), sigma0_px=0.0)
+
+
+def _px_per_mm(cam, distance_mm: float) -> float:
+    f = cam.lens.focal_length_mm
+    return (f / (distance_mm - f)) / cam.pixel_pitch_mm
+
+
+def _grey(refl, low, amplitude, noise, quantise, seed):
+    return _finish(low + amplitude * refl, noise, quantise, _rng(seed))
+
+
+def disc_checkerboard(
+    sigma: float,
+    square_px: float,
+    shape: tuple[int, int] = (240, 320),
+    *,
+    phase: tuple[float, float] = (0.37, 0.61),
+    low: float = 60.0,
+    amplitude: float = 130.0,
+    noise: float = 1.0,
+    quantise: bool = True,
+    seed=None,
+) -> np.ndarray:
+    """An axis-aligned checkerboard of ``square_px`` squares, blurred by a uniform disc.
+
+    Rendered by :func:`blurlib.camera.optical_image` (a board larger than the frame, no
+    in-focus floor) with the disc of :func:`disc_diameter`, so the image's moment-matched
+    blur, pixel area included, is ``sigma`` (px). Other parameters as in :func:`checkerboard`.
+    """
+    from .camera import Checkerboard, optical_image
+
+    if not square_px > 0:
+        raise ValueError(f"square_px must be > 0, got {square_px!r}")
+    c = disc_diameter(sigma)
+    cam = _disc_camera(shape)
+    dist = 1000.0
+    k = _px_per_mm(cam, dist)
+    n_cols = int(shape[1] / square_px) + 4
+    n_rows = int(shape[0] / square_px) + 4
+    n_cols += n_cols % 2
+    n_rows += n_rows % 2
+    board = Checkerboard(square_mm=square_px / k, n_cols=n_cols, n_rows=n_rows, dark=0.0, light=1.0,
+                         offset_mm=(phase[0] / k, phase[1] / k))
+    refl = optical_image(cam, board, dist, psf="disc", blur_circle_px=c)
+    return _grey(refl, low, amplitude, noise, quantise, seed)
+
+
+def disc_step_edge(
+    sigma: float,
+    shape: tuple[int, int] = (128, 128),
+    *,
+    theta: float = 0.0,
+    offset: float = 0.0,
+    low: float = 60.0,
+    amplitude: float = 130.0,
+    noise: float = 1.0,
+    quantise: bool = True,
+    seed=None,
+    texels_per_px: int = 4,
+) -> np.ndarray:
+    """A straight step edge through the image centre, blurred by a uniform disc.
+
+    The step is printed as a texture (``texels_per_px`` texels per pixel, anti-aliased) and
+    imaged by :func:`blurlib.camera.optical_image` with the disc of :func:`disc_diameter`, so
+    the moment-matched blur, pixel area included, is ``sigma`` (px); the texture's bilinear
+    sampling adds about ``1 / (6 texels_per_px^2)`` px^2. Parameters as in :func:`step_edge`.
+    """
+    from .camera import TextureTarget, optical_image
+
+    c = disc_diameter(sigma)
+    h, w = shape
+    cam = _disc_camera(shape)
+    dist = 1000.0
+    k = _px_per_mm(cam, dist)
+    n = int(texels_per_px)
+    pad = int(math.ceil(c)) + 4  # the texture reaches beyond the frame by the disc and more
+    th, tw = (h + 2 * pad) * n, (w + 2 * pad) * n
+    y, x = np.mgrid[0:th, 0:tw].astype(float)
+    # texel centres in frame px, the frame's pixel centres at integer indices
+    xs = (x + 0.5) / n - pad - 0.5
+    ys = (y + 0.5) / n - pad - 0.5
+    d = (xs - (w - 1) / 2) * math.cos(theta) + (ys - (h - 1) / 2) * math.sin(theta) - offset
+    tex = np.clip(d * n + 0.5, 0.0, 1.0)
+    target = TextureTarget(tex, width_mm=(w + 2 * pad) / k, background=0.0)
+    refl = optical_image(cam, target, dist, psf="disc", blur_circle_px=c,
+                         supersample=max(1, min(16, n)))
+    return _grey(refl, low, amplitude, noise, quantise, seed)

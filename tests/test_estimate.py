@@ -336,12 +336,13 @@ def test_saturated_edge_is_flagged_not_measured(low, amplitude):
 
 
 def test_very_blurred_edge_is_beyond_range():
-    img = step_edge(40.0, (400, 400), theta=0.2, seed=1)
+    # past the coarsest default level (32, 64), which measures a Gaussian to about 3 x 32 px
+    img = step_edge(150.0, (400, 400), theta=0.2, seed=1)
     bm = blur_map(img)
     r = bm.reasons()
-    assert np.all(np.isnan(bm.sigma)), f"values {bm.sigma[bm.valid].tolist()} for a 40 px blur"
+    assert np.all(np.isnan(bm.sigma)), f"values {bm.sigma[bm.valid].tolist()} for a 150 px blur"
     assert r.get("BEYOND_RANGE", 0) > 0, r
-    # BELOW_RANGE says "blur below 0.05 px": the wrong reason for a 40 px blur
+    # BELOW_RANGE says "blur below 0.05 px": the wrong reason for a 150 px blur
     assert r.get("BELOW_RANGE", 0) == 0, r
 
 

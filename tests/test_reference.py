@@ -65,3 +65,15 @@ def test_fast_equals_reference_on_a_real_frame():
         np.testing.assert_array_equal(fast.status, ref.status)
         np.testing.assert_allclose(fast.sigma, ref.sigma, rtol=1e-6, equal_nan=True)
         assert np.isfinite(fast.sigma).any(), Z
+
+
+@pytest.mark.parametrize("case", ["disc-render"])
+def test_fast_equals_reference_with_the_disc_model(case):
+    # a tabulated model also keeps only edge pixels on straight edges (the fast path's
+    # helper, shared); the rest of the measurement is the loop-by-loop one
+    img = CASES[case]()
+    fast, ref = blur_map(img, psf="disc"), reference_blur_map(img, psf="disc")
+    np.testing.assert_array_equal(fast.status, ref.status)
+    np.testing.assert_array_equal(fast.n_edge, ref.n_edge)
+    np.testing.assert_allclose(fast.sigma, ref.sigma, rtol=1e-6, equal_nan=True)
+    assert fast.valid.any()

@@ -1,4 +1,4 @@
-"""Blur estimation by re-blurring (Hu & de Haan), with an exact inversion and scale selection.
+"""Blur estimation by re-blurring (Hu & de Haan): exact inversions, PSF models, scale selection.
 
 The method
 ----------
@@ -26,7 +26,8 @@ is the same ratio of the *gradients*, since the gradient of a blurred step peaks
    An edge pixel with an opposite-signed edge within ``2.5 sigma_b`` along the profile
    (the other side of a thin line, fine texture) is not used at that level: the step model
    does not hold there, and the coarse gradient would fall faster than the fine one and read
-   as a large blur. A block whose edges all fail this is ``AMBIGUOUS``.
+   as a large blur. With a tabulated PSF model (below) an edge pixel must also lie on a
+   straight, unbroken stretch of edge. A block whose edges all fail this is ``AMBIGUOUS``.
 3. Each derivative's peak is read at the sub-pixel edge position by a three-point
    log-quadratic interpolation (exact for the Gaussian profile of a blurred step).
 4. Per block, ``r = sum(g_0 - g_a) / sum(g_a - g_b)`` over its edge pixels.
@@ -37,33 +38,52 @@ is the same ratio of the *gradients*, since the gradient of a blurred step peaks
    ``sigma ~ sigma_a sigma_b / ((sigma_b - sigma_a) r + sigma_b)`` on the original image,
    which assumes ``sigma << sigma_a`` and saturates below ``sigma_a``.
 
+PSF models
+----------
+The formula above is the Gaussian's (``psf="gaussian"``, the default). A defocused lens
+blurs with a disc, the circle of confusion (``psf="disc"``), and a user may have measured
+another PSF (a :class:`PSFModel`). Such a model is inverted by a table measured with this
+very estimator (:mod:`.psf_tables`): the ratio each level reads on noiseless straight edges
+the model draws, over the model's sizes, six orientations and three sub-pixel offsets, so
+the inversion is exact for the sampled, decimated measurement too. Whatever the model,
+``sigma`` is the PSF's moment-matched sigma (the per-axis std of a point's image, pixel
+area included; a disc of radius rho: sqrt(rho^2 / 4 + 1/12)). The disc's tables ship with
+the package; see docs/psf-models.md.
+
 Scale selection
 ---------------
-One re-blur pair serves about an octave and a half of blur. By default three levels are
-computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16)`` px; the coarse two run on a
-Gaussian pyramid (planes halved by ``cv2.pyrDown``) with the same small kernels, which the
-scale invariance of the model allows; the pyramid's own blur is removed in the inversion.
-For every block and level the estimate's relative std is predicted from the image noise, the
-block's edge strength and the slope of the model. The levels are then blended in log-blur:
-a level weighs most where the blur is half its ``sigma_a`` (its pre-smoothing scale, where
-even a non-Gaussian PSF is seen through a kernel at least as wide as itself), its weight
-falls to zero two octaves away, it also needs its *own* estimate inside that band, and it
-fades out as its predicted precision goes from ``precision`` (default 5 %) to four times
-that. The weights are taken at the blend itself (a fixed point). Every part of this is
-continuous, so the estimate has no steps when the blur passes from one level to the next,
-even for a defocus disc (which reads about 1.2-1.3 x its moment-matched sigma). A block
-whose blur exceeds what the coarsest level resolves is ``BEYOND_RANGE`` (NaN): with the
-default levels, somewhere between 12 and 24 px, depending on noise and contrast. A pair
-given by the caller is used as it is, as one level.
+One re-blur pair serves about an octave and a half of blur. By default five levels are
+computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16), (16, 32), (32, 64)`` px; the
+coarse ones run on a Gaussian pyramid (planes halved by ``cv2.pyrDown``) with the same small
+kernels, which the scale invariance of the model allows; the pyramid's own blur is removed
+in the inversion (for a tabulated model, the table holds it). Where a block is smaller than
+``MIN_SUPPORT`` plane pixels on a level's plane (16 px blocks on planes 3 and 4), its sums
+are pooled with its neighbours' (3 x 3 and 5 x 5 blocks), and it keeps a value only where it
+holds an edge pixel itself. For every block and level the estimate's relative std is
+predicted from the image noise, the block's edge strength and the slope of the model. The
+levels are then blended in log-blur: a level weighs most where the blur is half its
+``sigma_a`` (its pre-smoothing scale, where even a non-Gaussian PSF is seen through a kernel
+at least as wide as itself), its weight falls to zero two octaves away, it also needs its
+*own* estimate inside that band, and it fades out as its predicted precision goes from
+``precision`` (default 5 %) to four times that. The weights are taken at the blend itself (a
+fixed point). Every part of this is continuous, so the estimate has no steps when the blur
+passes from one level to the next. How far the blended levels disagree is
+``BlurMap.misfit`` (small when the PSF model fits, :func:`psf_fit`). A block whose blur
+exceeds what the coarsest level resolves is ``BEYOND_RANGE`` (NaN): a Gaussian is measured
+to about ``3 x 32`` px, a disc to about 40 px (a level measures a disc only to 1.5-2 times its
+``sigma_a``), depending on noise and contrast. A pair given by the caller is used as it is,
+as one level.
 
 Layout
 ------
 The subpackage's modules are the stages a frame goes through: :mod:`.luminance` (grey
 levels in [0, 1], clipped pixels, noise), :mod:`.derivatives` (kernels, pyramid planes,
 sub-pixel peak reading), :mod:`.edges` (edge pixels, the opposite-edge check, per-block
-sums), :mod:`.models` (the edge model and its inversion), :mod:`.scales` (per-level
+sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models),
+:mod:`.psf_tables` (the measured inversions of the other models), :mod:`.scales` (per-level
 inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows).
-This module holds :func:`blur_map` and :func:`mean_blur`, which run them in that order.
+This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
+that order.
 
 References
 ----------
@@ -84,7 +104,8 @@ from .blurmap import BlockStatus, BlurMap, WindowStats, _classify_blocks, _resol
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH, _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
-from .models import SIGMA_MIN, invert_ratio, reblur_ratio
+from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
+from .psf_tables import model_tables
 from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
@@ -94,6 +115,7 @@ from .scales import (
     _blend_levels,
     _invert_level,
     _measure_levels,
+    _misfit,
     _resolve_levels,
 )
 
@@ -111,10 +133,16 @@ __all__ = [
     "DEFAULT_LEVELS",
     "EstimatorSettings",
     "PSF_NAMES",
+    "PSFModel",
+    "GAUSSIAN",
+    "DISC",
+    "PSFFit",
+    "psf_fit",
 ]
 
 #: PSF models :func:`blur_map` accepts by name.
-PSF_NAMES = ("gaussian",)
+PSF_MODELS = {"gaussian": GAUSSIAN, "disc": DISC}
+PSF_NAMES = tuple(PSF_MODELS)
 
 
 @dataclass(frozen=True)
@@ -148,13 +176,15 @@ class EstimatorSettings:
     psf: str = "gaussian"
 
 
-def _check_psf(psf):
-    """The PSF model named by ``psf``; a clear error for anything else."""
+def _check_psf(psf) -> PSFModel:
+    """The PSF model named by ``psf`` (or ``psf`` itself); a clear error for anything else."""
+    if isinstance(psf, PSFModel):
+        return psf
     if not isinstance(psf, str):
-        raise TypeError(f"psf must be one of {PSF_NAMES}, got {psf!r}")
+        raise TypeError(f"psf must be one of {PSF_NAMES} or a PSFModel, got {psf!r}")
     if psf not in PSF_NAMES:
-        raise ValueError(f"psf must be one of {PSF_NAMES}, got {psf!r}")
-    return psf
+        raise ValueError(f"psf must be one of {PSF_NAMES} or a PSFModel, got {psf!r}")
+    return PSF_MODELS[psf]
 
 
 def blur_map(
@@ -171,7 +201,7 @@ def blur_map(
     pyramid: bool = True,
     psf: str = "gaussian",
 ) -> BlurMap:
-    """Per-block Gaussian blur (px) of an image by the re-blur method of Hu & de Haan.
+    """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
     Parameters
     ----------
@@ -179,8 +209,9 @@ def blur_map(
         Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored); uint8,
         uint16 or float. RGB is converted to luminance (Rec. 601 weights).
     sigma_a, sigma_b : float, optional
-        Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) selects a scale
-        per block from :data:`DEFAULT_LEVELS`, measuring blur from below 0.5 px to 12 px.
+        Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) blends the levels
+        of :data:`DEFAULT_LEVELS` per block, measuring blur from below 0.5 px to beyond
+        30 px.
     block : int
         Block size (px) of the output grid. Default 16.
     inversion : {"exact", "approx"}
@@ -201,9 +232,14 @@ def blur_map(
 
     pyramid : bool
         Run each level whose sigma_a is 4 px or more on a Gaussian pyramid plane (halved
-    psf : str
+    psf : {"gaussian", "disc"} or PSFModel
         The point-spread function the edges are inverted for: ``"gaussian"`` (default, the
-        model of Hu & de Haan).
+        edge model of Hu & de Haan, inverted in closed form), ``"disc"`` (the uniform
+        circle of confusion of a defocused lens, seen through square pixels) or a
+        :class:`PSFModel` (e.g. a measured lens, :meth:`PSFModel.from_kernel`). Non-Gaussian
+        models are inverted by tables measured with this estimator (docs/psf-models.md):
+        shipped for the disc and the default settings, built once per session otherwise
+        (seconds to minutes). Whatever the model, ``sigma`` is its moment-matched sigma.
         until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
         scale invariant and the pyramid's own blur is removed in the inversion. Default
         True; False filters the full image at every scale (slower; the same model).
@@ -243,10 +279,12 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`)."""
-    _check_psf(psf)
+    model = _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels)
-    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure)
+    tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
+    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables)
     w, blended = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
+    misfit = _misfit(w, np.stack([rd.est for rd in readings]), blended)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
     over = np.stack([rd.over for rd in readings])
@@ -265,6 +303,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         levels=tuple(prep.pairs),
         inversion=inversion,
         noise_sigma=prep.noise,
+        psf=model.name,
+        misfit=np.where(status == BlockStatus.VALID, misfit, np.nan).reshape(shape),
     )
 
 
@@ -315,3 +355,99 @@ def mean_blur(image, window=None, **kwargs) -> float:
             stacklevel=2,
         )
     return st.mean
+
+
+# --- which PSF model fits ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class PSFFit:
+    """How well each PSF model explains a set of frames (:func:`psf_fit`).
+
+    Attributes
+    ----------
+    models : tuple of str
+        Model names, in the order given.
+    misfit : tuple of float
+        Median over all blocks measured by at least two levels of the per-block misfit
+        (``BlurMap.misfit``, a std of log sigma: 0.02 ~ the levels agree to 2 %); NaN when no
+        block had two levels.
+    n_blocks : tuple of int
+        Blocks behind each median.
+    sigma : tuple of float
+        Median block sigma (px) under each model.
+    best : str or None
+        The model with the smallest misfit (None if every misfit is NaN).
+    """
+
+    models: tuple
+    misfit: tuple
+    n_blocks: tuple
+    sigma: tuple
+    best: str | None
+
+    def table(self) -> str:
+        """The fit as a small text table, one row per model."""
+        rows = [f"{'model':<12} {'misfit':>8} {'blocks':>7} {'median sigma px':>16}"]
+        for m, f, n, sg in zip(self.models, self.misfit, self.n_blocks, self.sigma):
+            mark = "  <- best" if m == self.best else ""
+            rows.append(f"{m:<12} {f:8.4f} {n:7d} {sg:16.3f}{mark}")
+        return "\n".join(rows)
+
+    def __str__(self) -> str:
+        return self.table()
+
+
+def psf_fit(images, models=("gaussian", "disc"), **kwargs) -> PSFFit:
+    """Which PSF model fits a set of frames: the one whose levels agree best.
+
+    With the right model every level that sees a block measures the same sigma; with a
+    wrong one they disagree, by an amount that grows with the blur (a disc read as a
+    Gaussian: 10-40 %). For each model the frames are measured with :func:`blur_map` and
+    the per-block misfits (``BlurMap.misfit``) of all frames are pooled.
+
+    Parameters
+    ----------
+    images : numpy.ndarray or sequence of numpy.ndarray
+        One image or several (see :func:`blur_map`); blurred frames (a few px) tell models
+        apart best, in-focus ones hardly at all.
+    models : sequence of str or PSFModel
+        The candidates. Default ``("gaussian", "disc")``.
+    **kwargs
+        Passed to :func:`blur_map` (not ``psf``).
+
+    Returns
+    -------
+    PSFFit
+        Misfit, block count and median sigma per model, and the best model.
+    """
+    if "psf" in kwargs:
+        raise TypeError("psf_fit takes the candidate models in models=, not psf=")
+    if isinstance(images, np.ndarray) and images.ndim == 2:
+        images = [images]
+    elif isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[2] not in (3, 4):
+        images = list(images)  # a stack of grey frames
+    elif isinstance(images, np.ndarray):
+        images = [images]
+    images = list(images)
+    if not images:
+        raise ValueError("images must hold at least one image, got an empty sequence")
+    if isinstance(models, (str, PSFModel)):
+        models = (models,)
+    resolved = [_check_psf(m) for m in models]
+    if not resolved:
+        raise ValueError("models must name at least one PSF model, got an empty sequence")
+    names, fits, counts, sigmas = [], [], [], []
+    for model in resolved:
+        mis, sig = [], []
+        for img in images:
+            bm = blur_map(img, psf=model, **kwargs)
+            v = bm.misfit[np.isfinite(bm.misfit)]
+            mis.append(v)
+            sig.append(bm.sigma[bm.valid])
+        mis, sig = np.concatenate(mis), np.concatenate(sig)
+        names.append(model.name)
+        fits.append(float(np.median(mis)) if mis.size else math.nan)
+        counts.append(int(mis.size))
+        sigmas.append(float(np.median(sig)) if sig.size else math.nan)
+    finite = [i for i, f in enumerate(fits) if math.isfinite(f)]
+    best = names[min(finite, key=lambda i: fits[i])] if finite else None
+    return PSFFit(tuple(names), tuple(fits), tuple(counts), tuple(sigmas), best)

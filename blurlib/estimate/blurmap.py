@@ -39,7 +39,7 @@ class WindowStats:
 
 @dataclass(frozen=True)
 class BlurMap:
-    """Per-block Gaussian blur estimates of an image.
+    """Per-block blur estimates of an image (moment-matched sigma of a PSF model, px).
 
     Attributes
     ----------
@@ -60,6 +60,14 @@ class BlurMap:
     inversion : str
     noise_sigma : float
         The image's estimated noise std, in the units of the luminance in [0, 1].
+    psf : str
+        Name of the PSF model the edges were inverted for; ``sigma`` is that PSF's
+        moment-matched sigma (docs/psf-models.md).
+    misfit : numpy.ndarray or None
+        ``(n_rows, n_cols)``: how far the levels that measured a block disagree, the
+        blending-weighted std of their log sigma (0.05 ~ 5 %); NaN where fewer than two
+        levels took part. Small where the PSF model fits the image (see
+        :func:`blurlib.estimate.psf_fit`).
     """
 
     sigma: np.ndarray
@@ -71,6 +79,8 @@ class BlurMap:
     levels: tuple
     inversion: str
     noise_sigma: float
+    psf: str = "gaussian"
+    misfit: np.ndarray | None = None
     _extra: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property

@@ -14,17 +14,63 @@ import numpy as np
 
 from .derivatives import _edge_offset, _gradient_noise_aniso, _peak, _Plane
 
-__all__ = ["LINE_REACH", "LINE_RATIO"]
+__all__ = ["LINE_REACH", "LINE_RATIO", "STRAIGHT_REACH", "STRAIGHT_TOL"]
 
 #: An opposite-signed edge nearer than LINE_REACH * sigma_b (px) makes an edge pixel
 #: ambiguous at that level; at 2.5 sigma_b it would still lower the coarse gradient by ~4 %.
 LINE_REACH = 2.5
 #: ... when its derivative is at least this fraction of the edge's own (weaker ones bias little).
 LINE_RATIO = 0.3
+#: Non-Gaussian models: an edge pixel needs its edge straight for STRAIGHT_REACH * sigma_a
+#: (px) each way along it (a corner's blur reaches further than that only when the PSF is
+#: wider than the level's kernels) ...
+STRAIGHT_REACH = 0.75
+#: ... i.e. the coarse derivative across it within this fraction of its own value there.
+STRAIGHT_TOL = 0.06
 
 
-def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast) -> dict:
-    """Edge pixels of one level on one plane and their per-block sums."""
+def _straight(pl: _Plane, t1: float, t2: float, ys, xs, h) -> np.ndarray:
+    """Edge pixels whose edge runs straight and unbroken for STRAIGHT_REACH * t1 each way.
+
+    The middle derivative across the axis (scale t1) is read, by bilinear interpolation, at
+    the two points STRAIGHT_REACH * t1 plane px away along the edge's tangent (from the
+    isotropic gradient); on a straight edge it is the same there as at the pixel, whatever
+    the PSF. Near a corner, a junction or the end of an edge, within about the PSF's radius,
+    it changes by more than STRAIGHT_TOL (plus three noise std of the difference).
+    """
+    if ys.size == 0:
+        return np.ones(0, bool)
+    gx2, gy2 = pl.signed(t1)
+    H, W = pl.lum.shape
+    gx, gy = pl._gxi[ys, xs].astype(float), pl._gyi[ys, xs].astype(float)
+    norm = np.maximum(np.hypot(gx, gy), 1e-30)
+    tx, ty = -gy / norm, gx / norm
+    R = STRAIGHT_REACH * t1
+    # the image noise in a difference of two derivative samples (3 sigma)
+    slack = 3.0 * math.sqrt(2.0) * pl.noise * _gradient_noise_aniso(t1)
+    v0 = np.where(h, gx2[ys, xs], gy2[ys, xs]).astype(float)
+    ok = np.ones(ys.size, bool)
+    for sgn in (-1.0, 1.0):
+        yy = np.clip(ys + sgn * R * ty, 0.0, H - 1.0)
+        xx = np.clip(xs + sgn * R * tx, 0.0, W - 1.0)
+        y0 = np.minimum(np.floor(yy).astype(int), H - 2)
+        x0 = np.minimum(np.floor(xx).astype(int), W - 2)
+        fy, fx = yy - y0, xx - x0
+        vals = []
+        for g in (gx2, gy2):
+            vals.append((g[y0, x0] * (1 - fx) + g[y0, x0 + 1] * fx) * (1 - fy)
+                        + (g[y0 + 1, x0] * (1 - fx) + g[y0 + 1, x0 + 1] * fx) * fy)
+        v = np.where(h, vals[0], vals[1])
+        ok &= np.abs(v - v0) <= STRAIGHT_TOL * np.abs(v0) + slack
+    return ok
+
+
+def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False) -> dict:
+    """Edge pixels of one level on one plane and their per-block sums.
+
+    ``straight`` keeps only edge pixels on straight, unbroken edges (:func:`_straight`): a
+    PSF model other than the Gaussian is tabulated on straight edges only.
+    """
     nblocks = nby * nbx
     f = 2**d
     t0, t1, t2 = scl
@@ -84,6 +130,10 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast) -> dict:
     lonely = opp < LINE_RATIO * np.abs(v0)
     had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
     ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
+    if straight:
+        st = _straight(pl, t1, t2, ys, xs, h)
+        had_ambiguous |= np.bincount(bid_all[~st], minlength=nblocks) > 0
+        ys, xs, bid_all, h = ys[st], xs[st], bid_all[st], h[st]
     ones, zeros = np.ones_like(h), np.zeros_like(h)
     delta = np.where(h, _edge_offset(ax1, ys, xs, ones), _edge_offset(ay1, ys, xs, zeros))
     p = []

@@ -5,7 +5,7 @@ Part of :mod:`blurlib.estimate` (docs/theory.md, "The re-blur estimator"; docs/p
 The Gaussian edge model has a closed form (:func:`reblur_ratio`, inverted by
 :func:`invert_ratio`). Any other point-spread function is a :class:`PSFModel`: a family of
 edge profiles indexed by a size, with the moment-matched sigma of each size. Its inversion is
-not derived but measured (:mod:`blurlib.estimate.tables`): the estimator's own measurement
+not derived but measured (:mod:`blurlib.estimate.psf_tables`): the estimator's own measurement
 is run on noiseless edges the model's :meth:`PSFModel.edge_image` draws.
 
 A model is a *profile generator*: ``profile(size, theta)`` returns the function ``E(d)``

@@ -15,10 +15,17 @@ import numpy as np
 from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
 from .models import SIGMA_MIN, _lut, invert_ratio
 
-__all__ = ["DEFAULT_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER"]
+__all__ = ["DEFAULT_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
+           "MIN_SUPPORT"]
 
-#: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first.
-DEFAULT_LEVELS: tuple[tuple[float, float], ...] = ((2.0, 4.0), (4.0, 8.0), (8.0, 16.0))
+#: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first. A Gaussian edge is
+#: measured by a level to about LEVEL_UPPER * sigma_a, a defocus disc only to about sigma_a
+#: (its derivative is a flat-topped semicircle 4 sigma wide, which the ratio of a pair
+#: cannot tell from a wider one once it outgrows the pair's kernels): the two coarse levels
+#: carry the disc to 30 px and more (docs/psf-models.md).
+DEFAULT_LEVELS: tuple[tuple[float, float], ...] = (
+    (2.0, 4.0), (4.0, 8.0), (8.0, 16.0), (16.0, 32.0), (32.0, 64.0)
+)
 #: A level has full weight where the blur is this multiple of its sigma_a (px/px).
 LEVEL_CENTRE = 0.5
 #: Half-width (octaves) of a level's triangular blending weight.
@@ -27,6 +34,46 @@ BLEND_OCTAVES = 2.0
 BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
+#: A block's measurement at a level covers at least this many plane pixels per side: where a
+#: block is smaller on the level's pyramid plane, its sums are pooled with its neighbours'.
+MIN_SUPPORT = 4.0
+
+
+def _pool_radius(block: int, f: float) -> int:
+    """Neighbour blocks pooled on each side so the support is >= MIN_SUPPORT plane px."""
+    side = block / f  # plane px
+    if side >= MIN_SUPPORT - 1e-9:
+        return 0
+    return int(math.ceil((MIN_SUPPORT / side - 1.0) / 2.0))
+
+
+def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
+    """Per-block sums of a level pooled over the (2k+1)^2 neighbouring blocks.
+
+    A block keeps a measurement only where it holds an edge pixel of its own at that level:
+    pooling lends a coarse level the edge pixels of the neighbourhood its kernels see
+    anyway, but never gives a block without an edge a value.
+    """
+    if k == 0:
+        return m
+
+    def box(v):
+        a = np.pad(v.reshape(nby, nbx).astype(float), k)
+        c = np.cumsum(np.cumsum(a, axis=0), axis=1)
+        c = np.pad(c, ((1, 0), (1, 0)))
+        n = 2 * k + 1
+        out = c[n:, n:] - c[:-n, n:] - c[n:, :-n] + c[:-n, :-n]
+        return out.ravel()
+
+    own = m["cnt"] > 0
+    snum, sden = box(m["snum"]), box(m["sden"])
+    sw = box(m["mc2"] * m["sden"])
+    cnt = np.where(own, np.rint(box(m["cnt"])).astype(np.int64), 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mc2 = np.where(sden > 0, sw / sden, 1.0)
+    out = dict(m)
+    out.update(snum=np.where(own, snum, 0.0), sden=np.where(own, sden, 0.0), cnt=cnt, mc2=mc2)
+    return out
 
 
 def _resolve_levels(sigma_a, sigma_b, presmooth):
@@ -77,14 +124,20 @@ class _LevelReading:
     cnt: np.ndarray
     below: np.ndarray
     over: np.ndarray
+    ratio: np.ndarray | None = None
+    cos2: np.ndarray | None = None
 
 
-def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int) -> _LevelReading:
+def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int,
+                  table=None) -> _LevelReading:
     """Per-block blur (full-resolution px) and predicted relative std of one level.
 
     ``m`` holds the level's per-block sums (:func:`blurlib.estimate.edges._measure_plane`),
     ``pl`` the pyramid plane it was measured on, ``scl`` the plane scales (t0, t1, t2) and
-    ``f = 2^depth`` the plane's decimation factor.
+    ``f = 2^depth`` the plane's decimation factor. The Gaussian inverts the ratio in closed
+    form, with the edge's orientation and the pyramid's blur removed; any other model by its
+    measured ``table`` (a :class:`blurlib.estimate.psf_tables.LevelTable`), which holds
+    both. The predicted precision follows the same inversion.
     """
     snum, sden, cnt, mc2 = m["snum"], m["sden"], m["cnt"], m["mc2"]
     nblocks = snum.size
@@ -119,7 +172,17 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     # 'blur below range' only where the edge stands well out of the noise
     strong = mean_den * np.sqrt(n_eff) >= 10.0 * pl.noise * math.sqrt(v_den)
     below &= strong
-    return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over)
+    if table is not None:
+        # a tabulated model: the ratio itself is inverted, per orientation (psf_tables)
+        est, lo, hi = table.invert(r, mc2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s_hi = table.invert(r - dr, mc2)[0]
+            s_lo = table.invert(r + dr, mc2)[0]
+            eps = 0.5 * (s_hi - s_lo) / est
+        eps[~np.isfinite(eps)] = np.inf
+        below = ok & lo & strong
+        over = ok & hi
+    return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over, ratio=r, cos2=mc2)
 
 
 def _blend(w, est):
@@ -187,8 +250,16 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
     return w, _blend(w, est)
 
 
-def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measure):
-    """Stages 1-4 per level: plane, edge measurement, inversion. Readings and block flags."""
+def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=None, straight=None):
+    """Stages 1-4 per level: plane, edge measurement, pooling, inversion.
+
+    ``tables`` (one per level, or None for the Gaussian's analytic inversion) map the
+    level's Gaussian reading to the PSF model's sigma. Returns the per-level readings and
+    the per-block flags (saturated, unstable, ambiguous edge pixels seen). ``straight``
+    (default: whether there are tables) keeps only edge pixels on straight edges.
+    """
+    if straight is None:
+        straight = tables is not None
     nblocks = prep.nby * prep.nbx
     flags = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
     readings = []
@@ -201,8 +272,21 @@ def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measu
         pl = planes.get(d)
         f = 2.0**d
         scl = tuple(t / f for t in sc)
-        m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast)
+        # a tabulated (non-Gaussian) model holds on straight edges only: see edges._straight
+        m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight)
         for k in flags:
             flags[k] |= m[k]
-        readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels))
+        m = _pool_blocks(m, _pool_radius(block, f), prep.nby, prep.nbx)
+        table = None if tables is None else tables[len(readings)]
+        readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels, table))
     return readings, flags
+
+
+def _misfit(w, est, blended) -> np.ndarray:
+    """Per block: the ``w``-weighted std of log sigma over the levels (NaN if < 2 levels)."""
+    n = (w > 0).sum(axis=0)
+    wsum = w.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dev = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)) - np.log(blended)[None, :], 0.0)
+        out = np.sqrt((w * dev * dev).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
+    return np.where(n >= 2, out, np.nan)
