@@ -545,3 +545,14 @@ def test_to_image_has_the_image_shape():
     full = bm.to_image()
     assert full.shape == img.shape
     np.testing.assert_array_equal(full[:96:16, :144:16], bm.sigma)
+
+
+@pytest.mark.parametrize("window", [(0, 0, 160, 160), (864, 600, 1024, 768), 0.2])
+@pytest.mark.parametrize("psf", ["gaussian", "disc"])
+def test_mean_blur_of_a_window_equals_the_whole_map(window, psf):
+    # mean_blur computes only the window's blocks plus the filters' reach (issue 13): the
+    # same numbers as the whole map, exactly
+    img = checkerboard(3.0, 40.0, (768, 1024), seed=6)
+    whole = blur_map(img, psf=psf).stats(window)
+    assert whole.n_valid > 0
+    assert mean_blur(img, window=window, psf=psf) == whole.mean

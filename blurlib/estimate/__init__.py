@@ -103,7 +103,7 @@ import numpy as np
 from .blurmap import BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH, _measure_plane
-from .luminance import _check_block, _prepare, as_luminance, noise_sigma
+from .luminance import _check_block, _contrast, _image_noise, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
 from .scales import (
@@ -116,6 +116,7 @@ from .scales import (
     _invert_level,
     _measure_levels,
     _misfit,
+    _pool_radius,
     _resolve_levels,
 )
 
@@ -275,12 +276,13 @@ def blur_map(
 
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
-                   precision, pyramid, measure, psf="gaussian") -> BlurMap:
+                   precision, pyramid, measure, psf="gaussian", noise=None, contrast=None) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`)."""
     model = _check_psf(psf)
-    prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels)
+    prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
+                    noise=noise, contrast=contrast)
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables)
     w, blended = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
@@ -342,11 +344,21 @@ def mean_blur(image, window=None, **kwargs) -> float:
     float
         The mean over valid blocks (px); NaN, with a ``RuntimeWarning`` naming the blocks'
         reasons, when the window has no valid block.
+
+    Notes
+    -----
+    Only the window's blocks are computed, with the margin the filters need (up to about
+    700 px with the default levels, so on a VGA frame that is the whole frame; on larger
+    frames a central window costs less): the result equals ``blur_map(image).stats(window)``
+    exactly.
     """
-    bm = image if isinstance(image, BlurMap) else blur_map(image, **kwargs)
-    st = bm.stats(window)
+    if isinstance(image, BlurMap):
+        bm, win = image, window
+    else:
+        bm, win = _window_map(image, window, kwargs)
+    st = bm.stats(win)
     if st.n_valid == 0:
-        m = bm.block_mask(window)
+        m = bm.block_mask(win)
         codes, counts = np.unique(bm.status[m], return_counts=True)
         why = ", ".join(f"{BlockStatus(int(c)).name}: {int(n)}" for c, n in zip(codes, counts))
         warnings.warn(
@@ -355,6 +367,79 @@ def mean_blur(image, window=None, **kwargs) -> float:
             stacklevel=2,
         )
     return st.mean
+
+
+_BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
+                  "precision", "pyramid", "psf")
+
+
+def _reach_px(pairs, block: int, pyramid: bool) -> int:
+    """Full-resolution px around a block that its values at any level depend on.
+
+    Per level on plane ``d`` (factor ``f = 2^d``, plane scales t1, t2): the derivative
+    kernels (radius 4 t), the opposite-edge search (2.5 t2 on the t1 derivative), the
+    isotropic gradient and the peak's neighbours, the pyramid's 5-tap filters (2 f), and the
+    neighbour blocks a coarse level pools with.
+    """
+    reach = 0
+    for a, b in pairs:
+        d = _pyramid_depth((a / 2.0, a, b)) if pyramid else 0
+        f = 2**d
+        t1, t2 = a / f, b / f
+        plane = math.ceil(4 * t2) + math.ceil(LINE_REACH * t2) + math.ceil(4 * t1) + 6
+        k = _pool_radius(block, f)
+        reach = max(reach, f * plane + 2 * f + (k + 1) * block)
+    return reach
+
+
+def _window_map(image, window, kwargs):
+    """The map of only the blocks a window needs, and the window in its coordinates.
+
+    The image is cropped to the window's blocks plus :func:`_reach_px`, at offsets that are
+    multiples of the block and of the coarsest pyramid factor (so blocks and plane samples
+    fall where they do in the whole image), and measured with the whole image's noise and
+    grey-level span: the window's blocks come out exactly as in the whole map.
+    """
+    unknown = set(kwargs) - set(_BLUR_MAP_KEYS)
+    if unknown:
+        raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
+    lum, clipped = as_luminance(image)
+    H, W = lum.shape
+    x0, y0, x1, y1 = _resolve_window(window, (H, W))
+    block = kwargs.get("block", 16)
+    _check_block(block, (H, W))
+    inversion = kwargs.get("inversion", "exact")
+    presmooth = kwargs.get("presmooth")
+    if presmooth is None and inversion == "approx":
+        presmooth = 0.0
+    pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth)
+    pyramid = kwargs.get("pyramid", True)
+    depth = max((_pyramid_depth((a / 2.0, a, b)) if pyramid else 0) for a, b in pairs)
+    q = math.lcm(int(block), 2**depth)
+    reach = _reach_px(pairs, int(block), pyramid)
+
+    def span(lo, hi, n):
+        centres = (np.arange(n // block) + 0.5) * block
+        inside = np.nonzero((centres >= lo) & (centres < hi))[0]
+        if inside.size == 0:
+            return 0, n
+        start = max(0, (int(inside[0]) * block - reach) // q * q)
+        stop = min(n, (int(inside[-1]) + 1) * block + reach)
+        return start, stop
+
+    r0, r1 = span(y0, y1, H)
+    c0, c1 = span(x0, x1, W)
+    if (r0, r1, c0, c1) == (0, H, 0, W):
+        return blur_map(image, **kwargs), window
+    crop = np.ascontiguousarray(image[r0:r1, c0:c1])
+    bm = _blur_map_impl(
+        crop, kwargs.get("sigma_a"), kwargs.get("sigma_b"), block, inversion,
+        presmooth=kwargs.get("presmooth"), snr=kwargs.get("snr", 8.0),
+        min_edge_pixels=kwargs.get("min_edge_pixels", 4), precision=kwargs.get("precision", 0.05),
+        pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"),
+        noise=_image_noise(image, lum, clipped), contrast=_contrast(lum),
+    )
+    return bm, (x0 - c0, y0 - r0, x1 - c0, y1 - r0)
 
 
 # --- which PSF model fits ---------------------------------------------------------------------

@@ -122,6 +122,19 @@ def _check_block(block, shape):
         )
 
 
+def _image_noise(image, lum, clipped) -> float:
+    """:func:`noise_sigma` of an image, with the quantisation floor of its integer dtype."""
+    levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
+    return noise_sigma(lum, clipped, levels_q)
+
+
+def _contrast(lum) -> float:
+    """The grey-level span (from a subsample), only for a tiny threshold floor on noise-free
+    images."""
+    sub = lum[::4, ::4]
+    return float(sub.max() - sub.min())
+
+
 @dataclass(frozen=True)
 class _Prepared:
     """An image ready for the per-level measurement, and the resolved settings."""
@@ -138,8 +151,13 @@ class _Prepared:
     inversion: str
 
 
-def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels) -> _Prepared:
-    """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span."""
+def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels, *,
+             noise=None, contrast=None) -> _Prepared:
+    """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span.
+
+    ``noise`` and ``contrast`` override the image's own (a crop measured as part of a larger
+    image takes that image's, so that its blocks come out exactly as in the whole map).
+    """
     lum, clipped = as_luminance(image)
     if inversion not in ("exact", "approx"):
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
@@ -159,11 +177,9 @@ def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge
     nby, nbx = H // block, W // block
     if nby == 0 or nbx == 0:
         raise ValueError(f"block {block} px is larger than the image {H} x {W}")
-    levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
-    sig_n = noise_sigma(lum, clipped, levels_q)
-    # the grey-level span, only for a tiny threshold floor on noise-free images
-    sub = lum[::4, ::4]
-    contrast = float(sub.max() - sub.min())
+    sig_n = _image_noise(image, lum, clipped) if noise is None else float(noise)
+    if contrast is None:
+        contrast = _contrast(lum)
     sat = None
     if clipped is not None and clipped.any():
         sat = clipped.astype(np.uint8)
