@@ -106,9 +106,10 @@ def test_generated_25mm_blur_rises_with_approach():
         v = g[g.blur_valid]
         rho = spearmanr(v.blur_mean, 1.0 / v.range_mm).statistic
         assert rho >= 0.95, (test, rho)
-        # the documented closest valid range: the 25 mm lens leaves the estimator's range
-        assert 350.0 <= v.range_mm.min() <= 600.0
-        assert not g[g.range_mm < 350].blur_valid.any()
+        # the estimator's coarse levels (16, 32) and (32, 64) measure the 25 mm lens over the
+        # whole approach, to 200 mm (31 px), as issue 11 asks (250 mm or nearer)
+        assert v.range_mm.min() <= 250.0
+        assert g[g.range_mm <= 300].blur_valid.all()
 
 
 def test_looming_table_and_paper_results_reject_bad_input():
