@@ -201,6 +201,13 @@ class LoomingMonitor:
     window : float or (x0, y0, x1, y1), optional
         The blur window (:func:`blurlib.estimate.mean_blur`): a fraction of each side,
         centred, or a rectangle (px). Default 0.5, the central half.
+    floor : float, optional
+        The camera's in-focus blur floor sigma0 (px), >= 0. With a floor the looming is taken
+        on the defocus part ``c = sqrt(max(blur^2 - floor^2, 0))`` of each blur, the corrected
+        form ``L = Δc / (c + offset)`` nearer than focus (docs/theory.md, "The corrected
+        form"; ``floor`` and ``offset = K / R_f`` from
+        :func:`blurlib.calibrate.fit_blur_quadrature`), equal to
+        ``QuadratureCalibration.looming``. Default 0: the blur itself.
     psf : str, optional
         The point-spread-function model of the blur estimator, one of
         :data:`blurlib.estimate.PSF_NAMES`, passed to :func:`blurlib.estimate.blur_map`.
@@ -267,7 +274,7 @@ class LoomingMonitor:
     """
 
     def __init__(self, speed, r_min, ma_window=15, offset=0.0, window=0.5, psf="gaussian", *,
-                 dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
+                 floor=0.0, dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
                  kalman_q=KALMAN_Q, kalman_r=KALMAN_R, warn_on="ma", on_error="raise",
                  history=1000, **settings):
         self.speed = _positive("speed", speed)
@@ -278,6 +285,10 @@ class LoomingMonitor:
         if not math.isfinite(off):
             raise ValueError(f"offset must be a finite number (px), got {_abbrev(offset)}")
         self.offset = off
+        fl = _number("floor", floor, "a finite number >= 0 (px)")
+        if not (math.isfinite(fl) and fl >= 0):
+            raise ValueError(f"floor must be a finite number >= 0 (px), got {_abbrev(floor)}")
+        self.floor = fl
         self.window = _check_window(window)
         _check_psf(psf)  # the estimator's own check: a name of PSF_NAMES (or its model object)
         self.psf = psf
@@ -323,7 +334,7 @@ class LoomingMonitor:
     def reset(self) -> None:
         """Forget every frame: the next frame is frame 0 again (settings are kept)."""
         self._k = 0
-        self._prev = math.nan  # the previous frame's blur
+        self._prev = math.nan  # the previous frame's cue (its blur, less the floor)
         # moving average: the running sum of (L - ref) and count of finite L, and the last
         # ma_window of each (the offline cumulative sums at the window's left edge)
         self._ref = None
@@ -456,11 +467,15 @@ class LoomingMonitor:
 
     def _step(self, m: BlurMeasurement) -> MonitorState:
         k = self._k
-        cur = m.blur
+        cue = m.blur
+        if self.floor > 0:  # the defocus part, as blurlib.calibrate computes it
+            with np.errstate(invalid="ignore"):
+                cue = math.nan if math.isnan(cue) else float(np.sqrt(np.maximum(
+                    np.float64(cue) ** 2 - self.floor**2, 0.0)))
         # looming against the previous frame: the offline function on the last two values
-        raw = math.nan if k == 0 else float(looming(np.array([self._prev, cur]), self.dt,
+        raw = math.nan if k == 0 else float(looming(np.array([self._prev, cue]), self.dt,
                                                    power=self.power, offset=self.offset)[1])
-        self._prev = cur
+        self._prev = cue
         # trailing moving average: offline cumulative sums of where(valid, L - ref, 0)
         self._sums.append(self._csum)
         self._counts.append(self._ccount)
@@ -479,7 +494,7 @@ class LoomingMonitor:
         kal = self._kalman_step(raw, finite) if self.kalman else math.nan
         used = kal if self.warn_on == "kalman" else ma
         state = MonitorState(
-            frame=k, blur=cur, n_valid_blocks=m.n_valid_blocks, n_window_blocks=m.n_window_blocks,
+            frame=k, blur=m.blur, n_valid_blocks=m.n_valid_blocks, n_window_blocks=m.n_window_blocks,
             n_beyond_range=m.n_beyond_range, reason=m.reason, looming_raw=raw, looming=ma,
             looming_kalman=kal, warning=bool(collision_warning(used, self.speed, self.r_min)),
             time_to_contact=float(time_to_contact(used)),
@@ -553,7 +568,7 @@ class LoomingMonitor:
 
     def __repr__(self) -> str:
         return (f"LoomingMonitor(speed={self.speed:g}, r_min={self.r_min:g}, ma_window={self.ma_window}, "
-                f"offset={self.offset:g}, window={self.window!r}, psf={self.psf!r}, kalman={self.kalman}, "
+                f"offset={self.offset:g}, floor={self.floor:g}, window={self.window!r}, psf={self.psf!r}, kalman={self.kalman}, "
                 f"n_frames={self._k})")
 
 

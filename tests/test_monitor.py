@@ -270,3 +270,32 @@ def test_update_cue_and_run_validation():
     assert isinstance(mon.update_cue(1.0), MonitorState)
     assert blurlib.LoomingMonitor is LoomingMonitor
     assert "n_frames=1" in repr(mon)
+
+
+def test_floor_gives_the_corrected_form_offline():
+    """With floor=sigma0 the monitor's looming is the offline corrected form on c = sqrt(b^2 - s0^2)."""
+    from blurlib.filters import moving_average
+    from blurlib.looming import looming
+
+    rng = np.random.default_rng(3)
+    blur = np.sqrt(0.8**2 + np.linspace(0.5, 6.0, 30) ** 2) * (1 + 0.01 * rng.standard_normal(30))
+    blur[[4, 11]] = np.nan
+    blur[7] = 0.5  # below the floor: defocus part 0
+    floor, offset = 0.8, 1.7
+    m = LoomingMonitor(speed=20.0, r_min=300.0, ma_window=5, offset=offset, floor=floor)
+    states = [m.update_cue(b) for b in blur]
+    with np.errstate(invalid="ignore"):
+        c = np.where(np.isnan(blur), np.nan, np.sqrt(np.maximum(blur**2 - floor**2, 0.0)))
+    raw = looming(c, offset=offset)
+    np.testing.assert_array_equal([s.looming_raw for s in states], raw)
+    np.testing.assert_array_equal([s.looming for s in states], moving_average(raw, 5, mode="trailing"))
+    np.testing.assert_array_equal([s.blur for s in states], blur)  # the state keeps the measured blur
+    # floor 0 is the paper's and finite-focus path, unchanged
+    m0 = LoomingMonitor(speed=20.0, r_min=300.0, ma_window=5, offset=offset)
+    np.testing.assert_array_equal([m0.update_cue(b).looming_raw for b in blur], looming(blur, offset=offset))
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf")])
+def test_floor_must_be_finite_and_non_negative(bad):
+    with pytest.raises(ValueError, match="floor must be a finite number >= 0"):
+        LoomingMonitor(speed=20.0, r_min=300.0, floor=bad)
