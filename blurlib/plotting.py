@@ -593,6 +593,61 @@ def fig17_closed_loop(logs: pd.DataFrame, stops: pd.DataFrame, lenses, ma_window
     return fig, logs.reset_index(drop=True)
 
 
+# --- your own camera (notebook 11) -----------------------------------------------------------------
+def fig21_own_camera(blur: pd.DataFrame, model: pd.DataFrame, history: pd.DataFrame, r_min_mm: float):
+    """A camera's calibration and its online looming: what notebook 11 shows a user.
+
+    Parameters
+    ----------
+    blur : pandas.DataFrame
+        Per-frame blur, columns ``sequence`` (e.g. calibration / test), ``range_mm``,
+        ``blur_mean`` (px) (:func:`blurlib.experiment.sequence_blur` rows).
+    model : pandas.DataFrame
+        The fitted blur-range model, columns ``range_mm``, ``blur_px``
+        (:meth:`blurlib.calibrate.QuadratureCalibration.blur_at` on a grid).
+    history : pandas.DataFrame
+        :meth:`blurlib.LoomingMonitor.history` with ``range_mm`` and ``looming_true`` added.
+    r_min_mm : float
+        The warning's minimum safe range (mm), drawn as a line.
+
+    Returns
+    -------
+    fig, data : the looming rows (``range_mm``, ``looming_true``, ``looming_raw``,
+        ``looming``, ``warning``) with the blur rows (``sequence``, ``range_mm``,
+        ``blur_mean``) stacked under them, ``panel`` saying which.
+    """
+    _require(blur, ["sequence", "range_mm", "blur_mean"], "blur", rows=True)
+    _require(model, ["range_mm", "blur_px"], "model", rows=True)
+    _require(history, ["range_mm", "looming_true", "looming_raw", "looming", "warning"], "history",
+             rows=True)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
+    for seq, g in blur.groupby("sequence", sort=False):
+        ax[0].plot(g["range_mm"], g["blur_mean"], ".", ms=4, label=str(seq))
+    ax[0].plot(model["range_mm"], model["blur_px"], "k--", lw=1, label="fitted lens model")
+    ax[0].set_xlabel("range R (mm)")
+    ax[0].set_ylabel("window mean blur σ (px)")
+    ax[0].set_title("calibration: σ² = σ0² + (K |1/R − 1/R_f|)²")
+    ax[0].legend(fontsize=8)
+    h = history
+    ax[1].plot(h["range_mm"], h["looming_true"], "k-", lw=1.2, label="true looming")
+    ax[1].plot(h["range_mm"], h["looming_raw"], ".", ms=3, color="0.6", label="raw (corrected form)")
+    ax[1].plot(h["range_mm"], h["looming"], "-", lw=1.5, label="trailing moving average")
+    warn = h[h["warning"].astype(bool)]
+    if len(warn):
+        first = warn.iloc[0]
+        ax[1].axvline(first["range_mm"], color="tab:red", lw=1,
+                      label=f"warning fires at {first['range_mm']:.0f} mm")
+    ax[1].axvline(r_min_mm, color="tab:red", ls=":", lw=1, label=f"R_min = {r_min_mm:g} mm")
+    ax[1].invert_xaxis()
+    _approach_axis(ax[1], "looming (1/frame)", "online looming and the warning (LoomingMonitor)")
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    loom = h[["range_mm", "looming_true", "looming_raw", "looming", "warning"]].assign(panel="looming")
+    data = pd.concat([loom, blur[["sequence", "range_mm", "blur_mean"]].assign(panel="blur")],
+                     ignore_index=True)
+    return fig, data
+
+
 # --- teaching: the defocus explorer (notebook 10) and the approach animation --------------------
 #: Top of the estimator's measuring range (px), drawn as a guide (:func:`blurlib.blur_map`).
 ESTIMATOR_TOP_PX = 12.0
