@@ -49,6 +49,8 @@ EXPECTED = {
     "09_closed_loop_avoidance": {"fig17_closed_loop": ["lens", "ma_window", "cue", "frame", "range_mm",
                                                        "cue_value", "looming_raw", "looming_ma",
                                                        "looming_true", "warning"]},
+    "11_your_own_camera": {"fig21_own_camera": ["panel", "range_mm", "looming_true", "looming_raw",
+                                                   "looming", "warning", "sequence", "blur_mean"]},
     "10_interactive_defocus_and_looming": {"fig20_defocus_explorer": [
         "focal_length_mm", "f_number", "focus_mm", "range_mm", "current", "blur_circle_px", "sigma_px",
         "looming_true", "looming_paper", "looming_finite", "blur_measured_px"]},
