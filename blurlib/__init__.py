@@ -2,9 +2,9 @@
 
 A reproduction, and extension, of "Monocular Vision, Optical Blur and Visual Looming as a
 Basis for Mobile Robot Obstacle Avoidance". Data flows one way:
-``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> calibrate
--> report``,
-with ``plotting`` a consumer that nothing in the library imports.
+``optics -> camera -> estimate -> looming -> filters -> datasets -> monitor -> experiment
+-> calibrate -> report``, with ``plotting``, ``teaching`` and ``cli`` consumers that nothing
+in the library imports (docs/CONTRIBUTING.md has the map).
 
 The names most users need are re-exported here::
 

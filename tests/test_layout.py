@@ -1,8 +1,8 @@
 """The package's data flows one way: each module imports only the modules to its left.
 
-``optics -> camera -> estimate -> looming -> filters -> datasets -> experiment -> calibrate
--> report``; the estimator never sees the camera or the experiment (the ground truth), and
-nothing in the library imports ``plotting``.
+``optics -> camera -> estimate -> looming -> filters -> datasets -> monitor -> experiment
+-> calibrate -> report`` (docs/CONTRIBUTING.md); the estimator and the monitor never see the
+camera or the experiment (the ground truth), and nothing in the library imports ``plotting``.
 """
 
 import ast
