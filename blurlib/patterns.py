@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy.special import erf
 
-__all__ = ["step_edge", "checkerboard"]
+__all__ = ["step_edge", "checkerboard", "bar", "grating"]
 
 
 def _rng(seed):
@@ -130,3 +130,86 @@ def checkerboard(
     board = 0.5 * (1.0 + sy[:, None] * sx[None, :])
     img = low + amplitude * board
     return _finish(img, noise, quantise, _rng(seed))
+
+
+def _signed_distance(shape, theta, offset):
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(float)
+    return (x - (w - 1) / 2) * math.cos(theta) + (y - (h - 1) / 2) * math.sin(theta) - offset
+
+
+def _check_bar(sigma, width):
+    if not (sigma > 0):
+        raise ValueError(f"sigma must be > 0 px, got {sigma!r}")
+    if not (width > 0):
+        raise ValueError(f"width must be > 0 px, got {width!r}")
+
+
+def bar(
+    sigma: float,
+    width: float,
+    shape: tuple[int, int] = (128, 128),
+    *,
+    theta: float = 0.0,
+    offset: float = 0.0,
+    low: float = 60.0,
+    amplitude: float = 130.0,
+    dark: bool = True,
+    noise: float = 1.0,
+    quantise: bool = True,
+    seed=None,
+) -> np.ndarray:
+    """A straight bar (a thin line) of ``width`` px through the image centre, Gaussian-blurred.
+
+    The bar is two opposite step edges ``width`` apart: its exact blurred profile is
+    ``Phi((d + width/2) / sigma) - Phi((d - width/2) / sigma)`` (``d`` the signed distance to
+    the bar's centre line), so the pattern is exact, not a convolution.
+
+    Parameters
+    ----------
+    sigma : float
+        Gaussian blur (px), > 0.
+    width : float
+        Bar width (px), > 0.
+    shape, theta, offset, low, amplitude, noise, quantise, seed
+        As in :func:`step_edge` (``offset`` moves the centre line along the normal).
+    dark : bool
+        A dark bar (``low``) on a bright ground (``low + amplitude``), default; False for a
+        bright bar on a dark ground.
+    """
+    _check_bar(sigma, width)
+    d = _signed_distance(shape, theta, offset)
+    s = math.sqrt(2.0) * sigma
+    inside = 0.5 * (erf((d + width / 2) / s) - erf((d - width / 2) / s))
+    prof = 1.0 - inside if dark else inside
+    return _finish(low + amplitude * prof, noise, quantise, _rng(seed))
+
+
+def grating(
+    sigma: float,
+    width: float,
+    shape: tuple[int, int] = (128, 128),
+    *,
+    theta: float = 0.0,
+    offset: float = 0.0,
+    low: float = 60.0,
+    amplitude: float = 130.0,
+    noise: float = 1.0,
+    quantise: bool = True,
+    seed=None,
+) -> np.ndarray:
+    """A square-wave grating of bars ``width`` px wide (period ``2 width``), Gaussian-blurred.
+
+    Parameters
+    ----------
+    sigma : float
+        Gaussian blur (px), > 0.
+    width : float
+        Bar width and gap (px), > 0: the half-period of the square wave.
+    shape, theta, offset, low, amplitude, noise, quantise, seed
+        As in :func:`step_edge`; ``offset`` shifts the pattern along its normal (px).
+    """
+    _check_bar(sigma, width)
+    d = _signed_distance(shape, theta, offset)
+    wave = _blurred_square_wave(d, 2.0 * width, sigma)
+    return _finish(low + amplitude * 0.5 * (1.0 + wave), noise, quantise, _rng(seed))

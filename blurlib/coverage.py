@@ -1,0 +1,326 @@
+"""Coverage and accuracy of the blur estimator on thin lines, gratings and natural texture.
+
+The measurements behind ``scripts/texture_table.py`` and notebook 13 (the targets of the
+issue on thin lines and texture). Three kinds of input:
+
+* **bars and gratings** (:func:`bar_grating_rows`): :func:`blurlib.patterns.bar` and
+  :func:`blurlib.patterns.grating`, exact erf images of a Gaussian-blurred bar of width
+  ``w`` (or a square wave of half-period ``w``), any orientation and sub-pixel offset, 130 grey
+  levels, noise std 1, 8-bit. A block is *on the structure* when the bar's centre line passes
+  within ``w / 2 + 4`` px of the block centre (every interior block for a grating); blocks
+  within 16 px of the border are left out (the estimator's derivative filters need a margin).
+* **natural textures** (:func:`texture_rows`): photographs and textures bundled with
+  scikit-image (no download), printed as a :class:`blurlib.camera.TextureTarget` at two
+  texels per pixel and rendered by :func:`blurlib.camera.render` with a Gaussian or a disc PSF
+  of moment-matched sigma ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px
+  floor and its sensor noise. The truth is the frame's ``sigma_total_px`` (PSF, floor and
+  pixel box in quadrature). The estimate of a 64 x 64 patch is the median of its valid
+  blocks. The photographs' own blur (a fraction of a texel, so about a quarter pixel here) is
+  not in the truth: it makes the smallest sigmas read a little high.
+* **real frames** (:func:`fpd_rho`): the fpd-xp005 focal sweep, as ``tests/test_real_frames.py``
+  measures it.
+
+Nothing here asserts: the functions measure and return tables (pandas DataFrames).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from .estimate import BlockStatus, blur_map
+from .patterns import bar, grating
+
+__all__ = [
+    "DEV_TEXTURES",
+    "HELD_OUT_TEXTURES",
+    "load_texture",
+    "bar_grating_rows",
+    "summarise_bars",
+    "render_texture",
+    "texture_rows",
+    "summarise_textures",
+    "patch_rank_correlation",
+    "fpd_rho",
+]
+
+#: scikit-image images used to develop the estimator (bundled, no download).
+DEV_TEXTURES = ("camera", "brick", "grass", "gravel", "text")
+#: Held out: measured and reported, never used to choose anything.
+HELD_OUT_TEXTURES = ("astronaut", "coffee", "chelsea", "rocket", "page", "coins")
+
+#: Patch side (px) of the natural-texture measurement.
+PATCH = 64
+#: Texels per camera pixel when a texture is printed (the photograph's own blur is halved).
+TEXELS_PER_PX = 2.0
+#: Border (px) of a bar or grating image whose blocks are not scored.
+BORDER = 16
+
+
+def _estimate_kwargs(psf: str) -> dict:
+    """``psf=`` for blur_map when the estimator knows PSF models (issue 11), else nothing."""
+    import inspect
+
+    if "psf" in inspect.signature(blur_map).parameters:
+        return {"psf": psf}
+    return {}
+
+
+# --- bars and gratings ------------------------------------------------------------------------
+def _structure_mask(shape, block, kind, width, theta, offset) -> np.ndarray:
+    h, w = shape
+    nby, nbx = h // block, w // block
+    cy = (np.arange(nby) + 0.5) * block
+    cx = (np.arange(nbx) + 0.5) * block
+    yy, xx = np.meshgrid(cy, cx, indexing="ij")
+    interior = (
+        (yy - block / 2 >= BORDER) & (yy + block / 2 <= h - BORDER)
+        & (xx - block / 2 >= BORDER) & (xx + block / 2 <= w - BORDER)
+    )
+    if kind == "grating":
+        return interior
+    d = (xx - (w - 1) / 2) * math.cos(theta) + (yy - (h - 1) / 2) * math.sin(theta) - offset
+    return interior & (np.abs(d) <= width / 2 + 4.0)
+
+
+def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 8.0), *,
+                     repeats: int = 4, shape=(160, 160), block: int = 16, seed: int = 0,
+                     kinds=("bar", "grating")) -> pd.DataFrame:
+    """Block estimates on blurred bars and gratings of width ``w >= max(sigma / 2, 2)`` px.
+
+    Parameters
+    ----------
+    sigmas, widths : sequences of float
+        True Gaussian blur and bar width (px); pairs with ``w < max(sigma / 2, 2)`` are skipped.
+    repeats : int
+        Images per (kind, sigma, w), each with a random orientation and sub-pixel offset.
+    shape : (int, int)
+        Image size (px).
+    block : int
+        Block size (px) of :func:`blurlib.blur_map`.
+    seed : int
+        Seed of ``numpy.random.default_rng`` (orientations, offsets, noise).
+    kinds : sequence of {"bar", "grating"}
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per scored block: ``kind``, ``sigma``, ``width``, ``truth`` (= sigma), ``est`` (px, NaN if none),
+        ``status`` (name), ``model`` (name, when the estimator reports one).
+    """
+    rng = np.random.default_rng(seed)
+    rows = []
+    for kind in kinds:
+        make = bar if kind == "bar" else grating
+        for s in sigmas:
+            for wd in widths:
+                if wd < max(s / 2.0, 2.0):
+                    continue
+                for _ in range(repeats):
+                    theta = float(rng.uniform(0, np.pi))
+                    offset = float(rng.uniform(-0.5, 0.5))
+                    img = make(s, wd, shape, theta=theta, offset=offset, seed=rng)
+                    bm = blur_map(img, block=block)
+                    m = _structure_mask(shape, block, kind, wd, theta, offset)
+                    model = getattr(bm, "model", None)
+                    for i, j in zip(*np.nonzero(m)):
+                        rows.append({
+                            "kind": kind, "sigma": s, "width": wd, "truth": s, "est": float(bm.sigma[i, j]),
+                            "status": BlockStatus(int(bm.status[i, j])).name,
+                            "model": _model_name(model, i, j),
+                        })
+    return pd.DataFrame(rows)
+
+
+def _model_name(model, i, j) -> str:
+    if model is None:
+        return "STEP"  # the estimator before the line model knew only the step
+    from .estimate import BlockModel  # present once the line model is
+
+    return BlockModel(int(model[i, j])).name
+
+
+def summarise_bars(df: pd.DataFrame) -> pd.DataFrame:
+    """Per (kind, sigma, width): median |est / sigma - 1| and fraction of finite blocks."""
+    def agg(g):
+        ok = np.isfinite(g["est"])
+        rel = np.abs(g["est"][ok] / g["truth"][ok] - 1.0)
+        return pd.Series({
+            "err": float(np.median(rel)) if ok.any() else math.nan,
+            "finite": float(ok.mean()),
+            "n": int(len(g)),
+            "ambiguous": float((g["status"] == "AMBIGUOUS").mean()),
+        })
+
+    return df.groupby(["kind", "sigma", "width"]).apply(agg, include_groups=False).reset_index()
+
+
+# --- natural textures -------------------------------------------------------------------------
+def load_texture(name: str) -> np.ndarray:
+    """A bundled scikit-image image as grey uint8 (never downloads: bundled images only).
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not one of :data:`DEV_TEXTURES` or :data:`HELD_OUT_TEXTURES`.
+    """
+    if name not in DEV_TEXTURES + HELD_OUT_TEXTURES:
+        raise ValueError(
+            f"name must be one of {DEV_TEXTURES + HELD_OUT_TEXTURES}, got {name!r}"
+        )
+    import skimage.data
+    from skimage.color import rgb2gray
+    from skimage.util import img_as_ubyte
+
+    img = getattr(skimage.data, name)()
+    if img.ndim == 3:
+        img = img_as_ubyte(rgb2gray(img[..., :3]))
+    return np.ascontiguousarray(img, dtype=np.uint8)
+
+
+def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, seed: int = 0):
+    """Render ``texture`` at two texels per pixel through the 25 mm paper camera.
+
+    The frame's side is the texture's halved, rounded down to whole 64 px patches. ``sigma``
+    is the PSF's moment-matched sigma (px): a Gaussian's std, a disc's radius / 2.
+
+    Returns
+    -------
+    blurlib.camera.Frame
+    """
+    from .camera import TextureTarget, render
+    from .optics import magnification, paper_camera
+
+    rows, cols = texture.shape
+    H = int(rows / TEXELS_PER_PX) // PATCH * PATCH
+    W = int(cols / TEXELS_PER_PX) // PATCH * PATCH
+    if H < PATCH or W < PATCH:
+        raise ValueError(f"texture of shape {texture.shape} is too small for one {PATCH} px patch")
+    cam = replace(paper_camera("25mm"), width_px=W, height_px=H)
+    s = 1000.0
+    mm_per_px = cam.pixel_pitch_mm / float(magnification(cam.lens, s))
+    # crop the texture to exactly the frame (two texels per pixel), then print it
+    tex = texture[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
+    target = TextureTarget(tex, width_mm=tex.shape[1] / TEXELS_PER_PX * mm_per_px)
+    if psf == "gaussian":
+        return render(cam, target, s, psf="gaussian", sigma_px=sigma, seed=seed)
+    if psf == "disc":
+        return render(cam, target, s, psf="disc", blur_circle_px=4.0 * sigma, seed=seed)
+    raise ValueError(f"psf must be 'gaussian' or 'disc', got {psf!r}")
+
+
+def _patch_estimates(bm, H, W):
+    """Median of the valid blocks of each 64 x 64 patch (NaN where none), row-major."""
+    k = PATCH // bm.block
+    sig = np.where(bm.valid, bm.sigma, np.nan)
+    ny, nx = H // PATCH, W // PATCH
+    p = sig[: ny * k, : nx * k].reshape(ny, k, nx, k).transpose(0, 2, 1, 3).reshape(ny, nx, -1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(p, axis=2).ravel()
+
+
+def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
+                 *, seed: int = 0) -> pd.DataFrame:
+    """Patch estimates on natural textures rendered at each sigma and PSF.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per 64 x 64 patch: ``texture``, ``psf``, ``sigma`` (the PSF's moment sigma,
+        px), ``truth`` (the frame's ``sigma_total_px``), ``patch`` (index), ``est`` (px, NaN
+        if no valid block), ``structured`` (the patch's grey-level std in the sharpest render
+        is above 4 DN: there is something to measure).
+    """
+    rows = []
+    for name in names:
+        tex = load_texture(name)
+        for psf in psfs:
+            structured = None
+            for k, s in enumerate(sorted(sigmas)):
+                fr = render_texture(tex, s, psf, seed=seed + k)
+                H, W = fr.image.shape
+                if structured is None:
+                    img = fr.image.astype(float)
+                    ny, nx = H // PATCH, W // PATCH
+                    blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
+                    structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
+                bm = blur_map(fr.image, **_estimate_kwargs(psf))
+                est = _patch_estimates(bm, H, W)
+                for i, e in enumerate(est):
+                    rows.append({"texture": name, "psf": psf, "sigma": s,
+                                 "truth": fr.sigma_total_px, "patch": i, "est": float(e),
+                                 "structured": bool(structured[i])})
+    return pd.DataFrame(rows)
+
+
+def summarise_textures(df: pd.DataFrame, by=("psf", "sigma")) -> pd.DataFrame:
+    """Per group: % finite patches (all, and structured ones), median relative error."""
+    def agg(g):
+        ok = np.isfinite(g["est"])
+        rel = np.abs(g["est"][ok] / g["truth"][ok] - 1.0)
+        st = g["structured"]
+        return pd.Series({
+            "finite": float(ok.mean()),
+            "finite_structured": float(ok[st].mean()) if st.any() else math.nan,
+            "err": float(np.median(rel)) if ok.any() else math.nan,
+            "median_est": float(np.median(g["est"][ok])) if ok.any() else math.nan,
+            "truth": float(g["truth"].iloc[0]) if g["truth"].nunique() == 1 else math.nan,
+            "n": int(len(g)),
+        })
+
+    return df.groupby(list(by)).apply(agg, include_groups=False).reset_index()
+
+
+def patch_rank_correlation(df: pd.DataFrame) -> pd.DataFrame:
+    """Per texture and PSF: Spearman rho of each patch's estimate with the true blur over the
+    sigma sweep (patches finite at 4 or more sigmas), its median and minimum over patches, and
+    the fraction of finite patch estimates over the sweep: the stand-in, on rendered textures,
+    for the per-patch rank correlation with defocus on a real focal sweep."""
+    from scipy.stats import spearmanr
+
+    out = []
+    for (tex, psf), g in df.groupby(["texture", "psf"]):
+        rhos = []
+        for _, p in g.groupby("patch"):
+            ok = np.isfinite(p["est"])
+            if ok.sum() >= 4:
+                rhos.append(spearmanr(p["est"][ok], p["truth"][ok]).statistic)
+        rhos = np.asarray(rhos, float)
+        out.append({"texture": tex, "psf": psf, "finite": float(np.isfinite(g["est"]).mean()),
+                    "rho_median": float(np.nanmedian(rhos)) if rhos.size else math.nan,
+                    "rho_min": float(np.nanmin(rhos)) if rhos.size else math.nan,
+                    "n_patches": int(rhos.size)})
+    return pd.DataFrame(out)
+
+
+# --- real frames ------------------------------------------------------------------------------
+#: fpd-xp005 focus range (mm) and the near/far z ranges of tests/test_real_frames.py.
+FPD_FOCUS_MM = 56.0
+FPD_SIDES = {"near": (-95, -52), "far": (-48, 20)}
+
+
+def fpd_rho(frames=(1, 2, 3), workers: int = 2) -> pd.DataFrame:
+    """Spearman rho of the window's mean blur with the defocus |1/R - 1/R_f| per side of
+    focus on the fpd-xp005 frames (needs ``BLURLIB_FPD_XP005``), as tests/test_real_frames.py."""
+    from scipy.stats import spearmanr
+
+    from .datasets import load_fpd_xp005
+    from .experiment import sequence_blur
+
+    out = []
+    for fr in frames:
+        seq = load_fpd_xp005(frame=fr)
+        df = sequence_blur(seq, window=0.5, progress=False, workers=workers)
+        z = np.asarray(seq.z_mm, float)
+        for side, (lo, hi) in FPD_SIDES.items():
+            sel = (z >= lo) & (z <= hi)
+            d = np.abs(1 / df["range_mm"][sel] - 1 / FPD_FOCUS_MM)
+            out.append({"frame": fr, "side": side,
+                        "rho": float(spearmanr(df["blur_mean"][sel], d).statistic),
+                        "n_valid_blocks_median": float(df["n_valid_blocks"][sel].median())})
+    return pd.DataFrame(out)

@@ -1,0 +1,114 @@
+"""Coverage and accuracy of blur_map on bars, gratings, natural textures and the real frames.
+
+Prints the tables of the issue on thin lines and texture (see blurlib/coverage.py for how each
+input is made and scored) and the targets beside the measured values:
+
+* bars and gratings, w >= max(sigma/2, 2) px, sigma 0.5-4 px: median relative error <= 10 %
+  and >= 80 % of the blocks on the structure finite, in every (sigma, w) cell;
+* natural textures (scikit-image's bundled images through blurlib.camera, Gaussian and disc
+  PSFs), 64 x 64 patches: >= 80 % finite, median relative error <= 15 %, monotone in sigma;
+  development images and held-out images separately (nothing is chosen on the held-out ones);
+* per-patch rank correlation of blur with the true blur over the sweep (the stand-in for a
+  real focal sweep the project does not have): >= 0.9, and >= 80 % finite;
+* fpd-xp005 (when BLURLIB_FPD_XP005 is set): Spearman rho per side of focus, >= 0.99.
+
+Usage::
+
+    .venv/bin/python scripts/texture_table.py [--quick] [--no-real]
+
+This measures and prints; it asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from blurlib import coverage as cov
+
+
+def _pct(x) -> str:
+    return "   nan" if not np.isfinite(x) else f"{100 * x:5.1f}%"
+
+
+def bars(quick: bool) -> None:
+    sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 3.0, 4.0)
+    wid = (2.0, 4.0, 8.0) if quick else (2.0, 3.0, 4.0, 6.0, 8.0)
+    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4)
+    s = cov.summarise_bars(df)
+    print("\n## (a) bars and gratings: block estimates on the structure")
+    print(f"{'kind':>8} {'sigma':>5} {'w':>4} | {'err':>6} {'finite':>6} {'ambig':>6} {'n':>4}")
+    for _, r in s.iterrows():
+        print(f"{r.kind:>8} {r.sigma:5.1f} {r.width:4.0f} | {_pct(r.err):>6} {_pct(r.finite):>6} "
+              f"{_pct(r.ambiguous):>6} {int(r.n):4d}")
+    if "model" in df:
+        fin = df[np.isfinite(df["est"])]
+        print("models used by finite blocks:", fin["model"].value_counts().to_dict())
+    for kind, g in s.groupby("kind"):
+        print(f"{kind}: worst cell err {_pct(g['err'].max())} (target <= 10 %), "
+              f"lowest finite {_pct(g['finite'].min())} (target >= 80 %); "
+              f"cells meeting both: {int(((g['err'] <= 0.10) & (g['finite'] >= 0.8)).sum())}/{len(g)}")
+
+
+def textures(quick: bool) -> None:
+    sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
+    for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
+        if quick:
+            names = names[:2]
+        df = cov.texture_rows(names, sig)
+        print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches")
+        s = cov.summarise_textures(df)
+        print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
+        for _, r in s.iterrows():
+            print(f"{r.psf:>8} {r.sigma:5.1f} {r.truth:5.2f} | {_pct(r.finite):>6} "
+                  f"{_pct(r.finite_structured):>7} {_pct(r.err):>6} {r.median_est:6.2f}")
+        for psf, g in s.groupby("psf"):
+            mono = bool(np.all(np.diff(g.sort_values("sigma")["median_est"].to_numpy()) > 0))
+            print(f"{psf}: lowest finite {_pct(g['finite'].min())} (target >= 80 %), worst err "
+                  f"{_pct(g['err'].max())} (target <= 15 %), median estimate monotone in sigma: {mono}")
+        per = cov.summarise_textures(df, by=("texture", "psf"))
+        print("per texture (all sigmas):")
+        for _, r in per.iterrows():
+            print(f"  {r.texture:>10} {r.psf:>8}: finite {_pct(r.finite)}, err {_pct(r.err)}")
+        rc = cov.patch_rank_correlation(df)
+        print("per-patch rank correlation with the true blur over the sweep "
+              "(stand-in for real scenes; target rho >= 0.9 and >= 80 % finite):")
+        for _, r in rc.iterrows():
+            print(f"  {r.texture:>10} {r.psf:>8}: finite {_pct(r.finite)}, rho median "
+                  f"{r.rho_median:5.2f}, min {r.rho_min:5.2f} over {r.n_patches} patches")
+
+
+def real(quick: bool) -> None:
+    if not os.environ.get("BLURLIB_FPD_XP005"):
+        print("\n## (c) fpd-xp005: BLURLIB_FPD_XP005 not set, skipped")
+        return
+    df = cov.fpd_rho(frames=(1,) if quick else (1, 2, 3))
+    print("\n## (c) fpd-xp005: Spearman rho of mean blur with |1/R - 1/R_f| (target >= 0.99)")
+    with pd.option_context("display.width", 120):
+        print(df.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer sigmas, widths and images")
+    ap.add_argument("--no-real", action="store_true", help="skip the fpd-xp005 frames")
+    ap.add_argument("--only", choices=("bars", "textures", "real"), help="one section only")
+    args = ap.parse_args(argv)
+    t = time.perf_counter()
+    if args.only in (None, "bars"):
+        bars(args.quick)
+    if args.only in (None, "textures"):
+        textures(args.quick)
+    if args.only in (None, "real") and not args.no_real:
+        real(args.quick)
+    print(f"\n# {time.perf_counter() - t:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
