@@ -74,8 +74,11 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from . import _lines
+
 __all__ = [
     "BlockStatus",
+    "BlockModel",
     "BlurMap",
     "WindowStats",
     "blur_map",
@@ -120,7 +123,17 @@ class BlockStatus(IntEnum):
     SATURATED = 3  #: the only edges touch clipped (saturated) pixels
     UNSTABLE = 4  #: the edge model failed (non-monotone gradients across scales)
     BELOW_RANGE = 5  #: ratio above the model's maximum: blur below SIGMA_MIN
-    AMBIGUOUS = 6  #: every edge had an opposite edge within reach (thin lines, fine texture)
+    AMBIGUOUS = 6  #: opposite edges within reach that no model fits (junctions, irregular texture)
+    TOO_FINE = 7  #: opposite edges nearer, or a grating finer, than the sampling and blur can carry
+
+
+class BlockModel(IntEnum):
+    """Which edge model a block's estimate used (:attr:`BlurMap.model`)."""
+
+    NONE = 0  #: no estimate
+    STEP = 1  #: isolated step edges (Hu & de Haan's model)
+    LINE = 2  #: bars / thin lines: an opposite edge on one side (blurlib._lines)
+    GRATING = 3  #: gratings: opposite edges at equal spacing on both sides (blurlib._lines)
 
 
 @dataclass(frozen=True)
@@ -184,6 +197,9 @@ class BlurMap:
     inversion : str
     noise_sigma : float
         The image's estimated noise std, in the units of the luminance in [0, 1].
+    model : numpy.ndarray
+        ``(n_rows, n_cols)`` int8 array of :class:`BlockModel` codes: the edge model (step,
+        line, grating) of the level that weighs most in each block's estimate.
     """
 
     sigma: np.ndarray
@@ -195,6 +211,7 @@ class BlurMap:
     levels: tuple
     inversion: str
     noise_sigma: float
+    model: np.ndarray | None = None
     _extra: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -682,6 +699,9 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast) -> dict:
         opp[sel] = vals
     lonely = opp < LINE_RATIO * np.abs(v0)
     had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
+    nl = ~lonely
+    lines = _lines.measure_plane_lines(pl, scl, edge, ys[nl], xs[nl], h[nl], v0[nl], bid_all[nl],
+                                       nblocks, reach, sx1, sy1, ax1, ay1)
     ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
     ones, zeros = np.ones_like(h), np.zeros_like(h)
     delta = np.where(h, _edge_offset(ax1, ys, xs, ones), _edge_offset(ay1, ys, xs, zeros))
@@ -702,7 +722,8 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast) -> dict:
     with np.errstate(invalid="ignore", divide="ignore"):
         mc2 = np.where(sden > 0, sw / sden, 1.0)
     return {"snum": snum, "sden": sden, "cnt": np.bincount(b, minlength=nblocks), "mc2": mc2,
-            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
+            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous,
+            "lines": lines}
 
 
 def blur_map(
@@ -825,6 +846,9 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     below = np.zeros((nlev, nblocks), bool)
     over = np.zeros((nlev, nblocks), bool)
     eps = np.full((nlev, nblocks), np.inf)
+    model = np.zeros((nlev, nblocks), np.int8)
+    too_fine = np.zeros(nblocks, bool)
+    had_nofit = np.zeros(nblocks, bool)
     planes = _Pyramid(lum, sat, sig_n)
     for j, sc in enumerate(scales):
         # a level whose scales are 2^d times the base pair runs on pyramid plane d, with
@@ -854,6 +878,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         below[j] |= tiny
         est[j][tiny] = np.nan
         over[j] = ok & ((r <= rr[0]) | (est[j] > LEVEL_UPPER * pairs[j][0]))
+        model[j] = np.where(ok & np.isfinite(est[j]), BlockModel.STEP, BlockModel.NONE)
         # predicted relative std of the estimate from the image noise: the ratio's noise
         # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
         # the slope of the model, then through the removal of the pyramid's blur
@@ -870,6 +895,16 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         # 'blur below range' only where the edge stands well out of the noise
         strong = mean_den * np.sqrt(n_eff) >= 10.0 * pl.noise * math.sqrt(v_den)
         below[j] &= strong
+        if "lines" in m:
+            # the line model (blurlib._lines) where it has more edge pixels than the step model
+            ln = _lines.invert_level(m["lines"], scl, f, pl, min_edge_pixels)
+            use = np.isfinite(ln["est"]) & ((ln["cnt"] > cnt[j]) | ~np.isfinite(est[j]))
+            est[j][use], eps[j][use], cnt[j][use] = ln["est"][use], ln["eps"][use], ln["cnt"][use]
+            model[j][use] = np.where(ln["kind"][use] == _lines.BAR, BlockModel.LINE, BlockModel.GRATING)
+            below[j][use] = False
+            over[j][use] = ln["est"][use] > LEVEL_UPPER * pairs[j][0]
+            too_fine |= ln["too_fine"]
+            had_nofit |= m["lines"]["nofit"] > 0
 
     sigma = np.full(nblocks, np.nan)
     status = np.full(nblocks, BlockStatus.NO_EDGE, np.int8)
@@ -940,7 +975,11 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     n_edge[undecided] = cnt.max(axis=0)[undecided]
     status[undecided & ~any_edges & had_sat] = BlockStatus.SATURATED
     status[undecided & ~any_edges & ~had_sat & had_unstable] = BlockStatus.UNSTABLE
-    status[undecided & ~any_edges & ~had_sat & ~had_unstable & had_ambiguous] = BlockStatus.AMBIGUOUS
+    amb = undecided & ~any_edges & ~had_sat & ~had_unstable & had_ambiguous
+    status[amb] = BlockStatus.AMBIGUOUS
+    status[amb & too_fine & ~had_nofit] = BlockStatus.TOO_FINE
+    model_out = np.zeros(nblocks, np.int8)
+    model_out[ok] = model[jbest, np.arange(nblocks)][ok]
 
     shape = (nby, nbx)
     return BlurMap(
@@ -953,6 +992,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         levels=tuple(pairs),
         inversion=inversion,
         noise_sigma=sig_n,
+        model=model_out.reshape(shape),
     )
 
 

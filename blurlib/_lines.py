@@ -1,0 +1,414 @@
+"""The line model: blur of bars and gratings, whose edges have an opposite edge within reach.
+
+The step model of the re-blur estimator needs an edge alone within reach of its coarsest
+scale. The other side of a thin line (a bar of width ``w``) or the next bar of a grating
+lowers the coarse derivative more than the fine one, so the step model reads such an edge as
+a large blur; the estimator used to drop it (``AMBIGUOUS``). The line model measures it.
+
+A bar of width ``w`` blurred by ``sigma`` is two opposite steps ``w`` apart. At the edge
+pixel the estimator reads the same three derivative peaks ``p0, p1, p2`` as for a step (the
+same filters, pre-smoothing, sub-pixel log-quadratic reading) and forms the same ratio
+``r = (p0 - p1) / (p1 - p2)``; it also reads the spacing ``d`` (px, along the profile's axis)
+from the edge to the nearest opposite-signed edge pixel of the middle scale, both at their
+sub-pixel peak positions. ``(d, r)`` is a function of ``(sigma, w)``, and for each sigma
+``d`` grows with ``w`` (from about twice the middle scale's total blur at ``w -> 0``, a
+blurred line, to ``w`` for a wide bar), so ``r`` at a measured ``d`` determines sigma.
+
+The table is built by measuring: :func:`line_table` runs this very measurement on noiseless
+sampled profiles of the PSF's bar (or of a square-wave grating of half-period ``w``, whose
+edges have an opposite neighbour on *both* sides) over a grid of sigma, ``w`` and sub-pixel
+phases, and tabulates ``r`` against ``(sigma, d)``. Like the step model's table it is in the
+plane's pixels, so it serves every pyramid level; an oblique structure's profile along the
+axis is a bar of ``w / cos`` and the same orientation correction as for steps applies.
+
+Where no model fits (opposite neighbours at unequal spacings on the two sides, as at a
+junction of structures or irregular texture; a ratio outside the table) the block stays
+``AMBIGUOUS``; where the opposite edge is nearer than the finest measurement can resolve
+(texture finer than the sampling carries) it is ``TOO_FINE``.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.ndimage import correlate1d
+from scipy.special import erf
+
+#: Sigma grid of the line tables (plane px).
+TABLE_SIGMAS = np.geomspace(0.2, 12.0, 44)
+#: Bar-width grid of the line tables (plane px).
+TABLE_WIDTHS = np.geomspace(0.3, 24.0, 56)
+#: Sub-pixel phases averaged per (sigma, w).
+TABLE_PHASES = 4
+#: Spacing grid (plane px) at which r is tabulated per sigma.
+TABLE_D = np.geomspace(0.8, 24.0, 128)
+#: A table column is used up to the blur where r stops falling by at least this slope
+#: (-d ln r / d ln sigma): beyond, the structure is finer than the blur and r no longer
+#: tells the blur (a blurred grating tends to a sinusoid, whose ratio is blur-independent).
+MIN_SLOPE = 0.1
+#: Two-sided neighbours count as a grating when their spacings agree within this ratio.
+GRATING_TOL = 1.35
+#: The opposite neighbour is searched this far beyond the ambiguity reach (plane px).
+SEARCH_EXTRA = 3
+
+#: Models: the kinds of structure, with their names as used in BlurMap.model.
+BAR, GRATING = 0, 1
+
+
+def _bar_profile(x, sigma, w):
+    """A bright bar of unit height, centred at 0, blurred by a Gaussian (x, w, sigma in px)."""
+    s = math.sqrt(2.0) * sigma
+    return 0.5 * (erf((x + w / 2) / s) - erf((x - w / 2) / s))
+
+
+def _grating_profile(x, sigma, w, reach=None):
+    """A square wave of half-period w with an up-edge at -w/2, Gaussian-blurred.
+
+    Exact within ``reach`` px of 0 (the edges beyond ``reach + 6 sigma`` are left out: the
+    measurement looks only near the centre).
+    """
+    s = math.sqrt(2.0) * sigma
+    if reach is None:
+        reach = 24.0 + 2.0 * w
+    span = reach + 6.0 * sigma
+    k0 = -int(math.ceil(span / w)) - 1
+    k0 -= k0 % 2  # start on an up-edge
+    k1 = int(math.ceil(span / w)) + 1
+    out = np.zeros_like(x)
+    for k in range(k0, k1 + 1):
+        sign = 1.0 if k % 2 == 0 else -1.0
+        out += sign * 0.5 * (1.0 + erf((x - (-w / 2 + k * w)) / s))
+    return out
+
+
+def _local_max(a):
+    """Non-maximum suppression along axis 1 as the estimator does it (>= left, > right)."""
+    m = np.zeros(a.shape, bool)
+    c = a[:, 1:-1]
+    m[:, 1:-1] = (c >= a[:, :-2]) & (c > a[:, 2:])
+    return m
+
+
+def _offset(l_m, l_0, l_p):
+    curv = l_m - 2.0 * l_0 + l_p
+    ok = curv < -1e-9
+    d = np.where(ok, (l_m - l_p) / (2.0 * np.where(ok, curv, -1.0)), 0.0)
+    return np.clip(d, -0.5, 0.5)
+
+
+def _logs(g, rows, cols):
+    tiny = 1e-12
+    a = np.abs(g)
+    return (np.log(np.maximum(a[rows, cols - 1], tiny)), np.log(np.maximum(a[rows, cols], tiny)),
+            np.log(np.maximum(a[rows, cols + 1], tiny)))
+
+
+def _peak_at(g, rows, cols, delta):
+    lm, l0, lp = _logs(g, rows, cols)
+    return np.exp(l0 + 0.5 * delta * (lp - lm) + 0.5 * delta * delta * (lp - 2.0 * l0 + lm))
+
+
+def _measure_profiles(prof, scales, x_edge, kernels, two_sided):
+    """The estimator's measurement on rows of ``prof`` at the up-edge near ``x_edge`` (index).
+
+    Returns num, den (the ratio's parts) and d (spacing to the nearest opposite edge pixel of
+    the middle scale, mean of both sides when ``two_sided``), NaN where a peak is missing.
+    """
+    g = [correlate1d(prof, kernels(t)[1].astype(np.float64), axis=1, mode="reflect") for t in scales]
+    a1 = np.abs(g[1])
+    nms = _local_max(a1) & (a1 > 1e-6 * a1.max(axis=1, keepdims=True))
+    n, N = prof.shape
+    cols = np.arange(N)[None, :]
+    pos = nms & (g[1] > 0)
+    neg = nms & (g[1] < 0)
+    # the up-edge's peak: the positive maximum nearest x_edge
+    dist = np.where(pos, np.abs(cols - x_edge[:, None]), np.inf)
+    c0 = np.argmin(dist, axis=1)
+    ok = np.isfinite(dist[np.arange(n), c0]) & (c0 > 0) & (c0 < N - 1)
+    rows = np.arange(n)
+    c0 = np.clip(c0, 1, N - 2)
+    delta = _offset(*_logs(g[1], rows, c0))
+    p = [_peak_at(gt, rows, c0, delta) for gt in g]
+    num, den = p[0] - p[1], p[1] - p[2]
+    # nearest negative maxima to the right and to the left
+    right = np.where(neg & (cols > c0[:, None]), cols - c0[:, None], np.inf).min(axis=1)
+    left = np.where(neg & (cols < c0[:, None]), c0[:, None] - cols, np.inf).min(axis=1)
+    out = []
+    for k, sgn in ((right, 1), (left, -1)):
+        fin = np.isfinite(k)
+        kk = np.where(fin, k, 1).astype(int)
+        cn = np.clip(c0 + sgn * kk, 1, N - 2)
+        dn = _offset(*_logs(g[1], rows, cn))
+        out.append(np.where(fin, kk + sgn * (dn - delta), np.nan))
+    d_right, d_left = out
+    d = 0.5 * (d_right + d_left) if two_sided else d_right
+    # a structure whose middle-scale peak is below 1e-3 of the unit step's has vanished in
+    # the blur (a fine grating): nothing is measured there
+    bad = ~ok | ~np.isfinite(d) | ~(num > 0) | ~(den > 0) | ~(p[1] > 1e-3 / (2.5 * scales[1]))
+    return np.where(bad, np.nan, num), np.where(bad, np.nan, den), np.where(bad, np.nan, d)
+
+
+@lru_cache(maxsize=32)
+def line_table(scales: tuple, kind: int = BAR, profile=None):
+    """Ratio table of the line model at ``scales`` = (t0, t1, t2) (plane px), by measuring.
+
+    Parameters
+    ----------
+    scales : (float, float, float)
+        The level's total derivative scales on its plane (px).
+    kind : {BAR, GRATING}
+        An isolated bar (neighbour on one side) or a 50 % square-wave grating (both sides).
+    profile : callable, optional
+        ``profile(x, sigma, w)``: the noiseless blurred structure of the PSF model sampled at
+        ``x`` (px); default the Gaussian bar / grating. A PSF model of the estimator (issue
+        11's ``psf=``) passes its own.
+
+    Returns
+    -------
+    sigmas : numpy.ndarray
+        :data:`TABLE_SIGMAS` (px).
+    r_of_d : numpy.ndarray
+        ``(len(sigmas), len(TABLE_D))``: the measured ratio at each sigma and spacing
+        :data:`TABLE_D`, NaN where that spacing does not occur at that sigma.
+    """
+    from .estimate import _kernels
+
+    if profile is None:
+        profile = _bar_profile if kind == BAR else _grating_profile
+    t2 = scales[2]
+    N = int(2 * math.ceil(4.0 * t2 + 6.0 * TABLE_SIGMAS.max() + 2 * TABLE_WIDTHS.max()) + 32)
+    x = np.arange(N, dtype=float) - N // 2
+    phases = (np.arange(TABLE_PHASES) + 0.5) / TABLE_PHASES
+    # a grating finer than a pixel aliases; its edges are not resolved by any level
+    widths = TABLE_WIDTHS if kind == BAR else TABLE_WIDTHS[(TABLE_WIDTHS >= 1.0) & (TABLE_WIDTHS <= 16.0)]
+    r_of_d = np.full((TABLE_SIGMAS.size, TABLE_D.size), np.nan)
+    for i, s in enumerate(TABLE_SIGMAS):
+        prof, xe, ws = [], [], []
+        for w in widths:
+            for ph in phases:
+                prof.append(profile(x - ph, s, w))
+                xe.append(N // 2 + ph - w / 2)
+                ws.append(w)
+        prof = np.asarray(prof)
+        num, den, d = _measure_profiles(prof, scales, np.asarray(xe), _kernels, kind == GRATING)
+        num = num.reshape(widths.size, TABLE_PHASES)
+        den = den.reshape(widths.size, TABLE_PHASES)
+        d = d.reshape(widths.size, TABLE_PHASES)
+        # the spacing must be the structure's: at least w for a bar (the peaks repel), w for
+        # a grating (symmetric); otherwise the peaks found were not the structure's edges
+        lo, hi = (0.8, np.inf) if kind == BAR else (0.8, 1.25)
+        good = np.isfinite(num).all(axis=1)
+        with np.errstate(invalid="ignore"):
+            good &= np.all((d >= lo * widths[:, None]) & (d <= hi * widths[:, None]), axis=1)
+        with np.errstate(invalid="ignore"):
+            r_w = num.sum(axis=1) / den.sum(axis=1)
+            d_w = d.mean(axis=1)
+        r_w, d_w = r_w[good], d_w[good]
+        if d_w.size < 2:
+            continue
+        # keep the part where d increases with w (the tabulated relation d -> r)
+        keep = np.ones(d_w.size, bool)
+        dmax = -np.inf
+        for k in range(d_w.size):
+            if d_w[k] <= dmax:
+                keep[k] = False
+            else:
+                dmax = d_w[k]
+        r_w, d_w = r_w[keep], d_w[keep]
+        inside = (TABLE_D >= d_w[0]) & (TABLE_D <= d_w[-1])
+        r_of_d[i, inside] = np.interp(np.log(TABLE_D[inside]), np.log(d_w), r_w)
+    # each spacing's column: keep sigmas from the smallest while r falls steeply enough
+    ls = np.log(TABLE_SIGMAS)
+    for k in range(TABLE_D.size):
+        c = r_of_d[:, k]
+        ok = np.nonzero(np.isfinite(c))[0]
+        if ok.size < 2:
+            r_of_d[:, k] = np.nan
+            continue
+        stop = ok.size
+        for q in range(ok.size - 1):
+            i0, i1 = ok[q], ok[q + 1]
+            slope = -(math.log(max(c[i1], 1e-12)) - math.log(max(c[i0], 1e-12))) / (ls[i1] - ls[i0])
+            if not (c[i1] > 0 and slope >= MIN_SLOPE) or i1 != i0 + 1:
+                stop = q + 1
+                break
+        r_of_d[ok[stop:], k] = np.nan
+    return TABLE_SIGMAS.copy(), r_of_d
+
+
+def invert_line(r, d, scales, kind: int = BAR, profile=None):
+    """Blur (plane px) of a line structure from its measured ratio ``r`` and spacing ``d``.
+
+    At the spacing ``d`` the table's ratio falls monotonically with sigma; ``r`` is inverted
+    along it (linear interpolation in log sigma). NaN where ``d`` or ``r`` is outside the
+    table (no model fits).
+
+    Returns
+    -------
+    sigma : numpy.ndarray
+        Blur along the profile's axis (plane px), NaN where no model fits.
+    too_fine : numpy.ndarray of bool
+        The spacing is below what any tabulated blur produces (finer than the sampling).
+    """
+    sig, tab = line_table(tuple(float(t) for t in scales), kind, profile)
+    r = np.atleast_1d(np.asarray(r, float))
+    d = np.atleast_1d(np.asarray(d, float))
+    out = np.full(r.shape, np.nan)
+    fin = np.isfinite(r) & np.isfinite(d) & (d > 0)
+    ld = np.log(TABLE_D)
+    # the column of r at each block's spacing: interpolate each sigma's row in log d
+    col = np.full((fin.sum(), sig.size), np.nan)
+    dd = np.log(d[fin])
+    for i in range(sig.size):
+        row = tab[i]
+        ok = np.isfinite(row)
+        if ok.sum() < 2:
+            continue
+        lo, hi = ld[ok][0], ld[ok][-1]
+        v = np.interp(dd, ld[ok], row[ok])
+        v[(dd < lo) | (dd > hi)] = np.nan
+        col[:, i] = v
+    smallest = np.nanmin(np.where(np.isfinite(tab), TABLE_D[None, :], np.inf))
+    too_fine = np.zeros(r.shape, bool)
+    too_fine[fin] = d[fin] < smallest
+    rf = r[fin]
+    res = np.full(rf.shape, np.nan)
+    lsig = np.log(sig)
+    for k in range(rf.size):
+        c = col[k]
+        ok = np.isfinite(c)
+        if ok.sum() < 2:
+            continue
+        cs, ls = c[ok], lsig[ok]
+        # r falls with sigma: find the bracketing pair (first crossing from above)
+        above = cs >= rf[k]
+        idx = np.nonzero(above[:-1] & ~above[1:])[0]
+        if idx.size == 0:
+            continue
+        j = idx[0]
+        t = (cs[j] - rf[k]) / (cs[j] - cs[j + 1])
+        res[k] = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
+    out[fin] = res
+    return out, too_fine
+
+
+# --- the estimator's side: per-plane measurement and per-level inversion -----------------------
+def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, sy1, ax1, ay1):
+    """Line-model sums per block for the edge pixels that have an opposite edge within reach.
+
+    ``edge`` is the plane's edge-pixel map (middle-scale maxima above threshold); ``ys, xs,
+    h, v0, bid`` are the ambiguous edge pixels, their axis (True: x), signed middle-scale
+    derivative and block. Returns a dict of per-block sums for each kind (BAR, GRATING) and
+    counts of the pixels no model fits.
+    """
+    from .estimate import _edge_offset, _peak
+
+    H, W = edge.shape
+    horiz = pl.horiz
+    pos_x = edge & horiz & (sx1 > 0)
+    neg_x = edge & horiz & (sx1 < 0)
+    pos_y = edge & ~horiz & (sy1 > 0)
+    neg_y = edge & ~horiz & (sy1 < 0)
+    R = reach + SEARCH_EXTRA
+    n = ys.size
+    right = np.zeros(n, np.int64)
+    left = np.zeros(n, np.int64)
+    pos = v0 > 0
+    for k in range(1, R + 1):
+        for sgn, found in ((1, right), (-1, left)):
+            need = found == 0
+            if not need.any():
+                continue
+            yy = np.where(h, ys, np.clip(ys + sgn * k, 0, H - 1))
+            xx = np.where(h, np.clip(xs + sgn * k, 0, W - 1), xs)
+            opp = np.where(h, np.where(pos, neg_x[yy, xx], pos_x[yy, xx]),
+                           np.where(pos, neg_y[yy, xx], pos_y[yy, xx]))
+            found[need & opp] = k
+    ones, zeros = np.ones_like(h), np.zeros_like(h)
+
+    def offs(yy, xx):
+        return np.where(h, _edge_offset(ax1, yy, xx, ones), _edge_offset(ay1, yy, xx, zeros))
+
+    ysafe = np.clip(ys, 1, H - 2)
+    xsafe = np.clip(xs, 1, W - 2)
+    delta = offs(ysafe, xsafe)
+    dist = []
+    for sgn, found in ((1, right), (-1, left)):
+        yy = np.clip(np.where(h, ys, ys + sgn * found), 1, H - 2)
+        xx = np.clip(np.where(h, xs + sgn * found, xs), 1, W - 2)
+        dn = offs(yy, xx)
+        dist.append(np.where(found > 0, found + sgn * (dn - delta), np.nan))
+    d_r, d_l = dist
+    both = np.isfinite(d_r) & np.isfinite(d_l)
+    one = np.isfinite(d_r) ^ np.isfinite(d_l)
+    with np.errstate(invalid="ignore"):
+        ratio = np.maximum(d_r, d_l) / np.minimum(d_r, d_l)
+    grating = both & (ratio <= GRATING_TOL)
+    kind = np.full(n, -1)
+    kind[one] = BAR
+    kind[grating] = GRATING
+    d = np.where(grating, 0.5 * (d_r + d_l), np.where(np.isfinite(d_r), d_r, d_l))
+    p = []
+    for t in scl:
+        gx, gy = pl.signed(t)
+        p.append(np.where(h, _peak(gx, ysafe, xsafe, ones, delta), _peak(gy, ysafe, xsafe, zeros, delta)))
+    num, den = p[0] - p[1], p[1] - p[2]
+    mono = (num > 0) & (den > 0)
+    c2 = pl.cos2(ysafe, xsafe)
+    c2 = np.where(h, c2, 1.0 - c2)
+    out = {"nofit": np.bincount(bid[(kind < 0) | ~mono], minlength=nblocks)}
+    for kd in (BAR, GRATING):
+        sel = (kind == kd) & mono
+        b = bid[sel]
+        out[kd] = {
+            "snum": np.bincount(b, weights=num[sel], minlength=nblocks),
+            "sden": np.bincount(b, weights=den[sel], minlength=nblocks),
+            "sd": np.bincount(b, weights=d[sel] * den[sel], minlength=nblocks),
+            "sw": np.bincount(b, weights=c2[sel] * den[sel], minlength=nblocks),
+            "cnt": np.bincount(b, minlength=nblocks),
+        }
+    return out
+
+
+def invert_level(lines, scl, f, pl, min_edge_pixels):
+    """Per-block line estimates at one level: sigma (full px), predicted relative std, count,
+    kind, and whether the spacing was too fine for the table. Arrays of length nblocks."""
+    from .estimate import ALONG_EDGE, _diff_noise
+
+    nb = lines["nofit"].size
+    best = {"est": np.full(nb, np.nan), "eps": np.full(nb, np.inf), "cnt": np.zeros(nb, np.int64),
+            "kind": np.full(nb, -1), "too_fine": np.zeros(nb, bool)}
+    t0, t1, t2 = scl
+    v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
+    for kd in (BAR, GRATING):
+        m = lines[kd]
+        cnt, sden = m["cnt"], m["sden"]
+        ok = (cnt >= min_edge_pixels) & (sden > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = np.where(ok, m["snum"] / np.where(sden > 0, sden, 1.0), np.nan)
+            d = np.where(ok, m["sd"] / np.where(sden > 0, sden, 1.0), np.nan)
+            mc2 = np.where(sden > 0, m["sw"] / np.where(sden > 0, sden, 1.0), 1.0)
+        sx, fine = invert_line(r, d, scl, kd)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s_plane2 = np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0)
+            s_full2 = f * f * s_plane2 - pl.prefilter_var
+            est = np.sqrt(np.maximum(s_full2, 0.0))
+            est[~np.isfinite(sx) | (s_full2 <= 0)] = np.nan
+            n_eff = np.maximum(cnt / max(1.0, 2.0 * math.sqrt(math.pi) * t1), 1.0)
+            mean_den = sden / np.maximum(cnt, 1)
+            dr = pl.noise * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
+            s_hi, _ = invert_line(r - dr, d, scl, kd)
+            s_lo, _ = invert_line(r + dr, d, scl, kd)
+            # one-sided where r +- dr leaves the table
+            spread = np.where(np.isfinite(s_hi) & np.isfinite(s_lo), 0.5 * (s_hi - s_lo),
+                              np.where(np.isfinite(s_hi), s_hi - sx, sx - s_lo))
+            eps = spread / sx * (f * f * s_plane2 / np.maximum(s_full2, 1e-12))
+        eps[~np.isfinite(eps)] = np.inf
+        take = np.isfinite(est) & (cnt > best["cnt"])
+        for key, val in (("est", est), ("eps", eps), ("cnt", cnt)):
+            best[key][take] = val[take]
+        best["kind"][take] = kd
+        best["too_fine"] |= ok & fine
+    return best
