@@ -4,7 +4,7 @@
 tricks (shifted comparisons for non-maximum suppression, a grey dilation for the
 opposite-edge check, fancy indexing for the peaks, ``bincount`` for the block sums). This
 module does the same steps one pixel at a time, in the order the module docstring of
-:mod:`blurlib.estimate` describes them, so that a test can check the fast path against it.
+:mod:`blurlib.estimate` describes them (stages in :mod:`blurlib.estimate.edges`), so that a test can check the fast path against it.
 It shares only the filtered planes (the same OpenCV filters) and the inversion and
 scale-selection stage, and is far too slow for anything but small test images.
 """
@@ -15,7 +15,10 @@ import math
 
 import numpy as np
 
-from . import estimate as E
+from .estimate import _blur_map_impl
+from .estimate.derivatives import _gradient_noise_aniso
+from .estimate import lines
+from .estimate.edges import LINE_RATIO, LINE_REACH
 
 __all__ = ["reference_blur_map"]
 
@@ -40,15 +43,17 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
     t0, t1, t2 = scl
     H, W = pl.lum.shape
     gx1, gy1 = pl.signed(t1)
-    thr = max(snr * pl.noise * E._gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
+    thr = max(snr * pl.noise * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
     margin = int(math.ceil(2.0 * t2)) + 1
-    reach = int(math.ceil(E.LINE_REACH * t2))
+    reach = int(math.ceil(LINE_REACH * t2))
     sat_near = None
     if pl.sat is not None:
         rad = int(math.ceil(2.0 * t2))
     out = {k: np.zeros(nblocks) for k in ("snum", "sden", "sw")}
     cnt = np.zeros(nblocks, np.int64)
     had = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
+    edge = np.zeros((H, W), bool)
+    amb = []  # (y, x, horiz, v0, block) of the pixels the line model measures
     for y in range(max(1, margin), min(H - 1, H - margin)):
         for x in range(max(1, margin), min(W - 1, W - margin)):
             horiz = bool(pl.horiz[y, x])
@@ -57,6 +62,7 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
             c, lft, rgt = abs(g[y, x]), abs(g[y - dy, x - dx]), abs(g[y + dy, x + dx])
             if not (c >= lft and c > rgt and c > thr):
                 continue
+            edge[y, x] = True
             fy, fx = y * f, x * f
             if fy >= nby * block or fx >= nbx * block:
                 continue
@@ -73,11 +79,12 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
                 yy = min(H - 1, max(0, y + k * dy))
                 xx = min(W - 1, max(0, x + k * dx))
                 vk = float(g[yy, xx])
-                if vk * v0 < 0 and abs(vk) >= E.LINE_RATIO * abs(v0):
+                if vk * v0 < 0 and abs(vk) >= LINE_RATIO * abs(v0):
                     lonely = False
                     break
             if not lonely:
                 had["had_ambiguous"][bid] = True
+                amb.append((y, x, horiz, v0, bid))
                 continue
             delta = _offset([g[y - dy, x - dx], g[y, x], g[y + dy, x + dx]])
             p = []
@@ -97,12 +104,20 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
             out["sw"][bid] += den * c2
             cnt[bid] += 1
     mc2 = np.where(out["sden"] > 0, out["sw"] / np.where(out["sden"] > 0, out["sden"], 1.0), 1.0)
-    return {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had}
+    # the line model's measurement is the fast path's own (estimate.lines): the reference
+    # checks the step path and which pixels reach the line model
+    a = np.array(amb, dtype=float).reshape(-1, 5)
+    ax1, ay1 = pl.grad(t1)
+    line_sums = lines.measure_plane_lines(
+        pl, scl, edge, a[:, 0].astype(np.intp), a[:, 1].astype(np.intp), a[:, 2].astype(bool),
+        a[:, 3].astype(np.float32), a[:, 4].astype(np.intp), nblocks, reach, gx1, gy1, ax1, ay1)
+    return {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had, "lines": line_sums}
 
 
 def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,
-                       presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True):
+                       presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True,
+                       psf="gaussian"):
     """:func:`blurlib.estimate.blur_map` with the loop-by-loop edge measurement."""
-    return E._blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
-                            min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                            measure=_measure_plane_reference)
+    return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
+                          min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
+                          measure=_measure_plane_reference, psf=psf)

@@ -45,7 +45,7 @@ TABLE_PHASES = 4
 #: Spacing grid (plane px) at which r is tabulated per sigma.
 TABLE_D = np.geomspace(0.8, 24.0, 128)
 #: A table column is used up to the blur where r stops falling by at least this slope
-#: (-d ln r / d ln sigma): beyond, the structure is finer than the blur and r no longer
+#: (-d ln r / d ln s0, s0 the finest measurement's total blur): beyond, the structure is finer than the blur and r no longer
 #: tells the blur (a blurred grating tends to a sinusoid, whose ratio is blur-independent).
 MIN_SLOPE = 0.1
 #: Two-sided neighbours count as a grating when their spacings agree within this ratio.
@@ -173,7 +173,7 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
         ``(len(sigmas), len(TABLE_D))``: the measured ratio at each sigma and spacing
         :data:`TABLE_D`, NaN where that spacing does not occur at that sigma.
     """
-    from .estimate import _kernels
+    from .derivatives import _kernels
 
     if profile is None:
         profile = _bar_profile if kind == BAR else _grating_profile
@@ -220,7 +220,9 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
         inside = (TABLE_D >= d_w[0]) & (TABLE_D <= d_w[-1])
         r_of_d[i, inside] = np.interp(np.log(TABLE_D[inside]), np.log(d_w), r_w)
     # each spacing's column: keep sigmas from the smallest while r falls steeply enough
-    ls = np.log(TABLE_SIGMAS)
+    # (slope against the log of the finest measurement's total blur sqrt(sigma^2 + t0^2):
+    # against sigma itself every ratio flattens as sigma -> 0, where t0 dominates)
+    ls = 0.5 * np.log(TABLE_SIGMAS**2 + scales[0] ** 2)
     for k in range(TABLE_D.size):
         c = r_of_d[:, k]
         ok = np.nonzero(np.isfinite(c))[0]
@@ -303,7 +305,7 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     derivative and block. Returns a dict of per-block sums for each kind (BAR, GRATING) and
     counts of the pixels no model fits.
     """
-    from .estimate import _edge_offset, _peak
+    from .derivatives import _edge_offset, _peak
 
     H, W = edge.shape
     horiz = pl.horiz
@@ -375,7 +377,7 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
 def invert_level(lines, scl, f, pl, min_edge_pixels):
     """Per-block line estimates at one level: sigma (full px), predicted relative std, count,
     kind, and whether the spacing was too fine for the table. Arrays of length nblocks."""
-    from .estimate import ALONG_EDGE, _diff_noise
+    from .derivatives import ALONG_EDGE, _diff_noise
 
     nb = lines["nofit"].size
     best = {"est": np.full(nb, np.nan), "eps": np.full(nb, np.inf), "cnt": np.zeros(nb, np.int64),
