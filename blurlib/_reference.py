@@ -116,8 +116,8 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast) -> dict
 
 def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,
                        presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True,
-                       psf="gaussian"):
+                       psf="gaussian", lines=False):
     """:func:`blurlib.estimate.blur_map` with the loop-by-loop edge measurement."""
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane_reference, psf=psf)
+                          measure=_measure_plane_reference, psf=psf, lines=lines)

@@ -62,10 +62,11 @@ BORDER = 16
 
 
 def _estimate_kwargs(psf: str) -> dict:
-    """``psf=`` for blur_map when the estimator knows PSF models (issue 11), else nothing."""
-    import inspect
+    """``psf=`` for blur_map when the estimator knows that PSF model (issue 11), else nothing
+    (the Gaussian model reads the disc too)."""
+    from . import estimate
 
-    if "psf" in inspect.signature(blur_map).parameters:
+    if psf in getattr(estimate, "PSF_NAMES", ()):
         return {"psf": psf}
     return {}
 
@@ -89,7 +90,7 @@ def _structure_mask(shape, block, kind, width, theta, offset) -> np.ndarray:
 
 def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 8.0), *,
                      repeats: int = 4, shape=(160, 160), block: int = 16, seed: int = 0,
-                     kinds=("bar", "grating")) -> pd.DataFrame:
+                     kinds=("bar", "grating"), lines: bool = True) -> pd.DataFrame:
     """Block estimates on blurred bars and gratings of width ``w >= max(sigma / 2, 2)`` px.
 
     Parameters
@@ -105,6 +106,8 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
     seed : int
         Seed of ``numpy.random.default_rng`` (orientations, offsets, noise).
     kinds : sequence of {"bar", "grating"}
+    lines : bool
+        Passed to :func:`blurlib.blur_map` (the line model on or off: after / before).
 
     Returns
     -------
@@ -124,7 +127,7 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
                     theta = float(rng.uniform(0, np.pi))
                     offset = float(rng.uniform(-0.5, 0.5))
                     img = make(s, wd, shape, theta=theta, offset=offset, seed=rng)
-                    bm = blur_map(img, block=block)
+                    bm = blur_map(img, block=block, lines=lines)
                     m = _structure_mask(shape, block, kind, wd, theta, offset)
                     model = getattr(bm, "model", None)
                     for i, j in zip(*np.nonzero(m)):
@@ -137,9 +140,7 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
 
 
 def _model_name(model, i, j) -> str:
-    if model is None:
-        return "STEP"  # the estimator before the line model knew only the step
-    from .estimate import BlockModel  # present once the line model is
+    from .estimate import BlockModel
 
     return BlockModel(int(model[i, j])).name
 
@@ -225,8 +226,10 @@ def _patch_estimates(bm, H, W):
 
 
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
-                 *, seed: int = 0) -> pd.DataFrame:
+                 *, seed: int = 0, lines: bool = True) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
+
+    ``lines`` is passed to :func:`blurlib.blur_map` (the line model on or off).
 
     Returns
     -------
@@ -249,7 +252,7 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     ny, nx = H // PATCH, W // PATCH
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
-                bm = blur_map(fr.image, **_estimate_kwargs(psf))
+                bm = blur_map(fr.image, lines=lines, **_estimate_kwargs(psf))
                 est = _patch_estimates(bm, H, W)
                 for i, e in enumerate(est):
                     rows.append({"texture": name, "psf": psf, "sigma": s,
@@ -304,7 +307,7 @@ FPD_FOCUS_MM = 56.0
 FPD_SIDES = {"near": (-95, -52), "far": (-48, 20)}
 
 
-def fpd_rho(frames=(1, 2, 3), workers: int = 2) -> pd.DataFrame:
+def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataFrame:
     """Spearman rho of the window's mean blur with the defocus |1/R - 1/R_f| per side of
     focus on the fpd-xp005 frames (needs ``BLURLIB_FPD_XP005``), as tests/test_real_frames.py."""
     from scipy.stats import spearmanr
@@ -315,7 +318,8 @@ def fpd_rho(frames=(1, 2, 3), workers: int = 2) -> pd.DataFrame:
     out = []
     for fr in frames:
         seq = load_fpd_xp005(frame=fr)
-        df = sequence_blur(seq, window=0.5, progress=False, workers=workers)
+        df = sequence_blur(seq, window=0.5, progress=False, workers=workers,
+                           settings={**(seq.settings or {}), "lines": lines})
         z = np.asarray(seq.z_mm, float)
         for side, (lo, hi) in FPD_SIDES.items():
             sel = (z >= lo) & (z <= hi)

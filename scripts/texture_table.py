@@ -36,12 +36,12 @@ def _pct(x) -> str:
     return "   nan" if not np.isfinite(x) else f"{100 * x:5.1f}%"
 
 
-def bars(quick: bool) -> None:
+def bars(quick: bool, lines: bool) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 3.0, 4.0)
     wid = (2.0, 4.0, 8.0) if quick else (2.0, 3.0, 4.0, 6.0, 8.0)
-    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4)
+    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4, lines=lines)
     s = cov.summarise_bars(df)
-    print("\n## (a) bars and gratings: block estimates on the structure")
+    print(f"\n## (a) bars and gratings: block estimates on the structure, lines={lines}")
     print(f"{'kind':>8} {'sigma':>5} {'w':>4} | {'err':>6} {'finite':>6} {'ambig':>6} {'n':>4}")
     for _, r in s.iterrows():
         print(f"{r.kind:>8} {r.sigma:5.1f} {r.width:4.0f} | {_pct(r.err):>6} {_pct(r.finite):>6} "
@@ -55,13 +55,13 @@ def bars(quick: bool) -> None:
               f"cells meeting both: {int(((g['err'] <= 0.10) & (g['finite'] >= 0.8)).sum())}/{len(g)}")
 
 
-def textures(quick: bool) -> None:
+def textures(quick: bool, lines: bool) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
     for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
         if quick:
             names = names[:2]
-        df = cov.texture_rows(names, sig)
-        print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches")
+        df = cov.texture_rows(names, sig, lines=lines)
+        print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}")
         s = cov.summarise_textures(df)
         print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
         for _, r in s.iterrows():
@@ -83,12 +83,12 @@ def textures(quick: bool) -> None:
                   f"{r.rho_median:5.2f}, min {r.rho_min:5.2f} over {r.n_patches} patches")
 
 
-def real(quick: bool) -> None:
+def real(quick: bool, lines: bool) -> None:
     if not os.environ.get("BLURLIB_FPD_XP005"):
         print("\n## (c) fpd-xp005: BLURLIB_FPD_XP005 not set, skipped")
         return
-    df = cov.fpd_rho(frames=(1,) if quick else (1, 2, 3))
-    print("\n## (c) fpd-xp005: Spearman rho of mean blur with |1/R - 1/R_f| (target >= 0.99)")
+    df = cov.fpd_rho(frames=(1,) if quick else (1, 2, 3), lines=lines)
+    print(f"\n## (c) fpd-xp005: Spearman rho of mean blur with |1/R - 1/R_f| (target >= 0.99), lines={lines}")
     with pd.option_context("display.width", 120):
         print(df.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
 
@@ -98,14 +98,17 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer sigmas, widths and images")
     ap.add_argument("--no-real", action="store_true", help="skip the fpd-xp005 frames")
     ap.add_argument("--only", choices=("bars", "textures", "real"), help="one section only")
+    ap.add_argument("--lines", choices=("on", "off", "both"), default="both",
+                    help="blur_map(lines=...): after (on), before (off) or both (default)")
     args = ap.parse_args(argv)
     t = time.perf_counter()
-    if args.only in (None, "bars"):
-        bars(args.quick)
-    if args.only in (None, "textures"):
-        textures(args.quick)
-    if args.only in (None, "real") and not args.no_real:
-        real(args.quick)
+    for lines in {"on": (True,), "off": (False,), "both": (False, True)}[args.lines]:
+        if args.only in (None, "bars"):
+            bars(args.quick, lines)
+        if args.only in (None, "textures"):
+            textures(args.quick, lines)
+        if args.only in (None, "real") and not args.no_real:
+            real(args.quick, lines)
     print(f"\n# {time.perf_counter() - t:.0f} s")
     return 0
 

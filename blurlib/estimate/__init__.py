@@ -136,6 +136,8 @@ class EstimatorSettings:
     inversion : {"exact", "approx"}
     psf : str
         PSF model (see :func:`blur_map`).
+    lines : bool
+        Measure bars and gratings with the line model (see :func:`blur_map`).
     """
 
     levels: tuple = DEFAULT_LEVELS
@@ -144,6 +146,7 @@ class EstimatorSettings:
     snr: float = 8.0
     min_edge_pixels: int = 4
     inversion: str = "exact"
+    lines: bool = False
 
     psf: str = "gaussian"
 
@@ -215,7 +218,7 @@ def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge
     return _Prepared(lum, sat, tuple(pairs), scales, (H, W), nby, nbx, sig_n, contrast, inversion)
 
 
-def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measure):
+def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measure, lines=False):
     """Stages 1-4 per level: plane, edge measurement, inversion. Readings and block flags."""
     nblocks = prep.nby * prep.nbx
     flags = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
@@ -232,6 +235,8 @@ def _measure_levels(prep: _Prepared, block, snr, min_edge_pixels, pyramid, measu
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast)
         for k in flags:
             flags[k] |= m[k]
+        if not lines:
+            m.pop("lines", None)
         readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels))
     return readings, flags
 
@@ -249,6 +254,7 @@ def blur_map(
     precision: float = 0.05,
     pyramid: bool = True,
     psf: str = "gaussian",
+    lines: bool = False,
 ) -> BlurMap:
     """Per-block Gaussian blur (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -283,6 +289,12 @@ def blur_map(
     psf : str
         The point-spread function the edges are inverted for: ``"gaussian"`` (default, the
         model of Hu & de Haan).
+    lines : bool
+        Also measure edges that have an opposite edge within reach (bars, thin lines,
+        gratings) with the line model of :mod:`blurlib.estimate.lines`, instead of marking
+        them ``AMBIGUOUS``; :attr:`BlurMap.model` says which model each block used. Default
+        False: its tables are Gaussian, and on a real lens (the fpd-xp005 frames) line blocks
+        read too little blur far from focus (docs/lines_and_texture.md).
         until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
         scale invariant and the pyramid's own blur is removed in the inversion. Default
         True; False filters the full image at every scale (slower; the same model).
@@ -314,17 +326,19 @@ def blur_map(
     """
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane, psf=psf)
+                          measure=_measure_plane, psf=psf, lines=lines)
 
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
-                   precision, pyramid, measure, psf="gaussian") -> BlurMap:
+                   precision, pyramid, measure, psf="gaussian", lines=False) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`)."""
     _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels)
-    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure)
+    if not isinstance(lines, (bool, np.bool_)):
+        raise TypeError(f"lines must be True or False, got {lines!r}")
+    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, lines)
     w, blended = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
