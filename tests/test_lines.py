@@ -1,0 +1,72 @@
+"""The line model (blurlib.estimate.lines): bars and gratings get a blur, steps stay steps."""
+
+import numpy as np
+import pytest
+
+import blurlib
+from blurlib import BlockModel, BlockStatus
+from blurlib.estimate import lines as L
+from blurlib.patterns import bar, grating, step_edge
+
+
+def _valid(bm, model):
+    return bm.sigma[bm.valid & (bm.model == model)]
+
+
+@pytest.mark.parametrize("sigma, width, theta", [(1.0, 4.0, 0.3), (2.0, 6.0, 1.1), (0.5, 3.0, 2.0)])
+def test_bar_gets_a_line_estimate(sigma, width, theta):
+    img = bar(sigma, width, (160, 160), theta=theta, offset=0.3, seed=3)
+    assert (blurlib.blur_map(img).status != BlockStatus.VALID).all()  # default: no line model
+    bm = blurlib.blur_map(img, lines=True)
+    v = _valid(bm, BlockModel.LINE)
+    assert v.size >= 5
+    # measured: median within 2.5 % on these three
+    assert abs(np.median(v) / sigma - 1) < 0.10
+    assert set(np.unique(bm.model[bm.valid])) == {BlockModel.LINE}
+
+
+@pytest.mark.parametrize("sigma, width", [(0.5, 8.0), (1.0, 8.0)])
+def test_grating_gets_a_grating_estimate(sigma, width):
+    bm = blurlib.blur_map(grating(sigma, width, (160, 160), theta=0.2, seed=4), lines=True)
+    v = _valid(bm, BlockModel.GRATING)
+    assert v.size >= 0.5 * bm.sigma.size
+    assert abs(np.median(v) / sigma - 1) < 0.10  # measured 0.6 % and 3.9 %
+
+
+def test_step_edge_stays_step_and_unchanged():
+    img = step_edge(2.0, (160, 160), theta=0.4, seed=5)
+    on, off = blurlib.blur_map(img, lines=True), blurlib.blur_map(img)
+    assert on.valid.any()
+    assert set(np.unique(on.model[on.valid])) == {BlockModel.STEP}
+    assert (on.model[~on.valid] == BlockModel.NONE).all()
+    np.testing.assert_array_equal(on.sigma, off.sigma)
+
+
+def test_grating_finer_than_the_blur_stays_nan_with_a_reason():
+    # half-period 4 px at sigma 1: the blurred square wave is nearly a sinusoid, whose re-blur
+    # ratio no longer depends on the blur; no model may invent a number there
+    bm = blurlib.blur_map(grating(1.0, 4.0, (160, 160), theta=0.2, seed=6), lines=True)
+    assert not bm.valid.any()
+    assert np.isnan(bm.sigma).all()
+    reasons = set(bm.reasons())
+    assert reasons <= {"AMBIGUOUS", "TOO_FINE"} and "TOO_FINE" in reasons
+
+
+def test_noiseless_bar_round_trip_through_the_table():
+    # the table is built by measuring; on a noiseless bar of a width and phase off its grid,
+    # the same measurement must read the blur back
+    from blurlib.estimate.derivatives import _kernels
+
+    x = np.arange(400, dtype=float) - 200
+    phases = np.array([0.07, 0.31, 0.58, 0.86])  # not the table's; a block sums over phases
+    for s, w in ((0.8, 3.3), (1.7, 5.1), (1.2, 4.0)):
+        prof = np.array([L._bar_profile(x - ph, s, w) for ph in phases])
+        num, den, d = L._measure_profiles(prof, (1.0, 2.0, 4.0), 200 + phases - w / 2, _kernels, False)
+        est, fine = L.invert_line(num.sum() / den.sum(), d.mean(), (1.0, 2.0, 4.0), L.BAR)
+        assert not fine[0]
+        assert abs(est[0] / s - 1) < 0.03, (s, w, est)
+
+
+def test_lines_argument_checked():
+    with pytest.raises(TypeError, match="lines"):
+        blurlib.blur_map(step_edge(2.0, (64, 64), seed=0), lines="yes")
