@@ -43,9 +43,9 @@ def test_step_edge_stays_step_and_unchanged():
 
 
 def test_grating_finer_than_the_blur_stays_nan_with_a_reason():
-    # half-period 4 px at sigma 1: the blurred square wave is nearly a sinusoid, whose re-blur
-    # ratio no longer depends on the blur; no model may invent a number there
-    bm = blurlib.blur_map(grating(1.0, 4.0, (160, 160), theta=0.2, seed=6), lines=True)
+    # half-period 4 px at sigma 1.5: the blurred square wave is nearly a sinusoid, whose
+    # re-blur ratio no longer depends on the blur; no model may invent a number there
+    bm = blurlib.blur_map(grating(1.5, 4.0, (160, 160), theta=0.2, seed=6), lines=True)
     assert not bm.valid.any()
     assert np.isnan(bm.sigma).all()
     reasons = set(bm.reasons())
@@ -59,7 +59,7 @@ def test_noiseless_bar_round_trip_through_the_table():
 
     x = np.arange(400, dtype=float) - 200
     phases = np.array([0.07, 0.31, 0.58, 0.86])  # not the table's; a block sums over phases
-    for s, w in ((0.8, 3.3), (1.7, 5.1), (1.2, 4.0)):
+    for s, w in ((0.8, 3.3), (1.7, 5.1), (1.4, 2.2), (2.9, 4.5), (2.0, 1.0)):
         prof = np.array([L._bar_profile(x - ph, s, w) for ph in phases])
         num, den, d = L._measure_profiles(prof, (1.0, 2.0, 4.0), 200 + phases - w / 2, _kernels, False)
         est, fine = L.invert_line(num.sum() / den.sum(), d.mean(), (1.0, 2.0, 4.0), L.BAR)

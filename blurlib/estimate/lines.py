@@ -39,7 +39,7 @@ from scipy.special import erf
 #: Sigma grid of the line tables (plane px).
 TABLE_SIGMAS = np.geomspace(0.2, 12.0, 44)
 #: Bar-width grid of the line tables (plane px).
-TABLE_WIDTHS = np.geomspace(0.3, 24.0, 56)
+TABLE_WIDTHS = np.geomspace(0.05, 24.0, 64)
 #: Sub-pixel phases averaged per (sigma, w).
 TABLE_PHASES = 4
 #: Spacing grid (plane px) at which r is tabulated per sigma.
@@ -50,6 +50,8 @@ TABLE_D = np.geomspace(0.8, 24.0, 128)
 MIN_SLOPE = 0.1
 #: Two-sided neighbours count as a grating when their spacings agree within this ratio.
 GRATING_TOL = 1.35
+#: A ratio up to this fraction below a column's end (the blurred-line limit) reads as that end.
+END_TOL = 0.05
 #: The opposite neighbour is searched this far beyond the ambiguity reach (plane px).
 SEARCH_EXTRA = 3
 
@@ -172,6 +174,10 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
     r_of_d : numpy.ndarray
         ``(len(sigmas), len(TABLE_D))``: the measured ratio at each sigma and spacing
         :data:`TABLE_D`, NaN where that spacing does not occur at that sigma.
+    d_start, r_start : numpy.ndarray
+        Per sigma, the smallest spacing measured (the narrowest structure: for a bar the
+        blurred-line limit) and its ratio: the end of each spacing's column, where sigma is
+        largest for that spacing.
     """
     from .derivatives import _kernels
 
@@ -184,6 +190,8 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
     # a grating finer than a pixel aliases; its edges are not resolved by any level
     widths = TABLE_WIDTHS if kind == BAR else TABLE_WIDTHS[(TABLE_WIDTHS >= 1.0) & (TABLE_WIDTHS <= 16.0)]
     r_of_d = np.full((TABLE_SIGMAS.size, TABLE_D.size), np.nan)
+    d_start = np.full(TABLE_SIGMAS.size, np.nan)
+    r_start = np.full(TABLE_SIGMAS.size, np.nan)
     for i, s in enumerate(TABLE_SIGMAS):
         prof, xe, ws = [], [], []
         for w in widths:
@@ -217,6 +225,7 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
             else:
                 dmax = d_w[k]
         r_w, d_w = r_w[keep], d_w[keep]
+        d_start[i], r_start[i] = d_w[0], r_w[0]
         inside = (TABLE_D >= d_w[0]) & (TABLE_D <= d_w[-1])
         r_of_d[i, inside] = np.interp(np.log(TABLE_D[inside]), np.log(d_w), r_w)
     # each spacing's column: keep sigmas from the smallest while r falls steeply enough
@@ -237,7 +246,7 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
                 stop = q + 1
                 break
         r_of_d[ok[stop:], k] = np.nan
-    return TABLE_SIGMAS.copy(), r_of_d
+    return TABLE_SIGMAS.copy(), r_of_d, d_start, r_start
 
 
 def invert_line(r, d, scales, kind: int = BAR, profile=None):
@@ -252,9 +261,10 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None):
     sigma : numpy.ndarray
         Blur along the profile's axis (plane px), NaN where no model fits.
     too_fine : numpy.ndarray of bool
-        The spacing is below what any tabulated blur produces (finer than the sampling).
+        The spacing is below what any tabulated blur produces (finer than the sampling), or
+        the ratio says more blur than a structure of that spacing still shows.
     """
-    sig, tab = line_table(tuple(float(t) for t in scales), kind, profile)
+    sig, tab, d_start, r_start = line_table(tuple(float(t) for t in scales), kind, profile)
     r = np.atleast_1d(np.asarray(r, float))
     d = np.atleast_1d(np.asarray(d, float))
     out = np.full(r.shape, np.nan)
@@ -272,27 +282,53 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None):
         v = np.interp(dd, ld[ok], row[ok])
         v[(dd < lo) | (dd > hi)] = np.nan
         col[:, i] = v
-    smallest = np.nanmin(np.where(np.isfinite(tab), TABLE_D[None, :], np.inf))
+    smallest = np.nanmin(d_start)
     too_fine = np.zeros(r.shape, bool)
     too_fine[fin] = d[fin] < smallest
     rf = r[fin]
     res = np.full(rf.shape, np.nan)
     lsig = np.log(sig)
+    # each column ends where the spacing is the narrowest structure's at that sigma (between
+    # two grid sigmas): that end point, interpolated from the rows' starts, closes the column
+    st = np.isfinite(d_start) & (kind == BAR)  # a grating's spacing is its w at any sigma
+    inc = st.copy()
+    inc[st] = np.concatenate([[True], np.diff(d_start[st]) > 0])
+    lds, lss, rs = np.log(d_start[inc]), lsig[inc], r_start[inc]
+    if lds.size >= 2:
+        end_ls = np.interp(dd, lds, lss, left=np.nan, right=np.nan)
+        end_r = np.interp(dd, lds, rs, left=np.nan, right=np.nan)
+    else:
+        end_ls = end_r = np.full(dd.size, np.nan)
+    fine_idx = np.zeros(rf.size, bool)
     for k in range(rf.size):
         c = col[k]
         ok = np.isfinite(c)
-        if ok.sum() < 2:
+        if ok.sum() < 1:
             continue
         cs, ls = c[ok], lsig[ok]
+        if np.isfinite(end_ls[k]) and end_ls[k] > ls[-1] and np.isfinite(end_r[k]) and end_r[k] < cs[-1]:
+            cs, ls = np.append(cs, end_r[k]), np.append(ls, end_ls[k])
+        if cs.size < 2:
+            continue
         # r falls with sigma: find the bracketing pair (first crossing from above)
         above = cs >= rf[k]
         idx = np.nonzero(above[:-1] & ~above[1:])[0]
         if idx.size == 0:
+            # Near the blurred-line limit the spacing alone fixes sigma (d ~ the middle scale's
+            # profile width) and r folds over slightly with w: a ratio a little below the
+            # column's end is that end (within END_TOL).
+            if np.isfinite(end_ls[k]) and ls[-1] == end_ls[k] and rf[k] >= cs[-1] * (1.0 - END_TOL):
+                res[k] = math.exp(end_ls[k])
+            elif rf[k] < cs[-1]:
+                # more blur than a structure of this spacing still shows (a grating tends to
+                # a sinusoid, whose ratio no longer depends on the blur)
+                fine_idx[k] = True
             continue
         j = idx[0]
         t = (cs[j] - rf[k]) / (cs[j] - cs[j + 1])
         res[k] = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
     out[fin] = res
+    too_fine[np.flatnonzero(fin)[fine_idx]] = True
     return out, too_fine
 
 
@@ -345,6 +381,15 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     d_r, d_l = dist
     both = np.isfinite(d_r) & np.isfinite(d_l)
     one = np.isfinite(d_r) ^ np.isfinite(d_l)
+    # a side searched in vain only counts as empty when its whole search lay inside the
+    # region where edge pixels exist (the estimator's border margin): near the border a
+    # grating's last edge would otherwise pass for a bar
+    margin = int(math.ceil(2.0 * scl[2])) + 1
+    pos_ax = np.where(h, xs, ys)
+    size_ax = np.where(h, W, H)
+    room_r = pos_ax + reach < size_ax - margin
+    room_l = pos_ax - reach >= margin
+    one &= np.where(np.isfinite(d_r), room_l, room_r)
     with np.errstate(invalid="ignore"):
         ratio = np.maximum(d_r, d_l) / np.minimum(d_r, d_l)
     grating = both & (ratio <= GRATING_TOL)
