@@ -46,6 +46,10 @@ __all__ = [
     "summarise_textures",
     "patch_rank_correlation",
     "fpd_rho",
+    "blur_map_pair",
+    "plot_blur_map_pair",
+    "coverage_table",
+    "plot_coverage",
 ]
 
 #: scikit-image images used to develop the estimator (bundled, no download).
@@ -328,3 +332,118 @@ def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataF
                         "rho": float(spearmanr(df["blur_mean"][sel], d).statistic),
                         "n_valid_blocks_median": float(df["n_valid_blocks"][sel].median())})
     return pd.DataFrame(out)
+
+
+# --- notebook 13: before / after -------------------------------------------------------------
+def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussian", *, seed: int = 0):
+    """A rendered natural texture and its blur maps before and after the line model.
+
+    Returns
+    -------
+    frame : blurlib.camera.Frame
+    table : pandas.DataFrame
+        One row per block: ``row``, ``col``, ``sigma_before``, ``sigma_after`` (px, NaN where
+        invalid), ``status_before``, ``status_after`` (names), ``model`` (name, after),
+        ``truth`` (the frame's ``sigma_total_px``).
+    """
+    from .estimate import BlockModel
+
+    fr = render_texture(load_texture(texture), sigma, psf, seed=seed)
+    before = blur_map(fr.image, lines=False, **_estimate_kwargs(psf))
+    after = blur_map(fr.image, lines=True, **_estimate_kwargs(psf))
+    rows, cols = np.indices(before.sigma.shape)
+    table = pd.DataFrame({
+        "row": rows.ravel(), "col": cols.ravel(),
+        "sigma_before": before.sigma.ravel(), "sigma_after": after.sigma.ravel(),
+        "status_before": [BlockStatus(int(c)).name for c in before.status.ravel()],
+        "status_after": [BlockStatus(int(c)).name for c in after.status.ravel()],
+        "model": [BlockModel(int(c)).name for c in after.model.ravel()],
+        "truth": fr.sigma_total_px,
+    })
+    return fr, table
+
+
+def plot_blur_map_pair(frame, table: pd.DataFrame):
+    """Figure: the frame, its blur map before and after the line model, and the models used."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    ny, nx = int(table["row"].max()) + 1, int(table["col"].max()) + 1
+    fig, axes = plt.subplots(1, 4, figsize=(13, 3.6), constrained_layout=True)
+    axes[0].imshow(frame.image, cmap="gray", vmin=0, vmax=255)
+    axes[0].set_title(f"frame, true blur {frame.sigma_total_px:.2f} px")
+    vmax = 2.0 * frame.sigma_total_px
+    for ax, col, title in ((axes[1], "sigma_before", "before (step)"),
+                           (axes[2], "sigma_after", "after (step + line)")):
+        im = ax.imshow(table[col].to_numpy().reshape(ny, nx), vmin=0, vmax=vmax, cmap="viridis")
+        fin = np.isfinite(table[col]).mean()
+        ax.set_title(f"{title}: {100 * fin:.0f} % blocks")
+    fig.colorbar(im, ax=axes[1:3], label="blur sigma (px)", shrink=0.8)
+    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3}
+    m = table["model"].map(codes).to_numpy().reshape(ny, nx)
+    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c"])
+    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=3.5)
+    axes[3].set_title("model: grey none, blue step,\norange line, green grating")
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.grid(False)
+    return fig
+
+
+def coverage_table(textures=("brick", "camera"), sigmas=(0.5, 1.0, 2.0, 4.0), psfs=("gaussian", "disc"),
+                   bar_sigmas=(0.5, 1.0, 2.0, 4.0), bar_widths=(2.0, 4.0, 8.0), *, repeats: int = 1,
+                   seed: int = 0) -> pd.DataFrame:
+    """Coverage and error by sigma and model, before and after the line model.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``input`` (bar, grating, texture/psf), ``lines`` (before/after), ``sigma`` (px),
+        ``model`` (the block's model for bars and gratings; ``patch`` for texture patches),
+        ``finite`` (fraction of scored blocks or patches with an estimate), ``err`` (median
+        relative error of those), ``n`` (blocks or patches scored).
+    """
+    out = []
+    for lines in (False, True):
+        tag = "after" if lines else "before"
+        bg = bar_grating_rows(bar_sigmas, bar_widths, repeats=repeats, seed=seed, lines=lines)
+        for (kind, s), g in bg.groupby(["kind", "sigma"]):
+            ok = np.isfinite(g["est"])
+            out.append({"input": kind, "lines": tag, "sigma": s, "model": "all",
+                        "finite": float(ok.mean()), "n": len(g),
+                        "err": float(np.median(np.abs(g["est"][ok] / s - 1))) if ok.any() else math.nan})
+            for mdl, gm in g[ok].groupby("model"):
+                out.append({"input": kind, "lines": tag, "sigma": s, "model": mdl,
+                            "finite": len(gm) / len(g), "n": len(g),
+                            "err": float(np.median(np.abs(gm["est"] / s - 1)))})
+        tx = texture_rows(textures, sigmas, psfs, seed=seed, lines=lines)
+        for (psf, s), g in tx.groupby(["psf", "sigma"]):
+            ok = np.isfinite(g["est"])
+            rel = np.abs(g["est"][ok] / g["truth"][ok] - 1)
+            out.append({"input": f"texture/{psf}", "lines": tag, "sigma": s, "model": "patch",
+                        "finite": float(ok.mean()), "n": len(g),
+                        "err": float(np.median(rel)) if ok.any() else math.nan})
+    return pd.DataFrame(out)
+
+
+def plot_coverage(table: pd.DataFrame):
+    """Figure: % finite and median error against sigma per input, before (dashed) and after."""
+    import matplotlib.pyplot as plt
+
+    t = table[table["model"].isin(["all", "patch"])]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for i, (inp, g) in enumerate(t.groupby("input")):
+        c = f"C{i}"
+        for tag, ls in (("before", "--"), ("after", "-")):
+            h = g[g["lines"] == tag].sort_values("sigma")
+            axes[0].plot(h["sigma"], 100 * h["finite"], ls, color=c, marker="o",
+                         label=f"{inp} ({tag})")
+            axes[1].plot(h["sigma"], 100 * h["err"], ls, color=c, marker="o")
+    axes[0].axhline(80, color="k", lw=0.8, ls=":")
+    axes[1].axhline(10, color="k", lw=0.8, ls=":")
+    axes[1].axhline(15, color="grey", lw=0.8, ls=":")
+    axes[0].set(xlabel="true blur sigma (px)", ylabel="blocks / patches with an estimate (%)", ylim=(0, 105))
+    axes[1].set(xlabel="true blur sigma (px)", ylabel="median relative error (%)", yscale="log")
+    axes[0].legend(fontsize=7, ncol=2)
+    return fig

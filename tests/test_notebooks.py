@@ -49,6 +49,10 @@ EXPECTED = {
     "09_closed_loop_avoidance": {"fig17_closed_loop": ["lens", "ma_window", "cue", "frame", "range_mm",
                                                        "cue_value", "looming_raw", "looming_ma",
                                                        "looming_true", "warning"]},
+    "13_lines_and_texture": {"fig30_lines_blur_maps": ["row", "col", "sigma_before", "sigma_after",
+                                                       "status_before", "status_after", "model"],
+                             "fig31_lines_coverage": ["input", "lines", "sigma", "model", "finite",
+                                                      "err", "n"]},
 }
 #: Notebooks that need a data set which may be absent (skipped, not failed, without it).
 NEEDS_DATA = {"07_real_camera": "fpd_xp005"}
