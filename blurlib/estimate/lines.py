@@ -49,7 +49,7 @@ TABLE_D = np.geomspace(0.8, 24.0, 128)
 #: tells the blur (a blurred grating tends to a sinusoid, whose ratio is blur-independent).
 MIN_SLOPE = 0.1
 #: Two-sided neighbours count as a grating when their spacings agree within this ratio.
-GRATING_TOL = 1.35
+GRATING_TOL = 1.15
 #: A ratio up to this fraction below a column's end (the blurred-line limit) reads as that end.
 END_TOL = 0.05
 #: The opposite neighbour is searched this far beyond the ambiguity reach (plane px).
@@ -249,12 +249,13 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
     return TABLE_SIGMAS.copy(), r_of_d, d_start, r_start
 
 
-def invert_line(r, d, scales, kind: int = BAR, profile=None):
+def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float = END_TOL):
     """Blur (plane px) of a line structure from its measured ratio ``r`` and spacing ``d``.
 
     At the spacing ``d`` the table's ratio falls monotonically with sigma; ``r`` is inverted
     along it (linear interpolation in log sigma). NaN where ``d`` or ``r`` is outside the
-    table (no model fits).
+    table (no model fits). ``end_tol``: a bar's ratio up to this fraction below its column's
+    end (the blurred-line limit, where the spacing alone fixes sigma) reads as that end.
 
     Returns
     -------
@@ -317,7 +318,7 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None):
             # Near the blurred-line limit the spacing alone fixes sigma (d ~ the middle scale's
             # profile width) and r folds over slightly with w: a ratio a little below the
             # column's end is that end (within END_TOL).
-            if np.isfinite(end_ls[k]) and ls[-1] == end_ls[k] and rf[k] >= cs[-1] * (1.0 - END_TOL):
+            if np.isfinite(end_ls[k]) and ls[-1] == end_ls[k] and rf[k] >= cs[-1] * (1.0 - end_tol):
                 res[k] = math.exp(end_ls[k])
             elif rf[k] < cs[-1]:
                 # more blur than a structure of this spacing still shows (a grating tends to
@@ -446,11 +447,13 @@ def invert_level(lines, scl, f, pl, min_edge_pixels):
             n_eff = np.maximum(cnt / max(1.0, 2.0 * math.sqrt(math.pi) * t1), 1.0)
             mean_den = sden / np.maximum(cnt, 1)
             dr = pl.noise * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
-            s_hi, _ = invert_line(r - dr, d, scl, kd)
+            # a bar's blur is at most the blurred-line limit of its spacing: the upper bound
+            s_hi, _ = invert_line(r - dr, d, scl, kd, end_tol=np.inf if kd == BAR else END_TOL)
             s_lo, _ = invert_line(r + dr, d, scl, kd)
-            # one-sided where r +- dr leaves the table
+            # one-sided where r + dr leaves the table (towards no blur); where r - dr leaves it
+            # the blur could be anything larger (the structure stops telling blur): unknown
             spread = np.where(np.isfinite(s_hi) & np.isfinite(s_lo), 0.5 * (s_hi - s_lo),
-                              np.where(np.isfinite(s_hi), s_hi - sx, sx - s_lo))
+                              np.where(np.isfinite(s_hi), s_hi - sx, np.inf))
             eps = spread / sx * (f * f * s_plane2 / np.maximum(s_full2, 1e-12))
         eps[~np.isfinite(eps)] = np.inf
         take = np.isfinite(est) & (cnt > best["cnt"])
