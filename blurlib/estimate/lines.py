@@ -355,6 +355,17 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     right = np.zeros(n, np.int64)
     left = np.zeros(n, np.int64)
     pos = v0 > 0
+    # the strongest opposite-signed middle-scale derivative within reach on each side: a side
+    # is empty only if it stays below LINE_RATIO of the edge's own (as the ambiguity test)
+    opp_r = np.zeros(n, np.float32)
+    opp_l = np.zeros(n, np.float32)
+    sgn0 = np.where(pos, 1.0, -1.0).astype(np.float32)
+    for k in range(1, reach + 1):
+        for sgn, acc in ((1, opp_r), (-1, opp_l)):
+            yy = np.where(h, ys, np.clip(ys + sgn * k, 0, H - 1))
+            xx = np.where(h, np.clip(xs + sgn * k, 0, W - 1), xs)
+            v = np.where(h, sx1[yy, xx], sy1[yy, xx])
+            np.maximum(acc, -sgn0 * v, out=acc)
     for k in range(1, R + 1):
         for sgn, found in ((1, right), (-1, left)):
             need = found == 0
@@ -390,7 +401,11 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     size_ax = np.where(h, W, H)
     room_r = pos_ax + reach < size_ax - margin
     room_l = pos_ax - reach >= margin
-    one &= np.where(np.isfinite(d_r), room_l, room_r)
+    from .edges import LINE_RATIO
+
+    quiet_r = opp_r < LINE_RATIO * np.abs(v0)
+    quiet_l = opp_l < LINE_RATIO * np.abs(v0)
+    one &= np.where(np.isfinite(d_r), room_l & quiet_l, room_r & quiet_r)
     with np.errstate(invalid="ignore"):
         ratio = np.maximum(d_r, d_l) / np.minimum(d_r, d_l)
     grating = both & (ratio <= GRATING_TOL)
