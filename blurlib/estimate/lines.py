@@ -24,7 +24,8 @@ axis is a bar of ``w / cos`` and the same orientation correction as for steps ap
 Where no model fits (opposite neighbours at unequal spacings on the two sides, as at a
 junction of structures or irregular texture; a ratio outside the table) the block stays
 ``AMBIGUOUS``; where the opposite edge is nearer than the finest measurement can resolve
-(texture finer than the sampling carries) it is ``TOO_FINE``.
+(texture finer than the sampling carries) it is ``TOO_FINE``. Measurements and what remains:
+docs/lines_and_texture.md.
 """
 
 from __future__ import annotations
