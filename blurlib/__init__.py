@@ -35,11 +35,14 @@ from .estimate import (
     BlockModel,
     BlockStatus,
     BlurMap,
+    PSFFit,
+    PSFModel,
     WindowStats,
     blur_map,
     central_window,
     invert_ratio,
     mean_blur,
+    psf_fit,
     reblur_ratio,
 )
 from .filters import kalman_filter, moving_average
