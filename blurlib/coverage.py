@@ -13,7 +13,8 @@ issue on thin lines and texture). Three kinds of input:
   scikit-image (no download), printed as a :class:`blurlib.camera.TextureTarget` at two
   texels per pixel and rendered by :func:`blurlib.camera.render` with a Gaussian or a disc PSF
   of moment-matched sigma ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px
-  floor and its sensor noise. The truth is the frame's ``sigma_total_px`` (PSF, floor and
+  floor and its sensor noise, and measured with the estimator's default (Gaussian) model in
+  both cases: the line model's tables are Gaussian so far. The truth is the frame's ``sigma_total_px`` (PSF, floor and
   pixel box in quadrature). The estimate of a 64 x 64 patch is the median of its valid
   blocks. The photographs' own blur (a fraction of a texel, so about a quarter pixel here) is
   not in the truth: it makes the smallest sigmas read a little high.
@@ -66,12 +67,9 @@ BORDER = 16
 
 
 def _estimate_kwargs(psf: str) -> dict:
-    """``psf=`` for blur_map when the estimator knows that PSF model (issue 11), else nothing
-    (the Gaussian model reads the disc too)."""
-    from . import estimate
-
-    if psf in getattr(estimate, "PSF_NAMES", ()):
-        return {"psf": psf}
+    """The estimator's PSF model for images rendered with ``psf``: the Gaussian (its default)
+    for both, since the line model's tables are Gaussian so far and before and after must be
+    measured alike (``blur_map(psf="disc")`` exists for steps, docs/psf-models.md)."""
     return {}
 
 
