@@ -70,3 +70,23 @@ def test_noiseless_bar_round_trip_through_the_table():
 def test_lines_argument_checked():
     with pytest.raises(TypeError, match="lines"):
         blurlib.blur_map(step_edge(2.0, (64, 64), seed=0), lines="yes")
+
+
+def test_lines_need_the_gaussian_model_for_now():
+    with pytest.raises(ValueError, match="lines=True needs psf='gaussian'"):
+        blurlib.blur_map(step_edge(2.0, (96, 96), seed=0), lines=True, psf="disc")
+
+
+def test_coverage_scores_bars_and_names_its_textures():
+    from blurlib import coverage
+
+    df = coverage.bar_grating_rows((1.0,), (4.0,), repeats=1, kinds=("bar",))
+    s = coverage.summarise_bars(df)
+    assert len(s) == 1 and s["n"].iloc[0] == len(df) > 0
+    assert set(df["model"]) <= {"NONE", "LINE", "STEP", "GRATING"}
+    assert s["finite"].iloc[0] >= 0.8 and s["err"].iloc[0] < 0.10
+    with pytest.raises(ValueError, match="name must be one of"):
+        coverage.load_texture("lena")
+    fr = coverage.render_texture(coverage.load_texture("camera"), 1.0, "disc", seed=0)
+    assert fr.image.shape == (256, 256) and fr.psf == "disc"
+    assert abs(fr.sigma_total_px - np.sqrt(1.0 + 0.4**2 + 1 / 12)) < 1e-9
