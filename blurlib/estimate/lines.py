@@ -478,3 +478,26 @@ def invert_level(lines, scl, f, pl, min_edge_pixels):
         best["kind"][take] = kd
         best["too_fine"] |= ok & fine
     return best
+
+
+def pool_sums(line_sums: dict, k: int, nby: int, nbx: int) -> dict:
+    """The line sums of a level pooled over the (2k+1)^2 neighbouring blocks, as the step
+    sums are (``scales._pool_blocks``): a block keeps a measurement only where it holds line
+    pixels of its own."""
+    if k == 0:
+        return line_sums
+
+    def box(v):
+        a = np.pad(v.reshape(nby, nbx).astype(float), k)
+        c = np.pad(np.cumsum(np.cumsum(a, axis=0), axis=1), ((1, 0), (1, 0)))
+        n = 2 * k + 1
+        return (c[n:, n:] - c[:-n, n:] - c[n:, :-n] + c[:-n, :-n]).ravel()
+
+    out = dict(line_sums)
+    for kd in (BAR, GRATING):
+        m = line_sums[kd]
+        own = m["cnt"] > 0
+        pooled = {key: np.where(own, box(m[key]), 0.0) for key in ("snum", "sden", "sd", "sw")}
+        pooled["cnt"] = np.where(own, np.rint(box(m["cnt"])).astype(np.int64), 0)
+        out[kd] = pooled
+    return out

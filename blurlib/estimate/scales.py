@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import lines
+from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
 from .models import SIGMA_MIN, _lut, invert_ratio
 
@@ -297,7 +298,10 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
             flags[k] |= m[k]
         if not lines:
             m.pop("lines", None)  # the line model (lines.py) is opt-in
-        m = _pool_blocks(m, _pool_radius(block, f), prep.nby, prep.nbx)
+        k_pool = _pool_radius(block, f)
+        m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
+        if "lines" in m:
+            m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
         table = None if tables is None else tables[len(readings)]
         readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels, table))
     return readings, flags
