@@ -32,6 +32,7 @@ from .cues import cue_looming_table, edge_line_positions, projected_scale, seque
 from .datasets import ImageSequence, VideoFrames, load_fpd_xp005, load_image_folder, load_synthetic, load_video, read_image
 from .estimate import (
     DEFAULT_LEVELS,
+    BlockModel,
     BlockStatus,
     BlurMap,
     PSFFit,

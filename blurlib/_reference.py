@@ -17,6 +17,7 @@ import numpy as np
 
 from .estimate import _blur_map_impl
 from .estimate.derivatives import _gradient_noise_aniso
+from .estimate import lines
 from .estimate.edges import LINE_RATIO, LINE_REACH, _straight
 
 __all__ = ["reference_blur_map"]
@@ -51,6 +52,8 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
     out = {k: np.zeros(nblocks) for k in ("snum", "sden", "sw")}
     cnt = np.zeros(nblocks, np.int64)
     had = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
+    edge = np.zeros((H, W), bool)
+    amb = []  # (y, x, horiz, v0, block) of the pixels the line model measures
     for y in range(max(1, margin), min(H - 1, H - margin)):
         for x in range(max(1, margin), min(W - 1, W - margin)):
             horiz = bool(pl.horiz[y, x])
@@ -59,6 +62,7 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
             c, lft, rgt = abs(g[y, x]), abs(g[y - dy, x - dx]), abs(g[y + dy, x + dx])
             if not (c >= lft and c > rgt and c > thr):
                 continue
+            edge[y, x] = True
             fy, fx = y * f, x * f
             if fy >= nby * block or fx >= nbx * block:
                 continue
@@ -80,6 +84,7 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
                     break
             if not lonely:
                 had["had_ambiguous"][bid] = True
+                amb.append((y, x, horiz, v0, bid))
                 continue
             # (the straightness check of a tabulated model is the fast path's own helper)
             if straight and not _straight(pl, t1, t2, np.array([y]), np.array([x]), np.array([horiz]))[0]:
@@ -103,13 +108,20 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
             out["sw"][bid] += den * c2
             cnt[bid] += 1
     mc2 = np.where(out["sden"] > 0, out["sw"] / np.where(out["sden"] > 0, out["sden"], 1.0), 1.0)
-    return {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had}
+    # the line model's measurement is the fast path's own (estimate.lines): the reference
+    # checks the step path and which pixels reach the line model
+    a = np.array(amb, dtype=float).reshape(-1, 5)
+    ax1, ay1 = pl.grad(t1)
+    line_sums = lines.measure_plane_lines(
+        pl, scl, edge, a[:, 0].astype(np.intp), a[:, 1].astype(np.intp), a[:, 2].astype(bool),
+        a[:, 3].astype(np.float32), a[:, 4].astype(np.intp), nblocks, reach, gx1, gy1, ax1, ay1)
+    return {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had, "lines": line_sums}
 
 
 def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,
                        presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True,
-                       psf="gaussian"):
+                       psf="gaussian", lines=False):
     """:func:`blurlib.estimate.blur_map` with the loop-by-loop edge measurement."""
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane_reference, psf=psf)
+                          measure=_measure_plane_reference, psf=psf, lines=lines)

@@ -54,6 +54,10 @@ EXPECTED = {
     "10_interactive_defocus_and_looming": {"fig20_defocus_explorer": [
         "focal_length_mm", "f_number", "focus_mm", "range_mm", "current", "blur_circle_px", "sigma_px",
         "looming_true", "looming_paper", "looming_finite", "blur_measured_px"]},
+    "13_lines_and_texture": {"fig30_lines_blur_maps": ["row", "col", "sigma_before", "sigma_after",
+                                                       "status_before", "status_after", "model"],
+                             "fig31_lines_coverage": ["input", "lines", "sigma", "model", "finite",
+                                                      "err", "n"]},
 }
 
 

@@ -101,7 +101,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._images import estimator_input
-from .blurmap import BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
+from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH, _measure_plane
 from .luminance import _check_block, _contrast, _image_noise, _prepare, as_luminance, noise_sigma
@@ -123,6 +123,7 @@ from .scales import (
 
 __all__ = [
     "BlockStatus",
+    "BlockModel",
     "BlurMap",
     "WindowStats",
     "blur_map",
@@ -166,6 +167,8 @@ class EstimatorSettings:
     inversion : {"exact", "approx"}
     psf : str
         PSF model (see :func:`blur_map`).
+    lines : bool
+        Measure bars and gratings with the line model (see :func:`blur_map`).
     """
 
     levels: tuple = DEFAULT_LEVELS
@@ -174,6 +177,7 @@ class EstimatorSettings:
     snr: float = 8.0
     min_edge_pixels: int = 4
     inversion: str = "exact"
+    lines: bool = False
 
     psf: str = "gaussian"
 
@@ -202,6 +206,7 @@ def blur_map(
     precision: float = 0.05,
     pyramid: bool = True,
     psf: str = "gaussian",
+    lines: bool = False,
 ) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -243,6 +248,13 @@ def blur_map(
         models are inverted by tables measured with this estimator (docs/psf-models.md):
         shipped for the disc and the default settings, built once per session otherwise
         (seconds to minutes). Whatever the model, ``sigma`` is its moment-matched sigma.
+    lines : bool
+        Also measure edges that have an opposite edge within reach (bars, thin lines,
+        gratings) with the line model of :mod:`blurlib.estimate.lines`, instead of marking
+        them ``AMBIGUOUS``; :attr:`BlurMap.model` says which model each block used. Default
+        False: its tables are Gaussian (``psf="gaussian"`` only, for now), and on a real
+        lens (the fpd-xp005 frames) line blocks read too little blur far from focus
+        (docs/lines_and_texture.md).
         until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
         scale invariant and the pyramid's own blur is removed in the inversion. Default
         True; False filters the full image at every scale (slower; the same model).
@@ -285,11 +297,12 @@ def blur_map(
     """
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane, psf=psf)
+                          measure=_measure_plane, psf=psf, lines=lines)
 
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
-                   precision, pyramid, measure, psf="gaussian", noise=None, contrast=None) -> BlurMap:
+                   precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
+                   lines=False) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`)."""
@@ -297,7 +310,14 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
                     noise=noise, contrast=contrast)
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
-    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables)
+    if not isinstance(lines, (bool, np.bool_)):
+        raise TypeError(f"lines must be True or False, got {lines!r}")
+    if lines and tables is not None:
+        raise ValueError(
+            f"lines=True needs psf='gaussian' (the line model's tables are Gaussian so far), got psf={psf!r}"
+        )
+    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
+                                      lines=lines)
     w, blended = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
     misfit = _misfit(w, np.stack([rd.est for rd in readings]), blended)
     cnt = np.stack([rd.cnt for rd in readings])
@@ -307,6 +327,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         w, blended, cnt, below, over, flags["had_sat"], flags["had_unstable"], flags["had_ambiguous"],
         min_edge_pixels,
     )
+    bmodel = _block_models(readings, w, status)
     shape = (prep.nby, prep.nbx)
     return BlurMap(
         sigma=sigma.reshape(shape),
@@ -320,7 +341,24 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         noise_sigma=prep.noise,
         psf=model.name,
         misfit=np.where(status == BlockStatus.VALID, misfit, np.nan).reshape(shape),
+        model=bmodel.reshape(shape),
     )
+
+
+def _block_models(readings, w, status):
+    """BlockModel of the level that weighs most in each valid block; AMBIGUOUS blocks whose
+    line pixels were all finer than the tables reach become TOO_FINE (modifies ``status``)."""
+    nb = status.size
+    models = np.stack([rd.model if rd.model is not None else np.zeros(nb, np.int8) for rd in readings])
+    jbest = np.argmax(w, axis=0)
+    valid = status == BlockStatus.VALID
+    out = np.where(valid, models[jbest, np.arange(nb)], BlockModel.NONE).astype(np.int8)
+    fine = [rd.too_fine for rd in readings if rd.too_fine is not None]
+    nofit = [rd.nofit for rd in readings if rd.nofit is not None]
+    if fine:
+        too_fine = np.any(fine, axis=0) & ~np.any(nofit, axis=0)
+        status[(status == BlockStatus.AMBIGUOUS) & too_fine] = BlockStatus.TOO_FINE
+    return out
 
 
 def _reblur_filters(image, levels=DEFAULT_LEVELS, pyramid: bool = True) -> None:

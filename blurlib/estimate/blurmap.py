@@ -23,7 +23,17 @@ class BlockStatus(IntEnum):
     SATURATED = 3  #: the only edges touch clipped (saturated) pixels
     UNSTABLE = 4  #: the edge model failed (non-monotone gradients across scales)
     BELOW_RANGE = 5  #: ratio above the model's maximum: blur below SIGMA_MIN
-    AMBIGUOUS = 6  #: every edge had an opposite edge within reach (thin lines, fine texture)
+    AMBIGUOUS = 6  #: opposite edges within reach that no model fits (junctions, irregular texture)
+    TOO_FINE = 7  #: opposite edges nearer, or a grating finer, than the sampling and blur can carry
+
+
+class BlockModel(IntEnum):
+    """Which edge model a block's estimate used (:attr:`BlurMap.model`)."""
+
+    NONE = 0  #: no estimate
+    STEP = 1  #: isolated step edges (Hu & de Haan's model)
+    LINE = 2  #: bars, thin lines: an opposite edge on one side (:mod:`blurlib.estimate.lines`)
+    GRATING = 3  #: gratings: opposite edges at equal spacing on both sides (same module)
 
 
 @dataclass(frozen=True)
@@ -68,6 +78,9 @@ class BlurMap:
         blending-weighted std of their log sigma (0.05 ~ 5 %); NaN where fewer than two
         levels took part. Small where the PSF model fits the image (see
         :func:`blurlib.estimate.psf_fit`).
+    model : numpy.ndarray or None
+        ``(n_rows, n_cols)`` int8 array of :class:`BlockModel` codes: the edge model (step,
+        line, grating) of the level that weighs most in each block's estimate (NONE where NaN).
     """
 
     sigma: np.ndarray
@@ -81,6 +94,7 @@ class BlurMap:
     noise_sigma: float
     psf: str = "gaussian"
     misfit: np.ndarray | None = None
+    model: np.ndarray | None = None
     _extra: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property

@@ -12,6 +12,7 @@ import math
 import cv2
 import numpy as np
 
+from . import lines
 from .derivatives import _edge_offset, _gradient_noise_aniso, _peak, _Plane
 
 __all__ = ["LINE_REACH", "LINE_RATIO", "STRAIGHT_REACH", "STRAIGHT_TOL"]
@@ -129,6 +130,9 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
         opp[sel] = vals
     lonely = opp < LINE_RATIO * np.abs(v0)
     had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
+    nl = ~lonely  # the line model (lines.py) measures these
+    line_sums = lines.measure_plane_lines(pl, scl, edge, ys[nl], xs[nl], h[nl], v0[nl], bid_all[nl],
+                                          nblocks, reach, sx1, sy1, ax1, ay1)
     ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
     if straight:
         st = _straight(pl, t1, t2, ys, xs, h)
@@ -153,4 +157,5 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     with np.errstate(invalid="ignore", divide="ignore"):
         mc2 = np.where(sden > 0, sw / sden, 1.0)
     return {"snum": snum, "sden": sden, "cnt": np.bincount(b, minlength=nblocks), "mc2": mc2,
-            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
+            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous,
+            "lines": line_sums}

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import lines
+from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
 from .models import SIGMA_MIN, _lut, invert_ratio
 
@@ -126,6 +128,9 @@ class _LevelReading:
     over: np.ndarray
     ratio: np.ndarray | None = None
     cos2: np.ndarray | None = None
+    model: np.ndarray | None = None  #: BlockModel code of the estimate (lines.py)
+    too_fine: np.ndarray | None = None  #: line pixels closer than any tabulated spacing
+    nofit: np.ndarray | None = None  #: line pixels no model fits
 
 
 def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int,
@@ -182,7 +187,21 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
         eps[~np.isfinite(eps)] = np.inf
         below = ok & lo & strong
         over = ok & hi
-    return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over, ratio=r, cos2=mc2)
+    model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
+    too_fine = nofit = None
+    if "lines" in m:
+        # the line model (lines.py) where it has more edge pixels than the step model
+        ln = lines.invert_level(m["lines"], scl, f, pl, min_edge_pixels)
+        use = np.isfinite(ln["est"]) & ((ln["cnt"] > cnt) | ~np.isfinite(est))
+        est, eps, cnt = est.copy(), eps.copy(), cnt.copy()
+        est[use], eps[use], cnt[use] = ln["est"][use], ln["eps"][use], ln["cnt"][use]
+        model[use] = np.where(ln["kind"][use] == lines.BAR, 2, 3)  # BlockModel.LINE / GRATING
+        below, over = below.copy(), over.copy()
+        below[use] = False
+        over[use] = ln["est"][use] > LEVEL_UPPER * pair[0]
+        too_fine, nofit = ln["too_fine"], m["lines"]["nofit"] > 0
+    return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over, ratio=r, cos2=mc2,
+                         model=model, too_fine=too_fine, nofit=nofit)
 
 
 def _blend(w, est):
@@ -250,7 +269,8 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
     return w, _blend(w, est)
 
 
-def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=None, straight=None):
+def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=None, straight=None,
+                    lines=False):
     """Stages 1-4 per level: plane, edge measurement, pooling, inversion.
 
     ``tables`` (one per level, or None for the Gaussian's analytic inversion) map the
@@ -276,7 +296,12 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight)
         for k in flags:
             flags[k] |= m[k]
-        m = _pool_blocks(m, _pool_radius(block, f), prep.nby, prep.nbx)
+        if not lines:
+            m.pop("lines", None)  # the line model (lines.py) is opt-in
+        k_pool = _pool_radius(block, f)
+        m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
+        if "lines" in m:
+            m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
         table = None if tables is None else tables[len(readings)]
         readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels, table))
     return readings, flags
