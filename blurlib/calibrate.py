@@ -43,6 +43,12 @@ __all__ = [
     "thin_lens_blur",
     "calibrate_focus_offset",
     "corrected_results",
+    "QuadratureCalibration",
+    "CalibrationWarning",
+    "RANGE_REASONS",
+    "fit_blur_quadrature",
+    "calibrate_quadrature",
+    "quadrature_results",
 ]
 
 SIDES = ("near", "far")
@@ -445,3 +451,415 @@ def thin_lens_blur(range_mm, slope_px_mm: float, focus_mm: float, floor_px: floa
     k = _number("slope_px_mm", slope_px_mm, "a number (px mm)")
     f0 = _number("floor_px", floor_px, "a number (px)")
     return k * defocus(range_mm, focus_mm) + f0
+
+
+# --- the in-focus floor in quadrature ------------------------------------------------------------
+#: Why :meth:`QuadratureCalibration.range_from_blur` gives NaN for a frame (``"ok"`` otherwise).
+RANGE_REASONS = {
+    "ok": "inverted",
+    "nan_blur": "the blur is NaN (no estimate for this frame)",
+    "at_floor": "blur <= sigma0: the defocus part is zero or imaginary, so the range is "
+                "anywhere within the depth of field",
+    "beyond_infinity": "far side: the defocus part is at least c_f = K / R_f, more than an "
+                       "object at infinity shows, outside the thin-lens model",
+    "no_fit": "the calibration has no finite constants (too few frames)",
+}
+
+
+def _defocus_part(g: np.ndarray, floor_px: float) -> np.ndarray:
+    """``sqrt(max(g^2 - floor^2, 0))``, NaN where ``g`` is NaN."""
+    with np.errstate(invalid="ignore"):
+        c = np.sqrt(np.maximum(g**2 - floor_px**2, 0.0))
+    return np.where(np.isnan(g), np.nan, c)
+
+
+class CalibrationWarning(UserWarning):
+    """A blur could not be turned into a range (NaN returned); the message gives the reason."""
+
+
+def _side(side) -> str:
+    if side not in SIDES:
+        raise ValueError(f"side must be 'near' or 'far', got {_abbrev(side)}")
+    return side
+
+
+@dataclass(frozen=True)
+class QuadratureCalibration:
+    """Blur against range with the in-focus floor in quadrature: ``sigma^2 = sigma0^2 + (K d)^2``.
+
+    ``d = |1/R - 1/R_f|`` is the thin-lens defocus (:func:`defocus`). The defocus blur of a
+    thin lens is ``K d`` (px) on both sides of focus, and an in-focus floor ``sigma0`` (the
+    lens's own blur, the pixel's area, the estimator's resolution) adds to it in quadrature,
+    because the variances of convolved kernels add (docs/theory.md, "The corrected form").
+    Fitted by :func:`fit_blur_quadrature`.
+
+    Attributes
+    ----------
+    slope_px_mm : float
+        K (px mm): defocus blur per unit of defocus.
+    focus_mm : float
+        R_f (mm): the focus distance, fitted or given; ``inf`` for a lens focused at infinity.
+    floor_px : float
+        sigma0 (px): the in-focus floor, >= 0.
+    focus_fitted : bool
+        True when R_f was fitted, False when it was given.
+    n_frames : int
+        Number of finite (range, blur) pairs the model was fitted to.
+    residuals_px : tuple of float
+        Measured minus fitted blur (px) per input pair, NaN for the pairs left out.
+    status : str
+        ``"ok"``, or why the constants are NaN (``"too few frames"``, ``"no defocus"``).
+
+    Examples
+    --------
+    >>> cal = QuadratureCalibration(100.0, 50.0, 0.6, True, 3, (0.0, 0.0, 0.0))
+    >>> round(cal.blur_at(25.0), 9)        # sqrt(0.6^2 + (100 * (1/25 - 1/50))^2)
+    2.088061302
+    >>> round(cal.defocus_px(2.088061302), 6), round(cal.focus_offset_px, 9)
+    (2.0, 2.0)
+    >>> g = float(cal.blur_at(100.0))       # beyond focus: c = 100 * (1/50 - 1/100) = 1 px
+    >>> round(cal.range_from_blur(g, "far"), 6), round(cal.range_from_blur(g, "near"), 6)
+    (100.0, 33.333333)
+    """
+
+    slope_px_mm: float
+    focus_mm: float
+    floor_px: float
+    focus_fitted: bool
+    n_frames: int
+    residuals_px: tuple = ()
+    status: str = "ok"
+
+    @property
+    def focus_offset_px(self) -> float:
+        """c_f = K / R_f (px): the defocus blur an object at infinity shows (0 if R_f is inf)."""
+        return self.slope_px_mm / self.focus_mm
+
+    @property
+    def rms_residual_px(self) -> float:
+        """Root-mean-square residual (px) over the fitted pairs; NaN without any."""
+        r = np.asarray(self.residuals_px, float)
+        r = r[np.isfinite(r)]
+        return float(np.sqrt(np.mean(r**2))) if r.size else math.nan
+
+    def blur_at(self, range_mm):
+        """The model blur ``sqrt(sigma0^2 + (K |1/R - 1/R_f|)^2)`` (px) at ``range_mm`` (mm)."""
+        d = defocus(range_mm, self.focus_mm)
+        out = np.sqrt(self.floor_px**2 + (self.slope_px_mm * np.asarray(d)) ** 2)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def defocus_px(self, blur):
+        """The defocus part ``c = sqrt(max(sigma^2 - sigma0^2, 0))`` (px) of a measured blur.
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Measured blur sigma (px), the statistic the model was fitted to; NaN stays NaN.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            c (px), 0 where ``blur <= sigma0``.
+        """
+        c = _defocus_part(_series("blur", blur, allow_scalar=True), self.floor_px)
+        return float(c) if c.ndim == 0 else c
+
+    def range_reasons(self, blur, side: str = "near"):
+        """Per blur value, the key of :data:`RANGE_REASONS`: ``"ok"`` or why the range is NaN.
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Measured blur sigma (px).
+        side : {"near", "far"}
+            The side of focus the target is known to be on (blur cannot tell).
+
+        Returns
+        -------
+        str or numpy.ndarray of str
+        """
+        _side(side)
+        g = _series("blur", blur, allow_scalar=True)
+        out = np.full(g.shape, "ok", dtype=object)
+        if not (math.isfinite(self.slope_px_mm) and math.isfinite(self.floor_px)
+                and self.slope_px_mm > 0 and self.focus_mm > 0):
+            out[...] = "no_fit"
+        else:
+            with np.errstate(invalid="ignore"):
+                out[g <= self.floor_px] = "at_floor"
+                if side == "far":
+                    c = np.sqrt(np.maximum(g**2 - self.floor_px**2, 0.0))
+                    out[(g > self.floor_px) & (c >= self.focus_offset_px)] = "beyond_infinity"
+            out[np.isnan(g)] = "nan_blur"
+        return str(out.item()) if out.ndim == 0 else out.astype(str)
+
+    def range_from_blur(self, blur, side: str = "near", *, warn: bool = True):
+        """Invert the model for range on a given side of focus (mm).
+
+        Near side: ``1/R = 1/R_f + c/K``; far side: ``1/R = 1/R_f - c/K``, with ``c`` the
+        defocus part (:meth:`defocus_px`). NaN, with a :class:`CalibrationWarning` that counts
+        the cases, where the blur is NaN, at or below the floor (no defocus to read: the
+        target is somewhere in the depth of field) or, on the far side, larger than an
+        object at infinity would show (:meth:`range_reasons`, :data:`RANGE_REASONS`).
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Measured blur sigma (px).
+        side : {"near", "far"}
+            The side of focus the target is on.
+        warn : bool
+            Emit the :class:`CalibrationWarning` for values other than NaN blur (default True).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            Range (mm).
+        """
+        reasons = np.atleast_1d(self.range_reasons(blur, side))
+        g = np.atleast_1d(_series("blur", blur, allow_scalar=True))
+        c = np.atleast_1d(self.defocus_px(g))
+        sign = 1.0 if side == "near" else -1.0
+        ok = reasons == "ok"
+        r = np.full(g.shape, np.nan)
+        with np.errstate(divide="ignore"):
+            r[ok] = 1.0 / (1.0 / self.focus_mm + sign * c[ok] / self.slope_px_mm)
+        bad = {k: int(np.sum(reasons == k)) for k in ("at_floor", "beyond_infinity", "no_fit")}
+        if warn and any(bad.values()):
+            import warnings
+
+            text = "; ".join(f"{n} value(s): {RANGE_REASONS[k]}" for k, n in bad.items() if n)
+            warnings.warn(f"range_from_blur gave NaN for {text}", CalibrationWarning, stacklevel=2)
+        return float(r[0]) if np.ndim(blur) == 0 else r
+
+    def relative_range_error(self, range_mm, blur, side: str = "near"):
+        """``(R_from_blur - R) / R`` per frame (dimensionless), NaN where not invertible.
+
+        Parameters
+        ----------
+        range_mm : array_like
+            True range (mm).
+        blur : array_like
+            Measured blur sigma (px), same length.
+        side : {"near", "far"}
+            The side of focus of the frames.
+        """
+        r = _series("range_mm", range_mm, allow_scalar=True)
+        g = _series("blur", blur, allow_scalar=True)
+        if r.shape != g.shape:
+            raise ValueError(f"range_mm and blur must have the same length, got {r.shape} and {g.shape}")
+        return (self.range_from_blur(g, side, warn=False) - r) / r
+
+    def looming(self, blur, dt: float = 1.0, side: str = "near"):
+        """Corrected looming from a blur series: ``L = dc / (c + c_f)`` (near side).
+
+        ``c`` is the defocus part of each blur (:meth:`defocus_px`) and ``c_f = K / R_f``
+        (:attr:`focus_offset_px`); nearer than focus ``c + c_f = K / R``, so the discrete
+        :func:`blurlib.looming.looming` of ``c + c_f`` equals the true looming exactly. On the
+        far side ``c_f - c = K / R`` and the looming is ``-dc / (c_f - c)``. See
+        docs/theory.md, "The corrected form".
+
+        Parameters
+        ----------
+        blur : array_like, shape (n,)
+            Measured blur sigma per frame (px), NaN for a dropped frame.
+        dt : float
+            Time per frame.
+        side : {"near", "far"}
+            The side of focus of the whole series.
+
+        Returns
+        -------
+        numpy.ndarray
+            Looming (1/time unit); ``L[0]`` is NaN.
+        """
+        from .looming import looming as _looming
+
+        _side(side)
+        c = np.atleast_1d(self.defocus_px(_series("blur", blur)))
+        if side == "near":
+            return _looming(c, dt, offset=self.focus_offset_px)
+        return _looming(-c, dt, offset=self.focus_offset_px)
+
+
+def _sigma_model(p, x):
+    k, xf, s0 = p
+    return np.sqrt(s0**2 + (k * (x - xf)) ** 2)
+
+
+def fit_blur_quadrature(range_mm, blur, *, focus_mm=None) -> QuadratureCalibration:
+    """Fit ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` to measured blur (K, R_f, sigma0).
+
+    The thin-lens defocus blur ``K |1/R - 1/R_f|`` with an in-focus floor that adds in
+    quadrature (docs/theory.md, "The corrected form"). In ``x = 1/R`` the squared blur is a
+    quadratic, ``K^2 x^2 - 2 K^2 x_f x + K^2 x_f^2 + sigma0^2``: a linear least-squares fit
+    of ``sigma^2`` on ``(x^2, x, 1)`` (or on ``(d^2, 1)`` when R_f is given) starts a
+    nonlinear least-squares fit of ``sigma`` itself (residuals in px, every frame weighted
+    alike; :func:`scipy.optimize.least_squares` with K >= 0, 1/R_f >= 0, sigma0 >= 0).
+    Frames on both sides of focus may be mixed (the model is symmetric in the defocus); a
+    fit on one side needs frames near enough to focus to see the floor.
+
+    Parameters
+    ----------
+    range_mm : array_like
+        Range of each frame (mm), positive.
+    blur : array_like
+        Measured blur sigma of each frame (px), same length; NaN for frames without one.
+    focus_mm : float, optional
+        R_f (mm) when it is known (``inf`` for a lens focused at infinity); fitted otherwise.
+
+    Returns
+    -------
+    QuadratureCalibration
+        NaN constants and a ``status`` saying why when fewer pairs than free constants
+        (3, or 2 with R_f given) or fewer distinct ranges remain, or when the blur does not
+        grow with the defocus (``"no defocus"``).
+
+    Examples
+    --------
+    >>> r = np.array([20.0, 25.0, 30.0, 40.0, 50.0, 70.0, 100.0])
+    >>> cal = fit_blur_quadrature(r, np.sqrt(0.5**2 + (100.0 * defocus(r, 40.0))**2))
+    >>> round(cal.slope_px_mm, 6), round(cal.focus_mm, 6), round(cal.floor_px, 6)
+    (100.0, 40.0, 0.5)
+    """
+    from scipy.optimize import least_squares
+
+    r = _series("range_mm", range_mm)
+    g = _series("blur", blur)
+    if r.shape != g.shape:
+        raise ValueError(f"range_mm and blur must have the same length, got {r.size} and {g.size}")
+    if np.any(r[np.isfinite(r)] <= 0) or np.any(np.isinf(r)):
+        raise ValueError(f"range_mm must be positive finite ranges (mm), got {_abbrev(range_mm)}")
+    if np.any(g[np.isfinite(g)] < 0) or np.any(np.isinf(g)):
+        raise ValueError(f"blur must be finite blur sigmas >= 0 (px) or NaN, got {_abbrev(blur)}")
+    given = focus_mm is not None
+    xf_given = 1.0 / _positive("focus_mm", focus_mm, allow_inf=True) if given else None
+    ok = np.isfinite(r) & np.isfinite(g)
+    x, y = 1.0 / r[ok], g[ok]
+    n = int(ok.sum())
+    n_free = 2 if given else 3
+
+    def result(k, xf, s0, status, fitted_y=None):
+        res = np.full(r.shape, np.nan)
+        if fitted_y is not None:
+            res[ok] = y - fitted_y
+        rf = math.inf if xf == 0 else (1.0 / xf if math.isfinite(xf) else math.nan)
+        return QuadratureCalibration(float(k), float(rf) if not given else float(focus_mm), float(s0),
+                                     not given, n, tuple(float(v) for v in res), status)
+
+    if n < n_free or np.unique(x).size < n_free:
+        return result(math.nan, math.nan if not given else xf_given, math.nan, "too few frames")
+    y2 = y**2
+    if given:
+        d2 = (x - xf_given) ** 2
+        a, c0 = np.linalg.lstsq(np.column_stack([d2, np.ones_like(d2)]), y2, rcond=None)[0]
+        if not a > 0:
+            return result(math.nan, xf_given, math.nan, "no defocus")
+        p0 = np.array([math.sqrt(a), math.sqrt(max(c0, 0.0))])
+
+        def fun(p):
+            return _sigma_model((p[0], xf_given, p[1]), x) - y
+
+        sol = least_squares(fun, p0, bounds=([0.0, 0.0], [np.inf, np.inf]), x_scale="jac",
+                            xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        k, s0 = sol.x
+        return result(k, xf_given, s0, "ok", _sigma_model((k, xf_given, s0), x))
+    a, b, c0 = np.linalg.lstsq(np.column_stack([x**2, x, np.ones_like(x)]), y2, rcond=None)[0]
+    if not a > 0:
+        return result(math.nan, math.nan, math.nan, "no defocus")
+    xf0 = max(-b / (2 * a), 0.0)
+    s00 = math.sqrt(max(c0 - b * b / (4 * a), 0.0))
+    p0 = np.array([math.sqrt(a), xf0, s00])
+    sol = least_squares(lambda p: _sigma_model(p, x) - y, p0,
+                        bounds=([0.0, 0.0, 0.0], [np.inf, np.inf, np.inf]), x_scale="jac",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    k, xf, s0 = sol.x
+    return result(k, xf, s0, "ok", _sigma_model((k, xf, s0), x))
+
+
+def calibrate_quadrature(results: pd.DataFrame, *, focus: str = "fit") -> pd.DataFrame:
+    """Per run, the quadrature model ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` of its blur.
+
+    :func:`fit_blur_quadrature` of ``blur_mean`` against ``range_mm`` over the valid frames
+    (``blur_valid``) of each lens x test: a calibration that uses the known ranges of the run.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Tidy per-frame table (:func:`blurlib.experiment.paper_results`): ``lens``, ``test``,
+        ``range_mm`` (mm), ``blur_mean`` (px), ``blur_valid``, and ``focus_mm`` (mm) when
+        ``focus="hand"``.
+    focus : {"fit", "hand"}
+        Fit R_f (default) or take it from the ``focus_mm`` column (the hand focus, which a
+        robot's operator knows).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``lens``, ``test``, ``slope`` (K, px mm), ``focus_mm`` (R_f, mm), ``floor_px``
+        (sigma0, px), ``offset`` (c_f = K / R_f, px), ``rms_residual_px``, ``n_frames``,
+        ``status``.
+    """
+    if focus not in ("fit", "hand"):
+        raise ValueError(f"focus must be 'fit' or 'hand', got {_abbrev(focus)}")
+    _require(results, ["lens", "test", "range_mm", "blur_mean", "blur_valid"]
+             + (["focus_mm"] if focus == "hand" else []))
+    rows = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        blur = g["blur_mean"].where(g["blur_valid"].astype(bool)).to_numpy(float)
+        rf = float(g["focus_mm"].iloc[0]) if focus == "hand" else None
+        cal = fit_blur_quadrature(g["range_mm"].to_numpy(float), blur, focus_mm=rf)
+        rows.append({"lens": lens, "test": int(test), "slope": cal.slope_px_mm, "focus_mm": cal.focus_mm,
+                     "floor_px": cal.floor_px, "offset": cal.focus_offset_px,
+                     "rms_residual_px": cal.rms_residual_px, "n_frames": cal.n_frames,
+                     "status": cal.status})
+    return pd.DataFrame(rows)
+
+
+def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: int = 15,
+                       ma_mode: str = "centred", zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+    """The looming columns recomputed with the corrected form ``L = dc / (c + c_f)``.
+
+    Per run, ``c = sqrt(max(blur_mean^2 - sigma0^2, 0))`` is the defocus part of the blur and
+    ``c_f = K / R_f`` (``fits``, from :func:`calibrate_quadrature`); the looming of ``c``
+    with offset ``c_f`` (:func:`blurlib.experiment.looming_table`) is exact for a thin lens
+    nearer than focus with a floor in quadrature (docs/theory.md, "The corrected form").
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Tidy per-frame table (:func:`blurlib.experiment.paper_results`).
+    fits : pandas.DataFrame
+        ``lens``, ``test``, ``floor_px`` (px), ``offset`` (px), one row per run of ``results``.
+    ma_window, ma_mode, zero_at_mm
+        As in :func:`corrected_results`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Same rows and columns as ``results`` (``blur_mean`` unchanged), plus ``defocus_px``
+        (c, px); the looming and error columns replaced. A run whose fit has NaN constants
+        gets NaN looming.
+    """
+    _require(results, ["lens", "test"] + _BLUR_COLUMNS)
+    _require(fits, ["lens", "test", "floor_px", "offset"], "fits")
+    consts = {(r.lens, int(r.test)): (float(r.floor_px), float(r.offset)) for r in fits.itertuples()}
+    parts = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        if (lens, int(test)) not in consts:
+            raise ValueError(f"fits must have a row for every run of results, "
+                             f"got none for lens {lens!r} test {int(test)}")
+        s0, cf = consts[(lens, int(test))]
+        blur = g[_BLUR_COLUMNS].reset_index(drop=True).copy()
+        if math.isfinite(s0) and math.isfinite(cf):
+            c = _defocus_part(blur["blur_mean"].to_numpy(float), s0)
+        else:
+            c, cf = np.full(len(blur), np.nan), 0.0
+        blur["blur_mean"] = c
+        tab = looming_table(blur, ma_window=ma_window, ma_mode=ma_mode, offset=cf, zero_at_mm=zero_at_mm)
+        out = g.reset_index(drop=True).copy()
+        out["defocus_px"] = c
+        for col in tab.columns.difference(_BLUR_COLUMNS):
+            out[col] = tab[col].to_numpy()
+        parts.append(out)
+    return pd.concat(parts, ignore_index=True)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .calibrate import calibrate_focus_offset, corrected_results
+from .calibrate import calibrate_focus_offset, calibrate_quadrature, corrected_results, quadrature_results
 from .experiment import PAPER, ApproachConfig, paper_results, summarise
 
 
@@ -31,12 +31,17 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
     -------
     pandas.DataFrame
         :func:`blurlib.experiment.summarise` rows for ``method="paper"`` (the paper's
-        ``L = dc / c``) and ``method="finite_focus"`` (``L = dc / (c + c_f)`` with ``c_f``
-        from a per-run straight-line fit of blur against 1 / range).
+        ``L = dc / c``), ``method="finite_focus"`` (``L = dc / (c + c_f)`` with ``c_f``
+        from a per-run straight-line fit of blur against 1 / range) and
+        ``method="corrected"`` (the same form on the defocus part
+        ``c = sqrt(sigma^2 - sigma0^2)``, with ``sigma0`` and ``c_f = K / R_f`` from a
+        per-run fit of the floor in quadrature, :func:`blurlib.calibrate.calibrate_quadrature`;
+        docs/theory.md, "The corrected form").
     """
-    corrected = corrected_results(results, calibrate_focus_offset(results))
-    return pd.concat([summarise(results, "paper"), summarise(corrected, "finite_focus")],
-                     ignore_index=True)
+    finite = corrected_results(results, calibrate_focus_offset(results))
+    corrected = quadrature_results(results, calibrate_quadrature(results))
+    return pd.concat([summarise(results, "paper"), summarise(finite, "finite_focus"),
+                      summarise(corrected, "corrected")], ignore_index=True)
 
 
 def write_summary(data_root="data/synthetic", figures="figures",
