@@ -238,3 +238,187 @@ def test_thin_lens_blur_hand_worked_and_symmetric():
     np.testing.assert_allclose(calibrate.thin_lens_blur([50.0, 1e12], 100.0, 100.0), [1.0, 1.0], rtol=1e-9)
     with pytest.raises(TypeError, match="slope_px_mm"):
         calibrate.thin_lens_blur(50.0, "K", 100.0)
+
+
+# --- the floor in quadrature ------------------------------------------------------------------------
+from blurlib.calibrate import (  # noqa: E402
+    CalibrationWarning,
+    QuadratureCalibration,
+    calibrate_quadrature,
+    fit_blur_quadrature,
+    quadrature_results,
+)
+
+
+def _quad(r, K, rf, s0):
+    return np.sqrt(s0**2 + (K * defocus(r, rf)) ** 2)
+
+
+def test_quadrature_fit_recovers_known_constants_both_sides_of_focus():
+    K, rf, s0 = 160.0, 56.0, 0.7
+    r = np.arange(11.0, 127.0, 1.0)  # the fpd-xp005 sweep: crosses focus
+    cal = fit_blur_quadrature(r, _quad(r, K, rf, s0))
+    assert isinstance(cal, QuadratureCalibration) and cal.status == "ok" and cal.focus_fitted
+    assert cal.slope_px_mm == pytest.approx(K, rel=1e-8)
+    assert cal.focus_mm == pytest.approx(rf, rel=1e-8)
+    assert cal.floor_px == pytest.approx(s0, rel=1e-7)
+    assert cal.focus_offset_px == pytest.approx(K / rf, rel=1e-8)
+    assert cal.n_frames == r.size and len(cal.residuals_px) == r.size
+    assert cal.rms_residual_px < 1e-8
+
+
+def test_quadrature_fit_one_side_with_noise_and_nan():
+    # the synthetic approach: near side only, from focus (1000 mm) to 200 mm, noise 1 %
+    K, rf, s0 = 7734.0, 1000.0, 0.49
+    r = np.arange(1000.0, 199.0, -20.0)
+    g = _quad(r, K, rf, s0) * (1 + 0.01 * np.random.default_rng(4).normal(size=r.size))
+    g[[5, 9]] = np.nan
+    cal = fit_blur_quadrature(r, g)
+    assert cal.n_frames == r.size - 2
+    assert np.isnan(cal.residuals_px[5]) and np.isfinite(cal.residuals_px[6])
+    assert cal.slope_px_mm == pytest.approx(K, rel=0.02)
+    assert cal.focus_mm == pytest.approx(rf, rel=0.02)
+    assert cal.floor_px == pytest.approx(s0, abs=0.1)
+    # a second, independent check of the residuals: measured minus model
+    np.testing.assert_allclose(np.asarray(cal.residuals_px)[6], g[6] - cal.blur_at(r[6]), atol=1e-12)
+
+
+def test_quadrature_fit_with_given_focus():
+    K, rf, s0 = 300.0, 1000.0, 0.5
+    r = np.arange(1000.0, 199.0, -20.0)
+    cal = fit_blur_quadrature(r, _quad(r, K, rf, s0), focus_mm=rf)
+    assert not cal.focus_fitted and cal.focus_mm == rf
+    assert cal.slope_px_mm == pytest.approx(K, rel=1e-9)
+    assert cal.floor_px == pytest.approx(s0, rel=1e-8)
+    inf = fit_blur_quadrature(r, _quad(r, K, math.inf, s0), focus_mm=math.inf)  # focused at infinity
+    assert inf.slope_px_mm == pytest.approx(K, rel=1e-9) and inf.focus_offset_px == 0.0
+
+
+def test_quadrature_fits_the_floor_the_straight_line_cannot():
+    # with a floor in quadrature the straight line misfits near focus (its offset even turns
+    # negative, as for the 4.3 mm lens); the quadrature model fits to rounding
+    r = np.arange(1000.0, 199.0, -20.0)
+    g = _quad(r, 313.7, 1000.0, 0.49)
+    line = fit_blur_vs_inverse_range(r, g)
+    quad = fit_blur_quadrature(r, g)
+    assert line.focus_offset_px < 0
+    assert np.max(np.abs(line.blur_at(r) - g)) > 0.05
+    assert quad.rms_residual_px < 1e-8
+
+
+def test_corrected_looming_equals_the_thin_lens_truth():
+    """Hand-worked: 25 mm f/2.8 at 1 m on 7.4 um pixels, disc moment-matched (k = 0.5).
+
+    A = 25 / 2.8 = 8.92857 mm; c = A f s_f / (s_f - f) |1/R - 1/R_f| = 228.938 mm^2 x d;
+    sigma_d = 0.5 c / 2 / 0.0074 mm, so K = 228.938 / 0.0296 = 7734.4 px mm and c_f = K / 1000
+    = 7.734 px; at 800 mm sigma_d = 7734.4 (1/800 - 1/1000) = 1.934 px.
+    """
+    from blurlib import optics
+    from blurlib.looming import looming, true_looming
+
+    cam = optics.paper_camera("25mm", focus_mm=1000.0)
+    r = np.arange(1000.0, 199.0, -20.0)
+    sigma = optics.blur_sigma_px(cam, r)  # sqrt(sigma_d^2 + 0.4^2)
+    cal = fit_blur_quadrature(r, sigma)
+    assert cal.slope_px_mm == pytest.approx(7734.4, rel=1e-4)
+    assert cal.focus_mm == pytest.approx(1000.0, rel=1e-8)
+    assert cal.floor_px == pytest.approx(0.4, rel=1e-7)
+    assert cal.defocus_px(cal.blur_at(800.0)) == pytest.approx(1.934, abs=1e-3)
+    truth = true_looming(r)
+    np.testing.assert_allclose(cal.looming(sigma)[1:], truth[1:], rtol=1e-7)
+    # the paper's form on the same blur is far off near focus (0.075 against 0.0204 at 980 mm)
+    assert looming(sigma)[1] > 3 * truth[1]
+    # far side: a target beyond focus, approaching it, shrinking blur
+    rfar = np.arange(3000.0, 1100.0, -100.0)
+    far = cal.looming(optics.blur_sigma_px(cam, rfar), side="far")
+    np.testing.assert_allclose(far[1:], true_looming(rfar)[1:], rtol=1e-6)
+
+
+@pytest.mark.parametrize("side, r", [("near", np.array([20.0, 30.0, 45.0])),
+                                      ("far", np.array([60.0, 100.0, 400.0]))])
+def test_quadrature_inversion_round_trip(side, r):
+    cal = QuadratureCalibration(160.0, 56.0, 0.7, True, 10)
+    back = cal.range_from_blur(cal.blur_at(r), side)
+    np.testing.assert_allclose(back, r, rtol=1e-12)
+    np.testing.assert_allclose(cal.relative_range_error(r, cal.blur_at(r), side), 0.0, atol=1e-12)
+    assert isinstance(cal.range_from_blur(float(cal.blur_at(r[0])), side), float)
+
+
+def test_quadrature_inversion_nan_with_reasons_and_a_warning():
+    cal = QuadratureCalibration(160.0, 56.0, 0.7, True, 10)
+    c_f = 160.0 / 56.0
+    g = np.array([np.nan, 0.5, 0.7, 2.0, math.hypot(0.7, c_f + 0.1)])
+    assert list(cal.range_reasons(g, "near")) == ["nan_blur", "at_floor", "at_floor", "ok", "ok"]
+    assert list(cal.range_reasons(g, "far")) == ["nan_blur", "at_floor", "at_floor", "ok",
+                                                 "beyond_infinity"]
+    with pytest.warns(CalibrationWarning, match="2 value"):
+        out = cal.range_from_blur(g, "near")
+    assert np.isnan(out[:3]).all() and np.isfinite(out[3:]).all()
+    with pytest.warns(CalibrationWarning, match="outside the thin-lens model"):
+        far = cal.range_from_blur(g, "far")
+    assert np.isnan(far[[0, 1, 2, 4]]).all() and np.isfinite(far[3])
+    assert cal.range_reasons(2.0) == "ok"
+    empty = fit_blur_quadrature([20.0, 30.0], [1.0, 2.0])  # 2 frames, 3 constants
+    assert empty.status == "too few frames" and math.isnan(empty.slope_px_mm)
+    assert list(empty.range_reasons([1.0])) == ["no_fit"]
+    flat = fit_blur_quadrature([20.0, 30.0, 40.0, 50.0], [1.0, 1.0, 1.0, 1.0])
+    assert flat.status == "no defocus" and math.isnan(flat.slope_px_mm)  # constant blur: no K
+
+
+@pytest.mark.parametrize("args, kw, exc, word", [
+    (([10.0, 20.0, 30.0], [1.0, 2.0]), {}, ValueError, "same length"),
+    (([10.0, -20.0, 30.0], [1.0, 2.0, 3.0]), {}, ValueError, "range_mm"),
+    (([10.0, 20.0, 30.0], [1.0, -2.0, 3.0]), {}, ValueError, "blur"),
+    ((None, [1.0, 2.0]), {}, TypeError, "range_mm"),
+    (([10.0, 20.0, 30.0], "blur"), {}, TypeError, "blur"),
+    (([10.0, 20.0, 30.0], [1.0, 2.0, 3.0]), {"focus_mm": 0.0}, ValueError, "focus_mm"),
+    (([10.0, 20.0, 30.0], [1.0, 2.0, 3.0]), {"focus_mm": "1 m"}, TypeError, "focus_mm"),
+])
+def test_quadrature_fit_bad_inputs_name_the_argument(args, kw, exc, word):
+    with pytest.raises(exc, match=word):
+        fit_blur_quadrature(*args, **kw)
+
+
+def test_quadrature_methods_bad_inputs_name_the_argument():
+    cal = QuadratureCalibration(160.0, 56.0, 0.7, True, 10)
+    with pytest.raises(ValueError, match="side"):
+        cal.range_from_blur(2.0, "left")
+    with pytest.raises(TypeError, match="blur"):
+        cal.defocus_px("2 px")
+    with pytest.raises(ValueError, match="same length"):
+        cal.relative_range_error([20.0, 30.0], [2.0])
+    with pytest.raises(AttributeError):
+        cal.floor_px = 0.0
+    with pytest.raises(ValueError, match="focus"):
+        calibrate_quadrature(_runs(), focus="guess")
+
+
+def _quad_runs():
+    rows = []
+    rng = np.arange(1000.0, 199.0, -20.0)
+    for lens, K, s0 in (("25mm", 7734.0, 0.49), ("4.3mm", 313.7, 0.49)):
+        for test in (1, 2):
+            blur = _quad(rng, K, 1000.0 + 10 * test, s0)
+            rows.append(pd.DataFrame({"lens": lens, "test": test, "frame": np.arange(rng.size),
+                                      "range_mm": rng, "focus_mm": 1000.0 + 10 * test, "blur_mean": blur,
+                                      "blur_std": 0.01 * blur, "blur_median": blur, "n_valid_blocks": 96,
+                                      "n_window_blocks": 300, "n_beyond_range": 0, "blur_valid": True}))
+    return pd.concat(rows, ignore_index=True)
+
+
+@pytest.mark.parametrize("focus", ["fit", "hand"])
+def test_calibrate_quadrature_per_run_and_exact_corrected_looming(focus):
+    res = _quad_runs()
+    fits = calibrate_quadrature(res, focus=focus).set_index(["lens", "test"])
+    assert fits.loc[("25mm", 2), "focus_mm"] == pytest.approx(1020.0, rel=1e-7)
+    assert fits.loc[("4.3mm", 1), "slope"] == pytest.approx(313.7, rel=1e-7)
+    assert fits.loc[("4.3mm", 1), "floor_px"] == pytest.approx(0.49, rel=1e-6)
+    assert fits.loc[("25mm", 1), "offset"] == pytest.approx(7734.0 / 1010.0, rel=1e-7)
+    cor = quadrature_results(res, fits.reset_index())
+    assert len(cor) == len(res) and "defocus_px" in cor
+    np.testing.assert_allclose(cor["blur_mean"], res["blur_mean"])  # the blur is kept
+    ok = cor["error_raw"].notna()
+    assert ok.sum() > 70
+    assert np.abs(cor.loc[ok, "error_raw"]).max() < 1e-6
+    with pytest.raises(ValueError, match="fits"):
+        quadrature_results(res, fits.reset_index().iloc[:1])
