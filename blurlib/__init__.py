@@ -47,6 +47,8 @@ from .optics import (
     LENS_4_3MM,
     LENS_8MM,
     LENS_25MM,
+    LENS_50MM,
+    LENS_PRESETS,
     PAPER_LENSES,
     Camera,
     Lens,

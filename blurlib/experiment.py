@@ -40,7 +40,7 @@ from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
 from .filters import kalman_filter, moving_average
 from .looming import looming, true_looming
-from .optics import PAPER_LENSES, blur_at_infinity_mm, paper_camera
+from .optics import LENS_PRESETS, PAPER_LENSES, blur_at_infinity_mm, paper_camera
 
 __all__ = [
     "ApproachConfig",
@@ -76,7 +76,8 @@ class ApproachConfig:
         its blur (about 31 px disc, sigma 8 px at 500 mm, 31 px at 200 mm) is too large to
         estimate, and the paper's plots end near there.
     lenses : tuple of str
-        Preset names (:data:`blurlib.optics.PAPER_LENSES`).
+        Preset names (:data:`blurlib.optics.LENS_PRESETS`): the paper's three lenses and the
+        50 mm lens of its open question (:data:`blurlib.optics.LENS_50MM`).
     tests : int
         Independent tests per lens: each its own hand focusing and noise draws.
     square_mm : float
@@ -103,7 +104,7 @@ class ApproachConfig:
     start_mm: float = 1000.0
     step_mm: float = 20.0
     stop_mm: float = 200.0
-    lenses: tuple = ("25mm", "8mm", "4.3mm")
+    lenses: tuple = ("25mm", "8mm", "4.3mm", "50mm")
     tests: int = 2
     square_mm: float = 30.0
     window: float = 0.5
@@ -123,8 +124,8 @@ class ApproachConfig:
         if not self.step_mm > 0:
             raise ValueError(f"step_mm must be > 0 mm, got {self.step_mm!r}")
         for name in self.lenses:
-            if name not in PAPER_LENSES:
-                raise ValueError(f"lenses must be among {sorted(PAPER_LENSES)}, got {name!r}")
+            if name not in LENS_PRESETS:
+                raise ValueError(f"lenses must be among {sorted(LENS_PRESETS)}, got {name!r}")
         if not (isinstance(self.tests, int) and self.tests >= 1):
             raise ValueError(f"tests must be a positive integer, got {self.tests!r}")
 
@@ -145,11 +146,13 @@ PAPER = ApproachConfig()
 
 def run_seed(config: ApproachConfig, lens: str, test: int) -> int:
     """The integer seed of one run: distinct per (base seed, lens, test)."""
-    if lens not in PAPER_LENSES:
-        raise ValueError(f"lens must be one of {sorted(PAPER_LENSES)}, got {lens!r}")
+    if lens not in LENS_PRESETS:
+        raise ValueError(f"lens must be one of {sorted(LENS_PRESETS)}, got {lens!r}")
     if isinstance(test, bool) or not isinstance(test, (int, np.integer)) or test < 1:
         raise ValueError(f"test must be a positive integer, got {test!r}")
-    idx = sorted(PAPER_LENSES).index(lens)
+    # the paper's lenses keep their seeds; later presets follow them
+    order = sorted(PAPER_LENSES) + [n for n in LENS_PRESETS if n not in PAPER_LENSES]
+    idx = order.index(lens)
     return int(np.random.SeedSequence([config.seed, idx, test]).generate_state(1)[0])
 
 

@@ -31,7 +31,9 @@ __all__ = [
     "LENS_25MM",
     "LENS_8MM",
     "LENS_4_3MM",
+    "LENS_50MM",
     "PAPER_LENSES",
+    "LENS_PRESETS",
     "SENSOR_PITCH_MM",
     "SENSOR_SHAPE_PX",
     "paper_camera",
@@ -276,6 +278,20 @@ LENS_8MM = Lens(8.0, 2.0, "8mm")
 LENS_4_3MM = Lens(4.3, 2.0, "4.3mm")
 
 PAPER_LENSES: dict[str, Lens] = {"25mm": LENS_25MM, "8mm": LENS_8MM, "4.3mm": LENS_4_3MM}
+
+#: 50 mm telephoto at f/2.8: the longer lens the paper asks about ("say a 50mm").
+#:
+#: Why f/2.8. 50 mm C-mount machine-vision lenses for 1/3-inch to 2/3-inch sensors open to
+#: about f/1.4-f/2.8 and stop down to f/16; f/2.8 is a working aperture every such lens has,
+#: and it is the 25 mm preset's, so the comparison with the paper's longest lens changes the
+#: focal length alone. Blur then scales as f^2 (``K = A f s_f / (s_f - f)``, ``A = f / N``).
+#: Hand-worked, focused at 1 m on 7.4 um pixels: A = 17.86 mm, K = 939.8 mm^2; at 800 mm
+#: c = 939.8 (1/800 - 1/1000) = 0.235 mm = 31.8 px (the 25 mm lens: 7.7 px), a moment-matched
+#: sigma c / 4 of 7.9 px, reaching 30 px near 510 mm; c_f = K / s_f = 127 px (25 mm: 31 px).
+LENS_50MM = Lens(50.0, 2.8, "50mm")
+
+#: Every lens preset :func:`paper_camera` knows: the paper's three and the 50 mm lens.
+LENS_PRESETS: dict[str, Lens] = {**PAPER_LENSES, "50mm": LENS_50MM}
 PAPER_LENSES_DOC = """
 Why these presets. The paper names only the focal lengths (25 mm and 8 mm 'telephoto',
 4.3 mm 'standard'), a hand focus at 1 m and a 1 m to close-range approach. Its findings fix
@@ -292,12 +308,13 @@ and the 4.3 mm lens stays near the in-focus floor. No number was chosen to fit a
 
 
 def paper_camera(lens: str | Lens = "25mm", focus_mm: float = 1000.0, **kwargs) -> Camera:
-    """The paper's camera: one of its three lenses on the documented VGA sensor.
+    """The paper's camera: one of its three lenses (or the 50 mm lens) on the documented VGA sensor.
 
     Parameters
     ----------
-    lens : {"25mm", "8mm", "4.3mm"} or Lens
-        A preset name or a lens.
+    lens : {"25mm", "8mm", "4.3mm", "50mm"} or Lens
+        A preset name (:data:`LENS_PRESETS`: the paper's three lenses and the 50 mm lens of
+        its open question, :data:`LENS_50MM`) or a lens.
     focus_mm : float
         Focus distance s_f (mm). Default 1000, the paper's starting range.
     **kwargs
@@ -308,9 +325,9 @@ def paper_camera(lens: str | Lens = "25mm", focus_mm: float = 1000.0, **kwargs) 
     The choice of sensor and f-numbers:
     """
     if isinstance(lens, str):
-        if lens not in PAPER_LENSES:
-            raise ValueError(f"lens must be one of {sorted(PAPER_LENSES)} or a Lens, got {lens!r}")
-        lens = PAPER_LENSES[lens]
+        if lens not in LENS_PRESETS:
+            raise ValueError(f"lens must be one of {sorted(LENS_PRESETS)} or a Lens, got {lens!r}")
+        lens = LENS_PRESETS[lens]
     elif not isinstance(lens, Lens):
         raise TypeError(f"lens must be a preset name or a Lens, got {lens!r}")
     return Camera(

@@ -43,7 +43,7 @@ __all__ = [
 #: Resolution of every saved figure (dots per inch).
 DPI = 150
 #: One colour per lens preset.
-LENS_COLORS = {"25mm": "#1f4e9c", "8mm": "#d1495b", "4.3mm": "#2a9d5c"}
+LENS_COLORS = {"25mm": "#1f4e9c", "8mm": "#d1495b", "4.3mm": "#2a9d5c", "50mm": "#7b3294"}
 #: One line style per test.
 TEST_STYLES = {1: "-", 2: ":"}
 _TRUE_STYLE = {"color": "black", "lw": 1.6, "alpha": 0.8}

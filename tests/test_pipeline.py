@@ -11,6 +11,15 @@ import blurlib
 from blurlib import camera, experiment, optics, report
 from blurlib.datasets import load_synthetic
 
+def _make_data_root():
+    """``data/synthetic`` with every run of the paper's config (rendered here if missing)."""
+    root = experiment.REPO_ROOT / "data" / "synthetic"
+    if not all((root / lens / f"test{t}" / "metadata.csv").exists()
+               for lens in experiment.PAPER.lenses for t in range(1, experiment.PAPER.tests + 1)):
+        experiment.make_data(root, experiment.PAPER)
+    return root
+
+
 SMALL = experiment.ApproachConfig(lenses=("25mm",), tests=1, stop_mm=900.0, focus_settings=3)
 
 
@@ -31,14 +40,15 @@ def test_config_ranges_and_validation():
     with pytest.raises(ValueError, match="stop_mm"):
         experiment.ApproachConfig(start_mm=100.0, stop_mm=200.0)
     with pytest.raises(ValueError, match="lenses"):
-        experiment.ApproachConfig(lenses=("50mm",))
+        experiment.ApproachConfig(lenses=("85mm",))
+    assert "50mm" in experiment.PAPER.lenses  # the paper's open question, run by make data
     with pytest.raises(ValueError, match="step_mm"):
         experiment.ApproachConfig(step_mm=0.0)
 
 
 def test_run_seeds_are_distinct():
-    seeds = {experiment.run_seed(experiment.PAPER, lens, t) for lens in optics.PAPER_LENSES for t in (1, 2)}
-    assert len(seeds) == 6
+    seeds = {experiment.run_seed(experiment.PAPER, lens, t) for lens in optics.LENS_PRESETS for t in (1, 2)}
+    assert len(seeds) == 8
 
 
 def test_make_data_is_byte_reproducible(tmp_path):
@@ -98,9 +108,7 @@ def test_looming_table_treats_invalid_frames_as_dropped():
 
 def test_generated_25mm_blur_rises_with_approach():
     """Issue check on the real `make data` sequences (generated here if missing)."""
-    root = experiment.REPO_ROOT / "data" / "synthetic"
-    if not (root / "25mm" / "test2" / "metadata.csv").exists():
-        experiment.make_data(root, experiment.PAPER)
+    root = _make_data_root()
     res = experiment.paper_results(experiment.PAPER, root)
     for test, g in res[res.lens == "25mm"].groupby("test"):
         v = g[g.blur_valid]
@@ -134,22 +142,23 @@ def test_sequence_blur_checks_window_before_processing():
         experiment.sequence_blur(seq, settings=[("block", 8)])
 
 
-def test_summary_cli_writes_both_looming_forms(tmp_path):
-    root = experiment.REPO_ROOT / "data" / "synthetic"
-    if not (root / "25mm" / "test2" / "metadata.csv").exists():
-        experiment.make_data(root, experiment.PAPER)
+def test_summary_cli_writes_every_looming_form(tmp_path):
+    root = _make_data_root()
     assert report.main(["--data", str(root), "--figures", str(tmp_path)]) == 0
     summ = pd.read_csv(tmp_path / "summary.csv")
     assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
                                   "min_range_mm", "max_range_mm", "n_frames"]
-    assert set(summ["method"]) == {"paper", "finite_focus"}
-    assert len(summ) == 2 * 3 * 2 * 3  # methods x lenses x tests x filters
+    assert set(summ["method"]) == {"paper", "finite_focus", "corrected"}
+    assert len(summ) == 3 * 4 * 2 * 3  # methods x lenses x tests x filters
+    assert set(summ["lens"]) == {"25mm", "8mm", "4.3mm", "50mm"}
+    for method, g in summ.groupby("method"):  # every lens, test and filter, once
+        assert len(g.drop_duplicates(["lens", "test", "filter"])) == len(g) == 24, method
     assert summ["mean_abs_error"].notna().all() and (summ["n_frames"] > 0).all()
 
 
 def test_run_seed_hand_focus_and_summarise_reject_bad_input():
     with pytest.raises(ValueError, match="lens must be one of"):
-        experiment.run_seed(experiment.PAPER, "50mm", 1)
+        experiment.run_seed(experiment.PAPER, "85mm", 1)
     with pytest.raises(ValueError, match="test must be a positive integer"):
         experiment.run_seed(experiment.PAPER, "25mm", 0)
     cam = optics.paper_camera("25mm")
