@@ -144,7 +144,7 @@ def test_sequence_blur_checks_window_before_processing():
 
 def test_summary_cli_writes_every_looming_form(tmp_path):
     root = _make_data_root()
-    assert report.main(["--data", str(root), "--figures", str(tmp_path)]) == 0
+    assert report.main(["summary", "--data", str(root), "--figures", str(tmp_path)]) == 0
     summ = pd.read_csv(tmp_path / "summary.csv")
     assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
                                   "min_range_mm", "max_range_mm", "n_frames"]
