@@ -28,7 +28,7 @@ $(STAMP): environment.txt pyproject.toml
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (blurlib)"
 	@touch $@
 
-data: $(DATA_STAMP)  ## render the six synthetic approach sequences into data/synthetic/
+data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
 $(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py blurlib/estimate.py blurlib/experiment.py blurlib/report.py
 	$(BIN)/python -m blurlib.report make-data --out data/synthetic

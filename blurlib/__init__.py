@@ -19,11 +19,15 @@ from . import avoidance, calibrate, cues, datasets, estimate, filters, looming a
 from .avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
 from .calibrate import (
     BlurRangeCalibration,
+    QuadratureCalibration,
     calibrate_focus_offset,
+    calibrate_quadrature,
     corrected_results,
     defocus,
+    fit_blur_quadrature,
     fit_blur_vs_inverse_range,
     focus_from_both_sides,
+    quadrature_results,
     select_side,
     spearman_by_side,
     thin_lens_blur,

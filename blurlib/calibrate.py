@@ -13,6 +13,14 @@ inverts it: range from blur), splits a sweep that crosses focus into its near an
 recomputes a run's looming with the fitted offset (:func:`calibrate_focus_offset`,
 :func:`corrected_results`).
 
+The in-focus floor adds to the defocus in quadrature, not linearly, so the line misfits near
+focus. :func:`fit_blur_quadrature` fits ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` instead
+(a :class:`QuadratureCalibration` that predicts the blur, inverts it for range on a given
+side of focus, NaN with a reason where it cannot, and gives the corrected looming
+``L = dc / (c + c_f)`` on the defocus part ``c = sqrt(sigma^2 - sigma0^2)``);
+:func:`calibrate_quadrature` and :func:`quadrature_results` do it per run of the experiment
+(docs/theory.md, "The corrected form"). The line fits stay for comparison.
+
 The fits use the known ranges of the frames: they are a calibration, not part of the
 estimator (which never sees the ground truth).
 
