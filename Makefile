@@ -30,7 +30,7 @@ $(STAMP): environment.txt pyproject.toml
 
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py blurlib/estimate.py blurlib/experiment.py blurlib/report.py
+$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py blurlib/report.py
 	$(BIN)/python -m blurlib.report make-data --out data/synthetic
 	@touch $@
 
