@@ -658,6 +658,60 @@ class QuadratureCalibration:
             raise ValueError(f"range_mm and blur must have the same length, got {r.shape} and {g.shape}")
         return (self.range_from_blur(g, side, warn=False) - r) / r
 
+    @classmethod
+    def from_camera(cls, camera, *, pixel_area: bool = True) -> "QuadratureCalibration":
+        """The model a thin-lens camera obeys exactly: K, R_f and sigma0 from its optics.
+
+        ``K = k A f s_f / ((s_f - f) 2 p)`` px mm (``k`` the camera's ``psf_factor``; 0.5 for
+        the moment-matched disc), ``R_f`` its focus and ``sigma0`` its in-focus floor, with
+        the pixel's area (a box of variance 1/12 px^2) added in quadrature when
+        ``pixel_area`` (what :func:`blurlib.camera.render` draws and an estimator sees).
+
+        Parameters
+        ----------
+        camera : blurlib.optics.Camera
+        pixel_area : bool
+            Include the pixel's area in the floor (default True).
+
+        Examples
+        --------
+        >>> from blurlib.optics import paper_camera
+        >>> cal = QuadratureCalibration.from_camera(paper_camera("25mm"))
+        >>> round(cal.slope_px_mm, 1), cal.focus_mm, round(cal.floor_px, 4)
+        (7734.4, 1000.0, 0.4933)
+        """
+        from .optics import Camera, blur_constant_mm2
+
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
+        k = camera.psf_factor * blur_constant_mm2(camera) / (2 * camera.pixel_pitch_mm)
+        floor = math.sqrt(camera.sigma0_px**2 + (1.0 / 12.0 if pixel_area else 0.0))
+        return cls(float(k), float(camera.focus_mm), floor, False, 0)
+
+    def paper_form_ratio(self, range_mm):
+        """``L_b / L``: the paper's ``dsigma / sigma`` over the true looming, continuous form.
+
+        For a blur that obeys the model nearer than focus, ``L_b / L = c (c + c_f) / sigma^2
+        = R_f / (R_f - R) * c^2 / (c^2 + sigma0^2)``: the finite focus's overestimate times the
+        floor's underestimate (docs/theory.md, "The corrected form"). NaN beyond focus.
+
+        Parameters
+        ----------
+        range_mm : float or array_like
+            Range (mm), nearer than R_f.
+
+        Examples
+        --------
+        >>> cal = QuadratureCalibration(100.0, 50.0, 0.0, False, 0)
+        >>> round(cal.paper_form_ratio(25.0), 12)           # no floor: R_f / (R_f - R) = 2
+        2.0
+        """
+        r = _series("range_mm", range_mm, allow_scalar=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = self.slope_px_mm * (1.0 / r - 1.0 / self.focus_mm)
+            out = np.where(c > 0, c * (c + self.focus_offset_px) / (c**2 + self.floor_px**2), np.nan)
+        return float(out) if out.ndim == 0 else out
+
     def looming(self, blur, dt: float = 1.0, side: str = "near"):
         """Corrected looming from a blur series: ``L = dc / (c + c_f)`` (near side).
 

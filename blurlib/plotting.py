@@ -318,13 +318,45 @@ def fig10_error_kalman(results):
 
 
 # --- finite-focus correction (the offsets and tables come from blurlib.calibrate) ----------------
-def fig15_looming_corrected(corrected: pd.DataFrame):
-    """Moving-average looming with the finite-focus offset vs range.
+def fig15_looming_corrected(corrected, ylim=None):
+    """Moving-average looming of each looming form vs range, one panel per form, with the truth.
 
-    ``corrected`` is the table of :func:`blurlib.calibrate.corrected_results`.
+    Parameters
+    ----------
+    corrected : pandas.DataFrame or dict of str to pandas.DataFrame
+        One per-frame table (one panel), e.g. :func:`blurlib.calibrate.corrected_results`,
+        or ``{panel title: table}`` to show forms side by side: the paper's ``L = dc / c``
+        (:func:`blurlib.experiment.paper_results`), the finite-focus line fit
+        (:func:`blurlib.calibrate.corrected_results`) and the corrected form with the floor in
+        quadrature (:func:`blurlib.calibrate.quadrature_results`).
+    ylim : (float, float), optional
+        Looming axis limits (1/frame), shared by the panels.
+
+    Returns
+    -------
+    fig, data : the plotted rows (``lens``, ``test``, ``frame``, ``range_mm``, ``looming_ma``,
+        ``looming_true``, ``looming_true_zeroed``), with a ``form`` column (the panel title)
+        when a dict was given.
     """
-    return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
-                             "MA looming, corrected L = dc/(c + c_f)", truth=True)
+    if isinstance(corrected, pd.DataFrame):
+        return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
+                                 "MA looming, corrected L = dc/(c + c_f)", truth=True, ylim=ylim)
+    if not isinstance(corrected, dict) or not corrected:
+        raise TypeError(f"corrected must be a DataFrame or a non-empty dict of DataFrames, "
+                        f"got {type(corrected).__name__}")
+    k = len(corrected)
+    fig, axes = plt.subplots(1, k, figsize=(5.2 * k, 4.2), sharey=True, squeeze=False)
+    parts = []
+    for ax, (title, table) in zip(axes[0], corrected.items()):
+        d = lines_vs_range(ax, table, "looming_ma")
+        t = _true_curves(ax, table)
+        parts.append(d.merge(t, on="range_mm", how="left").assign(form=str(title)))
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        _approach_axis(ax, "MA looming (1/frame)" if ax is axes[0][0] else "", str(title))
+    axes[0][-1].legend(ncol=2, loc="best", fontsize=7)
+    fig.tight_layout()
+    return fig, pd.concat(parts, ignore_index=True)
 
 
 def error_table(summary: pd.DataFrame) -> pd.DataFrame:

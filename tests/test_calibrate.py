@@ -422,3 +422,24 @@ def test_calibrate_quadrature_per_run_and_exact_corrected_looming(focus):
     assert np.abs(cor.loc[ok, "error_raw"]).max() < 1e-6
     with pytest.raises(ValueError, match="fits"):
         quadrature_results(res, fits.reset_index().iloc[:1])
+
+
+@pytest.mark.parametrize("lens, r", [("25mm", 800.0), ("50mm", 900.0), ("4.3mm", 400.0)])
+def test_paper_form_ratio_is_the_discrete_paper_looming_over_the_truth(lens, r):
+    """L_b / L = R_f/(R_f - R) c^2/(c^2 + sigma0^2), against the paper's form on tiny steps."""
+    from blurlib import optics
+    from blurlib.looming import looming, true_looming
+
+    cam = optics.paper_camera(lens)
+    cal = QuadratureCalibration.from_camera(cam, pixel_area=False)
+    assert cal.slope_px_mm == pytest.approx(fit_blur_quadrature(
+        np.arange(1000.0, 199.0, -20.0), optics.blur_sigma_px(cam, np.arange(1000.0, 199.0, -20.0))).slope_px_mm,
+        rel=1e-7)
+    rr = np.array([r + 0.01, r])
+    ratio = looming(optics.blur_sigma_px(cam, rr))[1] / true_looming(rr)[1]
+    assert ratio == pytest.approx(cal.paper_form_ratio(r), rel=1e-4)
+    c = cal.defocus_px(cal.blur_at(r))
+    assert cal.paper_form_ratio(r) == pytest.approx(1000.0 / (1000.0 - r) * c**2 / (c**2 + 0.16), rel=1e-12)
+    assert np.isnan(cal.paper_form_ratio(1200.0))  # beyond focus
+    with pytest.raises(TypeError, match="camera"):
+        QuadratureCalibration.from_camera("25mm")

@@ -148,3 +148,16 @@ def test_fig11_real_blur_maps_one_row_per_block_and_frame():
     assert set(data["z_mm"]) == {0.0, -10.0} and data["in_window"].any()
     with pytest.raises(ValueError, match="same non-zero length"):
         plotting.fig11_real_blur_maps(imgs, bms[:1], [0.0], [1.0])
+
+
+def test_fig15_shows_the_looming_forms_side_by_side():
+    res = _results()
+    forms = {"paper": res,
+             "finite focus": calibrate.corrected_results(res, calibrate.calibrate_focus_offset(res)),
+             "corrected": calibrate.quadrature_results(res, calibrate.calibrate_quadrature(res))}
+    fig, data = plotting.fig15_looming_corrected(forms, ylim=(-0.02, 0.3))
+    assert len(fig.axes) == 3 and all(a.xaxis_inverted() for a in fig.axes)
+    assert list(dict.fromkeys(data["form"])) == list(forms)
+    assert len(data[data["form"] == "corrected"]) == int(forms["corrected"]["blur_valid"].sum())
+    with pytest.raises(TypeError, match="corrected"):
+        plotting.fig15_looming_corrected([res])
