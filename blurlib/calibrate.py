@@ -57,6 +57,7 @@ __all__ = [
     "fit_blur_quadrature",
     "calibrate_quadrature",
     "quadrature_results",
+    "paper_form_bias",
 ]
 
 SIDES = ("near", "far")
@@ -925,3 +926,58 @@ def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: 
             out[col] = tab[col].to_numpy()
         parts.append(out)
     return pd.concat(parts, ignore_index=True)
+
+
+def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px: float = 30.0) -> pd.DataFrame:
+    """Thin-lens answer to "does a longer lens need calibration?": the paper's form over the truth.
+
+    For each lens preset focused at ``focus_mm``, the exact model of
+    :meth:`QuadratureCalibration.from_camera` (disc moment-matched, floor with the pixel's
+    area) gives the blur sigma and ``L_b / L = R_f/(R_f - R) * c^2/(c^2 + sigma0^2)``
+    (:meth:`QuadratureCalibration.paper_form_ratio`) at each range, and the range at which the
+    blur reaches ``max_blur_px`` (where an estimator measuring to that sigma stops).
+
+    Parameters
+    ----------
+    lenses : sequence of str
+        Presets of :func:`blurlib.optics.paper_camera` (e.g. ``("25mm", "50mm")``).
+    ranges_mm : array_like
+        Ranges (mm), nearer than focus.
+    focus_mm : float
+        Focus distance (mm). Default 1000 (the paper's hand focus).
+    max_blur_px : float
+        Largest measurable sigma (px). Default 30.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per lens and range: ``lens``, ``range_mm``, ``sigma_px``, ``defocus_px`` (c),
+        ``finite_focus_factor`` (R_f/(R_f - R)), ``floor_factor`` (c^2/(c^2 + sigma0^2)),
+        ``paper_ratio`` (their product, L_b / L), and the lens constants ``slope_px_mm`` (K),
+        ``offset_px`` (c_f), ``floor_px`` (sigma0), ``max_range_mm`` (where sigma reaches
+        ``max_blur_px``).
+
+    Examples
+    --------
+    >>> t = paper_form_bias(["25mm", "50mm"], [900.0], focus_mm=1000.0)
+    >>> t["finite_focus_factor"].round(6).tolist()     # the same for every lens: 1000 / 100
+    [10.0, 10.0]
+    """
+    from .optics import paper_camera
+
+    r = _series("ranges_mm", ranges_mm)
+    top = _positive("max_blur_px", max_blur_px)
+    rows = []
+    for lens in lenses:
+        cal = QuadratureCalibration.from_camera(paper_camera(lens, focus_mm))
+        sigma = cal.blur_at(r)
+        c = cal.defocus_px(sigma)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ff = np.where(r < cal.focus_mm, cal.focus_mm / (cal.focus_mm - r), np.nan)
+        rows.append(pd.DataFrame({
+            "lens": lens, "range_mm": r, "sigma_px": sigma, "defocus_px": c,
+            "finite_focus_factor": ff, "floor_factor": c**2 / (c**2 + cal.floor_px**2),
+            "paper_ratio": cal.paper_form_ratio(r), "slope_px_mm": cal.slope_px_mm,
+            "offset_px": cal.focus_offset_px, "floor_px": cal.floor_px,
+            "max_range_mm": cal.range_from_blur(top, "near", warn=False)}))
+    return pd.concat(rows, ignore_index=True)

@@ -38,6 +38,7 @@ __all__ = [
     "fig09_error_ma", "fig10_error_kalman",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
     "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
+    "fig21_longer_lens",
 ]
 
 #: Resolution of every saved figure (dots per inch).
@@ -357,6 +358,29 @@ def fig15_looming_corrected(corrected, ylim=None):
     axes[0][-1].legend(ncol=2, loc="best", fontsize=7)
     fig.tight_layout()
     return fig, pd.concat(parts, ignore_index=True)
+
+
+def fig21_longer_lens(forms: dict, lenses=("25mm", "50mm"), ylim=(-0.05, 0.6)):
+    """The paper's question, "say a 50mm": MA looming of each form vs range for a short and a long lens.
+
+    Parameters
+    ----------
+    forms : dict of str to pandas.DataFrame
+        ``{panel title: per-frame table}``, e.g. the paper's form
+        (:func:`blurlib.experiment.paper_results`) and the corrected form
+        (:func:`blurlib.calibrate.quadrature_results`).
+    lenses : sequence of str
+        The lenses drawn (one colour each, :data:`LENS_COLORS`).
+    ylim : (float, float)
+        Looming axis limits (1/frame).
+
+    Returns
+    -------
+    fig, data : as :func:`fig15_looming_corrected` with a dict, for ``lenses`` only.
+    """
+    if not isinstance(forms, dict) or not forms:
+        raise TypeError(f"forms must be a non-empty dict of DataFrames, got {type(forms).__name__}")
+    return fig15_looming_corrected({k: select(v, lenses) for k, v in forms.items()}, ylim=ylim)
 
 
 def error_table(summary: pd.DataFrame) -> pd.DataFrame:

@@ -42,10 +42,74 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
         per-run fit of the floor in quadrature, :func:`blurlib.calibrate.calibrate_quadrature`;
         docs/theory.md, "The corrected form").
     """
-    finite = corrected_results(results, calibrate_focus_offset(results))
-    corrected = quadrature_results(results, calibrate_quadrature(results))
-    return pd.concat([summarise(results, "paper"), summarise(finite, "finite_focus"),
-                      summarise(corrected, "corrected")], ignore_index=True)
+    return pd.concat([summarise(t, method) for method, t in looming_forms(results).items()],
+                     ignore_index=True)
+
+
+def looming_forms(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: str = "centred") -> dict:
+    """The per-frame table of every looming form: ``{"paper", "finite_focus", "corrected"}``.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Per-frame table of :func:`blurlib.experiment.paper_results` (the paper's form).
+    ma_window, ma_mode
+        Moving average of the recomputed forms (:func:`blurlib.filters.moving_average`).
+
+    Returns
+    -------
+    dict of str to pandas.DataFrame
+        ``results`` itself, :func:`blurlib.calibrate.corrected_results` with the per-run line
+        offsets and :func:`blurlib.calibrate.quadrature_results` with the per-run quadrature
+        fits, in that order.
+    """
+    kw = {"ma_window": ma_window, "ma_mode": ma_mode}
+    return {"paper": results,
+            "finite_focus": corrected_results(results, calibrate_focus_offset(results), **kw),
+            "corrected": quadrature_results(results, calibrate_quadrature(results), **kw)}
+
+
+def looming_ratio_table(forms: dict, edges_mm=(1000.0, 900.0, 800.0, 700.0, 600.0, 500.0, 400.0,
+                                               300.0, 200.0), column: str = "looming_ma") -> pd.DataFrame:
+    """How much faster than the truth each form's looming rises: median ``L / L_true`` per range band.
+
+    Parameters
+    ----------
+    forms : dict of str to pandas.DataFrame
+        ``{form: per-frame table}`` (:func:`looming_forms`), with ``lens``, ``range_mm``,
+        ``blur_valid``, ``looming_true`` and ``column``.
+    edges_mm : sequence of float
+        Band edges (mm), decreasing or increasing; a band holds ``lo < range_mm <= hi``.
+    column : str
+        The looming column (default the moving average).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``form``, ``lens``, ``band`` (``"hi-lo mm"``), ``ratio`` (median over the valid frames
+        of every test, NaN without one), ``n_frames``.
+    """
+    if not isinstance(forms, dict) or not forms:
+        raise TypeError(f"forms must be a non-empty dict of DataFrames, got {type(forms).__name__}")
+    edges = sorted(float(e) for e in edges_mm)
+    if len(edges) < 2:
+        raise ValueError(f"edges_mm must hold at least two band edges (mm), got {edges_mm!r}")
+    labels = [f"{hi:g}-{lo:g} mm" for lo, hi in zip(edges[:-1], edges[1:])]
+    rows = []
+    for form, t in forms.items():
+        missing = [c for c in ("lens", "range_mm", "blur_valid", "looming_true", column) if c not in t]
+        if missing:
+            raise ValueError(f"forms[{form!r}] is missing the columns {missing}")
+        v = t[t["blur_valid"].astype(bool)]
+        band = pd.cut(v["range_mm"], edges, labels=labels)
+        ratio = v[column] / v["looming_true"]
+        for (lens, b), r in ratio.groupby([v["lens"], band], sort=False, observed=False):
+            r = r[r.notna()]
+            rows.append({"form": form, "lens": lens, "band": str(b),
+                         "ratio": float(r.median()) if len(r) else float("nan"), "n_frames": int(len(r))})
+    out = pd.DataFrame(rows)
+    out["band"] = pd.Categorical(out["band"], categories=labels[::-1], ordered=True)
+    return out.sort_values(["form", "lens", "band"], kind="stable").reset_index(drop=True)
 
 
 def write_summary(data_root="data/synthetic", figures="figures",
