@@ -33,7 +33,7 @@ EXPECTED = {
                                   "fig09_error_ma": ERR + ["error_ma"]},
     "06_looming_kalman": {"fig07_looming_kalman": LOOM + ["looming_kalman"],
                           "fig10_error_kalman": ERR + ["error_kalman"],
-                          "fig15_looming_corrected": LOOM + ["looming_ma"]},
+                          "fig15_looming_corrected": LOOM + ["looming_ma", "form"]},
     "07_real_camera": {
         "fig11_real_blur_maps": ["z_mm", "range_mm", "block_row", "block_col", "sigma_px", "status",
                                  "level", "in_window"],
@@ -44,6 +44,7 @@ EXPECTED = {
         "fig14_real_range_from_blur": ["sequence", "range_true_mm", "range_est_mm", "rel_error",
                                        "blur_mean_px"],
     },
+    "12_longer_lens": {"fig21_longer_lens": LOOM + ["looming_ma", "form"]},
     "08_looming_cues": {"fig16_looming_cues": ["lens", "test", "frame", "range_mm", "looming_true",
                                                "blur_paper", "blur_finite", "scale", "area"]},
     "09_closed_loop_avoidance": {"fig17_closed_loop": ["lens", "ma_window", "cue", "frame", "range_mm",
