@@ -58,6 +58,10 @@ __all__ = [
     "calibrate_quadrature",
     "quadrature_results",
     "paper_form_bias",
+    "corrected_looming_table",
+    "frame_set",
+    "range_from_blur_test",
+    "range_error_summary",
 ]
 
 SIDES = ("near", "far")
@@ -913,19 +917,173 @@ def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: 
             raise ValueError(f"fits must have a row for every run of results, "
                              f"got none for lens {lens!r} test {int(test)}")
         s0, cf = consts[(lens, int(test))]
-        blur = g[_BLUR_COLUMNS].reset_index(drop=True).copy()
-        if math.isfinite(s0) and math.isfinite(cf):
-            c = _defocus_part(blur["blur_mean"].to_numpy(float), s0)
-        else:
-            c, cf = np.full(len(blur), np.nan), 0.0
-        blur["blur_mean"] = c
-        tab = looming_table(blur, ma_window=ma_window, ma_mode=ma_mode, offset=cf, zero_at_mm=zero_at_mm)
+        tab = _corrected_looming(g[_BLUR_COLUMNS].reset_index(drop=True), s0, cf, "near",
+                                 ma_window=ma_window, ma_mode=ma_mode, zero_at_mm=zero_at_mm)
         out = g.reset_index(drop=True).copy()
-        out["defocus_px"] = c
         for col in tab.columns.difference(_BLUR_COLUMNS):
             out[col] = tab[col].to_numpy()
         parts.append(out)
     return pd.concat(parts, ignore_index=True)
+
+
+def _corrected_looming(blur: pd.DataFrame, floor_px: float, offset_px: float, side: str, **kw) -> pd.DataFrame:
+    """looming_table of the defocus part with offset c_f (near) or of -c (far); blur_mean kept."""
+    tab = blur.copy()
+    if math.isfinite(floor_px) and math.isfinite(offset_px):
+        c = _defocus_part(tab["blur_mean"].to_numpy(float), floor_px)
+    else:
+        c, offset_px = np.full(len(tab), np.nan), 0.0
+    tab["blur_mean"] = c if side == "near" else -c
+    out = looming_table(tab, offset=offset_px, **kw)
+    out["blur_mean"] = blur["blur_mean"].to_numpy()
+    out["defocus_px"] = c
+    return out
+
+
+def corrected_looming_table(blur: pd.DataFrame, calibration: QuadratureCalibration, *, side: str = "near",
+                            **kwargs) -> pd.DataFrame:
+    """:func:`blurlib.experiment.looming_table` with the corrected form ``L = dc / (c + c_f)``.
+
+    The defocus part ``c`` of each frame's ``blur_mean`` and ``c_f`` come from
+    ``calibration`` (:meth:`QuadratureCalibration.looming` for a whole table); beyond focus
+    the form is ``-dc / (c_f - c)``.
+
+    Parameters
+    ----------
+    blur : pandas.DataFrame
+        A per-frame table of :func:`blurlib.experiment.sequence_blur`, in approach order, all
+        on one side of focus.
+    calibration : QuadratureCalibration
+        The fitted model (:func:`fit_blur_quadrature`).
+    side : {"near", "far"}
+        The side of focus of the frames.
+    **kwargs
+        Passed to :func:`blurlib.experiment.looming_table` (``ma_window``, ``ma_mode``, ...).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The looming table, ``blur_mean`` as measured, plus ``defocus_px`` (c, px).
+    """
+    if not isinstance(calibration, QuadratureCalibration):
+        raise TypeError(f"calibration must be a QuadratureCalibration, got {type(calibration).__name__}")
+    if not isinstance(blur, pd.DataFrame):
+        raise TypeError(f"blur must be a pandas.DataFrame from sequence_blur, got {type(blur).__name__}")
+    if "offset" in kwargs:
+        raise TypeError("corrected_looming_table takes c_f from the calibration, not an offset argument")
+    return _corrected_looming(blur, calibration.floor_px, calibration.focus_offset_px, _side(side), **kwargs)
+
+
+def frame_set(table: pd.DataFrame, *, sequence=None, parity=None, column: str = "z_mm") -> pd.DataFrame:
+    """One set of frames for a calibration/test split: a sequence and/or the parity of a position.
+
+    Calibrating on one set and testing on another (other exposures, at positions the
+    calibration never saw) measures how well a calibration carries over; e.g. the fpd-xp005
+    sample: ``sequence="img1", parity="even"`` (calibration), ``sequence="img2",
+    parity="odd"`` (test).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per frame, with a ``sequence`` column when ``sequence`` is given and
+        ``column`` when ``parity`` is.
+    sequence : str or sequence of str, optional
+        Keep these values of ``table["sequence"]`` (None: all).
+    parity : {"even", "odd", "all", None}
+        Keep rows whose ``column`` is an even or odd integer (mm); None or "all": all.
+    column : str
+        The position column (default ``"z_mm"``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The selected rows in their order, index reset.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"sequence": ["img1", "img1", "img2"], "z_mm": [-52.0, -53.0, -53.0]})
+    >>> frame_set(t, sequence="img1", parity="even")["z_mm"].tolist()
+    [-52.0]
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"table must be a pandas.DataFrame, got {type(table).__name__}")
+    keep = np.ones(len(table), bool)
+    if sequence is not None:
+        if "sequence" not in table.columns:
+            raise ValueError(f"sequence needs a 'sequence' column in table, got columns {list(table.columns)}")
+        names = [sequence] if isinstance(sequence, str) else list(sequence)
+        unknown = sorted(set(names) - set(table["sequence"]))
+        if unknown:
+            raise ValueError(f"sequence must name sequences of table ({sorted(set(table['sequence']))}), "
+                             f"got {unknown}")
+        keep &= table["sequence"].isin(names).to_numpy()
+    if parity not in (None, "all", "even", "odd"):
+        raise ValueError(f"parity must be 'even', 'odd', 'all' or None, got {_abbrev(parity)}")
+    if parity in ("even", "odd"):
+        if column not in table.columns:
+            raise ValueError(f"column must name a column of table, got {column!r}")
+        v = table[column].to_numpy(float)
+        integer = np.isfinite(v) & (v == np.round(v))
+        even = integer & (np.mod(np.round(v), 2) == 0)
+        keep &= even if parity == "even" else (integer & ~even)
+    return table.loc[keep].reset_index(drop=True)
+
+
+def range_from_blur_test(calibration_frames: pd.DataFrame, test_frames: pd.DataFrame, *, side: str = "near",
+                         stat: str = "blur_mean", focus_mm=None):
+    """Calibrate range from blur on one set of frames, invert it on another.
+
+    Fits :func:`fit_blur_quadrature` to ``calibration_frames`` (``range_mm`` against
+    ``stat``), then inverts ``test_frames`` on ``side`` of focus
+    (:meth:`QuadratureCalibration.range_from_blur`).
+
+    Parameters
+    ----------
+    calibration_frames, test_frames : pandas.DataFrame
+        One row per frame with ``range_mm`` (mm) and ``stat`` (px), on ``side`` of focus
+        (e.g. :func:`select_side` then :func:`frame_set`).
+    side : {"near", "far"}
+        The side of focus of the test frames.
+    stat : str
+        The blur column (default the window mean).
+    focus_mm : float, optional
+        R_f (mm) if known; fitted otherwise.
+
+    Returns
+    -------
+    calibration : QuadratureCalibration
+    ranges : pandas.DataFrame
+        ``test_frames`` plus ``range_est_mm`` (mm), ``rel_error`` ((R_est - R) / R) and
+        ``reason`` (:data:`RANGE_REASONS` key).
+    """
+    _side(side)
+    for name, t in (("calibration_frames", calibration_frames), ("test_frames", test_frames)):
+        _require(t, ["range_mm", stat], name)
+    cal = fit_blur_quadrature(calibration_frames["range_mm"].to_numpy(float),
+                              calibration_frames[stat].to_numpy(float), focus_mm=focus_mm)
+    g = test_frames[stat].to_numpy(float)
+    r = test_frames["range_mm"].to_numpy(float)
+    out = test_frames.reset_index(drop=True).copy()
+    out["range_est_mm"] = cal.range_from_blur(g, side, warn=False)
+    out["rel_error"] = (out["range_est_mm"] - r) / r
+    out["reason"] = cal.range_reasons(g, side)
+    return cal, out
+
+
+def range_error_summary(ranges: pd.DataFrame, by: str = "sequence") -> pd.DataFrame:
+    """Median and 90th percentile of ``|rel_error|`` per ``by`` group (:func:`range_from_blur_test`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``by``: ``median_abs_rel_error``, ``p90_abs_rel_error`` (over the inverted
+        frames), ``n_inverted``, ``n_frames``.
+    """
+    _require(ranges, [by, "rel_error"], "ranges")
+    e = ranges["rel_error"].abs()
+    return e.groupby(ranges[by], sort=False).agg(
+        median_abs_rel_error="median", p90_abs_rel_error=lambda x: x.quantile(0.9),
+        n_inverted="count", n_frames="size")
 
 
 def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px: float = 30.0) -> pd.DataFrame:
