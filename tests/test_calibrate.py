@@ -443,3 +443,63 @@ def test_paper_form_ratio_is_the_discrete_paper_looming_over_the_truth(lens, r):
     assert np.isnan(cal.paper_form_ratio(1200.0))  # beyond focus
     with pytest.raises(TypeError, match="camera"):
         QuadratureCalibration.from_camera("25mm")
+
+
+def _real_like():
+    """Three 'sequences' of the fpd-xp005 sweep with a thin-lens blur, the floor in quadrature."""
+    z = np.arange(20.0, -96.0, -1.0)
+    r = z + 106.1
+    return pd.concat([pd.DataFrame({"sequence": f"img{n}", "z_mm": z, "range_mm": r, "frame": np.arange(z.size),
+                                    "blur_mean": _quad(r, 200.0, 56.0, 0.6) * (1 + 0.001 * n),
+                                    "blur_median": _quad(r, 200.0, 56.0, 0.6), "blur_std": 0.1,
+                                    "n_valid_blocks": 20, "n_window_blocks": 169, "n_beyond_range": 0})
+                      for n in (1, 2, 3)], ignore_index=True)
+
+
+def test_frame_set_splits_by_sequence_and_parity():
+    t = _real_like()
+    cal = calibrate.frame_set(t, sequence="img1", parity="even")
+    test = calibrate.frame_set(t, sequence="img2", parity="odd")
+    assert len(cal) == 58 and len(test) == 58
+    assert (cal["z_mm"] % 2 == 0).all() and (test["z_mm"] % 2 != 0).all()
+    assert set(cal["sequence"]) == {"img1"} and set(test["sequence"]) == {"img2"}
+    assert len(calibrate.frame_set(t, sequence=["img2", "img3"])) == 2 * 116
+    assert len(calibrate.frame_set(t, parity="all")) == len(t)
+    with pytest.raises(ValueError, match="parity"):
+        calibrate.frame_set(t, parity="even-ish")
+    with pytest.raises(ValueError, match="sequence"):
+        calibrate.frame_set(t, sequence="img9")
+    with pytest.raises(TypeError, match="table"):
+        calibrate.frame_set(t.to_dict(), sequence="img1")
+
+
+def test_range_from_blur_test_calibrates_on_one_set_and_inverts_another():
+    near = select_side(_real_like(), "near", near=NEAR, far=FAR)
+    cal_frames = calibrate.frame_set(near, sequence="img1", parity="even")
+    test_frames = calibrate.frame_set(near, sequence="img2", parity="odd")
+    quad, ranges = calibrate.range_from_blur_test(cal_frames, test_frames, stat="blur_median")
+    assert quad.slope_px_mm == pytest.approx(200.0, rel=1e-6) and quad.focus_mm == pytest.approx(56.0, rel=1e-6)
+    assert len(ranges) == len(test_frames) and set(ranges["reason"]) == {"ok"}
+    np.testing.assert_allclose(ranges["range_est_mm"], test_frames["range_mm"], rtol=1e-6)
+    summ = calibrate.range_error_summary(ranges)
+    assert summ.loc["img2", "median_abs_rel_error"] < 1e-6 and summ.loc["img2", "n_inverted"] == 22
+    # a 0.1 % blur error (img1's mean) costs about 0.1 % x sigma / (c + c_f) in range: small, not zero
+    _, biased = calibrate.range_from_blur_test(cal_frames, calibrate.frame_set(near, sequence="img3"))
+    e = calibrate.range_error_summary(biased)
+    assert 1e-4 < e.loc["img3", "median_abs_rel_error"] < 3e-3
+    with pytest.raises(ValueError, match="test_frames"):
+        calibrate.range_from_blur_test(cal_frames, test_frames.drop(columns="blur_mean"))
+
+
+def test_corrected_looming_table_is_exact_on_the_near_side():
+    near = select_side(_real_like(), "near", near=NEAR, far=FAR)
+    g = calibrate.frame_set(near, sequence="img2")
+    quad = fit_blur_quadrature(g["range_mm"], g["blur_median"])
+    lt = calibrate.corrected_looming_table(g.assign(blur_mean=g["blur_median"]), quad, ma_window=5)
+    ok = lt["error_raw"].notna()
+    assert ok.sum() == len(g) - 1 and np.abs(lt.loc[ok, "error_raw"]).max() < 1e-6
+    np.testing.assert_allclose(lt["blur_mean"], g["blur_median"])  # the measured blur is kept
+    with pytest.raises(TypeError, match="calibration"):
+        calibrate.corrected_looming_table(g, None)
+    with pytest.raises(TypeError, match="offset"):
+        calibrate.corrected_looming_table(g, quad, offset=1.0)
