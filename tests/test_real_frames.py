@@ -96,3 +96,35 @@ def test_far_side_median_follows_defocus(img1):
     d = np.abs(1 / df["range_mm"][far] - 1 / R_FOCUS_MM)
     # measured rho 0.966-0.979 (window 0.5) on img1-img3 (0.95-0.96 before thin lines)
     assert spearmanr(df["blur_median"][far], d).statistic > 0.8
+
+
+@pytest.fixture(scope="module")
+def img2():
+    return _measure(2)
+
+
+def test_range_from_blur_calibrated_on_one_set_tested_on_another(img1, img2):
+    """Issue 11: calibrate on img1 at even Z, test on img2 at odd Z, near side, floor in quadrature.
+
+    Measured (window 0.5, window median, library defaults): median |relative range error|
+    1.0 %, 90th percentile 3.0 % (scripts/real_frames_report.py prints them); the straight line
+    on the same split 1.9 % and 5.3 %.
+    """
+    import pandas as pd
+
+    from blurlib import calibrate
+
+    both = pd.concat([img1[1].assign(sequence="img1"), img2[1].assign(sequence="img2")], ignore_index=True)
+    near = calibrate.select_side(both, "near", near=(-95.0, -52.0), far=(-48.0, 20.0))
+    cal_set = calibrate.frame_set(near, sequence="img1", parity="even")
+    test_set = calibrate.frame_set(near, sequence="img2", parity="odd")
+    assert len(cal_set) == len(test_set) == 22
+    quad, ranges = calibrate.range_from_blur_test(cal_set, test_set, stat="blur_median")
+    assert quad.status == "ok" and 40.0 < quad.focus_mm < 70.0 and 0.0 < quad.floor_px < 1.5
+    e = ranges["rel_error"].abs()
+    assert e.notna().sum() >= 18  # only frames at the floor, next to focus, are not inverted
+    assert set(ranges.loc[e.isna(), "reason"]) <= {"at_floor"}
+    assert e.median() < 0.02 and e.quantile(0.9) < 0.06
+    line = calibrate.fit_blur_vs_inverse_range(cal_set["range_mm"], cal_set["blur_median"])
+    e_line = np.abs(line.relative_range_error(test_set["range_mm"], test_set["blur_median"]))
+    assert e.quantile(0.9) <= np.nanquantile(e_line, 0.9)  # the quadrature model fits better
