@@ -33,7 +33,7 @@ Visual Looming as a Basis for Mobile Robot Obstacle Avoidance".
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -540,7 +540,7 @@ class QuadratureCalibration:
     floor_px: float
     focus_fitted: bool
     n_frames: int
-    residuals_px: tuple = ()
+    residuals_px: tuple = field(default=(), repr=False)
     status: str = "ok"
 
     @property
