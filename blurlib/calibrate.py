@@ -52,6 +52,7 @@ __all__ = [
     "calibrate_focus_offset",
     "corrected_results",
     "QuadratureCalibration",
+    "ROBUST_SCALE",
     "CalibrationWarning",
     "RANGE_REASONS",
     "fit_blur_quadrature",
@@ -754,33 +755,52 @@ def _sigma_model(p, x):
     return np.sqrt(s0**2 + (k * (x - xf)) ** 2)
 
 
-def fit_blur_quadrature(range_mm, blur, *, focus_mm=None) -> QuadratureCalibration:
+#: Soft-L1 scale of the robust fit: a relative blur error of 5 %, the accuracy the estimator is
+#: specified to (issue 11's targets), so frames well beyond it count linearly, not squared.
+ROBUST_SCALE = 0.05
+
+
+def fit_blur_quadrature(range_mm, blur, *, focus_mm=None, relative: bool = True,
+                        robust: bool = True) -> QuadratureCalibration:
     """Fit ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` to measured blur (K, R_f, sigma0).
 
     The thin-lens defocus blur ``K |1/R - 1/R_f|`` with an in-focus floor that adds in
     quadrature (docs/theory.md, "The corrected form"). In ``x = 1/R`` the squared blur is a
     quadratic, ``K^2 x^2 - 2 K^2 x_f x + K^2 x_f^2 + sigma0^2``: a linear least-squares fit
     of ``sigma^2`` on ``(x^2, x, 1)`` (or on ``(d^2, 1)`` when R_f is given) starts a
-    nonlinear least-squares fit of ``sigma`` itself (residuals in px, every frame weighted
-    alike; :func:`scipy.optimize.least_squares` with K >= 0, 1/R_f >= 0, sigma0 >= 0).
-    Frames on both sides of focus may be mixed (the model is symmetric in the defocus); a
-    fit on one side needs frames near enough to focus to see the floor.
+    nonlinear least-squares fit of ``sigma`` itself (:func:`scipy.optimize.least_squares`
+    with K >= 0, 1/R_f >= 0, sigma0 >= 0).
+
+    By default the residuals are relative, ``(model - sigma) / sigma``, because a blur
+    estimator errs in proportion to the blur (its accuracy is a relative error), and the loss
+    is robust (soft L1 with scale :data:`ROBUST_SCALE`; 0.1 px for residuals in px), because
+    it fails in heavy-tailed
+    ways (a block that reads a thin line, blur beyond its range read low): a few such frames
+    must not bend a calibration. ``relative=False, robust=False`` is ordinary least squares
+    in px. Frames on both sides of focus may be mixed (the model is symmetric in the
+    defocus); a fit on one side needs frames near enough to focus to see the floor.
 
     Parameters
     ----------
     range_mm : array_like
         Range of each frame (mm), positive.
     blur : array_like
-        Measured blur sigma of each frame (px), same length; NaN for frames without one.
+        Measured blur sigma of each frame (px), same length; NaN for frames without one (and,
+        with ``relative``, a blur of 0 is left out too).
     focus_mm : float, optional
         R_f (mm) when it is known (``inf`` for a lens focused at infinity); fitted otherwise.
+    relative : bool
+        Relative residuals (default) or residuals in px.
+    robust : bool
+        Soft-L1 loss (default) or least squares.
 
     Returns
     -------
     QuadratureCalibration
-        NaN constants and a ``status`` saying why when fewer pairs than free constants
-        (3, or 2 with R_f given) or fewer distinct ranges remain, or when the blur does not
-        grow with the defocus (``"no defocus"``).
+        ``residuals_px`` are measured minus fitted blur in px whatever the options. NaN
+        constants and a ``status`` saying why when fewer pairs than free constants (3, or 2
+        with R_f given) or fewer distinct ranges remain, or when the blur does not grow with
+        the defocus (``"no defocus"``).
 
     Examples
     --------
@@ -799,9 +819,12 @@ def fit_blur_quadrature(range_mm, blur, *, focus_mm=None) -> QuadratureCalibrati
         raise ValueError(f"range_mm must be positive finite ranges (mm), got {_abbrev(range_mm)}")
     if np.any(g[np.isfinite(g)] < 0) or np.any(np.isinf(g)):
         raise ValueError(f"blur must be finite blur sigmas >= 0 (px) or NaN, got {_abbrev(blur)}")
+    for name, flag in (("relative", relative), ("robust", robust)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {_abbrev(flag)}")
     given = focus_mm is not None
     xf_given = 1.0 / _positive("focus_mm", focus_mm, allow_inf=True) if given else None
-    ok = np.isfinite(r) & np.isfinite(g)
+    ok = np.isfinite(r) & np.isfinite(g) & ((g > 0) if relative else True)
     x, y = 1.0 / r[ok], g[ok]
     n = int(ok.sum())
     n_free = 2 if given else 3
@@ -817,29 +840,30 @@ def fit_blur_quadrature(range_mm, blur, *, focus_mm=None) -> QuadratureCalibrati
     if n < n_free or np.unique(x).size < n_free:
         return result(math.nan, math.nan if not given else xf_given, math.nan, "too few frames")
     y2 = y**2
+    w = 1.0 / y2 if relative else np.ones_like(y)  # relative error of sigma^2: twice that of sigma
+    scale = y if relative else np.ones_like(y)
+    opts = {"x_scale": "jac", "xtol": 1e-15, "ftol": 1e-15, "gtol": 1e-15,
+            "loss": "soft_l1" if robust else "linear", "f_scale": ROBUST_SCALE if relative else 0.1}  # px
     if given:
         d2 = (x - xf_given) ** 2
-        a, c0 = np.linalg.lstsq(np.column_stack([d2, np.ones_like(d2)]), y2, rcond=None)[0]
+        A = np.column_stack([d2, np.ones_like(d2)])
+        a, c0 = np.linalg.lstsq(A * w[:, None], y2 * w, rcond=None)[0]
         if not a > 0:
             return result(math.nan, xf_given, math.nan, "no defocus")
         p0 = np.array([math.sqrt(a), math.sqrt(max(c0, 0.0))])
-
-        def fun(p):
-            return _sigma_model((p[0], xf_given, p[1]), x) - y
-
-        sol = least_squares(fun, p0, bounds=([0.0, 0.0], [np.inf, np.inf]), x_scale="jac",
-                            xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        sol = least_squares(lambda p: (_sigma_model((p[0], xf_given, p[1]), x) - y) / scale, p0,
+                            bounds=([0.0, 0.0], [np.inf, np.inf]), **opts)
         k, s0 = sol.x
         return result(k, xf_given, s0, "ok", _sigma_model((k, xf_given, s0), x))
-    a, b, c0 = np.linalg.lstsq(np.column_stack([x**2, x, np.ones_like(x)]), y2, rcond=None)[0]
+    A = np.column_stack([x**2, x, np.ones_like(x)])
+    a, b, c0 = np.linalg.lstsq(A * w[:, None], y2 * w, rcond=None)[0]
     if not a > 0:
         return result(math.nan, math.nan, math.nan, "no defocus")
     xf0 = max(-b / (2 * a), 0.0)
     s00 = math.sqrt(max(c0 - b * b / (4 * a), 0.0))
     p0 = np.array([math.sqrt(a), xf0, s00])
-    sol = least_squares(lambda p: _sigma_model(p, x) - y, p0,
-                        bounds=([0.0, 0.0, 0.0], [np.inf, np.inf, np.inf]), x_scale="jac",
-                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    sol = least_squares(lambda p: (_sigma_model(p, x) - y) / scale, p0,
+                        bounds=([0.0, 0.0, 0.0], [np.inf, np.inf, np.inf]), **opts)
     k, xf, s0 = sol.x
     return result(k, xf, s0, "ok", _sigma_model((k, xf, s0), x))
 

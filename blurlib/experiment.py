@@ -95,6 +95,8 @@ class ApproachConfig:
         does not lag) or trailing (what a robot can run online; lags by 7 frames).
     psf : {"disc", "gaussian"}
         Defocus PSF of the simulated lens. Default "disc" (real defocus is close to a pillbox).
+        The experiment measures what its camera makes: hand focusing and
+        :func:`paper_results` pass the same model to the estimator (``blur_map(..., psf=)``).
     seed : int
         Base seed; run (lens, test) uses :func:`run_seed`.
     """
@@ -197,7 +199,7 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     window : float or tuple
         The averaging window (see :func:`blurlib.estimate.mean_blur`).
     psf : str
-        Simulated defocus PSF.
+        Simulated defocus PSF, and the PSF model the estimator inverts.
     seed : int or numpy.random.SeedSequence
         Noise seed of the sweep (one independent draw per setting).
 
@@ -220,7 +222,7 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
         fr = _camera.render(camera.focused_at(float(sf)), target, distance_mm, psf=psf,
                             seed=np.random.default_rng(child))
         crop, inner = _crop_window(fr.image, window)
-        _, st, _ = _window_blur(crop, inner)
+        _, st, _ = _window_blur(crop, inner, psf=psf)
         blurs.append(st.mean)
     blurs = np.array(blurs)
     if not np.any(np.isfinite(blurs)):
@@ -495,6 +497,9 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     frame with columns ``lens``, ``test``, ``focus_mm`` (the hand focus), ``sigma_true_px``
     (the rendered blur, for reference only) and those of :func:`looming_table`.
 
+    The estimator inverts the PSF model the frames were rendered with (``config.psf``, checked
+    against each sequence's metadata): the experiment measures what its camera makes.
+
     The measured table is cached under ``cache`` (relative to the repository), keyed by the
     configuration, the estimator's source and the data files; ``cache=None`` disables it.
     """
@@ -511,9 +516,14 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     tables = []
     workers = workers or (os.cpu_count() or 1)
     for lens, test, seq in _synthetic_sequences(config, data_root):
-        blur = sequence_blur(seq, window=config.window, workers=workers, progress=False)
-        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, zero_at_mm=zero_at_mm)
         cols = seq.metadata["columns"]
+        rendered = sorted({str(p) for p in cols.get("psf", [config.psf])})
+        if rendered != [config.psf]:
+            raise ValueError(f"config.psf is {config.psf!r} but {lens} test {test} in {data_root} was "
+                             f"rendered with psf {rendered}: re-render it (make data) or pass its config")
+        blur = sequence_blur(seq, window=config.window, settings={"psf": config.psf}, workers=workers,
+                             progress=False)
+        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, zero_at_mm=zero_at_mm)
         tab.insert(0, "lens", lens)
         tab.insert(1, "test", test)
         tab.insert(2, "focus_mm", np.asarray(cols["focus_mm"], float))

@@ -503,3 +503,21 @@ def test_corrected_looming_table_is_exact_on_the_near_side():
         calibrate.corrected_looming_table(g, None)
     with pytest.raises(TypeError, match="offset"):
         calibrate.corrected_looming_table(g, quad, offset=1.0)
+
+
+def test_robust_relative_fit_ignores_a_few_failed_frames():
+    # an estimator that reads blur beyond its range low (0.4-0.5 x, as the 50 mm run's last
+    # frames did) must not bend the calibration; least squares in px is bent by them
+    K, rf, s0 = 31752.0, 1019.8, 0.49
+    r = np.arange(1000.0, 419.0, -20.0)
+    g = _quad(r, K, rf, s0) * (1 + 0.01 * np.random.default_rng(7).normal(size=r.size))
+    g[-3:] *= [0.85, 0.47, 0.40]
+    robust = fit_blur_quadrature(r, g)
+    relative_ls = fit_blur_quadrature(r, g, robust=False)
+    plain = fit_blur_quadrature(r, g, relative=False, robust=False)
+    assert robust.slope_px_mm == pytest.approx(K, rel=0.05)  # measured 3.2 % low
+    assert robust.focus_mm == pytest.approx(rf, rel=0.01)
+    assert abs(relative_ls.slope_px_mm / K - 1) > 3 * abs(robust.slope_px_mm / K - 1)  # 22 % low
+    assert plain.status == "no defocus"  # the squared blur of the failed frames bends the quadratic
+    with pytest.raises(TypeError, match="robust"):
+        fit_blur_quadrature(r, g, robust="yes")

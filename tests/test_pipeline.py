@@ -114,9 +114,10 @@ def test_generated_25mm_blur_rises_with_approach():
         v = g[g.blur_valid]
         rho = spearmanr(v.blur_mean, 1.0 / v.range_mm).statistic
         assert rho >= 0.95, (test, rho)
-        # the documented closest valid range: the 25 mm lens leaves the estimator's range
-        assert 350.0 <= v.range_mm.min() <= 600.0
-        assert not g[g.range_mm < 350].blur_valid.any()
+        # measured with the camera's own PSF model (disc), the 25 mm approach is valid to
+        # 250 mm or nearer (issue 11; measured 220 mm) and reads the rendered blur
+        assert v.range_mm.min() <= 250.0
+        assert (v.blur_mean / v.sigma_true_px - 1).abs().median() < 0.05  # measured 0.4 %
 
 
 def test_looming_table_and_paper_results_reject_bad_input():
@@ -170,3 +171,19 @@ def test_run_seed_hand_focus_and_summarise_reject_bad_input():
         experiment.summarise([1, 2])
     with pytest.raises(ValueError, match="missing the columns"):
         experiment.summarise(pd.DataFrame({"lens": ["25mm"]}))
+
+
+def test_paper_results_measures_with_the_rendering_psf(tmp_path):
+    """The experiment measures what its camera makes: frames rendered with a disc are measured
+    with the disc model (issue 11, item 4), not the estimator's Gaussian default."""
+    assert SMALL.psf == "disc"
+    experiment.make_data(tmp_path, SMALL, workers=1, verbose=False)
+    res = experiment.paper_results(SMALL, tmp_path, cache=None, workers=1)
+    seq = load_synthetic(tmp_path, "25mm", 1)
+    disc = experiment.sequence_blur(seq, settings={"psf": "disc"})
+    gauss = experiment.sequence_blur(seq)
+    np.testing.assert_allclose(res["blur_mean"], disc["blur_mean"], rtol=1e-12)
+    assert not np.allclose(res["blur_mean"], gauss["blur_mean"], rtol=1e-3)
+    with pytest.raises(ValueError, match="rendered with psf"):
+        experiment.paper_results(experiment.ApproachConfig(**{**SMALL.__dict__, "psf": "gaussian"}), tmp_path,
+                                 cache=None)
