@@ -30,7 +30,7 @@ $(STAMP): environment.txt pyproject.toml
 
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py blurlib/report.py
+$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py blurlib/report.py blurlib/_io.py
 	$(BIN)/python -m blurlib.report make-data --out data/synthetic
 	@touch $@
 
@@ -42,15 +42,16 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
 	$(BIN)/papermill -k python3 --cwd notebooks --log-output $< $@ > $@.log 2>&1 || { tail -40 $@.log; exit 1; }
 	@echo "  ran $<"
 
-figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv)
+figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv, the approach GIF)
 	$(BIN)/python -m blurlib.report summary --figures figures
+	$(BIN)/python -m blurlib.plotting animate --data data/synthetic --out figures/approach_8mm.gif
 	@echo "figures written to figures/"
 
 test: $(STAMP)  ## run the test suite (unit, property, notebook execution)
 	$(BIN)/python -m pytest -q
 
 lab: $(STAMP)  ## open JupyterLab on the repository
-	$(BIN)/jupyter lab --notebook-dir=.
+	env -u MPLBACKEND $(BIN)/jupyter lab --notebook-dir=.  # inline figures: not the headless Agg
 
 bench: $(STAMP)  ## time the blur estimator against its own re-blur convolutions
 	$(BIN)/python benchmarks/bench_blur.py

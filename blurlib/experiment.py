@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import inspect
 import json
 import math
 import os
@@ -34,6 +35,8 @@ import numpy as np
 import pandas as pd
 
 from . import camera as _camera
+from ._images import FRAME_ERRORS, frame_error_reason
+from ._io import MARKER, atomic_folder, atomic_open, atomic_write_text
 from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
 from .filters import kalman_filter, moving_average
@@ -47,6 +50,8 @@ __all__ = [
     "hand_focus",
     "simulate_approach",
     "write_sequence",
+    "FRAME_FIELDS",
+    "INFO_KEYS",
     "make_data",
     "sequence_blur",
     "looming_table",
@@ -260,21 +265,81 @@ METADATA_COLUMNS = ["frame", "range_mm", "focus_mm", "blur_circle_px", "sigma_px
                     "sigma_total_px", "seed", "lens", "test", "psf"]
 
 
+#: Attributes of a frame :func:`write_sequence` writes (those of :class:`blurlib.camera.Frame`).
+FRAME_FIELDS = ("image", "distance_mm", "focus_mm", "blur_circle_px", "sigma_px", "sigma_total_px",
+                "psf")
+#: Keys of the run information :func:`write_sequence` writes (from :func:`simulate_approach`).
+INFO_KEYS = ("seed", "lens", "test", "sweep")
+
+
+def _check_sequence_input(frames, info) -> None:
+    """Name what is missing from ``frames`` or ``info``, with what was given."""
+    if isinstance(frames, (str, bytes)) or not hasattr(frames, "__len__") or not hasattr(frames, "__getitem__"):
+        raise TypeError(f"frames must be a sequence of blurlib.camera.Frame, got {type(frames).__name__}")
+    if len(frames) == 0:
+        raise ValueError("frames must hold at least one frame, got an empty sequence")
+    for i, fr in enumerate(frames):
+        missing = [a for a in FRAME_FIELDS if not hasattr(fr, a)]
+        if missing:
+            given = sorted(a for a in dir(fr) if not a.startswith("_"))
+            raise ValueError(f"frames[{i}] lacks the fields {missing} (a blurlib.camera.Frame has "
+                             f"{list(FRAME_FIELDS)}), got a {type(fr).__name__} with {given}")
+        img = fr.image
+        if not isinstance(img, np.ndarray) or img.dtype not in (np.uint8, np.uint16) or not (
+                img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (3, 4))):
+            what = f"dtype {img.dtype}, shape {img.shape}" if isinstance(img, np.ndarray) else type(img).__name__
+            raise TypeError(f"frames[{i}].image must be a uint8 or uint16 array (H, W) or (H, W, 3|4) "
+                            f"to write as PNG, got {what}")
+    if not isinstance(info, dict):
+        raise TypeError(f"info must be a dict (from simulate_approach), got {type(info).__name__}")
+    missing = [k for k in INFO_KEYS if k not in info]
+    if missing:
+        raise ValueError(f"info is missing the keys {missing} (expected {list(INFO_KEYS)}), "
+                         f"got keys {list(info)}")
+    if not isinstance(info["sweep"], pd.DataFrame):
+        raise TypeError(f"info['sweep'] must be a pandas DataFrame (the focus sweep), "
+                        f"got {type(info['sweep']).__name__}")
+
+
 def write_sequence(frames, info, out_dir) -> Path:
-    """Write ``frame_NNN.png`` and ``metadata.csv`` for one run into ``out_dir``."""
+    """Write ``frame_NNN.png``, ``metadata.csv`` and ``focus_sweep.csv`` of one run, atomically.
+
+    The folder is built under a temporary name beside ``out_dir`` and swapped in whole,
+    with its completeness marker (:mod:`blurlib._io`, :func:`blurlib._io.atomic_folder`)
+    written last, so an interrupted write never leaves a sequence that looks complete: at
+    ``out_dir`` there is the previous complete sequence, or none. The bytes depend only on
+    the frames and ``info``.
+
+    Parameters
+    ----------
+    frames : sequence of blurlib.camera.Frame
+        The rendered frames (:data:`FRAME_FIELDS`; images uint8 or uint16).
+    info : dict
+        ``seed``, ``lens``, ``test`` and ``sweep`` (a DataFrame), as from
+        :func:`simulate_approach`.
+    out_dir : str or os.PathLike
+        The sequence folder (replaced if it exists).
+
+    Raises
+    ------
+    TypeError, ValueError
+        A frame lacks a field or ``info`` a key (the message names them and lists what was
+        given), or an image cannot be written as PNG.
+    """
+    _check_sequence_input(frames, info)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "metadata.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(METADATA_COLUMNS)
-        for i, fr in enumerate(frames):
-            name = f"frame_{i:03d}.png"
-            if not cv2.imwrite(str(out / name), fr.image):
-                raise OSError(f"could not write {out / name}")
-            w.writerow([name, f"{fr.distance_mm:.3f}", f"{fr.focus_mm:.3f}", f"{fr.blur_circle_px:.6f}",
-                        f"{fr.sigma_px:.6f}", f"{fr.sigma_total_px:.6f}", info["seed"], info["lens"],
-                        info["test"], fr.psf])
-    info["sweep"].to_csv(out / "focus_sweep.csv", index=False, float_format="%.6f")
+    with atomic_folder(out) as tmp:
+        with open(tmp / "metadata.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(METADATA_COLUMNS)
+            for i, fr in enumerate(frames):
+                name = f"frame_{i:03d}.png"
+                if not cv2.imwrite(str(tmp / name), fr.image):
+                    raise OSError(f"could not write {out / name}")
+                w.writerow([name, f"{fr.distance_mm:.3f}", f"{fr.focus_mm:.3f}", f"{fr.blur_circle_px:.6f}",
+                            f"{fr.sigma_px:.6f}", f"{fr.sigma_total_px:.6f}", info["seed"], info["lens"],
+                            info["test"], fr.psf])
+        info["sweep"].to_csv(tmp / "focus_sweep.csv", index=False, float_format="%.6f")
     return out
 
 
@@ -292,10 +357,18 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
 
     Deterministic: the same config gives byte-identical PNGs. ``workers`` processes render
     runs in parallel (default: the machine's cores, at most the number of runs).
+
+    Nothing is half-written: each sequence is written atomically (:func:`write_sequence`),
+    ``config.json`` too, and ``<out_dir>/.complete`` (the configuration key and the
+    sequences) is removed first and written last, so it exists only after an uninterrupted
+    run. A re-run after an interruption gives the same bytes as an uninterrupted run.
     """
     root = Path(out_dir)
     if not root.is_absolute():
         root = REPO_ROOT / root
+    # the whole data set is complete only once every sequence is: its marker goes first
+    root.mkdir(parents=True, exist_ok=True)
+    (root / MARKER).unlink(missing_ok=True)
     jobs = [(config, lens, t, str(root)) for lens in config.lenses for t in range(1, config.tests + 1)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
@@ -310,7 +383,9 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
             print(f"  {lens:>5} test{test}: hand focus {f:7.1f} mm, rendered in {dt:5.1f} s")
         n = len(config.ranges_mm) * len(jobs)
         print(f"make data: {len(jobs)} sequences, {n} frames, {elapsed:.1f} s wall with {workers} workers")
-    (root / "config.json").write_text(json.dumps(asdict(config), indent=1))
+    atomic_write_text(root / "config.json", json.dumps(asdict(config), indent=1))
+    seqs = sorted(f"{lens}/test{test}" for lens, test, _, _ in done)
+    atomic_write_text(root / MARKER, json.dumps({"config": config.key(), "sequences": seqs}, indent=1) + "\n")
     return {"elapsed_s": elapsed, "runs": done}
 
 
@@ -327,14 +402,59 @@ def _blur_row(image, window, settings):
     }
 
 
+#: The measured columns of :func:`sequence_blur`, NaN in the row of a frame that failed.
+BLUR_COLUMNS = ("blur_mean", "blur_std", "blur_median", "n_valid_blocks", "n_window_blocks",
+                "n_beyond_range")
+_ON_ERROR = ("raise", "nan")
+
+
+class _Unreadable:
+    """Stands for a frame the parent process could not even fetch (its reason, picklable)."""
+
+    def __init__(self, exc):
+        self.exc = exc
+
+
 def _blur_frame(args):
-    item, window, settings = args
-    image = read_image(item) if isinstance(item, (str, Path)) else item
-    return _blur_row(image, window, settings)
+    """One frame's row: the image (or its path) measured; with ``on_error="nan"`` a frame
+    that cannot be read or measured gives NaN in every measured column and its reason."""
+    item, window, settings, on_error, name = args
+    try:
+        if isinstance(item, _Unreadable):
+            raise item.exc
+        image = read_image(item) if isinstance(item, (str, Path)) else item
+        row = _blur_row(image, window, settings)
+    except FRAME_ERRORS as exc:
+        if on_error == "raise":
+            exc.add_note(f"sequence_blur: while measuring {name}")  # here, in the worker,
+            raise  # the frame is known (a failed chunk of ex.map yields no row at all)
+        return {**{c: math.nan for c in BLUR_COLUMNS}, "error": frame_error_reason(exc)}
+    if on_error == "nan":
+        row["error"] = ""
+    return row
+
+
+def _frame_name(sequence: ImageSequence, i: int) -> str:
+    return f"frame {i} ({str(sequence.paths[i])!r})" if len(sequence.paths) == len(sequence.frames) \
+        else f"frame {i} (in memory)"
+
+
+def _fetch(sequence: ImageSequence, i: int, on_error: str):
+    """The frame (or its path, cheap to send to a worker) or, with "nan", what went wrong."""
+    if len(sequence.paths) == len(sequence.frames):
+        return sequence.paths[i]
+    try:
+        return sequence.frames[i]
+    except FRAME_ERRORS as exc:
+        if on_error == "raise":
+            exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
+            raise
+        return _Unreadable(exc)
 
 
 def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None = None,
-                  progress: bool | None = None, workers: int = 1) -> pd.DataFrame:
+                  progress: bool | None = None, workers: int = 1,
+                  on_error: str = "raise") -> pd.DataFrame:
     """Per-frame blur statistics of an image sequence, one row per frame.
 
     Parameters
@@ -351,13 +471,24 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         Show a tqdm progress bar; default: for sequences of more than 50 frames.
     workers : int
         Processes (frames are independent); results are identical to serial.
+    on_error : {"raise", "nan"}
+        What a frame that cannot be read (missing, truncated or corrupt file) or measured
+        (not an image the estimator accepts: a wrong dtype, shape or size, a window that
+        does not fit it) does. ``"raise"`` (default): the error propagates, with a note
+        naming the frame and its file. ``"nan"``: that frame's row holds NaN in every
+        measured column and its reason in an ``error`` column (``""`` for the frames that
+        were measured), a ``RuntimeWarning`` names the frame and its file, and every other
+        row is kept; the same in the serial and the ``workers`` paths. Only the errors of a
+        frame count (:data:`blurlib._images.FRAME_ERRORS`: OSError, ValueError, TypeError,
+        cv2.error); an interrupt or a bug still stops the run.
 
     Returns
     -------
     pandas.DataFrame
         ``frame``, ``range_mm`` (NaN if unknown), ``blur_mean``, ``blur_std`` (spread over the
         valid blocks), ``blur_median`` (px), ``n_valid_blocks``, ``n_window_blocks``,
-        ``n_beyond_range``.
+        ``n_beyond_range``, and with ``on_error="nan"`` ``error``. (A NaN row makes the
+        count columns float.) :func:`looming_table` treats a NaN row as a dropped frame.
     """
     if not isinstance(sequence, ImageSequence):
         raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence, got {type(sequence).__name__}")
@@ -365,30 +496,59 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if settings is not None and not isinstance(settings, dict):
         raise TypeError(f"settings must be a dict of blur_map keyword arguments or None, got {settings!r}")
+    if not isinstance(on_error, str):
+        raise TypeError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
+    if on_error not in _ON_ERROR:
+        raise ValueError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
     opts = dict(sequence.settings)
     if settings:
         opts.update(settings)
+    unknown = sorted(set(opts) - set(inspect.signature(blur_map).parameters) - {"image"})
+    if unknown:  # a typo must not turn every frame into a NaN row
+        raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
+                        f"got settings {opts!r}")
     n = len(sequence.frames)
-    if n:
-        # fail on a bad window or setting now, naming it, not in a worker at frame k
-        first = sequence.frames[0]
-        from .estimate import _resolve_window
+    from .estimate import _resolve_window
 
-        _resolve_window(window, np.asarray(first).shape[:2])
+    # fail on a bad window now, naming it, not in a worker at frame k: checked on the first
+    # frame that reads (with "nan", unreadable ones are skipped here and reported below)
+    for i in range(n):
+        try:
+            first = sequence.frames[i]
+        except FRAME_ERRORS as exc:
+            if on_error == "raise":
+                exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
+                raise
+            continue
+        if isinstance(first, np.ndarray) and first.ndim >= 2:
+            _resolve_window(window, first.shape[:2])
+        break
     show = (n > 50) if progress is None else bool(progress)
-    it = range(n)
     if workers > 1:
         with ProcessPoolExecutor(workers) as ex:
             # send paths when the frames are on disk (cheap to pickle), else the arrays
-            items = (sequence.paths[i] if len(sequence.paths) == n else sequence.frames[i] for i in it)
-            rows = ex.map(_blur_frame, ((x, window, opts) for x in items), chunksize=4)
-            rows = list(_progress(rows, n, show, sequence.name))
+            args = ((_fetch(sequence, i, on_error), window, opts, on_error, _frame_name(sequence, i))
+                    for i in range(n))
+            rows = list(_progress(ex.map(_blur_frame, args, chunksize=4), n, show, sequence.name))
     else:
-        rows = [_blur_row(sequence.frames[i], window, opts) for i in _progress(it, n, show, sequence.name)]
-    df = pd.DataFrame(rows)
+        rows = []
+        for i in _progress(range(n), n, show, sequence.name):
+            try:
+                item = sequence.frames[i]
+            except FRAME_ERRORS as exc:
+                if on_error == "raise":
+                    exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
+                    raise
+                item = _Unreadable(exc)
+            rows.append(_blur_frame((item, window, opts, on_error, _frame_name(sequence, i))))
+    df = pd.DataFrame(rows, columns=list(BLUR_COLUMNS) + (["error"] if on_error == "nan" else []))
     df.insert(0, "frame", np.arange(n))
     rng = sequence.range_mm if sequence.range_mm is not None else np.full(n, np.nan)
     df.insert(1, "range_mm", np.asarray(rng, float))
+    if on_error == "nan":
+        for i in np.flatnonzero(df["error"].to_numpy() != ""):
+            warnings.warn(f"sequence_blur: {_frame_name(sequence, int(i))} skipped, its row is NaN: "
+                          f"{df['error'].iat[i]}", RuntimeWarning, stacklevel=2)
     return df
 
 
@@ -532,7 +692,8 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     df = pd.concat(tables, ignore_index=True)
     if cache_file is not None:
         cache_file.parent.mkdir(parents=True, exist_ok=True)
-        df.to_csv(cache_file, index=False, float_format="%.9g")
+        with atomic_open(cache_file, "w", newline="") as fh:  # a killed run leaves no half cache
+            df.to_csv(fh, index=False, float_format="%.9g")
     return df
 
 

@@ -206,8 +206,9 @@ def blur_map(
     Parameters
     ----------
     image : numpy.ndarray
-        Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored); uint8,
-        uint16 or float. RGB is converted to luminance (Rec. 601 weights).
+        Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored), of any
+        integer or float dtype (see "Input dtypes" in the Notes). RGB is converted to
+        luminance (Rec. 601 weights).
     sigma_a, sigma_b : float, optional
         Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) blends the levels
         of :data:`DEFAULT_LEVELS` per block, measuring blur from below 0.5 px to beyond
@@ -253,6 +254,17 @@ def blur_map(
     -----
     See the module docstring for the method; the estimate is valid at edges only, so blocks
     without an edge pixel are NaN with status ``NO_EDGE``.
+
+    Input dtypes (``docs/inputs.md``). uint8 and uint16 keep their full-scale meaning, and a
+    pixel at 0 or at the dtype's maximum (in any colour channel) counts as clipped. Every
+    other integer dtype (int8-int64, uint32, uint64) is read by value: its pixels must lie
+    in 0..65535 and are read as the smallest of uint8 (all <= 255) or uint16 that holds
+    them, so they give the same map as those pixels in uint8, bit for bit; a negative value
+    or one above 65535 is a ValueError naming the dtype and the range. Floats (float16-64)
+    are used as they are, on any scale, with no clipped pixels and no quantisation floor;
+    NaN, inf or a magnitude above float32's maximum is a ValueError. Byte order, strides
+    and ``numpy.memmap`` do not change the result; bool, complex, object and masked
+    arrays are a TypeError.
 
     References
     ----------

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .._images import estimator_input
 from .scales import _resolve_levels
 
 __all__ = ["as_luminance", "noise_sigma"]
@@ -31,47 +32,31 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     Parameters
     ----------
     image : numpy.ndarray
-        ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA (alpha dropped); uint8,
-        uint16 or float. Integer images are scaled by their dtype's maximum, so the result
-        does not depend on the bit depth; floats are used as they are.
+        ``(H, W)`` grey, ``(H, W, 3)`` RGB or ``(H, W, 4)`` RGBA (alpha dropped); any
+        integer or float dtype, read by the rule of :func:`blur_map` (uint8 and uint16 are
+        scaled by their maximum, other integers read as the smallest of the two that holds
+        their values, floats used as they are).
 
     Returns
     -------
     lum : numpy.ndarray
         float32 ``(H, W)``.
     clipped : numpy.ndarray or None
-        Pixels at the integer dtype's minimum or maximum in any channel (None for floats).
+        Pixels at 0 or at the maximum of uint8/uint16 (the dtype an integer image is read
+        as) in any colour channel; None for floats.
     """
-    if image is None or not isinstance(image, np.ndarray):
-        raise TypeError(f"image must be a numpy array (H, W) or (H, W, 3|4), got {_describe(image)}")
-    if image.dtype.kind not in "uif" or image.dtype == np.bool_:
-        raise TypeError(
-            f"image must have an unsigned integer or float dtype, got {_describe(image)}"
-        )
-    if image.ndim == 3 and image.shape[2] in (3, 4):
-        rgb = image[..., :3]
-    elif image.ndim == 2:
-        rgb = None
-    else:
-        raise ValueError(
-            f"image must be 2-D (H, W) or 3-D (H, W, 3|4), got {_describe(image)}"
-        )
-    if image.size == 0:
-        raise ValueError(f"image must not be empty, got {_describe(image)}")
+    image = estimator_input(image)  # the dtype rule (blurlib._images): uint8, uint16 or float
+    rgb = image if image.ndim == 3 else None
     clipped = None
     if image.dtype.kind in "ui":
         info = np.iinfo(image.dtype)
-        if image.dtype.kind == "i" and image.min() < 0:
-            raise ValueError(f"image of signed integer dtype must be >= 0, got min {image.min()}")
-        src = image if rgb is None else rgb
+        src = image
         hi = info.max
         clipped = (src == hi) | (src == 0)
         if clipped.ndim == 3:
             clipped = clipped.any(axis=2)
         scale = 1.0 / hi
     else:
-        if not np.all(np.isfinite(image)):
-            raise ValueError("image must hold finite values; got NaN or inf pixels")
         scale = 1.0
     if rgb is None:
         lum = image.astype(np.float32) * np.float32(scale)
@@ -140,6 +125,7 @@ class _Prepared:
 
 def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels) -> _Prepared:
     """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span."""
+    image = estimator_input(image)  # the quantisation levels below are read from its dtype
     lum, clipped = as_luminance(image)
     if inversion not in ("exact", "approx"):
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
