@@ -69,6 +69,45 @@ def looming_forms(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: str = 
             "corrected": quadrature_results(results, calibrate_quadrature(results), **kw)}
 
 
+def perfect_cue_results(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: str = "centred") -> pd.DataFrame:
+    """The looming columns recomputed from a perfect cue: what the filters alone cost.
+
+    Each run's blur is replaced by ``1 / range_mm`` (a cue exactly proportional to the
+    inverse range, whose raw looming equals the true looming) on the same valid frames, so
+    :func:`blurlib.experiment.summarise` of the result is the floor no blur measurement or
+    calibration can go below: the moving average's own error (a centred window over a curved
+    truth, shrinking at the end of the approach) and the Kalman filter's.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Per-frame table of :func:`blurlib.experiment.paper_results`.
+    ma_window, ma_mode
+        Moving average (:func:`blurlib.filters.moving_average`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Same rows and columns as ``results``, looming and error columns replaced.
+    """
+    from .experiment import looming_table
+
+    cols = ["frame", "range_mm", "blur_mean", "n_valid_blocks", "n_window_blocks", "n_beyond_range"]
+    missing = [c for c in ["lens", "test"] + cols if c not in results]
+    if missing:
+        raise ValueError(f"results is missing the columns {missing} (expected paper_results' table)")
+    parts = []
+    for _, g in results.groupby(["lens", "test"], sort=False):
+        g = g.reset_index(drop=True)
+        cue = g[cols].assign(blur_mean=1000.0 / g["range_mm"])
+        tab = looming_table(cue, ma_window=ma_window, ma_mode=ma_mode, zero_at_mm=1000.0)
+        out = g.copy()
+        for col in tab.columns.difference(cols):
+            out[col] = tab[col].to_numpy()
+        parts.append(out)
+    return pd.concat(parts, ignore_index=True)
+
+
 def looming_ratio_table(forms: dict, edges_mm=(1000.0, 900.0, 800.0, 700.0, 600.0, 500.0, 400.0,
                                                300.0, 200.0), column: str = "looming_ma") -> pd.DataFrame:
     """How much faster than the truth each form's looming rises: median ``L / L_true`` per range band.

@@ -64,3 +64,20 @@ def test_paper_form_bias_thin_lens_factors():
     assert by.loc[("50mm", 500.0), "max_range_mm"] == pytest.approx(1 / (1e-3 + np.sqrt(30**2 - 0.4933**2) / 31751.7),
                                                                      rel=1e-4)
     assert by.loc[("25mm", 900.0), "floor_factor"] < by.loc[("50mm", 900.0), "floor_factor"] < 1
+
+
+def test_perfect_cue_results_is_the_filters_own_error():
+    res = _runs()
+    perfect = report.perfect_cue_results(res)
+    assert len(perfect) == len(res) and (perfect["blur_valid"] == res["blur_valid"]).all()
+    ok = perfect["error_raw"].notna()
+    assert np.abs(perfect.loc[ok, "error_raw"]).max() < 1e-12  # a perfect cue, raw
+    from blurlib import filters
+
+    r = np.arange(1000.0, 199.0, -20.0)
+    L = 20.0 / r
+    L[0] = np.nan
+    ma = filters.moving_average(L, 15, mode="centred")  # an independent route
+    g = perfect[(perfect["lens"] == "25mm") & (perfect["test"] == 1)]
+    np.testing.assert_allclose(g["error_ma"].to_numpy()[1:], (ma - L)[1:], atol=1e-12)
+    assert 0.001 < np.nanmean(np.abs(ma - L)) < 0.005  # the centred MA of a curved truth
