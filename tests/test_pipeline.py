@@ -114,8 +114,8 @@ def test_generated_25mm_blur_rises_with_approach():
         v = g[g.blur_valid]
         rho = spearmanr(v.blur_mean, 1.0 / v.range_mm).statistic
         assert rho >= 0.95, (test, rho)
-        # measured with the camera's own PSF model (disc), the 25 mm approach is valid to
-        # 250 mm or nearer (issue 11; measured 220 mm) and reads the rendered blur
+        # measured with the camera's own PSF model (disc), the estimator's coarse levels measure
+        # the 25 mm lens to 250 mm or nearer (issue 11) and read the rendered blur
         assert v.range_mm.min() <= 250.0
         assert (v.blur_mean / v.sigma_true_px - 1).abs().median() < 0.05  # measured 0.4 %
 
