@@ -187,6 +187,19 @@ def main(argv=None):
                 chosen = (quad, line, tab)
 
     quad, line, tab = chosen
+    # does the error repeat at the same Z across exposures? (needs two folders with common Z)
+    near = side(results[CHOSEN_WINDOW], "near")
+    err = near.assign(e=quad.relative_range_error(near["range_mm"], near[CHOSEN_STAT], "near"))
+    per_z = err.pivot_table(index="z_mm", columns="sequence", values="e")
+    pairs = [(a, b) for i, a in enumerate(per_z.columns) for b in per_z.columns[i + 1:]
+             if per_z[[a, b]].dropna().shape[0] > 5]
+    if pairs:
+        print(f"\n== the range error at the same Z in different exposures (window {CHOSEN_WINDOW}, {CHOSEN_STAT})")
+        for a, b in pairs:
+            d = per_z[[a, b]].dropna()
+            print(f"  {a} vs {b}: correlation {np.corrcoef(d[a], d[b])[0, 1]:.3f} over {len(d)} Z; "
+                  f"median |error| {d[a].abs().median():.4f} / {d[b].abs().median():.4f}, "
+                  f"median |difference| {(d[a] - d[b]).abs().median():.4f}")
     q = tab.set_index("model").loc["quadrature"]
     rho_w = rt[rt["window"] == CHOSEN_WINDOW]
     print(f"\n== targets (window {CHOSEN_WINDOW}, {CHOSEN_STAT}, calibrated on {label(cal_set)}, "

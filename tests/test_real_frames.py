@@ -106,9 +106,9 @@ def img2():
 def test_range_from_blur_calibrated_on_one_set_tested_on_another(img1, img2):
     """Issue 11: calibrate on img1 at even Z, test on img2 at odd Z, near side, floor in quadrature.
 
-    Measured (window 0.5, window median, library defaults): median |relative range error|
-    1.0 %, 90th percentile 3.0 % (scripts/real_frames_report.py prints them); the straight line
-    on the same split 1.9 % and 5.3 %.
+    Measured (window 0.5, window median, library defaults, estimator of d0ef910): median
+    |relative range error| 1.3 %, 90th percentile 2.8 % (scripts/real_frames_report.py prints
+    them); the straight line on the same split 1.6 % and 3.8 %.
     """
     import pandas as pd
 
