@@ -100,6 +100,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._images import estimator_input
 from .blurmap import BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH, _measure_plane
@@ -415,6 +416,7 @@ def _window_map(image, window, kwargs):
     unknown = set(kwargs) - set(_BLUR_MAP_KEYS)
     if unknown:
         raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
+    image = estimator_input(image)  # the dtype rule, as blur_map applies it
     lum, clipped = as_luminance(image)
     H, W = lum.shape
     x0, y0, x1, y1 = _resolve_window(window, (H, W))
