@@ -38,7 +38,7 @@ __all__ = [
     "fig09_error_ma", "fig10_error_kalman",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
     "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
-    "fig20_defocus_explorer", "defocus_explorer", "approach_animation", "fig21_longer_lens",
+    "fig20_defocus_explorer", "defocus_explorer", "approach_animation", "fig22_longer_lens",
 ]
 
 #: Resolution of every saved figure (dots per inch).
@@ -376,7 +376,7 @@ def fig15_looming_corrected(corrected, ylim=None):
     return fig, pd.concat(parts, ignore_index=True)
 
 
-def fig21_longer_lens(forms: dict, lenses=("25mm", "50mm"), ylim=(-0.05, 0.6)):
+def fig22_longer_lens(forms: dict, lenses=("25mm", "50mm"), ylim=(-0.05, 0.6)):
     """The paper's question, "say a 50mm": MA looming of each form vs range for a short and a long lens.
 
     Parameters

@@ -44,7 +44,7 @@ EXPECTED = {
         "fig14_real_range_from_blur": ["sequence", "range_true_mm", "range_est_mm", "rel_error",
                                        "blur_mean_px"],
     },
-    "12_longer_lens": {"fig21_longer_lens": LOOM + ["looming_ma", "form"]},
+    "12_longer_lens": {"fig22_longer_lens": LOOM + ["looming_ma", "form"]},
     "08_looming_cues": {"fig16_looming_cues": ["lens", "test", "frame", "range_mm", "looming_true",
                                                "blur_paper", "blur_finite", "scale", "area"]},
     "09_closed_loop_avoidance": {"fig17_closed_loop": ["lens", "ma_window", "cue", "frame", "range_mm",
