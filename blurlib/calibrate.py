@@ -13,6 +13,14 @@ inverts it: range from blur), splits a sweep that crosses focus into its near an
 recomputes a run's looming with the fitted offset (:func:`calibrate_focus_offset`,
 :func:`corrected_results`).
 
+The in-focus floor adds to the defocus in quadrature, not linearly, so the line misfits near
+focus. :func:`fit_blur_quadrature` fits ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` instead
+(a :class:`QuadratureCalibration` that predicts the blur, inverts it for range on a given
+side of focus, NaN with a reason where it cannot, and gives the corrected looming
+``L = dc / (c + c_f)`` on the defocus part ``c = sqrt(sigma^2 - sigma0^2)``);
+:func:`calibrate_quadrature` and :func:`quadrature_results` do it per run of the experiment
+(docs/theory.md, "The corrected form"). The line fits stay for comparison.
+
 The fits use the known ranges of the frames: they are a calibration, not part of the
 estimator (which never sees the ground truth).
 
@@ -25,7 +33,7 @@ Visual Looming as a Basis for Mobile Robot Obstacle Avoidance".
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -43,6 +51,18 @@ __all__ = [
     "thin_lens_blur",
     "calibrate_focus_offset",
     "corrected_results",
+    "QuadratureCalibration",
+    "ROBUST_SCALE",
+    "CalibrationWarning",
+    "RANGE_REASONS",
+    "fit_blur_quadrature",
+    "calibrate_quadrature",
+    "quadrature_results",
+    "paper_form_bias",
+    "corrected_looming_table",
+    "frame_set",
+    "range_from_blur_test",
+    "range_error_summary",
 ]
 
 SIDES = ("near", "far")
@@ -445,3 +465,701 @@ def thin_lens_blur(range_mm, slope_px_mm: float, focus_mm: float, floor_px: floa
     k = _number("slope_px_mm", slope_px_mm, "a number (px mm)")
     f0 = _number("floor_px", floor_px, "a number (px)")
     return k * defocus(range_mm, focus_mm) + f0
+
+
+# --- the in-focus floor in quadrature ------------------------------------------------------------
+#: Why :meth:`QuadratureCalibration.range_from_blur` gives NaN for a frame (``"ok"`` otherwise).
+RANGE_REASONS = {
+    "ok": "inverted",
+    "nan_blur": "the blur is NaN (no estimate for this frame)",
+    "at_floor": "blur <= sigma0: the defocus part is zero or imaginary, so the range is "
+                "anywhere within the depth of field",
+    "beyond_infinity": "far side: the defocus part is at least c_f = K / R_f, more than an "
+                       "object at infinity shows, outside the thin-lens model",
+    "no_fit": "the calibration has no finite constants (too few frames)",
+}
+
+
+def _defocus_part(g: np.ndarray, floor_px: float) -> np.ndarray:
+    """``sqrt(max(g^2 - floor^2, 0))``, NaN where ``g`` is NaN."""
+    with np.errstate(invalid="ignore"):
+        c = np.sqrt(np.maximum(g**2 - floor_px**2, 0.0))
+    return np.where(np.isnan(g), np.nan, c)
+
+
+class CalibrationWarning(UserWarning):
+    """A blur could not be turned into a range (NaN returned); the message gives the reason."""
+
+
+def _side(side) -> str:
+    if side not in SIDES:
+        raise ValueError(f"side must be 'near' or 'far', got {_abbrev(side)}")
+    return side
+
+
+@dataclass(frozen=True)
+class QuadratureCalibration:
+    """Blur against range with the in-focus floor in quadrature: ``sigma^2 = sigma0^2 + (K d)^2``.
+
+    ``d = |1/R - 1/R_f|`` is the thin-lens defocus (:func:`defocus`). The defocus blur of a
+    thin lens is ``K d`` (px) on both sides of focus, and an in-focus floor ``sigma0`` (the
+    lens's own blur, the pixel's area, the estimator's resolution) adds to it in quadrature,
+    because the variances of convolved kernels add (docs/theory.md, "The corrected form").
+    Fitted by :func:`fit_blur_quadrature`.
+
+    Attributes
+    ----------
+    slope_px_mm : float
+        K (px mm): defocus blur per unit of defocus.
+    focus_mm : float
+        R_f (mm): the focus distance, fitted or given; ``inf`` for a lens focused at infinity.
+    floor_px : float
+        sigma0 (px): the in-focus floor, >= 0.
+    focus_fitted : bool
+        True when R_f was fitted, False when it was given.
+    n_frames : int
+        Number of finite (range, blur) pairs the model was fitted to.
+    residuals_px : tuple of float
+        Measured minus fitted blur (px) per input pair, NaN for the pairs left out.
+    status : str
+        ``"ok"``, or why the constants are NaN (``"too few frames"``, ``"no defocus"``).
+
+    Examples
+    --------
+    >>> cal = QuadratureCalibration(100.0, 50.0, 0.6, True, 3, (0.0, 0.0, 0.0))
+    >>> round(cal.blur_at(25.0), 9)        # sqrt(0.6^2 + (100 * (1/25 - 1/50))^2)
+    2.088061302
+    >>> round(cal.defocus_px(2.088061302), 6), round(cal.focus_offset_px, 9)
+    (2.0, 2.0)
+    >>> g = float(cal.blur_at(100.0))       # beyond focus: c = 100 * (1/50 - 1/100) = 1 px
+    >>> round(cal.range_from_blur(g, "far"), 6), round(cal.range_from_blur(g, "near"), 6)
+    (100.0, 33.333333)
+    """
+
+    slope_px_mm: float
+    focus_mm: float
+    floor_px: float
+    focus_fitted: bool
+    n_frames: int
+    residuals_px: tuple = field(default=(), repr=False)
+    status: str = "ok"
+
+    @property
+    def focus_offset_px(self) -> float:
+        """c_f = K / R_f (px): the defocus blur an object at infinity shows (0 if R_f is inf)."""
+        return self.slope_px_mm / self.focus_mm
+
+    @property
+    def rms_residual_px(self) -> float:
+        """Root-mean-square residual (px) over the fitted pairs; NaN without any."""
+        r = np.asarray(self.residuals_px, float)
+        r = r[np.isfinite(r)]
+        return float(np.sqrt(np.mean(r**2))) if r.size else math.nan
+
+    def blur_at(self, range_mm):
+        """The model blur ``sqrt(sigma0^2 + (K |1/R - 1/R_f|)^2)`` (px) at ``range_mm`` (mm)."""
+        d = defocus(range_mm, self.focus_mm)
+        out = np.sqrt(self.floor_px**2 + (self.slope_px_mm * np.asarray(d)) ** 2)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def defocus_px(self, blur):
+        """The defocus part ``c = sqrt(max(sigma^2 - sigma0^2, 0))`` (px) of a measured blur.
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Measured blur sigma (px), the statistic the model was fitted to; NaN stays NaN.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            c (px), 0 where ``blur <= sigma0``.
+        """
+        c = _defocus_part(_series("blur", blur, allow_scalar=True), self.floor_px)
+        return float(c) if c.ndim == 0 else c
+
+    def range_reasons(self, blur, side: str = "near"):
+        """Per blur value, the key of :data:`RANGE_REASONS`: ``"ok"`` or why the range is NaN.
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Measured blur sigma (px).
+        side : {"near", "far"}
+            The side of focus the target is known to be on (blur cannot tell).
+
+        Returns
+        -------
+        str or numpy.ndarray of str
+        """
+        _side(side)
+        g = _series("blur", blur, allow_scalar=True)
+        out = np.full(g.shape, "ok", dtype=object)
+        if not (math.isfinite(self.slope_px_mm) and math.isfinite(self.floor_px)
+                and self.slope_px_mm > 0 and self.focus_mm > 0):
+            out[...] = "no_fit"
+        else:
+            with np.errstate(invalid="ignore"):
+                out[g <= self.floor_px] = "at_floor"
+                if side == "far":
+                    c = np.sqrt(np.maximum(g**2 - self.floor_px**2, 0.0))
+                    out[(g > self.floor_px) & (c >= self.focus_offset_px)] = "beyond_infinity"
+            out[np.isnan(g)] = "nan_blur"
+        return str(out.item()) if out.ndim == 0 else out.astype(str)
+
+    def range_from_blur(self, blur, side: str = "near", *, warn: bool = True):
+        """Invert the model for range on a given side of focus (mm).
+
+        Near side: ``1/R = 1/R_f + c/K``; far side: ``1/R = 1/R_f - c/K``, with ``c`` the
+        defocus part (:meth:`defocus_px`). NaN, with a :class:`CalibrationWarning` that counts
+        the cases, where the blur is NaN, at or below the floor (no defocus to read: the
+        target is somewhere in the depth of field) or, on the far side, larger than an
+        object at infinity would show (:meth:`range_reasons`, :data:`RANGE_REASONS`).
+
+        Parameters
+        ----------
+        blur : float or array_like
+            Measured blur sigma (px).
+        side : {"near", "far"}
+            The side of focus the target is on.
+        warn : bool
+            Emit the :class:`CalibrationWarning` for values other than NaN blur (default True).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            Range (mm).
+        """
+        reasons = np.atleast_1d(self.range_reasons(blur, side))
+        g = np.atleast_1d(_series("blur", blur, allow_scalar=True))
+        c = np.atleast_1d(self.defocus_px(g))
+        sign = 1.0 if side == "near" else -1.0
+        ok = reasons == "ok"
+        r = np.full(g.shape, np.nan)
+        with np.errstate(divide="ignore"):
+            r[ok] = 1.0 / (1.0 / self.focus_mm + sign * c[ok] / self.slope_px_mm)
+        bad = {k: int(np.sum(reasons == k)) for k in ("at_floor", "beyond_infinity", "no_fit")}
+        if warn and any(bad.values()):
+            import warnings
+
+            text = "; ".join(f"{n} value(s): {RANGE_REASONS[k]}" for k, n in bad.items() if n)
+            warnings.warn(f"range_from_blur gave NaN for {text}", CalibrationWarning, stacklevel=2)
+        return float(r[0]) if np.ndim(blur) == 0 else r
+
+    def relative_range_error(self, range_mm, blur, side: str = "near"):
+        """``(R_from_blur - R) / R`` per frame (dimensionless), NaN where not invertible.
+
+        Parameters
+        ----------
+        range_mm : array_like
+            True range (mm).
+        blur : array_like
+            Measured blur sigma (px), same length.
+        side : {"near", "far"}
+            The side of focus of the frames.
+        """
+        r = _series("range_mm", range_mm, allow_scalar=True)
+        g = _series("blur", blur, allow_scalar=True)
+        if r.shape != g.shape:
+            raise ValueError(f"range_mm and blur must have the same length, got {r.shape} and {g.shape}")
+        return (self.range_from_blur(g, side, warn=False) - r) / r
+
+    @classmethod
+    def from_camera(cls, camera, *, pixel_area: bool = True) -> "QuadratureCalibration":
+        """The model a thin-lens camera obeys exactly: K, R_f and sigma0 from its optics.
+
+        ``K = k A f s_f / ((s_f - f) 2 p)`` px mm (``k`` the camera's ``psf_factor``; 0.5 for
+        the moment-matched disc), ``R_f`` its focus and ``sigma0`` its in-focus floor, with
+        the pixel's area (a box of variance 1/12 px^2) added in quadrature when
+        ``pixel_area`` (what :func:`blurlib.camera.render` draws and an estimator sees).
+
+        Parameters
+        ----------
+        camera : blurlib.optics.Camera
+        pixel_area : bool
+            Include the pixel's area in the floor (default True).
+
+        Examples
+        --------
+        >>> from blurlib.optics import paper_camera
+        >>> cal = QuadratureCalibration.from_camera(paper_camera("25mm"))
+        >>> round(cal.slope_px_mm, 1), cal.focus_mm, round(cal.floor_px, 4)
+        (7734.4, 1000.0, 0.4933)
+        """
+        from .optics import Camera, blur_constant_mm2
+
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
+        k = camera.psf_factor * blur_constant_mm2(camera) / (2 * camera.pixel_pitch_mm)
+        floor = math.sqrt(camera.sigma0_px**2 + (1.0 / 12.0 if pixel_area else 0.0))
+        return cls(float(k), float(camera.focus_mm), floor, False, 0)
+
+    def paper_form_ratio(self, range_mm):
+        """``L_b / L``: the paper's ``dsigma / sigma`` over the true looming, continuous form.
+
+        For a blur that obeys the model nearer than focus, ``L_b / L = c (c + c_f) / sigma^2
+        = R_f / (R_f - R) * c^2 / (c^2 + sigma0^2)``: the finite focus's overestimate times the
+        floor's underestimate (docs/theory.md, "The corrected form"). NaN beyond focus.
+
+        Parameters
+        ----------
+        range_mm : float or array_like
+            Range (mm), nearer than R_f.
+
+        Examples
+        --------
+        >>> cal = QuadratureCalibration(100.0, 50.0, 0.0, False, 0)
+        >>> round(cal.paper_form_ratio(25.0), 12)           # no floor: R_f / (R_f - R) = 2
+        2.0
+        """
+        r = _series("range_mm", range_mm, allow_scalar=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = self.slope_px_mm * (1.0 / r - 1.0 / self.focus_mm)
+            out = np.where(c > 0, c * (c + self.focus_offset_px) / (c**2 + self.floor_px**2), np.nan)
+        return float(out) if out.ndim == 0 else out
+
+    def looming(self, blur, dt: float = 1.0, side: str = "near"):
+        """Corrected looming from a blur series: ``L = dc / (c + c_f)`` (near side).
+
+        ``c`` is the defocus part of each blur (:meth:`defocus_px`) and ``c_f = K / R_f``
+        (:attr:`focus_offset_px`); nearer than focus ``c + c_f = K / R``, so the discrete
+        :func:`blurlib.looming.looming` of ``c + c_f`` equals the true looming exactly. On the
+        far side ``c_f - c = K / R`` and the looming is ``-dc / (c_f - c)``. See
+        docs/theory.md, "The corrected form".
+
+        Parameters
+        ----------
+        blur : array_like, shape (n,)
+            Measured blur sigma per frame (px), NaN for a dropped frame.
+        dt : float
+            Time per frame.
+        side : {"near", "far"}
+            The side of focus of the whole series.
+
+        Returns
+        -------
+        numpy.ndarray
+            Looming (1/time unit); ``L[0]`` is NaN.
+        """
+        from .looming import looming as _looming
+
+        _side(side)
+        c = np.atleast_1d(self.defocus_px(_series("blur", blur)))
+        if side == "near":
+            return _looming(c, dt, offset=self.focus_offset_px)
+        return _looming(-c, dt, offset=self.focus_offset_px)
+
+
+def _sigma_model(p, x):
+    k, xf, s0 = p
+    return np.sqrt(s0**2 + (k * (x - xf)) ** 2)
+
+
+#: Soft-L1 scale of the robust fit: a relative blur error of 5 %, the accuracy the estimator is
+#: specified to (issue 11's targets), so frames well beyond it count linearly, not squared.
+ROBUST_SCALE = 0.05
+
+
+def fit_blur_quadrature(range_mm, blur, *, focus_mm=None, relative: bool = True,
+                        robust: bool = True) -> QuadratureCalibration:
+    """Fit ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` to measured blur (K, R_f, sigma0).
+
+    The thin-lens defocus blur ``K |1/R - 1/R_f|`` with an in-focus floor that adds in
+    quadrature (docs/theory.md, "The corrected form"). In ``x = 1/R`` the squared blur is a
+    quadratic, ``K^2 x^2 - 2 K^2 x_f x + K^2 x_f^2 + sigma0^2``: a linear least-squares fit
+    of ``sigma^2`` on ``(x^2, x, 1)`` (or on ``(d^2, 1)`` when R_f is given) starts a
+    nonlinear least-squares fit of ``sigma`` itself (:func:`scipy.optimize.least_squares`
+    with K >= 0, 1/R_f >= 0, sigma0 >= 0).
+
+    By default the residuals are relative, ``(model - sigma) / sigma``, because a blur
+    estimator errs in proportion to the blur (its accuracy is a relative error), and the loss
+    is robust (soft L1 with scale :data:`ROBUST_SCALE`; 0.1 px for residuals in px), because
+    it fails in heavy-tailed
+    ways (a block that reads a thin line, blur beyond its range read low): a few such frames
+    must not bend a calibration. ``relative=False, robust=False`` is ordinary least squares
+    in px. Frames on both sides of focus may be mixed (the model is symmetric in the
+    defocus); a fit on one side needs frames near enough to focus to see the floor.
+
+    Parameters
+    ----------
+    range_mm : array_like
+        Range of each frame (mm), positive.
+    blur : array_like
+        Measured blur sigma of each frame (px), same length; NaN for frames without one (and,
+        with ``relative``, a blur of 0 is left out too).
+    focus_mm : float, optional
+        R_f (mm) when it is known (``inf`` for a lens focused at infinity); fitted otherwise.
+    relative : bool
+        Relative residuals (default) or residuals in px.
+    robust : bool
+        Soft-L1 loss (default) or least squares.
+
+    Returns
+    -------
+    QuadratureCalibration
+        ``residuals_px`` are measured minus fitted blur in px whatever the options. NaN
+        constants and a ``status`` saying why when fewer pairs than free constants (3, or 2
+        with R_f given) or fewer distinct ranges remain, or when the blur does not grow with
+        the defocus (``"no defocus"``).
+
+    Examples
+    --------
+    >>> r = np.array([20.0, 25.0, 30.0, 40.0, 50.0, 70.0, 100.0])
+    >>> cal = fit_blur_quadrature(r, np.sqrt(0.5**2 + (100.0 * defocus(r, 40.0))**2))
+    >>> round(cal.slope_px_mm, 6), round(cal.focus_mm, 6), round(cal.floor_px, 6)
+    (100.0, 40.0, 0.5)
+    """
+    from scipy.optimize import least_squares
+
+    r = _series("range_mm", range_mm)
+    g = _series("blur", blur)
+    if r.shape != g.shape:
+        raise ValueError(f"range_mm and blur must have the same length, got {r.size} and {g.size}")
+    if np.any(r[np.isfinite(r)] <= 0) or np.any(np.isinf(r)):
+        raise ValueError(f"range_mm must be positive finite ranges (mm), got {_abbrev(range_mm)}")
+    if np.any(g[np.isfinite(g)] < 0) or np.any(np.isinf(g)):
+        raise ValueError(f"blur must be finite blur sigmas >= 0 (px) or NaN, got {_abbrev(blur)}")
+    for name, flag in (("relative", relative), ("robust", robust)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {_abbrev(flag)}")
+    given = focus_mm is not None
+    xf_given = 1.0 / _positive("focus_mm", focus_mm, allow_inf=True) if given else None
+    ok = np.isfinite(r) & np.isfinite(g) & ((g > 0) if relative else True)
+    x, y = 1.0 / r[ok], g[ok]
+    n = int(ok.sum())
+    n_free = 2 if given else 3
+
+    def result(k, xf, s0, status, fitted_y=None):
+        res = np.full(r.shape, np.nan)
+        if fitted_y is not None:
+            res[ok] = y - fitted_y
+        rf = math.inf if xf == 0 else (1.0 / xf if math.isfinite(xf) else math.nan)
+        return QuadratureCalibration(float(k), float(rf) if not given else float(focus_mm), float(s0),
+                                     not given, n, tuple(float(v) for v in res), status)
+
+    if n < n_free or np.unique(x).size < n_free:
+        return result(math.nan, math.nan if not given else xf_given, math.nan, "too few frames")
+    y2 = y**2
+    w = 1.0 / y2 if relative else np.ones_like(y)  # relative error of sigma^2: twice that of sigma
+    scale = y if relative else np.ones_like(y)
+    opts = {"x_scale": "jac", "xtol": 1e-15, "ftol": 1e-15, "gtol": 1e-15,
+            "loss": "soft_l1" if robust else "linear", "f_scale": ROBUST_SCALE if relative else 0.1}  # px
+    if given:
+        d2 = (x - xf_given) ** 2
+        A = np.column_stack([d2, np.ones_like(d2)])
+        a, c0 = np.linalg.lstsq(A * w[:, None], y2 * w, rcond=None)[0]
+        if not a > 0:
+            return result(math.nan, xf_given, math.nan, "no defocus")
+        p0 = np.array([math.sqrt(a), math.sqrt(max(c0, 0.0))])
+        sol = least_squares(lambda p: (_sigma_model((p[0], xf_given, p[1]), x) - y) / scale, p0,
+                            bounds=([0.0, 0.0], [np.inf, np.inf]), **opts)
+        k, s0 = sol.x
+        return result(k, xf_given, s0, "ok", _sigma_model((k, xf_given, s0), x))
+    A = np.column_stack([x**2, x, np.ones_like(x)])
+    a, b, c0 = np.linalg.lstsq(A * w[:, None], y2 * w, rcond=None)[0]
+    if not a > 0:
+        return result(math.nan, math.nan, math.nan, "no defocus")
+    xf0 = max(-b / (2 * a), 0.0)
+    s00 = math.sqrt(max(c0 - b * b / (4 * a), 0.0))
+    p0 = np.array([math.sqrt(a), xf0, s00])
+    sol = least_squares(lambda p: (_sigma_model(p, x) - y) / scale, p0,
+                        bounds=([0.0, 0.0, 0.0], [np.inf, np.inf, np.inf]), **opts)
+    k, xf, s0 = sol.x
+    return result(k, xf, s0, "ok", _sigma_model((k, xf, s0), x))
+
+
+def calibrate_quadrature(results: pd.DataFrame, *, focus: str = "fit") -> pd.DataFrame:
+    """Per run, the quadrature model ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` of its blur.
+
+    :func:`fit_blur_quadrature` of ``blur_mean`` against ``range_mm`` over the valid frames
+    (``blur_valid``) of each lens x test: a calibration that uses the known ranges of the run.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Tidy per-frame table (:func:`blurlib.experiment.paper_results`): ``lens``, ``test``,
+        ``range_mm`` (mm), ``blur_mean`` (px), ``blur_valid``, and ``focus_mm`` (mm) when
+        ``focus="hand"``.
+    focus : {"fit", "hand"}
+        Fit R_f (default) or take it from the ``focus_mm`` column (the hand focus, which a
+        robot's operator knows).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``lens``, ``test``, ``slope`` (K, px mm), ``focus_mm`` (R_f, mm), ``floor_px``
+        (sigma0, px), ``offset`` (c_f = K / R_f, px), ``rms_residual_px``, ``n_frames``,
+        ``status``.
+    """
+    if focus not in ("fit", "hand"):
+        raise ValueError(f"focus must be 'fit' or 'hand', got {_abbrev(focus)}")
+    _require(results, ["lens", "test", "range_mm", "blur_mean", "blur_valid"]
+             + (["focus_mm"] if focus == "hand" else []))
+    rows = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        blur = g["blur_mean"].where(g["blur_valid"].astype(bool)).to_numpy(float)
+        rf = float(g["focus_mm"].iloc[0]) if focus == "hand" else None
+        cal = fit_blur_quadrature(g["range_mm"].to_numpy(float), blur, focus_mm=rf)
+        rows.append({"lens": lens, "test": int(test), "slope": cal.slope_px_mm, "focus_mm": cal.focus_mm,
+                     "floor_px": cal.floor_px, "offset": cal.focus_offset_px,
+                     "rms_residual_px": cal.rms_residual_px, "n_frames": cal.n_frames,
+                     "status": cal.status})
+    return pd.DataFrame(rows)
+
+
+def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: int = 15,
+                       ma_mode: str = "centred", zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+    """The looming columns recomputed with the corrected form ``L = dc / (c + c_f)``.
+
+    Per run, ``c = sqrt(max(blur_mean^2 - sigma0^2, 0))`` is the defocus part of the blur and
+    ``c_f = K / R_f`` (``fits``, from :func:`calibrate_quadrature`); the looming of ``c``
+    with offset ``c_f`` (:func:`blurlib.experiment.looming_table`) is exact for a thin lens
+    nearer than focus with a floor in quadrature (docs/theory.md, "The corrected form").
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        Tidy per-frame table (:func:`blurlib.experiment.paper_results`).
+    fits : pandas.DataFrame
+        ``lens``, ``test``, ``floor_px`` (px), ``offset`` (px), one row per run of ``results``.
+    ma_window, ma_mode, zero_at_mm
+        As in :func:`corrected_results`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Same rows and columns as ``results`` (``blur_mean`` unchanged), plus ``defocus_px``
+        (c, px); the looming and error columns replaced. A run whose fit has NaN constants
+        gets NaN looming.
+    """
+    _require(results, ["lens", "test"] + _BLUR_COLUMNS)
+    _require(fits, ["lens", "test", "floor_px", "offset"], "fits")
+    consts = {(r.lens, int(r.test)): (float(r.floor_px), float(r.offset)) for r in fits.itertuples()}
+    parts = []
+    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
+        if (lens, int(test)) not in consts:
+            raise ValueError(f"fits must have a row for every run of results, "
+                             f"got none for lens {lens!r} test {int(test)}")
+        s0, cf = consts[(lens, int(test))]
+        tab = _corrected_looming(g[_BLUR_COLUMNS].reset_index(drop=True), s0, cf, "near",
+                                 ma_window=ma_window, ma_mode=ma_mode, zero_at_mm=zero_at_mm)
+        out = g.reset_index(drop=True).copy()
+        for col in tab.columns.difference(_BLUR_COLUMNS):
+            out[col] = tab[col].to_numpy()
+        parts.append(out)
+    return pd.concat(parts, ignore_index=True)
+
+
+def _corrected_looming(blur: pd.DataFrame, floor_px: float, offset_px: float, side: str, **kw) -> pd.DataFrame:
+    """looming_table of the defocus part with offset c_f (near) or of -c (far); blur_mean kept."""
+    tab = blur.copy()
+    if math.isfinite(floor_px) and math.isfinite(offset_px):
+        c = _defocus_part(tab["blur_mean"].to_numpy(float), floor_px)
+    else:
+        c, offset_px = np.full(len(tab), np.nan), 0.0
+    tab["blur_mean"] = c if side == "near" else -c
+    out = looming_table(tab, offset=offset_px, **kw)
+    out["blur_mean"] = blur["blur_mean"].to_numpy()
+    out["defocus_px"] = c
+    return out
+
+
+def corrected_looming_table(blur: pd.DataFrame, calibration: QuadratureCalibration, *, side: str = "near",
+                            **kwargs) -> pd.DataFrame:
+    """:func:`blurlib.experiment.looming_table` with the corrected form ``L = dc / (c + c_f)``.
+
+    The defocus part ``c`` of each frame's ``blur_mean`` and ``c_f`` come from
+    ``calibration`` (:meth:`QuadratureCalibration.looming` for a whole table); beyond focus
+    the form is ``-dc / (c_f - c)``.
+
+    Parameters
+    ----------
+    blur : pandas.DataFrame
+        A per-frame table of :func:`blurlib.experiment.sequence_blur`, in approach order, all
+        on one side of focus.
+    calibration : QuadratureCalibration
+        The fitted model (:func:`fit_blur_quadrature`).
+    side : {"near", "far"}
+        The side of focus of the frames.
+    **kwargs
+        Passed to :func:`blurlib.experiment.looming_table` (``ma_window``, ``ma_mode``, ...).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The looming table, ``blur_mean`` as measured, plus ``defocus_px`` (c, px).
+    """
+    if not isinstance(calibration, QuadratureCalibration):
+        raise TypeError(f"calibration must be a QuadratureCalibration, got {type(calibration).__name__}")
+    if not isinstance(blur, pd.DataFrame):
+        raise TypeError(f"blur must be a pandas.DataFrame from sequence_blur, got {type(blur).__name__}")
+    if "offset" in kwargs:
+        raise TypeError("corrected_looming_table takes c_f from the calibration, not an offset argument")
+    return _corrected_looming(blur, calibration.floor_px, calibration.focus_offset_px, _side(side), **kwargs)
+
+
+def frame_set(table: pd.DataFrame, *, sequence=None, parity=None, column: str = "z_mm") -> pd.DataFrame:
+    """One set of frames for a calibration/test split: a sequence and/or the parity of a position.
+
+    Calibrating on one set and testing on another (other exposures, at positions the
+    calibration never saw) measures how well a calibration carries over; e.g. the fpd-xp005
+    sample: ``sequence="img1", parity="even"`` (calibration), ``sequence="img2",
+    parity="odd"`` (test).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per frame, with a ``sequence`` column when ``sequence`` is given and
+        ``column`` when ``parity`` is.
+    sequence : str or sequence of str, optional
+        Keep these values of ``table["sequence"]`` (None: all).
+    parity : {"even", "odd", "all", None}
+        Keep rows whose ``column`` is an even or odd integer (mm); None or "all": all.
+    column : str
+        The position column (default ``"z_mm"``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The selected rows in their order, index reset.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"sequence": ["img1", "img1", "img2"], "z_mm": [-52.0, -53.0, -53.0]})
+    >>> frame_set(t, sequence="img1", parity="even")["z_mm"].tolist()
+    [-52.0]
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"table must be a pandas.DataFrame, got {type(table).__name__}")
+    keep = np.ones(len(table), bool)
+    if sequence is not None:
+        if "sequence" not in table.columns:
+            raise ValueError(f"sequence needs a 'sequence' column in table, got columns {list(table.columns)}")
+        names = [sequence] if isinstance(sequence, str) else list(sequence)
+        unknown = sorted(set(names) - set(table["sequence"]))
+        if unknown:
+            raise ValueError(f"sequence must name sequences of table ({sorted(set(table['sequence']))}), "
+                             f"got {unknown}")
+        keep &= table["sequence"].isin(names).to_numpy()
+    if parity not in (None, "all", "even", "odd"):
+        raise ValueError(f"parity must be 'even', 'odd', 'all' or None, got {_abbrev(parity)}")
+    if parity in ("even", "odd"):
+        if column not in table.columns:
+            raise ValueError(f"column must name a column of table, got {column!r}")
+        v = table[column].to_numpy(float)
+        integer = np.isfinite(v) & (v == np.round(v))
+        even = integer & (np.mod(np.round(v), 2) == 0)
+        keep &= even if parity == "even" else (integer & ~even)
+    return table.loc[keep].reset_index(drop=True)
+
+
+def range_from_blur_test(calibration_frames: pd.DataFrame, test_frames: pd.DataFrame, *, side: str = "near",
+                         stat: str = "blur_mean", focus_mm=None):
+    """Calibrate range from blur on one set of frames, invert it on another.
+
+    Fits :func:`fit_blur_quadrature` to ``calibration_frames`` (``range_mm`` against
+    ``stat``), then inverts ``test_frames`` on ``side`` of focus
+    (:meth:`QuadratureCalibration.range_from_blur`).
+
+    Parameters
+    ----------
+    calibration_frames, test_frames : pandas.DataFrame
+        One row per frame with ``range_mm`` (mm) and ``stat`` (px), on ``side`` of focus
+        (e.g. :func:`select_side` then :func:`frame_set`).
+    side : {"near", "far"}
+        The side of focus of the test frames.
+    stat : str
+        The blur column (default the window mean).
+    focus_mm : float, optional
+        R_f (mm) if known; fitted otherwise.
+
+    Returns
+    -------
+    calibration : QuadratureCalibration
+    ranges : pandas.DataFrame
+        ``test_frames`` plus ``range_est_mm`` (mm), ``rel_error`` ((R_est - R) / R) and
+        ``reason`` (:data:`RANGE_REASONS` key).
+    """
+    _side(side)
+    for name, t in (("calibration_frames", calibration_frames), ("test_frames", test_frames)):
+        _require(t, ["range_mm", stat], name)
+    cal = fit_blur_quadrature(calibration_frames["range_mm"].to_numpy(float),
+                              calibration_frames[stat].to_numpy(float), focus_mm=focus_mm)
+    g = test_frames[stat].to_numpy(float)
+    r = test_frames["range_mm"].to_numpy(float)
+    out = test_frames.reset_index(drop=True).copy()
+    out["range_est_mm"] = cal.range_from_blur(g, side, warn=False)
+    out["rel_error"] = (out["range_est_mm"] - r) / r
+    out["reason"] = cal.range_reasons(g, side)
+    return cal, out
+
+
+def range_error_summary(ranges: pd.DataFrame, by: str = "sequence") -> pd.DataFrame:
+    """Median and 90th percentile of ``|rel_error|`` per ``by`` group (:func:`range_from_blur_test`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``by``: ``median_abs_rel_error``, ``p90_abs_rel_error`` (over the inverted
+        frames), ``n_inverted``, ``n_frames``.
+    """
+    _require(ranges, [by, "rel_error"], "ranges")
+    e = ranges["rel_error"].abs()
+    return e.groupby(ranges[by], sort=False).agg(
+        median_abs_rel_error="median", p90_abs_rel_error=lambda x: x.quantile(0.9),
+        n_inverted="count", n_frames="size")
+
+
+def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px: float = 30.0) -> pd.DataFrame:
+    """Thin-lens answer to "does a longer lens need calibration?": the paper's form over the truth.
+
+    For each lens preset focused at ``focus_mm``, the exact model of
+    :meth:`QuadratureCalibration.from_camera` (disc moment-matched, floor with the pixel's
+    area) gives the blur sigma and ``L_b / L = R_f/(R_f - R) * c^2/(c^2 + sigma0^2)``
+    (:meth:`QuadratureCalibration.paper_form_ratio`) at each range, and the range at which the
+    blur reaches ``max_blur_px`` (where an estimator measuring to that sigma stops).
+
+    Parameters
+    ----------
+    lenses : sequence of str
+        Presets of :func:`blurlib.optics.paper_camera` (e.g. ``("25mm", "50mm")``).
+    ranges_mm : array_like
+        Ranges (mm), nearer than focus.
+    focus_mm : float
+        Focus distance (mm). Default 1000 (the paper's hand focus).
+    max_blur_px : float
+        Largest measurable sigma (px). Default 30.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per lens and range: ``lens``, ``range_mm``, ``sigma_px``, ``defocus_px`` (c),
+        ``finite_focus_factor`` (R_f/(R_f - R)), ``floor_factor`` (c^2/(c^2 + sigma0^2)),
+        ``paper_ratio`` (their product, L_b / L), and the lens constants ``slope_px_mm`` (K),
+        ``offset_px`` (c_f), ``floor_px`` (sigma0), ``max_range_mm`` (where sigma reaches
+        ``max_blur_px``).
+
+    Examples
+    --------
+    >>> t = paper_form_bias(["25mm", "50mm"], [900.0], focus_mm=1000.0)
+    >>> t["finite_focus_factor"].round(6).tolist()     # the same for every lens: 1000 / 100
+    [10.0, 10.0]
+    """
+    from .optics import paper_camera
+
+    r = _series("ranges_mm", ranges_mm)
+    top = _positive("max_blur_px", max_blur_px)
+    rows = []
+    for lens in lenses:
+        cal = QuadratureCalibration.from_camera(paper_camera(lens, focus_mm))
+        sigma = cal.blur_at(r)
+        c = cal.defocus_px(sigma)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ff = np.where(r < cal.focus_mm, cal.focus_mm / (cal.focus_mm - r), np.nan)
+        rows.append(pd.DataFrame({
+            "lens": lens, "range_mm": r, "sigma_px": sigma, "defocus_px": c,
+            "finite_focus_factor": ff, "floor_factor": c**2 / (c**2 + cal.floor_px**2),
+            "paper_ratio": cal.paper_form_ratio(r), "slope_px_mm": cal.slope_px_mm,
+            "offset_px": cal.focus_offset_px, "floor_px": cal.floor_px,
+            "max_range_mm": cal.range_from_blur(top, "near", warn=False)}))
+    return pd.concat(rows, ignore_index=True)

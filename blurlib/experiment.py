@@ -41,7 +41,7 @@ from .datasets import ImageSequence, load_synthetic, read_image
 from .estimate import BlockStatus, blur_map
 from .filters import kalman_filter, moving_average
 from .looming import looming, true_looming
-from .optics import PAPER_LENSES, blur_at_infinity_mm, paper_camera
+from .optics import LENS_PRESETS, PAPER_LENSES, blur_at_infinity_mm, paper_camera
 
 __all__ = [
     "ApproachConfig",
@@ -79,7 +79,8 @@ class ApproachConfig:
         its blur (about 31 px disc, sigma 8 px at 500 mm, 31 px at 200 mm) is too large to
         estimate, and the paper's plots end near there.
     lenses : tuple of str
-        Preset names (:data:`blurlib.optics.PAPER_LENSES`).
+        Preset names (:data:`blurlib.optics.LENS_PRESETS`): the paper's three lenses and the
+        50 mm lens of its open question (:data:`blurlib.optics.LENS_50MM`).
     tests : int
         Independent tests per lens: each its own hand focusing and noise draws.
     square_mm : float
@@ -99,6 +100,8 @@ class ApproachConfig:
         does not lag) or trailing (what a robot can run online; lags by 7 frames).
     psf : {"disc", "gaussian"}
         Defocus PSF of the simulated lens. Default "disc" (real defocus is close to a pillbox).
+        The experiment measures what its camera makes: hand focusing and
+        :func:`paper_results` pass the same model to the estimator (``blur_map(..., psf=)``).
     seed : int
         Base seed; run (lens, test) uses :func:`run_seed`.
     """
@@ -106,7 +109,7 @@ class ApproachConfig:
     start_mm: float = 1000.0
     step_mm: float = 20.0
     stop_mm: float = 200.0
-    lenses: tuple = ("25mm", "8mm", "4.3mm")
+    lenses: tuple = ("25mm", "8mm", "4.3mm", "50mm")
     tests: int = 2
     square_mm: float = 30.0
     window: float = 0.5
@@ -126,8 +129,8 @@ class ApproachConfig:
         if not self.step_mm > 0:
             raise ValueError(f"step_mm must be > 0 mm, got {self.step_mm!r}")
         for name in self.lenses:
-            if name not in PAPER_LENSES:
-                raise ValueError(f"lenses must be among {sorted(PAPER_LENSES)}, got {name!r}")
+            if name not in LENS_PRESETS:
+                raise ValueError(f"lenses must be among {sorted(LENS_PRESETS)}, got {name!r}")
         if not (isinstance(self.tests, int) and self.tests >= 1):
             raise ValueError(f"tests must be a positive integer, got {self.tests!r}")
 
@@ -148,11 +151,13 @@ PAPER = ApproachConfig()
 
 def run_seed(config: ApproachConfig, lens: str, test: int) -> int:
     """The integer seed of one run: distinct per (base seed, lens, test)."""
-    if lens not in PAPER_LENSES:
-        raise ValueError(f"lens must be one of {sorted(PAPER_LENSES)}, got {lens!r}")
+    if lens not in LENS_PRESETS:
+        raise ValueError(f"lens must be one of {sorted(LENS_PRESETS)}, got {lens!r}")
     if isinstance(test, bool) or not isinstance(test, (int, np.integer)) or test < 1:
         raise ValueError(f"test must be a positive integer, got {test!r}")
-    idx = sorted(PAPER_LENSES).index(lens)
+    # the paper's lenses keep their seeds; later presets follow them
+    order = sorted(PAPER_LENSES) + [n for n in LENS_PRESETS if n not in PAPER_LENSES]
+    idx = order.index(lens)
     return int(np.random.SeedSequence([config.seed, idx, test]).generate_state(1)[0])
 
 
@@ -199,7 +204,7 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     window : float or tuple
         The averaging window (see :func:`blurlib.estimate.mean_blur`).
     psf : str
-        Simulated defocus PSF.
+        Simulated defocus PSF, and the PSF model the estimator inverts.
     seed : int or numpy.random.SeedSequence
         Noise seed of the sweep (one independent draw per setting).
 
@@ -222,7 +227,7 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
         fr = _camera.render(camera.focused_at(float(sf)), target, distance_mm, psf=psf,
                             seed=np.random.default_rng(child))
         crop, inner = _crop_window(fr.image, window)
-        _, st, _ = _window_blur(crop, inner)
+        _, st, _ = _window_blur(crop, inner, psf=psf)
         blurs.append(st.mean)
     blurs = np.array(blurs)
     if not np.any(np.isfinite(blurs)):
@@ -652,6 +657,9 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     frame with columns ``lens``, ``test``, ``focus_mm`` (the hand focus), ``sigma_true_px``
     (the rendered blur, for reference only) and those of :func:`looming_table`.
 
+    The estimator inverts the PSF model the frames were rendered with (``config.psf``, checked
+    against each sequence's metadata): the experiment measures what its camera makes.
+
     The measured table is cached under ``cache`` (relative to the repository), keyed by the
     configuration, the estimator's source and the data files; ``cache=None`` disables it.
     """
@@ -668,9 +676,14 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     tables = []
     workers = workers or (os.cpu_count() or 1)
     for lens, test, seq in _synthetic_sequences(config, data_root):
-        blur = sequence_blur(seq, window=config.window, workers=workers, progress=False)
-        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, zero_at_mm=zero_at_mm)
         cols = seq.metadata["columns"]
+        rendered = sorted({str(p) for p in cols.get("psf", [config.psf])})
+        if rendered != [config.psf]:
+            raise ValueError(f"config.psf is {config.psf!r} but {lens} test {test} in {data_root} was "
+                             f"rendered with psf {rendered}: re-render it (make data) or pass its config")
+        blur = sequence_blur(seq, window=config.window, settings={"psf": config.psf}, workers=workers,
+                             progress=False)
+        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, zero_at_mm=zero_at_mm)
         tab.insert(0, "lens", lens)
         tab.insert(1, "test", test)
         tab.insert(2, "focus_mm", np.asarray(cols["focus_mm"], float))

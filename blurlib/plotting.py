@@ -38,13 +38,13 @@ __all__ = [
     "fig09_error_ma", "fig10_error_kalman",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
     "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
-    "fig20_defocus_explorer", "defocus_explorer", "approach_animation",
+    "fig20_defocus_explorer", "defocus_explorer", "approach_animation", "fig22_longer_lens",
 ]
 
 #: Resolution of every saved figure (dots per inch).
 DPI = 150
 #: One colour per lens preset.
-LENS_COLORS = {"25mm": "#1f4e9c", "8mm": "#d1495b", "4.3mm": "#2a9d5c"}
+LENS_COLORS = {"25mm": "#1f4e9c", "8mm": "#d1495b", "4.3mm": "#2a9d5c", "50mm": "#7b3294"}
 #: One line style per test.
 TEST_STYLES = {1: "-", 2: ":"}
 _TRUE_STYLE = {"color": "black", "lw": 1.6, "alpha": 0.8}
@@ -335,13 +335,68 @@ def fig10_error_kalman(results):
 
 
 # --- finite-focus correction (the offsets and tables come from blurlib.calibrate) ----------------
-def fig15_looming_corrected(corrected: pd.DataFrame):
-    """Moving-average looming with the finite-focus offset vs range.
+def fig15_looming_corrected(corrected, ylim=None):
+    """Moving-average looming of each looming form vs range, one panel per form, with the truth.
 
-    ``corrected`` is the table of :func:`blurlib.calibrate.corrected_results`.
+    Parameters
+    ----------
+    corrected : pandas.DataFrame or dict of str to pandas.DataFrame
+        One per-frame table (one panel), e.g. :func:`blurlib.calibrate.corrected_results`,
+        or ``{panel title: table}`` to show forms side by side: the paper's ``L = dc / c``
+        (:func:`blurlib.experiment.paper_results`), the finite-focus line fit
+        (:func:`blurlib.calibrate.corrected_results`) and the corrected form with the floor in
+        quadrature (:func:`blurlib.calibrate.quadrature_results`).
+    ylim : (float, float), optional
+        Looming axis limits (1/frame), shared by the panels.
+
+    Returns
+    -------
+    fig, data : the plotted rows (``lens``, ``test``, ``frame``, ``range_mm``, ``looming_ma``,
+        ``looming_true``, ``looming_true_zeroed``), with a ``form`` column (the panel title)
+        when a dict was given.
     """
-    return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
-                             "MA looming, corrected L = dc/(c + c_f)", truth=True)
+    if isinstance(corrected, pd.DataFrame):
+        return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
+                                 "MA looming, corrected L = dc/(c + c_f)", truth=True, ylim=ylim)
+    if not isinstance(corrected, dict) or not corrected:
+        raise TypeError(f"corrected must be a DataFrame or a non-empty dict of DataFrames, "
+                        f"got {type(corrected).__name__}")
+    k = len(corrected)
+    fig, axes = plt.subplots(1, k, figsize=(5.2 * k, 4.2), sharey=True, squeeze=False)
+    parts = []
+    for ax, (title, table) in zip(axes[0], corrected.items()):
+        d = lines_vs_range(ax, table, "looming_ma")
+        t = _true_curves(ax, table)
+        parts.append(d.merge(t, on="range_mm", how="left").assign(form=str(title)))
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        _approach_axis(ax, "MA looming (1/frame)" if ax is axes[0][0] else "", str(title))
+    axes[0][-1].legend(ncol=2, loc="best", fontsize=7)
+    fig.tight_layout()
+    return fig, pd.concat(parts, ignore_index=True)
+
+
+def fig22_longer_lens(forms: dict, lenses=("25mm", "50mm"), ylim=(-0.05, 0.6)):
+    """The paper's question, "say a 50mm": MA looming of each form vs range for a short and a long lens.
+
+    Parameters
+    ----------
+    forms : dict of str to pandas.DataFrame
+        ``{panel title: per-frame table}``, e.g. the paper's form
+        (:func:`blurlib.experiment.paper_results`) and the corrected form
+        (:func:`blurlib.calibrate.quadrature_results`).
+    lenses : sequence of str
+        The lenses drawn (one colour each, :data:`LENS_COLORS`).
+    ylim : (float, float)
+        Looming axis limits (1/frame).
+
+    Returns
+    -------
+    fig, data : as :func:`fig15_looming_corrected` with a dict, for ``lenses`` only.
+    """
+    if not isinstance(forms, dict) or not forms:
+        raise TypeError(f"forms must be a non-empty dict of DataFrames, got {type(forms).__name__}")
+    return fig15_looming_corrected({k: select(v, lenses) for k, v in forms.items()}, ylim=ylim)
 
 
 def error_table(summary: pd.DataFrame) -> pd.DataFrame:
