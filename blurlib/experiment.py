@@ -694,6 +694,9 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
         cache_file.parent.mkdir(parents=True, exist_ok=True)
         with atomic_open(cache_file, "w", newline="") as fh:  # a killed run leaves no half cache
             df.to_csv(fh, index=False, float_format="%.9g")
+        # the table as every later call reads it back: the first run's figures are then the
+        # same bytes as a re-run's (make figures after make test, in CI)
+        return pd.read_csv(cache_file)
     return df
 
 
