@@ -177,7 +177,7 @@ def _crop_window(image, window, margin: int = 48):
 
 
 def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_mm: float = 600.0,
-               far_mm: float = 2500.0, window=0.5, psf: str = "disc", seed=None):
+               far_mm: float = 2500.0, window=0.5, psf: str = "disc", seed=None, progress: bool = False):
     """Focus 'by hand': the focus setting that minimises the estimated mean blur.
 
     Like the paper's operator, the sweep looks only at the returned blur of the target, so
@@ -199,6 +199,8 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
         Simulated defocus PSF.
     seed : int or numpy.random.SeedSequence
         Noise seed of the sweep (one independent draw per setting).
+    progress : bool
+        Show a tqdm progress bar (on stderr) over the focus settings. Default False.
 
     Returns
     -------
@@ -215,7 +217,8 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     focus = 1.0 / inv
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     blurs = []
-    for sf, child in zip(focus, ss.spawn(len(focus))):
+    pairs = _progress(zip(focus, ss.spawn(len(focus))), len(focus), progress, "hand focus", "")
+    for sf, child in pairs:
         fr = _camera.render(camera.focused_at(float(sf)), target, distance_mm, psf=psf,
                             seed=np.random.default_rng(child))
         crop, inner = _crop_window(fr.image, window)
@@ -228,8 +231,10 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     return float(focus[best]), pd.DataFrame({"focus_mm": focus, "blur_mean": blurs})
 
 
-def simulate_approach(config: ApproachConfig, lens: str, test: int):
+def simulate_approach(config: ApproachConfig, lens: str, test: int, *, progress: bool = False):
     """Render one run of the approach: hand focusing at ``start_mm``, then every frame.
+
+    ``progress=True`` shows tqdm progress bars (on stderr) for the focus sweep and the frames.
 
     Returns
     -------
@@ -243,12 +248,13 @@ def simulate_approach(config: ApproachConfig, lens: str, test: int):
     target = _target(config)
     focus_mm, sweep = hand_focus(cam0, target, config.start_mm, settings=config.focus_settings,
                                  near_mm=config.focus_near_mm, far_mm=config.focus_far_mm,
-                                 window=config.window, psf=config.psf, seed=ss_focus)
+                                 window=config.window, psf=config.psf, seed=ss_focus, progress=progress)
     cam = cam0.focused_at(focus_mm)
     ranges = config.ranges_mm
     frames = [
         _camera.render(cam, target, float(s), psf=config.psf, seed=np.random.default_rng(child))
-        for s, child in zip(ranges, ss_frames.spawn(len(ranges)))
+        for s, child in _progress(zip(ranges, ss_frames.spawn(len(ranges))), len(ranges), progress,
+                                  f"render {lens}", "")
     ]
     return frames, {"lens": lens, "test": test, "seed": seed, "focus_mm": focus_mm, "sweep": sweep}
 
@@ -389,12 +395,12 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
     return df
 
 
-def _progress(iterable, total, show, name):
+def _progress(iterable, total, show, name, prefix="blur "):
     if not show:
         return iterable
     from tqdm.auto import tqdm
 
-    return tqdm(iterable, total=total, desc=f"blur {name}".strip(), leave=False)
+    return tqdm(iterable, total=total, desc=f"{prefix}{name}".strip(), leave=False)
 
 
 # --- looming tables ---------------------------------------------------------------------------

@@ -36,6 +36,7 @@ __all__ = [
     "fig01_circle_of_confusion", "fig02_blur_map", "fig03_blur_mean", "fig04_blur_std",
     "fig05_looming_raw", "fig06_looming_ma", "fig07_looming_kalman", "fig08_error_raw",
     "fig09_error_ma", "fig10_error_kalman",
+    "looming_warning",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
     "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
 ]
@@ -266,6 +267,69 @@ def fig02_blur_map(image, bmap, window=0.5):
         a.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#ffb000", lw=1.5))
         a.set_xticks([]), a.set_yticks([])
         a.grid(False)
+    fig.tight_layout()
+    return fig, data
+
+
+def looming_warning(table: pd.DataFrame, threshold: float, title: str = ""):
+    """One approach's blur and looming per frame, the threshold and where the warning fires.
+
+    The figure of ``blurlib loom`` (:mod:`blurlib.cli`): top, the mean blur (px) of each
+    frame; bottom, the raw looming (dots), its moving average (line), the true looming when
+    the range is known, the threshold ``v / R_min`` (dashed) and the frames where the warning
+    is on (shaded), the first one marked. Frames without a blur (NaN rows) are ticked in red.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per frame: ``frame``, ``blur_mean`` (px), ``looming_raw``, ``looming_ma``
+        (1/frame), ``warning`` (bool); optional ``looming_true`` (1/frame).
+    threshold : float
+        The warning threshold ``v / R_min`` (1/frame).
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    fig, data : the plotted columns, one row per frame, and ``threshold``.
+    """
+    cols = ["frame", "blur_mean", "looming_raw", "looming_ma", "warning"]
+    _require(table, cols, "table")
+    extra = [c for c in ("range_mm", "looming_true") if c in table]
+    data = table[cols + extra].reset_index(drop=True).copy()
+    data["threshold"] = float(threshold)
+    k = data["frame"].to_numpy()
+    fig, (a0, a1) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True, height_ratios=(1, 1.6))
+    a0.plot(k, data["blur_mean"], ".-", ms=3, lw=1, color="#1f4e9c")
+    a0.set_ylabel("mean blur (px)")
+    missing = k[~np.isfinite(data["blur_mean"].to_numpy(float))]
+    for a in (a0, a1):
+        for m in missing:
+            a.axvline(m, color="#d1495b", lw=0.8, alpha=0.5)
+    a1.plot(k, data["looming_raw"], ".", ms=3, color="0.6", label="looming (raw)")
+    a1.plot(k, data["looming_ma"], "-", lw=1.6, color="#1f4e9c", label="looming (moving average)")
+    if "looming_true" in data:
+        a1.plot(k, data["looming_true"], "k-", lw=1.0, alpha=0.7, label="true looming")
+    a1.axhline(threshold, color="#d1495b", ls="--", lw=1.2, label=f"threshold v / R_min = {threshold:.3g}")
+    warn = data["warning"].to_numpy(bool)
+    if warn.any():
+        a1.fill_between(k, 0, 1, where=warn, transform=a1.get_xaxis_transform(), color="#ffb000",
+                        alpha=0.2, step="mid", label="warning on")
+        first = int(k[np.argmax(warn)])
+        a1.axvline(first, color="#ffb000", lw=1.5)
+        a1.annotate(f"first warning: frame {first}", (first, threshold), xytext=(4, 8),
+                    textcoords="offset points", fontsize=8)
+    finite = data[["looming_raw", "looming_ma"]].to_numpy(float)
+    finite = finite[np.isfinite(finite)]
+    if finite.size:  # keep a few wild raw values from flattening the curve
+        lo, hi = np.percentile(finite, [2, 98])
+        pad = 0.15 * max(hi - lo, threshold)
+        a1.set_ylim(min(lo, 0.0) - pad, max(hi, threshold) + pad)
+    a1.set_xlabel("frame")
+    a1.set_ylabel("looming (1/frame)")
+    a1.legend(fontsize=7, loc="upper left")
+    if title:
+        a0.set_title(title)
     fig.tight_layout()
     return fig, data
 

@@ -1,0 +1,664 @@
+"""The ``blurlib`` command line: simulate an approach, measure blur, get looming and a warning.
+
+Three subcommands, each a thin layer over the library (docs/cli.md shows what a user types
+and sees)::
+
+    blurlib simulate --lens 25mm --out run/          # render an approach: PNG frames + metadata.csv
+    blurlib blur run/frame_000.png run/frame_010.png  # mean blur (px) and valid blocks per image
+    blurlib loom run/ --speed 20 --r-min 300          # looming.csv, looming.png, the first warning
+
+``python -m blurlib`` is the same program; the console script ``blurlib`` is installed with
+the package (``[project.scripts]`` in pyproject.toml).
+
+Errors. A problem with what the user gave (a missing file, an empty folder, an unknown lens,
+a negative speed, an unreadable image or video, a bad window) is reported as one line on
+stderr, ``blurlib: error: ...``, and a non-zero exit status: 2 for a command line argparse
+refuses, 1 for an input the library refuses (its ``TypeError``, ``ValueError`` or
+``OSError``, which name the argument, the value and what was expected). Any other exception
+is a bug in blurlib: it is reported as one line ``blurlib: internal error: ...`` with exit
+status 70 (``EX_SOFTWARE``); ``--debug`` (anywhere on the line) lets every exception through
+with its traceback instead. Ctrl-C exits with status 130. Library warnings (a frame with no
+valid block, a frame skipped) are printed as one line each, ``blurlib: warning: ...``.
+
+Progress bars (tqdm) go to stderr when stderr is a terminal; ``--progress`` forces them,
+``--no-progress`` hides them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_INPUT", "EXIT_USAGE", "EXIT_BUG", "EXIT_INTERRUPTED",
+           "IMAGE_SUFFIXES"]
+
+#: Exit status: success.
+EXIT_OK = 0
+#: Exit status: an input the library refused (missing file, unreadable image, ...).
+EXIT_INPUT = 1
+#: Exit status: a command line that argparse refused (unknown option, bad number, ...).
+EXIT_USAGE = 2
+#: Exit status: an unexpected exception, i.e. a bug (``EX_SOFTWARE`` of sysexits.h).
+EXIT_BUG = 70
+#: Exit status: interrupted by Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 130
+#: File suffixes ``blurlib loom`` reads from a folder when no ``--pattern`` is given.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".ppm")
+
+_PROG = "blurlib"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with usage errors as one line on stderr (exit status 2)."""
+
+    def error(self, message):  # noqa: D401 - argparse's hook
+        self.exit(EXIT_USAGE, f"{_PROG}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keep the examples' line breaks; show the default of every option that has one."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if (action.option_strings and action.default not in (None, False, argparse.SUPPRESS)
+                and "%(default)" not in text and not action.required):
+            text += " (default: %(default)s)"
+        return text
+
+
+# --- argument types: each refuses a bad value with a message naming it ------------------------
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return v
+
+
+def _finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {lo}, got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {lo}, got {text!r}")
+        return v
+
+    parse.__name__ = f"integer >= {lo}"
+    return parse
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _window(text: str):
+    """``F`` (a fraction of each side, in (0, 1]) or ``x0,y0,x1,y1`` (a rectangle in px)."""
+    expected = "a fraction in (0, 1] of each image side, or x0,y0,x1,y1 in pixels"
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) == 1:
+        try:
+            f = float(parts[0])
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not 0 < f <= 1:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return f
+    if len(parts) == 4:
+        try:
+            x0, y0, x1, y1 = (int(p) for p in parts)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not (0 <= x0 < x1 and 0 <= y0 < y1):
+            raise argparse.ArgumentTypeError(
+                f"expected a non-empty rectangle x0,y0,x1,y1 with 0 <= x0 < x1 and 0 <= y0 < y1 (px), got {text!r}")
+        return (x0, y0, x1, y1)
+    raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+
+
+def _psf_models() -> tuple[str, ...]:
+    """The PSF models the estimator knows (its ``psf=`` choices), or () if it has none."""
+    from . import estimate
+
+    for name in ("PSF_MODELS", "PSFS"):
+        models = getattr(estimate, name, None)
+        if models:
+            return tuple(models)
+    return ()
+
+
+def _psf(text: str) -> str:
+    models = _psf_models()
+    if not models:
+        raise argparse.ArgumentTypeError(
+            f"this version of the estimator has no PSF models (it assumes a Gaussian), got {text!r}")
+    if text not in models:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(models)}, got {text!r}")
+    return text
+
+
+# --- the parser ---------------------------------------------------------------------------------
+_SIMULATE_EXAMPLES = """\
+examples:
+  blurlib simulate --lens 25mm --out run25
+      the paper's approach (1000 mm to 200 mm in 20 mm steps): 41 VGA frames, the same
+      bytes as `make data` writes to data/synthetic/25mm/test1
+  blurlib simulate --lens 8mm --out quick --start-mm 1000 --stop-mm 600 --step-mm 40 --focus-settings 5
+      a short run (11 frames) with a coarse hand focus
+
+writes DIR/frame_000.png ... (8-bit grey), DIR/metadata.csv (range, focus, true blur per
+frame) and DIR/focus_sweep.csv (the hand-focus sweep). Every file is written to a temporary
+name and renamed, so an interrupted run leaves no half-written file and a re-run gives the
+same bytes (the rendering is seeded).
+"""
+
+_BLUR_EXAMPLES = """\
+examples:
+  blurlib blur run25/frame_000.png run25/frame_020.png
+  blurlib blur photos/*.jpg --window 0.8 --csv blur.csv
+  blurlib blur frame.png --window 100,80,540,400 --map-png frame_map.png
+
+prints one line per image: its mean blur sigma (px) over the valid blocks of the central
+window and how many of the window's blocks are valid; an image with no valid block shows
+"nan" and the blocks' reasons (NO_EDGE, BEYOND_RANGE, ...). An image that cannot be read is
+reported on stderr and the others are still measured (exit status 1).
+"""
+
+_LOOM_EXAMPLES = """\
+examples:
+  blurlib loom run25 --speed 20 --r-min 300 --out loom25
+  blurlib loom my_frames --pattern 'img_*.jpg' --speed 5 --r-min 150 --offset-px 1.2
+  blurlib loom approach.avi --speed 20 --r-min 400 --out loom_video
+
+SOURCE is a folder of frames in approach order (natural sort: img_2 before img_10; by default
+every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file) or a video file. Frames go one by one
+through blurlib.LoomingMonitor: mean blur in the window, looming L = dr/r (or dr/(r + r_f)
+with --offset-px), its trailing moving average (what a robot can run online) and the warning
+L_ma > speed / r_min. Writes OUT/looming.csv and OUT/looming.png and prints the first frame
+where the warning fires. A frame that cannot be read becomes a NaN row (it costs two looming
+values) and is counted as skipped. If SOURCE holds a metadata.csv with frame and range_mm
+columns (as `blurlib simulate` writes), the true range and looming are added.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``)."""
+    from .optics import PAPER_LENSES
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the full traceback of any error (for reporting bugs)")
+    bars = common.add_mutually_exclusive_group()
+    bars.add_argument("--progress", dest="progress", action="store_true", default=argparse.SUPPRESS,
+                      help="always show progress bars on stderr (default: when stderr is a terminal)")
+    bars.add_argument("--no-progress", dest="progress", action="store_false", default=argparse.SUPPRESS,
+                      help="never show progress bars")
+
+    p = _Parser(prog=_PROG, parents=[common], formatter_class=_Formatter,
+                description="Optical blur and visual looming for obstacle avoidance (blurlib).",
+                epilog="run 'blurlib COMMAND --help' for a command's options and examples; "
+                       "docs/cli.md has a walk-through")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"blurlib {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    s = sub.add_parser("simulate", parents=[common], formatter_class=_Formatter, epilog=_SIMULATE_EXAMPLES,
+                       help="render a simulated approach to a checkerboard (PNG frames + metadata.csv)",
+                       description="Render the paper's approach with one lens: hand focus at the start "
+                                   "range, then one frame per step towards the checkerboard.")
+    s.add_argument("--lens", required=True, choices=sorted(PAPER_LENSES), help="lens preset (blurlib.optics)")
+    s.add_argument("--out", required=True, metavar="DIR", help="folder for the frames (created)")
+    s.add_argument("--start-mm", type=_positive_float, default=1000.0, metavar="MM",
+                   help="first range, where the camera is focused by hand (mm)")
+    s.add_argument("--stop-mm", type=_positive_float, default=200.0, metavar="MM", help="closest range (mm)")
+    s.add_argument("--step-mm", type=_positive_float, default=20.0, metavar="MM", help="approach step (mm per frame)")
+    s.add_argument("--seed", type=_nonnegative_int, default=2026, metavar="N",
+                   help="base seed (the run's seed is derived from it, the lens and --test)")
+    s.add_argument("--test", type=_positive_int, default=1, metavar="K",
+                   help="test number: an independent hand focus and noise draw")
+    s.add_argument("--focus-settings", type=_int_at_least(2), default=25, metavar="N",
+                   help="focus positions tried by the hand focus")
+    s.add_argument("--psf", dest="render_psf", choices=("disc", "gaussian"), default="disc",
+                   help="defocus PSF of the simulated lens")
+    s.set_defaults(func=_cmd_simulate)
+
+    b = sub.add_parser("blur", parents=[common], formatter_class=_Formatter, epilog=_BLUR_EXAMPLES,
+                       help="measure the mean blur (px) of images",
+                       description="Measure each image's blur with the re-blur estimator "
+                                   "(blurlib.blur_map) and average it over a window.")
+    b.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, TIFF, ...)")
+    _measure_options(b)
+    b.add_argument("--csv", metavar="FILE", help="also write a table: one row per image")
+    b.add_argument("--map-png", metavar="FILE",
+                   help="also draw the image beside its blur map; with several images, each "
+                        "image's name is added: FILE 'map.png' gives map_<image>.png")
+    b.set_defaults(func=_cmd_blur)
+
+    lo = sub.add_parser("loom", parents=[common], formatter_class=_Formatter, epilog=_LOOM_EXAMPLES,
+                        help="looming and the collision warning of an approach (folder or video)",
+                        description="Looming from blur, frame by frame, and the collision warning.")
+    lo.add_argument("source", metavar="SOURCE", help="a folder of frames or a video file")
+    lo.add_argument("--pattern", metavar="GLOB", default=None,
+                    help="glob of the frame files in a folder (default: every image file)")
+    lo.add_argument("--speed", required=True, type=_positive_float, metavar="MM_PER_FRAME",
+                    help="approach speed v (mm per frame)")
+    lo.add_argument("--r-min", required=True, type=_positive_float, metavar="MM",
+                    help="minimum safe range R_min (mm): the warning fires when L > v / R_min")
+    lo.add_argument("--out", default=".", metavar="DIR", help="folder for looming.csv and looming.png")
+    lo.add_argument("--ma-window", type=_positive_int, default=15, metavar="FRAMES",
+                    help="trailing moving-average window (frames)")
+    lo.add_argument("--offset-px", type=_finite_float, default=0.0, metavar="PX",
+                    help="finite-focus correction r_f (px): L = dr / (r + r_f); 0 is the paper's dr/r")
+    _measure_options(lo)
+    lo.set_defaults(func=_cmd_loom)
+    return p
+
+
+def _measure_options(parser) -> None:
+    parser.add_argument("--window", type=_window, default=0.5, metavar="F",
+                        help="averaging window: a fraction of each side, centred (the paper's central "
+                             "rectangle), or x0,y0,x1,y1 in px")
+    parser.add_argument("--psf", type=_psf, default=None, metavar="MODEL",
+                        help="PSF model of the estimator (default: the estimator's default)")
+
+
+# --- running a command ------------------------------------------------------------------------
+def _say(msg: str) -> None:
+    print(f"{_PROG}: {msg}", file=sys.stderr, flush=True)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    text = " ".join(str(message).split())
+    _say(f"warning: {text}")
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status (0 on success).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0 success, 1 an input the library refused, 2 a bad command line, 70 a bug (an
+        unexpected exception), 130 interrupted. See the module docstring.
+    """
+    args_list = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in args_list
+    try:
+        args = build_parser().parse_args(args_list)
+    except SystemExit as exc:  # --help, --version, a usage error: argparse has printed
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    args.debug = bool(getattr(args, "debug", False))
+    if getattr(args, "progress", None) is None:
+        args.progress = sys.stderr.isatty()
+    old = warnings.showwarning
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        _say("interrupted")
+        return EXIT_INTERRUPTED
+    except (TypeError, ValueError, OSError) as exc:
+        if debug:
+            raise
+        _say(f"error: {_one_line(exc)}")
+        return EXIT_INPUT
+    except Exception as exc:  # a bug: say so, in one line, and how to see more
+        if debug:
+            raise
+        _say(f"internal error: {type(exc).__name__}: {_one_line(exc)} "
+             "(this is a bug in blurlib: re-run with --debug for the traceback and report it)")
+        return EXIT_BUG
+    finally:
+        warnings.showwarning = old
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc)
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        text = f"{exc.strerror}: {exc.filename!r}"
+    return " ".join(text.split()) or type(exc).__name__
+
+
+# --- writing files atomically -----------------------------------------------------------------
+def _replace_into(src: Path, dst: Path) -> None:
+    """Move ``src`` onto ``dst`` in one rename (same filesystem), readable like a normal file."""
+    os.chmod(src, 0o644)
+    os.replace(src, dst)
+
+
+def _atomic_write(path, write) -> Path:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto ``path``.
+
+    A reader (or a re-run after an interruption) never sees a half-written ``path``: it is
+    either the old file, absent, or the complete new one.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        _replace_into(Path(tmp), path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+# --- simulate -----------------------------------------------------------------------------------
+def _cmd_simulate(args) -> int:
+    from .experiment import ApproachConfig, simulate_approach, write_sequence
+
+    config = ApproachConfig(start_mm=args.start_mm, step_mm=args.step_mm, stop_mm=args.stop_mm,
+                            lenses=(args.lens,), tests=args.test, focus_settings=args.focus_settings,
+                            psf=args.render_psf, seed=args.seed)
+    out = Path(args.out).expanduser()
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out must be a folder, got the file {str(out)!r}")
+    n = len(config.ranges_mm)
+    frames, info = simulate_approach(config, args.lens, args.test, progress=args.progress)
+    out.mkdir(parents=True, exist_ok=True)
+    # render into a temporary folder beside DIR, then rename each file into DIR (metadata last)
+    with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
+        write_sequence(frames, info, tmp)
+        names = sorted(q.name for q in Path(tmp).iterdir())
+        last = ("focus_sweep.csv", "metadata.csv")
+        for name in [x for x in names if x not in last] + [x for x in last if x in names]:
+            _replace_into(Path(tmp) / name, out / name)
+    fresh = {f"frame_{i:03d}.png" for i in range(n)}
+    stale = sorted(q for q in out.glob("frame_*.png") if q.name not in fresh)
+    for q in stale:  # frames of an earlier, longer run: they would not match metadata.csv
+        q.unlink()
+    print(f"{args.lens} lens, hand focus {info['focus_mm']:.1f} mm (seed {info['seed']}): "
+          f"{n} frames from {config.ranges_mm[0]:g} mm to {config.ranges_mm[-1]:g} mm "
+          f"in {config.step_mm:g} mm steps")
+    print(f"wrote {out}/frame_000.png .. frame_{n - 1:03d}.png, metadata.csv, focus_sweep.csv"
+          + (f" (removed {len(stale)} stale frames)" if stale else ""))
+    return EXIT_OK
+
+
+# --- blur ---------------------------------------------------------------------------------------
+def _settings(args) -> dict:
+    return {} if args.psf is None else {"psf": args.psf}
+
+
+def _reasons(bm, window) -> str:
+    from .estimate import BlockStatus
+    import numpy as np
+
+    m = bm.block_mask(window)
+    codes, counts = np.unique(bm.status[m], return_counts=True)
+    return ", ".join(f"{BlockStatus(int(c)).name}: {int(k)}" for c, k in zip(codes, counts))
+
+
+def _map_png_path(template: str, image: Path, several: bool) -> Path:
+    t = Path(template).expanduser()
+    if not several:
+        return t
+    return t.with_name(f"{t.stem}_{image.stem}{t.suffix or '.png'}")
+
+
+def _cmd_blur(args) -> int:
+    from .datasets import read_image
+    from .estimate import blur_map
+
+    paths = [Path(p).expanduser() for p in args.images]
+    if args.map_png is not None and not Path(args.map_png).suffix:
+        raise ValueError(f"--map-png must be a file name with an image suffix such as .png, got {args.map_png!r}")
+    settings = _settings(args)
+    rows, failed = [], 0
+    width = max(len(str(p)) for p in paths)
+    it = paths
+    if args.progress and len(paths) > 1:
+        from tqdm import tqdm
+
+        it = tqdm(paths, desc="blur", unit="image", leave=False, file=sys.stderr)
+    for p in it:
+        try:
+            image = read_image(p)
+            bm = blur_map(image, **settings)
+            st = bm.stats(args.window)
+        except (TypeError, ValueError, OSError) as exc:
+            if args.debug:
+                raise
+            _say(f"error: {_one_line(exc)}")
+            failed += 1
+            rows.append({"image": str(p), "blur_mean_px": math.nan, "blur_std_px": math.nan,
+                         "blur_median_px": math.nan, "n_valid_blocks": 0, "n_window_blocks": 0,
+                         "reason": _one_line(exc)})
+            continue
+        reason = "" if st.n_valid else f"no valid block ({_reasons(bm, args.window)})"
+        rows.append({"image": str(p), "blur_mean_px": st.mean, "blur_std_px": st.std,
+                     "blur_median_px": st.median, "n_valid_blocks": st.n_valid,
+                     "n_window_blocks": st.n_blocks, "reason": reason})
+        line = f"{str(p):<{width}}  {st.mean:7.3f} px  {st.n_valid:4d}/{st.n_blocks} valid blocks"
+        print(line + (f"  {reason}" if reason else ""), flush=True)
+        if args.map_png is not None:
+            dst = _map_png_path(args.map_png, p, len(paths) > 1)
+            _draw_blur_map(image, bm, args.window, dst)
+    if args.csv is not None:
+        import pandas as pd
+
+        table = pd.DataFrame(rows)
+        _atomic_write(Path(args.csv).expanduser(),
+                      lambda tmp: table.to_csv(tmp, index=False, float_format="%.6g"))
+    if failed:
+        _say(f"error: {failed} of {len(paths)} images could not be measured")
+        return EXIT_INPUT
+    return EXIT_OK
+
+
+def _draw_blur_map(image, bm, window, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import plotting
+
+    plotting.use_style()
+    fig, _ = plotting.fig02_blur_map(image, bm, window=window)
+    try:
+        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=plotting.DPI, format=path.suffix.lstrip(".") or "png"))
+    finally:
+        plt.close(fig)
+
+
+# --- loom ---------------------------------------------------------------------------------------
+def _folder_frames(folder: Path, pattern):
+    """The frame files of ``folder`` in natural order (every image file, or those matching)."""
+    from .datasets import load_image_folder, natural_sort_key
+
+    if pattern is not None:
+        return list(load_image_folder(folder, pattern).paths)
+    files = sorted((q for q in folder.iterdir() if q.is_file() and q.suffix.lower() in IMAGE_SUFFIXES),
+                   key=lambda q: natural_sort_key(q.name))
+    if not files:
+        n = sum(1 for _ in folder.iterdir())
+        raise FileNotFoundError(
+            f"no image files in folder {str(folder)!r} (it holds {n} entries; looked for "
+            f"{', '.join(IMAGE_SUFFIXES)}; choose files with --pattern)")
+    return files
+
+
+def _known_ranges(folder: Path, files) -> "list[float] | None":
+    """Ranges (mm) of ``files`` from ``folder/metadata.csv`` (frame, range_mm), if it covers them."""
+    meta = folder / "metadata.csv"
+    if not meta.is_file():
+        return None
+    try:
+        with open(meta, newline="") as fh:
+            table = {row["frame"]: float(row["range_mm"]) for row in csv.DictReader(fh)}
+    except (KeyError, ValueError, TypeError, OSError, csv.Error):
+        return None
+    if not all(f.name in table for f in files):
+        return None
+    return [table[f.name] for f in files]
+
+
+def _cmd_loom(args) -> int:
+    import numpy as np
+    import pandas as pd
+
+    from .looming import true_looming
+    from .monitor import LoomingMonitor
+
+    src = Path(args.source).expanduser()
+    if not src.exists():
+        raise FileNotFoundError(f"SOURCE not found: {str(src)!r} (expected a folder of frames or a video file)")
+    ranges = None
+    if src.is_dir():
+        files = _folder_frames(src, args.pattern)
+        n = len(files)
+        labels = [f.name for f in files]
+        frames = files  # the monitor reads each file itself (on_error="nan": unreadable -> NaN row)
+        ranges = _known_ranges(src, files)
+        video = None
+    else:
+        if args.pattern is not None:
+            raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a file (a video)")
+        from .datasets import load_video
+
+        video = load_video(src)
+        frames = video.frames
+        n = len(frames)
+        labels = [f"{src.name}#{i}" for i in range(n)]
+    kwargs = {} if args.psf is None else {"psf": args.psf}
+    # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
+    # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
+    monitor = LoomingMonitor(args.speed, args.r_min, ma_window=args.ma_window, offset=args.offset_px,
+                             window=args.window, min_valid_blocks=3, max_beyond_fraction=0.5,
+                             on_error="nan", history=None, **kwargs)
+    rows = []
+    it = range(n)
+    if args.progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="loom", unit="frame", leave=False, file=sys.stderr)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # skipped frames are listed below
+        for i in it:
+            if video is None:
+                state = monitor.update(frames[i])
+            else:
+                try:
+                    frame = frames[i]
+                except (ValueError, OSError) as exc:
+                    state = monitor.update_cue(math.nan, reason=f"cannot decode frame {i}: {_one_line(exc)}")
+                else:
+                    state = monitor.update(frame)
+            rows.append({
+                "frame": i, "file": labels[i], "blur_mean": state.blur,
+                "n_valid_blocks": state.n_valid_blocks, "n_window_blocks": state.n_window_blocks,
+                "n_beyond_range": state.n_beyond_range, "blur_valid": state.blur_valid,
+                "looming_raw": state.looming_raw, "looming_ma": state.looming,
+                "warning": bool(state.warning), "time_to_contact": state.time_to_contact,
+                "reason": state.reason,
+            })
+    table = pd.DataFrame(rows)
+    if ranges is not None:
+        try:
+            truth = true_looming(np.asarray(ranges, float))
+        except ValueError:  # not a monotone approach: give the ranges, not a looming
+            truth = np.full(n, np.nan)
+        table.insert(2, "range_mm", ranges)
+        table["looming_true"] = truth
+    out = Path(args.out).expanduser()
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out must be a folder, got the file {str(out)!r}")
+    csv_path = _atomic_write(out / "looming.csv",
+                             lambda tmp: table.to_csv(tmp, index=False, float_format="%.9g"))
+    png_path = out / "looming.png"
+    _draw_looming(table, monitor.threshold, f"{src.name}: v = {args.speed:g} mm/frame, "
+                                             f"R_min = {args.r_min:g} mm", png_path)
+    skipped = table.index[table["reason"].str.startswith("cannot")].tolist()
+    no_blur = int((~table["blur_valid"]).sum()) - len(skipped)
+    print(f"{n} frames from {src}; threshold v / R_min = {args.speed:g} / {args.r_min:g} = "
+          f"{monitor.threshold:.4g} per frame")
+    fired = table.index[table["warning"]].tolist()
+    if fired:
+        k = fired[0]
+        where = f", true range {table.loc[k, 'range_mm']:g} mm" if ranges is not None else ""
+        print(f"warning first fires at frame {k} ({labels[k]}{where}): looming_ma "
+              f"{table.loc[k, 'looming_ma']:.4g} > {monitor.threshold:.4g}")
+    else:
+        ma = table["looming_ma"].to_numpy(float)
+        top = f"largest looming_ma {np.nanmax(ma):.4g}" if np.isfinite(ma).any() else "no looming value"
+        print(f"warning never fires ({top}, threshold {monitor.threshold:.4g})")
+    if skipped:
+        first = table.loc[skipped[0], "reason"]
+        print(f"skipped {len(skipped)} unreadable frame{'s' if len(skipped) != 1 else ''} (NaN rows): "
+              f"{', '.join(labels[k] for k in skipped[:5])}{' ...' if len(skipped) > 5 else ''}; first: {first}")
+    else:
+        print("skipped 0 frames")
+    if no_blur > 0:
+        print(f"{no_blur} frame{'s' if no_blur != 1 else ''} read but without a valid blur "
+              "(too few valid blocks or most edges beyond range): NaN looming there")
+    print(f"wrote {csv_path} and {png_path}")
+    return EXIT_OK
+
+
+def _draw_looming(table, threshold: float, title: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import plotting
+
+    plotting.use_style()
+    fig, _ = plotting.looming_warning(table, threshold, title=title)
+    try:
+        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=plotting.DPI, format="png"))
+    finally:
+        plt.close(fig)
+
+
+if __name__ == "__main__":  # pragma: no cover - python -m blurlib runs blurlib/__main__.py
+    sys.exit(main())
