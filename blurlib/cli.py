@@ -332,8 +332,11 @@ def main(argv=None) -> int:
     args.debug = bool(getattr(args, "debug", False))
     if getattr(args, "progress", None) is None:
         args.progress = sys.stderr.isatty()
+    restore = lambda: None  # noqa: E731
     old = warnings.showwarning
     try:
+        if not args.debug:
+            restore = _quiet_opencv()
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
@@ -356,6 +359,33 @@ def main(argv=None) -> int:
         return EXIT_BUG
     finally:
         warnings.showwarning = old
+        restore()
+
+
+def _quiet_opencv():
+    """Silence OpenCV's and FFmpeg's own log lines: blurlib's error names the file and the problem.
+
+    FFmpeg reads ``OPENCV_FFMPEG_LOGLEVEL`` when OpenCV opens the first video (-8 is
+    ``AV_LOG_QUIET``); a value the user set is kept. ``--debug`` leaves both logs alone.
+    Returns a function that restores both (for callers of :func:`main` in a running program).
+    """
+    had_env = "OPENCV_FFMPEG_LOGLEVEL" in os.environ
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+    try:
+        from cv2.utils import logging as cvlog
+
+        level = cvlog.getLogLevel()
+        cvlog.setLogLevel(cvlog.LOG_LEVEL_SILENT)
+    except (ImportError, AttributeError):  # an OpenCV build without the logging module
+        cvlog = None
+
+    def restore():
+        if cvlog is not None:
+            cvlog.setLogLevel(level)
+        if not had_env:
+            os.environ.pop("OPENCV_FFMPEG_LOGLEVEL", None)
+
+    return restore
 
 
 def _one_line(exc: BaseException) -> str:
@@ -489,7 +519,8 @@ def _cmd_blur(args) -> int:
         _atomic_write(Path(args.csv).expanduser(),
                       lambda tmp: table.to_csv(tmp, index=False, float_format="%.6g"))
     if failed:
-        _say(f"error: {failed} of {len(paths)} images could not be measured")
+        if len(paths) > 1:
+            _say(f"error: {failed} of {len(paths)} images could not be measured")
         return EXIT_INPUT
     return EXIT_OK
 

@@ -44,10 +44,20 @@ def _files(module: str) -> list[Path]:
     return sorted(sub.glob("*.py")) if sub.is_dir() else [PKG / f"{module}.py"]
 
 
+# The command line is a consumer at the end of the flow, like a notebook: it may draw.
+CONSUMERS = {"plotting", "cli", "__main__"}
+
+
 def test_no_library_module_imports_plotting():
     for path in PKG.rglob("*.py"):
-        if path.stem != "plotting":
+        if path.stem not in CONSUMERS:
             assert "plotting" not in _imports(path), f"{path.relative_to(PKG)} imports plotting"
+
+
+def test_nothing_in_the_library_imports_the_command_line():
+    for path in PKG.rglob("*.py"):
+        if path.stem not in CONSUMERS:
+            assert "cli" not in _imports(path), f"{path.relative_to(PKG)} imports cli"
 
 
 def test_walls_between_stages_hold():
