@@ -155,11 +155,21 @@ def _psf_models() -> tuple[str, ...]:
     """The PSF models the estimator knows (its ``psf=`` choices), or () if it has none."""
     from . import estimate
 
-    for name in ("PSF_MODELS", "PSFS"):
+    for name in ("PSF_NAMES", "PSF_MODELS"):
         models = getattr(estimate, name, None)
         if models:
             return tuple(models)
     return ()
+
+
+def _psf_default():
+    """The estimator's default ``psf=`` (None if it has no such argument)."""
+    import inspect
+
+    from .estimate import blur_map
+
+    p = inspect.signature(blur_map).parameters.get("psf")
+    return None if p is None or p.default is inspect.Parameter.empty else p.default
 
 
 def _psf(text: str) -> str:
@@ -295,8 +305,11 @@ def _measure_options(parser) -> None:
     parser.add_argument("--window", type=_window, default=0.5, metavar="F",
                         help="averaging window: a fraction of each side, centred (the paper's central "
                              "rectangle), or x0,y0,x1,y1 in px")
+    models = _psf_models()
     parser.add_argument("--psf", type=_psf, default=None, metavar="MODEL",
-                        help="PSF model of the estimator (default: the estimator's default)")
+                        help=(f"PSF model the estimator inverts: {', '.join(models)} (default: "
+                              f"{_psf_default() or models[0]}); docs/own-camera.md says which to pick")
+                        if models else "PSF model the estimator inverts (this estimator has only a Gaussian)")
 
 
 # --- running a command ------------------------------------------------------------------------
