@@ -228,7 +228,9 @@ columns (as `blurlib simulate` writes), the true range and looming are added.
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``)."""
-    from .optics import PAPER_LENSES
+    from . import optics
+
+    lenses = getattr(optics, "LENS_PRESETS", optics.PAPER_LENSES)  # every preset the camera knows
 
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
@@ -253,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="render a simulated approach to a checkerboard (PNG frames + metadata.csv)",
                        description="Render the paper's approach with one lens: hand focus at the start "
                                    "range, then one frame per step towards the checkerboard.")
-    s.add_argument("--lens", required=True, choices=sorted(PAPER_LENSES), help="lens preset (blurlib.optics)")
+    s.add_argument("--lens", required=True, choices=sorted(lenses), help="lens preset (blurlib.optics)")
     s.add_argument("--out", required=True, metavar="DIR", help="folder for the frames (created)")
     s.add_argument("--start-mm", type=_positive_float, default=1000.0, metavar="MM",
                    help="first range, where the camera is focused by hand (mm)")
