@@ -214,9 +214,12 @@ examples:
   blurlib loom run25 --speed 20 --r-min 300 --out loom25
   blurlib loom my_frames --pattern 'img_*.jpg' --speed 5 --r-min 150 --offset-px 1.2
   blurlib loom approach.avi --speed 20 --r-min 400 --out loom_video
+  blurlib loom frames.txt --speed 2 --r-min 30
 
 SOURCE is a folder of frames in approach order (natural sort: img_2 before img_10; by default
-every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file) or a video file. Frames go one by one
+every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file), a frame list (.txt: one image path a
+line; .csv: a "frame" column and optionally "range_mm", paths relative to the list's folder)
+or a video file. Frames go one by one
 through blurlib.LoomingMonitor: mean blur in the window, looming L = dr/r (or dr/(r + r_f)
 with --offset-px), its trailing moving average (what a robot can run online) and the warning
 L_ma > speed / r_min. Writes OUT/looming.csv and OUT/looming.png and prints the first frame
@@ -286,7 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     lo = sub.add_parser("loom", parents=[common], formatter_class=_Formatter, epilog=_LOOM_EXAMPLES,
                         help="looming and the collision warning of an approach (folder or video)",
                         description="Looming from blur, frame by frame, and the collision warning.")
-    lo.add_argument("source", metavar="SOURCE", help="a folder of frames or a video file")
+    lo.add_argument("source", metavar="SOURCE", help="a folder of frames, a frame list (.txt, .csv) or a video file")
     lo.add_argument("--pattern", metavar="GLOB", default=None,
                     help="glob of the frame files in a folder (default: every image file)")
     lo.add_argument("--speed", required=True, type=_positive_float, metavar="MM_PER_FRAME",
@@ -588,6 +591,48 @@ def _known_ranges(folder: Path, files) -> "list[float] | None":
     return [table[f.name] for f in files]
 
 
+#: Suffixes of a frame list (one frame a line, or a CSV table with a frame column).
+LIST_SUFFIXES = (".txt", ".csv", ".lst")
+_FRAME_COLUMNS = ("frame", "file", "path", "image")
+
+
+def _listed_frames(path: Path):
+    """Frames (and ranges, mm, when given) of a frame list, in its order.
+
+    A ``.txt``/``.lst`` file holds one image path a line (blank lines and ``#`` comments are
+    skipped); a ``.csv`` file has a column ``frame`` (or ``file``, ``path``, ``image``) and
+    optionally ``range_mm``, as ``blurlib simulate`` writes ``metadata.csv``. Relative paths
+    are relative to the list's folder.
+    """
+    base = path.parent
+    ranges = None
+    with open(path, newline="") as fh:
+        if path.suffix.lower() == ".csv":
+            reader = csv.DictReader(fh)
+            cols = reader.fieldnames or []
+            col = next((c for c in _FRAME_COLUMNS if c in cols), None)
+            if col is None:
+                raise ValueError(f"frame list {str(path)!r} needs a column named one of "
+                                 f"{', '.join(_FRAME_COLUMNS)}, got columns {cols}")
+            rows = list(reader)
+            names = [r[col].strip() for r in rows]
+            if "range_mm" in cols:
+                try:
+                    ranges = [float(r["range_mm"]) for r in rows]
+                except (TypeError, ValueError):
+                    raise ValueError(f"frame list {str(path)!r}: column range_mm must hold a number "
+                                     "(mm) on every row") from None
+        else:
+            names = [ln.strip() for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+    if not names:
+        raise ValueError(f"frame list {str(path)!r} lists no frame")
+    files = [q if q.is_absolute() else base / q for q in (Path(n).expanduser() for n in names)]
+    if not any(f.is_file() for f in files):
+        raise FileNotFoundError(f"none of the {len(files)} files listed in {str(path)!r} exists "
+                                f"(relative paths are relative to {str(base)!r}), e.g. {str(files[0])!r}")
+    return files, ranges
+
+
 def _cmd_loom(args) -> int:
     import numpy as np
     import pandas as pd
@@ -597,7 +642,8 @@ def _cmd_loom(args) -> int:
 
     src = Path(args.source).expanduser()
     if not src.exists():
-        raise FileNotFoundError(f"SOURCE not found: {str(src)!r} (expected a folder of frames or a video file)")
+        raise FileNotFoundError(f"SOURCE not found: {str(src)!r} (expected a folder of frames, a frame list "
+                                "or a video file)")
     ranges = None
     if src.is_dir():
         files = _folder_frames(src, args.pattern)
@@ -605,6 +651,14 @@ def _cmd_loom(args) -> int:
         labels = [f.name for f in files]
         frames = files  # the monitor reads each file itself (on_error="nan": unreadable -> NaN row)
         ranges = _known_ranges(src, files)
+        video = None
+    elif src.suffix.lower() in LIST_SUFFIXES:
+        if args.pattern is not None:
+            raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a frame list")
+        files, ranges = _listed_frames(src)
+        n = len(files)
+        labels = [f.name for f in files]
+        frames = files
         video = None
     else:
         if args.pattern is not None:

@@ -190,6 +190,24 @@ def test_loom_reads_a_video(run_dir, tmp_path):
     assert list(table["file"]) == [f"approach.avi#{i}" for i in range(4)]
 
 
+def test_loom_takes_a_frame_list_in_its_order(run_dir, tmp_path, capsys):
+    """A .csv list (frame, range_mm) as simulate writes it, and a .txt list, in-process."""
+    out, _ = run_dir
+    lst = tmp_path / "frames.csv"
+    lst.write_text("frame,range_mm\n" + "".join(f"{out / f'frame_{i:03d}.png'},{1000 - 40 * i}\n" for i in (0, 1, 2)))
+    assert cli.main(["loom", str(lst), "--speed", "40", "--r-min", "1e9", "--out", str(tmp_path / "a")]) == 0
+    table = pd.read_csv(tmp_path / "a" / "looming.csv")
+    assert list(table["file"]) == ["frame_000.png", "frame_001.png", "frame_002.png"]
+    np.testing.assert_allclose(table["looming_true"][1:], [40 / 960, 40 / 920])
+    txt = tmp_path / "frames.txt"
+    txt.write_text(f"# nearest first: a retreat\n{out / 'frame_003.png'}\n\n{out / 'frame_000.png'}\n")
+    assert cli.main(["loom", str(txt), "--speed", "40", "--r-min", "300", "--out", str(tmp_path / "b")]) == 0
+    table = pd.read_csv(tmp_path / "b" / "looming.csv")
+    assert list(table["file"]) == ["frame_003.png", "frame_000.png"] and "range_mm" not in table
+    assert table["looming_raw"][1] < 0  # moving away from the near frame: blur falls
+    capsys.readouterr()
+
+
 # --- bad inputs: one line on stderr, a non-zero exit, never a traceback ------------------------
 def _bad_files(root: Path) -> Path:
     root.mkdir(parents=True, exist_ok=True)
@@ -197,6 +215,8 @@ def _bad_files(root: Path) -> Path:
     (root / "bad.avi").write_bytes(bytes(range(256)) * 20)
     (root / "bad.mp4").write_text("not a video")
     (root / "text.png").write_text("not an image")
+    (root / "list.txt").write_text("a.png\nb.png\n")
+    (root / "empty.csv").write_text("frame,range_mm\n")
     return root
 
 
@@ -224,13 +244,16 @@ def _bad_cases(root: Path, frame: Path) -> dict:
         "bad psf": (["blur", frame, "--psf", "banana"], "argument --psf", 2),
         "bad ma window": (["loom", frame.parent, *loom, "--ma-window", "0"], "argument --ma-window", 2),
         "no command": ([], "required: COMMAND", 2),
+        "list of missing files": (["loom", root / "list.txt", *loom], "none of the 2 files listed", 1),
+        "empty list": (["loom", root / "empty.csv", *loom], "lists no frame", 1),
     }
 
 
 SUBPROCESS_CASES = ["missing image", "missing source", "empty folder", "unknown lens", "negative speed",
                     "unreadable video", "unreadable image", "bad window"]
 IN_PROCESS_CASES = ["no match", "start below stop", "zero r-min", "not an mp4", "pattern on a video",
-                    "window off the image", "bad psf", "bad ma window", "no command"]
+                    "window off the image", "bad psf", "bad ma window", "no command", "list of missing files",
+                    "empty list"]
 
 
 def _check_one_line(stdout, stderr, rc, fragment, code):
