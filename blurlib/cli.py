@@ -216,16 +216,16 @@ examples:
   blurlib loom approach.avi --speed 20 --r-min 400 --out loom_video
   blurlib loom frames.txt --speed 2 --r-min 30
 
-SOURCE is a folder of frames in approach order (natural sort: img_2 before img_10; by default
-every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file), a frame list (.txt: one image path a
-line; .csv: a "frame" column and optionally "range_mm", paths relative to the list's folder)
-or a video file. Frames go one by one
-through blurlib.LoomingMonitor: mean blur in the window, looming L = dr/r (or dr/(r + r_f)
-with --offset-px), its trailing moving average (what a robot can run online) and the warning
-L_ma > speed / r_min. Writes OUT/looming.csv and OUT/looming.png and prints the first frame
-where the warning fires. A frame that cannot be read becomes a NaN row (it costs two looming
-values) and is counted as skipped. If SOURCE holds a metadata.csv with frame and range_mm
-columns (as `blurlib simulate` writes), the true range and looming are added.
+SOURCE is a folder of frames in approach order (natural sort: img_2 before img_10; by
+default every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file), a frame list (.txt: one image
+path a line; .csv: a "frame" column and optionally "range_mm"; paths relative to the list's
+folder) or a video file. Frames go one by one through blurlib.LoomingMonitor: mean blur in
+the window, looming L = dr/r (or dr/(r + r_f) with --offset-px), its trailing moving average
+(what a robot can run online) and the warning L_ma > speed / r_min. Writes OUT/looming.csv
+and OUT/looming.png and prints the first frame where the warning fires. A frame that cannot
+be read becomes a NaN row (it costs two looming values) and is counted as skipped. If the
+folder holds a metadata.csv with frame and range_mm columns (as `blurlib simulate` writes),
+or a .csv list has range_mm, the true range and looming are added.
 """
 
 
@@ -440,6 +440,11 @@ def _atomic_write(path, write) -> Path:
 
 
 # --- simulate -----------------------------------------------------------------------------------
+def _written_files(folder: Path):
+    """The files write_sequence produced in ``folder`` (it may build a folder of its own there)."""
+    return [q for q in folder.iterdir() if q.is_file()]
+
+
 def _cmd_simulate(args) -> int:
     from .experiment import ApproachConfig, simulate_approach, write_sequence
 
@@ -455,9 +460,11 @@ def _cmd_simulate(args) -> int:
     # render into a temporary folder beside DIR, then rename each file into DIR (metadata last)
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
         write_sequence(frames, info, tmp)
-        names = sorted(q.name for q in Path(tmp).iterdir())
-        last = ("focus_sweep.csv", "metadata.csv")
-        for name in [x for x in names if x not in last] + [x for x in last if x in names]:
+        # frames first, then the tables, then any completeness marker (a dot file) last
+        order = {"focus_sweep.csv": 1, "metadata.csv": 2}
+        names = sorted((q.name for q in _written_files(Path(tmp))),
+                       key=lambda x: (x.startswith("."), order.get(x, 0), x))
+        for name in names:
             _replace_into(Path(tmp) / name, out / name)
     fresh = {f"frame_{i:03d}.png" for i in range(n)}
     stale = sorted(q for q in out.glob("frame_*.png") if q.name not in fresh)
@@ -674,7 +681,7 @@ def _cmd_loom(args) -> int:
     # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
     monitor = LoomingMonitor(args.speed, args.r_min, ma_window=args.ma_window, offset=args.offset_px,
                              window=args.window, min_valid_blocks=3, max_beyond_fraction=0.5,
-                             on_error="nan", history=None, **kwargs)
+                             on_error="nan", history=0, **kwargs)
     rows = []
     it = range(n)
     if args.progress:
