@@ -726,7 +726,7 @@ def _cmd_loom(args) -> int:
                                              f"R_min = {args.r_min:g} mm", png_path)
     skipped = table.index[table["reason"].str.startswith("cannot")].tolist()
     no_blur = int((~table["blur_valid"]).sum()) - len(skipped)
-    print(f"{n} frames from {src}; threshold v / R_min = {args.speed:g} / {args.r_min:g} = "
+    print(f"{n} frame{'s' if n != 1 else ''} from {src}; threshold v / R_min = {args.speed:g} / {args.r_min:g} = "
           f"{monitor.threshold:.4g} per frame")
     fired = table.index[table["warning"]].tolist()
     if fired:

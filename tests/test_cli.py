@@ -205,6 +205,14 @@ def test_loom_takes_a_frame_list_in_its_order(run_dir, tmp_path, capsys):
     table = pd.read_csv(tmp_path / "b" / "looming.csv")
     assert list(table["file"]) == ["frame_003.png", "frame_000.png"] and "range_mm" not in table
     assert table["looming_raw"][1] < 0  # moving away from the near frame: blur falls
+    # relative paths are relative to the list's folder, not to the working directory
+    (tmp_path / "sub").mkdir()
+    for i in (0, 3):
+        shutil.copy(out / f"frame_{i:03d}.png", tmp_path / "sub" / f"f{i}.png")
+    (tmp_path / "rel.txt").write_text("sub/f0.png\nsub/f3.png\n")
+    assert cli.main(["loom", str(tmp_path / "rel.txt"), "--speed", "40", "--r-min", "300",
+                     "--out", str(tmp_path / "c")]) == 0
+    assert list(pd.read_csv(tmp_path / "c" / "looming.csv")["file"]) == ["f0.png", "f3.png"]
     capsys.readouterr()
 
 
