@@ -342,12 +342,11 @@ def main(argv=None) -> int:
         unexpected exception), 130 interrupted. See the module docstring.
     """
     args_list = sys.argv[1:] if argv is None else list(argv)
-    debug = "--debug" in args_list
     try:
         args = build_parser().parse_args(args_list)
     except SystemExit as exc:  # --help, --version, a usage error: argparse has printed
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
-    args.debug = bool(getattr(args, "debug", False))
+    args.debug = debug = bool(getattr(args, "debug", False))
     if getattr(args, "progress", None) is None:
         args.progress = sys.stderr.isatty()
     restore = lambda: None  # noqa: E731
