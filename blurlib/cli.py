@@ -723,7 +723,8 @@ def _cmd_loom(args) -> int:
     png_path = out / "looming.png"
     _draw_looming(table, monitor.threshold, f"{src.name}: v = {args.speed:g} mm/frame, "
                                              f"R_min = {args.r_min:g} mm", png_path)
-    skipped = table.index[table["reason"].str.startswith("cannot")].tolist()
+    # unreadable: no image to measure (no block at all), as opposed to an image without a valid blur
+    skipped = table.index[table["blur_mean"].isna() & (table["n_window_blocks"] <= 0)].tolist()
     no_blur = int((~table["blur_valid"]).sum()) - len(skipped)
     print(f"{n} frame{'s' if n != 1 else ''} from {src}; threshold v / R_min = {args.speed:g} / {args.r_min:g} = "
           f"{monitor.threshold:.4g} per frame")

@@ -344,3 +344,15 @@ def test_the_window_argument_parses_fractions_and_rectangles():
         with pytest.raises(Exception) as info:
             cli._window(bad)
         assert bad in str(info.value)
+
+
+def test_blur_psf_passes_every_model_of_the_estimator_through(run_dir, capsys):
+    frame = run_dir[0] / "frame_003.png"
+    image = blurlib.read_image(frame)
+    models = cli._psf_models()
+    assert "gaussian" in models
+    for model in models:
+        assert cli.main(["blur", str(frame), "--psf", model]) == 0
+        st = blurlib.blur_map(image, psf=model).stats(0.5)
+        line = capsys.readouterr().out.strip()
+        assert f"{st.mean:.3f} px" in line and f"{st.n_valid}/{st.n_blocks}" in line, (model, line)
