@@ -18,6 +18,7 @@ import pytest
 
 import blurlib
 from blurlib import cli
+from blurlib._io import MARKER, is_complete
 from blurlib.experiment import looming_table, sequence_blur
 
 # a short approach: 1000, 960, 920, 880 mm
@@ -60,7 +61,10 @@ def test_simulate_writes_frames_and_metadata(run_dir):
         img = blurlib.read_image(out / name)
         assert img.shape == (480, 640) and img.dtype == np.uint8
     assert len(pd.read_csv(out / "focus_sweep.csv")) == 2
-    assert sorted(p.name for p in out.iterdir()) == sorted([*meta["frame"], "metadata.csv", "focus_sweep.csv"])
+    # the frames, the two tables and write_sequence's completeness marker, which checks them
+    assert sorted(p.name for p in out.iterdir()) == sorted([*meta["frame"], "metadata.csv", "focus_sweep.csv",
+                                                            MARKER])
+    assert is_complete(out)
 
 
 def test_simulate_rerun_after_interruption_gives_the_same_bytes(run_dir, tmp_path):
@@ -79,6 +83,7 @@ def test_simulate_rerun_after_interruption_gives_the_same_bytes(run_dir, tmp_pat
     for name in names:
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name
     assert not list(tmp_path.glob(".again*"))
+    assert is_complete(out)
 
 
 # --- blur ---------------------------------------------------------------------------------------
