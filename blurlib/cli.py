@@ -419,22 +419,18 @@ def _replace_into(src: Path, dst: Path) -> None:
     os.replace(src, dst)
 
 
-def _atomic_write(path, write) -> Path:
-    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto ``path``.
+def _atomic_write(path, write, mode: str = "wb") -> Path:
+    """Call ``write(fh)`` on a temporary file beside ``path``, then rename it onto ``path``.
 
     A reader (or a re-run after an interruption) never sees a half-written ``path``: it is
-    either the old file, absent, or the complete new one.
+    either the old file, absent, or the complete new one (:func:`blurlib._io.atomic_open`).
     """
+    from ._io import atomic_open
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        _replace_into(Path(tmp), path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, mode, **({"newline": ""} if "b" not in mode else {})) as fh:
+        write(fh)
     return path
 
 
@@ -541,7 +537,7 @@ def _cmd_blur(args) -> int:
 
         table = pd.DataFrame(rows)
         _atomic_write(Path(args.csv).expanduser(),
-                      lambda tmp: table.to_csv(tmp, index=False, float_format="%.6g"))
+                      lambda fh: table.to_csv(fh, index=False, float_format="%.6g"), mode="w")
     if failed:
         if len(paths) > 1:
             _say(f"error: {failed} of {len(paths)} images could not be measured")
@@ -560,7 +556,7 @@ def _draw_blur_map(image, bm, window, path: Path) -> None:
     plotting.use_style()
     fig, _ = plotting.fig02_blur_map(image, bm, window=window)
     try:
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=plotting.DPI, format=path.suffix.lstrip(".") or "png"))
+        _atomic_write(path, lambda fh: fig.savefig(fh, dpi=plotting.DPI, format=path.suffix.lstrip(".") or "png"))
     finally:
         plt.close(fig)
 
@@ -719,7 +715,7 @@ def _cmd_loom(args) -> int:
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"--out must be a folder, got the file {str(out)!r}")
     csv_path = _atomic_write(out / "looming.csv",
-                             lambda tmp: table.to_csv(tmp, index=False, float_format="%.9g"))
+                             lambda fh: table.to_csv(fh, index=False, float_format="%.9g"), mode="w")
     png_path = out / "looming.png"
     _draw_looming(table, monitor.threshold, f"{src.name}: v = {args.speed:g} mm/frame, "
                                              f"R_min = {args.r_min:g} mm", png_path)
@@ -762,7 +758,7 @@ def _draw_looming(table, threshold: float, title: str, path: Path) -> None:
     plotting.use_style()
     fig, _ = plotting.looming_warning(table, threshold, title=title)
     try:
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=plotting.DPI, format="png"))
+        _atomic_write(path, lambda fh: fig.savefig(fh, dpi=plotting.DPI, format="png"))
     finally:
         plt.close(fig)
 

@@ -172,6 +172,12 @@ def test_loom_turns_an_unreadable_frame_into_a_nan_row(run_dir, tmp_path):
     assert "warning never fires" in res.stdout  # threshold 20 per frame
     assert "skipped 1 unreadable frame (NaN rows): frame_001.png" in res.stdout
     assert "Traceback" not in res.stderr
+    # the offline pipeline with on_error="nan" gives the same rows
+    seq = blurlib.load_image_folder(src, "frame_*.png")
+    with pytest.warns(RuntimeWarning, match="frame 1"):
+        ref = looming_table(sequence_blur(seq, on_error="nan"), ma_mode="trailing")
+    for col in ("blur_mean", "looming_raw", "looming_ma"):
+        np.testing.assert_allclose(table[col], ref[col], rtol=1e-8, equal_nan=True)
 
 
 def test_loom_reads_a_video(run_dir, tmp_path):
