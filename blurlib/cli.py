@@ -202,6 +202,7 @@ examples:
   blurlib blur run25/frame_000.png run25/frame_020.png
   blurlib blur photos/*.jpg --window 0.8 --csv blur.csv
   blurlib blur frame.png --window 100,80,540,400 --map-png frame_map.png
+  blurlib blur run25/frame_015.png run25/frame_025.png run25/frame_035.png --fit-psf
 
 prints one line per image: its mean blur sigma (px) over the valid blocks of the central
 window and how many of the window's blocks are valid; an image with no valid block shows
@@ -281,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, TIFF, ...)")
     _measure_options(b)
     b.add_argument("--csv", metavar="FILE", help="also write a table: one row per image")
+    b.add_argument("--fit-psf", action="store_true",
+                   help="also say which PSF model fits the images best (blurlib.psf_fit: the model "
+                        "whose re-blur levels agree; blurred images tell the models apart best)")
     b.add_argument("--map-png", metavar="FILE",
                    help="also draw the image beside its blur map; with several images, each "
                         "image's name is added: FILE 'map.png' gives map_<image>.png")
@@ -502,7 +506,7 @@ def _cmd_blur(args) -> int:
     if args.map_png is not None and not Path(args.map_png).suffix:
         raise ValueError(f"--map-png must be a file name with an image suffix such as .png, got {args.map_png!r}")
     settings = _settings(args)
-    rows, failed = [], 0
+    rows, failed, readable = [], 0, []
     width = max(len(str(p)) for p in paths)
     it = paths
     if args.progress and len(paths) > 1:
@@ -523,6 +527,8 @@ def _cmd_blur(args) -> int:
                          "blur_median_px": math.nan, "n_valid_blocks": 0, "n_window_blocks": 0,
                          "reason": _one_line(exc)})
             continue
+        if args.fit_psf:
+            readable.append(image)
         reason = "" if st.n_valid else f"no valid block ({_reasons(bm, args.window)})"
         rows.append({"image": str(p), "blur_mean_px": st.mean, "blur_std_px": st.std,
                      "blur_median_px": st.median, "n_valid_blocks": st.n_valid,
@@ -532,6 +538,16 @@ def _cmd_blur(args) -> int:
         if args.map_png is not None:
             dst = _map_png_path(args.map_png, p, len(paths) > 1)
             _draw_blur_map(image, bm, args.window, dst)
+    if args.fit_psf and readable:
+        from .estimate import psf_fit
+
+        models = _psf_models()
+        if len(models) < 2:
+            raise ValueError(f"--fit-psf needs at least two PSF models, this estimator has {list(models)}")
+        fit = psf_fit(readable, models=models)
+        print(f"PSF models on {len(readable)} image{'s' if len(readable) != 1 else ''} "
+              "(misfit: how much the re-blur levels disagree; the smaller fits better):")
+        print(fit.table())
     if args.csv is not None:
         import pandas as pd
 

@@ -367,3 +367,12 @@ def test_blur_psf_passes_every_model_of_the_estimator_through(run_dir, capsys):
         st = blurlib.blur_map(image, psf=model).stats(0.5)
         line = capsys.readouterr().out.strip()
         assert f"{st.mean:.3f} px" in line and f"{st.n_valid}/{st.n_blocks}" in line, (model, line)
+
+
+def test_blur_fit_psf_prints_the_estimators_fit(run_dir, capsys):
+    frames = [run_dir[0] / f"frame_{i:03d}.png" for i in (1, 3)]
+    assert cli.main(["blur", *map(str, frames), "--fit-psf"]) == 0
+    out = capsys.readouterr().out
+    fit = blurlib.psf_fit([blurlib.read_image(p) for p in frames], models=cli._psf_models())
+    assert out.endswith(fit.table() + "\n")
+    assert "PSF models on 2 images" in out and "<- best" in out
