@@ -39,7 +39,8 @@ __all__ = [
     "looming_warning",
     "fig15_looming_corrected", "error_table", "fig11_real_blur_maps", "fig12_real_blur_vs_range",
     "fig13_real_looming", "fig14_real_range_from_blur", "fig16_looming_cues", "fig17_closed_loop",
-    "fig20_defocus_explorer", "defocus_explorer", "approach_animation", "fig22_longer_lens",
+    "fig20_defocus_explorer", "defocus_explorer", "approach_animation", "fig21_own_camera",
+    "fig22_longer_lens",
 ]
 
 #: Resolution of every saved figure (dots per inch).
