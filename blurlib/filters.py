@@ -30,8 +30,6 @@ import math
 import numpy as np
 
 from ._checks import _abbrev, _number, _positive, _series
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 __all__ = ["moving_average", "kalman_filter", "KALMAN_Q", "KALMAN_R"]
 
@@ -293,6 +291,11 @@ def kalman_filter(
     means = np.full((n, 2), np.nan)
     covs = np.full((n, 2, 2), np.nan)
     finite = np.isfinite(meas)
+
+    # filterpy (through scipy.stats) is imported here, not with blurlib: it costs about a
+    # second at start-up, which every command-line call would pay
+    from filterpy.common import Q_discrete_white_noise
+    from filterpy.kalman import KalmanFilter
 
     kf = KalmanFilter(dim_x=2, dim_z=1)
     kf.F = np.array([[1.0, dt], [0.0, 1.0]])

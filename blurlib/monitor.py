@@ -41,8 +41,6 @@ from dataclasses import asdict, dataclass, fields
 
 import cv2
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 from ._checks import _abbrev, _number, _positive
 from .datasets import read_image
@@ -508,6 +506,9 @@ class LoomingMonitor:
         if self._kf is None:  # not started: the first finite measurement starts it
             if not finite:
                 return math.nan
+            from filterpy.common import Q_discrete_white_noise  # only with kalman=True (start-up cost)
+            from filterpy.kalman import KalmanFilter
+
             kf = KalmanFilter(dim_x=2, dim_z=1)
             kf.F = np.array([[1.0, self.dt], [0.0, 1.0]])
             kf.H = np.array([[1.0, 0.0]])
