@@ -2,9 +2,9 @@
 
 A reproduction, and extension, of "Monocular Vision, Optical Blur and Visual Looming as a
 Basis for Mobile Robot Obstacle Avoidance". Data flows one way:
-``optics -> camera -> estimate -> looming -> filters -> datasets -> monitor -> experiment
--> calibrate -> report``, with ``plotting``, ``teaching`` and ``cli`` consumers that nothing
-in the library imports (docs/CONTRIBUTING.md has the map).
+from the optics and the camera through the estimator, looming and filters to the
+experiment's tables and their consumers (calibration, the report, figures); the map of
+modules by stage and the walls between them are in docs/CONTRIBUTING.md.
 
 The names most users need are re-exported here::
 

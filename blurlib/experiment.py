@@ -16,14 +16,12 @@ The command line that renders the data and writes the summary is :mod:`blurlib.r
 
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import inspect
 import json
 import math
 import os
-import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor

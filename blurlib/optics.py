@@ -302,8 +302,8 @@ machine-vision apertures f/2.8 (25 mm) and f/2 (8 mm, 4.3 mm) on a 1/3-inch VGA 
 pixels the blur-circle diameters at the close end are (docs/theory.md, "Thin lens and the circle of confusion"):
 25 mm at 800 mm: 7.7 px, at 500 mm: 31 px; 8 mm at 400 mm: 6.5 px; 4.3 mm at 200 mm: 5.0 px.
 With k = 0.5 these are Gaussian sigmas of about 1.9, 7.7, 1.6 and 1.25 px: the 25 mm lens
-leaves the estimator's range (about 8-12 px) near 450 mm, the 8 mm lens reaches a few pixels,
-and the 4.3 mm lens stays near the in-focus floor. No number was chosen to fit a figure.
+reaches about 31 px at 200 mm (near the end of the estimator's range, about 30 px), the 8 mm
+lens a few pixels, and the 4.3 mm lens stays near the in-focus floor. No number was chosen to fit a figure.
 """
 
 

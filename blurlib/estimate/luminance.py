@@ -19,13 +19,6 @@ from .scales import _resolve_levels
 __all__ = ["as_luminance", "noise_sigma"]
 
 
-def _describe(x) -> str:
-    if isinstance(x, np.ndarray):
-        return f"array of shape {x.shape} and dtype {x.dtype}"
-    s = repr(x)
-    return s if len(s) < 60 else s[:57] + "..."
-
-
 def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     """Convert an image to float32 luminance in [0, 1] and a mask of clipped pixels.
 
