@@ -37,7 +37,8 @@ def _offset(values3):
     return min(0.5, max(-0.5, (lm - lp) / (2.0 * curv)))
 
 
-def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straight=False) -> dict:
+def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straight=False,
+                             lines_model=False) -> dict:
     nblocks = nby * nbx
     f = 2**d
     t0, t1, t2 = scl
@@ -110,12 +111,14 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
     mc2 = np.where(out["sden"] > 0, out["sw"] / np.where(out["sden"] > 0, out["sden"], 1.0), 1.0)
     # the line model's measurement is the fast path's own (estimate.lines): the reference
     # checks the step path and which pixels reach the line model
-    a = np.array(amb, dtype=float).reshape(-1, 5)
-    ax1, ay1 = pl.grad(t1)
-    line_sums = lines.measure_plane_lines(
-        pl, scl, edge, a[:, 0].astype(np.intp), a[:, 1].astype(np.intp), a[:, 2].astype(bool),
-        a[:, 3].astype(np.float32), a[:, 4].astype(np.intp), nblocks, reach, gx1, gy1, ax1, ay1)
-    return {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had, "lines": line_sums}
+    res = {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had}
+    if lines_model:
+        a = np.array(amb, dtype=float).reshape(-1, 5)
+        ax1, ay1 = pl.grad(t1)
+        res["lines"] = lines.measure_plane_lines(
+            pl, scl, edge, a[:, 0].astype(np.intp), a[:, 1].astype(np.intp), a[:, 2].astype(bool),
+            a[:, 3].astype(np.float32), a[:, 4].astype(np.intp), nblocks, reach, gx1, gy1, ax1, ay1)
+    return res
 
 
 def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,

@@ -66,7 +66,8 @@ def _straight(pl: _Plane, t1: float, t2: float, ys, xs, h) -> np.ndarray:
     return ok
 
 
-def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False) -> dict:
+def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
+                   lines_model: bool = False) -> dict:
     """Edge pixels of one level on one plane and their per-block sums.
 
     ``straight`` keeps only edge pixels on straight, unbroken edges (:func:`_straight`): a
@@ -130,9 +131,11 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
         opp[sel] = vals
     lonely = opp < LINE_RATIO * np.abs(v0)
     had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
-    nl = ~lonely  # the line model (lines.py) measures these
-    line_sums = lines.measure_plane_lines(pl, scl, edge, ys[nl], xs[nl], h[nl], v0[nl], bid_all[nl],
-                                          nblocks, reach, sx1, sy1, ax1, ay1)
+    line_sums = None
+    if lines_model:  # opt-in (blur_map(lines=True)): the line model (lines.py) measures these
+        nl = ~lonely
+        line_sums = lines.measure_plane_lines(pl, scl, edge, ys[nl], xs[nl], h[nl], v0[nl], bid_all[nl],
+                                              nblocks, reach, sx1, sy1, ax1, ay1)
     ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
     if straight:
         st = _straight(pl, t1, t2, ys, xs, h)
@@ -156,6 +159,8 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     sw = np.bincount(b, weights=den[mono] * c2, minlength=nblocks)
     with np.errstate(invalid="ignore", divide="ignore"):
         mc2 = np.where(sden > 0, sw / sden, 1.0)
-    return {"snum": snum, "sden": sden, "cnt": np.bincount(b, minlength=nblocks), "mc2": mc2,
-            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous,
-            "lines": line_sums}
+    out = {"snum": snum, "sden": sden, "cnt": np.bincount(b, minlength=nblocks), "mc2": mc2,
+           "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
+    if line_sums is not None:
+        out["lines"] = line_sums
+    return out

@@ -293,11 +293,10 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         f = 2.0**d
         scl = tuple(t / f for t in sc)
         # a tabulated (non-Gaussian) model holds on straight edges only: see edges._straight
-        m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight)
+        m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
+                    lines_model=lines)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
-        if not lines:
-            m.pop("lines", None)  # the line model (lines.py) is opt-in
         k_pool = _pool_radius(block, f)
         m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
         if "lines" in m:
