@@ -178,6 +178,19 @@ def read_image(path) -> np.ndarray:
 
 
 # --- the lazy frame view -------------------------------------------------------------------
+def _frame_index(index, n: int, what: str) -> int:
+    """An int index into ``n`` frames (negative counts from the end), or a clear error."""
+    try:
+        i = operator.index(index)
+    except TypeError:
+        raise TypeError(
+            f"index must be an int or a slice, got {index!r} ({type(index).__name__})"
+        ) from None
+    if not -n <= i < n:
+        raise IndexError(f"frame index {i} out of range for a {what} of {n} frames")
+    return i
+
+
 class LazyFrames(Sequence):
     """A read-only sequence of frames that reads each image from disk when it is accessed.
 
@@ -213,16 +226,7 @@ class LazyFrames(Sequence):
     def __getitem__(self, index):
         if isinstance(index, slice):
             return LazyFrames(self._paths[index])
-        try:
-            i = operator.index(index)
-        except TypeError:
-            raise TypeError(
-                f"index must be an int or a slice, got {index!r} ({type(index).__name__})"
-            ) from None
-        n = len(self._paths)
-        if not -n <= i < n:
-            raise IndexError(f"frame index {i} out of range for a sequence of {n} frames")
-        return read_image(self._paths[i])
+        return read_image(self._paths[_frame_index(index, len(self._paths), "sequence")])
 
     def __iter__(self):
         for p in self._paths:
@@ -502,16 +506,7 @@ class VideoFrames(Sequence):
             view = object.__new__(VideoFrames)
             view.__setstate__({**self.__getstate__(), "_index": self._index[index]})
             return view
-        try:
-            i = operator.index(index)
-        except TypeError:
-            raise TypeError(
-                f"index must be an int or a slice, got {index!r} ({type(index).__name__})"
-            ) from None
-        n = len(self._index)
-        if not -n <= i < n:
-            raise IndexError(f"frame index {i} out of range for a video of {n} frames")
-        return self._read(self._index[i])
+        return self._read(self._index[_frame_index(index, len(self._index), "video")])
 
     def __iter__(self):
         for j in self._index:
