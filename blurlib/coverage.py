@@ -40,6 +40,7 @@ __all__ = [
     "DEV_TEXTURES",
     "HELD_OUT_TEXTURES",
     "load_texture",
+    "disc_structure",
     "bar_grating_rows",
     "summarise_bars",
     "render_texture",
@@ -90,9 +91,39 @@ def _structure_mask(shape, block, kind, width, theta, offset) -> np.ndarray:
     return interior & (np.abs(d) <= width / 2 + 4.0)
 
 
+def disc_structure(kind: str, sigma: float, width: float, shape=(160, 160), *, theta: float = 0.0,
+                   offset: float = 0.0, low: float = 60.0, amplitude: float = 130.0, noise: float = 1.0,
+                   seed=None) -> np.ndarray:
+    """A dark bar (``kind="bar"``) or a square-wave grating of half-period ``width`` (px)
+    blurred by the defocus disc of moment-matched ``sigma`` (px) seen through square pixels:
+    the disc model's exact edge (:data:`blurlib.estimate.models.DISC`, pixel aperture at the
+    structure's orientation ``theta``) summed over the structure's edges, with the grey
+    levels, noise and 8-bit rounding of :func:`blurlib.patterns.bar`."""
+    from .estimate.models import DISC, _disc_radius
+
+    if kind not in ("bar", "grating"):
+        raise ValueError(f"kind must be 'bar' or 'grating', got {kind!r}")
+    e = DISC.profile(_disc_radius(sigma), theta)
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(float)
+    d = (x - (w - 1) / 2) * math.cos(theta) + (y - (h - 1) / 2) * math.sin(theta) - offset
+    if kind == "bar":
+        prof = 1.0 - (e(d + width / 2) - e(d - width / 2))
+    else:
+        span = 0.75 * math.hypot(h, w) + 4.0 * sigma
+        n = int(math.ceil(span / width)) + 1
+        n += n % 2
+        prof = np.zeros(shape)
+        for k in range(-n, n + 1):
+            prof += (1.0 if k % 2 == 0 else -1.0) * e(d - (-width / 2 + k * width))
+    rng = np.random.default_rng(seed)
+    img = low + amplitude * prof + (rng.normal(0.0, noise, shape) if noise else 0.0)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
 def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 8.0), *,
                      repeats: int = 4, shape=(160, 160), block: int = 16, seed: int = 0,
-                     kinds=("bar", "grating"), lines: bool = True) -> pd.DataFrame:
+                     kinds=("bar", "grating"), lines: bool = True, psf: str = "gaussian") -> pd.DataFrame:
     """Block estimates on blurred bars and gratings of width ``w >= max(sigma / 2, 2)`` px.
 
     Parameters
@@ -110,6 +141,10 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
     kinds : sequence of {"bar", "grating"}
     lines : bool
         Passed to :func:`blurlib.blur_map` (the line model on or off: after / before).
+    psf : {"gaussian", "disc"}
+        The blur of the structures (:func:`blurlib.patterns.bar` / ``grating``, or
+        :func:`disc_structure`) and the estimator's model (``blur_map(psf=...)``); sigma is
+        the PSF's moment-matched sigma.
 
     Returns
     -------
@@ -117,10 +152,16 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
         One row per scored block: ``kind``, ``sigma``, ``width``, ``truth`` (= sigma), ``est`` (px, NaN if none),
         ``status`` (name), ``model`` (name, when the estimator reports one).
     """
+    if psf not in ("gaussian", "disc"):
+        raise ValueError(f"psf must be 'gaussian' or 'disc', got {psf!r}")
     rng = np.random.default_rng(seed)
     rows = []
     for kind in kinds:
-        make = bar if kind == "bar" else grating
+        if psf == "gaussian":
+            make = bar if kind == "bar" else grating
+        else:
+            def make(s, wd, shape, theta, offset, seed, kind=kind):
+                return disc_structure(kind, s, wd, shape, theta=theta, offset=offset, seed=seed)
         for s in sigmas:
             for wd in widths:
                 if wd < max(s / 2.0, 2.0):
@@ -129,7 +170,7 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
                     theta = float(rng.uniform(0, np.pi))
                     offset = float(rng.uniform(-0.5, 0.5))
                     img = make(s, wd, shape, theta=theta, offset=offset, seed=rng)
-                    bm = blur_map(img, block=block, lines=lines)
+                    bm = blur_map(img, block=block, lines=lines, psf=psf)
                     m = _structure_mask(shape, block, kind, wd, theta, offset)
                     model = getattr(bm, "model", None)
                     for i, j in zip(*np.nonzero(m)):

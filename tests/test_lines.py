@@ -72,9 +72,36 @@ def test_lines_argument_checked():
         blurlib.blur_map(step_edge(2.0, (64, 64), seed=0), lines="yes")
 
 
-def test_lines_need_the_gaussian_model_for_now():
-    with pytest.raises(ValueError, match="lines=True needs psf='gaussian'"):
-        blurlib.blur_map(step_edge(2.0, (96, 96), seed=0), lines=True, psf="disc")
+def test_shipped_disc_line_tables_are_what_the_measurement_makes():
+    # the shipped file must be exactly what build-tables measures now (a stale file fails)
+    from blurlib.estimate.models import DISC
+
+    profiles = L.model_profiles(DISC)
+    for kind in (L.BAR, L.GRATING):
+        shipped = L._shipped(DISC, (1.0, 2.0, 4.0), kind)
+        assert shipped is not None
+        for a, b in zip(shipped, L.build_line_table((1.0, 2.0, 4.0), kind, profiles[kind])):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_disc_table_reads_a_noiseless_disc_bar_or_refuses_at_a_fold():
+    # a disc-blurred bar read through the disc's table: back within 3 %, or NaN where the
+    # (spacing, ratio) pair fits a wide sharp bar and a thin blurred line alike (a fold)
+    from blurlib.estimate.derivatives import _kernels
+    from blurlib.estimate.models import DISC
+
+    bar_p, _ = L.model_profiles(DISC)
+    x = np.arange(400, dtype=float) - 200
+    ph = np.array([0.07, 0.31, 0.58, 0.86])
+    read = {}
+    for s, w in ((0.5, 8.0), (1.0, 8.0), (1.0, 4.0), (1.7, 3.0), (2.0, 4.0)):
+        prof = np.array([bar_p(x - p, s, w) for p in ph])
+        num, den, d = L._measure_profiles(prof, (1.0, 2.0, 4.0), 200 + ph - w / 2, _kernels, False)
+        est, _ = L.invert_line(num.sum() / den.sum(), d.mean(), (1.0, 2.0, 4.0), L.BAR, bar_p)
+        read[(s, w)] = est[0]
+        assert np.isnan(est[0]) or abs(est[0] / s - 1) < 0.03, (s, w, est)
+    assert np.isfinite(read[(0.5, 8.0)])
+    assert np.isnan(read[(2.0, 4.0)])  # the Gaussian-style first crossing would say 1.30
 
 
 def test_coverage_scores_bars_and_names_its_textures():

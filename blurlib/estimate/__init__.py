@@ -312,12 +312,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
-    if lines and tables is not None:
-        raise ValueError(
-            f"lines=True needs psf='gaussian' (the line model's tables are Gaussian so far), got psf={psf!r}"
-        )
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
-                                      lines=lines)
+                                      lines=(model if lines else False))
     w, blended = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
     misfit = _misfit(w, np.stack([rd.est for rd in readings]), blended)
     cnt = np.stack([rd.cnt for rd in readings])

@@ -30,8 +30,10 @@ docs/lines_and_texture.md.
 
 from __future__ import annotations
 
+import json
 import math
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import correlate1d
@@ -53,6 +55,9 @@ MIN_SLOPE = 0.1
 GRATING_TOL = 1.15
 #: A ratio up to this fraction below a column's end (the blurred-line limit) reads as that end.
 END_TOL = 0.05
+#: Where a ratio fits both a wide bar and a thin line (a fold of the table), the two blurs
+#: must agree within this (log) for an estimate; otherwise no model fits uniquely (NaN).
+FOLD_TOL = math.log(1.1)
 #: The opposite neighbour is searched this far beyond the ambiguity reach (plane px).
 SEARCH_EXTRA = 3
 
@@ -84,6 +89,61 @@ def _grating_profile(x, sigma, w, reach=None):
         sign = 1.0 if k % 2 == 0 else -1.0
         out += sign * 0.5 * (1.0 + erf((x - (-w / 2 + k * w)) / s))
     return out
+
+
+def _model_size(model, sigma: float):
+    """The size of ``model`` whose moment-matched sigma is ``sigma`` (px), by interpolation in
+    log sigma over its tabulated sizes; None outside them."""
+    sig = model.sigmas()
+    if not (sig[0] <= sigma <= sig[-1]):
+        return None
+    return float(np.interp(math.log(sigma), np.log(sig), np.asarray(model.sizes, float)))
+
+
+_MODEL_PROFILES: dict = {}
+
+
+def model_profiles(model):
+    """``(bar, grating)`` profile functions ``(x, sigma, w)`` of a :class:`.models.PSFModel`.
+
+    Drawn from the model's straight edge ``E = model.profile(size, 0)`` (pixel aperture
+    included, as the step tables are): a bar is ``E(x + w/2) - E(x - w/2)``, a grating the
+    alternating sum of such edges. NaN where ``sigma`` is outside the model's sizes. None for
+    the analytic Gaussian (the closed-form :func:`_bar_profile`, :func:`_grating_profile`).
+    One pair per model object, so the cached tables are built once per model.
+    """
+    if model is None or getattr(model, "analytic", False):
+        return None, None
+    if id(model) in _MODEL_PROFILES:
+        return _MODEL_PROFILES[id(model)][1]
+
+    def edge(sigma):
+        size = _model_size(model, sigma)
+        return None if size is None else model.profile(size, 0.0)
+
+    def bar_p(x, sigma, w):
+        e = edge(sigma)
+        if e is None:
+            return np.full(np.shape(x), np.nan)
+        return e(x + w / 2) - e(x - w / 2)
+
+    def grating_p(x, sigma, w, reach=None):
+        e = edge(sigma)
+        if e is None:
+            return np.full(np.shape(x), np.nan)
+        if reach is None:
+            reach = 24.0 + 2.0 * w
+        span = reach + 8.0 * sigma
+        k0 = -int(math.ceil(span / w)) - 1
+        k0 -= k0 % 2
+        k1 = int(math.ceil(span / w)) + 1
+        out = np.zeros(np.shape(x))
+        for k in range(k0, k1 + 1):
+            out += (1.0 if k % 2 == 0 else -1.0) * e(x - (-w / 2 + k * w))
+        return out
+
+    _MODEL_PROFILES[id(model)] = (model, (bar_p, grating_p))  # the model kept alive with its id
+    return bar_p, grating_p
 
 
 def _local_max(a):
@@ -153,8 +213,27 @@ def _measure_profiles(prof, scales, x_edge, kernels, two_sided):
     return np.where(bad, np.nan, num), np.where(bad, np.nan, den), np.where(bad, np.nan, d)
 
 
+def _model_of(profile):
+    """The PSFModel whose :func:`model_profiles` ``profile`` is, or None."""
+    for model, profs in _MODEL_PROFILES.values():
+        if profile is not None and any(profile is p for p in profs):
+            return model
+    return None
+
+
 @lru_cache(maxsize=32)
 def line_table(scales: tuple, kind: int = BAR, profile=None):
+    """Ratio table of the line model at ``scales``: shipped (the disc's, see
+    :func:`save_line_tables`) or measured now by :func:`build_line_table`."""
+    model = _model_of(profile)
+    if model is not None:
+        shipped = _shipped(model, tuple(float(t) for t in scales), kind)
+        if shipped is not None:
+            return shipped
+    return build_line_table(scales, kind, profile)
+
+
+def build_line_table(scales: tuple, kind: int = BAR, profile=None):
     """Ratio table of the line model at ``scales`` = (t0, t1, t2) (plane px), by measuring.
 
     Parameters
@@ -201,6 +280,8 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
                 xe.append(N // 2 + ph - w / 2)
                 ws.append(w)
         prof = np.asarray(prof)
+        if not np.isfinite(prof).all():
+            continue  # sigma outside the PSF model's sizes
         num, den, d = _measure_profiles(prof, scales, np.asarray(xe), _kernels, kind == GRATING)
         num = num.reshape(widths.size, TABLE_PHASES)
         den = den.reshape(widths.size, TABLE_PHASES)
@@ -250,7 +331,7 @@ def line_table(scales: tuple, kind: int = BAR, profile=None):
     return TABLE_SIGMAS.copy(), r_of_d, d_start, r_start
 
 
-def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float = END_TOL):
+def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | None = None):
     """Blur (plane px) of a line structure from its measured ratio ``r`` and spacing ``d``.
 
     At the spacing ``d`` the table's ratio falls monotonically with sigma; ``r`` is inverted
@@ -266,6 +347,8 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float = EN
         The spacing is below what any tabulated blur produces (finer than the sampling), or
         the ratio says more blur than a structure of that spacing still shows.
     """
+    if end_tol is None:
+        end_tol = END_TOL
     sig, tab, d_start, r_start = line_table(tuple(float(t) for t in scales), kind, profile)
     r = np.atleast_1d(np.asarray(r, float))
     d = np.atleast_1d(np.asarray(d, float))
@@ -308,8 +391,17 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float = EN
         if ok.sum() < 1:
             continue
         cs, ls = c[ok], lsig[ok]
-        if np.isfinite(end_ls[k]) and end_ls[k] > ls[-1] and np.isfinite(end_r[k]) and end_r[k] < cs[-1]:
-            cs, ls = np.append(cs, end_r[k]), np.append(ls, end_ls[k])
+        # a fold: where the column's end (the blurred-line limit) has a higher ratio than its
+        # last falling point, the ratio rises again between them (a line much thinner than
+        # the PSF: the disc's lines, the Gaussian's below about 0.8 px) and a ratio in that
+        # range has a second solution there, at nearly the blur the spacing alone gives
+        fold = None
+        if np.isfinite(end_ls[k]) and end_ls[k] > ls[-1] and np.isfinite(end_r[k]):
+            if end_r[k] < cs[-1]:
+                cs, ls = np.append(cs, end_r[k]), np.append(ls, end_ls[k])
+            elif end_r[k] > cs[-1] * (1.0 + end_tol) and cs[-1] <= rf[k] <= end_r[k]:
+                t = (rf[k] - cs[-1]) / (end_r[k] - cs[-1])
+                fold = ls[-1] + t * (end_ls[k] - ls[-1])
         if cs.size < 2:
             continue
         # r falls with sigma: find the bracketing pair (first crossing from above)
@@ -329,9 +421,75 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float = EN
         j = idx[0]
         t = (cs[j] - rf[k]) / (cs[j] - cs[j + 1])
         res[k] = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
+        if fold is not None and abs(fold - math.log(res[k])) > FOLD_TOL:
+            res[k] = np.nan  # two structures fit, a wide sharp bar and a thin blurred line
     out[fin] = res
     too_fine[np.flatnonzero(fin)[fine_idx]] = True
     return out, too_fine
+
+
+# --- shipped tables ---------------------------------------------------------------------------
+#: Where the shipped line tables live (one file per PSF model: ``<name>_lines.npz``).
+LINE_TABLE_DIR = Path(__file__).parent / "tables"
+#: Version of the line tables' format and measurement (bump when either changes).
+LINE_TABLE_VERSION = 1
+#: Plane scales of the shipped tables: those of every default level (scales.DEFAULT_LEVELS).
+SHIPPED_SCALES = ((1.0, 2.0, 4.0),)
+
+
+def _line_meta(model_name: str) -> dict:
+    return {"version": LINE_TABLE_VERSION, "model": model_name, "min_slope": MIN_SLOPE,
+            "phases": TABLE_PHASES, "sigmas": [float(TABLE_SIGMAS[0]), float(TABLE_SIGMAS[-1]), TABLE_SIGMAS.size],
+            "widths": [float(TABLE_WIDTHS[0]), float(TABLE_WIDTHS[-1]), TABLE_WIDTHS.size],
+            "d": [float(TABLE_D[0]), float(TABLE_D[-1]), TABLE_D.size]}
+
+
+_SHIPPED: dict = {}
+
+
+def _shipped(model, scales: tuple, kind: int):
+    """The shipped table of ``model`` at ``scales`` for ``kind``, or None (no file, other
+    scales, or a file written by another version or grid: then it is measured afresh)."""
+    name = model.name
+    if name not in _SHIPPED:
+        _SHIPPED[name] = {}
+        path = LINE_TABLE_DIR / f"{name}_lines.npz"
+        if path.exists():
+            _SHIPPED[name] = load_line_tables(path, name)
+    return _SHIPPED[name].get((scales, kind))
+
+
+def load_line_tables(path, model_name: str) -> dict:
+    """Tables written by :func:`save_line_tables`: ``{(scales, kind): table}``; empty when
+    the file was written for another model, version or grid."""
+    with np.load(Path(path), allow_pickle=False) as z:
+        if json.loads(str(z["meta"])) != _line_meta(model_name):
+            return {}
+        out = {}
+        n = 0
+        while f"scales_{n}" in z:
+            key = (tuple(float(v) for v in z[f"scales_{n}"]), int(z[f"kind_{n}"]))
+            out[key] = (z[f"sigmas_{n}"], z[f"r_of_d_{n}"], z[f"d_start_{n}"], z[f"r_start_{n}"])
+            n += 1
+    return out
+
+
+def save_line_tables(model, path=None, scales=SHIPPED_SCALES) -> Path:
+    """Measure ``model``'s bar and grating tables at ``scales`` and write them to ``path``
+    (default ``tables/<name>_lines.npz`` in the package)."""
+    path = LINE_TABLE_DIR / f"{model.name}_lines.npz" if path is None else Path(path)
+    profiles = model_profiles(model)
+    arrays = {"meta": np.array(json.dumps(_line_meta(model.name)))}
+    n = 0
+    for sc in scales:
+        for kd in (BAR, GRATING):
+            sig, tab, d0, r0 = build_line_table(tuple(float(t) for t in sc), kd, profiles[kd])
+            arrays.update({f"scales_{n}": np.array(sc, float), f"kind_{n}": np.array(kd),
+                           f"sigmas_{n}": sig, f"r_of_d_{n}": tab, f"d_start_{n}": d0, f"r_start_{n}": r0})
+            n += 1
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **arrays)
+    return path
 
 
 # --- the estimator's side: per-plane measurement and per-level inversion -----------------------
@@ -436,9 +594,12 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     return out
 
 
-def invert_level(lines, scl, f, pl, min_edge_pixels):
+def invert_level(lines, scl, f, pl, min_edge_pixels, psf=None):
     """Per-block line estimates at one level: sigma (full px), predicted relative std, count,
-    kind, and whether the spacing was too fine for the table. Arrays of length nblocks."""
+    kind, and whether the spacing was too fine for the table. Arrays of length nblocks.
+
+    ``psf``: the estimator's :class:`.models.PSFModel` (None or the Gaussian: the closed-form
+    profiles); its bars and gratings (:func:`model_profiles`) make the tables."""
     from .derivatives import ALONG_EDGE, _diff_noise
 
     nb = lines["nofit"].size
@@ -446,7 +607,9 @@ def invert_level(lines, scl, f, pl, min_edge_pixels):
             "kind": np.full(nb, -1), "too_fine": np.zeros(nb, bool)}
     t0, t1, t2 = scl
     v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
+    profiles = model_profiles(psf)
     for kd in (BAR, GRATING):
+        prof = profiles[kd]
         m = lines[kd]
         cnt, sden = m["cnt"], m["sden"]
         ok = (cnt >= min_edge_pixels) & (sden > 0)
@@ -454,7 +617,7 @@ def invert_level(lines, scl, f, pl, min_edge_pixels):
             r = np.where(ok, m["snum"] / np.where(sden > 0, sden, 1.0), np.nan)
             d = np.where(ok, m["sd"] / np.where(sden > 0, sden, 1.0), np.nan)
             mc2 = np.where(sden > 0, m["sw"] / np.where(sden > 0, sden, 1.0), 1.0)
-        sx, fine = invert_line(r, d, scl, kd)
+        sx, fine = invert_line(r, d, scl, kd, prof)
         with np.errstate(invalid="ignore", divide="ignore"):
             s_plane2 = np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0)
             s_full2 = f * f * s_plane2 - pl.prefilter_var
@@ -464,8 +627,8 @@ def invert_level(lines, scl, f, pl, min_edge_pixels):
             mean_den = sden / np.maximum(cnt, 1)
             dr = pl.noise * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
             # a bar's blur is at most the blurred-line limit of its spacing: the upper bound
-            s_hi, _ = invert_line(r - dr, d, scl, kd, end_tol=np.inf if kd == BAR else END_TOL)
-            s_lo, _ = invert_line(r + dr, d, scl, kd)
+            s_hi, _ = invert_line(r - dr, d, scl, kd, prof, end_tol=np.inf if kd == BAR else END_TOL)
+            s_lo, _ = invert_line(r + dr, d, scl, kd, prof)
             # one-sided where r + dr leaves the table (towards no blur); where r - dr leaves it
             # the blur could be anything larger (the structure stops telling blur): unknown
             spread = np.where(np.isfinite(s_hi) & np.isfinite(s_lo), 0.5 * (s_hi - s_lo),

@@ -191,7 +191,7 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     too_fine = nofit = None
     if "lines" in m:
         # the line model (lines.py) where it has more edge pixels than the step model
-        ln = lines.invert_level(m["lines"], scl, f, pl, min_edge_pixels)
+        ln = lines.invert_level(m["lines"], scl, f, pl, min_edge_pixels, psf=m.get("lines_psf"))
         use = np.isfinite(ln["est"]) & ((ln["cnt"] > cnt) | ~np.isfinite(est))
         est, eps, cnt = est.copy(), eps.copy(), cnt.copy()
         est[use], eps[use], cnt[use] = ln["est"][use], ln["eps"][use], ln["cnt"][use]
@@ -276,7 +276,8 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
     ``tables`` (one per level, or None for the Gaussian's analytic inversion) map the
     level's Gaussian reading to the PSF model's sigma. Returns the per-level readings and
     the per-block flags (saturated, unstable, ambiguous edge pixels seen). ``straight``
-    (default: whether there are tables) keeps only edge pixels on straight edges.
+    (default: whether there are tables) keeps only edge pixels on straight edges. ``lines``:
+    False, True (the Gaussian line model) or the PSFModel whose line tables invert them.
     """
     if straight is None:
         straight = tables is not None
@@ -294,13 +295,14 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         scl = tuple(t / f for t in sc)
         # a tabulated (non-Gaussian) model holds on straight edges only: see edges._straight
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
-                    lines_model=lines)  # the line model (lines.py) is opt-in: measured only then
+                    lines_model=lines is not False)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
         k_pool = _pool_radius(block, f)
         m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
         if "lines" in m:
             m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
+            m["lines_psf"] = lines if not isinstance(lines, bool) else None  # the PSF model
         table = None if tables is None else tables[len(readings)]
         readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels, table))
     return readings, flags
