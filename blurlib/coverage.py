@@ -48,6 +48,7 @@ __all__ = [
     "summarise_textures",
     "patch_rank_correlation",
     "fpd_rho",
+    "fpd_line_readings",
     "blur_map_pair",
     "plot_blur_map_pair",
     "coverage_table",
@@ -371,6 +372,83 @@ def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataF
                         "rho": float(spearmanr(df["blur_mean"][sel], d).statistic),
                         "n_valid_blocks_median": float(df["n_valid_blocks"][sel].median())})
     return pd.DataFrame(out)
+
+
+def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_width=None) -> pd.DataFrame:
+    """Why the line model drops the fpd-xp005 far-side rho: the grid lines' own readings.
+
+    For the frame nearest each ``z`` (mm) of the far side: the range (mm), the median blur
+    of the STEP and LINE blocks of the central window (``blur_map(lines=True)``), and the
+    median spacing ``d`` and ratio ``r`` of the finest level's bar readings (plane px; the
+    estimator's own sums, recorded through the ``measure`` seam of the estimator), with every
+    Gaussian and disc bar ``(sigma, w)`` that gives them (:func:`.estimate.lines.bar_solutions`).
+    ``w_expected``: the grid line's width scaled from the first frame's Gaussian solution by
+    the range (the lines narrow as the camera backs away), or from ``in_focus_width`` (px);
+    ``gaussian_s_at_w_expected``: the Gaussian blur whose bar of that width has the measured
+    spacing, and ``its_r`` the ratio such a bar would show.
+    """
+    from .datasets import load_fpd_xp005
+    from .estimate import BlockModel
+    from .estimate import _blur_map_impl
+    from .estimate import lines as L
+    from .estimate.edges import _measure_plane
+    from .estimate.models import DISC
+
+    seq = load_fpd_xp005(frame=frame)
+    z = np.asarray(seq.z_mm, float)
+    rng_mm = np.asarray(seq.range_mm, float)
+    disc_bar, _ = L.model_profiles(DISC)
+    rows, w0, r0 = [], in_focus_width, None
+    for zq in z_values:
+        i = int(np.argmin(np.abs(z - zq)))
+        sums = []
+
+        def measure(pl, scl, d, *a, **k):
+            m = _measure_plane(pl, scl, d, *a, **k)
+            if d == 0 and "lines" in m:
+                sums.append(m["lines"][L.BAR])
+            return m
+
+        img = np.asarray(seq.frames[i])
+        settings = {k: v for k, v in (seq.settings or {}).items() if k not in ("lines", "psf")}
+        bm = _blur_map_impl(img, settings.get("sigma_a"), settings.get("sigma_b"), settings.get("block", 16),
+                            settings.get("inversion", "exact"), presmooth=settings.get("presmooth"),
+                            snr=settings.get("snr", 8.0), min_edge_pixels=settings.get("min_edge_pixels", 4),
+                            precision=settings.get("precision", 0.05), pyramid=settings.get("pyramid", True),
+                            measure=measure, lines=True)
+        H, W = bm.sigma.shape
+        win = np.zeros((H, W), bool)
+        win[H // 4: 3 * H // 4, W // 4: 3 * W // 4] = True
+        st = win & bm.valid & (bm.model == BlockModel.STEP)
+        ln = win & bm.valid & (bm.model == BlockModel.LINE)
+        m = sums[0]
+        ok = (m["cnt"] >= 4) & (m["sden"] > 0)
+        r = float(np.median(m["snum"][ok] / m["sden"][ok]))
+        d = float(np.median(m["sd"][ok] / m["sden"][ok]))
+        gs = L.bar_solutions(r, d)
+        ds = L.bar_solutions(r, d, profile=disc_bar)
+        if w0 is None and gs:
+            w0, r0 = gs[0][1], rng_mm[i]
+        elif r0 is None:
+            r0 = rng_mm[i]
+        w_exp = (w0 * r0 / rng_mm[i]) if w0 is not None else math.nan
+        # the blur a Gaussian bar of the expected width needs for the measured spacing, and
+        # the ratio it would then show
+        s_w = r_w = math.nan
+        if np.isfinite(w_exp):
+            grid = np.geomspace(0.3, 6.0, 60)
+            dd = np.array([L.bar_reading(s_, w_exp)[0] for s_ in grid])
+            if dd.min() <= d <= dd.max():
+                s_w = float(np.exp(np.interp(d, dd, np.log(grid))))
+                r_w = L.bar_reading(s_w, w_exp)[1]
+        rows.append({"z_mm": float(z[i]), "range_mm": float(rng_mm[i]),
+                     "step_blur": float(np.median(bm.sigma[st])) if st.any() else math.nan,
+                     "line_blur": float(np.median(bm.sigma[ln])) if ln.any() else math.nan,
+                     "d": d, "r": r,
+                     "gaussian_bars": "; ".join(f"s {a:.2f} w {b:.2f}" for a, b in gs) or "none",
+                     "disc_bars": "; ".join(f"s {a:.2f} w {b:.2f}" for a, b in ds) or "none",
+                     "w_expected": w_exp, "gaussian_s_at_w_expected": s_w, "its_r": r_w})
+    return pd.DataFrame(rows)
 
 
 # --- notebook 13: before / after -------------------------------------------------------------

@@ -664,3 +664,77 @@ def pool_sums(line_sums: dict, k: int, nby: int, nbx: int) -> dict:
         pooled["cnt"] = np.where(own, np.rint(box(m["cnt"])).astype(np.int64), 0)
         out[kd] = pooled
     return out
+
+
+def bar_solutions(r: float, d: float, scales=(1.0, 2.0, 4.0), profile=None,
+                  sigmas=None, widths=None) -> list:
+    """Every bar ``(sigma, w)`` (plane px) whose noiseless measurement gives ratio ``r`` at
+    spacing ``d``: a diagnostic of the (spacing, ratio) inversion and of its folds.
+
+    For each sigma of ``sigmas`` (default 0.3-6 px, 80 values) the bar widths of ``widths``
+    (default 0.2-16 px, 120 values) are measured as :func:`line_table` does; where the
+    spacing passes ``d`` the ratio there is compared with ``r``, and each sign change along
+    sigma is a solution (linear interpolation in log sigma). One solution: the inversion is
+    unique; two or more: a fold (a wide sharp bar and a thin blurred line).
+
+    Returns
+    -------
+    list of (float, float)
+        ``(sigma, w)`` pairs, increasing in sigma (px); empty where nothing fits.
+    """
+    from .derivatives import _kernels
+
+    prof_f = _bar_profile if profile is None else profile
+    sigmas = np.geomspace(0.3, 6.0, 80) if sigmas is None else np.asarray(sigmas, float)
+    widths = np.geomspace(0.2, 16.0, 120) if widths is None else np.asarray(widths, float)
+    N = int(2 * math.ceil(4.0 * scales[2] + 6.0 * sigmas.max() + widths.max()) + 32)
+    x = np.arange(N, dtype=float) - N // 2
+    phases = (np.arange(TABLE_PHASES) + 0.5) / TABLE_PHASES
+    rs, ws = np.full(sigmas.size, np.nan), np.full(sigmas.size, np.nan)
+    r_thin = np.full(sigmas.size, np.nan)  # each row's narrowest bar (the blurred-line limit)
+    d_thin = np.full(sigmas.size, np.nan)
+    for i, s in enumerate(sigmas):
+        prof = np.asarray([prof_f(x - ph, s, w) for w in widths for ph in phases])
+        if not np.isfinite(prof).all():
+            continue
+        xe = np.asarray([N // 2 + ph - w / 2 for w in widths for ph in phases])
+        num, den, dd = _measure_profiles(prof, scales, xe, _kernels, False)
+        with np.errstate(invalid="ignore"):
+            rr = num.reshape(widths.size, -1).sum(axis=1) / den.reshape(widths.size, -1).sum(axis=1)
+        dd = dd.reshape(widths.size, -1).mean(axis=1)
+        ok = np.isfinite(rr) & np.isfinite(dd)
+        if ok.any():
+            k0 = np.argmax(ok)
+            r_thin[i], d_thin[i] = rr[k0], dd[k0]
+        hit = np.nonzero(ok[:-1] & ok[1:] & (dd[:-1] <= d) & (dd[1:] > d))[0]
+        if hit.size:
+            j = hit[0]
+            t = (d - dd[j]) / (dd[j + 1] - dd[j])
+            rs[i], ws[i] = rr[j] + t * (rr[j + 1] - rr[j]), widths[j] + t * (widths[j + 1] - widths[j])
+    out = []
+    for i in range(sigmas.size - 1):
+        a, b = rs[i] - r, rs[i + 1] - r
+        if np.isfinite(a) and not np.isfinite(b) and d_thin[i + 1] > d:
+            # the column ends between the rows (spacing d is the next row's blurred line):
+            # close it with that row's narrowest bar
+            b = r_thin[i + 1] - r
+            ws[i + 1] = 0.0
+        if np.isfinite(a) and np.isfinite(b) and (a == 0 or a * b < 0):
+            t = a / (a - b)
+            ls = math.log(sigmas[i]) + t * (math.log(sigmas[i + 1]) - math.log(sigmas[i]))
+            out.append((math.exp(ls), float(ws[i] + t * (ws[i + 1] - ws[i]))))
+    return out
+
+
+def bar_reading(sigma: float, w: float, scales=(1.0, 2.0, 4.0), profile=None) -> tuple:
+    """The noiseless ``(d, r)`` (spacing, plane px; ratio) this measurement gives on a bar of
+    width ``w`` blurred by ``sigma`` (plane px), averaged over the table's sub-pixel phases."""
+    from .derivatives import _kernels
+
+    prof_f = _bar_profile if profile is None else profile
+    N = int(2 * math.ceil(4.0 * scales[2] + 6.0 * sigma + w) + 32)
+    x = np.arange(N, dtype=float) - N // 2
+    phases = (np.arange(TABLE_PHASES) + 0.5) / TABLE_PHASES
+    prof = np.asarray([prof_f(x - ph, sigma, w) for ph in phases])
+    num, den, d = _measure_profiles(prof, scales, N // 2 + phases - w / 2, _kernels, False)
+    return float(np.mean(d)), float(np.sum(num) / np.sum(den))
