@@ -49,6 +49,10 @@ __all__ = [
     "patch_rank_correlation",
     "fpd_rho",
     "fpd_line_readings",
+    "grating_bound",
+    "random_phase_texture",
+    "spectral_slope",
+    "random_texture_rows",
     "blur_map_pair",
     "plot_blur_map_pair",
     "coverage_table",
@@ -202,6 +206,95 @@ def summarise_bars(df: pd.DataFrame) -> pd.DataFrame:
         })
 
     return df.groupby(["kind", "sigma", "width"]).apply(agg, include_groups=False).reset_index()
+
+
+def grating_bound(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 8.0), *,
+                  amplitude: float = 130.0, noise: float = 1.0, block: int = 16) -> pd.DataFrame:
+    """What one block of a blurred square-wave grating can tell about its blur, at best.
+
+    A grating of half-period ``w`` (period ``P = 2 w``) and unknown contrast ``A`` is the
+    sum of its odd harmonics ``k`` of amplitude ``2 A / (pi k)``; a Gaussian blur ``sigma``
+    scales each by ``exp(-2 pi^2 sigma^2 k^2 / P^2)``, so the blur is in the harmonics'
+    *ratios* only (blur and contrast trade off on the fundamental alone). With the harmonics
+    below the sampling's Nyquist frequency (k / P < 1/2 cycles/px, the axis-aligned case),
+    each read over the block's ``block^2`` pixels with noise std ``sqrt(noise^2 + 1/12)``
+    (8-bit rounding), the Cramer-Rao bound of the relative std of sigma with ``(A, sigma)``
+    unknown is ``crb``; ``a1`` and ``a3`` are the blurred fundamental's and third harmonic's
+    amplitudes (grey levels). ``crb`` inf: a single harmonic (no information on sigma).
+    """
+    rows = []
+    na = math.sqrt(noise**2 + 1.0 / 12.0) * math.sqrt(2.0 / block**2)
+    for s in sigmas:
+        for w in widths:
+            if w < max(s / 2.0, 2.0):
+                continue
+            P = 2.0 * w
+            ks = [k for k in range(1, 200, 2) if k / P < 0.5]
+            amp = {k: 2.0 * amplitude / (math.pi * k) * math.exp(-2.0 * math.pi**2 * s**2 * k**2 / P**2) for k in ks}
+            J = np.zeros((2, 2))
+            for k in ks:
+                g = np.array([amp[k], -4.0 * math.pi**2 * s * k**2 / P**2 * amp[k]])
+                J += np.outer(g, g) / na**2
+            crb = math.inf
+            if len(ks) > 1 and np.linalg.cond(J) < 1e14:
+                crb = math.sqrt(max(np.linalg.inv(J)[1, 1], 0.0)) / s
+            rows.append({"sigma": s, "width": w, "a1": amp[1], "a3": amp.get(3, 0.0),
+                         "harmonics": len(ks), "crb": crb})
+    return pd.DataFrame(rows)
+
+
+def random_phase_texture(beta: float, sigma: float, shape=(512, 512), *, std: float = 30.0,
+                         noise: float = 1.0, seed: int = 0) -> np.ndarray:
+    """A Gaussian random texture of power spectrum ``f^-beta`` (no edges, no bars: random
+    phases), Gaussian-blurred by ``sigma`` (px) in the Fourier domain, grey std ``std`` at
+    sigma 0.5 px, mean 125, plus noise, 8-bit. Natural images have ``beta`` about 2; the
+    same ``seed`` gives the same texture at every sigma."""
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    fy = np.fft.fftfreq(h)[:, None]
+    fx = np.fft.fftfreq(w)[None, :]
+    f = np.hypot(fx, fy)
+    f[0, 0] = 1.0
+    amp = f ** (-beta / 2.0)
+    amp[0, 0] = 0.0
+    white = np.fft.fft2(rng.normal(size=shape))
+    base = np.real(np.fft.ifft2(white * amp * np.exp(-2.0 * math.pi**2 * 0.25 * f**2)))
+    img = np.real(np.fft.ifft2(white * amp * np.exp(-2.0 * math.pi**2 * sigma**2 * f**2)))
+    img = 125.0 + img * (std / base.std()) + rng.normal(0.0, noise, shape)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def spectral_slope(image, f_lo: float = 0.02, f_hi: float = 0.12) -> float:
+    """Slope ``beta`` of the radially averaged power spectrum ``f^-beta`` of ``image``
+    between ``f_lo`` and ``f_hi`` cycles/px (a Hann-windowed square crop, log-log fit)."""
+    img = np.asarray(image, float)
+    n = min(img.shape)
+    img = img[:n, :n] - img[:n, :n].mean()
+    img = img * np.outer(np.hanning(n), np.hanning(n))
+    P = np.abs(np.fft.fft2(img)) ** 2
+    f = np.hypot(np.fft.fftfreq(n)[None, :], np.fft.fftfreq(n)[:, None])
+    edges = np.geomspace(f_lo, f_hi, 12)
+    lf, lp = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = (f >= a) & (f < b)
+        if sel.any():
+            lf.append(math.log(f[sel].mean()))
+            lp.append(math.log(P[sel].mean()))
+    return float(-np.polyfit(lf, lp, 1)[0])
+
+
+def random_texture_rows(betas=(1.0, 1.5, 2.0, 2.5, 3.0), sigmas=(1.0, 2.0, 4.0), *, seed: int = 0,
+                        lines: bool = True) -> pd.DataFrame:
+    """``blur_map`` on :func:`random_phase_texture` per spectral slope and sigma: fraction of
+    valid blocks and median estimate / sigma (the read factor of a texture without edges)."""
+    rows = []
+    for b in betas:
+        for s in sigmas:
+            bm = blur_map(random_phase_texture(b, s, seed=seed), lines=lines)
+            v = bm.sigma[bm.valid]
+            rows.append({"beta": b, "sigma": s, "finite": float(bm.valid.mean()),
+                         "read_factor": float(np.median(v) / s) if v.size else math.nan})
+    return pd.DataFrame(rows)
 
 
 # --- natural textures -------------------------------------------------------------------------

@@ -12,9 +12,15 @@ input is made and scored) and the targets beside the measured values:
   real focal sweep the project does not have): >= 0.9, and >= 80 % finite;
 * fpd-xp005 (when BLURLIB_FPD_XP005 is set): Spearman rho per side of focus, >= 0.99.
 
+and the evidence behind what the line model cannot do (docs/lines_and_texture.md): the
+Cramer-Rao bound of a block on each grating cell (``bound``), random-phase textures of each
+spectral slope (``spectrum``) and the fpd-xp005 grid lines' own readings (``fpd-lines``).
+``--psf disc`` draws the bars and gratings with the defocus disc and inverts them with
+``psf="disc"``.
+
 Usage::
 
-    .venv/bin/python scripts/texture_table.py [--quick] [--no-real]
+    .venv/bin/python scripts/texture_table.py [--quick] [--no-real] [--only SECTION] [--psf both]
 
 This measures and prints; it asserts nothing.
 """
@@ -36,12 +42,13 @@ def _pct(x) -> str:
     return "   nan" if not np.isfinite(x) else f"{100 * x:5.1f}%"
 
 
-def bars(quick: bool, lines: bool) -> None:
+def bars(quick: bool, lines: bool, psf: str = "gaussian") -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 3.0, 4.0)
     wid = (2.0, 4.0, 8.0) if quick else (2.0, 3.0, 4.0, 6.0, 8.0)
-    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4, lines=lines)
+    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4, lines=lines, psf=psf)
     s = cov.summarise_bars(df)
-    print(f"\n## (a) bars and gratings: block estimates on the structure, lines={lines}")
+    print(f"\n## (a) bars and gratings blurred by the {psf} PSF, blur_map(psf={psf!r}, lines={lines}): "
+          "block estimates on the structure")
     print(f"{'kind':>8} {'sigma':>5} {'w':>4} | {'err':>6} {'finite':>6} {'ambig':>6} {'n':>4}")
     for _, r in s.iterrows():
         print(f"{r.kind:>8} {r.sigma:5.1f} {r.width:4.0f} | {_pct(r.err):>6} {_pct(r.finite):>6} "
@@ -53,6 +60,42 @@ def bars(quick: bool, lines: bool) -> None:
         print(f"{kind}: worst cell err {_pct(g['err'].max())} (target <= 10 %), "
               f"lowest finite {_pct(g['finite'].min())} (target >= 80 %); "
               f"cells meeting both: {int(((g['err'] <= 0.10) & (g['finite'] >= 0.8)).sum())}/{len(g)}")
+
+
+def bound() -> None:
+    g = cov.grating_bound()
+    print("\n## (a') gratings: Cramer-Rao bound of one 16x16 block (relative std of sigma; the blur is "
+          "in the harmonics' ratios only)")
+    print(f"{'sigma':>5} {'w':>4} | {'a1':>8} {'a3':>8} {'harm':>4} {'crb':>8}")
+    for _, r in g.iterrows():
+        print(f"{r.sigma:5.1f} {r.width:4.0f} | {r.a1:8.3g} {r.a3:8.3g} {int(r.harmonics):4d} {r.crb:8.3g}")
+    ok = g["crb"] <= 0.1
+    print(f"cells a block can measure to <= 10 % std at best: {int(ok.sum())}/{len(g)}: "
+          + ", ".join(f"({r.sigma:g}, {r.width:g})" for _, r in g[ok].iterrows()))
+
+
+def spectrum(quick: bool, lines: bool) -> None:
+    betas = (1.5, 2.0, 3.0) if quick else (1.0, 1.5, 2.0, 2.5, 3.0)
+    df = cov.random_texture_rows(betas, lines=lines)
+    print(f"\n## (b') random-phase textures of power spectrum f^-beta (no edges), lines={lines}: "
+          "median estimate / sigma")
+    for b, g in df.groupby("beta"):
+        print(f"  beta {b:3.1f}: " + " | ".join(
+            f"sigma {r.sigma:g}: x{r.read_factor:4.2f} ({_pct(r.finite)} finite)" for _, r in g.iterrows()))
+    names = cov.DEV_TEXTURES + cov.HELD_OUT_TEXTURES
+    print("  spectral slope beta of the scikit-image textures (1-6 camera px scales): "
+          + ", ".join(f"{n} {cov.spectral_slope(cov.load_texture(n)):.2f}" for n in names))
+
+
+def fpd_lines() -> None:
+    if not os.environ.get("BLURLIB_FPD_XP005"):
+        print("\n## (c') fpd-xp005 grid lines: BLURLIB_FPD_XP005 not set, skipped")
+        return
+    df = cov.fpd_line_readings((-48, -30, -10, 0, 10, 20))
+    print("\n## (c') fpd-xp005 far side, the grid lines' readings at the finest level (d, r) and the bars "
+          "that fit them (plane px)")
+    with pd.option_context("display.width", 250, "display.max_colwidth", 60):
+        print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
 def textures(quick: bool, lines: bool) -> None:
@@ -97,18 +140,28 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer sigmas, widths and images")
     ap.add_argument("--no-real", action="store_true", help="skip the fpd-xp005 frames")
-    ap.add_argument("--only", choices=("bars", "textures", "real"), help="one section only")
+    ap.add_argument("--only", choices=("bars", "bound", "textures", "spectrum", "real", "fpd-lines"),
+                    help="one section only")
+    ap.add_argument("--psf", choices=("gaussian", "disc", "both"), default="gaussian",
+                    help="PSF of the bars and gratings and of the estimator (section bars)")
     ap.add_argument("--lines", choices=("on", "off", "both"), default="both",
                     help="blur_map(lines=...): after (on), before (off) or both (default)")
     args = ap.parse_args(argv)
     t = time.perf_counter()
     for lines in {"on": (True,), "off": (False,), "both": (False, True)}[args.lines]:
         if args.only in (None, "bars"):
-            bars(args.quick, lines)
+            for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
+                bars(args.quick, lines, psf)
         if args.only in (None, "textures"):
             textures(args.quick, lines)
+        if args.only in (None, "spectrum"):
+            spectrum(args.quick, lines)
         if args.only in (None, "real") and not args.no_real:
             real(args.quick, lines)
+    if args.only in (None, "bound"):
+        bound()
+    if args.only in (None, "fpd-lines") and not args.no_real:
+        fpd_lines()
     print(f"\n# {time.perf_counter() - t:.0f} s")
     return 0
 
