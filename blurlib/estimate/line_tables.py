@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     if args.command == "build-tables":
         print(f"wrote {save_line_tables(DISC, args.out)}")
     path = LINE_TABLE_DIR / "disc_lines.npz" if args.out is None else Path(args.out)
-    for (sc, kd), (sig, tab, d0, _) in load_line_tables(path, DISC.name).items():
+    for (sc, kd), (sig, tab, d0, _, _) in load_line_tables(path, DISC.name).items():
         rows = np.isfinite(tab).any(axis=1)
         print(f"disc {'bar' if kd == BAR else 'grating'} at plane scales {sc}: sigma "
               f"{sig[rows].min():.2f}-{sig[rows].max():.2f} px, spacing from {np.nanmin(d0):.2f} px, "

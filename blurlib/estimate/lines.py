@@ -314,6 +314,7 @@ def build_line_table(scales: tuple, kind: int = BAR, profile=None):
     # (slope against the log of the finest measurement's total blur sqrt(sigma^2 + t0^2):
     # against sigma itself every ratio flattens as sigma -> 0, where t0 dominates)
     ls = 0.5 * np.log(TABLE_SIGMAS**2 + scales[0] ** 2)
+    r_raw = r_of_d.copy()  # before the cut: where the ratio turns back up, a second solution
     for k in range(TABLE_D.size):
         c = r_of_d[:, k]
         ok = np.nonzero(np.isfinite(c))[0]
@@ -328,7 +329,7 @@ def build_line_table(scales: tuple, kind: int = BAR, profile=None):
                 stop = q + 1
                 break
         r_of_d[ok[stop:], k] = np.nan
-    return TABLE_SIGMAS.copy(), r_of_d, d_start, r_start
+    return TABLE_SIGMAS.copy(), r_of_d, d_start, r_start, r_raw
 
 
 def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | None = None):
@@ -349,24 +350,29 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
     """
     if end_tol is None:
         end_tol = END_TOL
-    sig, tab, d_start, r_start = line_table(tuple(float(t) for t in scales), kind, profile)
+    sig, tab, d_start, r_start, raw = line_table(tuple(float(t) for t in scales), kind, profile)
     r = np.atleast_1d(np.asarray(r, float))
     d = np.atleast_1d(np.asarray(d, float))
     out = np.full(r.shape, np.nan)
     fin = np.isfinite(r) & np.isfinite(d) & (d > 0)
     ld = np.log(TABLE_D)
     # the column of r at each block's spacing: interpolate each sigma's row in log d
-    col = np.full((fin.sum(), sig.size), np.nan)
     dd = np.log(d[fin])
-    for i in range(sig.size):
-        row = tab[i]
-        ok = np.isfinite(row)
-        if ok.sum() < 2:
-            continue
-        lo, hi = ld[ok][0], ld[ok][-1]
-        v = np.interp(dd, ld[ok], row[ok])
-        v[(dd < lo) | (dd > hi)] = np.nan
-        col[:, i] = v
+
+    def columns(table):
+        out = np.full((dd.size, sig.size), np.nan)
+        for i in range(sig.size):
+            row = table[i]
+            ok = np.isfinite(row)
+            if ok.sum() < 2:
+                continue
+            lo, hi = ld[ok][0], ld[ok][-1]
+            v = np.interp(dd, ld[ok], row[ok])
+            v[(dd < lo) | (dd > hi)] = np.nan
+            out[:, i] = v
+        return out
+
+    col, col_raw = columns(tab), columns(raw)
     smallest = np.nanmin(d_start)
     too_fine = np.zeros(r.shape, bool)
     too_fine[fin] = d[fin] < smallest
@@ -421,6 +427,16 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
         j = idx[0]
         t = (cs[j] - rf[k]) / (cs[j] - cs[j + 1])
         res[k] = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
+        # beyond the cut the uncut column may come back to this ratio (the disc's lines and
+        # gratings: its transfer function has side lobes): a second solution there too
+        raw_k = col_raw[k]
+        beyond = np.nonzero(np.isfinite(raw_k) & (lsig > ls[-1] + 1e-12))[0]
+        if beyond.size:
+            above_r = raw_k[beyond] >= rf[k]
+            prev = cs[-1] >= rf[k]
+            flips = np.nonzero(np.concatenate([[above_r[0] != prev], above_r[1:] != above_r[:-1]]))[0]
+            if flips.size:
+                fold = lsig[beyond[flips[0]]] if fold is None else min(fold, lsig[beyond[flips[0]]])
         if fold is not None and abs(fold - math.log(res[k])) > FOLD_TOL:
             res[k] = np.nan  # two structures fit, a wide sharp bar and a thin blurred line
     out[fin] = res
@@ -432,7 +448,7 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
 #: Where the shipped line tables live (one file per PSF model: ``<name>_lines.npz``).
 LINE_TABLE_DIR = Path(__file__).parent / "tables"
 #: Version of the line tables' format and measurement (bump when either changes).
-LINE_TABLE_VERSION = 1
+LINE_TABLE_VERSION = 2
 #: Plane scales of the shipped tables: those of every default level (scales.DEFAULT_LEVELS).
 SHIPPED_SCALES = ((1.0, 2.0, 4.0),)
 
@@ -469,7 +485,8 @@ def load_line_tables(path, model_name: str) -> dict:
         n = 0
         while f"scales_{n}" in z:
             key = (tuple(float(v) for v in z[f"scales_{n}"]), int(z[f"kind_{n}"]))
-            out[key] = (z[f"sigmas_{n}"], z[f"r_of_d_{n}"], z[f"d_start_{n}"], z[f"r_start_{n}"])
+            out[key] = (z[f"sigmas_{n}"], z[f"r_of_d_{n}"], z[f"d_start_{n}"], z[f"r_start_{n}"],
+                        z[f"r_raw_{n}"])
             n += 1
     return out
 
@@ -483,9 +500,10 @@ def save_line_tables(model, path=None, scales=SHIPPED_SCALES) -> Path:
     n = 0
     for sc in scales:
         for kd in (BAR, GRATING):
-            sig, tab, d0, r0 = build_line_table(tuple(float(t) for t in sc), kd, profiles[kd])
+            sig, tab, d0, r0, raw = build_line_table(tuple(float(t) for t in sc), kd, profiles[kd])
             arrays.update({f"scales_{n}": np.array(sc, float), f"kind_{n}": np.array(kd),
-                           f"sigmas_{n}": sig, f"r_of_d_{n}": tab, f"d_start_{n}": d0, f"r_start_{n}": r0})
+                           f"sigmas_{n}": sig, f"r_of_d_{n}": tab, f"d_start_{n}": d0, f"r_start_{n}": r0,
+                           f"r_raw_{n}": raw})
             n += 1
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **arrays)
