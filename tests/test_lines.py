@@ -117,3 +117,43 @@ def test_coverage_scores_bars_and_names_its_textures():
     fr = coverage.render_texture(coverage.load_texture("camera"), 1.0, "disc", seed=0)
     assert fr.image.shape == (256, 256) and fr.psf == "disc"
     assert abs(fr.sigma_total_px - np.sqrt(1.0 + 0.4**2 + 1 / 12)) < 1e-9
+
+
+def test_disc_line_model_runs_with_psf_disc_and_refuses_disc_side_lobes():
+    from blurlib import coverage
+
+    img = coverage.disc_structure("bar", 0.5, 8.0, (160, 160), theta=0.4, offset=0.2, seed=7)
+    bm = blurlib.blur_map(img, psf="disc", lines=True)
+    v = _valid(bm, BlockModel.LINE)
+    assert v.size >= 5 and abs(np.median(v) / 0.5 - 1) < 0.10  # measured 100 % finite, 8 % err
+    # a disc-blurred grating of half-period 8 at sigma 4: its ratio is reached again at the
+    # disc's side lobes; it read 72 % low before the fold test, now it must not read at all
+    img = coverage.disc_structure("grating", 4.0, 8.0, (160, 160), theta=0.4, seed=8)
+    bm = blurlib.blur_map(img, psf="disc", lines=True)
+    assert not (bm.valid & (bm.model == BlockModel.GRATING)).any()
+
+
+def test_bar_solutions_find_the_bar_and_the_disc_fold():
+    sig, wid = np.geomspace(0.5, 3.0, 36), np.geomspace(0.5, 10.0, 60)
+    d, r = L.bar_reading(1.5, 4.0)
+    sols = L.bar_solutions(r, d, sigmas=sig, widths=wid)
+    assert len(sols) == 1 and abs(sols[0][0] / 1.5 - 1) < 0.03 and abs(sols[0][1] / 4.0 - 1) < 0.05
+    from blurlib.estimate.models import DISC
+
+    bar_p, _ = L.model_profiles(DISC)
+    d, r = L.bar_reading(1.7, 3.0, profile=bar_p)
+    sols = L.bar_solutions(r, d, profile=bar_p, sigmas=sig, widths=wid)
+    assert len(sols) == 2  # a wide sharp bar and the thin blurred line
+    assert min(abs(s / 1.7 - 1) for s, _ in sols) < 0.03
+
+
+def test_grating_bound_and_random_texture_slope():
+    from blurlib import coverage
+
+    g = coverage.grating_bound().set_index(["sigma", "width"])["crb"]
+    assert g[(0.5, 4.0)] < 0.01 and g[(1.0, 8.0)] < 0.01
+    assert np.isinf(g[(1.0, 3.0)]) and np.isinf(g[(0.5, 2.0)])  # one harmonic below Nyquist
+    assert g[(2.0, 4.0)] > 1.0 and g[(3.0, 8.0)] > 0.1
+    for beta in (1.5, 2.5):
+        img = coverage.random_phase_texture(beta, 0.5, (256, 256), seed=1)
+        assert abs(coverage.spectral_slope(img) - beta) < 0.3
