@@ -240,6 +240,9 @@ def blur_map(
 
     pyramid : bool
         Run each level whose sigma_a is 4 px or more on a Gaussian pyramid plane (halved
+        until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
+        scale invariant and the pyramid's own blur is removed in the inversion. Default
+        True; False filters the full image at every scale (slower; the same model).
     psf : {"gaussian", "disc"} or PSFModel
         The point-spread function the edges are inverted for: ``"gaussian"`` (default, the
         edge model of Hu & de Haan, inverted in closed form), ``"disc"`` (the uniform
@@ -251,13 +254,11 @@ def blur_map(
     lines : bool
         Also measure edges that have an opposite edge within reach (bars, thin lines,
         gratings) with the line model of :mod:`blurlib.estimate.lines`, instead of marking
-        them ``AMBIGUOUS``; :attr:`BlurMap.model` says which model each block used. Default
-        False: its tables are Gaussian (``psf="gaussian"`` only, for now), and on a real
-        lens (the fpd-xp005 frames) line blocks read too little blur far from focus
+        them ``AMBIGUOUS``; :attr:`BlurMap.model` says which model each block used. The
+        line tables are those of ``psf`` (the disc's ship with the package). Default False:
+        on a real lens (the fpd-xp005 frames) thin lines far from focus read as wide sharp
+        bars, too little blur, and the window's mean stops following defocus
         (docs/lines_and_texture.md).
-        until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
-        scale invariant and the pyramid's own blur is removed in the inversion. Default
-        True; False filters the full image at every scale (slower; the same model).
 
     Returns
     -------
