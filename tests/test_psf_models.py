@@ -16,7 +16,9 @@ import pytest
 
 from blurlib import blur_map, mean_blur
 from blurlib.estimate import DISC, GAUSSIAN, PSFFit, PSFModel, psf_fit
-from blurlib.estimate.models import disc_edge_spread
+from blurlib.estimate import BlockStatus
+from blurlib.estimate.models import disc_edge_spread, reblur_ratio
+from blurlib.estimate.scales import TABULATED_LEVELS, ratio_limit
 from blurlib.estimate.psf_tables import _build_level, level_table
 from blurlib.patterns import checkerboard, disc_checkerboard, disc_step_edge
 
@@ -57,6 +59,45 @@ def test_disc_accuracy_checkerboards(sigma, shape):
             est.append(mean_blur(img, window=1.0, psf="disc"))
     err = _median_rel_error(est, sigma)
     assert err <= 0.05, f"disc boards, sigma={sigma} px: error {err:.3f}; estimates {est}"
+
+
+@pytest.mark.parametrize("sigma, shape", [(3.0, (240, 320)), (8.0, (480, 640))])
+def test_disc_checkerboards_with_squares_of_8_sigma(sigma, shape):
+    # the tightest boards of the target: the next edge is within reach of the level that
+    # would take over where the finer one's ratio reaches its large-blur limit (the
+    # half-octave levels of TABULATED_LEVELS are there for them)
+    rng = np.random.default_rng(int(10 * sigma) + 1)
+    img = disc_checkerboard(sigma, 8.0 * sigma, shape, phase=tuple(rng.uniform(0, 16 * sigma, 2)), seed=rng)
+    est = mean_blur(img, window=1.0, psf="disc")
+    assert abs(est / sigma - 1.0) <= 0.05, f"sigma={sigma} px, squares {8 * sigma} px: read {est:.3f} px"
+
+
+def test_disc_beyond_the_coarsest_level_is_beyond_range_and_just_inside_is_measured():
+    # the coarsest level's table ends at 48 px (DISC's largest size). A disc of 50 px gives
+    # ratios near the large-blur limit at every level; where the coarsest level cannot see
+    # an edge (here: within its border margin) a finer one's ratio, past its fold, used to
+    # read as about 21 px and VALID
+    for phase in ((0.0, 0.0), (300.0, 260.0)):
+        beyond = disc_checkerboard(50.0, 400.0, (480, 640), phase=phase, seed=2)
+        bm = blur_map(beyond, psf="disc")
+        assert not bm.valid.any(), f"valid blocks read {np.round(bm.sigma[bm.valid], 1)} px for 50 px"
+        assert (bm.status == BlockStatus.BEYOND_RANGE).any()
+    rng = np.random.default_rng(40)
+    inside = disc_checkerboard(40.0, 320.0, (480, 640), phase=(100.0, 60.0), seed=rng)
+    est = mean_blur(inside, window=1.0, psf="disc")
+    assert est == pytest.approx(40.0, rel=0.05)
+
+
+def test_ratio_limit_is_the_large_blur_limit_and_the_disc_dips_below_it():
+    scl = (2.0, 4.0, 8.0)
+    assert ratio_limit(scl) == pytest.approx(0.25)
+    # the Gaussian's closed form tends to it from above
+    assert reblur_ratio(1e5, scl) == pytest.approx(ratio_limit(scl), rel=1e-6)
+    assert np.all(reblur_ratio(np.geomspace(1, 1e3, 50), scl) > ratio_limit(scl))
+    # the disc's measured ratio falls below it (and rises back: a fold), so the table's own
+    # range would alias a larger blur onto a smaller one without the limit
+    t = level_table(DISC, (4.0, 8.0))
+    assert np.nanmin(t.ratio) < ratio_limit(scl) - 0.02
 
 
 def test_gaussian_reads_a_disc_high_and_the_disc_model_does_not():
@@ -157,10 +198,11 @@ def test_disc_edge_spread_by_hand():
     assert disc_edge_spread(-3.0, 3.0) == 0.0 and disc_edge_spread(5.0, 3.0) == 1.0
 
 
-def test_shipped_disc_table_matches_a_rebuild():
-    shipped = level_table(DISC, (4.0, 8.0))
+@pytest.mark.parametrize("pair", [(4.0, 8.0), TABULATED_LEVELS[1]])
+def test_shipped_disc_table_matches_a_rebuild(pair):
+    shipped = level_table(DISC, pair)
     sizes = DISC.sizes[20:23]
-    fresh = _build_level(DISC, (4.0, 8.0), None, "exact", True, sizes=sizes)
+    fresh = _build_level(DISC, pair, None, "exact", True, sizes=sizes)
     i = np.searchsorted(shipped.sigma, fresh.sigma)
     np.testing.assert_allclose(shipped.sigma[i], fresh.sigma, rtol=1e-12)
     np.testing.assert_allclose(shipped.ratio[:, i], fresh.ratio, rtol=1e-9, equal_nan=True)

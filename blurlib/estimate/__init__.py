@@ -308,7 +308,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     :mod:`blurlib._reference`)."""
     model = _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
-                    noise=noise, contrast=contrast)
+                    noise=noise, contrast=contrast, tabulated=not model.analytic)
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
@@ -464,7 +464,8 @@ def _window_map(image, window, kwargs):
     presmooth = kwargs.get("presmooth")
     if presmooth is None and inversion == "approx":
         presmooth = 0.0
-    pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth)
+    tabulated = not _check_psf(kwargs.get("psf", "gaussian")).analytic
+    pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth, tabulated)
     pyramid = kwargs.get("pyramid", True)
     depth = max((_pyramid_depth((a / 2.0, a, b)) if pyramid else 0) for a, b in pairs)
     q = math.lcm(int(block), 2**depth)

@@ -67,11 +67,13 @@ def _straight(pl: _Plane, t1: float, t2: float, ys, xs, h) -> np.ndarray:
 
 
 def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
-                   lines_model: bool = False) -> dict:
+                   lines_model: bool = False, line_reach: float = LINE_REACH) -> dict:
     """Edge pixels of one level on one plane and their per-block sums.
 
     ``straight`` keeps only edge pixels on straight, unbroken edges (:func:`_straight`): a
-    PSF model other than the Gaussian is tabulated on straight edges only.
+    PSF model other than the Gaussian is tabulated on straight edges only. ``line_reach``
+    (multiple of t2) is the reach of the opposite-edge check (default LINE_REACH; the
+    tabulated models pass :func:`blurlib.estimate.scales.opposite_reach`).
     """
     nblocks = nby * nbx
     f = 2**d
@@ -109,7 +111,7 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     # LINE_REACH * t2 along the profile lowers the coarse gradient more than the fine
     # one and reads as a large blur. Such pixels are not used at this level.
     sx1, sy1 = pl.signed(t1)
-    reach = int(math.ceil(LINE_REACH * t2))
+    reach = int(math.ceil(line_reach * t2))
     v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
     # the most opposite derivative within +-reach along each axis: a running maximum (grey
     # dilation) for negative edges, a running minimum (erosion) for positive ones

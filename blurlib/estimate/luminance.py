@@ -130,7 +130,7 @@ class _Prepared:
 
 
 def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels, *,
-             noise=None, contrast=None) -> _Prepared:
+             noise=None, contrast=None, tabulated: bool = False) -> _Prepared:
     """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span.
 
     ``noise`` and ``contrast`` override the image's own (a crop measured as part of a larger
@@ -142,7 +142,7 @@ def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
     if presmooth is None and inversion == "approx":
         presmooth = 0.0  # the published method works on the original image
-    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth)
+    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth, tabulated)  # levels per model kind
     H, W = lum.shape
     if min(H, W) < 8:
         raise ValueError(

@@ -35,7 +35,7 @@ from .derivatives import _pyramid_depth
 from .edges import _measure_plane
 from .luminance import _prepare
 from .models import DISC, PSFModel
-from .scales import DEFAULT_LEVELS, LEVEL_UPPER, _measure_levels
+from .scales import LEVEL_UPPER, TABULATED_LEVELS, _measure_levels
 
 __all__ = ["LevelTable", "level_table", "model_tables", "save_tables", "load_tables",
            "THETAS", "N_OFFSETS", "TABLE_DIR"]
@@ -238,7 +238,7 @@ def _meta(model_name, presmooth, inversion, pyramid) -> dict:
             "n_offsets": N_OFFSETS}
 
 
-def save_tables(model: PSFModel, path, pairs=DEFAULT_LEVELS, *, presmooth=None,
+def save_tables(model: PSFModel, path, pairs=TABULATED_LEVELS, *, presmooth=None,
                 inversion: str = "exact", pyramid: bool = True) -> Path:
     """Write ``model``'s tables for ``pairs`` to an ``.npz`` file (built first if needed)."""
     path = Path(path)
@@ -298,10 +298,10 @@ def main(argv=None) -> int:
         p = save_tables(DISC, Path(args.out) / "disc.npz")
         print(f"wrote {p}")
     _load_shipped()
-    for pair in DEFAULT_LEVELS:
+    for pair in TABULATED_LEVELS:
         t = level_table(DISC, pair)
         top = [float(t.sigma[np.isfinite(row)][-1]) for row in t.ratio]
-        print(f"disc {pair}: sigma {t.sigma[0]:.3f}-{t.sigma[-1]:.2f} px (reach per "
+        print(f"disc ({pair[0]:.3g}, {pair[1]:.3g}): sigma {t.sigma[0]:.3f}-{t.sigma[-1]:.2f} px (reach per "
               f"orientation {min(top):.1f}-{max(top):.1f} px), max relative spread over "
               f"offsets {np.nanmax(t.spread):.4f}")
     return 0

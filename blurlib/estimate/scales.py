@@ -8,16 +8,17 @@ predicted relative std; the levels are then blended in log-blur with continuous 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import lines
 from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
+from .edges import LINE_RATIO, LINE_REACH
 from .models import SIGMA_MIN, _lut, invert_ratio
 
-__all__ = ["DEFAULT_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
+__all__ = ["DEFAULT_LEVELS", "TABULATED_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
            "MIN_SUPPORT"]
 
 #: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first. A Gaussian edge is
@@ -27,6 +28,16 @@ __all__ = ["DEFAULT_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LE
 #: carry the disc to 30 px and more (docs/psf-models.md).
 DEFAULT_LEVELS: tuple[tuple[float, float], ...] = (
     (2.0, 4.0), (4.0, 8.0), (8.0, 16.0), (16.0, 32.0), (32.0, 64.0)
+)
+#: Levels of the tabulated (non-Gaussian) models: DEFAULT_LEVELS and the half-octave pairs
+#: between them. A disc's ratio at a level reaches the large-blur limit of every PSF
+#: (:func:`ratio_limit`) at about 1.45 sigma_a, past which it no longer bounds the blur
+#: (a Gaussian's stays above it to LEVEL_UPPER = 3 sigma_a): with octave steps the next
+#: level would take over at 0.7 of its sigma_a, where a checkerboard of squares 8 sigma
+#: still puts the next edge within reach of its opposite-edge check; half-octave steps
+#: restore the overlap the Gaussian's octaves have (docs/psf-models.md).
+TABULATED_LEVELS: tuple[tuple[float, float], ...] = tuple(
+    (2.0 * 2.0 ** (k / 2.0), 4.0 * 2.0 ** (k / 2.0)) for k in range(9)
 )
 #: A level has full weight where the blur is this multiple of its sigma_a (px/px).
 LEVEL_CENTRE = 0.5
@@ -78,9 +89,11 @@ def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
     return out
 
 
-def _resolve_levels(sigma_a, sigma_b, presmooth):
+def _resolve_levels(sigma_a, sigma_b, presmooth, tabulated: bool = False):
+    """Level pairs and scales; with neither sigma given, DEFAULT_LEVELS (the analytic
+    Gaussian) or TABULATED_LEVELS (``tabulated``: a model inverted by measured tables)."""
     if sigma_a is None and sigma_b is None:
-        pairs = DEFAULT_LEVELS
+        pairs = TABULATED_LEVELS if tabulated else DEFAULT_LEVELS
     elif sigma_a is None or sigma_b is None:
         raise ValueError(
             f"give both sigma_a and sigma_b, or neither for automatic scales; "
@@ -131,6 +144,8 @@ class _LevelReading:
     model: np.ndarray | None = None  #: BlockModel code of the estimate (lines.py)
     too_fine: np.ndarray | None = None  #: line pixels closer than any tabulated spacing
     nofit: np.ndarray | None = None  #: line pixels no model fits
+    #: tabulated models: the ratio is within its noise of ratio_limit (see _nest_ranges)
+    past: np.ndarray | None = None
 
 
 def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int,
@@ -186,7 +201,15 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
             eps = 0.5 * (s_hi - s_lo) / est
         eps[~np.isfinite(eps)] = np.inf
         below = ok & lo & strong
+        # past the fold where the ratio is within its noise (dr, one std, as for eps) of the
+        # large-blur limit of every PSF (ratio_limit): a measured curve that dips below the
+        # limit (the disc's does, past ~2 sigma_a) rises back to it, so such a ratio is as
+        # likely a blur far beyond the level as the one the table gives (_nest_ranges)
         over = ok & hi
+        with np.errstate(invalid="ignore"):
+            past = ok & (r - dr <= ratio_limit(scl))
+    else:
+        past = None
     model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
     too_fine = nofit = None
     if "lines" in m:
@@ -201,7 +224,45 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
         over[use] = ln["est"][use] > LEVEL_UPPER * pair[0]
         too_fine, nofit = ln["too_fine"], m["lines"]["nofit"] > 0
     return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over, ratio=r, cos2=mc2,
-                         model=model, too_fine=too_fine, nofit=nofit)
+                         model=model, too_fine=too_fine, nofit=nofit, past=past)
+
+
+def opposite_reach(scales) -> float:
+    """Reach (multiple of t2) of the opposite-edge check for the tabulated models.
+
+    The check (:func:`blurlib.estimate.edges._measure_plane`) drops an edge pixel if the
+    opposite-signed t1 derivative reaches LINE_RATIO of its own within ``reach * t2``. An
+    opposite edge of the same contrast centred at distance ``D`` has that derivative out to
+    ``x_q = T1 sqrt(2 ln(1 / LINE_RATIO))`` from its centre (``T1 >= t1``, the edge's
+    blur at scale t1), so with ``reach = LINE_REACH`` the check fires for
+    ``D <= LINE_REACH t2 + x_q``, not at ``LINE_REACH t2`` as meant (where the opposite
+    edge still lowers the coarse gradient by ~4 %). This reach subtracts the flank of an
+    unblurred opposite edge, ``x_q`` at ``T1 = t1``: a blurred one (``T1 > t1``) is still
+    caught farther out, as its reach on the coarse gradient grows with its blur. The
+    Gaussian keeps LINE_REACH (its measurement is the validated default; docs/psf-models.md).
+    """
+    t0, t1, t2 = (float(t) for t in scales)
+    return LINE_REACH - math.sqrt(2.0 * math.log(1.0 / LINE_RATIO)) * t1 / t2
+
+
+def ratio_limit(scales) -> float:
+    """The ratio a level tends to as the blur grows without bound, whatever the PSF.
+
+    An edge far wider than the level's kernels is locally a smooth profile ``E``; a
+    derivative at scale ``t`` reads ``E' + E''' t^2 / 2`` there (plus the same
+    discretisation term at every scale), so the ratio of differences tends to
+    ``(t1^2 - t0^2) / (t2^2 - t1^2)`` (0.25 for the default ``t0, t1, t2 = a/2, a, 2a``).
+    A Gaussian's ratio falls to it from above; a disc's dips below it (past about
+    2 sigma_a) and rises back: a ratio at or below the limit does not say how large the
+    blur is (docs/psf-models.md, "Where a level stops").
+
+    Parameters
+    ----------
+    scales : (t0, t1, t2)
+        The level's total scales (px, on any one plane).
+    """
+    t0, t1, t2 = (float(t) for t in scales)
+    return (t1 * t1 - t0 * t0) / (t2 * t2 - t1 * t1)
 
 
 def _blend(w, est):
@@ -293,8 +354,9 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         f = 2.0**d
         scl = tuple(t / f for t in sc)
         # a tabulated (non-Gaussian) model holds on straight edges only: see edges._straight
+        extra = {} if tables is None else {"line_reach": opposite_reach(scl)}
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
-                    lines_model=lines)  # the line model (lines.py) is opt-in: measured only then
+                    lines_model=lines, **extra)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
         k_pool = _pool_radius(block, f)
@@ -303,7 +365,34 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
             m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
         table = None if tables is None else tables[len(readings)]
         readings.append(_invert_level(m, pl, scl, pair, f, prep.inversion, min_edge_pixels, table))
+    if tables is not None:
+        readings = _nest_ranges(readings, min_edge_pixels)
     return readings, flags
+
+
+def _nest_ranges(readings, min_edge_pixels: int):
+    """``over`` of tabulated levels: past the fold, and nested.
+
+    A disc's ratio at a level falls to a minimum below :func:`ratio_limit` (at about
+    2.2 sigma_a) and rises back to it for larger blur: a ratio within its noise of the
+    limit (``past``) has two readings, the table's and one far beyond the level, and the
+    level cannot tell which, so it is beyond the level's range (a coarser level, which
+    reads that blur on its falling branch, measures it). And the ranges nest: a block
+    beyond the range of a coarser level that measured it is beyond every finer one too,
+    whatever their ratios say (docs/psf-models.md, "Where a level stops").
+    """
+    out = list(readings)
+    coarser_over = np.zeros_like(readings[-1].over)
+    for j in range(len(readings) - 1, -1, -1):
+        rd = readings[j]
+        has = (rd.cnt >= min_edge_pixels) & np.isfinite(rd.ratio)
+        over = rd.over | coarser_over
+        if rd.past is not None:
+            over |= rd.past
+        over &= has
+        out[j] = replace(rd, over=over)
+        coarser_over |= over
+    return out
 
 
 def _misfit(w, est, blended) -> np.ndarray:
