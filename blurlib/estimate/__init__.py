@@ -56,10 +56,13 @@ One re-blur pair serves about an octave and a half of blur. By default five leve
 computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16), (16, 32), (32, 64)`` px; the
 coarse ones run on a Gaussian pyramid (planes halved by ``cv2.pyrDown``) with the same small
 kernels, which the scale invariance of the model allows; the pyramid's own blur is removed
-in the inversion (for a tabulated model, the table holds it). Where a block is smaller than
-``MIN_SUPPORT`` plane pixels on a level's plane (16 px blocks on planes 3 and 4), its sums
-are pooled with its neighbours' (3 x 3 and 5 x 5 blocks), and it keeps a value only where it
-holds an edge pixel itself. For every block and level the estimate's relative std is
+in the inversion (for a tabulated model, the table holds it). A tabulated model (the disc)
+uses ``TABULATED_LEVELS``, the same five and the half-octave pairs between them: a disc is
+measured by a level only to about 1.45 ``sigma_a``, where its ratio reaches the large-blur
+limit of every PSF (:func:`.scales.ratio_limit`). Where a block is shorter than the noise
+correlation length ``2 sqrt(pi) t1`` of a level's plane (``MIN_SUPPORT``; 16 px blocks on
+planes 2, 3 and 4), its sums are pooled with its neighbours' (3 x 3, 5 x 5 and 9 x 9
+blocks), and it keeps a value only where it holds an edge pixel itself. For every block and level the estimate's relative std is
 predicted from the image noise, the block's edge strength and the slope of the model. The
 levels are then blended in log-blur: a level weighs most where the blur is half its
 ``sigma_a`` (its pre-smoothing scale, where even a non-Gaussian PSF is seen through a kernel
@@ -70,8 +73,9 @@ fixed point). Every part of this is continuous, so the estimate has no steps whe
 passes from one level to the next. How far the blended levels disagree is
 ``BlurMap.misfit`` (small when the PSF model fits, :func:`psf_fit`). A block whose blur
 exceeds what the coarsest level resolves is ``BEYOND_RANGE`` (NaN): a Gaussian is measured
-to about ``3 x 32`` px, a disc to about 40 px (a level measures a disc only to 1.5-2 times its
-``sigma_a``), depending on noise and contrast. A pair given by the caller is used as it is,
+to about ``3 x 32`` px, a disc to about 45 px (the coarsest table ends at 48 px; a ratio
+within its noise of the large-blur limit is beyond a level's range, and a block beyond a
+coarser level's range is beyond every finer one's), depending on noise and contrast. A pair given by the caller is used as it is,
 as one level.
 
 Layout
@@ -111,6 +115,7 @@ from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
     DEFAULT_LEVELS,
+    TABULATED_LEVELS,
     LEVEL_CENTRE,
     LEVEL_UPPER,
     _blend_levels,
@@ -134,6 +139,7 @@ __all__ = [
     "as_luminance",
     "noise_sigma",
     "DEFAULT_LEVELS",
+    "TABULATED_LEVELS",
     "EstimatorSettings",
     "PSF_NAMES",
     "PSFModel",
@@ -322,7 +328,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     misfit = _misfit(w, np.stack([rd.est for rd in readings]), blended)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
-    over = np.stack([rd.over for rd in readings])
+    over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
     sigma, status, level, n_edge = _classify_blocks(
         w, blended, cnt, below, over, flags["had_sat"], flags["had_unstable"], flags["had_ambiguous"],
         min_edge_pixels,
@@ -438,7 +444,7 @@ def _reach_px(pairs, block: int, pyramid: bool) -> int:
         f = 2**d
         t1, t2 = a / f, b / f
         plane = math.ceil(4 * t2) + math.ceil(LINE_REACH * t2) + math.ceil(4 * t1) + 6
-        k = _pool_radius(block, f)
+        k = _pool_radius(block, f, t1)
         reach = max(reach, f * plane + 2 * f + (k + 1) * block)
     return reach
 

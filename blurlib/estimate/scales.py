@@ -47,17 +47,23 @@ BLEND_OCTAVES = 2.0
 BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
-#: A block's measurement at a level covers at least this many plane pixels per side: where a
-#: block is smaller on the level's pyramid plane, its sums are pooled with its neighbours'.
-MIN_SUPPORT = 4.0
+#: A block's measurement at a level covers at least this many noise-correlation lengths
+#: along each side: neighbouring edge pixels share the image noise over about
+#: ``2 sqrt(pi) t1`` plane px (the n_eff of the predicted precision). Where a block is
+#: shorter on the level's plane, its sums are pooled with its neighbours': a ratio of sums
+#: over fewer independent samples is biased (the ratio-of-means bias, growing as 1/n), which
+#: the noise-based precision does not see.
+MIN_SUPPORT = 1.0
 
 
-def _pool_radius(block: int, f: float) -> int:
-    """Neighbour blocks pooled on each side so the support is >= MIN_SUPPORT plane px."""
+def _pool_radius(block: int, f: float, t1: float = 2.0) -> int:
+    """Neighbour blocks pooled on each side so the support is >= MIN_SUPPORT correlation
+    lengths ``2 sqrt(pi) t1`` (plane px; ``t1`` the level's plane scale, 2 px by default)."""
     side = block / f  # plane px
-    if side >= MIN_SUPPORT - 1e-9:
+    need = MIN_SUPPORT * 2.0 * math.sqrt(math.pi) * t1
+    if side >= need - 1e-9:
         return 0
-    return int(math.ceil((MIN_SUPPORT / side - 1.0) / 2.0))
+    return int(math.ceil((need / side - 1.0) / 2.0))
 
 
 def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
@@ -146,6 +152,9 @@ class _LevelReading:
     nofit: np.ndarray | None = None  #: line pixels no model fits
     #: tabulated models: the ratio is within its noise of ratio_limit (see _nest_ranges)
     past: np.ndarray | None = None
+    #: tabulated models: beyond the range of the coarsest level that measured the block
+    #: (what BEYOND_RANGE reports; ``over`` also holds the finer levels past their range)
+    beyond: np.ndarray | None = None
 
 
 def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int,
@@ -359,7 +368,7 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
                     lines_model=lines, **extra)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
-        k_pool = _pool_radius(block, f)
+        k_pool = _pool_radius(block, f, scl[1])
         m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
         if "lines" in m:
             m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
@@ -383,6 +392,7 @@ def _nest_ranges(readings, min_edge_pixels: int):
     """
     out = list(readings)
     coarser_over = np.zeros_like(readings[-1].over)
+    coarser_has = np.zeros_like(coarser_over)
     for j in range(len(readings) - 1, -1, -1):
         rd = readings[j]
         has = (rd.cnt >= min_edge_pixels) & np.isfinite(rd.ratio)
@@ -390,7 +400,11 @@ def _nest_ranges(readings, min_edge_pixels: int):
         if rd.past is not None:
             over |= rd.past
         over &= has
-        out[j] = replace(rd, over=over)
+        # BEYOND_RANGE (BlockStatus: larger than the coarsest level can measure) only where
+        # the coarsest level measured the block and says so: a block that only finer levels
+        # saw, past their range, is not shown to be beyond the estimator's (UNSTABLE)
+        beyond = over if j == len(readings) - 1 else np.zeros_like(over)
+        out[j] = replace(rd, over=over, beyond=beyond)
         coarser_over |= over
     return out
 
