@@ -49,10 +49,11 @@ BLEND_STEPS = 6
 LEVEL_UPPER = 3.0
 #: A block's measurement at a level covers at least this many noise-correlation lengths
 #: along each side: neighbouring edge pixels share the image noise over about
-#: ``2 sqrt(pi) t1`` plane px (the n_eff of the predicted precision). Where a block is
-#: shorter on the level's plane, its sums are pooled with its neighbours': a ratio of sums
-#: over fewer independent samples is biased (the ratio-of-means bias, growing as 1/n), which
-#: the noise-based precision does not see.
+#: ``2 sqrt(pi) t1`` plane px (the n_eff of the predicted precision), so that a block holds
+#: at least one independent sample along each edge crossing. Where a block is shorter on
+#: the level's plane, its sums are pooled with its neighbours' (on real frames, a coarse
+#: level pooled over less read 3-10 % below the next finer one where it took over;
+#: docs/psf-models.md, "Pooling").
 MIN_SUPPORT = 1.0
 
 
