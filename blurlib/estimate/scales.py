@@ -53,7 +53,7 @@ LEVEL_UPPER = 3.0
 #: at least one independent sample along each edge crossing. Where a block is shorter on
 #: the level's plane, its sums are pooled with its neighbours' (on real frames, a coarse
 #: level pooled over less read 3-10 % below the next finer one where it took over;
-#: docs/psf-models.md, "Pooling").
+#: blurlib.estimate, "Scale selection").
 MIN_SUPPORT = 1.0
 
 
