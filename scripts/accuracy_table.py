@@ -54,16 +54,21 @@ def edge_side(sigma: float) -> int:
     return 640
 
 
-def square_px(sigma: float) -> float:
-    """Checkerboard square (px), wider than 8 sigma."""
-    return max(16.0, 8.0 * sigma + 4.0)
+#: Extra width (px) of a checkerboard square beyond 8 sigma (``--tight``: 0).
+SQUARE_MARGIN = {"default": 4.0, "tight": 0.0}
 
 
-def board_shape(sigma: float) -> tuple[int, int]:
+def square_px(sigma: float, margin: float = 4.0) -> float:
+    """Checkerboard square (px): ``max(16, 8 sigma + margin)``."""
+    return max(16.0, 8.0 * sigma + margin)
+
+
+def board_shape(sigma: float, margin: float = 4.0) -> tuple[int, int]:
     """(height, width) px holding at least four squares vertically (three past 14 px)."""
-    if 4 * square_px(sigma) <= 240:
+    sq = square_px(sigma, margin)
+    if 4 * sq <= 240:
         return (240, 320)
-    return (480, 640) if 4 * square_px(sigma) <= 480 else (768, 1024)
+    return (480, 640) if 4 * sq <= 480 else (768, 1024)
 
 
 def _texels(sigma: float) -> int:
@@ -76,13 +81,14 @@ def _median_valid(bm) -> float:
     return float(np.median(v)) if v.size else math.nan
 
 
-def estimates(sigma: float, repeats: int, rng: np.random.Generator, psf: str = "gaussian") -> dict:
-    """Per-image estimates (px) for edges and checkerboards, per inversion."""
+def estimates(sigma: float, repeats: int, rng: np.random.Generator, psf: str = "gaussian",
+              margin: float = 4.0) -> dict:
+    """Per-image estimates (px) for edges and checkerboards (squares ``8 sigma + margin``)."""
     invs = INVERSIONS[psf]
     out = {(kind, inv): [] for kind in ("edge", "board") for inv in invs}
     n = edge_side(sigma)
-    sq = square_px(sigma)
-    shape = board_shape(sigma)
+    sq = square_px(sigma, margin)
+    shape = board_shape(sigma, margin)
     for _ in range(repeats):
         theta, offset = rng.uniform(0, 2 * np.pi), rng.uniform(-0.5, 0.5)
         if psf == "disc":
@@ -128,6 +134,9 @@ def main(argv=None) -> int:
                     help="PSF of the patterns and of the estimator (default gaussian)")
     ap.add_argument("--sigmas", type=float, nargs="+", default=None,
                     help="true sigmas (px) to measure (default: a range per PSF)")
+    ap.add_argument("--tight", action="store_true",
+                    help="checkerboard squares of max(16, 8 sigma) px, the tightest of the target "
+                         "(default max(16, 8 sigma + 4))")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
@@ -135,7 +144,8 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(args.seed)
     t_start = time.perf_counter()
     sigmas = tuple(args.sigmas) if args.sigmas else SIGMAS[args.psf]
-    results = {s: estimates(s, args.repeats, rng, args.psf) for s in sigmas}
+    margin = SQUARE_MARGIN["tight" if args.tight else "default"]
+    results = {s: estimates(s, args.repeats, rng, args.psf, margin) for s in sigmas}
     elapsed = time.perf_counter() - t_start
 
     pattern = ("erf images sampled at pixel centres" if args.psf == "gaussian" else
@@ -146,7 +156,7 @@ def main(argv=None) -> int:
         f"{args.seed}.\n"
         f"# edges: straight step, random orientation, sub-pixel offset, square side 160-640 px, "
         f"estimate = median of valid blocks of blur_map;\n"
-        f"# boards: checkerboard, squares max(16, 8 sigma + 4) px, random phase, 240x320, "
+        f"# boards: checkerboard, squares max(16, 8 sigma + {margin:g}) px, random phase, 240x320, "
         f"480x640 or 768x1024 px, estimate = mean_blur(window=1.0).\n"
         f"# err = median |est/sigma - 1|, bias = median (est/sigma - 1), over images with an "
         f"estimate; n = images with an estimate / {args.repeats}."

@@ -18,8 +18,7 @@ from blurlib import blur_map, mean_blur
 from blurlib.estimate import DISC, GAUSSIAN, PSFFit, PSFModel, psf_fit
 from blurlib.estimate import BlockStatus
 from blurlib.estimate.models import disc_edge_spread, reblur_ratio
-from blurlib.estimate.derivatives import _pyramid_depth
-from blurlib.estimate.scales import TABULATED_LEVELS, _pool_radius, ratio_limit
+from blurlib.estimate.scales import TABULATED_LEVELS, ratio_limit
 from blurlib.estimate.psf_tables import _build_level, level_table
 from blurlib.patterns import checkerboard, disc_checkerboard, disc_step_edge
 
@@ -96,17 +95,6 @@ def test_a_disc_well_inside_the_range_has_no_beyond_range_block():
     bm = blur_map(img, psf="disc")
     assert bm.valid.sum() >= 10
     assert not (bm.status == BlockStatus.BEYOND_RANGE).any(), bm.reasons
-
-
-@pytest.mark.parametrize("block", [8, 16, 32])
-def test_pooled_support_covers_a_noise_correlation_length(block):
-    # every level's pooled block spans at least 2 sqrt(pi) t1 plane px (the n_eff length)
-    for a, b in TABULATED_LEVELS:
-        d = _pyramid_depth((a / 2.0, a, b))
-        f, t1 = 2.0**d, a / 2.0**d
-        k = _pool_radius(block, f, t1)
-        assert (2 * k + 1) * block / f >= 2.0 * math.sqrt(math.pi) * t1 - 1e-9
-        assert k == 0 or (2 * k - 1) * block / f < 2.0 * math.sqrt(math.pi) * t1  # no more than needed
 
 
 def test_ratio_limit_is_the_large_blur_limit_and_the_disc_dips_below_it():

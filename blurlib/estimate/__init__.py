@@ -59,10 +59,10 @@ kernels, which the scale invariance of the model allows; the pyramid's own blur 
 in the inversion (for a tabulated model, the table holds it). A tabulated model (the disc)
 uses ``TABULATED_LEVELS``, the same five and the half-octave pairs between them: a disc is
 measured by a level only to about 1.45 ``sigma_a``, where its ratio reaches the large-blur
-limit of every PSF (:func:`.scales.ratio_limit`). Where a block is shorter than the noise
-correlation length ``2 sqrt(pi) t1`` of a level's plane (``MIN_SUPPORT``; 16 px blocks on
-planes 2, 3 and 4), its sums are pooled with its neighbours' (3 x 3, 5 x 5 and 9 x 9
-blocks), and it keeps a value only where it holds an edge pixel itself. For every block and level the estimate's relative std is
+limit of every PSF (:func:`.scales.ratio_limit`). Where a block is smaller than
+``MIN_SUPPORT`` plane pixels on a level's plane (16 px blocks on planes 3 and 4), its sums
+are pooled with its neighbours' (3 x 3 and 5 x 5 blocks), and it keeps a value only where it
+holds an edge pixel itself. For every block and level the estimate's relative std is
 predicted from the image noise, the block's edge strength and the slope of the model. The
 levels are then blended in log-blur: a level weighs most where the blur is half its
 ``sigma_a`` (its pre-smoothing scale, where even a non-Gaussian PSF is seen through a kernel
@@ -444,7 +444,7 @@ def _reach_px(pairs, block: int, pyramid: bool) -> int:
         f = 2**d
         t1, t2 = a / f, b / f
         plane = math.ceil(4 * t2) + math.ceil(LINE_REACH * t2) + math.ceil(4 * t1) + 6
-        k = _pool_radius(block, f, t1)
+        k = _pool_radius(block, f)
         reach = max(reach, f * plane + 2 * f + (k + 1) * block)
     return reach
 

@@ -47,24 +47,17 @@ BLEND_OCTAVES = 2.0
 BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
-#: A block's measurement at a level covers at least this many noise-correlation lengths
-#: along each side: neighbouring edge pixels share the image noise over about
-#: ``2 sqrt(pi) t1`` plane px (the n_eff of the predicted precision), so that a block holds
-#: at least one independent sample along each edge crossing. Where a block is shorter on
-#: the level's plane, its sums are pooled with its neighbours' (on real frames, a coarse
-#: level pooled over less read 3-10 % below the next finer one where it took over;
-#: blurlib.estimate, "Scale selection").
-MIN_SUPPORT = 1.0
+#: A block's measurement at a level covers at least this many plane pixels per side: where a
+#: block is smaller on the level's pyramid plane, its sums are pooled with its neighbours'.
+MIN_SUPPORT = 4.0
 
 
-def _pool_radius(block: int, f: float, t1: float = 2.0) -> int:
-    """Neighbour blocks pooled on each side so the support is >= MIN_SUPPORT correlation
-    lengths ``2 sqrt(pi) t1`` (plane px; ``t1`` the level's plane scale, 2 px by default)."""
+def _pool_radius(block: int, f: float) -> int:
+    """Neighbour blocks pooled on each side so the support is >= MIN_SUPPORT plane px."""
     side = block / f  # plane px
-    need = MIN_SUPPORT * 2.0 * math.sqrt(math.pi) * t1
-    if side >= need - 1e-9:
+    if side >= MIN_SUPPORT - 1e-9:
         return 0
-    return int(math.ceil((need / side - 1.0) / 2.0))
+    return int(math.ceil((MIN_SUPPORT / side - 1.0) / 2.0))
 
 
 def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
@@ -369,7 +362,7 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
                     lines_model=lines, **extra)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
-        k_pool = _pool_radius(block, f, scl[1])
+        k_pool = _pool_radius(block, f)
         m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
         if "lines" in m:
             m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
