@@ -11,8 +11,8 @@ and sub-pixel peak reading) on noiseless straight edges the model draws
 :data:`N_OFFSETS` sub-pixel offsets, the median over offsets being the entry. A block's
 ratio is inverted on its orientation's curve.
 
-The tables are deterministic (no noise, fixed grids). The disc's tables for the default
-levels ship with the package in ``tables/disc.npz``, made by::
+The tables are deterministic (no noise, fixed grids). The disc's tables for the
+levels of :data:`.scales.TABULATED_LEVELS` ship with the package in ``tables/disc.npz``, made by::
 
     python -m blurlib.estimate build-tables
 
