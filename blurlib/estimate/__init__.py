@@ -56,7 +56,10 @@ One re-blur pair serves about an octave and a half of blur. By default five leve
 computed, ``(sigma_a, sigma_b) = (2, 4), (4, 8), (8, 16), (16, 32), (32, 64)`` px; the
 coarse ones run on a Gaussian pyramid (planes halved by ``cv2.pyrDown``) with the same small
 kernels, which the scale invariance of the model allows; the pyramid's own blur is removed
-in the inversion (for a tabulated model, the table holds it). Where a block is smaller than
+in the inversion (for a tabulated model, the table holds it). A tabulated model (the disc)
+uses ``TABULATED_LEVELS``, the same five and the half-octave pairs between them: a disc is
+measured by a level only to about 1.45 ``sigma_a``, where its ratio reaches the large-blur
+limit of every PSF (:func:`.scales.ratio_limit`). Where a block is smaller than
 ``MIN_SUPPORT`` plane pixels on a level's plane (16 px blocks on planes 3 and 4), its sums
 are pooled with its neighbours' (3 x 3 and 5 x 5 blocks), and it keeps a value only where it
 holds an edge pixel itself. For every block and level the estimate's relative std is
@@ -70,8 +73,9 @@ fixed point). Every part of this is continuous, so the estimate has no steps whe
 passes from one level to the next. How far the blended levels disagree is
 ``BlurMap.misfit`` (small when the PSF model fits, :func:`psf_fit`). A block whose blur
 exceeds what the coarsest level resolves is ``BEYOND_RANGE`` (NaN): a Gaussian is measured
-to about ``3 x 32`` px, a disc to about 40 px (a level measures a disc only to 1.5-2 times its
-``sigma_a``), depending on noise and contrast. A pair given by the caller is used as it is,
+to about ``3 x 32`` px, a disc to about 45 px (the coarsest table ends at 48 px; a ratio
+within its noise of the large-blur limit is beyond a level's range, and a block beyond a
+coarser level's range is beyond every finer one's), depending on noise and contrast. A pair given by the caller is used as it is,
 as one level.
 
 Layout
@@ -111,6 +115,7 @@ from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
     DEFAULT_LEVELS,
+    TABULATED_LEVELS,
     LEVEL_CENTRE,
     LEVEL_UPPER,
     _blend_levels,
@@ -134,6 +139,7 @@ __all__ = [
     "as_luminance",
     "noise_sigma",
     "DEFAULT_LEVELS",
+    "TABULATED_LEVELS",
     "EstimatorSettings",
     "PSF_NAMES",
     "PSFModel",
@@ -309,7 +315,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     :mod:`blurlib._reference`)."""
     model = _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
-                    noise=noise, contrast=contrast)
+                    noise=noise, contrast=contrast, tabulated=not model.analytic)
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
@@ -319,7 +325,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     misfit = _misfit(w, np.stack([rd.est for rd in readings]), blended)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
-    over = np.stack([rd.over for rd in readings])
+    over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
     sigma, status, level, n_edge = _classify_blocks(
         w, blended, cnt, below, over, flags["had_sat"], flags["had_unstable"], flags["had_ambiguous"],
         min_edge_pixels,
@@ -461,7 +467,8 @@ def _window_map(image, window, kwargs):
     presmooth = kwargs.get("presmooth")
     if presmooth is None and inversion == "approx":
         presmooth = 0.0
-    pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth)
+    tabulated = not _check_psf(kwargs.get("psf", "gaussian")).analytic
+    pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth, tabulated)
     pyramid = kwargs.get("pyramid", True)
     depth = max((_pyramid_depth((a / 2.0, a, b)) if pyramid else 0) for a, b in pairs)
     q = math.lcm(int(block), 2**depth)
