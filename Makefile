@@ -5,6 +5,8 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# the estimator's compiled kernels, cached by numba beside their source (re-made when it changes)
+WARM   := blurlib/estimate/__pycache__/.kernels-warm
 DATA_STAMP := data/synthetic/.complete
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
@@ -17,7 +19,7 @@ help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
 	  awk 'BEGIN {FS = ":.*## "}; {printf "  make %-10s %s\n", $$1, $$2}'
 
-env: $(STAMP)  ## create .venv from environment.txt and register the python3 kernel
+env: $(STAMP) $(WARM)  ## create .venv from environment.txt, register the python3 kernel, compile the kernels
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "error: Python 3.11 not found (set PYTHON=...)"; exit 1; }
@@ -28,9 +30,14 @@ $(STAMP): environment.txt pyproject.toml
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (blurlib)"
 	@touch $@
 
+# numba compiles the fast path once (about 30 s) and caches it: no test or notebook compiles
+$(WARM): $(STAMP) blurlib/estimate/_kernels.py
+	$(BIN)/python -m blurlib.estimate warm
+	@mkdir -p $(dir $@) && touch $@
+
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py blurlib/report.py blurlib/_io.py
+$(DATA_STAMP): $(STAMP) $(WARM) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py blurlib/report.py blurlib/_io.py
 	$(BIN)/python -m blurlib.report make-data --out data/synthetic
 	@touch $@
 
@@ -42,18 +49,18 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
 	$(BIN)/papermill -k python3 --cwd notebooks --log-output $< $@ > $@.log 2>&1 || { tail -40 $@.log; exit 1; }
 	@echo "  ran $<"
 
-figures: $(STAMP) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv, the approach GIF)
+figures: $(STAMP) $(WARM) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv, the approach GIF)
 	$(BIN)/python -m blurlib.report summary --figures figures
 	$(BIN)/python -m blurlib.plotting animate --data data/synthetic --out figures/approach_8mm.gif
 	@echo "figures written to figures/"
 
-test: $(STAMP)  ## run the test suite (unit, property, notebook execution)
+test: $(STAMP) $(WARM)  ## run the test suite (unit, property, notebook execution)
 	$(BIN)/python -m pytest -q
 
 lab: $(STAMP)  ## open JupyterLab on the repository
 	env -u MPLBACKEND $(BIN)/jupyter lab --notebook-dir=.  # inline figures: not the headless Agg
 
-bench: $(STAMP)  ## time the blur estimator against its own re-blur convolutions
+bench: $(STAMP) $(WARM)  ## time the blur estimator against its own re-blur convolutions
 	$(BIN)/python benchmarks/bench_blur.py
 
 clean:  ## remove executed notebooks and generated data (keeps .venv and committed figures)

@@ -94,6 +94,8 @@ References
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -103,8 +105,8 @@ import numpy as np
 from .._images import estimator_input
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
-from .edges import LINE_RATIO, LINE_REACH, _measure_plane
-from .luminance import _check_block, _contrast, _image_noise, _prepare, as_luminance, noise_sigma
+from .edges import _measure_plane
+from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
 from .scales import (
@@ -302,13 +304,22 @@ def blur_map(
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
                    precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
-                   lines=False) -> BlurMap:
+                   lines=False, grid=None) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
-    :mod:`blurlib._reference`)."""
+    :mod:`blurlib._reference`).
+
+    ``grid = (r0, r1, c0, c1)`` measures only those rows and columns of the block grid (the
+    fast measurement only): the map returned covers them, and each block in it whose pooling
+    neighbours all lie inside is exactly the whole map's block.
+    """
     model = _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
                     noise=noise, contrast=contrast)
+    if grid is not None:
+        r0, r1, c0, c1 = grid
+        prep = dataclasses.replace(prep, nby=r1 - r0, nbx=c1 - c0)
+        measure = functools.partial(measure, grid0=(r0, c0))
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
@@ -335,7 +346,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         level=level.reshape(shape),
         n_edge=n_edge.reshape(shape),
         block=int(block),
-        image_shape=prep.shape,
+        image_shape=prep.shape if grid is None else (prep.nby * int(block), prep.nbx * int(block)),
         levels=tuple(prep.pairs),
         inversion=inversion,
         noise_sigma=prep.noise,
@@ -362,9 +373,11 @@ def _block_models(readings, w, status):
 
 
 def _reblur_filters(image, levels=DEFAULT_LEVELS, pyramid: bool = True) -> None:
-    """Only the filtering :func:`blur_map` does (luminance, pyramid, derivative filters).
+    """Only the whole-plane filtering :func:`blur_map` does: luminance, pyramid, and per level
+    the along-edge smoothing, the isotropic gradient and the middle-scale derivative.
 
-    For benchmarks: the floor under the estimator's cost. Returns nothing.
+    For benchmarks: the floor under the estimator's cost (the fine and coarse derivatives are
+    read at the edge pixels only, in the measurement). Returns nothing.
     """
     lum, _ = as_luminance(image)
     planes = _Pyramid(lum, None, 0.0)
@@ -372,8 +385,7 @@ def _reblur_filters(image, levels=DEFAULT_LEVELS, pyramid: bool = True) -> None:
         sc = (a / 2.0, a, b)
         d = _pyramid_depth(sc) if pyramid else 0
         pl = planes.get(d)
-        for t in sc:
-            pl.signed(t / 2.0**d)
+        pl.derivatives(ALONG_EDGE, sc[1] / 2.0**d, pl.full)
 
 
 def mean_blur(image, window=None, **kwargs) -> float:
@@ -398,10 +410,11 @@ def mean_blur(image, window=None, **kwargs) -> float:
 
     Notes
     -----
-    Only the window's blocks are computed, with the margin the filters need (up to about
-    700 px with the default levels, so on a VGA frame that is the whole frame; on larger
-    frames a central window costs less): the result equals ``blur_map(image).stats(window)``
-    exactly.
+    Only what the window's blocks need is computed: on each pyramid plane the filters and the
+    edge measurement run over those blocks (and the neighbours a coarse level pools with) plus
+    the reach of that plane's filters; the luminance, its pyramid, the noise and the
+    grey-level span are the whole image's. The result equals
+    ``blur_map(image).stats(window).mean`` exactly.
     """
     if isinstance(image, BlurMap):
         bm, win = image, window
@@ -424,74 +437,54 @@ _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr"
                   "precision", "pyramid", "psf")
 
 
-def _reach_px(pairs, block: int, pyramid: bool) -> int:
-    """Full-resolution px around a block that its values at any level depend on.
-
-    Per level on plane ``d`` (factor ``f = 2^d``, plane scales t1, t2): the derivative
-    kernels (radius 4 t), the opposite-edge search (2.5 t2 on the t1 derivative), the
-    isotropic gradient and the peak's neighbours, the pyramid's 5-tap filters (2 f), and the
-    neighbour blocks a coarse level pools with.
-    """
-    reach = 0
-    for a, b in pairs:
-        d = _pyramid_depth((a / 2.0, a, b)) if pyramid else 0
-        f = 2**d
-        t1, t2 = a / f, b / f
-        plane = math.ceil(4 * t2) + math.ceil(LINE_REACH * t2) + math.ceil(4 * t1) + 6
-        k = _pool_radius(block, f)
-        reach = max(reach, f * plane + 2 * f + (k + 1) * block)
-    return reach
-
-
 def _window_map(image, window, kwargs):
-    """The map of only the blocks a window needs, and the window in its coordinates.
+    """The map of only the blocks a window holds, and the window in its coordinates.
 
-    The image is cropped to the window's blocks plus :func:`_reach_px`, at offsets that are
-    multiples of the block and of the coarsest pyramid factor (so blocks and plane samples
-    fall where they do in the whole image), and measured with the whole image's noise and
-    grey-level span: the window's blocks come out exactly as in the whole map.
+    The window's blocks (those whose centre lies inside) and the neighbours the coarse levels
+    pool them with form a sub-grid, measured with the whole image's luminance, pyramid, noise
+    and grey-level span (:func:`_blur_map_impl` with ``grid``); the map returned is the
+    window's blocks, each exactly as in the whole map.
     """
     unknown = set(kwargs) - set(_BLUR_MAP_KEYS)
     if unknown:
         raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
     image = estimator_input(image)  # the dtype rule, as blur_map applies it
-    lum, clipped = as_luminance(image)
-    H, W = lum.shape
+    H, W = image.shape[:2]
     x0, y0, x1, y1 = _resolve_window(window, (H, W))
     block = kwargs.get("block", 16)
     _check_block(block, (H, W))
-    inversion = kwargs.get("inversion", "exact")
+    block = int(block)
     presmooth = kwargs.get("presmooth")
-    if presmooth is None and inversion == "approx":
+    if presmooth is None and kwargs.get("inversion", "exact") == "approx":
         presmooth = 0.0
     pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth)
     pyramid = kwargs.get("pyramid", True)
-    depth = max((_pyramid_depth((a / 2.0, a, b)) if pyramid else 0) for a, b in pairs)
-    q = math.lcm(int(block), 2**depth)
-    reach = _reach_px(pairs, int(block), pyramid)
+    k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if pyramid else 0)) for a, b in pairs)
 
     def span(lo, hi, n):
         centres = (np.arange(n // block) + 0.5) * block
         inside = np.nonzero((centres >= lo) & (centres < hi))[0]
-        if inside.size == 0:
-            return 0, n
-        start = max(0, (int(inside[0]) * block - reach) // q * q)
-        stop = min(n, (int(inside[-1]) + 1) * block + reach)
-        return start, stop
+        return (int(inside[0]), int(inside[-1]) + 1) if inside.size else None
 
-    r0, r1 = span(y0, y1, H)
-    c0, c1 = span(x0, x1, W)
-    if (r0, r1, c0, c1) == (0, H, 0, W):
+    rows, cols = span(y0, y1, H), span(x0, x1, W)
+    if rows is None or cols is None:  # no block in the window: the whole map says why not
         return blur_map(image, **kwargs), window
-    crop = np.ascontiguousarray(image[r0:r1, c0:c1])
-    bm = _blur_map_impl(
-        crop, kwargs.get("sigma_a"), kwargs.get("sigma_b"), block, inversion,
+    nby, nbx = H // block, W // block
+    grid = (max(0, rows[0] - k), min(nby, rows[1] + k), max(0, cols[0] - k), min(nbx, cols[1] + k))
+    sub = _blur_map_impl(
+        image, kwargs.get("sigma_a"), kwargs.get("sigma_b"), block, kwargs.get("inversion", "exact"),
         presmooth=kwargs.get("presmooth"), snr=kwargs.get("snr", 8.0),
         min_edge_pixels=kwargs.get("min_edge_pixels", 4), precision=kwargs.get("precision", 0.05),
-        pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"),
-        noise=_image_noise(image, lum, clipped), contrast=_contrast(lum),
+        pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"), grid=grid,
     )
-    return bm, (x0 - c0, y0 - r0, x1 - c0, y1 - r0)
+    i = slice(rows[0] - grid[0], rows[1] - grid[0])
+    j = slice(cols[0] - grid[2], cols[1] - grid[2])
+    bm = dataclasses.replace(
+        sub, sigma=sub.sigma[i, j], status=sub.status[i, j], level=sub.level[i, j],
+        n_edge=sub.n_edge[i, j], misfit=sub.misfit[i, j], model=sub.model[i, j],
+        image_shape=((rows[1] - rows[0]) * block, (cols[1] - cols[0]) * block),
+    )
+    return bm, (0, 0, bm.image_shape[1], bm.image_shape[0])
 
 
 # --- which PSF model fits ---------------------------------------------------------------------

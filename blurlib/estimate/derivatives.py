@@ -37,13 +37,6 @@ def _kernels(t: float) -> tuple[np.ndarray, np.ndarray]:
     return g.astype(np.float32), dg[::-1].copy().astype(np.float32)
 
 
-def _gradient(lum: np.ndarray, t: float):
-    g, dg = _kernels(float(t))
-    gx = cv2.sepFilter2D(lum, cv2.CV_32F, dg, g, borderType=cv2.BORDER_REFLECT)
-    gy = cv2.sepFilter2D(lum, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)
-    return gx, gy
-
-
 def _gradient_noise_aniso(t: float) -> float:
     """Std of the across-edge derivative at scale t (ALONG_EDGE along) for unit noise."""
     g, dg = _kernels(float(t))
@@ -115,8 +108,55 @@ def _pyramid_depth(scales) -> int:
     return d
 
 
+def _half(k: np.ndarray) -> np.ndarray:
+    """The centre and the +x side of a symmetric or antisymmetric cv2 kernel (the form
+    :mod:`._kernels` takes): ``c[j]`` is the tap at offset +j."""
+    r = k.size // 2
+    return np.ascontiguousarray(k[r:], dtype=np.float32)
+
+
+@lru_cache(maxsize=64)
+def _half_kernels(t: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_kernels` of std ``t`` (px) in the half form of :mod:`._kernels`."""
+    g, dg = _kernels(float(t))
+    return _half(g), _half(dg)
+
+
+def _expand(rect, m: int, shape) -> tuple[int, int, int, int]:
+    """A rectangle ``(y0, y1, x0, x1)`` widened by ``m`` px on each side, inside the plane."""
+    y0, y1, x0, x1 = (int(v) for v in rect)
+    H, W = shape
+    return max(0, y0 - m), min(H, y1 + m), max(0, x0 - m), min(W, x1 + m)
+
+
+def _union(a, b):
+    if a is None or _empty(a):
+        return b
+    if _empty(b):
+        return a
+    return min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])
+
+
+def _empty(rect) -> bool:
+    return rect[1] <= rect[0] or rect[3] <= rect[2]
+
+
+def _contains(a, b) -> bool:
+    if _empty(b):
+        return True
+    return a is not None and a[0] <= b[0] and b[1] <= a[1] and a[2] <= b[2] and b[3] <= a[3]
+
+
 class _Plane:
-    """One pyramid plane: the image at 1/2^d resolution and what the measurement needs."""
+    """One pyramid plane: the image at 1/2^d resolution and its filtered planes, made on demand.
+
+    The derivatives are separable (module docstring): ``smoothed`` gives the plane smoothed by
+    ALONG_EDGE along y (``S_y``, for the derivatives in x) and along x (``S_x``), and
+    ``derivative(t, rect)`` the 1-D derivative at scale t across, each computed only on the
+    rectangle asked for (:mod:`._kernels`; a window of :func:`blurlib.mean_blur` needs a part
+    of each plane). ``signed(t)`` is the whole plane, for the reference implementation and the
+    line model; its values are the same, bit for bit.
+    """
 
     def __init__(self, lum, depth, prefilter_var, sat, noise):
         self.lum = lum
@@ -124,31 +164,90 @@ class _Plane:
         self.prefilter_var = prefilter_var  # blur the pyramid added, in full-resolution px^2
         self.sat = sat
         self.noise = noise
-        self._gxi, self._gyi = _gradient(lum, ALONG_EDGE)
-        self.horiz = np.abs(self._gxi) >= np.abs(self._gyi)
+        self.shape = lum.shape
+        self.full = (0, lum.shape[0], 0, lum.shape[1])
         self.ge_norm2 = float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
+        self._s = None  # (S_x, S_y, rect where valid)
+        self._d: dict = {}  # t -> (d/dx, d/dy, rect where valid)
         self._abs: dict = {}
-        # the isotropic gradient at ALONG_EDGE is also the across-edge derivative at that scale
-        self._signed: dict = {float(ALONG_EDGE): (self._gxi, self._gyi)}
+        self._horiz = None
+
+    def smoothed(self, rect) -> tuple[np.ndarray, np.ndarray]:
+        """(S_x, S_y): the plane smoothed by ALONG_EDGE along x / along y, valid on ``rect``."""
+        from . import _kernels as kn
+
+        rect = tuple(int(v) for v in rect)  # one kernel signature (int64) whatever the caller's ints
+        if self._s is None:
+            self._s = (np.empty(self.shape, np.float32), np.empty(self.shape, np.float32), None)
+        sx, sy, old = self._s
+        if not _contains(old, rect):
+            rect = _union(old, rect)
+            g, _ = _half_kernels(ALONG_EDGE)
+            kn.smooth_x(self.lum, g, sx, *rect)
+            kn.smooth_y(self.lum, g, sy, *rect)
+            self._s = (sx, sy, rect)
+        return self._s[0], self._s[1]
+
+    def derivative(self, t, rect) -> tuple[np.ndarray, np.ndarray]:
+        """d/dx and d/dy at scale t (plane px) across, ALONG_EDGE along, valid on ``rect``."""
+        return self.derivatives(t, t, rect)[0]
+
+    def derivatives(self, ta, tb, rect):
+        """:meth:`derivative` at two scales, filtered in one pass: ``((gx_a, gy_a), (gx_b, gy_b))``."""
+        from . import _kernels as kn
+
+        ta, tb = float(ta), float(tb)
+        rect = tuple(int(v) for v in rect)
+        todo = [t for t in dict.fromkeys((ta, tb)) if t not in self._d or not _contains(self._d[t][2], rect)]
+        if todo:
+            for t in todo:
+                if t not in self._d:
+                    self._d[t] = (np.empty(self.shape, np.float32), np.empty(self.shape, np.float32), None)
+                rect = _union(self._d[t][2], rect)
+            ka = _half_kernels(todo[0])[1]
+            kb = _half_kernels(todo[-1])[1]
+            r = max(ka.size, kb.size) - 1
+            y0, y1, x0, x1 = rect
+            H, W = self.shape
+            sx, sy = self.smoothed((max(0, y0 - r), min(H, y1 + r), max(0, x0 - r), min(W, x1 + r)))
+            da, db = self._d[todo[0]], self._d[todo[-1]]
+            if len(todo) == 1:
+                kn.deriv_x(sy, ka, da[0], *rect)
+                kn.deriv_y(sx, ka, da[1], *rect)
+            else:
+                kn.deriv_x2(sy, ka, kb, da[0], db[0], *rect)
+                kn.deriv_y2(sx, ka, kb, da[1], db[1], *rect)
+            for t in todo:
+                self._d[t] = (self._d[t][0], self._d[t][1], rect)
+        return self._d[ta][:2], self._d[tb][:2]
+
+    def signed(self, t):
+        """d/dx and d/dy at scale t (plane px) across, ALONG_EDGE along the axis (whole plane)."""
+        return self.derivative(t, self.full)
+
+    @property
+    def _gxi(self) -> np.ndarray:
+        """The isotropic gradient's d/dx (ALONG_EDGE both ways): the derivative at ALONG_EDGE."""
+        return self.signed(ALONG_EDGE)[0]
+
+    @property
+    def _gyi(self) -> np.ndarray:
+        return self.signed(ALONG_EDGE)[1]
+
+    @property
+    def horiz(self) -> np.ndarray:
+        """Where the edge's dominant axis is x (|d/dx| >= |d/dy| of the isotropic gradient)."""
+        if self._horiz is None:
+            self._horiz = np.abs(self._gxi) >= np.abs(self._gyi)
+        return self._horiz
 
     def cos2(self, ys, xs) -> np.ndarray:
         """cos^2 of the edge normal's angle to the x axis at the given pixels."""
         gx, gy = self._gxi[ys, xs].astype(float), self._gyi[ys, xs].astype(float)
         return gx * gx / np.maximum(gx * gx + gy * gy, 1e-30)
 
-    def signed(self, t):
-        """d/dx and d/dy at scale t (plane px) across, ALONG_EDGE along the axis."""
-        t = float(t)
-        if t not in self._signed:
-            g, dg = _kernels(t)
-            ge, _ = _kernels(ALONG_EDGE)
-            gx = cv2.sepFilter2D(self.lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
-            gy = cv2.sepFilter2D(self.lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
-            self._signed[t] = (gx, gy)
-        return self._signed[t]
-
     def grad(self, t):
-        """|d/dx| and |d/dy| (whole arrays: only the middle scale needs them, for NMS)."""
+        """|d/dx| and |d/dy| at scale t (whole planes: the line model's peak reading)."""
         t = float(t)
         if t not in self._abs:
             gx, gy = self.signed(t)

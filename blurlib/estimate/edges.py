@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from . import lines
-from .derivatives import _edge_offset, _gradient_noise_aniso, _peak, _Plane
+from .derivatives import ALONG_EDGE, _expand, _gradient_noise_aniso, _half_kernels, _Plane
 
 __all__ = ["LINE_REACH", "LINE_RATIO", "STRAIGHT_REACH", "STRAIGHT_TOL"]
 
@@ -66,101 +66,82 @@ def _straight(pl: _Plane, t1: float, t2: float, ys, xs, h) -> np.ndarray:
     return ok
 
 
+def _ceil_div(a: int, b: int) -> int:
+    return -((-a) // b)
+
+
 def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
-                   lines_model: bool = False) -> dict:
+                   lines_model: bool = False, grid0=(0, 0)) -> dict:
     """Edge pixels of one level on one plane and their per-block sums.
 
-    ``straight`` keeps only edge pixels on straight, unbroken edges (:func:`_straight`): a
-    PSF model other than the Gaussian is tabulated on straight edges only.
+    The steps of the module docstring of :mod:`blurlib.estimate` (2-4), fused in one compiled
+    pass over the plane (:func:`._kernels.measure_plane`): only the middle-scale derivative is
+    filtered over the plane (the non-maximum suppression and the opposite-edge search need
+    it), the fine and coarse ones are read at the edge pixels. ``straight`` keeps only edge
+    pixels on straight, unbroken edges (:func:`_straight`): a PSF model other than the
+    Gaussian is tabulated on straight edges only. ``grid0 = (row, col)``: the ``nby x nbx``
+    blocks measured are those of the image's block grid from that block on (a window of
+    :func:`blurlib.mean_blur`); each plane is filtered only where they need it.
     """
+    from . import _kernels as kn
+
     nblocks = nby * nbx
     f = 2**d
     t0, t1, t2 = scl
     H, W = pl.lum.shape
-    ax1, ay1 = pl.grad(t1)
-    horiz = pl.horiz
+    gr0, gc0 = (int(v) for v in grid0)
+    if lines_model and (gr0, gc0) != (0, 0):
+        raise ValueError("the line model measures whole planes (grid0=(0, 0))")
     thr = max(snr * pl.noise * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
-    cx, cy = ax1[1:-1, 1:-1], ay1[1:-1, 1:-1]
-    hz = horiz[1:-1, 1:-1]
-    max_x = (cx >= ax1[1:-1, :-2]) & (cx > ax1[1:-1, 2:]) & (cx > thr)
-    max_y = (cy >= ay1[:-2, 1:-1]) & (cy > ay1[2:, 1:-1]) & (cy > thr)
-    edge = np.zeros((H, W), bool)
-    edge[1:-1, 1:-1] = np.where(hz, max_x, max_y)
     margin = int(math.ceil(2.0 * t2)) + 1  # mirrored borders distort the coarse scale
-    edge[:margin] = False
-    edge[-margin:] = False
-    edge[:, :margin] = False
-    edge[:, -margin:] = False
-    ys, xs = np.nonzero(edge)
-    fy, fx = ys * f, xs * f  # full-resolution position of the plane pixel
-    inside = (fy < nby * block) & (fx < nbx * block)
-    ys, xs = ys[inside], xs[inside]
-    bid_all = (fy[inside] // block) * nbx + (fx[inside] // block)
-    had_sat = np.zeros(nblocks, bool)
+    reach = int(math.ceil(LINE_REACH * t2))
+    # the rectangle of candidate edge pixels: inside the margin; measured if inside the grid's
+    # blocks (edge pixels beyond them are only marked, for the line model)
+    yin, xin = _ceil_div((gr0 + nby) * block, f), _ceil_div((gc0 + nbx) * block, f)
+    ey0, ey1 = max(margin, 1), min(H - margin, H - 1)
+    ex0, ex1 = max(margin, 1), min(W - margin, W - 1)
+    if not lines_model:
+        ey0, ey1 = max(ey0, _ceil_div(gr0 * block, f)), min(ey1, yin)
+        ex0, ex1 = max(ex0, _ceil_div(gc0 * block, f)), min(ex1, xin)
+    if ey1 <= ey0 or ex1 <= ex0:  # no pixel can be an edge pixel here
+        ey0 = ey1 = ex0 = ex1 = 0
+    rect = (ey0, ey1, ex0, ex1)
+    sreach = STRAIGHT_REACH * t1
+    wide = max(reach, int(math.ceil(sreach)) + 1 if straight else 0) + 1
+    # the isotropic gradient (the dominant axis) and the middle scale, in one pass
+    (gxi, gyi), (g1x, g1y) = pl.derivatives(ALONG_EDGE, t1, _expand(rect, wide, (H, W)))
+    k0, k2 = _half_kernels(t0)[1], _half_kernels(t2)[1]
+    sx, sy = pl.smoothed(_expand(rect, 1 + max(k0.size, k2.size), (H, W)))
+    near = _NONE_U8
     if pl.sat is not None:
         rad = int(math.ceil(2.0 * t2))
         near = cv2.dilate(pl.sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
-        bad = near[ys, xs].astype(bool)
-        had_sat = np.bincount(bid_all[bad], minlength=nblocks) > 0
-        ys, xs, bid_all = ys[~bad], xs[~bad], bid_all[~bad]
-    h = horiz[ys, xs]
-    # The step-edge model needs the edge alone within reach of the coarsest scale: an
-    # opposite-signed edge (the other side of a thin line, fine texture) nearer than
-    # LINE_REACH * t2 along the profile lowers the coarse gradient more than the fine
-    # one and reads as a large blur. Such pixels are not used at this level.
-    sx1, sy1 = pl.signed(t1)
-    reach = int(math.ceil(LINE_REACH * t2))
-    v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
-    # the most opposite derivative within +-reach along each axis: a running maximum (grey
-    # dilation) for negative edges, a running minimum (erosion) for positive ones
-    opp = np.zeros(ys.size, np.float32)
-    for axis_is_x, g in ((True, sx1), (False, sy1)):
-        sel = h if axis_is_x else ~h
-        if not sel.any():
-            continue
-        kern = np.ones((1, 2 * reach + 1) if axis_is_x else (2 * reach + 1, 1), np.uint8)
-        yy, xx = ys[sel], xs[sel]
-        pos = v0[sel] > 0
-        vals = np.empty(yy.size, np.float32)
-        if pos.any():
-            run_min = cv2.erode(g, kern, borderType=cv2.BORDER_REPLICATE)
-            vals[pos] = -run_min[yy[pos], xx[pos]]
-        if (~pos).any():
-            run_max = cv2.dilate(g, kern, borderType=cv2.BORDER_REPLICATE)
-            vals[~pos] = run_max[yy[~pos], xx[~pos]]
-        opp[sel] = vals
-    lonely = opp < LINE_RATIO * np.abs(v0)
-    had_ambiguous = np.bincount(bid_all[~lonely], minlength=nblocks) > 0
-    line_sums = None
-    if lines_model:  # opt-in (blur_map(lines=True)): the line model (lines.py) measures these
-        nl = ~lonely
-        line_sums = lines.measure_plane_lines(pl, scl, edge, ys[nl], xs[nl], h[nl], v0[nl], bid_all[nl],
-                                              nblocks, reach, sx1, sy1, ax1, ay1)
-    ys, xs, bid_all, h = ys[lonely], xs[lonely], bid_all[lonely], h[lonely]
-    if straight:
-        st = _straight(pl, t1, t2, ys, xs, h)
-        had_ambiguous |= np.bincount(bid_all[~st], minlength=nblocks) > 0
-        ys, xs, bid_all, h = ys[st], xs[st], bid_all[st], h[st]
-    ones, zeros = np.ones_like(h), np.zeros_like(h)
-    delta = np.where(h, _edge_offset(ax1, ys, xs, ones), _edge_offset(ay1, ys, xs, zeros))
-    p = []
-    for t in (t0, t1, t2):
-        gx, gy = pl.signed(t)
-        p.append(np.where(h, _peak(gx, ys, xs, ones, delta), _peak(gy, ys, xs, zeros, delta)))
-    num = p[0] - p[1]
-    den = p[1] - p[2]
-    mono = (num > 0) & (den > 0)
-    had_unstable = np.bincount(bid_all[~mono], minlength=nblocks) > 0
-    b = bid_all[mono]
-    c2 = pl.cos2(ys[mono], xs[mono])
-    c2 = np.where(h[mono], c2, 1.0 - c2)  # cos^2 of the angle to the profile's axis
-    snum = np.bincount(b, weights=num[mono], minlength=nblocks)
-    sden = np.bincount(b, weights=den[mono], minlength=nblocks)
-    sw = np.bincount(b, weights=den[mono] * c2, minlength=nblocks)
+    edge, amb_idx, amb_bid = _NONE_BOOL, _NONE_I64, _NONE_I64
+    if lines_model:
+        edge = np.zeros((H, W), bool)
+        amb_idx = np.empty(max(1, (ey1 - ey0) * (ex1 - ex0)), np.int64)
+        amb_bid = np.empty_like(amb_idx)
+    slack = 3.0 * math.sqrt(2.0) * pl.noise * _gradient_noise_aniso(t1)
+    snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb = kn.measure_plane(
+        sx, sy, gxi, gyi, g1x, g1y, k0, k2, near, np.float32(thr), int(ey0), int(ey1), int(ex0), int(ex1),
+        int(yin), int(xin), int(f), int(block), gr0, gc0, int(nby), int(nbx), reach,
+        np.float32(LINE_RATIO), bool(straight), float(sreach), float(STRAIGHT_TOL), float(slack),
+        edge, amb_idx, amb_bid)
     with np.errstate(invalid="ignore", divide="ignore"):
         mc2 = np.where(sden > 0, sw / sden, 1.0)
-    out = {"snum": snum, "sden": sden, "cnt": np.bincount(b, minlength=nblocks), "mc2": mc2,
+    out = {"snum": snum, "sden": sden, "cnt": cnt, "mc2": mc2,
            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
-    if line_sums is not None:
-        out["lines"] = line_sums
+    if lines_model:  # opt-in (blur_map(lines=True)): the line model (lines.py) measures these
+        ys, xs = np.divmod(amb_idx[:n_amb], W)
+        sx1, sy1 = pl.signed(t1)
+        ax1, ay1 = pl.grad(t1)
+        h = pl.horiz[ys, xs]
+        v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
+        out["lines"] = lines.measure_plane_lines(pl, scl, edge, ys, xs, h, v0, amb_bid[:n_amb],
+                                                 nblocks, reach, sx1, sy1, ax1, ay1)
     return out
+
+
+_NONE_U8 = np.zeros((0, 0), np.uint8)
+_NONE_BOOL = np.zeros((0, 0), bool)
+_NONE_I64 = np.zeros(0, np.int64)

@@ -73,18 +73,19 @@ def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int 
     .. [1] J. Immerkaer, "Fast noise variance estimation", Computer Vision and Image
            Understanding 64(2), 1996, doi:10.1006/cviu.1996.0060.
     """
+    from . import _kernels
+
     k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
-    resp = np.abs(cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT))
-    keep = np.ones(lum.shape, bool)
-    keep[[0, -1], :] = False
-    keep[:, [0, -1]] = False
+    resp = cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
+    near = _kernels.NONE_U8
     if clipped is not None and clipped.any():
-        near = cv2.dilate(clipped.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-        keep &= ~near
-    # every second row and column: a median of a quarter of the pixels is as robust and 4x
-    # cheaper; the subsampling is fixed, so the result stays deterministic
-    vals = resp[::2, ::2][keep[::2, ::2]]
-    est = float(1.4826 * np.median(vals) / 6.0) if vals.size else 0.0
+        near = cv2.dilate(clipped.astype(np.uint8), np.ones((3, 3), np.uint8))
+    # |response| on every second row and column (a median of a quarter of the pixels is as
+    # robust and 4x cheaper; the subsampling is fixed, so the result stays deterministic),
+    # without the border rows and columns and the pixels next to clipped ones; the median is
+    # numpy.median's, bit for bit, by an exact radix select (_kernels.noise_median)
+    med, n = _kernels.noise_median(np.ascontiguousarray(resp), near, 2)
+    est = float(1.4826 * np.float32(med) / 6.0) if n else 0.0
     if levels:
         est = max(est, 1.0 / (levels - 1) / math.sqrt(12.0))
     return est

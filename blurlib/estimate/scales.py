@@ -60,11 +60,18 @@ def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
         return m
 
     def box(v):
-        a = np.pad(v.reshape(nby, nbx).astype(float), k)
-        c = np.cumsum(np.cumsum(a, axis=0), axis=1)
-        c = np.pad(c, ((1, 0), (1, 0)))
+        # direct sums, rows then columns, in a fixed order: a block's pooled value depends on
+        # its neighbours' values only (not, as prefix sums would, on every block above and
+        # to the left), so a window's blocks pool exactly as in the whole map
         n = 2 * k + 1
-        out = c[n:, n:] - c[:-n, n:] - c[n:, :-n] + c[:-n, :-n]
+        a = np.zeros((nby + 2 * k, nbx + 2 * k))
+        a[k: k + nby, k: k + nbx] = v.reshape(nby, nbx)
+        rows = a[:, 0:nbx].copy()
+        for dx in range(1, n):
+            rows += a[:, dx: dx + nbx]
+        out = rows[0:nby].copy()
+        for dy in range(1, n):
+            out += rows[dy: dy + nby]
         return out.ravel()
 
     own = m["cnt"] > 0

@@ -1,0 +1,701 @@
+"""Compiled kernels of the estimator's fast path (numba): filters, the per-plane edge measurement.
+
+Part of :mod:`blurlib.estimate` (see its docstring for the method, and docs/realtime.md, "How the
+fast path works"). Three families, each a plain loop that numba compiles once per machine (the
+compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms the cache with
+``python -m blurlib.estimate warm``, so no test or notebook pays the compilation):
+
+* **Filters** over a rectangle of a pyramid plane (:func:`smooth_y`, :func:`smooth_x`,
+  :func:`deriv_x`, :func:`deriv_y`, and :func:`deriv_x_at`, :func:`deriv_y_at` at one pixel).
+  A level's derivative is separable: the ALONG_EDGE Gaussian along the edge, the same at every
+  scale, then a 1-D Gaussian derivative across. The along-edge smoothing is therefore done once
+  per plane (``S_y``: along y, for the derivatives in x; ``S_x``: along x, for those in y) and
+  each derivative is one 1-D pass across. Borders are OpenCV's ``BORDER_REFLECT``
+  (``fedcba|abcdefgh|hgfedcb``). The derivative at one pixel (:func:`deriv_x_at`) performs
+  exactly the operations of the whole-plane pass at that pixel, in the same order and in
+  float32, so it is bit for bit the value the plane would hold: the coarse derivative is read
+  only where the measurement needs it.
+* **The per-plane measurement** (:func:`measure_plane`): the steps of
+  :func:`blurlib.estimate.edges._measure_plane` fused into one pass over the plane's pixels,
+  touching only edge pixels beyond the non-maximum suppression.
+* **The exact median** of the noise estimate (:func:`noise_median`).
+
+The argument types are fixed (float32 C-contiguous planes, int64 and float64 scalars), so each
+kernel has one compiled signature, the one the warm-up compiles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_JIT = dict(cache=True, nogil=True)
+#: An empty uint8 plane: "no mask" for the kernels' optional masks (one type, one signature).
+NONE_U8 = np.zeros((0, 0), np.uint8)
+
+
+# --- borders and filters ---------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _refl(p, n):
+    """OpenCV's BORDER_REFLECT index (``cv::borderInterpolate``), repeated for tiny planes."""
+    if n == 1:
+        return 0
+    while p < 0 or p >= n:
+        if p < 0:
+            p = -p - 1
+        else:
+            p = 2 * n - p - 1
+    return p
+
+
+@njit(inline="always", **_JIT)
+def _padded_row(row, buf, x0, x1, r):
+    """``buf[i] = row[refl(x0 - r + i)]`` for ``i < x1 - x0 + 2 r``: a row with its reflected
+    borders, so the filters' inner loops need no border test."""
+    W = row.size
+    lo = x0 - r
+    hi = x1 + r
+    a = max(lo, 0)
+    b = min(hi, W)
+    if b > a:
+        buf[a - lo: b - lo] = row[a:b]
+    for i in range(0, min(a, hi) - lo):
+        buf[i] = row[_refl(lo + i, W)]
+    for i in range(max(b, lo) - lo, hi - lo):
+        buf[i] = row[_refl(lo + i, W)]
+
+
+# The row loops below take the kernel radius as an argument that the callers pass as a literal
+# for the common radii (after inlining LLVM unrolls the taps and vectorises over x, keeping the
+# sums in registers) and as a variable otherwise; the operations are the same either way.
+@njit(inline="always", **_JIT)
+def _sym_row(buf, c, dst, n, r):
+    """``dst[x] = c[0] buf[x + r] + sum_j c[j] (buf[x + r + j] + buf[x + r - j])``."""
+    for x in range(n):
+        acc = c[0] * buf[x + r]
+        for j in range(1, r + 1):
+            acc += c[j] * (buf[x + r + j] + buf[x + r - j])
+        dst[x] = acc
+
+
+@njit(inline="always", **_JIT)
+def _anti_row(buf, c, dst, n, r):
+    """``dst[x] = sum_j c[j] (buf[x + r + j] - buf[x + r - j])``."""
+    for x in range(n):
+        acc = np.float32(0.0)
+        for j in range(1, r + 1):
+            acc += c[j] * (buf[x + r + j] - buf[x + r - j])
+        dst[x] = acc
+
+
+@njit(inline="always", **_JIT)
+def _anti_row2(buf, ca, cb, da, db, n, ra, rb, r):
+    """:func:`_anti_row` for two kernels (radii ra, rb <= r) on one padded row."""
+    for x in range(n):
+        acc_a = np.float32(0.0)
+        acc_b = np.float32(0.0)
+        for j in range(1, r + 1):
+            d = buf[x + r + j] - buf[x + r - j]
+            if j <= ra:
+                acc_a += ca[j] * d
+            if j <= rb:
+                acc_b += cb[j] * d
+        da[x] = acc_a
+        db[x] = acc_b
+
+
+@njit(inline="always", **_JIT)
+def _sym_col(S, c, out, ya, yb, x0, x1, r):
+    """:func:`_sym_row` down the columns, rows ya..yb (their rows +-r inside the plane).
+
+    Unsigned indices: numba then omits its negative-index test and LLVM vectorises over x.
+    """
+    n = x1 - x0
+    ux0 = np.uint64(x0)
+    for y in range(ya, yb):
+        uy = np.uint64(y)
+        for x in range(n):
+            ux = ux0 + np.uint64(x)
+            acc = c[0] * S[uy, ux]
+            for j in range(1, r + 1):
+                uj = np.uint64(j)
+                acc += c[j] * (S[uy + uj, ux] + S[uy - uj, ux])
+            out[uy, ux] = acc
+
+
+@njit(inline="always", **_JIT)
+def _anti_col(S, c, out, ya, yb, x0, x1, r):
+    n = x1 - x0
+    ux0 = np.uint64(x0)
+    for y in range(ya, yb):
+        uy = np.uint64(y)
+        for x in range(n):
+            ux = ux0 + np.uint64(x)
+            acc = np.float32(0.0)
+            for j in range(1, r + 1):
+                uj = np.uint64(j)
+                acc += c[j] * (S[uy + uj, ux] - S[uy - uj, ux])
+            out[uy, ux] = acc
+
+
+@njit(inline="always", **_JIT)
+def _anti_col2(S, ca, cb, outa, outb, ya, yb, x0, x1, ra, rb, r):
+    n = x1 - x0
+    ux0 = np.uint64(x0)
+    for y in range(ya, yb):
+        uy = np.uint64(y)
+        for x in range(n):
+            ux = ux0 + np.uint64(x)
+            acc_a = np.float32(0.0)
+            acc_b = np.float32(0.0)
+            for j in range(1, r + 1):
+                uj = np.uint64(j)
+                d = S[uy + uj, ux] - S[uy - uj, ux]
+                if j <= ra:
+                    acc_a += ca[j] * d
+                if j <= rb:
+                    acc_b += cb[j] * d
+            outa[uy, ux] = acc_a
+            outb[uy, ux] = acc_b
+
+
+@njit(inline="always", **_JIT)
+def _col_border(S, c, dst, y, x0, x1, sym):
+    """A row near the top or bottom (reflected rows): the operations of :func:`_sym_col` /
+    :func:`_anti_col`, tap by tap over the row."""
+    H = S.shape[0]
+    n = x1 - x0
+    src = S[y, x0:x1]
+    for x in range(n):
+        dst[x] = c[0] * src[x] if sym else np.float32(0.0)
+    for j in range(1, c.size):
+        cj = c[j]
+        sp = S[_refl(y + j, H), x0:x1]
+        sm = S[_refl(y - j, H), x0:x1]
+        if sym:
+            for x in range(n):
+                dst[x] += cj * (sp[x] + sm[x])
+        else:
+            for x in range(n):
+                dst[x] += cj * (sp[x] - sm[x])
+
+
+@njit(inline="always", **_JIT)
+def _inner_rows(y0, y1, r, H):
+    """Rows of y0..y1 whose rows +-r lie inside the plane, as (ya, yb); the others are border."""
+    ya = min(max(y0, r), y1)
+    yb = max(min(y1, H - r), ya)
+    return ya, yb
+
+
+@njit(**_JIT)
+def smooth_y(lum, c, out, y0, y1, x0, x1):
+    """``out[y, x] = c[0] lum[y, x] + sum_j c[j] (lum[y + j, x] + lum[y - j, x])`` on the rectangle.
+
+    ``c`` holds the centre and one side of a symmetric kernel (float32, radius ``c.size - 1``).
+    """
+    H = lum.shape[0]
+    r = c.size - 1
+    ya, yb = _inner_rows(y0, y1, r, H)
+    for y in range(y0, ya):
+        _col_border(lum, c, out[y, x0:x1], y, x0, x1, True)
+    for y in range(yb, y1):
+        _col_border(lum, c, out[y, x0:x1], y, x0, x1, True)
+    if r == 4:
+        _sym_col(lum, c, out, ya, yb, x0, x1, 4)
+    else:
+        _sym_col(lum, c, out, ya, yb, x0, x1, r)
+
+
+@njit(**_JIT)
+def smooth_x(lum, c, out, y0, y1, x0, x1):
+    """As :func:`smooth_y`, along x."""
+    r = c.size - 1
+    n = x1 - x0
+    buf = np.empty(n + 2 * r, np.float32)
+    for y in range(y0, y1):
+        _padded_row(lum[y], buf, x0, x1, r)
+        dst = out[y, x0:x1]
+        if r == 4:
+            _sym_row(buf, c, dst, n, 4)
+        else:
+            _sym_row(buf, c, dst, n, r)
+
+
+@njit(**_JIT)
+def deriv_x(S, c, out, y0, y1, x0, x1):
+    """``out[y, x] = sum_j c[j] (S[y, x + j] - S[y, x - j])`` on the rectangle (an antisymmetric
+    kernel: ``c[0]`` is its zero centre, ``c[j]`` the tap at ``+j``)."""
+    r = c.size - 1
+    n = x1 - x0
+    buf = np.empty(n + 2 * r, np.float32)
+    for y in range(y0, y1):
+        _padded_row(S[y], buf, x0, x1, r)
+        dst = out[y, x0:x1]
+        if r == 4:
+            _anti_row(buf, c, dst, n, 4)
+        elif r == 8:
+            _anti_row(buf, c, dst, n, 8)
+        elif r == 16:
+            _anti_row(buf, c, dst, n, 16)
+        else:
+            _anti_row(buf, c, dst, n, r)
+
+
+@njit(**_JIT)
+def deriv_y(S, c, out, y0, y1, x0, x1):
+    """As :func:`deriv_x`, across y."""
+    H = S.shape[0]
+    r = c.size - 1
+    ya, yb = _inner_rows(y0, y1, r, H)
+    for y in range(y0, ya):
+        _col_border(S, c, out[y, x0:x1], y, x0, x1, False)
+    for y in range(yb, y1):
+        _col_border(S, c, out[y, x0:x1], y, x0, x1, False)
+    if r == 4:
+        _anti_col(S, c, out, ya, yb, x0, x1, 4)
+    elif r == 8:
+        _anti_col(S, c, out, ya, yb, x0, x1, 8)
+    elif r == 16:
+        _anti_col(S, c, out, ya, yb, x0, x1, 16)
+    else:
+        _anti_col(S, c, out, ya, yb, x0, x1, r)
+
+
+@njit(**_JIT)
+def deriv_x2(S, ca, cb, outa, outb, y0, y1, x0, x1):
+    """:func:`deriv_x` for two kernels at once (one pass over ``S``)."""
+    ra = ca.size - 1
+    rb = cb.size - 1
+    r = max(ra, rb)
+    n = x1 - x0
+    buf = np.empty(n + 2 * r, np.float32)
+    for y in range(y0, y1):
+        _padded_row(S[y], buf, x0, x1, r)
+        da = outa[y, x0:x1]
+        db = outb[y, x0:x1]
+        if ra == 4 and rb == 8:
+            _anti_row2(buf, ca, cb, da, db, n, 4, 8, 8)
+        else:
+            _anti_row2(buf, ca, cb, da, db, n, ra, rb, r)
+
+
+@njit(**_JIT)
+def deriv_y2(S, ca, cb, outa, outb, y0, y1, x0, x1):
+    """:func:`deriv_y` for two kernels at once."""
+    H = S.shape[0]
+    ra = ca.size - 1
+    rb = cb.size - 1
+    r = max(ra, rb)
+    ya, yb = _inner_rows(y0, y1, r, H)
+    for y in range(y0, ya):
+        _col_border(S, ca, outa[y, x0:x1], y, x0, x1, False)
+        _col_border(S, cb, outb[y, x0:x1], y, x0, x1, False)
+    for y in range(yb, y1):
+        _col_border(S, ca, outa[y, x0:x1], y, x0, x1, False)
+        _col_border(S, cb, outb[y, x0:x1], y, x0, x1, False)
+    if ra == 4 and rb == 8:
+        _anti_col2(S, ca, cb, outa, outb, ya, yb, x0, x1, 4, 8, 8)
+    else:
+        _anti_col2(S, ca, cb, outa, outb, ya, yb, x0, x1, ra, rb, r)
+
+
+@njit(inline="always", **_JIT)
+def deriv_x_at(S, c, y, x):
+    """One pixel of :func:`deriv_x`: the same float32 operations in the same order."""
+    W = S.shape[1]
+    r = c.size - 1
+    acc = np.float32(0.0)
+    if x - r >= 0 and x + r < W:
+        for j in range(1, r + 1):
+            acc += c[j] * (S[y, x + j] - S[y, x - j])
+    else:
+        for j in range(1, r + 1):
+            acc += c[j] * (S[y, _refl(x + j, W)] - S[y, _refl(x - j, W)])
+    return acc
+
+
+@njit(inline="always", **_JIT)
+def deriv_y_at(S, c, y, x):
+    """One pixel of :func:`deriv_y`."""
+    H = S.shape[0]
+    r = c.size - 1
+    acc = np.float32(0.0)
+    if y - r >= 0 and y + r < H:
+        for j in range(1, r + 1):
+            acc += c[j] * (S[y + j, x] - S[y - j, x])
+    else:
+        for j in range(1, r + 1):
+            acc += c[j] * (S[_refl(y + j, H), x] - S[_refl(y - j, H), x])
+    return acc
+
+
+@njit(inline="always", **_JIT)
+def _deriv3_x_r(S, c, y, x, r):
+    am = np.float32(0.0)
+    a0 = np.float32(0.0)
+    ap = np.float32(0.0)
+    for j in range(1, r + 1):
+        cj = c[j]
+        am += cj * (S[y, x - 1 + j] - S[y, x - 1 - j])
+        a0 += cj * (S[y, x + j] - S[y, x - j])
+        ap += cj * (S[y, x + 1 + j] - S[y, x + 1 - j])
+    return am, a0, ap
+
+
+@njit(inline="always", **_JIT)
+def _deriv3_y_r(S, c, y, x, r):
+    am = np.float32(0.0)
+    a0 = np.float32(0.0)
+    ap = np.float32(0.0)
+    for j in range(1, r + 1):
+        cj = c[j]
+        am += cj * (S[y - 1 + j, x] - S[y - 1 - j, x])
+        a0 += cj * (S[y + j, x] - S[y - j, x])
+        ap += cj * (S[y + 1 + j, x] - S[y + 1 - j, x])
+    return am, a0, ap
+
+
+@njit(inline="always", **_JIT)
+def _deriv3_x(S, c, y, x):
+    """:func:`deriv_x_at` at x - 1, x, x + 1 (three independent sums, interleaved)."""
+    W = S.shape[1]
+    r = c.size - 1
+    if x - 1 - r < 0 or x + 1 + r >= W:
+        return deriv_x_at(S, c, y, x - 1), deriv_x_at(S, c, y, x), deriv_x_at(S, c, y, x + 1)
+    if r == 4:
+        return _deriv3_x_r(S, c, y, x, 4)
+    if r == 16:
+        return _deriv3_x_r(S, c, y, x, 16)
+    return _deriv3_x_r(S, c, y, x, r)
+
+
+@njit(inline="always", **_JIT)
+def _deriv3_y(S, c, y, x):
+    """:func:`deriv_y_at` at y - 1, y, y + 1."""
+    H = S.shape[0]
+    r = c.size - 1
+    if y - 1 - r < 0 or y + 1 + r >= H:
+        return deriv_y_at(S, c, y - 1, x), deriv_y_at(S, c, y, x), deriv_y_at(S, c, y + 1, x)
+    if r == 4:
+        return _deriv3_y_r(S, c, y, x, 4)
+    if r == 16:
+        return _deriv3_y_r(S, c, y, x, 16)
+    return _deriv3_y_r(S, c, y, x, r)
+
+
+# --- the per-plane measurement ----------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _log_abs(v):
+    return math.log(max(abs(np.float64(v)), 1e-12))
+
+
+@njit(inline="always", **_JIT)
+def _opposite_edge(g, y, x, dy, dx, reach, v0, level):
+    """True if an opposite-signed derivative of at least ``level`` lies within +-reach.
+
+    ``g`` is the middle-scale derivative along the pixel's axis (``dy, dx`` its step), ``v0``
+    its value at the pixel; indices are clamped at the plane's border (BORDER_REPLICATE, as
+    the grey erosion/dilation of :func:`blurlib.estimate.edges._measure_plane` had them).
+    This is the opposite-edge check of the module docstring of :mod:`blurlib.estimate`,
+    step 2: ``level`` is ``LINE_RATIO * |v0|``.
+    """
+    H, W = g.shape
+    pos = v0 > 0
+    if y - reach * dy >= 0 and y + reach * dy < H and x - reach * dx >= 0 and x + reach * dx < W:
+        for k in range(-reach, reach + 1):  # inside the plane: no clamping
+            v = g[y + k * dy, x + k * dx]
+            if pos:
+                if -v >= level:
+                    return True
+            elif v >= level:
+                return True
+        return False
+    for k in range(-reach, reach + 1):
+        yy = min(H - 1, max(0, y + k * dy))
+        xx = min(W - 1, max(0, x + k * dx))
+        v = g[yy, xx]
+        if pos:
+            if -v >= level:
+                return True
+        elif v >= level:
+            return True
+    return False
+
+
+@njit(inline="always", **_JIT)
+def _straight_at(gxi, gyi, g, y, x, sreach_px, tol, slack, v0):
+    """:func:`blurlib.estimate.edges._straight` at one pixel (the same float64 operations)."""
+    H, W = g.shape
+    gx = np.float64(gxi[y, x])
+    gy = np.float64(gyi[y, x])
+    norm = max(math.hypot(gx, gy), 1e-30)
+    tx = -gy / norm
+    ty = gx / norm
+    v0 = np.float64(v0)
+    for sgn in (-1.0, 1.0):
+        yy = min(max(y + sgn * sreach_px * ty, 0.0), H - 1.0)
+        xx = min(max(x + sgn * sreach_px * tx, 0.0), W - 1.0)
+        y0 = min(int(math.floor(yy)), H - 2)
+        x0 = min(int(math.floor(xx)), W - 2)
+        fy = yy - y0
+        fx = xx - x0
+        v = ((g[y0, x0] * (1 - fx) + g[y0, x0 + 1] * fx) * (1 - fy)
+             + (g[y0 + 1, x0] * (1 - fx) + g[y0 + 1, x0 + 1] * fx) * fy)
+        if not abs(v - v0) <= tol * abs(v0) + slack:
+            return False
+    return True
+
+
+@njit(**_JIT)
+def measure_plane(Sx, Sy, gxi, gyi, g1x, g1y, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, xin, f, block,
+                  gr0, gc0, nby, nbx, reach, line_ratio, straight, sreach_px, stol, slack, edge, amb_idx,
+                  amb_bid):
+    """Edge pixels of one level on one plane, and their per-block sums.
+
+    Parameters
+    ----------
+    Sx, Sy : float32 (H, W)
+        The plane smoothed along x / along y (ALONG_EDGE).
+    gxi, gyi : float32 (H, W)
+        The isotropic gradient (derivative at ALONG_EDGE across, ALONG_EDGE along), valid on
+        the edge rectangle: the dominant axis and the edge direction.
+    g1x, g1y : float32 (H, W)
+        The middle-scale derivatives, valid on the edge rectangle widened by the
+        opposite-edge reach and the straightness reach (+2 px).
+    c0, c2 : float32 (r + 1,)
+        Half kernels (:func:`deriv_x`) of the fine and coarse scales, read at the edge
+        pixels and their two neighbours along the axis from ``Sy`` / ``Sx``.
+    near : uint8 (H, W) or (0, 0)
+        Non-zero within the saturation radius of a clipped pixel; empty when none.
+    thr : float32
+        Threshold on the middle-scale derivative.
+    ey0, ey1, ex0, ex1 : int
+        The rectangle (plane px) whose pixels may be edge pixels: inside the border margin,
+        and for a window only the rows and columns its blocks need.
+    yin, xin : int
+        Edge pixels at ``y >= yin`` or ``x >= xin`` lie beyond the last whole block: marked in
+        ``edge``, not measured.
+    f, block : int
+        Decimation factor of the plane, block size (full px).
+    gr0, gc0, nby, nbx : int
+        The blocks measured: ``nby x nbx`` of the image's block grid, from block (gr0, gc0)
+        (the whole grid: 0, 0 and its size).
+    reach : int
+        Opposite-edge search, +-reach plane px along the axis (LINE_REACH * t2, rounded up).
+    line_ratio : float32
+        LINE_RATIO.
+    straight : bool
+        Also require a straight edge (STRAIGHT_REACH * t1 = ``sreach_px``, STRAIGHT_TOL =
+        ``stol``, noise slack ``slack``).
+    edge : bool (H, W) or (0, 0)
+        If not empty, set where a pixel is an edge pixel (for the line model).
+    amb_idx, amb_bid : int64 (n,) or (0,)
+        If not empty, receive the flat index and block of each ambiguous edge pixel.
+
+    Returns
+    -------
+    snum, sden, sw : float64 (nblocks,)
+        Sums of ``g0 - g1``, ``g1 - g2`` and ``(g1 - g2) cos^2`` over the used edge pixels.
+    cnt : int64 (nblocks,)
+    had_sat, had_unstable, had_ambiguous : bool (nblocks,)
+    n_amb : int
+        Ambiguous edge pixels written to ``amb_idx``.
+    """
+    H, W = gxi.shape
+    nblocks = nby * nbx
+    snum = np.zeros(nblocks)
+    sden = np.zeros(nblocks)
+    sw = np.zeros(nblocks)
+    cnt = np.zeros(nblocks, np.int64)
+    had_sat = np.zeros(nblocks, np.bool_)
+    had_unstable = np.zeros(nblocks, np.bool_)
+    had_ambiguous = np.zeros(nblocks, np.bool_)
+    use_near = near.shape[0] > 0
+    want_edge = edge.shape[0] > 0
+    want_amb = amb_idx.shape[0] > 0
+    n_amb = 0
+    n = max(ex1 - ex0, 0)
+    n8 = (n + 7) // 8
+    cand = np.zeros(8 * n8, np.uint8)
+    words = cand.view(np.uint64)  # to skip eight non-candidates at a time
+    for y in range(ey0, ey1):
+        brow = (y * f // block - gr0) * nbx - gc0
+        # non-maximum suppression on the middle derivative along the dominant axis, for the
+        # whole row at once (branch-free, so it vectorises); then only the maxima go on
+        gxr = g1x[y, ex0 - 1: ex1 + 1]
+        gyr = g1y[y, ex0:ex1]
+        gyu = g1y[y - 1, ex0:ex1]
+        gyd = g1y[y + 1, ex0:ex1]
+        ixr = gxi[y, ex0:ex1]
+        iyr = gyi[y, ex0:ex1]
+        for i in range(n):
+            ax = abs(gxr[i + 1])
+            ay = abs(gyr[i])
+            hz = np.uint8(abs(ixr[i]) >= abs(iyr[i]))
+            okx = np.uint8((ax > thr) & (ax >= abs(gxr[i])) & (ax > abs(gxr[i + 2])))
+            oky = np.uint8((ay > thr) & (ay >= abs(gyu[i])) & (ay > abs(gyd[i])))
+            cand[i] = (okx & hz) | (oky & (np.uint8(1) - hz))
+        for w in range(n8):
+            if words[w] == 0:
+                continue
+            for i in range(8 * w, 8 * w + 8):
+                if cand[i] == 0:
+                    continue
+                x = ex0 + i
+                hz = abs(gxi[y, x]) >= abs(gyi[y, x])
+                v0 = g1x[y, x] if hz else g1y[y, x]
+                if want_edge:
+                    edge[y, x] = True
+                if y >= yin or x >= xin:
+                    continue
+                bid = brow + x * f // block
+                if use_near and near[y, x] != 0:
+                    had_sat[bid] = True
+                    continue
+                dy, dx = (0, 1) if hz else (1, 0)
+                g = g1x if hz else g1y
+                # an opposite-signed edge within reach: the step model does not hold
+                if _opposite_edge(g, y, x, dy, dx, reach, v0, line_ratio * abs(v0)):
+                    had_ambiguous[bid] = True
+                    if want_amb:
+                        amb_idx[n_amb] = y * W + x
+                        amb_bid[n_amb] = bid
+                    n_amb += 1
+                    continue
+                if straight and not _straight_at(gxi, gyi, g, y, x, sreach_px, stol, slack, v0):
+                    had_ambiguous[bid] = True
+                    continue
+                # sub-pixel offset from the middle scale, then the three log-quadratic peaks
+                lm1 = _log_abs(g[y - dy, x - dx])
+                l01 = _log_abs(v0)
+                lp1 = _log_abs(g[y + dy, x + dx])
+                curv = lm1 - 2.0 * l01 + lp1
+                delta = 0.0
+                if curv < -1e-9:
+                    delta = min(max((lm1 - lp1) / (2.0 * curv), -0.5), 0.5)
+                if hz:
+                    vm0, v00, vp0 = _deriv3_x(Sy, c0, y, x)
+                    vm2, v02, vp2 = _deriv3_x(Sy, c2, y, x)
+                else:
+                    vm0, v00, vp0 = _deriv3_y(Sx, c0, y, x)
+                    vm2, v02, vp2 = _deriv3_y(Sx, c2, y, x)
+                lm0 = _log_abs(vm0)
+                l00 = _log_abs(v00)
+                lp0 = _log_abs(vp0)
+                lm2 = _log_abs(vm2)
+                l02 = _log_abs(v02)
+                lp2 = _log_abs(vp2)
+                p0 = math.exp(l00 + 0.5 * delta * (lp0 - lm0) + 0.5 * delta * delta * (lp0 - 2.0 * l00 + lm0))
+                p1 = math.exp(l01 + 0.5 * delta * (lp1 - lm1) + 0.5 * delta * delta * (lp1 - 2.0 * l01 + lm1))
+                p2 = math.exp(l02 + 0.5 * delta * (lp2 - lm2) + 0.5 * delta * delta * (lp2 - 2.0 * l02 + lm2))
+                num = p0 - p1
+                den = p1 - p2
+                if not (num > 0 and den > 0):
+                    had_unstable[bid] = True
+                    continue
+                gxa = np.float64(gxi[y, x])
+                gya = np.float64(gyi[y, x])
+                c2x = gxa * gxa / max(gxa * gxa + gya * gya, 1e-30)
+                if not hz:
+                    c2x = 1.0 - c2x  # cos^2 of the angle to the profile's axis
+                snum[bid] += num
+                sden[bid] += den
+                sw[bid] += den * c2x
+                cnt[bid] += 1
+    return snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb
+
+
+# --- the noise estimate's median ---------------------------------------------------------------
+@njit(**_JIT)
+def _select_bits(bits, n, k):
+    """The k-th smallest (0-based) of the first ``n`` non-negative float32 values, given as
+    their uint32 bits (which sort as the values do): a radix select on the 16 high bits, then
+    on the 16 low bits inside that bucket."""
+    hist = np.zeros(65536, np.int64)
+    for i in range(n):
+        hist[bits[i] >> 16] += 1
+    acc = 0
+    hi = 0
+    for b in range(65536):
+        if acc + hist[b] > k:
+            hi = b
+            break
+        acc += hist[b]
+    k -= acc
+    hist[:] = 0
+    for i in range(n):
+        if (bits[i] >> 16) == hi:
+            hist[bits[i] & 0xFFFF] += 1
+    acc = 0
+    lo = 0
+    for b in range(65536):
+        if acc + hist[b] > k:
+            lo = b
+            break
+        acc += hist[b]
+    out = np.empty(1, np.uint32)
+    out[0] = (hi << 16) | lo
+    return out.view(np.float32)[0]
+
+
+@njit(**_JIT)
+def noise_median(resp, near, step):
+    """``numpy.median(abs(resp[::step, ::step]))`` without the border rows and columns and the
+    pixels where ``near`` (uint8; (0, 0): none) is set, bit for bit (the middle value, or the
+    float32 mean of the two middle values for an even count). Returns (median, count)."""
+    H, W = resp.shape
+    use_near = near.shape[0] > 0
+    vals = np.empty(((H + step - 1) // step) * ((W + step - 1) // step), np.float32)
+    n = 0
+    for y in range(0, H, step):
+        if y == 0 or y == H - 1:
+            continue
+        for x in range(0, W, step):
+            if x == 0 or x == W - 1:
+                continue
+            if use_near and near[y, x] != 0:
+                continue
+            vals[n] = abs(resp[y, x])
+            n += 1
+    if n == 0:
+        return np.float32(0.0), 0
+    bits = vals.view(np.uint32)
+    a = _select_bits(bits, n, (n - 1) // 2)
+    if n % 2 == 1:
+        return a, n
+    b = _select_bits(bits, n, n // 2)
+    return (a + b) / np.float32(2.0), n
+
+
+# --- compilation ahead of use -----------------------------------------------------------------
+def warm() -> None:
+    """Compile every kernel for the argument types the estimator passes (and cache it).
+
+    ``python -m blurlib.estimate warm`` runs this as the last step of ``make env``: numba
+    compiles each kernel once per machine (some seconds) and keeps the result in
+    ``blurlib/estimate/__pycache__``, so later processes (tests, notebooks) load it in
+    milliseconds. Calling it again is cheap.
+    """
+    lum = np.linspace(0.0, 1.0, 40 * 48, dtype=np.float32).reshape(40, 48)
+    c = np.array([0.4, 0.25, 0.05], np.float32)
+    d4 = np.array([0.0, 0.2, 0.1, 0.05, 0.01], np.float32)
+    d8 = np.zeros(9, np.float32)
+    d8[1:] = 0.01
+    planes = [np.zeros_like(lum) for _ in range(6)]
+    smooth_x(lum, c, planes[0], 0, 40, 0, 48)
+    smooth_y(lum, c, planes[1], 0, 40, 0, 48)
+    deriv_x(planes[1], d4, planes[2], 0, 40, 0, 48)
+    deriv_y(planes[0], d4, planes[3], 0, 40, 0, 48)
+    deriv_x2(planes[1], d4, d8, planes[2], planes[4], 0, 40, 0, 48)
+    deriv_y2(planes[0], d4, d8, planes[3], planes[5], 0, 40, 0, 48)
+    edge = np.zeros(lum.shape, np.bool_)
+    amb = np.zeros(lum.size, np.int64)
+    for near, e, a in ((NONE_U8, np.zeros((0, 0), np.bool_), np.zeros(0, np.int64)),
+                       (np.zeros(lum.shape, np.uint8), edge, amb)):
+        measure_plane(planes[0], planes[1], planes[2], planes[3], planes[4], planes[5], d4, d8, near,
+                      np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3, 10, np.float32(0.3), True,
+                      1.5, 0.06, 1e-3, e, a, a.copy())
+        noise_median(lum, near, 2)
