@@ -461,13 +461,14 @@ def measure_plane(Sx, Sy, gxi, gyi, g1x, g1y, c0, c2, near, thr, ey0, ey1, ex0, 
         The plane smoothed along x / along y (ALONG_EDGE).
     gxi, gyi : float32 (H, W)
         The isotropic gradient (derivative at ALONG_EDGE across, ALONG_EDGE along), valid on
-        the edge rectangle: the dominant axis and the edge direction.
+        the edge rectangle widened by 1 px: the dominant axis and the edge direction.
     g1x, g1y : float32 (H, W)
         The middle-scale derivatives, valid on the edge rectangle widened by the
         opposite-edge reach and the straightness reach (+2 px).
     c0, c2 : float32 (r + 1,)
         Half kernels (:func:`deriv_x`) of the fine and coarse scales, read at the edge
-        pixels and their two neighbours along the axis from ``Sy`` / ``Sx``.
+        pixels and their two neighbours along the axis from ``Sy`` / ``Sx``; an empty ``c0``:
+        the fine scale is ALONG_EDGE, read from ``gxi`` / ``gyi`` (the same values).
     near : uint8 (H, W) or (0, 0)
         Non-zero within the saturation radius of a clipped pixel; empty when none.
     thr : float32
@@ -576,11 +577,16 @@ def measure_plane(Sx, Sy, gxi, gyi, g1x, g1y, c0, c2, near, thr, ey0, ey1, ex0, 
                 delta = 0.0
                 if curv < -1e-9:
                     delta = min(max((lm1 - lp1) / (2.0 * curv), -0.5), 0.5)
-                if hz:
+                if c0.size == 0:  # the fine scale is ALONG_EDGE: the isotropic gradient's planes
+                    gi = gxi if hz else gyi
+                    vm0, v00, vp0 = gi[y - dy, x - dx], gi[y, x], gi[y + dy, x + dx]
+                elif hz:
                     vm0, v00, vp0 = _deriv3_x(Sy, c0, y, x)
-                    vm2, v02, vp2 = _deriv3_x(Sy, c2, y, x)
                 else:
                     vm0, v00, vp0 = _deriv3_y(Sx, c0, y, x)
+                if hz:
+                    vm2, v02, vp2 = _deriv3_x(Sy, c2, y, x)
+                else:
                     vm2, v02, vp2 = _deriv3_y(Sx, c2, y, x)
                 lm0 = _log_abs(vm0)
                 l00 = _log_abs(v00)
@@ -691,6 +697,8 @@ def warm() -> None:
     deriv_y(planes[0], d4, planes[3], 0, 40, 0, 48)
     deriv_x2(planes[1], d4, d8, planes[2], planes[4], 0, 40, 0, 48)
     deriv_y2(planes[0], d4, d8, planes[3], planes[5], 0, 40, 0, 48)
+    deriv_x_at(planes[1], d4, 3, 0)  # (entry points of their own for the tests)
+    deriv_y_at(planes[0], d4, 0, 3)
     edge = np.zeros(lum.shape, np.bool_)
     amb = np.zeros(lum.size, np.int64)
     for near, e, a in ((NONE_U8, np.zeros((0, 0), np.bool_), np.zeros(0, np.int64)),

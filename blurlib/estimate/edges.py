@@ -111,6 +111,8 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     # the isotropic gradient (the dominant axis) and the middle scale, in one pass
     (gxi, gyi), (g1x, g1y) = pl.derivatives(ALONG_EDGE, t1, _expand(rect, wide, (H, W)))
     k0, k2 = _half_kernels(t0)[1], _half_kernels(t2)[1]
+    if float(t0) == float(ALONG_EDGE):
+        k0 = _NONE_F32  # the kernel reads the isotropic gradient's planes (the same values)
     sx, sy = pl.smoothed(_expand(rect, 1 + max(k0.size, k2.size), (H, W)))
     near = _NONE_U8
     if pl.sat is not None:
@@ -145,3 +147,4 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
 _NONE_U8 = np.zeros((0, 0), np.uint8)
 _NONE_BOOL = np.zeros((0, 0), bool)
 _NONE_I64 = np.zeros(0, np.int64)
+_NONE_F32 = np.zeros(0, np.float32)

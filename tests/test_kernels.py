@@ -1,0 +1,160 @@
+"""The estimator's compiled fast path (blurlib.estimate._kernels, issue 13).
+
+Its filters against OpenCV's (the filters the estimator used before, same BORDER_REFLECT);
+the derivative read at one pixel against the whole plane, bit for bit (the coarse scale is
+read only at edge pixels, so this is what makes the fast path equal its reference); planes
+filtered on a rectangle against the whole plane; the noise median against numpy.median, bit
+for bit; mean_blur of a window against the whole map, exactly; and the compiled code cached
+for later processes.
+"""
+
+import os
+import subprocess
+import sys
+import warnings
+
+import cv2
+import numpy as np
+import pytest
+
+from blurlib import blur_map, mean_blur
+from blurlib.datasets import load_fpd_xp005
+from blurlib.estimate import _kernels as kn
+from blurlib.estimate.derivatives import ALONG_EDGE, _half_kernels, _kernels, _Plane
+from blurlib.estimate.luminance import noise_sigma
+from blurlib.patterns import checkerboard
+
+RNG = np.random.default_rng(13)
+
+
+@pytest.mark.parametrize("shape", [(48, 64), (17, 33), (6, 5), (3, 40), (1, 9)])
+@pytest.mark.parametrize("t", [0.0, 1.0, 2.0, 4.0, 1.3])
+def test_plane_derivatives_match_opencv(shape, t):
+    lum = RNG.random(shape, dtype=np.float32)
+    pl = _Plane(lum, 0, 0.0, None, 0.01)
+    _, dg = _kernels(t)
+    ge, _ = _kernels(ALONG_EDGE)
+    gx, gy = pl.signed(t)
+    ref_x = cv2.sepFilter2D(lum, cv2.CV_32F, dg, ge, borderType=cv2.BORDER_REFLECT)
+    ref_y = cv2.sepFilter2D(lum, cv2.CV_32F, ge, dg, borderType=cv2.BORDER_REFLECT)
+    # the same separable filter in another order of float32 operations
+    np.testing.assert_allclose(gx, ref_x, rtol=0, atol=2e-7)
+    np.testing.assert_allclose(gy, ref_y, rtol=0, atol=2e-7)
+
+
+@pytest.mark.parametrize("t", [1.0, 2.0, 4.0, 0.75])
+def test_derivative_at_a_pixel_is_the_planes_value_bit_for_bit(t):
+    lum = RNG.random((40, 52), dtype=np.float32)
+    pl = _Plane(lum, 0, 0.0, None, 0.01)
+    gx, gy = pl.signed(t)
+    sx, sy = pl.smoothed(pl.full)
+    c = _half_kernels(t)[1]
+    for y in range(40):  # every pixel, the borders (reflected) included
+        for x in range(52):
+            assert kn.deriv_x_at(sy, c, y, x) == gx[y, x]
+            assert kn.deriv_y_at(sx, c, y, x) == gy[y, x]
+
+
+def test_two_scales_in_one_pass_equal_one_at_a_time():
+    lum = RNG.random((50, 70), dtype=np.float32)
+    one, two = _Plane(lum, 0, 0.0, None, 0.01), _Plane(lum, 0, 0.0, None, 0.01)
+    (ax, ay), (bx, by) = two.derivatives(ALONG_EDGE, 2.0, two.full)
+    for (gx, gy), t in (((ax, ay), ALONG_EDGE), ((bx, by), 2.0)):
+        rx, ry = one.signed(t)
+        np.testing.assert_array_equal(gx, rx)
+        np.testing.assert_array_equal(gy, ry)
+
+
+@pytest.mark.parametrize("rect", [(0, 7, 0, 9), (10, 30, 3, 41), (25, 50, 50, 70), (5, 6, 0, 70)])
+def test_a_rectangle_filters_as_the_whole_plane_does(rect):
+    lum = RNG.random((50, 70), dtype=np.float32)
+    part, whole = _Plane(lum, 0, 0.0, None, 0.01), _Plane(lum, 0, 0.0, None, 0.01)
+    (ix, iy), (gx, gy) = part.derivatives(ALONG_EDGE, 2.0, rect)
+    y0, y1, x0, x1 = rect
+    for got, t in (((ix, iy), ALONG_EDGE), ((gx, gy), 2.0)):
+        for a, b in zip(got, whole.signed(t)):
+            np.testing.assert_array_equal(a[y0:y1, x0:x1], b[y0:y1, x0:x1])
+
+
+def _median_as_before(resp, near):
+    """numpy's median of the noise estimate's samples, as noise_sigma took it before."""
+    keep = np.ones(resp.shape, bool)
+    keep[[0, -1], :] = False
+    keep[:, [0, -1]] = False
+    if near.size:
+        keep &= near == 0
+    return np.median(np.abs(resp)[::2, ::2][keep[::2, ::2]])
+
+
+@pytest.mark.parametrize("case", range(12))
+def test_noise_median_is_numpys_bit_for_bit(case):
+    rng = np.random.default_rng(case)
+    H, W = (int(v) for v in rng.integers(3, 90, 2))
+    resp = (rng.standard_normal((H, W)) * 10.0 ** rng.integers(-4, 3)).astype(np.float32)
+    if case % 3 == 0:
+        resp = np.round(resp * 4).astype(np.float32) / 4  # many ties
+    if case == 4:
+        resp[:] = -0.25
+    near = kn.NONE_U8 if case % 2 else (rng.random((H, W)) < 0.3).astype(np.uint8)
+    want = _median_as_before(resp, near)
+    got, n = kn.noise_median(resp, near, 2)
+    assert n > 0
+    assert np.float32(got).tobytes() == want.tobytes()
+
+
+def test_noise_sigma_of_an_image_is_unchanged():
+    img = checkerboard(2.0, 24.0, (120, 161), seed=5).astype(np.float32) / 255.0
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
+    assert noise_sigma(img) == float(1.4826 * _median_as_before(resp, kn.NONE_U8) / 6.0)
+
+
+def _real_frame():
+    seq = load_fpd_xp005()
+    return np.asarray(seq.frames[len(seq.frames) // 2])
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"block": 24}, {"block": 8}, {"pyramid": False},
+                                    {"sigma_a": 3.0, "sigma_b": 6.0}, {"inversion": "approx"},
+                                    {"psf": "disc"}], ids=str)
+def test_mean_blur_of_any_window_equals_the_whole_map(kwargs):
+    # the window's sub-grid, its pooling neighbours and each plane's filter reach: corners,
+    # borders, odd image sizes, one-block windows; every setting that changes the reach
+    n_valid = 0
+    for img in (checkerboard(5.0, 30.0, (333, 517), seed=3), _real_frame()):
+        H, W = img.shape[:2]
+        whole = blur_map(img, **kwargs)
+        for window in (None, 0.2, (0, 0, 160, 160), (W - 100, H - 90, W, H), (5, 7, W // 3, H - 3),
+                       (W // 2, 0, W // 2 + 40, 30), (W - 17, 3, W, 20)):
+            st = whole.stats(window)
+            n_valid += st.n_valid
+            with warnings.catch_warnings():  # a window without a valid block warns; checked below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                got = mean_blur(img, window, **kwargs)
+            assert got == st.mean or (np.isnan(got) and np.isnan(st.mean)), (window, got, st.mean)
+    assert n_valid > 0  # the check compared numbers, not only NaNs
+
+
+_CHILD = """
+import numpy as np
+import blurlib
+from blurlib.estimate import _kernels as kn
+from blurlib.patterns import step_edge
+img = step_edge(2.0, (96, 96), theta=0.3, low=100, amplitude=200, seed=1)
+blurlib.blur_map(img)
+blurlib.mean_blur(img, 0.5, psf="disc")
+misses = sum(sum(f.stats.cache_misses.values()) for f in vars(kn).values() if hasattr(f, "stats"))
+hits = sum(sum(f.stats.cache_hits.values()) for f in vars(kn).values() if hasattr(f, "stats"))
+print(misses, hits)
+"""
+
+
+def test_compiled_kernels_are_cached_for_later_processes():
+    # make env compiles them (python -m blurlib.estimate warm); whatever ran before, the
+    # second process must load every kernel it runs from the cache, compiling none
+    env = dict(os.environ, NUMBA_DISABLE_JIT="0")
+    runs = [subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True, env=env)
+            for _ in range(2)]
+    misses, hits = (int(v) for v in runs[1].stdout.split())
+    assert misses == 0, runs[1].stdout
+    assert hits >= 4
