@@ -1,12 +1,17 @@
 """A plain, loop-by-loop reference of the estimator's edge measurement, for testing.
 
-:func:`blurlib.estimate.blur_map` measures the edge pixels of a pyramid plane with array
-tricks (shifted comparisons for non-maximum suppression, a grey dilation for the
-opposite-edge check, fancy indexing for the peaks, ``bincount`` for the block sums). This
-module does the same steps one pixel at a time, in the order the module docstring of
-:mod:`blurlib.estimate` describes them (stages in :mod:`blurlib.estimate.edges`), so that a test can check the fast path against it.
-It shares only the filtered planes (the same OpenCV filters) and the inversion and
-scale-selection stage, and is far too slow for anything but small test images.
+:func:`blurlib.estimate.blur_map` measures the edge pixels of a pyramid plane in one compiled
+pass (:func:`blurlib.estimate._kernels.measure_plane`): a branch-free non-maximum suppression
+over each row, then, at the maxima only, the saturation and opposite-edge checks (a scan of
++-reach along the axis), the straightness check, the sub-pixel offset, the fine and coarse
+derivatives evaluated at the edge pixel and its two neighbours (not filtered over the plane)
+and the per-block sums. This module does the same steps one pixel at a time in Python, in
+the order the module docstring of :mod:`blurlib.estimate` describes them (stages in
+:mod:`blurlib.estimate.edges`), reading every scale from whole filtered planes
+(``_Plane.signed``, the same filters), so that a test can check the fast path against it.
+It shares only the filtered planes, the straightness check (:func:`~blurlib.estimate.edges._straight`,
+the NumPy form of the kernel's) and the inversion and scale-selection stage, and is far too
+slow for anything but small test images.
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ import numpy as np
 
 from ._checks import _abbrev, _number, _positive
 from .datasets import read_image
-from .estimate import BlockStatus, _check_psf, _resolve_window, blur_map
+from .estimate import BlockStatus, _check_psf, _resolve_window, _window_map, blur_map
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
 
@@ -56,6 +56,15 @@ _FRAME_ERRORS = (OSError, ValueError, TypeError, cv2.error)
 #: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
 ON_ERROR = ("raise", "nan")
 _WARN_ON = ("ma", "kalman")
+def _fits(window, shape) -> bool:
+    """Whether a window setting resolves on a frame of this shape (not: let the caller say)."""
+    try:
+        _resolve_window(window, shape)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 #: The blur_map keyword arguments the monitor does not take as blur settings.
 _NOT_SETTINGS = {"image", "psf"}  # psf is the monitor's own argument
 
@@ -373,15 +382,24 @@ class LoomingMonitor:
         return self._summarise(self._blur_map(frame))
 
     def _blur_map(self, frame):
+        """(map, window in its coordinates, frame shape): the map of only the window's blocks
+        (as :func:`blurlib.estimate.mean_blur` computes it), or the whole map."""
         if frame is None:
             raise TypeError("frame must be an image array or a file path, got None (no frame)")
         image = read_image(frame) if isinstance(frame, (str, os.PathLike)) else frame
-        return blur_map(image, **self.settings)
+        shape = np.shape(image)[:2]
+        if self.settings.get("lines") or not _fits(self.window, shape):
+            # the line model measures whole planes; a rectangle that does not fit is refused
+            # in _summarise, whatever on_error
+            bm = blur_map(image, **self.settings)
+            return bm, self.window, bm.image_shape
+        bm, win = _window_map(image, self.window, {k: v for k, v in self.settings.items() if k != "lines"})
+        return bm, win, shape
 
-    def _summarise(self, bm) -> BlurMeasurement:
-        window = self.window
-        if isinstance(window, tuple):
-            _resolve_window(window, bm.image_shape)  # a rectangle must fit this frame
+    def _summarise(self, measured) -> BlurMeasurement:
+        bm, window, shape = measured
+        if isinstance(self.window, tuple):
+            _resolve_window(self.window, shape)  # a rectangle must fit this frame
         st = bm.stats(window)
         status = bm.status[bm.block_mask(window)]
         beyond = int(np.count_nonzero(status == BlockStatus.BEYOND_RANGE))

@@ -83,7 +83,13 @@ sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models
 :mod:`.psf_tables` (the measured inversions of the other models), :mod:`.scales` (per-level
 inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows).
 This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
-that order.
+that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
+the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
+env``): the derivatives are separable, so the 1 px along-edge smoothing is done once per
+plane and each scale is one 1-D pass across; the middle scale is filtered over the plane
+(edge pixels are its maxima), the fine and coarse ones are read at the edge pixels only, bit
+for bit the values a whole-plane filter would hold there (docs/realtime.md, "How the fast
+path works"). :mod:`blurlib._reference` does the same measurement one pixel at a time.
 
 References
 ----------

@@ -1,8 +1,11 @@
 """Stage 2 of the estimator: edge pixels, the opposite-edge check and the per-block sums.
 
 Part of :mod:`blurlib.estimate` (see its docstring for the method). :func:`_measure_plane`
-is the fast, array-based measurement of one level on one pyramid plane;
-:mod:`blurlib._reference` does the same steps one pixel at a time.
+measures one level on one pyramid plane with the compiled kernel
+:func:`._kernels.measure_plane`; the opposite-edge check is its ``_opposite_edge`` (with
+LINE_REACH and LINE_RATIO from here), the straightness check its ``_straight_at``, whose
+NumPy form is :func:`_straight` (used by the reference); :mod:`blurlib._reference` does the
+same steps one pixel at a time.
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ STRAIGHT_TOL = 0.06
 
 def _straight(pl: _Plane, t1: float, t2: float, ys, xs, h) -> np.ndarray:
     """Edge pixels whose edge runs straight and unbroken for STRAIGHT_REACH * t1 each way.
+
+    (The NumPy form of the fast path's ``_kernels._straight_at``, which makes the same float64
+    operations per pixel; the reference implementation uses this one.)
 
     The middle derivative across the axis (scale t1) is read, by bilinear interpolation, at
     the two points STRAIGHT_REACH * t1 plane px away along the edge's tangent (from the
