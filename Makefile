@@ -57,7 +57,7 @@ figures: $(STAMP) $(WARM) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and ever
 test: $(STAMP) $(WARM)  ## run the test suite (unit, property, notebook execution)
 	$(BIN)/python -m pytest -q
 
-lab: $(STAMP)  ## open JupyterLab on the repository
+lab: $(STAMP) $(WARM)  ## open JupyterLab on the repository
 	env -u MPLBACKEND $(BIN)/jupyter lab --notebook-dir=.  # inline figures: not the headless Agg
 
 bench: $(STAMP) $(WARM)  ## time the blur estimator against its own re-blur convolutions

@@ -116,7 +116,7 @@ def _real_frame():
 
 @pytest.mark.parametrize("kwargs", [{}, {"block": 24}, {"block": 8}, {"pyramid": False},
                                     {"sigma_a": 3.0, "sigma_b": 6.0}, {"inversion": "approx"},
-                                    {"psf": "disc"}], ids=str)
+                                    {"psf": "disc"}, {"lines": True}], ids=str)
 def test_mean_blur_of_any_window_equals_the_whole_map(kwargs):
     # the window's sub-grid, its pooling neighbours and each plane's filter reach: corners,
     # borders, odd image sizes, one-block windows; every setting that changes the reach

@@ -84,6 +84,21 @@ def test_shipped_disc_line_tables_are_what_the_measurement_makes():
             np.testing.assert_array_equal(a, b)
 
 
+def test_disc_line_tables_are_shipped_for_every_level_the_disc_uses():
+    # psf="disc" runs the half-octave TABULATED_LEVELS: every plane's scales must find a
+    # shipped table (else lines=True measures one at first use in every process)
+    from blurlib.estimate.derivatives import _pyramid_depth
+    from blurlib.estimate.models import DISC
+    from blurlib.estimate.scales import _resolve_levels
+
+    _, scales = _resolve_levels(None, None, None, True)
+    planes = {tuple(t / 2.0 ** _pyramid_depth(sc) for t in sc) for sc in scales}
+    assert len(planes) == 2  # (1, 2, 4) and sqrt(2) times that
+    for scl in planes:
+        for kind in (L.BAR, L.GRATING):
+            assert L._shipped(DISC, scl, kind) is not None, (scl, kind)
+
+
 def test_disc_table_reads_a_noiseless_disc_bar_or_refuses_at_a_fold():
     # a disc-blurred bar read through the disc's table: back within 3 %, or NaN where the
     # (spacing, ratio) pair fits a wide sharp bar and a thin blurred line alike (a fold)

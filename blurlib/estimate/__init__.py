@@ -443,7 +443,7 @@ def mean_blur(image, window=None, **kwargs) -> float:
 
 
 _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
-                  "precision", "pyramid", "psf")
+                  "precision", "pyramid", "psf", "lines")
 
 
 def _window_map(image, window, kwargs):
@@ -477,7 +477,9 @@ def _window_map(image, window, kwargs):
         return (int(inside[0]), int(inside[-1]) + 1) if inside.size else None
 
     rows, cols = span(y0, y1, H), span(x0, x1, W)
-    if rows is None or cols is None:  # no block in the window: the whole map says why not
+    if rows is None or cols is None or kwargs.get("lines", False) is not False:
+        # no block in the window (the whole map says why not), or the line model, which
+        # measures whole planes (its spacings reach past any block)
         return blur_map(image, **kwargs), window
     nby, nbx = H // block, W // block
     grid = (max(0, rows[0] - k), min(nby, rows[1] + k), max(0, cols[0] - k), min(nbx, cols[1] + k))

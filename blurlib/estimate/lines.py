@@ -449,8 +449,9 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
 LINE_TABLE_DIR = Path(__file__).parent / "tables"
 #: Version of the line tables' format and measurement (bump when either changes).
 LINE_TABLE_VERSION = 2
-#: Plane scales of the shipped tables: those of every default level (scales.DEFAULT_LEVELS).
-SHIPPED_SCALES = ((1.0, 2.0, 4.0),)
+#: Plane scales of the shipped tables: those of every level of scales.DEFAULT_LEVELS (1, 2, 4)
+#: and of the half-octave levels scales.TABULATED_LEVELS adds for a tabulated PSF (sqrt 2 times).
+SHIPPED_SCALES = ((1.0, 2.0, 4.0), tuple(math.sqrt(2.0) * t for t in (1.0, 2.0, 4.0)))
 
 
 def _line_meta(model_name: str) -> dict:
