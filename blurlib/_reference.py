@@ -43,7 +43,7 @@ def _offset(values3):
 
 
 def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straight=False,
-                             lines_model=False, line_reach=LINE_REACH) -> dict:
+                             lines_model=False) -> dict:
     nblocks = nby * nbx
     f = 2**d
     t0, t1, t2 = scl
@@ -51,7 +51,7 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
     gx1, gy1 = pl.signed(t1)
     thr = max(snr * pl.noise * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
     margin = int(math.ceil(2.0 * t2)) + 1
-    reach = int(math.ceil(line_reach * t2))
+    reach = int(math.ceil(LINE_REACH * t2))
     sat_near = None
     if pl.sat is not None:
         rad = int(math.ceil(2.0 * t2))

@@ -77,7 +77,7 @@ def _ceil_div(a: int, b: int) -> int:
 
 
 def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
-                   lines_model: bool = False, line_reach: float = LINE_REACH, grid0=(0, 0)) -> dict:
+                   lines_model: bool = False, grid0=(0, 0)) -> dict:
     """Edge pixels of one level on one plane and their per-block sums.
 
     The steps of the module docstring of :mod:`blurlib.estimate` (2-4), fused in one compiled
@@ -85,9 +85,7 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     filtered over the plane (the non-maximum suppression and the opposite-edge search need
     it), the fine and coarse ones are read at the edge pixels. ``straight`` keeps only edge
     pixels on straight, unbroken edges (:func:`_straight`): a PSF model other than the
-    Gaussian is tabulated on straight edges only. ``line_reach`` (multiple of t2) is the reach
-    of the opposite-edge check (default LINE_REACH; the tabulated models pass
-    :func:`blurlib.estimate.scales.opposite_reach`). ``grid0 = (row, col)``: the ``nby x nbx``
+    Gaussian is tabulated on straight edges only. ``grid0 = (row, col)``: the ``nby x nbx``
     blocks measured are those of the image's block grid from that block on (a window of
     :func:`blurlib.mean_blur`); each plane is filtered only where they need it.
     """
@@ -102,7 +100,7 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
         raise ValueError("the line model measures whole planes (grid0=(0, 0))")
     thr = max(snr * pl.noise * _gradient_noise_aniso(t1), 1e-4 * contrast / max(t1 * f, 1.0))
     margin = int(math.ceil(2.0 * t2)) + 1  # mirrored borders distort the coarse scale
-    reach = int(math.ceil(line_reach * t2))
+    reach = int(math.ceil(LINE_REACH * t2))
     # the rectangle of candidate edge pixels: inside the margin; measured if inside the grid's
     # blocks (edge pixels beyond them are only marked, for the line model)
     yin, xin = _ceil_div((gr0 + nby) * block, f), _ceil_div((gc0 + nbx) * block, f)

@@ -237,24 +237,6 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
                          model=model, too_fine=too_fine, nofit=nofit, past=past)
 
 
-def opposite_reach(scales) -> float:
-    """Reach (multiple of t2) of the opposite-edge check for the tabulated models.
-
-    The check (:func:`blurlib.estimate.edges._measure_plane`) drops an edge pixel if the
-    opposite-signed t1 derivative reaches LINE_RATIO of its own within ``reach * t2``. An
-    opposite edge of the same contrast centred at distance ``D`` has that derivative out to
-    ``x_q = T1 sqrt(2 ln(1 / LINE_RATIO))`` from its centre (``T1 >= t1``, the edge's
-    blur at scale t1), so with ``reach = LINE_REACH`` the check fires for
-    ``D <= LINE_REACH t2 + x_q``, not at ``LINE_REACH t2`` as meant (where the opposite
-    edge still lowers the coarse gradient by ~4 %). This reach subtracts the flank of an
-    unblurred opposite edge, ``x_q`` at ``T1 = t1``: a blurred one (``T1 > t1``) is still
-    caught farther out, as its reach on the coarse gradient grows with its blur. The
-    Gaussian keeps LINE_REACH (its measurement is the validated default; docs/psf-models.md).
-    """
-    t0, t1, t2 = (float(t) for t in scales)
-    return LINE_REACH - math.sqrt(2.0 * math.log(1.0 / LINE_RATIO)) * t1 / t2
-
-
 def ratio_limit(scales) -> float:
     """The ratio a level tends to as the blur grows without bound, whatever the PSF.
 
@@ -365,9 +347,8 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         f = 2.0**d
         scl = tuple(t / f for t in sc)
         # a tabulated (non-Gaussian) model holds on straight edges only: see edges._straight
-        extra = {} if tables is None else {"line_reach": opposite_reach(scl)}
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
-                    lines_model=lines is not False, **extra)  # the line model (lines.py) is opt-in: measured only then
+                    lines_model=lines is not False)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
         k_pool = _pool_radius(block, f)
