@@ -14,7 +14,7 @@ issue on thin lines and texture). Three kinds of input:
   texels per pixel and rendered by :func:`blurlib.camera.render` with a Gaussian or a disc PSF
   of moment-matched sigma ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px
   floor and its sensor noise, and measured with the estimator's default (Gaussian) model in
-  both cases: the line model's tables are Gaussian so far. The truth is the frame's ``sigma_total_px`` (PSF, floor and
+  both cases, so that before and after are measured alike (docs/lines_and_texture.md). The truth is the frame's ``sigma_total_px`` (PSF, floor and
   pixel box in quadrature). The estimate of a 64 x 64 patch is the median of its valid
   blocks. The photographs' own blur (a fraction of a texel, so about a quarter pixel here) is
   not in the truth: it makes the smallest sigmas read a little high.
@@ -74,8 +74,9 @@ BORDER = 16
 
 def _estimate_kwargs(psf: str) -> dict:
     """The estimator's PSF model for images rendered with ``psf``: the Gaussian (its default)
-    for both, since the line model's tables are Gaussian so far and before and after must be
-    measured alike (``blur_map(psf="disc")`` exists for steps, docs/psf-models.md)."""
+    for both, so that before and after and last round's rows are measured alike (with
+    ``psf="disc"`` the line model reads disc textures worse: mostly NaN at its folds,
+    docs/lines_and_texture.md)."""
     return {}
 
 

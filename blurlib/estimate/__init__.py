@@ -232,8 +232,8 @@ def blur_map(
         luminance (Rec. 601 weights).
     sigma_a, sigma_b : float, optional
         Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) blends the levels
-        of :data:`DEFAULT_LEVELS` per block, measuring blur from below 0.5 px to beyond
-        30 px.
+        of :data:`DEFAULT_LEVELS` per block (:data:`TABULATED_LEVELS` for a tabulated ``psf``),
+        measuring blur from below 0.5 px to about 3 x 32 px (Gaussian) or 45 px (disc).
     block : int
         Block size (px) of the output grid. Default 16.
     inversion : {"exact", "approx"}
