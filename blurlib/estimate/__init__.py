@@ -129,7 +129,6 @@ from .scales import (
     _blend_levels,
     _invert_level,
     _measure_levels,
-    _misfit,
     _pool_radius,
     _resolve_levels,
 )
@@ -338,8 +337,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         raise TypeError(f"lines must be True or False, got {lines!r}")
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
                                       lines=(model if lines else False))
-    w, blended = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
-    misfit = _misfit(w, np.stack([rd.est for rd in readings]), blended)
+    w, blended, misfit = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
     over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])

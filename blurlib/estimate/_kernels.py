@@ -1,7 +1,7 @@
 """Compiled kernels of the estimator's fast path (numba): filters, the per-plane edge measurement.
 
 Part of :mod:`blurlib.estimate` (see its docstring for the method, and docs/realtime.md, "How the
-fast path works"). Three families, each a plain loop that numba compiles once per machine (the
+fast path works"). Four families, each a plain loop that numba compiles once per machine (the
 compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms the cache with
 ``python -m blurlib.estimate warm``, so no test or notebook pays the compilation):
 
@@ -19,6 +19,10 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   :func:`blurlib.estimate.edges._measure_plane` fused into one pass over the plane's pixels,
   touching only edge pixels beyond the non-maximum suppression.
 * **The exact median** of the noise estimate (:func:`noise_median`).
+* **The per-block stages** (:func:`invert_blocks`, :func:`blend_blocks`): a level's inversion
+  and predicted precision, and the blending of the levels with the misfit, block by block in
+  float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
+  their call overhead, as much for a window as for the whole frame).
 
 The argument types are fixed (float32 C-contiguous planes, int64 and float64 scalars), so each
 kernel has one compiled signature, the one the warm-up compiles.
@@ -68,8 +72,11 @@ def _padded_row(row, buf, x0, x1, r):
 
 
 # The row loops below take the kernel radius as an argument that the callers pass as a literal
-# for the common radii (after inlining LLVM unrolls the taps and vectorises over x, keeping the
-# sums in registers) and as a variable otherwise; the operations are the same either way.
+# for the radii the default levels use (after inlining LLVM unrolls the taps and vectorises over
+# x, keeping the sums in registers) and as a variable otherwise; the operations are the same
+# either way (LLVM does not reorder float sums), so the results are bit for bit the same. The
+# literal radii: 4, 8, 16 (ALONG_EDGE and the octave levels' scales 1, 2, 4 plane px) and 6, 12,
+# 23 (the half-octave levels of TABULATED_LEVELS, scales sqrt(2) times those, for psf="disc").
 @njit(inline="always", **_JIT)
 def _sym_row(buf, c, dst, n, r):
     """``dst[x] = c[0] buf[x + r] + sum_j c[j] (buf[x + r + j] + buf[x + r - j])``."""
@@ -238,6 +245,8 @@ def deriv_x(S, c, out, y0, y1, x0, x1):
             _anti_row(buf, c, dst, n, 4)
         elif r == 8:
             _anti_row(buf, c, dst, n, 8)
+        elif r == 12:
+            _anti_row(buf, c, dst, n, 12)
         elif r == 16:
             _anti_row(buf, c, dst, n, 16)
         else:
@@ -258,6 +267,8 @@ def deriv_y(S, c, out, y0, y1, x0, x1):
         _anti_col(S, c, out, ya, yb, x0, x1, 4)
     elif r == 8:
         _anti_col(S, c, out, ya, yb, x0, x1, 8)
+    elif r == 12:
+        _anti_col(S, c, out, ya, yb, x0, x1, 12)
     elif r == 16:
         _anti_col(S, c, out, ya, yb, x0, x1, 16)
     else:
@@ -278,6 +289,8 @@ def deriv_x2(S, ca, cb, outa, outb, y0, y1, x0, x1):
         db = outb[y, x0:x1]
         if ra == 4 and rb == 8:
             _anti_row2(buf, ca, cb, da, db, n, 4, 8, 8)
+        elif ra == 4 and rb == 12:
+            _anti_row2(buf, ca, cb, da, db, n, 4, 12, 12)
         else:
             _anti_row2(buf, ca, cb, da, db, n, ra, rb, r)
 
@@ -298,6 +311,8 @@ def deriv_y2(S, ca, cb, outa, outb, y0, y1, x0, x1):
         _col_border(S, cb, outb[y, x0:x1], y, x0, x1, False)
     if ra == 4 and rb == 8:
         _anti_col2(S, ca, cb, outa, outb, ya, yb, x0, x1, 4, 8, 8)
+    elif ra == 4 and rb == 12:
+        _anti_col2(S, ca, cb, outa, outb, ya, yb, x0, x1, 4, 12, 12)
     else:
         _anti_col2(S, ca, cb, outa, outb, ya, yb, x0, x1, ra, rb, r)
 
@@ -369,6 +384,10 @@ def _deriv3_x(S, c, y, x):
         return _deriv3_x_r(S, c, y, x, 4)
     if r == 16:
         return _deriv3_x_r(S, c, y, x, 16)
+    if r == 6:
+        return _deriv3_x_r(S, c, y, x, 6)
+    if r == 23:
+        return _deriv3_x_r(S, c, y, x, 23)
     return _deriv3_x_r(S, c, y, x, r)
 
 
@@ -383,6 +402,10 @@ def _deriv3_y(S, c, y, x):
         return _deriv3_y_r(S, c, y, x, 4)
     if r == 16:
         return _deriv3_y_r(S, c, y, x, 16)
+    if r == 6:
+        return _deriv3_y_r(S, c, y, x, 6)
+    if r == 23:
+        return _deriv3_y_r(S, c, y, x, 23)
     return _deriv3_y_r(S, c, y, x, r)
 
 
@@ -675,6 +698,232 @@ def noise_median(resp, near, step):
     b = _select_bits(bits, n, n // 2)
     return (a + b) / np.float32(2.0), n
 
+# --- the per-block stages ---------------------------------------------------------------------
+# Per block, a few dozen scalar operations per level: as NumPy passes over ~1,000-element arrays
+# they cost their call overhead, the same for a window as for the frame. These kernels make the
+# same float64 operations in the same order as the NumPy forms they replace (scales.py), with
+# NumPy's semantics for NaN and division by zero (error_model="numpy").
+_JITB = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(inline="always", **_JITB)
+def _interp(x, xp, fp):
+    """``numpy.interp(x, xp, fp, left=nan, right=nan)`` for one value (NumPy's algorithm)."""
+    n = xp.size
+    if x != x or x < xp[0] or x > xp[n - 1]:
+        return np.nan
+    if x == xp[n - 1]:
+        return fp[n - 1]
+    lo = 0
+    hi = n - 1  # xp[lo] <= x < xp[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if x >= xp[mid]:
+            lo = mid
+        else:
+            hi = mid
+    if xp[lo] == x:
+        return fp[lo]
+    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
+    v = slope * (x - xp[lo]) + fp[lo]
+    if v != v:
+        v = slope * (x - xp[lo + 1]) + fp[lo + 1]
+        if v != v and fp[lo] == fp[lo + 1]:
+            v = fp[lo]
+    return v
+
+
+@njit(inline="always", **_JITB)
+def _invert1(r, approx, rr, ss, sa, sb, t0):
+    """:func:`blurlib.estimate.models.invert_ratio` of one ratio (exact or approx)."""
+    if not approx:
+        return _interp(r, rr, ss)
+    sp = sa * sb / ((sb - sa) * r + sb)
+    out = math.sqrt(_nanmax(sp * sp - t0 * t0, 0.0))
+    return out if r > 0 else np.nan
+
+
+@njit(inline="always", **_JITB)
+def _nanmax(a, b):
+    """``numpy.maximum`` of two floats (NaN if either is NaN)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a >= b else b
+
+
+@njit(inline="always", **_JITB)
+def _nanmin(a, b):
+    """``numpy.minimum`` of two floats (NaN if either is NaN)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a <= b else b
+
+
+@njit(**_JITB)
+def invert_blocks(snum, sden, cnt, mc2, min_edge_pixels, approx, rr, ss, sa, sb, t0, ae2, ff,
+                  prefilter_var, sigma_min, upper, noise, v_num, v_den, neff_div, strong_thr):
+    """The Gaussian inversion of one level, per block (:func:`blurlib.estimate.scales._invert_level`).
+
+    Returns ``ok, r, est, eps, below, over, dr, strong`` (float64 / bool arrays over blocks):
+    the ratio, the blur (full-resolution px), its predicted relative std, the flags, the
+    ratio's noise ``dr`` and whether the edge stands well out of the noise. ``rr, ss`` are the
+    exact inversion's table (``models._lut``), ``sa, sb, t0`` the approximate one's scales,
+    ``ff = f * f`` the decimation factor squared.
+    """
+    n = snum.size
+    ok = np.zeros(n, np.bool_)
+    below = np.zeros(n, np.bool_)
+    over = np.zeros(n, np.bool_)
+    strong = np.zeros(n, np.bool_)
+    r = np.full(n, np.nan)
+    est = np.full(n, np.nan)
+    eps = np.full(n, np.inf)
+    dr = np.full(n, np.nan)
+    r_hi = rr[rr.size - 1]
+    r_lo = rr[0]
+    for i in range(n):
+        c = cnt[i]
+        o = c >= min_edge_pixels and sden[i] > 0
+        ok[i] = o
+        ri = snum[i] / sden[i] if o else np.nan
+        r[i] = ri
+        bel = o and ri > r_hi
+        sx = _invert1(ri, approx, rr, ss, sa, sb, t0)
+        m = mc2[i]
+        s_plane2 = _nanmax(sx * sx * m - ae2 * (1.0 - m), 0.0)
+        s_full2 = ff * s_plane2 - prefilter_var
+        e = math.sqrt(_nanmax(s_full2, 0.0))
+        if not math.isfinite(sx):
+            e = np.nan
+        if math.isfinite(e) and (e < sigma_min or s_full2 <= 0):
+            bel = True
+            e = np.nan
+        est[i] = e
+        over[i] = o and (ri <= r_lo or e > upper)
+        n_eff = max(c / neff_div, 1.0)
+        mean_den = sden[i] / max(c, 1)
+        d = noise * math.sqrt(v_num + ri * ri * v_den) / (math.sqrt(n_eff) * mean_den)
+        dr[i] = d
+        s_hi = _interp(ri - d, rr, ss)  # (the precision: the exact inversion's slope, always)
+        s_lo = _interp(ri + d, rr, ss)
+        ep = 0.5 * (s_hi - s_lo) / sx * (ff * s_plane2 / _nanmax(s_full2, 1e-12))
+        eps[i] = ep if math.isfinite(ep) else np.inf
+        st = mean_den * math.sqrt(n_eff) >= strong_thr
+        strong[i] = st
+        below[i] = bel and st
+    return ok, r, est, eps, below, over, dr, strong
+
+
+@njit(inline="always", **_JITB)
+def _tri(pos, octaves):
+    """``clip(1 - |pos| / octaves, 0, 1)``."""
+    return min(max(1.0 - abs(pos) / octaves, 0.0), 1.0)
+
+
+@njit(inline="always", **_JITB)
+def _level_weights(ref, w, b, usable, own, quality, half_a, octaves):
+    """The levels' blending weights of block ``b`` at the blur ``ref`` (px), into ``w[:, b]``:
+    a triangle in log-blur around ``centre * sigma_a`` times the own-estimate weight and the
+    precision quality; returns their sum."""
+    nlev = w.shape[0]
+    s = 0.0
+    for j in range(nlev):
+        pos = math.log2(ref / half_a[j])
+        if j == 0:
+            pos = _nanmax(pos, 0.0)
+        if j == nlev - 1:
+            pos = _nanmin(pos, 0.0)
+        wj = 0.0
+        if usable[j] and math.isfinite(pos):
+            wj = _tri(pos, octaves) * own[j] * quality[j]
+        w[j, b] = wj
+        s += wj
+    return s
+
+
+@njit(inline="always", **_JITB)
+def _blend_block(w, est, b):
+    """The ``w``-weighted geometric mean of block ``b``'s estimates over the levels (NaN if no weight)."""
+    nlev = w.shape[0]
+    wsum = 0.0
+    acc = 0.0
+    for j in range(nlev):
+        wj = w[j, b]
+        wsum += wj
+        acc += wj * (math.log(est[j, b]) if wj > 0 else 0.0)
+    if not wsum > 0:
+        return np.nan
+    return math.exp(acc / wsum)
+
+
+@njit(**_JITB)
+def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, octaves, steps):
+    """Blending weights ``w`` (levels x blocks), the blended blur (px) and the misfit per block.
+
+    The steps of :func:`blurlib.estimate.scales._blend_levels` (the module docstring of
+    :mod:`blurlib.estimate`, "Scale selection"), block by block: ``est, eps`` (float64),
+    ``cnt`` (int64) and ``over`` (bool) are levels x blocks, ``a`` the levels' sigma_a (px).
+    """
+    nlev, nb = est.shape
+    w = np.zeros((nlev, nb))
+    blended = np.full(nb, np.nan)
+    misfit = np.full(nb, np.nan)
+    usable = np.zeros(nlev, np.bool_)
+    quality = np.zeros(nlev)
+    own = np.zeros(nlev)
+    half_a = np.empty(nlev)
+    wn = np.zeros((nlev, 1))
+    fit_max = 2.0 ** octaves * centre
+    q4 = 4.0 * precision
+    q3 = 3.0 * precision
+    for j in range(nlev):
+        half_a[j] = centre * a[j]
+    for b in range(nb):
+        jref = -1
+        for j in range(nlev):
+            e = est[j, b]
+            ib = cnt[j, b] >= min_edge_pixels and math.isfinite(e)
+            if nlev > 1:
+                ib = ib and not over[j, b]
+            ep = eps[j, b]
+            usable[j] = ib and ep <= q4
+            quality[j] = min(max((q4 - ep) / q3, 0.0), 1.0)
+            if jref < 0 and usable[j] and (e <= fit_max * a[j] or j == nlev - 1):
+                jref = j
+            op = math.log2(e / half_a[j])
+            if j == 0:
+                op = _nanmax(op, 0.0)
+            if j == nlev - 1:
+                op = _nanmin(op, 0.0)
+            own[j] = _tri(op, octaves) if math.isfinite(op) else 0.0
+        if nlev > 1:
+            ref = est[jref, b] if jref >= 0 else np.nan
+            _level_weights(ref, w, b, usable, own, quality, half_a, octaves)
+            for _ in range(steps):
+                bl = _blend_block(w, est, b)
+                if _level_weights(bl, wn, 0, usable, own, quality, half_a, octaves) > 0:
+                    for j in range(nlev):
+                        w[j, b] = wn[j, 0]
+        else:
+            w[0, b] = 1.0 if usable[0] else 0.0
+        bl = _blend_block(w, est, b)
+        blended[b] = bl
+        # the misfit: the w-weighted std of log sigma over the levels (NaN below two levels)
+        npos = 0
+        wsum = 0.0
+        acc = 0.0
+        for j in range(nlev):
+            wj = w[j, b]
+            if wj > 0:
+                npos += 1
+            wsum += wj
+            dev = math.log(est[j, b]) - math.log(bl) if wj > 0 else 0.0
+            acc += wj * dev * dev
+        if npos >= 2:
+            misfit[b] = math.sqrt(acc / (wsum if wsum > 0 else 1.0))
+    return w, blended, misfit
+
+
 
 # --- compilation ahead of use -----------------------------------------------------------------
 def warm() -> None:
@@ -707,3 +956,12 @@ def warm() -> None:
                       np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3, 10, np.float32(0.3), True,
                       1.5, 0.06, 1e-3, e, a, a.copy())
         noise_median(lum, near, 2)
+    sums = np.linspace(0.1, 1.0, 6)
+    cnts = np.arange(6, dtype=np.int64)
+    rr = np.linspace(0.0, 2.0, 8)
+    ok, r, est, eps, below, over, dr, strong = invert_blocks(
+        sums, sums[::-1].copy(), cnts, sums, 4, False, rr, rr[::-1].copy(), 1.0, 2.0, 0.5, 1.0, 1.0, 0.0,
+        0.05, 6.0, 1e-3, 1.0, 1.0, 2.0, 1e-2)
+    stack = np.stack([est, est])
+    blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
+                 np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6)

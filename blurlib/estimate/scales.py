@@ -169,39 +169,29 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     measured ``table`` (a :class:`blurlib.estimate.psf_tables.LevelTable`), which holds
     both. The predicted precision follows the same inversion.
     """
+    from . import _kernels as kn
+
+    if inversion not in ("exact", "approx"):
+        raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
     snum, sden, cnt, mc2 = m["snum"], m["sden"], m["cnt"], m["mc2"]
-    nblocks = snum.size
-    ok = (cnt >= min_edge_pixels) & (sden > 0)
-    r = np.full(nblocks, np.nan)
-    r[ok] = snum[ok] / sden[ok]
-    rr, _ = _lut(tuple(float(t) for t in scl))
-    below = ok & (r > rr[-1])
-    sx = invert_ratio(r, scl, inversion)  # blur of the profile along the plane's axis
-    with np.errstate(invalid="ignore"):
-        s_plane2 = np.maximum(sx * sx * mc2 - ALONG_EDGE**2 * (1.0 - mc2), 0.0)
-        s_full2 = f * f * s_plane2 - pl.prefilter_var
-        est = np.sqrt(np.maximum(s_full2, 0.0))
-    est[~np.isfinite(sx)] = np.nan
-    tiny = np.isfinite(est) & ((est < SIGMA_MIN) | (s_full2 <= 0))
-    below |= tiny
-    est[tiny] = np.nan
-    over = ok & ((r <= rr[0]) | (est > LEVEL_UPPER * pair[0]))
+    rr, ss = _lut(tuple(float(t) for t in scl))
     # predicted relative std of the estimate from the image noise: the ratio's noise
     # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
-    # the slope of the model, then through the removal of the pyramid's blur
-    t0, t1, t2 = scl
+    # the slope of the model, then through the removal of the pyramid's blur; 'blur below
+    # range' only where the edge stands well out of the noise (``strong``). One compiled pass
+    # over the blocks (``_kernels.invert_blocks``), the operations of ``invert_ratio`` and of
+    # the formulas of docs/theory.md block by block.
+    t0, t1, t2 = (float(t) for t in scl)
     v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
-    n_eff = np.maximum(cnt / max(1.0, 2.0 * math.sqrt(math.pi) * t1), 1.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_den = sden / np.maximum(cnt, 1)
-        dr = pl.noise * np.sqrt(v_num + r * r * v_den) / (np.sqrt(n_eff) * mean_den)
-        s_hi = invert_ratio(r - dr, scl, "exact")
-        s_lo = invert_ratio(r + dr, scl, "exact")
-        eps = 0.5 * (s_hi - s_lo) / sx * (f * f * s_plane2 / np.maximum(s_full2, 1e-12))
-    eps[~np.isfinite(eps)] = np.inf
-    # 'blur below range' only where the edge stands well out of the noise
-    strong = mean_den * np.sqrt(n_eff) >= 10.0 * pl.noise * math.sqrt(v_den)
-    below &= strong
+    sa = math.sqrt(t1 * t1 - t0 * t0) if inversion == "approx" else 0.0
+    sb = math.sqrt(t2 * t2 - t0 * t0) if inversion == "approx" else 0.0
+    ok, r, est, eps, below, over, dr, strong = kn.invert_blocks(
+        np.ascontiguousarray(snum, np.float64), np.ascontiguousarray(sden, np.float64),
+        np.ascontiguousarray(cnt, np.int64), np.ascontiguousarray(mc2, np.float64), int(min_edge_pixels),
+        inversion == "approx", rr, ss, sa, sb, t0, float(ALONG_EDGE**2), float(f * f),
+        float(pl.prefilter_var), float(SIGMA_MIN), float(LEVEL_UPPER * pair[0]), float(pl.noise),
+        float(v_num), float(v_den), float(max(1.0, 2.0 * math.sqrt(math.pi) * t1)),
+        float(10.0 * pl.noise * math.sqrt(v_den)))
     if table is not None:
         # a tabulated model: the ratio itself is inverted, per orientation (psf_tables)
         est, lo, hi = table.invert(r, mc2)
@@ -257,69 +247,31 @@ def ratio_limit(scales) -> float:
     return (t1 * t1 - t0 * t0) / (t2 * t2 - t1 * t1)
 
 
-def _blend(w, est):
-    """Weighted geometric mean over levels (axis 0); NaN where all weights are zero."""
-    wsum = w.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        logest = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)), 0.0)
-        out = np.exp((w * logest).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
-    return np.where(wsum > 0, out, np.nan)
-
-
 def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
-    """Blending weights ``w`` (levels x blocks) and the blended blur (px, NaN where none).
+    """Blending weights ``w`` (levels x blocks), the blended blur (px, NaN where none) and the
+    misfit per block: the ``w``-weighted std of log sigma over the levels (NaN where fewer
+    than two levels weigh).
 
     A reference blur from the finest level that fits, triangular weights in log-blur around
     LEVEL_CENTRE * sigma_a, BLEND_OCTAVES wide, times the level's own-estimate weight and its
     precision quality, iterated to a fixed point (module docstring, "Scale selection").
     """
-    est = np.stack([rd.est for rd in readings])
-    eps = np.stack([rd.eps for rd in readings])
-    cnt = np.stack([rd.cnt for rd in readings])
-    over = np.stack([rd.over for rd in readings])
-    nlev, nblocks = est.shape
-    has = cnt >= min_edge_pixels
-    in_band = has & np.isfinite(est) & ~over
-    if nlev == 1:
-        in_band = has & np.isfinite(est)
-    usable = in_band & (eps <= 4.0 * precision)
-    # a level's weight fades from 1 (predicted precision <= precision) to 0 (>= 4 x): a level
-    # that becomes precise enough joins the blend gradually, not with a step
-    quality = np.clip((4.0 * precision - eps) / (3.0 * precision), 0.0, 1.0)
-    if nlev > 1:
-        a_arr = np.array([pa for pa, _ in pairs])[:, None]
-        fits = usable & ((est <= 2.0**BLEND_OCTAVES * LEVEL_CENTRE * a_arr) | (np.arange(nlev)[:, None] == nlev - 1))
-        jref = np.argmax(fits, axis=0)
-        ref = np.where(fits.any(axis=0), est[jref, np.arange(nblocks)], np.nan)
-        # a level also needs its *own* estimate inside its band (the same triangle): where
-        # the levels disagree (a PSF far from Gaussian, read differently at each scale) the
-        # one that reads its blur far outside its band fades out continuously
-        with np.errstate(invalid="ignore", divide="ignore"):
-            own_pos = np.log2(est / (LEVEL_CENTRE * a_arr))
-        own_pos[0] = np.maximum(own_pos[0], 0.0)
-        own_pos[-1] = np.minimum(own_pos[-1], 0.0)
-        own = np.where(np.isfinite(own_pos), np.clip(1.0 - np.abs(own_pos) / BLEND_OCTAVES, 0.0, 1.0), 0.0)
+    from . import _kernels as kn
 
-        def weights(ref):
-            with np.errstate(invalid="ignore", divide="ignore"):
-                pos = np.log2(ref[None, :] / (LEVEL_CENTRE * a_arr))
-            pos[0] = np.maximum(pos[0], 0.0)
-            pos[-1] = np.minimum(pos[-1], 0.0)
-            tri = np.clip(1.0 - np.abs(pos) / BLEND_OCTAVES, 0.0, 1.0)
-            return np.where(usable & np.isfinite(pos), tri * own * quality, 0.0)
-
-        # The weights are taken at the blend itself (a fixed point, reached by a few steps
-        # from the reference): a reference read from one level or its neighbour on either
-        # side of a change of level then leads to the same blend, so a PSF that reads a
-        # little differently at each scale makes no step in the blur curve.
-        w = weights(ref)
-        for _ in range(BLEND_STEPS):
-            b = _blend(w, est)
-            w_new = weights(b)
-            w = np.where((w_new.sum(axis=0) > 0)[None, :], w_new, w)
-    else:
-        w = usable.astype(float)
-    return w, _blend(w, est)
+    est = np.stack([rd.est for rd in readings]).astype(np.float64, copy=False)
+    eps = np.stack([rd.eps for rd in readings]).astype(np.float64, copy=False)
+    cnt = np.stack([rd.cnt for rd in readings]).astype(np.int64, copy=False)
+    over = np.stack([rd.over for rd in readings]).astype(np.bool_, copy=False)
+    a_arr = np.array([float(pa) for pa, _ in pairs])
+    # one compiled pass over the blocks (``_kernels.blend_blocks``), level by level the steps
+    # above: in-band and usable levels, quality, the reference from the finest level that
+    # fits, each level's own-estimate weight, then BLEND_STEPS fixed-point steps of the
+    # weights taken at the blend (a reference read from one level or its neighbour on either
+    # side of a change of level then leads to the same blend, so a PSF that reads a little
+    # differently at each scale makes no step in the blur curve); then the misfit
+    w, blended, misfit = kn.blend_blocks(est, eps, cnt, over, a_arr, int(min_edge_pixels), float(precision),
+                                         float(LEVEL_CENTRE), float(BLEND_OCTAVES), int(BLEND_STEPS))
+    return w, blended, misfit
 
 
 def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=None, straight=None,
@@ -391,13 +343,3 @@ def _nest_ranges(readings, min_edge_pixels: int):
         out[j] = replace(rd, over=over, beyond=beyond)
         coarser_over |= over
     return out
-
-
-def _misfit(w, est, blended) -> np.ndarray:
-    """Per block: the ``w``-weighted std of log sigma over the levels (NaN if < 2 levels)."""
-    n = (w > 0).sum(axis=0)
-    wsum = w.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dev = np.where(w > 0, np.log(np.where(w > 0, est, 1.0)) - np.log(blended)[None, :], 0.0)
-        out = np.sqrt((w * dev * dev).sum(axis=0) / np.where(wsum > 0, wsum, 1.0))
-    return np.where(n >= 2, out, np.nan)
