@@ -707,13 +707,21 @@ _JITB = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(inline="always", **_JITB)
-def _interp(x, xp, fp):
-    """``numpy.interp(x, xp, fp, left=nan, right=nan)`` for one value (NumPy's algorithm)."""
+def _interp_node(x, xp, guess):
+    """The node ``j`` with ``xp[j] <= x < xp[j + 1]`` of an increasing ``xp`` (``xp[0] <= x <
+    xp[-1]``): a short walk from ``guess`` (the node of a nearby value), else (or with a
+    negative ``guess``) a bisection."""
     n = xp.size
-    if x != x or x < xp[0] or x > xp[n - 1]:
-        return np.nan
-    if x == xp[n - 1]:
-        return fp[n - 1]
+    j = min(guess, n - 2)
+    for _ in range(8 if guess >= 0 else 0):
+        if x < xp[j]:
+            j -= 1
+        elif x >= xp[j + 1]:
+            j += 1
+        else:
+            return j
+        if j < 0 or j > n - 2:
+            break
     lo = 0
     hi = n - 1  # xp[lo] <= x < xp[hi]
     while hi - lo > 1:
@@ -722,25 +730,40 @@ def _interp(x, xp, fp):
             lo = mid
         else:
             hi = mid
+    return lo
+
+
+@njit(inline="always", **_JITB)
+def _interp(x, xp, fp, guess):
+    """``(numpy.interp(x, xp, fp, left=nan, right=nan), node)`` for one value, NumPy's algorithm
+    (the node found, ``xp[j] <= x < xp[j + 1]``, is unique: ``guess`` only speeds the search)."""
+    n = xp.size
+    if x != x or x < xp[0] or x > xp[n - 1]:
+        return np.nan, guess
+    if x == xp[n - 1]:
+        return fp[n - 1], guess
+    lo = _interp_node(x, xp, guess)
     if xp[lo] == x:
-        return fp[lo]
+        return fp[lo], lo
     slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
     v = slope * (x - xp[lo]) + fp[lo]
     if v != v:
         v = slope * (x - xp[lo + 1]) + fp[lo + 1]
         if v != v and fp[lo] == fp[lo + 1]:
             v = fp[lo]
-    return v
+    return v, lo
 
 
 @njit(inline="always", **_JITB)
-def _invert1(r, approx, rr, ss, sa, sb, t0):
-    """:func:`blurlib.estimate.models.invert_ratio` of one ratio (exact or approx)."""
+def _invert1(r, approx, rr, ss, sa, sb, t0, guess):
+    """:func:`blurlib.estimate.models.invert_ratio` of one ratio (exact or approx), and the
+    exact table's node of ``r`` (see :func:`_interp`)."""
+    v, j = _interp(r, rr, ss, guess)
     if not approx:
-        return _interp(r, rr, ss)
+        return v, j
     sp = sa * sb / ((sb - sa) * r + sb)
     out = math.sqrt(_nanmax(sp * sp - t0 * t0, 0.0))
-    return out if r > 0 else np.nan
+    return (out if r > 0 else np.nan), j
 
 
 @njit(inline="always", **_JITB)
@@ -783,12 +806,17 @@ def invert_blocks(snum, sden, cnt, mc2, min_edge_pixels, approx, rr, ss, sa, sb,
     r_lo = rr[0]
     for i in range(n):
         c = cnt[i]
-        o = c >= min_edge_pixels and sden[i] > 0
-        ok[i] = o
-        ri = snum[i] / sden[i] if o else np.nan
+        n_eff = max(c / neff_div, 1.0)
+        mean_den = sden[i] / max(c, 1)
+        st = mean_den * math.sqrt(n_eff) >= strong_thr
+        strong[i] = st
+        if not (c >= min_edge_pixels and sden[i] > 0):
+            continue  # no ratio: NaN, no flag (r, est, dr NaN; eps inf)
+        ok[i] = True
+        ri = snum[i] / sden[i]
         r[i] = ri
-        bel = o and ri > r_hi
-        sx = _invert1(ri, approx, rr, ss, sa, sb, t0)
+        bel = ri > r_hi
+        sx, node = _invert1(ri, approx, rr, ss, sa, sb, t0, -1)
         m = mc2[i]
         s_plane2 = _nanmax(sx * sx * m - ae2 * (1.0 - m), 0.0)
         s_full2 = ff * s_plane2 - prefilter_var
@@ -799,17 +827,13 @@ def invert_blocks(snum, sden, cnt, mc2, min_edge_pixels, approx, rr, ss, sa, sb,
             bel = True
             e = np.nan
         est[i] = e
-        over[i] = o and (ri <= r_lo or e > upper)
-        n_eff = max(c / neff_div, 1.0)
-        mean_den = sden[i] / max(c, 1)
+        over[i] = ri <= r_lo or e > upper
         d = noise * math.sqrt(v_num + ri * ri * v_den) / (math.sqrt(n_eff) * mean_den)
         dr[i] = d
-        s_hi = _interp(ri - d, rr, ss)  # (the precision: the exact inversion's slope, always)
-        s_lo = _interp(ri + d, rr, ss)
+        s_hi = _interp(ri - d, rr, ss, node)[0]  # (the precision: the exact inversion, always)
+        s_lo = _interp(ri + d, rr, ss, node)[0]
         ep = 0.5 * (s_hi - s_lo) / sx * (ff * s_plane2 / _nanmax(s_full2, 1e-12))
         eps[i] = ep if math.isfinite(ep) else np.inf
-        st = mean_den * math.sqrt(n_eff) >= strong_thr
-        strong[i] = st
         below[i] = bel and st
     return ok, r, est, eps, below, over, dr, strong
 
@@ -828,6 +852,9 @@ def _level_weights(ref, w, b, usable, own, quality, half_a, octaves):
     nlev = w.shape[0]
     s = 0.0
     for j in range(nlev):
+        if not usable[j]:
+            w[j, b] = 0.0
+            continue
         pos = math.log2(ref / half_a[j])
         if j == 0:
             pos = _nanmax(pos, 0.0)
@@ -890,14 +917,19 @@ def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, oct
             quality[j] = min(max((q4 - ep) / q3, 0.0), 1.0)
             if jref < 0 and usable[j] and (e <= fit_max * a[j] or j == nlev - 1):
                 jref = j
+            if not usable[j]:  # its weight is 0 whatever its own-estimate weight
+                own[j] = 0.0
+                continue
             op = math.log2(e / half_a[j])
             if j == 0:
                 op = _nanmax(op, 0.0)
             if j == nlev - 1:
                 op = _nanmin(op, 0.0)
             own[j] = _tri(op, octaves) if math.isfinite(op) else 0.0
+        if jref < 0:  # no level fits (none usable): no weight, no blend (w, blended, misfit stay 0, NaN)
+            continue
         if nlev > 1:
-            ref = est[jref, b] if jref >= 0 else np.nan
+            ref = est[jref, b]
             _level_weights(ref, w, b, usable, own, quality, half_a, octaves)
             for _ in range(steps):
                 bl = _blend_block(w, est, b)
