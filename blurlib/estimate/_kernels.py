@@ -19,8 +19,10 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   :func:`blurlib.estimate.edges._measure_plane` fused into one pass over the plane's pixels,
   touching only edge pixels beyond the non-maximum suppression.
 * **The exact median** of the noise estimate (:func:`noise_median`).
-* **The per-block stages** (:func:`invert_blocks`, :func:`blend_blocks`): a level's inversion
-  and predicted precision, and the blending of the levels with the misfit, block by block in
+* **The per-block stages** (:func:`pool_blocks`, :func:`invert_blocks`, :func:`blend_blocks`,
+  :func:`classify_blocks`): the pooling of a coarse level's sums, a level's inversion and
+  predicted precision, the blending of the levels with the misfit and the blocks' status,
+  block by block in
   float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
   their call overhead, as much for a window as for the whole frame).
 
@@ -956,6 +958,123 @@ def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, oct
     return w, blended, misfit
 
 
+@njit(**_JITB)
+def pool_blocks(snum, sden, mc2, cnt, k, nby, nbx):
+    """Per-block sums of a level pooled over the (2k+1)^2 neighbouring blocks
+    (:func:`blurlib.estimate.scales._pool_blocks`): ``snum, sden, cnt, mc2`` pooled.
+
+    Direct sums in NumPy's order: along a row of blocks over dx, then over dy (missing
+    neighbours beyond the grid are zero); a block keeps its pooled sums only where it holds an
+    edge pixel itself; the pooled ``mc2`` is the ``sden``-weighted mean (1 where no weight).
+    """
+    nb = nby * nbx
+    n = 2 * k + 1
+    ps = np.zeros(nb)
+    pd = np.zeros(nb)
+    pc = np.zeros(nb, np.int64)
+    pm = np.ones(nb)
+    rows = np.zeros((nby + 2 * k, nbx, 4))  # per padded row: the sums over dx
+    for yy in range(nby + 2 * k):
+        y = yy - k
+        if y < 0 or y >= nby:
+            continue  # a row of zeros
+        for x in range(nbx):
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            for dx in range(n):
+                xx = x + dx - k
+                v0 = 0.0
+                v1 = 0.0
+                v2 = 0.0
+                v3 = 0.0
+                if 0 <= xx < nbx:
+                    i = y * nbx + xx
+                    v0 = snum[i]
+                    v1 = sden[i]
+                    v2 = mc2[i] * sden[i]
+                    v3 = np.float64(cnt[i])
+                if dx == 0:
+                    a0, a1, a2, a3 = v0, v1, v2, v3
+                else:
+                    a0 += v0
+                    a1 += v1
+                    a2 += v2
+                    a3 += v3
+            rows[yy, x, 0] = a0
+            rows[yy, x, 1] = a1
+            rows[yy, x, 2] = a2
+            rows[yy, x, 3] = a3
+    for y in range(nby):
+        for x in range(nbx):
+            b0 = rows[y, x, 0]
+            b1 = rows[y, x, 1]
+            b2 = rows[y, x, 2]
+            b3 = rows[y, x, 3]
+            for dy in range(1, n):
+                b0 += rows[y + dy, x, 0]
+                b1 += rows[y + dy, x, 1]
+                b2 += rows[y + dy, x, 2]
+                b3 += rows[y + dy, x, 3]
+            i = y * nbx + x
+            if b1 > 0:
+                pm[i] = b2 / b1
+            if cnt[i] > 0:
+                ps[i] = b0
+                pd[i] = b1
+                pc[i] = np.int64(np.rint(b3))
+    return ps, pd, pc, pm
+
+
+@njit(**_JITB)
+def classify_blocks(w, blended, cnt, below0, over, had_sat, had_unstable, had_ambiguous, min_edge_pixels,
+                    codes):
+    """Per block: sigma, status, level and edge-pixel count of the map
+    (:func:`blurlib.estimate.blurmap._classify_blocks`, the same rules block by block).
+
+    ``codes``: the BlockStatus values VALID, NO_EDGE, BEYOND_RANGE, SATURATED, UNSTABLE,
+    BELOW_RANGE, AMBIGUOUS (int8).
+    """
+    nlev, nb = w.shape
+    sigma = np.full(nb, np.nan)
+    status = np.full(nb, codes[1], np.int8)
+    level = np.full(nb, -1, np.int8)
+    n_edge = np.zeros(nb, np.int64)
+    for b in range(nb):
+        wsum = 0.0
+        jbest = 0
+        for j in range(nlev):
+            wsum += w[j, b]
+            if w[j, b] > w[jbest, b]:
+                jbest = j
+        if wsum > 0:
+            sigma[b] = blended[b]
+            status[b] = codes[0]
+            level[b] = jbest
+            n_edge[b] = cnt[jbest, b]
+            continue
+        if below0[b]:
+            status[b] = codes[5]
+            continue
+        any_edges = False
+        any_over = False
+        cmax = cnt[0, b]
+        for j in range(nlev):
+            any_edges = any_edges or cnt[j, b] >= min_edge_pixels
+            any_over = any_over or over[j, b]
+            cmax = max(cmax, cnt[j, b])
+        n_edge[b] = cmax
+        if any_edges:
+            status[b] = codes[2] if any_over else codes[4]
+        elif had_sat[b]:
+            status[b] = codes[3]
+        elif had_unstable[b]:
+            status[b] = codes[4]
+        elif had_ambiguous[b]:
+            status[b] = codes[6]
+    return sigma, status, level, n_edge
+
 
 # --- compilation ahead of use -----------------------------------------------------------------
 def warm() -> None:
@@ -997,3 +1116,8 @@ def warm() -> None:
     stack = np.stack([est, est])
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
                  np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6)
+    ps, pd, pc, pm = pool_blocks(sums, sums.copy(), sums.copy(), cnts, 1, 2, 3)
+    w2 = np.stack([sums, sums])
+    flags = np.zeros(6, np.bool_)
+    classify_blocks(w2, sums, np.stack([cnts, cnts]), flags, np.stack([flags, flags]), flags, flags, flags, 4,
+                    np.arange(7, dtype=np.int8))

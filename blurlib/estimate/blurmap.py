@@ -182,30 +182,18 @@ def _classify_blocks(w, blended, cnt, below, over, had_sat, had_unstable, had_am
     ``w`` (levels x blocks) are the blending weights and ``blended`` the blended blur (px);
     a block with a positive weight is VALID, every other gets the reason it is NaN.
     """
-    nblocks = blended.size
-    sigma = np.full(nblocks, np.nan)
-    status = np.full(nblocks, BlockStatus.NO_EDGE, np.int8)
-    level = np.full(nblocks, -1, np.int8)
-    n_edge = np.zeros(nblocks, np.int64)
-    has = cnt >= min_edge_pixels
-    undecided = np.ones(nblocks, bool)
-    wsum = w.sum(axis=0)
-    ok = undecided & (wsum > 0)
-    jbest = np.argmax(w, axis=0)
-    sigma[ok] = blended[ok]
-    status[ok] = BlockStatus.VALID
-    level[ok] = jbest[ok]
-    n_edge[ok] = cnt[jbest, np.arange(nblocks)][ok]
-    undecided &= ~ok
-    any_edges = has.any(axis=0)
-    bel = undecided & below[0]
-    status[bel] = BlockStatus.BELOW_RANGE
-    undecided &= ~bel
-    rest = undecided & any_edges
-    status[rest & over.any(axis=0)] = BlockStatus.BEYOND_RANGE
-    status[rest & ~over.any(axis=0)] = BlockStatus.UNSTABLE
-    n_edge[undecided] = cnt.max(axis=0)[undecided]
-    status[undecided & ~any_edges & had_sat] = BlockStatus.SATURATED
-    status[undecided & ~any_edges & ~had_sat & had_unstable] = BlockStatus.UNSTABLE
-    status[undecided & ~any_edges & ~had_sat & ~had_unstable & had_ambiguous] = BlockStatus.AMBIGUOUS
+    from . import _kernels as kn
+
+    # block by block (_kernels.classify_blocks): VALID where a level weighs; else BELOW_RANGE
+    # where the finest level's ratio says so; else, where a level has edge pixels,
+    # BEYOND_RANGE if one is past its range, UNSTABLE if not; else (no level has edge pixels)
+    # SATURATED, UNSTABLE or AMBIGUOUS by the flags the edge pixels left, or NO_EDGE
+    codes = np.array([BlockStatus.VALID, BlockStatus.NO_EDGE, BlockStatus.BEYOND_RANGE, BlockStatus.SATURATED,
+                      BlockStatus.UNSTABLE, BlockStatus.BELOW_RANGE, BlockStatus.AMBIGUOUS], np.int8)
+    sigma, status, level, n_edge = kn.classify_blocks(
+        np.ascontiguousarray(w, np.float64), np.ascontiguousarray(blended, np.float64),
+        np.ascontiguousarray(cnt, np.int64), np.ascontiguousarray(below[0], np.bool_),
+        np.ascontiguousarray(over, np.bool_), np.ascontiguousarray(had_sat, np.bool_),
+        np.ascontiguousarray(had_unstable, np.bool_), np.ascontiguousarray(had_ambiguous, np.bool_),
+        int(min_edge_pixels), codes)
     return sigma, status, level, n_edge

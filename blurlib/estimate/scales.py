@@ -67,32 +67,19 @@ def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
     pooling lends a coarse level the edge pixels of the neighbourhood its kernels see
     anyway, but never gives a block without an edge a value.
     """
+    from . import _kernels as kn
+
     if k == 0:
         return m
-
-    def box(v):
-        # direct sums, rows then columns, in a fixed order: a block's pooled value depends on
-        # its neighbours' values only (not, as prefix sums would, on every block above and
-        # to the left), so a window's blocks pool exactly as in the whole map
-        n = 2 * k + 1
-        a = np.zeros((nby + 2 * k, nbx + 2 * k))
-        a[k: k + nby, k: k + nbx] = v.reshape(nby, nbx)
-        rows = a[:, 0:nbx].copy()
-        for dx in range(1, n):
-            rows += a[:, dx: dx + nbx]
-        out = rows[0:nby].copy()
-        for dy in range(1, n):
-            out += rows[dy: dy + nby]
-        return out.ravel()
-
-    own = m["cnt"] > 0
-    snum, sden = box(m["snum"]), box(m["sden"])
-    sw = box(m["mc2"] * m["sden"])
-    cnt = np.where(own, np.rint(box(m["cnt"])).astype(np.int64), 0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mc2 = np.where(sden > 0, sw / sden, 1.0)
+    # direct sums, along rows then columns, in a fixed order (_kernels.pool_blocks): a block's
+    # pooled value depends on its neighbours' values only (not, as prefix sums would, on every
+    # block above and to the left), so a window's blocks pool exactly as in the whole map
+    snum, sden, cnt, mc2 = kn.pool_blocks(
+        np.ascontiguousarray(m["snum"], np.float64), np.ascontiguousarray(m["sden"], np.float64),
+        np.ascontiguousarray(m["mc2"], np.float64), np.ascontiguousarray(m["cnt"], np.int64),
+        int(k), int(nby), int(nbx))
     out = dict(m)
-    out.update(snum=np.where(own, snum, 0.0), sden=np.where(own, sden, 0.0), cnt=cnt, mc2=mc2)
+    out.update(snum=snum, sden=sden, cnt=cnt, mc2=mc2)
     return out
 
 
