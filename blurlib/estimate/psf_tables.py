@@ -92,9 +92,19 @@ class LevelTable:
         ``cos2``: cos^2 of the angle between edge normal and profile axis per value (0.5-1;
         default 1). Log sigma is interpolated linearly in the ratio along the curve.
         """
-        x = -np.asarray(r, dtype=float).ravel()  # increasing with sigma
+        x_all = -np.asarray(r, dtype=float).ravel()  # increasing with sigma
+        nb_all = x_all.size
+        c2 = np.ones(nb_all) if cos2 is None else np.clip(np.broadcast_to(np.asarray(cos2, float).ravel(), (nb_all,)), 0.5, 1.0)
+        # only the finite ratios (a map's blocks are mostly without one): each value's reading
+        # depends on itself alone, NaN ratios read NaN and neither mask
+        rows_in = np.nonzero(np.isfinite(x_all))[0]
+        out_all = np.full(nb_all, np.nan)
+        lo_all = np.zeros(nb_all, bool)
+        hi_all = np.zeros(nb_all, bool)
+        if rows_in.size == 0:
+            return out_all, lo_all, hi_all
+        x, c2 = x_all[rows_in], c2[rows_in]
         nb = x.size
-        c2 = np.ones(nb) if cos2 is None else np.clip(np.broadcast_to(np.asarray(cos2, float).ravel(), (nb,)), 0.5, 1.0)
         th = np.arccos(np.sqrt(c2))
         m = self.thetas.size
         pos = np.interp(th, self.thetas, np.arange(m, dtype=float))
@@ -120,7 +130,8 @@ class LevelTable:
             c0, c1 = curve[rows, kk - 1], curve[rows, kk]
             t = (x[rows] - c0) / (c1 - c0)
             out[rows] = np.exp(S[kk - 1] + t * (S[kk] - S[kk - 1]))
-        return out, lo, hi
+        out_all[rows_in], lo_all[rows_in], hi_all[rows_in] = out, lo, hi
+        return out_all, lo_all, hi_all
 
 
 def _edge_side(pair, sigma: float, f: float) -> int:
