@@ -181,10 +181,14 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
         float(10.0 * pl.noise * math.sqrt(v_den)))
     if table is not None:
         # a tabulated model: the ratio itself is inverted, per orientation (psf_tables)
-        est, lo, hi = table.invert(r, mc2)
+        # (r, r - dr, r + dr in one call: each value's reading depends on itself alone)
+        nb = r.size
+        c2 = np.broadcast_to(np.asarray(mc2, float).ravel(), (nb,))
+        s3, lo3, hi3 = table.invert(np.concatenate([r, r - dr, r + dr]), np.concatenate([c2, c2, c2]))
+        est, lo, hi = s3[:nb], lo3[:nb], hi3[:nb]
         with np.errstate(invalid="ignore", divide="ignore"):
-            s_hi = table.invert(r - dr, mc2)[0]
-            s_lo = table.invert(r + dr, mc2)[0]
+            s_hi = s3[nb:2 * nb]
+            s_lo = s3[2 * nb:]
             eps = 0.5 * (s_hi - s_lo) / est
         eps[~np.isfinite(eps)] = np.inf
         below = ok & lo & strong
