@@ -16,7 +16,7 @@ from . import lines
 from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH
-from .models import SIGMA_MIN, _lut, invert_ratio
+from .models import SIGMA_MIN, _lut
 
 __all__ = ["DEFAULT_LEVELS", "TABULATED_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
            "MIN_SUPPORT"]
@@ -166,7 +166,7 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
     # the slope of the model, then through the removal of the pyramid's blur; 'blur below
     # range' only where the edge stands well out of the noise (``strong``). One compiled pass
-    # over the blocks (``_kernels.invert_blocks``), the operations of ``invert_ratio`` and of
+    # over the blocks (``_kernels.invert_blocks``), the operations of ``models.invert_ratio`` and of
     # the formulas of docs/theory.md block by block.
     t0, t1, t2 = (float(t) for t in scl)
     v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
