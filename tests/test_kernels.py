@@ -21,7 +21,7 @@ from blurlib import blur_map, mean_blur
 from blurlib.datasets import load_fpd_xp005
 from blurlib.estimate import _kernels as kn
 from blurlib.estimate.derivatives import ALONG_EDGE, _half_kernels, _kernels, _Plane
-from blurlib.estimate.luminance import noise_sigma
+from blurlib.estimate.luminance import as_luminance, noise_sigma
 from blurlib.patterns import checkerboard
 
 RNG = np.random.default_rng(13)
@@ -100,6 +100,44 @@ def test_noise_median_is_numpys_bit_for_bit(case):
     got, n = kn.noise_median(resp, near, 2)
     assert n > 0
     assert np.float32(got).tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("case", range(16))
+def test_the_fused_laplacian_median_is_filter2d_then_the_median(case):
+    # _kernels.laplace_noise_median filters only where the median reads: bit for bit
+    # cv2.filter2D's response there, whatever the values (8-bit levels, ties, any scale)
+    rng = np.random.default_rng(100 + case)
+    H, W = (int(v) for v in rng.integers(3, 120, 2))
+    kind = case % 4
+    if kind == 0:
+        lum = rng.integers(0, 256, (H, W)).astype(np.float32) * np.float32(1 / 255)
+    elif kind == 1:
+        lum = rng.random((H, W), dtype=np.float32)
+    elif kind == 2:
+        lum = (np.round(rng.random((H, W)) * 3) / 3).astype(np.float32)  # many ties
+    else:
+        lum = (rng.standard_normal((H, W)) * 10.0 ** rng.integers(-4, 4)).astype(np.float32)
+    near = kn.NONE_U8 if case % 2 else (rng.random((H, W)) < 0.3).astype(np.uint8)
+    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    resp = cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
+    want, n_want = kn.noise_median(resp, near, 2)
+    got, n = kn.laplace_noise_median(lum, near, 2)
+    assert n == n_want
+    if n:
+        assert np.float32(got).tobytes() == _median_as_before(resp, near).tobytes()
+    assert np.float32(got).tobytes() == np.float32(want).tobytes()
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+def test_grey_integer_luminance_is_the_numpy_expression(dtype):
+    rng = np.random.default_rng(7)
+    hi = np.iinfo(dtype).max
+    img = rng.integers(0, hi, (37, 53), endpoint=True).astype(dtype)
+    img[0, :3] = 0
+    img[5, 7] = hi
+    lum, clipped = as_luminance(img)
+    assert lum.tobytes() == (img.astype(np.float32) * np.float32(1.0 / hi)).tobytes()
+    np.testing.assert_array_equal(clipped, (img == 0) | (img == hi))
 
 
 def test_noise_sigma_of_an_image_is_unchanged():

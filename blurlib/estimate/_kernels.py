@@ -641,35 +641,67 @@ def measure_plane(Sx, Sy, gxi, gyi, g1x, g1y, c0, c2, near, thr, ey0, ey1, ex0, 
 
 # --- the noise estimate's median ---------------------------------------------------------------
 @njit(**_JIT)
-def _select_bits(bits, n, k):
-    """The k-th smallest (0-based) of the first ``n`` non-negative float32 values, given as
-    their uint32 bits (which sort as the values do): a radix select on the 16 high bits, then
-    on the 16 low bits inside that bucket."""
-    hist = np.zeros(65536, np.int64)
-    for i in range(n):
-        hist[bits[i] >> 16] += 1
+def _bucket_of(hist, k):
+    """The histogram bucket holding the k-th smallest value (0-based), and the count below it."""
     acc = 0
-    hi = 0
-    for b in range(65536):
+    for b in range(hist.size):
         if acc + hist[b] > k:
-            hi = b
-            break
+            return b, acc
         acc += hist[b]
-    k -= acc
-    hist[:] = 0
+    return hist.size - 1, acc
+
+
+@njit(**_JIT)
+def _in_bucket(bits, n, hi, m):
+    """The bits of the ``m`` values among the first ``n`` whose 16 high bits are ``hi``."""
+    sel = np.empty(m, np.uint32)
+    j = 0
     for i in range(n):
         if (bits[i] >> 16) == hi:
-            hist[bits[i] & 0xFFFF] += 1
-    acc = 0
-    lo = 0
-    for b in range(65536):
-        if acc + hist[b] > k:
-            lo = b
-            break
-        acc += hist[b]
-    out = np.empty(1, np.uint32)
-    out[0] = (hi << 16) | lo
-    return out.view(np.float32)[0]
+            sel[j] = bits[i]
+            j += 1
+    return sel
+
+
+@njit(**_JIT)
+def _kth_low(sel, k):
+    """The k-th smallest (0-based) of ``sel``, values that share their 16 high bits: a radix
+    select on bits 8-15, then on bits 0-7 (linear however many values are tied)."""
+    h = np.zeros(256, np.int64)
+    for v in sel:
+        h[(v >> 8) & 0xFF] += 1
+    b2, below = _bucket_of(h, k)
+    k -= below
+    h[:] = 0
+    for v in sel:
+        if ((v >> 8) & 0xFF) == b2:
+            h[v & 0xFF] += 1
+    b3, _ = _bucket_of(h, k)
+    return (sel[0] & np.uint32(0xFFFF0000)) | np.uint32(b2 << 8) | np.uint32(b3)
+
+
+@njit(**_JIT)
+def _median_bits(bits, n, hist):
+    """The median of the first ``n`` non-negative float32 values, given as their uint32 bits
+    (which sort as the values do) and ``hist``, the histogram of their 16 high bits: the
+    middle value, or the float32 mean of the two middle values for an even count
+    (numpy.median's, bit for bit). An exact radix select: the bucket of the 16 high bits that
+    holds the middle rank, then, among that bucket's values only, the 8 next bits and the 8
+    last."""
+    k = (n - 1) // 2
+    hi, below = _bucket_of(hist, k)
+    sel = _in_bucket(bits, n, hi, hist[hi])
+    out = np.empty(2, np.uint32)
+    out[0] = _kth_low(sel, k - below)
+    if n % 2 == 1:
+        return out.view(np.float32)[0]
+    if k + 1 - below < sel.size:
+        out[1] = _kth_low(sel, k + 1 - below)
+    else:  # the upper middle value is the smallest of the next non-empty bucket
+        hi2, below2 = _bucket_of(hist, k + 1)
+        out[1] = _kth_low(_in_bucket(bits, n, hi2, hist[hi2]), 0)
+    v = out.view(np.float32)
+    return (v[0] + v[1]) / np.float32(2.0)
 
 
 @njit(**_JIT)
@@ -680,25 +712,84 @@ def noise_median(resp, near, step):
     H, W = resp.shape
     use_near = near.shape[0] > 0
     vals = np.empty(((H + step - 1) // step) * ((W + step - 1) // step), np.float32)
+    bits = vals.view(np.uint32)
+    hist = np.zeros(32768, np.int32)  # non-negative floats: the sign bit is 0
     n = 0
-    for y in range(0, H, step):
-        if y == 0 or y == H - 1:
-            continue
-        for x in range(0, W, step):
-            if x == 0 or x == W - 1:
-                continue
+    for y in range(step, H - 1, step):  # every step-th row and column but the border ones
+        for x in range(step, W - 1, step):
             if use_near and near[y, x] != 0:
                 continue
             vals[n] = abs(resp[y, x])
+            hist[bits[n] >> 16] += 1
             n += 1
     if n == 0:
         return np.float32(0.0), 0
+    return _median_bits(bits, n, hist), n
+
+
+@njit(**_JIT)
+def laplace_noise_median(lum, near, step):
+    """:func:`noise_median` of the response of Immerkaer's operator ``[[1,-2,1],[-2,4,-2],[1,-2,1]]``
+    to ``lum`` (float32), computed only at the pixels the median reads: bit for bit
+    ``noise_median(cv2.filter2D(lum, cv2.CV_32F, kernel), near, step)`` (OpenCV sums the nine
+    taps in float32 in row-major order from 0, as here; the products are exact; the border
+    rows and columns, where the border rule would matter, are not read)."""
+    H, W = lum.shape
+    use_near = near.shape[0] > 0
+    vals = np.empty(((H + step - 1) // step) * ((W + step - 1) // step), np.float32)
     bits = vals.view(np.uint32)
-    a = _select_bits(bits, n, (n - 1) // 2)
-    if n % 2 == 1:
-        return a, n
-    b = _select_bits(bits, n, n // 2)
-    return (a + b) / np.float32(2.0), n
+    hist = np.zeros(32768, np.int32)
+    row = np.empty(W, np.float32)
+    m2 = np.float32(-2.0)
+    p4 = np.float32(4.0)
+    o = np.uint64(1)
+    n = 0
+    for y in range(step, H - 1, step):
+        # the whole row first (contiguous, so it vectorises; unsigned indices: no
+        # negative-index test), then every step-th pixel of it
+        uy = np.uint64(y)
+        for x in range(1, W - 1):
+            ux = np.uint64(x)
+            s = np.float32(0.0)
+            s += lum[uy - o, ux - o]
+            s += m2 * lum[uy - o, ux]
+            s += lum[uy - o, ux + o]
+            s += m2 * lum[uy, ux - o]
+            s += p4 * lum[uy, ux]
+            s += m2 * lum[uy, ux + o]
+            s += lum[uy + o, ux - o]
+            s += m2 * lum[uy + o, ux]
+            s += lum[uy + o, ux + o]
+            row[ux] = abs(s)
+        for x in range(step, W - 1, step):
+            if use_near and near[y, x] != 0:
+                continue
+            vals[n] = row[x]
+            hist[bits[n] >> 16] += 1
+            n += 1
+    if n == 0:
+        return np.float32(0.0), 0
+    return _median_bits(bits, n, hist), n
+
+
+@njit(**_JIT)
+def luminance_int(image, scale, lo, hi):
+    """A grey integer image (uint8 or uint16, 2-D) as float32 luminance ``float32(v) * scale``
+    (the NumPy expression's float32 product) and its clipped pixels (``v == lo`` or ``v ==
+    hi``), in one pass. Returns (lum, clipped, any clipped)."""
+    H, W = image.shape
+    lum = np.empty((H, W), np.float32)
+    clipped = np.empty((H, W), np.bool_)
+    anyc = False
+    for y in range(H):
+        for x in range(W):
+            v = image[y, x]
+            lum[y, x] = np.float32(v) * scale
+            c = (v == hi) | (v == lo)
+            clipped[y, x] = c
+            anyc |= c
+    return lum, clipped, anyc
+
 
 # --- the per-block stages ---------------------------------------------------------------------
 # Per block, a few dozen scalar operations per level: as NumPy passes over ~1,000-element arrays
@@ -1107,6 +1198,7 @@ def warm() -> None:
                       np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3, 10, np.float32(0.3), True,
                       1.5, 0.06, 1e-3, e, a, a.copy())
         noise_median(lum, near, 2)
+        laplace_noise_median(lum, near, 2)
     sums = np.linspace(0.1, 1.0, 6)
     cnts = np.arange(6, dtype=np.int64)
     rr = np.linspace(0.0, 2.0, 8)
@@ -1116,6 +1208,8 @@ def warm() -> None:
     stack = np.stack([est, est])
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
                  np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6)
+    for dt in (np.uint8, np.uint16):
+        luminance_int(np.zeros((4, 5), dt), np.float32(1.0 / np.iinfo(dt).max), dt(0), dt(np.iinfo(dt).max))
     ps, pd, pc, pm = pool_blocks(sums, sums.copy(), sums.copy(), cnts, 1, 2, 3)
     w2 = np.stack([sums, sums])
     flags = np.zeros(6, np.bool_)

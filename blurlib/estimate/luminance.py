@@ -39,6 +39,14 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
         as) in any colour channel; None for floats.
     """
     image = estimator_input(image)  # the dtype rule (blurlib._images): uint8, uint16 or float
+    if image.ndim == 2 and image.dtype in (np.uint8, np.uint16):
+        # a grey integer frame (a camera's): both in one compiled pass, the same float32 values
+        from . import _kernels
+
+        hi = np.iinfo(image.dtype).max
+        lum, clipped, _ = _kernels.luminance_int(np.ascontiguousarray(image), np.float32(1.0 / hi),
+                                                 image.dtype.type(0), image.dtype.type(hi))
+        return lum, clipped
     rgb = image if image.ndim == 3 else None
     clipped = None
     if image.dtype.kind in "ui":
@@ -75,16 +83,22 @@ def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int 
     """
     from . import _kernels
 
-    k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
-    resp = cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
     near = _kernels.NONE_U8
     if clipped is not None and clipped.any():
         near = cv2.dilate(clipped.astype(np.uint8), np.ones((3, 3), np.uint8))
     # |response| on every second row and column (a median of a quarter of the pixels is as
     # robust and 4x cheaper; the subsampling is fixed, so the result stays deterministic),
     # without the border rows and columns and the pixels next to clipped ones; the median is
-    # numpy.median's, bit for bit, by an exact radix select (_kernels.noise_median)
-    med, n = _kernels.noise_median(np.ascontiguousarray(resp), near, 2)
+    # numpy.median's, bit for bit, by an exact select (_kernels.noise_median)
+    lum = np.asarray(lum)
+    if lum.dtype == np.float32 and lum.ndim == 2:
+        # the response only where the median reads it, bit for bit cv2.filter2D's there
+        # (_kernels.laplace_noise_median): the estimator's path
+        med, n = _kernels.laplace_noise_median(np.ascontiguousarray(lum), near, 2)
+    else:
+        k = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+        resp = cv2.filter2D(lum, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
+        med, n = _kernels.noise_median(np.ascontiguousarray(resp), near, 2)
     est = float(1.4826 * np.float32(med) / 6.0) if n else 0.0
     if levels:
         est = max(est, 1.0 / (levels - 1) / math.sqrt(12.0))
