@@ -37,6 +37,7 @@ def _kernels(t: float) -> tuple[np.ndarray, np.ndarray]:
     return g.astype(np.float32), dg[::-1].copy().astype(np.float32)
 
 
+@lru_cache(maxsize=256)
 def _gradient_noise_aniso(t: float) -> float:
     """Std of the across-edge derivative at scale t (ALONG_EDGE along) for unit noise."""
     g, dg = _kernels(float(t))
@@ -58,6 +59,27 @@ def _diff_noise(ta: float, tb: float) -> float:
 
     da, db = pad(da), pad(db)
     return float((da - db) @ (da - db))
+
+
+@lru_cache(maxsize=1)
+def _ge_norm2() -> float:
+    """Sum of the squared taps of the ALONG_EDGE Gaussian (the noise gain of the along-edge
+    smoothing)."""
+    return float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
+
+
+_KN = None
+
+
+def _kn():
+    """The compiled kernels (:mod:`._kernels`), imported on first use (numba loads then, not
+    at ``import blurlib``) and kept: an import statement per call costs a microsecond."""
+    global _KN
+    if _KN is None:
+        from . import _kernels
+
+        _KN = _kernels
+    return _KN
 
 
 def _log3(mag: np.ndarray, ys, xs, horiz):
@@ -166,7 +188,7 @@ class _Plane:
         self.noise = noise
         self.shape = lum.shape
         self.full = (0, lum.shape[0], 0, lum.shape[1])
-        self.ge_norm2 = float((_kernels(ALONG_EDGE)[0].astype(float) ** 2).sum())
+        self.ge_norm2 = _ge_norm2()
         self._s = None  # (S_x, S_y, rect where valid)
         self._d: dict = {}  # t -> (d/dx, d/dy, rect where valid)
         self._abs: dict = {}
@@ -174,8 +196,7 @@ class _Plane:
 
     def smoothed(self, rect) -> tuple[np.ndarray, np.ndarray]:
         """(S_x, S_y): the plane smoothed by ALONG_EDGE along x / along y, valid on ``rect``."""
-        from . import _kernels as kn
-
+        kn = _kn()
         rect = tuple(int(v) for v in rect)  # one kernel signature (int64) whatever the caller's ints
         if self._s is None:
             self._s = (np.empty(self.shape, np.float32), np.empty(self.shape, np.float32), None)
@@ -194,8 +215,7 @@ class _Plane:
 
     def derivatives(self, ta, tb, rect):
         """:meth:`derivative` at two scales, filtered in one pass: ``((gx_a, gy_a), (gx_b, gy_b))``."""
-        from . import _kernels as kn
-
+        kn = _kn()
         ta, tb = float(ta), float(tb)
         rect = tuple(int(v) for v in rect)
         todo = [t for t in dict.fromkeys((ta, tb)) if t not in self._d or not _contains(self._d[t][2], rect)]

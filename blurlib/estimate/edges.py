@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from . import lines
-from .derivatives import ALONG_EDGE, _expand, _gradient_noise_aniso, _half_kernels, _Plane
+from .derivatives import ALONG_EDGE, _expand, _gradient_noise_aniso, _half_kernels, _kn, _Plane
 
 __all__ = ["LINE_REACH", "LINE_RATIO", "STRAIGHT_REACH", "STRAIGHT_TOL"]
 
@@ -89,8 +89,7 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     blocks measured are those of the image's block grid from that block on (a window of
     :func:`blurlib.mean_blur`); each plane is filtered only where they need it.
     """
-    from . import _kernels as kn
-
+    kn = _kn()
     nblocks = nby * nbx
     f = 2**d
     t0, t1, t2 = scl
@@ -135,8 +134,8 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
         int(yin), int(xin), int(f), int(block), gr0, gc0, int(nby), int(nbx), reach,
         np.float32(LINE_RATIO), bool(straight), float(sreach), float(STRAIGHT_TOL), float(slack),
         edge, amb_idx, amb_bid)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mc2 = np.where(sden > 0, sw / sden, 1.0)
+    mc2 = np.ones_like(sw)
+    np.divide(sw, sden, out=mc2, where=sden > 0)  # sw / sden where sden > 0, else 1
     out = {"snum": snum, "sden": sden, "cnt": cnt, "mc2": mc2,
            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
     if lines_model:  # opt-in (blur_map(lines=True)): the line model (lines.py) measures these

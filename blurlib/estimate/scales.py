@@ -14,7 +14,7 @@ import numpy as np
 
 from . import lines
 from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
-from .derivatives import ALONG_EDGE, _diff_noise, _Pyramid, _pyramid_depth
+from .derivatives import ALONG_EDGE, _diff_noise, _kn, _Pyramid, _pyramid_depth
 from .edges import LINE_RATIO, LINE_REACH
 from .models import SIGMA_MIN, _lut
 
@@ -67,8 +67,7 @@ def _pool_blocks(m: dict, k: int, nby: int, nbx: int) -> dict:
     pooling lends a coarse level the edge pixels of the neighbourhood its kernels see
     anyway, but never gives a block without an edge a value.
     """
-    from . import _kernels as kn
-
+    kn = _kn()
     if k == 0:
         return m
     # direct sums, along rows then columns, in a fixed order (_kernels.pool_blocks): a block's
@@ -156,8 +155,7 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     measured ``table`` (a :class:`blurlib.estimate.psf_tables.LevelTable`), which holds
     both. The predicted precision follows the same inversion.
     """
-    from . import _kernels as kn
-
+    kn = _kn()
     if inversion not in ("exact", "approx"):
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
     snum, sden, cnt, mc2 = m["snum"], m["sden"], m["cnt"], m["mc2"]
@@ -247,8 +245,7 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
     LEVEL_CENTRE * sigma_a, BLEND_OCTAVES wide, times the level's own-estimate weight and its
     precision quality, iterated to a fixed point (module docstring, "Scale selection").
     """
-    from . import _kernels as kn
-
+    kn = _kn()
     est = np.stack([rd.est for rd in readings]).astype(np.float64, copy=False)
     eps = np.stack([rd.eps for rd in readings]).astype(np.float64, copy=False)
     cnt = np.stack([rd.cnt for rd in readings]).astype(np.int64, copy=False)
