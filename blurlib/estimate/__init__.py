@@ -316,14 +316,16 @@ def blur_map(
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
                    precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
-                   lines=False, grid=None) -> BlurMap:
+                   lines=False, grid=None, inner=None) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`).
 
     ``grid = (r0, r1, c0, c1)`` measures only those rows and columns of the block grid (the
     fast measurement only): the map returned covers them, and each block in it whose pooling
-    neighbours all lie inside is exactly the whole map's block.
+    neighbours all lie inside is exactly the whole map's block. ``inner = (r0, r1, c0, c1)``
+    (inside ``grid``): only those blocks are wanted; each level measures them and the
+    neighbours it pools them with, no more.
     """
     model = _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
@@ -335,8 +337,10 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
+    active = None if grid is None or inner is None else (
+        inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
-                                      lines=(model if lines else False))
+                                      lines=(model if lines else False), active=active)
     w, blended, misfit = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
@@ -486,6 +490,7 @@ def _window_map(image, window, kwargs):
         presmooth=kwargs.get("presmooth"), snr=kwargs.get("snr", 8.0),
         min_edge_pixels=kwargs.get("min_edge_pixels", 4), precision=kwargs.get("precision", 0.05),
         pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"), grid=grid,
+        inner=(rows[0], rows[1], cols[0], cols[1]),
     )
     i = slice(rows[0] - grid[0], rows[1] - grid[0])
     j = slice(cols[0] - grid[2], cols[1] - grid[2])

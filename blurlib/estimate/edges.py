@@ -77,7 +77,7 @@ def _ceil_div(a: int, b: int) -> int:
 
 
 def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
-                   lines_model: bool = False, grid0=(0, 0)) -> dict:
+                   lines_model: bool = False, grid0=(0, 0), active=None) -> dict:
     """Edge pixels of one level on one plane and their per-block sums.
 
     The steps of the module docstring of :mod:`blurlib.estimate` (2-4), fused in one compiled
@@ -87,7 +87,9 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     pixels on straight, unbroken edges (:func:`_straight`): a PSF model other than the
     Gaussian is tabulated on straight edges only. ``grid0 = (row, col)``: the ``nby x nbx``
     blocks measured are those of the image's block grid from that block on (a window of
-    :func:`blurlib.mean_blur`); each plane is filtered only where they need it.
+    :func:`blurlib.mean_blur`); each plane is filtered only where they need it. ``active =
+    (r0, r1, c0, c1)`` (blocks of that grid, the step model only): only edge pixels in those
+    blocks are measured (the others' sums stay 0), and the plane is filtered only for them.
     """
     kn = _kn()
     nblocks = nby * nbx
@@ -108,6 +110,10 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     if not lines_model:
         ey0, ey1 = max(ey0, _ceil_div(gr0 * block, f)), min(ey1, yin)
         ex0, ex1 = max(ex0, _ceil_div(gc0 * block, f)), min(ex1, xin)
+        if active is not None:
+            ar0, ar1, ac0, ac1 = (int(v) for v in active)
+            ey0, ey1 = max(ey0, _ceil_div((gr0 + ar0) * block, f)), min(ey1, _ceil_div((gr0 + ar1) * block, f))
+            ex0, ex1 = max(ex0, _ceil_div((gc0 + ac0) * block, f)), min(ex1, _ceil_div((gc0 + ac1) * block, f))
     if ey1 <= ey0 or ex1 <= ex0:  # no pixel can be an edge pixel here
         ey0 = ey1 = ex0 = ex1 = 0
     rect = (ey0, ey1, ex0, ex1)

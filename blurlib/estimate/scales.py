@@ -263,7 +263,7 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
 
 
 def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=None, straight=None,
-                    lines=False):
+                    lines=False, active=None):
     """Stages 1-4 per level: plane, edge measurement, pooling, inversion.
 
     ``tables`` (one per level, or None for the Gaussian's analytic inversion) map the
@@ -271,6 +271,9 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
     the per-block flags (saturated, unstable, ambiguous edge pixels seen). ``straight``
     (default: whether there are tables) keeps only edge pixels on straight edges. ``lines``:
     False, True (the Gaussian line model) or the PSFModel whose line tables invert them.
+    ``active = (r0, r1, c0, c1)``: only those blocks are wanted (a window's); each level
+    measures them and the neighbours it pools them with (its own pooling radius), so the
+    wanted blocks come out as in the whole map and the others are left unmeasured.
     """
     if straight is None:
         straight = tables is not None
@@ -287,11 +290,16 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         f = 2.0**d
         scl = tuple(t / f for t in sc)
         # a tabulated (non-Gaussian) model holds on straight edges only: see edges._straight
+        k_pool = _pool_radius(block, f)
+        kw = {}
+        if active is not None:
+            r0, r1, c0, c1 = active
+            kw["active"] = (max(0, r0 - k_pool), min(prep.nby, r1 + k_pool),
+                            max(0, c0 - k_pool), min(prep.nbx, c1 + k_pool))
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
-                    lines_model=lines is not False)  # the line model (lines.py) is opt-in: measured only then
+                    lines_model=lines is not False, **kw)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
             flags[k] |= m[k]
-        k_pool = _pool_radius(block, f)
         m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)
         if "lines" in m:
             m["lines"] = line_model.pool_sums(m["lines"], k_pool, prep.nby, prep.nbx)
