@@ -65,8 +65,12 @@ def _padded_row(row, buf, x0, x1, r):
     hi = x1 + r
     a = max(lo, 0)
     b = min(hi, W)
-    if b > a:
-        buf[a - lo: b - lo] = row[a:b]
+    if b > a:  # an explicit loop, unsigned (numba's slice assignment does not vectorise)
+        off = np.uint64(a - lo)
+        ua = np.uint64(a)
+        for i in range(b - a):
+            ui = np.uint64(i)
+            buf[off + ui] = row[ua + ui]
     for i in range(0, min(a, hi) - lo):
         buf[i] = row[_refl(lo + i, W)]
     for i in range(max(b, lo) - lo, hi - lo):
