@@ -18,6 +18,10 @@ round is reported (frames/s and ratios), the median beside it:
 * ``own filters``: exactly the filtering the estimator performs
   (``blurlib.estimate._reblur_filters``), so ``blur_map / own filters`` shows what the rest
   (noise, edges, peaks, inversion, blending) costs on top;
+* ``b2b ms`` (640x480 only): the best of the same number of calls of each operation timed back
+  to back (warm caches, no other operation in between), beside the interleaved rounds: on a
+  shared machine the interleaved rounds scatter by 30 % and more, and the two views together
+  say more than either; the targets are read from the interleaved rounds, as before;
 * peak memory: ``tracemalloc``'s peak of one call (NumPy and OpenCV arrays; OpenCV's internal
   scratch buffers are not traced) and, at 4000x3000, the peak resident memory (VmHWM) of a
   fresh process that makes the frame and runs ``blur_map`` once.
@@ -76,6 +80,20 @@ def _interleaved_times(ops: dict, runs: int, warm: bool) -> dict:
             fn()
             times[name].append(time.perf_counter() - t)
     return times
+
+
+def _back_to_back(ops: dict, runs: int) -> dict:
+    """Per operation, the best time (s) of ``runs`` calls timed back to back (after one warm call)."""
+    best = {}
+    for name, fn in ops.items():
+        fn()
+        ts = []
+        for _ in range(runs):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        best[name] = min(ts)
+    return best
 
 
 def _traced_peak(fn) -> float:
@@ -142,7 +160,7 @@ def main(argv=None):
     print(f"# {TARGETS}")
     vga = base_frame()
     head = (f"{'frame':10s} {'operation':12s} {'best ms':>9s} {'median ms':>9s} {'frames/s':>9s} "
-            f"{'x re-blurs':>10s} {'peak MiB':>9s}")
+            f"{'x re-blurs':>10s} {'peak MiB':>9s} {'b2b ms':>8s} {'b2b x':>6s}")
     print(head)
     rows, res = [], {}
     for size in SIZES:
@@ -165,19 +183,25 @@ def main(argv=None):
         }
         times = _interleaved_times(ops, runs, warm)
         t = {name: min(ts) for name, ts in times.items()}
+        b2b = _back_to_back(ops, runs) if size == "640x480" else {}
         med = {name: statistics.median(ts) for name, ts in times.items()}
         traced = ("blur_map", "mean_blur", "monitor") if size != "4000x3000" else ("blur_map",)
         peaks = {name: _traced_peak(ops[name]) for name in traced}
         for name in ops:
             ratio = t[name] / t["two re-blurs"]
             pk = peaks.get(name, float("nan"))
+            bb = b2b.get(name, float("nan"))
+            bbr = bb / b2b["two re-blurs"] if b2b else float("nan")
             print(f"{size:10s} {name:12s} {1e3 * t[name]:9.1f} {1e3 * med[name]:9.1f} {1 / t[name]:9.1f} "
-                  f"{ratio:10.2f} {pk:9.0f}")
+                  f"{ratio:10.2f} {pk:9.0f} {1e3 * bb:8.2f} {bbr:6.2f}")
             rows.append({"utc": started, "cpus": os.cpu_count(), "load_1min": round(load, 2),
                          "frame": size, "operation": name, "runs": runs, "ms_best": round(1e3 * t[name], 3),
                          "ms_median": round(1e3 * med[name], 3), "frames_per_s": round(1 / t[name], 3),
-                         "ratio_to_two_reblurs": round(ratio, 3), "peak_traced_MiB": round(pk, 1)})
+                         "ratio_to_two_reblurs": round(ratio, 3), "peak_traced_MiB": round(pk, 1),
+                         "ms_back_to_back": round(1e3 * bb, 3), "ratio_back_to_back": round(bbr, 3)})
         res[size] = t
+        if b2b:
+            res["b2b"] = b2b
     before, hwm = fresh_process_peak()
     print(f"4000x3000 blur_map in a fresh process: resident {before:.0f} MiB before, peak {hwm:.0f} MiB "
           f"(+{hwm - before:.0f} MiB)")
@@ -185,13 +209,18 @@ def main(argv=None):
                  "operation": "blur_map peak RSS (fresh process)", "runs": 1, "ms_best": float("nan"),
                  "ms_median": float("nan"),
                  "frames_per_s": float("nan"), "ratio_to_two_reblurs": float("nan"),
-                 "peak_traced_MiB": round(hwm, 1)})
+                 "peak_traced_MiB": round(hwm, 1), "ms_back_to_back": float("nan"),
+                 "ratio_back_to_back": float("nan")})
     v = res["640x480"]
     print("targets:")
     print(f"  full-frame VGA blur_map / two re-blurs     = {v['blur_map'] / v['two re-blurs']:6.2f}   (target <= 5)")
     print(f"  central-window mean_blur / two re-blurs    = {v['mean_blur'] / v['two re-blurs']:6.2f}   (target <= 2)")
     print(f"  monitor update / mean_blur, same frame     = {v['monitor'] / v['mean_blur']:6.2f}   (target <= 1.3)")
     print(f"  4000x3000 peak memory (fresh process RSS)  = {hwm / 1024:6.2f} GB (target < 1.5)")
+    w = res["b2b"]
+    print(f"  (back to back: blur_map {w['blur_map'] / w['two re-blurs']:.2f}, "
+          f"mean_blur {w['mean_blur'] / w['two re-blurs']:.2f}, "
+          f"monitor / mean_blur {w['monitor'] / w['mean_blur']:.2f})")
     print(f"fps_vga={1 / v['blur_map']:.1f} ratio_vga={v['blur_map'] / v['two re-blurs']:.2f} "
           f"ratio_vga_own_filters={v['blur_map'] / v['own filters']:.2f}")
     if a.csv:
