@@ -1,0 +1,42 @@
+"""640x480 only, bench_blur.py's interleaved rounds with the disc map as a sixth operation; prints
+best/median ms and the ratios (asserts nothing). Short (about 10 s), to compare two checkouts
+run alternately in the same session, e.g. before/after a change:
+
+    PYTHONPATH=/path/to/other/checkout .venv/bin/python benchmarks/bench_vga.py 25
+    .venv/bin/python benchmarks/bench_vga.py 25
+
+(each line starts with the name of the checkout whose blurlib ran).
+"""
+import statistics
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_blur as bb  # noqa: E402
+
+import blurlib  # noqa: E402
+from blurlib import estimate  # noqa: E402
+
+cv2.setNumThreads(1)
+img = bb.base_frame()
+grey = img.astype(np.float32)
+mon = blurlib.LoomingMonitor(speed=20.0, r_min=300.0, history=0)
+
+
+def reb():
+    cv2.GaussianBlur(grey, (0, 0), 1.0)
+    cv2.GaussianBlur(grey, (0, 0), 2.0)
+
+
+ops = {"reb": reb, "filters": lambda: estimate._reblur_filters(img), "map": lambda: blurlib.blur_map(img),
+       "win": lambda: blurlib.mean_blur(img, 0.5), "mon": lambda: mon.update(img),
+       "disc_map": lambda: blurlib.blur_map(img, psf="disc")}
+t = bb._interleaved_times(ops, int(sys.argv[1]) if len(sys.argv) > 1 else 25, True)
+b = {k: min(v) for k, v in t.items()}
+m = {k: statistics.median(v) for k, v in t.items()}
+tag = Path(blurlib.__file__).resolve().parents[1].name + " "
+print(tag + " ".join(f"{k} {1e3*b[k]:.2f}/{1e3*m[k]:.2f}ms" for k in ops))
+print(tag + f"ratios best: map {b['map']/b['reb']:.2f} win {b['win']/b['reb']:.2f} mon/win {b['mon']/b['win']:.2f} | median: map {m['map']/m['reb']:.2f} win {m['win']/m['reb']:.2f}")
