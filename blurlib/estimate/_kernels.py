@@ -1171,6 +1171,69 @@ def classify_blocks(w, blended, cnt, below0, over, had_sat, had_unstable, had_am
     return sigma, status, level, n_edge
 
 
+# --- one level end to end -------------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _grow(y0, y1, x0, x1, m, H, W):
+    """A rectangle widened by ``m`` px on each side, inside the plane (derivatives._expand)."""
+    return max(0, y0 - m), min(H, y1 + m), max(0, x0 - m), min(W, x1 + m)
+
+
+@njit(**_JIT)
+def gaussian_level(lum, gs, ka, kb, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, xin, f, block, gr0, gc0,
+                   nby, nbx, reach, line_ratio, wide, sreach_px, stol, slack, k_pool, min_edge_pixels,
+                   approx, rr, ss, sa, sb, t0, ae2, ff, prefilter_var, sigma_min, upper, noise, v_num, v_den,
+                   neff_div, strong_thr):
+    """One level of the analytic (Gaussian) model on a fresh plane in one call: the filters
+    over the rectangles :func:`blurlib.estimate.edges._measure_plane` asks of its plane, the
+    measurement (:func:`measure_plane`), ``mc2``, the pooling (:func:`pool_blocks`, ``k_pool >
+    0``) and the inversion (:func:`invert_blocks`): the same kernels on the same values, so
+    the same results bit for bit, without the Python between them.
+
+    ``gs`` is the ALONG_EDGE smoothing kernel, ``ka, kb`` the derivative kernels of
+    ALONG_EDGE and of the middle scale (different scales), ``c0, c2`` those of the fine and
+    coarse scales (:func:`measure_plane`); the other arguments are those of the kernels.
+    Returns ``had_sat, had_unstable, had_ambiguous`` (before pooling) and the pooled ``cnt,
+    mc2`` with the inversion's ``ok, r, est, eps, below, over``.
+    """
+    H, W = lum.shape
+    Sx = np.empty((H, W), np.float32)
+    Sy = np.empty((H, W), np.float32)
+    gxi = np.empty((H, W), np.float32)
+    gyi = np.empty((H, W), np.float32)
+    g1x = np.empty((H, W), np.float32)
+    g1y = np.empty((H, W), np.float32)
+    # the isotropic gradient and the middle scale on the candidates' rectangle widened by
+    # ``wide``; the smoothed planes on that widened by the derivative kernels' radius and on
+    # the candidates' one widened by the fine and coarse kernels' (their union)
+    dy0, dy1, dx0, dx1 = _grow(ey0, ey1, ex0, ex1, wide, H, W)
+    r = max(ka.size, kb.size) - 1
+    sy0, sy1, sx0, sx1 = (max(0, dy0 - r), min(H, dy1 + r), max(0, dx0 - r), min(W, dx1 + r))
+    qy0, qy1, qx0, qx1 = _grow(ey0, ey1, ex0, ex1, 1 + max(c0.size, c2.size), H, W)
+    if qy1 > qy0 and qx1 > qx0:
+        if sy1 <= sy0 or sx1 <= sx0:
+            sy0, sy1, sx0, sx1 = qy0, qy1, qx0, qx1
+        else:
+            sy0, sy1, sx0, sx1 = min(sy0, qy0), max(sy1, qy1), min(sx0, qx0), max(sx1, qx1)
+    smooth_x(lum, gs, Sx, sy0, sy1, sx0, sx1)
+    smooth_y(lum, gs, Sy, sy0, sy1, sx0, sx1)
+    deriv_x2(Sy, ka, kb, gxi, g1x, dy0, dy1, dx0, dx1)
+    deriv_y2(Sx, ka, kb, gyi, g1y, dy0, dy1, dx0, dx1)
+    snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, _ = measure_plane(
+        Sx, Sy, gxi, gyi, g1x, g1y, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, xin, f, block, gr0, gc0,
+        nby, nbx, reach, line_ratio, False, sreach_px, stol, slack, np.zeros((0, 0), np.bool_),
+        np.zeros(0, np.int64), np.zeros(0, np.int64))
+    mc2 = np.ones(sw.size)
+    for b in range(sw.size):
+        if sden[b] > 0:
+            mc2[b] = sw[b] / sden[b]
+    if k_pool > 0:
+        snum, sden, cnt, mc2 = pool_blocks(snum, sden, mc2, cnt, k_pool, nby, nbx)
+    ok, rat, est, eps, below, over, dr, strong = invert_blocks(
+        snum, sden, cnt, mc2, min_edge_pixels, approx, rr, ss, sa, sb, t0, ae2, ff, prefilter_var, sigma_min,
+        upper, noise, v_num, v_den, neff_div, strong_thr)
+    return had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, rat, est, eps, below, over
+
+
 # --- compilation ahead of use -----------------------------------------------------------------
 def warm() -> None:
     """Compile every kernel for the argument types the estimator passes (and cache it).
@@ -1212,6 +1275,10 @@ def warm() -> None:
     stack = np.stack([est, est])
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
                  np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6)
+    for c0 in (np.zeros(0, np.float32), d4):
+        gaussian_level(lum, c, d4, d8, c0, d8, NONE_U8, np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3,
+                       10, np.float32(0.3), 11, 1.5, 0.06, 1e-3, 1, 4, False, rr, rr[::-1].copy(), 1.0, 2.0, 0.5,
+                       1.0, 1.0, 0.0, 0.05, 6.0, 1e-3, 1.0, 1.0, 2.0, 1e-2)
     for dt in (np.uint8, np.uint16):
         luminance_int(np.zeros((4, 5), dt), np.float32(1.0 / np.iinfo(dt).max), dt(0), dt(np.iinfo(dt).max))
     ps, pd, pc, pm = pool_blocks(sums, sums.copy(), sums.copy(), cnts, 1, 2, 3)

@@ -76,23 +76,11 @@ def _ceil_div(a: int, b: int) -> int:
     return -((-a) // b)
 
 
-def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
-                   lines_model: bool = False, grid0=(0, 0), active=None) -> dict:
-    """Edge pixels of one level on one plane and their per-block sums.
-
-    The steps of the module docstring of :mod:`blurlib.estimate` (2-4), fused in one compiled
-    pass over the plane (:func:`._kernels.measure_plane`): only the middle-scale derivative is
-    filtered over the plane (the non-maximum suppression and the opposite-edge search need
-    it), the fine and coarse ones are read at the edge pixels. ``straight`` keeps only edge
-    pixels on straight, unbroken edges (:func:`_straight`): a PSF model other than the
-    Gaussian is tabulated on straight edges only. ``grid0 = (row, col)``: the ``nby x nbx``
-    blocks measured are those of the image's block grid from that block on (a window of
-    :func:`blurlib.mean_blur`); each plane is filtered only where they need it. ``active =
-    (r0, r1, c0, c1)`` (blocks of that grid, the step model only): only edge pixels in those
-    blocks are measured (the others' sums stay 0), and the plane is filtered only for them.
-    """
-    kn = _kn()
-    nblocks = nby * nbx
+def _plane_setup(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight, lines_model, grid0, active):
+    """What :func:`_measure_plane` (and the one-call level, ``_kernels.gaussian_level``) pass
+    the measurement besides the planes: ``(f, H, W, gr0, gc0, thr, rect, yin, xin, reach,
+    sreach, wide, k0, k2, near, slack)`` (see :func:`._kernels.measure_plane`; ``rect`` the
+    candidates' rectangle, ``wide`` the margin the middle scale is needed beyond it)."""
     f = 2**d
     t0, t1, t2 = scl
     H, W = pl.lum.shape
@@ -119,22 +107,46 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     rect = (ey0, ey1, ex0, ex1)
     sreach = STRAIGHT_REACH * t1
     wide = max(reach, int(math.ceil(sreach)) + 1 if straight else 0) + 1
-    # the isotropic gradient (the dominant axis) and the middle scale, in one pass
-    (gxi, gyi), (g1x, g1y) = pl.derivatives(ALONG_EDGE, t1, _expand(rect, wide, (H, W)))
     k0, k2 = _half_kernels(t0)[1], _half_kernels(t2)[1]
     if float(t0) == float(ALONG_EDGE):
         k0 = _NONE_F32  # the kernel reads the isotropic gradient's planes (the same values)
-    sx, sy = pl.smoothed(_expand(rect, 1 + max(k0.size, k2.size), (H, W)))
     near = _NONE_U8
     if pl.sat is not None:
         rad = int(math.ceil(2.0 * t2))
         near = cv2.dilate(pl.sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
+    slack = 3.0 * math.sqrt(2.0) * pl.noise * _gradient_noise_aniso(t1)
+    return f, H, W, gr0, gc0, thr, rect, yin, xin, reach, sreach, wide, k0, k2, near, slack
+
+
+def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight: bool = False,
+                   lines_model: bool = False, grid0=(0, 0), active=None) -> dict:
+    """Edge pixels of one level on one plane and their per-block sums.
+
+    The steps of the module docstring of :mod:`blurlib.estimate` (2-4), fused in one compiled
+    pass over the plane (:func:`._kernels.measure_plane`): only the middle-scale derivative is
+    filtered over the plane (the non-maximum suppression and the opposite-edge search need
+    it), the fine and coarse ones are read at the edge pixels. ``straight`` keeps only edge
+    pixels on straight, unbroken edges (:func:`_straight`): a PSF model other than the
+    Gaussian is tabulated on straight edges only. ``grid0 = (row, col)``: the ``nby x nbx``
+    blocks measured are those of the image's block grid from that block on (a window of
+    :func:`blurlib.mean_blur`); each plane is filtered only where they need it. ``active =
+    (r0, r1, c0, c1)`` (blocks of that grid, the step model only): only edge pixels in those
+    blocks are measured (the others' sums stay 0), and the plane is filtered only for them.
+    """
+    kn = _kn()
+    nblocks = nby * nbx
+    st = _plane_setup(pl, scl, d, block, nby, nbx, snr, contrast, straight, lines_model, grid0, active)
+    f, H, W, gr0, gc0, thr, rect, yin, xin, reach, sreach, wide, k0, k2, near, slack = st
+    ey0, ey1, ex0, ex1 = rect
+    t1 = scl[1]
+    # the isotropic gradient (the dominant axis) and the middle scale, in one pass
+    (gxi, gyi), (g1x, g1y) = pl.derivatives(ALONG_EDGE, t1, _expand(rect, wide, (H, W)))
+    sx, sy = pl.smoothed(_expand(rect, 1 + max(k0.size, k2.size), (H, W)))
     edge, amb_idx, amb_bid = _NONE_BOOL, _NONE_I64, _NONE_I64
     if lines_model:
         edge = np.zeros((H, W), bool)
         amb_idx = np.empty(max(1, (ey1 - ey0) * (ex1 - ex0)), np.int64)
         amb_bid = np.empty_like(amb_idx)
-    slack = 3.0 * math.sqrt(2.0) * pl.noise * _gradient_noise_aniso(t1)
     snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb = kn.measure_plane(
         sx, sy, gxi, gyi, g1x, g1y, k0, k2, near, np.float32(thr), int(ey0), int(ey1), int(ex0), int(ex1),
         int(yin), int(xin), int(f), int(block), gr0, gc0, int(nby), int(nbx), reach,

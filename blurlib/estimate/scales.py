@@ -14,8 +14,8 @@ import numpy as np
 
 from . import lines
 from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
-from .derivatives import ALONG_EDGE, _diff_noise, _kn, _Pyramid, _pyramid_depth
-from .edges import LINE_RATIO, LINE_REACH
+from .derivatives import ALONG_EDGE, _diff_noise, _half_kernels, _kn, _Pyramid, _pyramid_depth
+from .edges import LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plane, _plane_setup
 from .models import SIGMA_MIN, _lut
 
 __all__ = ["DEFAULT_LEVELS", "TABULATED_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
@@ -144,6 +144,27 @@ class _LevelReading:
     beyond: np.ndarray | None = None
 
 
+def _invert_args(pl, scl, pair, f: float, inversion: str) -> tuple:
+    """The arguments of ``_kernels.invert_blocks`` after the per-block sums and
+    ``min_edge_pixels``: the exact inversion's table, the approximate one's scales and the
+    constants of the predicted precision (see :func:`_invert_level`)."""
+    rr, ss = _lut(tuple(float(t) for t in scl))
+    # predicted relative std of the estimate from the image noise: the ratio's noise
+    # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
+    # the slope of the model, then through the removal of the pyramid's blur; 'blur below
+    # range' only where the edge stands well out of the noise (``strong``). One compiled pass
+    # over the blocks (``_kernels.invert_blocks``), the operations of ``models.invert_ratio`` and of
+    # the formulas of docs/theory.md block by block.
+    t0, t1, t2 = (float(t) for t in scl)
+    v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
+    sa = math.sqrt(t1 * t1 - t0 * t0) if inversion == "approx" else 0.0
+    sb = math.sqrt(t2 * t2 - t0 * t0) if inversion == "approx" else 0.0
+    return (inversion == "approx", rr, ss, sa, sb, t0, float(ALONG_EDGE**2), float(f * f),
+            float(pl.prefilter_var), float(SIGMA_MIN), float(LEVEL_UPPER * pair[0]), float(pl.noise),
+            float(v_num), float(v_den), float(max(1.0, 2.0 * math.sqrt(math.pi) * t1)),
+            float(10.0 * pl.noise * math.sqrt(v_den)))
+
+
 def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pixels: int,
                   table=None) -> _LevelReading:
     """Per-block blur (full-resolution px) and predicted relative std of one level.
@@ -159,24 +180,10 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     if inversion not in ("exact", "approx"):
         raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
     snum, sden, cnt, mc2 = m["snum"], m["sden"], m["cnt"], m["mc2"]
-    rr, ss = _lut(tuple(float(t) for t in scl))
-    # predicted relative std of the estimate from the image noise: the ratio's noise
-    # (neighbouring edge pixels share noise over about 2 sqrt(pi) t1 pixels) through
-    # the slope of the model, then through the removal of the pyramid's blur; 'blur below
-    # range' only where the edge stands well out of the noise (``strong``). One compiled pass
-    # over the blocks (``_kernels.invert_blocks``), the operations of ``models.invert_ratio`` and of
-    # the formulas of docs/theory.md block by block.
-    t0, t1, t2 = (float(t) for t in scl)
-    v_num, v_den = _diff_noise(t0, t1) * pl.ge_norm2, _diff_noise(t1, t2) * pl.ge_norm2
-    sa = math.sqrt(t1 * t1 - t0 * t0) if inversion == "approx" else 0.0
-    sb = math.sqrt(t2 * t2 - t0 * t0) if inversion == "approx" else 0.0
     ok, r, est, eps, below, over, dr, strong = kn.invert_blocks(
         np.ascontiguousarray(snum, np.float64), np.ascontiguousarray(sden, np.float64),
         np.ascontiguousarray(cnt, np.int64), np.ascontiguousarray(mc2, np.float64), int(min_edge_pixels),
-        inversion == "approx", rr, ss, sa, sb, t0, float(ALONG_EDGE**2), float(f * f),
-        float(pl.prefilter_var), float(SIGMA_MIN), float(LEVEL_UPPER * pair[0]), float(pl.noise),
-        float(v_num), float(v_den), float(max(1.0, 2.0 * math.sqrt(math.pi) * t1)),
-        float(10.0 * pl.noise * math.sqrt(v_den)))
+        *_invert_args(pl, scl, pair, f, inversion))
     if table is not None:
         # a tabulated model: the ratio itself is inverted, per orientation (psf_tables)
         # (r, r - dr, r + dr in one call: each value's reading depends on itself alone)
@@ -281,6 +288,13 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
     flags = {k: np.zeros(nblocks, bool) for k in ("had_sat", "had_unstable", "had_ambiguous")}
     readings = []
     planes = _Pyramid(prep.lum, prep.sat, prep.noise)
+    # the fast measurement (edges._measure_plane, or a window's partial of it) of the analytic
+    # model without the line model: levels on planes of their own run in one compiled call
+    base = getattr(measure, "func", measure)
+    fast = (base is _measure_plane and tables is None and lines is False and not straight
+            and set(getattr(measure, "keywords", {})) <= {"grid0"} and not getattr(measure, "args", ()))
+    grid0 = getattr(measure, "keywords", {}).get("grid0", (0, 0))
+    used = set()
     for pair, sc in zip(prep.pairs, prep.scales):
         # a level whose scales are 2^d times the base pair runs on pyramid plane d, with
         # scales divided by 2^d (the estimator is scale invariant); the plane's own blur
@@ -296,6 +310,14 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
             r0, r1, c0, c1 = active
             kw["active"] = (max(0, r0 - k_pool), min(prep.nby, r1 + k_pool),
                             max(0, c0 - k_pool), min(prep.nbx, c1 + k_pool))
+        if fast and d not in used and float(scl[1]) != float(ALONG_EDGE):
+            # the analytic model on a plane no other level filtered: the whole level in one
+            # compiled call (_kernels.gaussian_level), the same kernels as below on the same values
+            used.add(d)
+            readings.append(_gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0,
+                                            kw.get("active"), k_pool, flags))
+            continue
+        used.add(d)
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
                     lines_model=lines is not False, **kw)  # the line model (lines.py) is opt-in: measured only then
         for k in flags:
@@ -309,6 +331,28 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
     if tables is not None:
         readings = _nest_ranges(readings, min_edge_pixels)
     return readings, flags
+
+
+def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
+    """One level of the analytic model in one compiled call (``_kernels.gaussian_level``):
+    :func:`.edges._measure_plane`, :func:`_pool_blocks` and :func:`_invert_level` without the
+    Python between them, bit for bit their result; ORs the level's flags into ``flags``."""
+    kn = _kn()
+    st = _plane_setup(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, False, False, grid0, active)
+    _f, H, W, gr0, gc0, thr, rect, yin, xin, reach, sreach, wide, k0, k2, near, slack = st
+    gs = _half_kernels(float(ALONG_EDGE))[0]
+    ka, kb = _half_kernels(float(ALONG_EDGE))[1], _half_kernels(float(scl[1]))[1]
+    ey0, ey1, ex0, ex1 = rect
+    had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, r, est, eps, below, over = kn.gaussian_level(
+        pl.lum, gs, ka, kb, k0, k2, near, np.float32(thr), int(ey0), int(ey1), int(ex0), int(ex1), int(yin),
+        int(xin), int(_f), int(block), gr0, gc0, int(prep.nby), int(prep.nbx), int(reach),
+        np.float32(LINE_RATIO), int(wide), float(sreach), float(STRAIGHT_TOL), float(slack), int(k_pool),
+        int(min_edge_pixels), *_invert_args(pl, scl, pair, f, prep.inversion))
+    flags["had_sat"] |= had_sat
+    flags["had_unstable"] |= had_unstable
+    flags["had_ambiguous"] |= had_ambiguous
+    model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
+    return _LevelReading(est=est, eps=eps, cnt=cnt, below=below, over=over, ratio=r, cos2=mc2, model=model)
 
 
 def _nest_ranges(readings, min_edge_pixels: int):
