@@ -285,13 +285,13 @@ def spectral_slope(image, f_lo: float = 0.02, f_hi: float = 0.12) -> float:
 
 
 def random_texture_rows(betas=(1.0, 1.5, 2.0, 2.5, 3.0), sigmas=(1.0, 2.0, 4.0), *, seed: int = 0,
-                        lines: bool = True) -> pd.DataFrame:
+                        lines: bool = True, texture: bool = False) -> pd.DataFrame:
     """``blur_map`` on :func:`random_phase_texture` per spectral slope and sigma: fraction of
     valid blocks and median estimate / sigma (the read factor of a texture without edges)."""
     rows = []
     for b in betas:
         for s in sigmas:
-            bm = blur_map(random_phase_texture(b, s, seed=seed), lines=lines)
+            bm = blur_map(random_phase_texture(b, s, seed=seed), lines=lines, texture=texture)
             v = bm.sigma[bm.valid]
             rows.append({"beta": b, "sigma": s, "finite": float(bm.valid.mean()),
                          "read_factor": float(np.median(v) / s) if v.size else math.nan})
@@ -364,10 +364,11 @@ def _patch_estimates(bm, H, W):
 
 
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
-                 *, seed: int = 0, lines: bool = True) -> pd.DataFrame:
+                 *, seed: int = 0, lines: bool = True, texture: bool = False) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
-    ``lines`` is passed to :func:`blurlib.blur_map` (the line model on or off).
+    ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
+    texture model on or off).
 
     Returns
     -------
@@ -390,7 +391,7 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     ny, nx = H // PATCH, W // PATCH
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
-                bm = blur_map(fr.image, lines=lines, **_estimate_kwargs(psf))
+                bm = blur_map(fr.image, lines=lines, texture=texture, **_estimate_kwargs(psf))
                 est = _patch_estimates(bm, H, W)
                 for i, e in enumerate(est):
                     rows.append({"texture": name, "psf": psf, "sigma": s,
@@ -445,7 +446,7 @@ FPD_FOCUS_MM = 56.0
 FPD_SIDES = {"near": (-95, -52), "far": (-48, 20)}
 
 
-def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataFrame:
+def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False, texture: bool = False) -> pd.DataFrame:
     """Spearman rho of the window's mean blur with the defocus |1/R - 1/R_f| per side of
     focus on the fpd-xp005 frames (needs ``BLURLIB_FPD_XP005``), as tests/test_real_frames.py."""
     from scipy.stats import spearmanr
@@ -457,7 +458,7 @@ def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataF
     for fr in frames:
         seq = load_fpd_xp005(frame=fr)
         df = sequence_blur(seq, window=0.5, progress=False, workers=workers,
-                           settings={**(seq.settings or {}), "lines": lines})
+                           settings={**(seq.settings or {}), "lines": lines, "texture": texture})
         z = np.asarray(seq.z_mm, float)
         for side, (lo, hi) in FPD_SIDES.items():
             sel = (z >= lo) & (z <= hi)

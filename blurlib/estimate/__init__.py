@@ -119,6 +119,7 @@ from .edges import _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
+from . import texture as texture_model
 from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
@@ -182,6 +183,8 @@ class EstimatorSettings:
         PSF model (see :func:`blur_map`).
     lines : bool
         Measure bars and gratings with the line model (see :func:`blur_map`).
+    texture : bool
+        Measure texture no edge model fits with the texture model (see :func:`blur_map`).
     """
 
     levels: tuple = DEFAULT_LEVELS
@@ -191,6 +194,7 @@ class EstimatorSettings:
     min_edge_pixels: int = 4
     inversion: str = "exact"
     lines: bool = False
+    texture: bool = False
 
     psf: str = "gaussian"
 
@@ -220,6 +224,7 @@ def blur_map(
     pyramid: bool = True,
     psf: str = "gaussian",
     lines: bool = False,
+    texture: bool = False,
 ) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -311,12 +316,12 @@ def blur_map(
     """
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane, psf=psf, lines=lines)
+                          measure=_measure_plane, psf=psf, lines=lines, texture=texture)
 
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
                    precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
-                   lines=False, grid=None) -> BlurMap:
+                   lines=False, grid=None, texture=False) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`).
@@ -335,6 +340,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
+    if not isinstance(texture, (bool, np.bool_)):
+        raise TypeError(f"texture must be True or False, got {texture!r}")
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
                                       lines=(model if lines else False))
     w, blended, misfit = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
@@ -346,6 +353,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         min_edge_pixels,
     )
     bmodel = _block_models(readings, w, status)
+    if texture:  # structure no edge model fits: the texture model (texture.py)
+        texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel)
     shape = (prep.nby, prep.nbx)
     return BlurMap(
         sigma=sigma.reshape(shape),
@@ -441,7 +450,7 @@ def mean_blur(image, window=None, **kwargs) -> float:
 
 
 _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
-                  "precision", "pyramid", "psf", "lines")
+                  "precision", "pyramid", "psf", "lines", "texture")
 
 
 def _window_map(image, window, kwargs):
@@ -468,6 +477,8 @@ def _window_map(image, window, kwargs):
     pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth, tabulated)
     pyramid = kwargs.get("pyramid", True)
     k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if pyramid else 0)) for a, b in pairs)
+    if kwargs.get("texture", False) is True:
+        k = max(k, texture_model.pool_radius(block))  # the texture model's pooled neighbours
 
     def span(lo, hi, n):
         centres = (np.arange(n // block) + 0.5) * block
@@ -486,6 +497,7 @@ def _window_map(image, window, kwargs):
         presmooth=kwargs.get("presmooth"), snr=kwargs.get("snr", 8.0),
         min_edge_pixels=kwargs.get("min_edge_pixels", 4), precision=kwargs.get("precision", 0.05),
         pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"), grid=grid,
+        texture=kwargs.get("texture", False),
     )
     i = slice(rows[0] - grid[0], rows[1] - grid[0])
     j = slice(cols[0] - grid[2], cols[1] - grid[2])

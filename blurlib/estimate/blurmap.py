@@ -34,6 +34,7 @@ class BlockModel(IntEnum):
     STEP = 1  #: isolated step edges (Hu & de Haan's model)
     LINE = 2  #: bars, thin lines: an opposite edge on one side (:mod:`blurlib.estimate.lines`)
     GRATING = 3  #: gratings: opposite edges at equal spacing on both sides (same module)
+    TEXTURE = 4  #: texture: gradient energy at three scales (:mod:`blurlib.estimate.texture`)
 
 
 @dataclass(frozen=True)

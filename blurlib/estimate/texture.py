@@ -1,0 +1,493 @@
+"""The texture model: blur from the gradient energy of a texture at three scales.
+
+Part of :mod:`blurlib.estimate` (``blur_map(image, texture=True)``). The edge models (step,
+bar, grating) invert the derivative *peaks* of an isolated structure; a natural texture has
+no isolated structure, and its peaks' ratio depends on its spectral slope as much as on the
+blur (docs/lines_and_texture.md, "Natural texture"). This model reads the *energy* of the
+gradient instead. For a texture of radial power spectrum ``A f^-beta`` blurred by a Gaussian
+``sigma`` and seen through a Gaussian derivative of scale ``t`` the gradient energy per pixel
+is ``E(t) = C (sigma^2 + t^2)^(-gamma)``, ``gamma = (4 - beta) / 2``; an isolated step
+(``gamma = 1/2``) and a thin line (``3/2``) have the same form. With three scales
+``t0 < t1 < t2`` the ratio of log-energy differences
+
+    q = ln(E(t0) / E(t1)) / ln(E(t1) / E(t2))
+      = ln((s + t1^2) / (s + t0^2)) / ln((s + t2^2) / (s + t1^2)),   s = sigma^2,
+
+depends on neither ``C`` nor ``gamma``: it falls from ``ln(t1^2/t0^2) / ln(t2^2/t1^2)`` at
+``sigma = 0`` to ``(t1^2 - t0^2) / (t2^2 - t1^2)`` as ``sigma`` grows, and ``sigma`` follows
+from ``q`` alone. The derivation is in docs/lines_and_texture.md, "The texture model".
+
+Per block the three energies are summed over the block's pixels and pooled over a
+neighbourhood of about :data:`TEXTURE_SUPPORT` px (a block holds too few independent samples
+of a random field), the noise's energy at each scale (the estimated noise std times the
+filters' squared sums, through the pyramid) is subtracted, and ``q`` is inverted by a table
+measured, like :mod:`.psf_tables`, by running this very measurement on noiseless power-law
+random textures of several slopes (:data:`TABLE_BETAS`) blurred by the PSF model, through the
+estimator's pyramid: the sampling and the pyramid's filters are in the table. The same runs
+give each level's predicted precision (the measured spread of block estimates). The levels
+are those of the edge estimator (scales ``(presmooth, sigma_a, sigma_b)``, on its pyramid
+planes) up to :data:`MAX_DEPTH`; a block's levels are blended in log-blur with inverse
+variance weights.
+
+The model is used only where the edge models leave a block without a value because its
+structure is not an isolated edge (:data:`APPLIES_TO`); every block the step model reads is
+left as it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from .blurmap import BlockModel, BlockStatus
+from .derivatives import _kernels, _Pyramid, _pyramid_depth
+from .models import PSFModel
+
+__all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
+           "energy_ratio", "power_law_texture", "texture_tables", "TextureTable", "measure_blocks",
+           "pool_radius"]
+
+#: Side (px, full resolution) of the neighbourhood a block's energies are pooled over.
+TEXTURE_SUPPORT = 80.0
+#: A scale's energy must exceed the noise's by this factor (after subtracting it).
+NOISE_FLOOR = 1.0
+#: Deepest pyramid plane (level) the texture model uses: levels 0-2, blur to about 16 px.
+MAX_DEPTH = 2
+#: A level's reading is used while its predicted relative std is at most this.
+TEXTURE_MAX_EPS = 0.35
+#: Spectral slopes of the power-law textures the tables are measured on (natural images
+#: have about 2; the table is their mean, docs/lines_and_texture.md says how much it moves).
+TABLE_BETAS = (1.5, 2.0, 2.5)
+#: Blurs (moment-matched sigma, px) the tables are measured at.
+TABLE_SIGMAS = tuple(float(v) for v in np.geomspace(0.25, 24.0, 28))
+#: Side (px) of the table's textures.
+TABLE_SIZE = 512
+#: Block statuses the texture model fills: structure no edge model fits.
+APPLIES_TO = (BlockStatus.AMBIGUOUS, BlockStatus.TOO_FINE)
+
+
+def energy_ratio(sigma, scales) -> np.ndarray:
+    """The continuous model's ratio ``q(sigma)`` of log-energy differences (dimensionless).
+
+    Parameters
+    ----------
+    sigma : float or array
+        Gaussian blur (px).
+    scales : (t0, t1, t2)
+        The three derivative scales (px), increasing.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``ln((s + t1^2) / (s + t0^2)) / ln((s + t2^2) / (s + t1^2))`` with ``s = sigma^2``:
+        independent of the texture's contrast and spectral slope (module docstring).
+    """
+    t0, t1, t2 = (float(t) for t in scales)
+    s = np.asarray(sigma, float) ** 2
+    return np.log((s + t1 * t1) / (s + t0 * t0)) / np.log((s + t2 * t2) / (s + t1 * t1))
+
+
+def _otf(model: PSFModel, size: float, f: np.ndarray) -> np.ndarray:
+    """Transfer function at radial frequency ``f`` (cycles/px) of ``model`` at ``size``.
+
+    The Gaussian's is exact; any other model's is the line-spread transfer of its straight
+    edge ``model.profile(size, 0)`` (pixel aperture included) applied radially (exact for a
+    radially symmetric PSF but for the pixel's square, taken as round).
+    """
+    if model.analytic:
+        return np.exp(-2.0 * math.pi**2 * float(size) ** 2 * f**2)
+    sig = float(model.sigma(size))
+    half = max(32.0, 8.0 * sig)
+    dx = 1.0 / 16.0
+    x = np.arange(-half, half + dx / 2, dx)
+    e = np.asarray(model.profile(size, 0.0)(x), float)
+    lsf = np.gradient(e, dx)
+    lsf /= lsf.sum()
+    fr = np.linspace(0.0, float(f.max()) + 1e-9, 512)
+    mtf = (lsf[None, :] * np.cos(2.0 * math.pi * fr[:, None] * x[None, :])).sum(axis=1)
+    return np.interp(f, fr, mtf)
+
+
+def _model_sizes(model: PSFModel) -> tuple[np.ndarray, np.ndarray]:
+    """(sizes, sigmas) the tables are measured at."""
+    if model.analytic:
+        s = np.array(TABLE_SIGMAS)
+        return s, s
+    sizes = np.asarray(model.sizes, float)
+    sig = model.sigmas()
+    keep = (sig >= TABLE_SIGMAS[0] * 0.99) & (sig <= TABLE_SIGMAS[-1] * 1.01)
+    sizes, sig = sizes[keep], sig[keep]
+    if sizes.size > len(TABLE_SIGMAS):  # about as dense as the Gaussian's
+        idx = np.unique(np.round(np.linspace(0, sizes.size - 1, len(TABLE_SIGMAS))).astype(int))
+        sizes, sig = sizes[idx], sig[idx]
+    return sizes, sig
+
+
+def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_SIZE), *,
+                      psf: PSFModel | None = None, seed: int = 0) -> np.ndarray:
+    """A noiseless Gaussian random texture of radial power spectrum ``f^-beta``, blurred.
+
+    Parameters
+    ----------
+    beta : float
+        Spectral slope (natural images: about 2).
+    sigma : float
+        The blur: a Gaussian's std (px), or with ``psf`` that model's *size*.
+    shape : (int, int)
+        Image shape (px).
+    psf : PSFModel, optional
+        The PSF (default the Gaussian), applied in the Fourier domain (:func:`_otf`).
+    seed : int
+        Seed of the random phases (the same texture at every blur).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, zero mean, unit std before blurring (periodic: no border).
+    """
+    from .models import GAUSSIAN
+
+    psf = GAUSSIAN if psf is None else psf
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    f = np.hypot(np.fft.fftfreq(h)[:, None], np.fft.fftfreq(w)[None, :])
+    f0 = f.copy()
+    f0[0, 0] = 1.0
+    amp = f0 ** (-beta / 2.0)
+    amp[0, 0] = 0.0
+    spec = np.fft.fft2(rng.normal(size=shape)) * amp
+    base = np.real(np.fft.ifft2(spec)).std()
+    H = _otf(psf, sigma, f) if sigma > 0 else 1.0
+    return np.real(np.fft.ifft2(spec * H)) / base
+
+
+# --- the measurement ----------------------------------------------------------------------------
+def pool_radius(block: int) -> int:
+    """Neighbour blocks pooled on each side so the pooled side is >= TEXTURE_SUPPORT px."""
+    return max(0, int(math.ceil((TEXTURE_SUPPORT / float(block) - 1.0) / 2.0 - 1e-9)))
+
+
+@lru_cache(maxsize=64)
+def _noise_gain(t: float, depth: int) -> float:
+    """Gradient energy per plane px (both components) of unit white noise at full resolution,
+    seen on pyramid plane ``depth`` through the derivative of scale ``t`` (plane px): the
+    squared sums of the filters' full-resolution equivalents (pyrDown's 5-tap binomial, then
+    decimation, per plane)."""
+    b = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16.0
+    chain = np.array([1.0])
+    for k in range(depth):  # plane k+1 = decimate(binomial * plane k)
+        chain = np.convolve(chain, _upsample(b, 2**k))
+    g, dg = _kernels(float(t))
+    eg = np.convolve(chain, _upsample(g.astype(float), 2**depth))
+    edg = np.convolve(chain, _upsample(dg.astype(float), 2**depth))
+    return float(2.0 * (eg @ eg) * (edg @ edg))
+
+
+def _upsample(k: np.ndarray, m: int) -> np.ndarray:
+    if m == 1:
+        return k
+    out = np.zeros((k.size - 1) * m + 1)
+    out[::m] = k
+    return out
+
+
+def _plane_rows(r0: int, r1: int, block: int, f: int, n: int, margin: int) -> tuple[int, int]:
+    """Plane rows (or columns) ``[i0, i1)`` whose pixels belong to blocks ``r0 .. r1 - 1``
+    (a plane pixel ``i`` belongs to block ``floor(i f / block)``), inside the plane's margin."""
+    i0 = -((-r0 * block) // f)
+    i1 = -((-r1 * block) // f)
+    return max(i0, margin), min(i1, n - margin)
+
+
+def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[np.ndarray, np.ndarray]:
+    """Per-block sums of the gradient energy at the three plane scales, and pixel counts.
+
+    ``lum`` is a pyramid plane (float32), ``f = 2^depth``, ``grid = (r0, r1, c0, c1)`` the
+    blocks (full-resolution block grid) to measure. The plane is filtered only on those blocks'
+    pixels plus the filters' reach (every value is the one a whole-plane filter gives there);
+    pixels within ``2 t2`` of the plane's border (mirrored) are left out.
+    """
+    r0, r1, c0, c1 = grid
+    nby, nbx = r1 - r0, c1 - c0
+    H, W = lum.shape
+    t2 = float(scales[2])
+    margin = int(math.ceil(2.0 * t2))
+    y0, y1 = _plane_rows(r0, r1, block, f, H, margin)
+    x0, x1 = _plane_rows(c0, c1, block, f, W, margin)
+    sums = np.zeros((3, nby * nbx))
+    if y1 <= y0 or x1 <= x0:
+        return sums, np.zeros(nby * nbx)
+    pad = max(1, int(math.ceil(4.0 * t2))) + 1
+    cy0, cy1, cx0, cx1 = max(0, y0 - pad), min(H, y1 + pad), max(0, x0 - pad), min(W, x1 + pad)
+    crop = np.ascontiguousarray(lum[cy0:cy1, cx0:cx1])
+    by = (np.arange(y0, y1) * f) // block - r0
+    bx = (np.arange(x0, x1) * f) // block - c0
+    ok_y, ok_x = (by >= 0) & (by < nby), (bx >= 0) & (bx < nbx)
+    bid = (by[ok_y][:, None] * nbx + bx[ok_x][None, :]).ravel()
+    sl = (slice(y0 - cy0, y1 - cy0), slice(x0 - cx0, x1 - cx0))
+    for k, t in enumerate(scales):
+        g, dg = _kernels(float(t))
+        gx = cv2.sepFilter2D(crop, cv2.CV_32F, dg, g, borderType=cv2.BORDER_REFLECT)[sl]
+        gy = cv2.sepFilter2D(crop, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)[sl]
+        e = gx.astype(np.float64) ** 2 + gy.astype(np.float64) ** 2
+        e = e[ok_y][:, ok_x]
+        sums[k] = np.bincount(bid, weights=e.ravel(), minlength=nby * nbx)
+    npix = np.bincount(bid, minlength=nby * nbx).astype(float)
+    return sums, npix
+
+
+def _pool(a: np.ndarray, k: int, nby: int, nbx: int) -> np.ndarray:
+    """Sums over the (2k+1)^2 neighbouring blocks (last axis: blocks, row-major), added in a
+    fixed order of offsets: a block's value depends on its neighbours' alone."""
+    if k == 0:
+        return a
+    lead = a.shape[:-1]
+    g = a.reshape(lead + (nby, nbx))
+    p = np.zeros(lead + (nby + 2 * k, nbx + 2 * k))
+    p[..., k:k + nby, k:k + nbx] = g
+    out = np.zeros_like(g)
+    for dy in range(2 * k + 1):
+        for dx in range(2 * k + 1):
+            out = out + p[..., dy:dy + nby, dx:dx + nbx]
+    return out.reshape(lead + (nby * nbx,))
+
+
+def _q(s: np.ndarray) -> np.ndarray:
+    """q from pooled signal energies ``s`` (3, n); NaN unless they fall with scale."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ok = (s[2] > 0) & (s[1] > s[2]) & (s[0] > s[1])
+        q = np.log(s[0] / s[1]) / np.log(s[1] / s[2])
+    return np.where(ok, q, np.nan)
+
+
+# --- tables -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TextureTable:
+    """One level's measured inversion ``q -> sigma`` and predicted precision.
+
+    Attributes
+    ----------
+    scales : (t0, t1, t2)
+        Plane scales (plane px).
+    depth : int
+        Pyramid plane.
+    sigma : numpy.ndarray
+        Blur (moment-matched sigma, full-resolution px), increasing.
+    q : numpy.ndarray
+        Mean ratio over :data:`TABLE_BETAS` at each ``sigma`` (decreasing on the part kept).
+    q_beta : numpy.ndarray
+        ``(len(TABLE_BETAS), len(sigma))``: each slope's own ratio.
+    spread : numpy.ndarray
+        Measured relative std of one block's estimate at ``sigma`` (pooled over
+        ``ref_pixels`` plane px; noiseless textures).
+    ref_pixels : float
+        Plane pixels behind one block's pooled energies in the runs that measured ``spread``.
+    """
+
+    scales: tuple
+    depth: int
+    sigma: np.ndarray
+    q: np.ndarray
+    q_beta: np.ndarray
+    spread: np.ndarray
+    ref_pixels: float
+
+    def invert(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(sigma (px), below, beyond) for ratios ``q``: NaN where ``q`` is outside the
+        table's monotone part, ``below`` where above its largest (blur below the table),
+        ``beyond`` where below its smallest."""
+        q = np.asarray(q, float)
+        qs, ss = self.q[::-1], np.log(self.sigma[::-1])  # increasing q
+        with np.errstate(invalid="ignore"):
+            below = q > qs[-1]
+            beyond = q < qs[0]
+            est = np.exp(np.interp(q, qs, ss))
+        est = np.where(np.isfinite(q) & ~below & ~beyond, est, np.nan)
+        return est, below, beyond
+
+    def precision(self, sigma: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+        """Predicted relative std of a block's estimate ``sigma`` (px) from ``pixels`` plane px."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sp = np.exp(np.interp(np.log(sigma), np.log(self.sigma), np.log(self.spread)))
+            return np.where(pixels > 0, sp * np.sqrt(self.ref_pixels / pixels), np.inf)
+
+    def beta_dependence(self) -> np.ndarray:
+        """Per slope and table sigma: its own reading's ratio to the table's (the sigma a
+        texture of that slope would read at the table's q, divided by the table's sigma)."""
+        out = np.empty_like(self.q_beta)
+        for i, qb in enumerate(self.q_beta):
+            out[i] = self.invert(qb)[0] / self.sigma
+        return out
+
+
+def _levels_key(pairs, scales, pyramid: bool):
+    """The texture model's levels: ``(index into pairs, plane scales, depth)`` for each level
+    whose plane is at most MAX_DEPTH, one per plane (the finest level on it)."""
+    out, seen = [], set()
+    for j, sc in enumerate(scales):
+        d = _pyramid_depth(sc) if pyramid else 0
+        f = 2.0**d
+        scl = tuple(float(t) / f for t in sc)
+        if d > MAX_DEPTH or (not pyramid and j > MAX_DEPTH) or (scl, d) in seen:
+            continue
+        seen.add((scl, d))
+        out.append((j, scl, d))
+    return tuple(out)
+
+
+@lru_cache(maxsize=16)
+def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
+    """Measure the texture tables of ``model`` for ``levels`` (``((scales, depth), ...)``).
+
+    For each slope of :data:`TABLE_BETAS` and each blur of the model (:func:`_model_sizes`),
+    a noiseless :func:`power_law_texture` of TABLE_SIZE px is blurred, run through the
+    estimator's pyramid, and each level's energies are measured as :func:`measure_blocks`
+    does: over the whole interior (the table's ``q``) and per 16 px block pooled over
+    TEXTURE_SUPPORT (the spread of single-block estimates). Deterministic (fixed seeds);
+    cached per process (about 3 s for three levels).
+    """
+    sizes, sig = _model_sizes(model)
+    nb = len(TABLE_BETAS)
+    block = 16
+    k = pool_radius(block)
+    n = TABLE_SIZE // block
+    qg = np.full((len(levels), nb, sizes.size), np.nan)
+    blocks = [[[None] * sizes.size for _ in range(nb)] for _ in levels]
+    pix = [None] * len(levels)
+    for ib, beta in enumerate(TABLE_BETAS):
+        for js, size in enumerate(sizes):
+            img = power_law_texture(beta, float(size), psf=model, seed=ib).astype(np.float32)
+            planes = _Pyramid(img, None, 0.0)
+            for il, (scl, d) in enumerate(levels):
+                f = 2**d
+                sums, npix = _block_energies(planes.get(d).lum, scl, f, block, (0, n, 0, n))
+                qg[il, ib, js] = _q(sums.sum(axis=1)[:, None])[0]
+                ps, pp = _pool(sums, k, n, n), _pool(npix, k, n, n)
+                inner = np.zeros((n, n), bool)
+                inner[k + 2:n - k - 2, k + 2:n - k - 2] = True
+                blocks[il][ib][js] = _q(ps)[inner.ravel()]
+                pix[il] = float(np.median(pp[inner.ravel()]))
+    out = []
+    for il, (scl, d) in enumerate(levels):
+        q = qg[il].mean(axis=0)
+        # keep the part where q falls strictly with sigma, from the finest blur on
+        keep = np.ones(sig.size, bool)
+        for j in range(1, sig.size):
+            keep[j] = keep[j - 1] and np.isfinite(q[j]) and q[j] < q[j - 1] - 1e-4
+        t = TextureTable(tuple(scl), int(d), sig[keep], q[keep], qg[il][:, keep],
+                         np.ones(int(keep.sum())), pix[il])
+        # spread: robust relative std of single-block readings, per blur, over the slopes
+        spread = np.empty(t.sigma.size)
+        kidx = np.nonzero(keep)[0]
+        for i, js in enumerate(kidx):
+            ls = []
+            for ib in range(nb):
+                e = t.invert(blocks[il][ib][js])[0]
+                ls.append(np.log(e[np.isfinite(e)] / sig[js]) if np.isfinite(e).mean() > 0.5 else None)
+            if any(v is None for v in ls):
+                spread[i] = np.inf
+            else:
+                v = np.concatenate(ls)
+                spread[i] = 1.4826 * np.median(np.abs(v - np.median(v)))
+        spread[~np.isfinite(spread)] = 1e3
+        out.append(TextureTable(t.scales, t.depth, t.sigma, t.q, t.q_beta, np.maximum(spread, 1e-3), t.ref_pixels))
+    return tuple(out)
+
+
+# --- in the estimator ---------------------------------------------------------------------------
+def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) -> dict:
+    """The texture model's reading of every block of ``prep``'s grid.
+
+    Parameters
+    ----------
+    prep : blurlib.estimate.luminance._Prepared
+        The prepared image (luminance, levels, noise std in luminance units).
+    block : int
+        Block size (px).
+    pyramid : bool
+        Levels on pyramid planes, as the edge estimator runs them.
+    model : PSFModel
+        The PSF model the tables are measured with.
+    grid : (r0, r1, c0, c1) or None
+        Only these blocks of the image's grid (a window of :func:`blurlib.mean_blur`); the
+        caller includes :func:`pool_radius` blocks of margin.
+
+    Returns
+    -------
+    dict
+        Flat arrays over the blocks: ``sigma`` (px, NaN where none), ``eps`` (predicted
+        relative std), ``level`` (index into ``prep.pairs``, -1), ``below`` / ``beyond`` (the
+        ratio says the blur is below / beyond every level), ``noisy`` (every level's energy at
+        the noise floor), ``unstable`` (readings, none precise enough).
+    """
+    levels = _levels_key(prep.pairs, prep.scales, pyramid)
+    tables = texture_tables(model, tuple((scl, d) for _, scl, d in levels))
+    H, W = prep.shape
+    if grid is None:
+        grid = (0, prep.nby, 0, prep.nbx)
+    nby, nbx = grid[1] - grid[0], grid[3] - grid[2]
+    nb = nby * nbx
+    k = pool_radius(block)
+    planes = _Pyramid(prep.lum, None, 0.0)
+    lest = np.full((len(levels), nb), np.nan)
+    leps = np.full((len(levels), nb), np.inf)
+    any_reading = np.zeros(nb, bool)
+    below0 = np.zeros(nb, bool)
+    beyond_last = np.zeros(nb, bool)
+    quiet = np.ones(nb, bool)
+    for il, ((j, scl, d), tab) in enumerate(zip(levels, tables)):
+        f = 2**d
+        sums, npix = _block_energies(planes.get(d).lum, scl, f, block, grid)
+        sums, npix = _pool(sums, k, nby, nbx), _pool(npix, k, nby, nbx)
+        noise = np.array([_noise_gain(t, d) for t in scl]) * float(prep.noise) ** 2
+        sig = sums - npix[None, :] * noise[:, None]
+        loud = np.all(sig >= NOISE_FLOOR * npix[None, :] * noise[:, None], axis=0) & (npix > 0)
+        q = np.where(loud, _q(sig), np.nan)
+        est, below, beyond = tab.invert(q)
+        eps = tab.precision(est, npix)
+        lest[il] = est
+        leps[il] = np.where(np.isfinite(est), eps, np.inf)
+        any_reading |= np.isfinite(est)
+        quiet &= ~loud
+        if il == 0:
+            below0 = below & loud
+        beyond_last = np.where(loud, beyond, beyond_last)
+    use = np.isfinite(lest) & (leps <= TEXTURE_MAX_EPS)
+    wgt = np.where(use, 1.0 / np.maximum(leps, 1e-6) ** 2, 0.0)
+    wsum = wgt.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        logs = np.where(use, np.log(np.where(use, lest, 1.0)), 0.0)
+        sigma = np.where(wsum > 0, np.exp((wgt * logs).sum(axis=0) / wsum), np.nan)
+        eps = np.where(wsum > 0, 1.0 / np.sqrt(wsum), np.inf)
+    best = np.argmax(wgt, axis=0)
+    level = np.where(wsum > 0, np.array([j for j, _, _ in levels])[best], -1)
+    return {"sigma": sigma, "eps": eps, "level": level, "below": below0 & ~(wsum > 0),
+            "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
+            "unstable": any_reading & ~(wsum > 0)}
+
+
+def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, status, level, bmodel) -> None:
+    """Give the blocks of :data:`APPLIES_TO` the texture model's reading (modifies the flat
+    arrays ``sigma``, ``status``, ``level`` and ``bmodel`` in place).
+
+    A block with a reading becomes VALID with model TEXTURE; one whose ratio is outside every
+    level's table BELOW_RANGE or BEYOND_RANGE; one with readings none precise enough
+    UNSTABLE; one whose energy is at the noise floor keeps its status (its reason stands).
+    """
+    where = np.isin(status, np.array([int(s) for s in APPLIES_TO], status.dtype))
+    if not where.any():
+        return
+    rd = measure_blocks(prep, block, pyramid, model, grid)
+    ok = where & np.isfinite(rd["sigma"])
+    sigma[ok] = rd["sigma"][ok]
+    status[ok] = BlockStatus.VALID
+    level[ok] = rd["level"][ok]
+    bmodel[ok] = BlockModel.TEXTURE
+    rest = where & ~ok & ~rd["noisy"]
+    status[rest & rd["below"]] = BlockStatus.BELOW_RANGE
+    status[rest & rd["beyond"]] = BlockStatus.BEYOND_RANGE
+    status[rest & ~rd["below"] & ~rd["beyond"] & rd["unstable"]] = BlockStatus.UNSTABLE
