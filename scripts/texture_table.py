@@ -74,11 +74,11 @@ def bound() -> None:
           + ", ".join(f"({r.sigma:g}, {r.width:g})" for _, r in g[ok].iterrows()))
 
 
-def spectrum(quick: bool, lines: bool) -> None:
+def spectrum(quick: bool, lines: bool, texture: bool = False) -> None:
     betas = (1.5, 2.0, 3.0) if quick else (1.0, 1.5, 2.0, 2.5, 3.0)
-    df = cov.random_texture_rows(betas, lines=lines)
-    print(f"\n## (b') random-phase textures of power spectrum f^-beta (no edges), lines={lines}: "
-          "median estimate / sigma")
+    df = cov.random_texture_rows(betas, lines=lines, texture=texture)
+    print(f"\n## (b') random-phase textures of power spectrum f^-beta (no edges), lines={lines}, "
+          f"texture={texture}: median estimate / sigma")
     for b, g in df.groupby("beta"):
         print(f"  beta {b:3.1f}: " + " | ".join(
             f"sigma {r.sigma:g}: x{r.read_factor:4.2f} ({_pct(r.finite)} finite)" for _, r in g.iterrows()))
@@ -98,13 +98,14 @@ def fpd_lines() -> None:
         print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
-def textures(quick: bool, lines: bool) -> None:
+def textures(quick: bool, lines: bool, texture: bool = False) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
     for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
         if quick:
             names = names[:2]
-        df = cov.texture_rows(names, sig, lines=lines)
-        print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}")
+        df = cov.texture_rows(names, sig, lines=lines, texture=texture)
+        print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}, "
+              f"texture={texture}")
         s = cov.summarise_textures(df)
         print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
         for _, r in s.iterrows():
@@ -126,14 +127,35 @@ def textures(quick: bool, lines: bool) -> None:
                   f"{r.rho_median:5.2f}, min {r.rho_min:5.2f} over {r.n_patches} patches")
 
 
-def real(quick: bool, lines: bool) -> None:
+def real(quick: bool, lines: bool, texture: bool = False) -> None:
     if not os.environ.get("BLURLIB_FPD_XP005"):
         print("\n## (c) fpd-xp005: BLURLIB_FPD_XP005 not set, skipped")
         return
-    df = cov.fpd_rho(frames=(1,) if quick else (1, 2, 3), lines=lines)
-    print(f"\n## (c) fpd-xp005: Spearman rho of mean blur with |1/R - 1/R_f| (target >= 0.99), lines={lines}")
+    df = cov.fpd_rho(frames=(1,) if quick else (1, 2, 3), lines=lines, texture=texture)
+    print(f"\n## (c) fpd-xp005: Spearman rho of mean blur with |1/R - 1/R_f| (target >= 0.99), lines={lines}, "
+          f"texture={texture}")
     with pd.option_context("display.width", 120):
         print(df.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
+
+
+def texture_tables() -> None:
+    from blurlib.estimate import DISC, GAUSSIAN
+    from blurlib.estimate import texture as tx
+
+    for model in (GAUSSIAN, DISC):
+        tabs = tx.texture_tables(model, tx.default_levels(model))
+        print(f"\n## (t) texture tables, psf={model.name}: q per level and the reading of each slope's own "
+              f"ratio / the table's sigma (betas {tx.TABLE_BETAS})")
+        for tb in tabs:
+            dep = tb.beta_dependence()
+            print(f"level on plane {tb.depth} (plane scales {tb.scales}): sigma {tb.sigma[0]:.2f}-{tb.sigma[-1]:.2f} px")
+            for i in range(0, tb.sigma.size, 3):
+                print(f"  sigma {tb.sigma[i]:6.2f}: q {tb.q[i]:.3f}, block spread {_pct(tb.spread[i])}, by beta "
+                      + " ".join(f"{v:5.3f}" for v in dep[:, i]))
+            sel = (tb.sigma >= 0.5) & (tb.sigma <= 8.0) & (tb.spread < tx.TEXTURE_MAX_EPS)
+            dev = np.nanmax(np.abs(dep[:, sel] - 1.0)) if sel.any() else np.nan
+            print(f"  largest beta dependence where the level is used (sigma 0.5-8, spread <= "
+                  f"{tx.TEXTURE_MAX_EPS:.0%}): {_pct(dev)}")
 
 
 def main(argv=None) -> int:
@@ -146,18 +168,27 @@ def main(argv=None) -> int:
                     help="PSF of the bars and gratings and of the estimator (section bars)")
     ap.add_argument("--lines", choices=("on", "off", "both"), default="both",
                     help="blur_map(lines=...): after (on), before (off) or both (default)")
+    ap.add_argument("--texture", choices=("on", "off", "both"), default="off",
+                    help="blur_map(texture=...) in the textures, spectrum and real sections: the "
+                         "texture model (docs/lines_and_texture.md, 'The texture model'); default off")
+    ap.add_argument("--texture-tables", action="store_true",
+                    help="print the texture model's tables: q per level and how much they depend on beta")
     args = ap.parse_args(argv)
     t = time.perf_counter()
-    for lines in {"on": (True,), "off": (False,), "both": (False, True)}[args.lines]:
+    if args.texture_tables:
+        texture_tables()
+    onoff = {"on": (True,), "off": (False,), "both": (False, True)}
+    for lines in onoff[args.lines]:
         if args.only in (None, "bars"):
             for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
                 bars(args.quick, lines, psf)
-        if args.only in (None, "textures"):
-            textures(args.quick, lines)
-        if args.only in (None, "spectrum"):
-            spectrum(args.quick, lines)
-        if args.only in (None, "real") and not args.no_real:
-            real(args.quick, lines)
+        for texture in onoff[args.texture]:
+            if args.only in (None, "textures"):
+                textures(args.quick, lines, texture)
+            if args.only in (None, "spectrum"):
+                spectrum(args.quick, lines, texture)
+            if args.only in (None, "real") and not args.no_real:
+                real(args.quick, lines, texture)
     if args.only in (None, "bound"):
         bound()
     if args.only in (None, "fpd-lines") and not args.no_real:

@@ -48,7 +48,7 @@ from .derivatives import _kernels, _Pyramid, _pyramid_depth
 from .models import PSFModel
 
 __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
-           "energy_ratio", "power_law_texture", "texture_tables", "TextureTable", "measure_blocks",
+           "energy_ratio", "power_law_texture", "texture_tables", "default_levels", "TextureTable", "measure_blocks",
            "pool_radius"]
 
 #: Side (px, full resolution) of the neighbourhood a block's energies are pooled over.
@@ -127,6 +127,22 @@ def _model_sizes(model: PSFModel) -> tuple[np.ndarray, np.ndarray]:
     return sizes, sig
 
 
+@lru_cache(maxsize=8)
+def _spectrum(beta: float, shape: tuple, seed: int):
+    """Fourier coefficients of an unblurred ``f^-beta`` random texture of unit std, and the
+    radial frequency (cycles/px) of each."""
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    f = np.hypot(np.fft.fftfreq(h)[:, None], np.fft.fftfreq(w)[None, :])
+    f0 = f.copy()
+    f0[0, 0] = 1.0
+    amp = f0 ** (-beta / 2.0)
+    amp[0, 0] = 0.0
+    spec = np.fft.fft2(rng.normal(size=shape)) * amp
+    spec /= np.real(np.fft.ifft2(spec)).std()
+    return spec, f
+
+
 def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_SIZE), *,
                       psf: PSFModel | None = None, seed: int = 0) -> np.ndarray:
     """A noiseless Gaussian random texture of radial power spectrum ``f^-beta``, blurred.
@@ -152,17 +168,9 @@ def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_
     from .models import GAUSSIAN
 
     psf = GAUSSIAN if psf is None else psf
-    rng = np.random.default_rng(seed)
-    h, w = shape
-    f = np.hypot(np.fft.fftfreq(h)[:, None], np.fft.fftfreq(w)[None, :])
-    f0 = f.copy()
-    f0[0, 0] = 1.0
-    amp = f0 ** (-beta / 2.0)
-    amp[0, 0] = 0.0
-    spec = np.fft.fft2(rng.normal(size=shape)) * amp
-    base = np.real(np.fft.ifft2(spec)).std()
+    spec, f = _spectrum(float(beta), tuple(int(v) for v in shape), int(seed))
     H = _otf(psf, sigma, f) if sigma > 0 else 1.0
-    return np.real(np.fft.ifft2(spec * H)) / base
+    return np.real(np.fft.ifft2(spec * H))
 
 
 # --- the measurement ----------------------------------------------------------------------------
@@ -326,17 +334,27 @@ class TextureTable:
 
 def _levels_key(pairs, scales, pyramid: bool):
     """The texture model's levels: ``(index into pairs, plane scales, depth)`` for each level
-    whose plane is at most MAX_DEPTH, one per plane (the finest level on it)."""
+    whose plane is at most MAX_DEPTH, one per plane (the finest level on it; without the
+    pyramid the first MAX_DEPTH + 1 levels)."""
     out, seen = [], set()
     for j, sc in enumerate(scales):
         d = _pyramid_depth(sc) if pyramid else 0
         f = 2.0**d
         scl = tuple(float(t) / f for t in sc)
-        if d > MAX_DEPTH or (not pyramid and j > MAX_DEPTH) or (scl, d) in seen:
+        key = d if pyramid else j
+        if d > MAX_DEPTH or (not pyramid and j > MAX_DEPTH) or key in seen:
             continue
-        seen.add((scl, d))
+        seen.add(key)
         out.append((j, scl, d))
     return tuple(out)
+
+
+def default_levels(model: PSFModel, pyramid: bool = True) -> tuple:
+    """``((plane scales, depth), ...)`` of the texture model with ``model``'s default levels."""
+    from .scales import _resolve_levels
+
+    pairs, scales = _resolve_levels(None, None, None, not model.analytic)
+    return tuple((scl, d) for _, scl, d in _levels_key(pairs, scales, pyramid))
 
 
 @lru_cache(maxsize=16)

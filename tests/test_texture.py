@@ -1,0 +1,123 @@
+"""The texture model (blurlib/estimate/texture.py, docs/lines_and_texture.md "The texture model").
+
+Properties: power-law random textures of several spectral slopes read within a tolerance at
+several blurs; a step edge and a thin line fit the same energy form; the measured table hardly
+depends on the slope; the step model's blocks are untouched; a flat image stays NaN with a
+reason; a bad ``texture=`` is a TypeError naming it; a window equals the whole map's stats.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.special import erf
+
+from blurlib import blur_map, mean_blur
+from blurlib.coverage import random_phase_texture
+from blurlib.datasets import load_fpd_xp005
+from blurlib.estimate import GAUSSIAN, BlockModel, BlockStatus
+from blurlib.estimate import texture as tx
+
+LEVELS = tx.default_levels(GAUSSIAN)
+
+
+def _q_of_image(img: np.ndarray) -> float:
+    """The texture model's ratio q of a whole noiseless image at the finest level."""
+    scl, d = LEVELS[0]
+    n = img.shape[0] // 16
+    sums, _ = tx._block_energies(img.astype(np.float32), scl, 1, 16, (0, n, 0, img.shape[1] // 16))
+    return float(tx._q(sums.sum(axis=1)[:, None])[0])
+
+
+def test_continuous_ratio_does_not_depend_on_the_slope():
+    # E(t) = C (s + t^2)^-gamma for any C, gamma gives the same q: the model's premise
+    ts = (1.0, 2.0, 4.0)
+    for sigma in (0.5, 1.0, 3.0):
+        s = sigma * sigma
+        for gamma, c in ((0.5, 1.0), (1.25, 7.0), (1.5, 0.01)):
+            e = [c * (s + t * t) ** -gamma for t in ts]
+            q = math.log(e[0] / e[1]) / math.log(e[1] / e[2])
+            assert q == pytest.approx(float(tx.energy_ratio(sigma, ts)), rel=1e-12)
+    q = tx.energy_ratio(np.array([0.0, 1e6]), ts)
+    assert q[0] == pytest.approx(1.0) and q[1] == pytest.approx(0.25, rel=1e-3)
+
+
+def test_measured_table_hardly_depends_on_the_slope():
+    tab = tx.texture_tables(GAUSSIAN, LEVELS)[0]
+    dep = tab.beta_dependence()
+    sel = (tab.sigma >= 0.5) & (tab.sigma <= 6.0)
+    assert np.all(np.abs(dep[:, sel] - 1.0) < 0.05), dep[:, sel]
+    # and it is close to the continuous formula (sampling and pixel area aside)
+    assert np.allclose(tab.q[sel], tx.energy_ratio(tab.sigma[sel], tab.scales), atol=0.02)
+
+
+@pytest.mark.parametrize("beta", [1.0, 2.0, 3.0])
+def test_power_law_textures_read_their_blur(beta):
+    for sigma in (1.0, 2.0, 4.0):
+        img = random_phase_texture(beta, sigma, (320, 320), seed=7)
+        bm = blur_map(img, texture=True)
+        tex = bm.model == BlockModel.TEXTURE
+        assert tex.sum() >= 10, (beta, sigma, bm.reasons())
+        assert np.all(bm.status[tex] == BlockStatus.VALID)
+        assert np.median(bm.sigma[tex]) == pytest.approx(sigma, rel=0.15), (beta, sigma)
+
+
+@pytest.mark.parametrize("sigma", [1.0, 2.5])
+def test_a_step_and_a_thin_line_fit_the_same_form(sigma):
+    tab = tx.texture_tables(GAUSSIAN, LEVELS)[0]
+    y, x = np.mgrid[0:192, 0:192].astype(float)
+    d = (x - 95.3) * math.cos(0.4) + (y - 96.0) * math.sin(0.4)
+    step = 0.5 * (1.0 + erf(d / (math.sqrt(2.0) * sigma)))
+    line = np.exp(-d * d / (2.0 * sigma * sigma))  # a line far thinner than the blur
+    for img in (step, line):
+        est = tab.invert(np.array([_q_of_image(img)]))[0][0]
+        assert est == pytest.approx(sigma, rel=0.08)
+
+
+def test_step_model_blocks_are_untouched():
+    img = random_phase_texture(2.0, 2.0, (256, 256), seed=3)
+    off, on = blur_map(img), blur_map(img, texture=True)
+    v = off.valid
+    assert v.any() and np.array_equal(off.sigma[v], on.sigma[v])
+    assert np.all(on.model[v] == off.model[v])
+    assert np.all(np.isin(off.status[on.model == BlockModel.TEXTURE],
+                          [int(s) for s in tx.APPLIES_TO]))
+
+
+def test_flat_image_is_nan_with_a_reason():
+    rng = np.random.default_rng(0)
+    img = np.clip(np.round(120 + rng.normal(0, 1.0, (128, 128))), 0, 255).astype(np.uint8)
+    bm = blur_map(img, texture=True)
+    assert not bm.valid.any()
+    assert np.all(bm.model == BlockModel.NONE)
+    assert set(bm.reasons()) <= {"NO_EDGE", "AMBIGUOUS", "UNSTABLE"}
+
+
+@pytest.mark.parametrize("bad", ["yes", 1, None])
+def test_bad_texture_argument_is_a_type_error(bad):
+    img = random_phase_texture(2.0, 1.0, (64, 64), seed=0)
+    with pytest.raises(TypeError, match="texture"):
+        blur_map(img, texture=bad)
+    with pytest.raises(TypeError, match="texture"):
+        mean_blur(img, texture=bad)
+
+
+def test_mean_blur_window_equals_the_whole_map_with_texture():
+    seq = load_fpd_xp005()
+    real = np.asarray(seq.frames[len(seq.frames) // 2])
+    n_tex = 0
+    for img in (random_phase_texture(1.5, 2.0, (333, 517), seed=4), real):
+        H, W = img.shape[:2]
+        whole = blur_map(img, texture=True)
+        n_tex += int((whole.model == BlockModel.TEXTURE).sum())
+        for window in (None, 0.2, (0, 0, 160, 160), (W - 100, H - 90, W, H), (5, 7, W // 3, H - 3),
+                       (W - 17, 3, W, 20)):
+            st = whole.stats(window)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                got = mean_blur(img, window, texture=True)
+            assert got == st.mean or (np.isnan(got) and np.isnan(st.mean)), (window, got, st.mean)
+    assert n_tex > 0
