@@ -59,11 +59,18 @@ NOISE_FLOOR = 1.0
 MAX_DEPTH = 2
 #: A level's reading is used while its predicted relative std is at most this.
 TEXTURE_MAX_EPS = 0.35
+#: Levels that read a block must agree: the chi-square per degree of freedom of their log
+#: sigmas about the blend, against their predicted precisions, at most this (else no number:
+#: the texture's spectrum is not a power law over the levels' scales).
+MAX_MISFIT_CHI2 = 4.0
 #: Spectral slopes of the power-law textures the tables are measured on (natural images
 #: have about 2; the table is their mean, docs/lines_and_texture.md says how much it moves).
 TABLE_BETAS = (1.5, 2.0, 2.5)
 #: Blurs (moment-matched sigma, px) the tables are measured at.
-TABLE_SIGMAS = tuple(float(v) for v in np.geomspace(0.25, 24.0, 28))
+TABLE_SIGMAS = tuple(float(v) for v in np.geomspace(0.25, 24.0, 22))
+#: Seeds of the table's textures: the same random phases for every slope (so that the
+#: slopes' tables differ by the slope alone), two draws averaged.
+TABLE_SEEDS = (0, 1)
 #: Side (px) of the table's textures.
 TABLE_SIZE = 512
 #: Block statuses the texture model fills: structure no edge model fits.
@@ -369,26 +376,28 @@ def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
     cached per process (about 3 s for three levels).
     """
     sizes, sig = _model_sizes(model)
-    nb = len(TABLE_BETAS)
+    nb, ns = len(TABLE_BETAS), len(TABLE_SEEDS)
     block = 16
     k = pool_radius(block)
     n = TABLE_SIZE // block
-    qg = np.full((len(levels), nb, sizes.size), np.nan)
-    blocks = [[[None] * sizes.size for _ in range(nb)] for _ in levels]
+    qg = np.full((len(levels), nb, ns, sizes.size), np.nan)
+    blocks = [[[[None] * sizes.size for _ in range(ns)] for _ in range(nb)] for _ in levels]
     pix = [None] * len(levels)
+    inner = np.zeros((n, n), bool)
+    inner[k + 2:n - k - 2, k + 2:n - k - 2] = True
+    inner = inner.ravel()
     for ib, beta in enumerate(TABLE_BETAS):
-        for js, size in enumerate(sizes):
-            img = power_law_texture(beta, float(size), psf=model, seed=ib).astype(np.float32)
-            planes = _Pyramid(img, None, 0.0)
-            for il, (scl, d) in enumerate(levels):
-                f = 2**d
-                sums, npix = _block_energies(planes.get(d).lum, scl, f, block, (0, n, 0, n))
-                qg[il, ib, js] = _q(sums.sum(axis=1)[:, None])[0]
-                ps, pp = _pool(sums, k, n, n), _pool(npix, k, n, n)
-                inner = np.zeros((n, n), bool)
-                inner[k + 2:n - k - 2, k + 2:n - k - 2] = True
-                blocks[il][ib][js] = _q(ps)[inner.ravel()]
-                pix[il] = float(np.median(pp[inner.ravel()]))
+        for iz, seed in enumerate(TABLE_SEEDS):
+            for js, size in enumerate(sizes):
+                img = power_law_texture(beta, float(size), psf=model, seed=seed).astype(np.float32)
+                planes = _Pyramid(img, None, 0.0)
+                for il, (scl, d) in enumerate(levels):
+                    sums, npix = _block_energies(planes.get(d).lum, scl, 2**d, block, (0, n, 0, n))
+                    qg[il, ib, iz, js] = _q(sums.sum(axis=1)[:, None])[0]
+                    ps, pp = _pool(sums, k, n, n), _pool(npix, k, n, n)
+                    blocks[il][ib][iz][js] = _q(ps)[inner]
+                    pix[il] = float(np.median(pp[inner]))
+    qg = qg.mean(axis=2)  # per slope, over the seeds
     out = []
     for il, (scl, d) in enumerate(levels):
         q = qg[il].mean(axis=0)
@@ -404,8 +413,9 @@ def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
         for i, js in enumerate(kidx):
             ls = []
             for ib in range(nb):
-                e = t.invert(blocks[il][ib][js])[0]
-                ls.append(np.log(e[np.isfinite(e)] / sig[js]) if np.isfinite(e).mean() > 0.5 else None)
+                for iz in range(ns):
+                    e = t.invert(blocks[il][ib][iz][js])[0]
+                    ls.append(np.log(e[np.isfinite(e)] / sig[js]) if np.isfinite(e).mean() > 0.5 else None)
             if any(v is None for v in ls):
                 spread[i] = np.inf
             else:
@@ -481,10 +491,19 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
         logs = np.where(use, np.log(np.where(use, lest, 1.0)), 0.0)
         sigma = np.where(wsum > 0, np.exp((wgt * logs).sum(axis=0) / wsum), np.nan)
         eps = np.where(wsum > 0, 1.0 / np.sqrt(wsum), np.inf)
+        # how far the levels disagree: the weighted std of log sigma (the edge blend's misfit)
+        # and the chi-square of their spread against their predicted precisions
+        dev = np.where(use, logs - np.log(np.where(wsum > 0, sigma, 1.0))[None, :], 0.0)
+        nuse = use.sum(axis=0)
+        misfit = np.where(nuse >= 2, np.sqrt((wgt * dev * dev).sum(axis=0) / np.maximum(wsum, 1e-300)), np.nan)
+        chi2 = np.where(nuse >= 2, (wgt * dev * dev).sum(axis=0) / np.maximum(nuse - 1, 1), 0.0)
     best = np.argmax(wgt, axis=0)
     level = np.where(wsum > 0, np.array([j for j, _, _ in levels])[best], -1)
-    return {"sigma": sigma, "eps": eps, "level": level, "below": below0 & ~(wsum > 0),
-            "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
+    fits = chi2 <= MAX_MISFIT_CHI2
+    found = (wsum > 0) & fits
+    return {"sigma": np.where(found, sigma, np.nan), "eps": eps, "level": np.where(found, level, -1),
+            "misfit": np.where(found, misfit, np.nan), "nofit": (wsum > 0) & ~fits,
+            "below": below0 & ~(wsum > 0), "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
             "unstable": any_reading & ~(wsum > 0)}
 
 
