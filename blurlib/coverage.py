@@ -547,8 +547,13 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
 
 
 # --- notebook 13: before / after -------------------------------------------------------------
-def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussian", *, seed: int = 0):
+def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussian", *, seed: int = 0,
+                  before=None, after=None):
     """A rendered natural texture and its blur maps before and after the line model.
+
+    ``before`` and ``after`` are the :func:`blurlib.blur_map` keyword arguments of the two
+    maps (default ``{"lines": False}`` and ``{"lines": True}``; the texture model's
+    before and after: ``after={"lines": False, "texture": True}``).
 
     Returns
     -------
@@ -561,8 +566,8 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
     from .estimate import BlockModel
 
     fr = render_texture(load_texture(texture), sigma, psf, seed=seed)
-    before = blur_map(fr.image, lines=False, **_estimate_kwargs(psf))
-    after = blur_map(fr.image, lines=True, **_estimate_kwargs(psf))
+    before = blur_map(fr.image, **({"lines": False} if before is None else before), **_estimate_kwargs(psf))
+    after = blur_map(fr.image, **({"lines": True} if after is None else after), **_estimate_kwargs(psf))
     rows, cols = np.indices(before.sigma.shape)
     table = pd.DataFrame({
         "row": rows.ravel(), "col": cols.ravel(),
@@ -575,8 +580,9 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
     return fr, table
 
 
-def plot_blur_map_pair(frame, table: pd.DataFrame):
-    """Figure: the frame, its blur map before and after the line model, and the models used."""
+def plot_blur_map_pair(frame, table: pd.DataFrame, after: str = "after (step + line)"):
+    """Figure: the frame, its blur map before and after the line model (or the texture model:
+    ``after`` is the third panel's title), and the models used."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
@@ -586,16 +592,19 @@ def plot_blur_map_pair(frame, table: pd.DataFrame):
     axes[0].set_title(f"frame, true blur {frame.sigma_total_px:.2f} px")
     vmax = 2.0 * frame.sigma_total_px
     for ax, col, title in ((axes[1], "sigma_before", "before (step)"),
-                           (axes[2], "sigma_after", "after (step + line)")):
+                           (axes[2], "sigma_after", after)):
         im = ax.imshow(table[col].to_numpy().reshape(ny, nx), vmin=0, vmax=vmax, cmap="viridis")
         fin = np.isfinite(table[col]).mean()
         ax.set_title(f"{title}: {100 * fin:.0f} % blocks")
     fig.colorbar(im, ax=axes[1:3], label="blur sigma (px)", shrink=0.8)
-    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3}
+    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3, "TEXTURE": 4}
     m = table["model"].map(codes).to_numpy().reshape(ny, nx)
-    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c"])
-    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=3.5)
-    axes[3].set_title("model: grey none, blue step,\norange line, green grating")
+    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"])
+    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=4.5)
+    if (table["model"] == "TEXTURE").any():
+        axes[3].set_title("model: grey none, blue step, orange line,\ngreen grating, red texture")
+    else:
+        axes[3].set_title("model: grey none, blue step,\norange line, green grating")
     for ax in axes:
         ax.set_xticks([])
         ax.set_yticks([])

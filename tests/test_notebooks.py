@@ -58,7 +58,8 @@ EXPECTED = {
     "13_lines_and_texture": {"fig30_lines_blur_maps": ["row", "col", "sigma_before", "sigma_after",
                                                        "status_before", "status_after", "model"],
                              "fig31_lines_coverage": ["input", "lines", "sigma", "model", "finite",
-                                                      "err", "n"]},
+                                                      "err", "n"],
+                             "fig32_texture_blur_maps": ["row", "col", "sigma_before", "sigma_after", "model"]},
 }
 
 

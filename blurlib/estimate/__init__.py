@@ -277,6 +277,17 @@ def blur_map(
         on a real lens (the fpd-xp005 frames) thin lines far from focus read as wide sharp
         bars, too little blur, and the window's mean stops following defocus
         (docs/lines_and_texture.md).
+    texture : bool
+        Measure the blocks no edge model fits (``AMBIGUOUS``, ``TOO_FINE``: dense texture,
+        junctions) with the texture model of :mod:`blurlib.estimate.texture`: the ratio of
+        the log gradient energies at the level's three scales, pooled over about 80 px,
+        which depends on the blur alone for a texture of power-law spectrum, whatever its
+        slope (docs/lines_and_texture.md, "The texture model"). Such blocks say
+        ``BlockModel.TEXTURE``; every block an edge model reads keeps its value. Its tables
+        are those of ``psf``, measured on random textures at first use (about 4 s).
+        Default False: it also reads checkerboard corners, which moves a checkerboard's
+        mean blur by up to 2 % (the step blocks alone: 0.2-0.7 %), and it reads textures
+        with a characteristic size (bricks) or a blur of their own high.
 
     Returns
     -------
@@ -478,7 +489,8 @@ def _window_map(image, window, kwargs):
     pyramid = kwargs.get("pyramid", True)
     k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if pyramid else 0)) for a, b in pairs)
     if kwargs.get("texture", False) is True:
-        k = max(k, texture_model.pool_radius(block))  # the texture model's pooled neighbours
+        # the texture model pools neighbours whose statuses need the edge model's neighbours
+        k = k + texture_model.pool_radius(block)
 
     def span(lo, hi, n):
         centres = (np.arange(n // block) + 0.5) * block

@@ -63,6 +63,9 @@ TEXTURE_MAX_EPS = 0.35
 #: sigmas about the blend, against their predicted precisions, at most this (else no number:
 #: the texture's spectrum is not a power law over the levels' scales).
 MAX_MISFIT_CHI2 = 4.0
+#: A block is read as texture only where the edge models read at most this share of the
+#: blocks it pools with.
+MAX_STEP_SHARE = 0.5
 #: Spectral slopes of the power-law textures the tables are measured on (natural images
 #: have about 2; the table is their mean, docs/lines_and_texture.md says how much it moves).
 TABLE_BETAS = (1.5, 2.0, 2.5)
@@ -518,6 +521,16 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
     where = np.isin(status, np.array([int(s) for s in APPLIES_TO], status.dtype))
     if not where.any():
         return
+    if MAX_STEP_SHARE < 1.0:
+        # where the edge models read most of the neighbourhood, its energy is theirs: isolated
+        # edges at the spacing of a pattern (a checkerboard's corners), not a texture
+        nby, nbx = (prep.nby, prep.nbx)
+        k = pool_radius(block)
+        read = _pool((status == BlockStatus.VALID).astype(float)[None, :], k, nby, nbx)[0]
+        every = _pool(np.ones((1, status.size)), k, nby, nbx)[0]
+        where &= read <= MAX_STEP_SHARE * every
+        if not where.any():
+            return
     rd = measure_blocks(prep, block, pyramid, model, grid)
     ok = where & np.isfinite(rd["sigma"])
     sigma[ok] = rd["sigma"][ok]
