@@ -365,7 +365,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     )
     bmodel = _block_models(readings, w, status)
     if texture:  # structure no edge model fits: the texture model (texture.py)
-        texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel)
+        texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit)
     shape = (prep.nby, prep.nbx)
     return BlurMap(
         sigma=sigma.reshape(shape),

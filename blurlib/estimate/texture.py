@@ -60,9 +60,12 @@ MAX_DEPTH = 2
 #: A level's reading is used while its predicted relative std is at most this.
 TEXTURE_MAX_EPS = 0.35
 #: Levels that read a block must agree: the chi-square per degree of freedom of their log
-#: sigmas about the blend, against their predicted precisions, at most this (else no number:
-#: the texture's spectrum is not a power law over the levels' scales).
-MAX_MISFIT_CHI2 = 4.0
+#: sigmas about the blend, against their predicted precisions, at most this (else no number).
+#: Off (inf): the levels also disagree where the PSF is not the model's (a real lens), as
+#: the edge blend's misfit does (:func:`blurlib.psf_fit`), and a gate at 4 took the
+#: fpd-xp005 far side from rho 0.999 to 0.990 (docs/lines_and_texture.md); the misfit is in
+#: ``BlurMap.misfit`` instead.
+MAX_MISFIT_CHI2 = math.inf
 #: A block is read as texture only where the edge models read at most this share of the
 #: blocks it pools with.
 MAX_STEP_SHARE = 0.5
@@ -510,9 +513,11 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
             "unstable": any_reading & ~(wsum > 0)}
 
 
-def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, status, level, bmodel) -> None:
+def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, status, level, bmodel,
+                misfit) -> None:
     """Give the blocks of :data:`APPLIES_TO` the texture model's reading (modifies the flat
-    arrays ``sigma``, ``status``, ``level`` and ``bmodel`` in place).
+    arrays ``sigma``, ``status``, ``level``, ``bmodel`` and ``misfit`` in place: the misfit
+    of a texture block is the weighted std of its levels' log sigma, NaN with one level).
 
     A block with a reading becomes VALID with model TEXTURE; one whose ratio is outside every
     level's table BELOW_RANGE or BEYOND_RANGE; one with readings none precise enough
@@ -537,6 +542,7 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
     status[ok] = BlockStatus.VALID
     level[ok] = rd["level"][ok]
     bmodel[ok] = BlockModel.TEXTURE
+    misfit[ok] = rd["misfit"][ok]
     rest = where & ~ok & ~rd["noisy"]
     status[rest & rd["below"]] = BlockStatus.BELOW_RANGE
     status[rest & rd["beyond"]] = BlockStatus.BEYOND_RANGE
