@@ -33,7 +33,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from .estimate import BlockStatus, blur_map
+from .estimate import BlockModel, BlockStatus, blur_map
 from .patterns import bar, grating
 
 __all__ = [
@@ -287,14 +287,18 @@ def spectral_slope(image, f_lo: float = 0.02, f_hi: float = 0.12) -> float:
 def random_texture_rows(betas=(1.0, 1.5, 2.0, 2.5, 3.0), sigmas=(1.0, 2.0, 4.0), *, seed: int = 0,
                         lines: bool = True, texture: bool = False) -> pd.DataFrame:
     """``blur_map`` on :func:`random_phase_texture` per spectral slope and sigma: fraction of
-    valid blocks and median estimate / sigma (the read factor of a texture without edges)."""
+    valid blocks and median estimate / sigma (the read factor of a texture without edges), and
+    the share and read factor of the blocks the texture model read (``texture``)."""
     rows = []
     for b in betas:
         for s in sigmas:
             bm = blur_map(random_phase_texture(b, s, seed=seed), lines=lines, texture=texture)
             v = bm.sigma[bm.valid]
+            vt = bm.sigma[bm.model == BlockModel.TEXTURE]
             rows.append({"beta": b, "sigma": s, "finite": float(bm.valid.mean()),
-                         "read_factor": float(np.median(v) / s) if v.size else math.nan})
+                         "read_factor": float(np.median(v) / s) if v.size else math.nan,
+                         "texture_share": float(vt.size / bm.sigma.size),
+                         "read_factor_texture": float(np.median(vt) / s) if vt.size else math.nan})
     return pd.DataFrame(rows)
 
 

@@ -81,7 +81,9 @@ def spectrum(quick: bool, lines: bool, texture: bool = False) -> None:
           f"texture={texture}: median estimate / sigma")
     for b, g in df.groupby("beta"):
         print(f"  beta {b:3.1f}: " + " | ".join(
-            f"sigma {r.sigma:g}: x{r.read_factor:4.2f} ({_pct(r.finite)} finite)" for _, r in g.iterrows()))
+            f"sigma {r.sigma:g}: x{r.read_factor:4.2f} ({_pct(r.finite)} finite)"
+            + (f", TEXTURE blocks x{r.read_factor_texture:4.2f} ({_pct(r.texture_share)})" if texture else "")
+            for _, r in g.iterrows()))
     names = cov.DEV_TEXTURES + cov.HELD_OUT_TEXTURES
     print("  spectral slope beta of the scikit-image textures (1-6 camera px scales): "
           + ", ".join(f"{n} {cov.spectral_slope(cov.load_texture(n)):.2f}" for n in names))
