@@ -368,11 +368,13 @@ def _patch_estimates(bm, H, W):
 
 
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
-                 *, seed: int = 0, lines: bool = True, texture: bool = False) -> pd.DataFrame:
+                 *, seed: int = 0, lines: bool = True, texture: bool = False,
+                 own_psf: bool = False) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
     ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
-    texture model on or off).
+    texture model on or off); ``own_psf`` measures each render with the estimator's model of
+    the PSF that rendered it (``psf="disc"`` for disc renders) instead of the Gaussian.
 
     Returns
     -------
@@ -395,7 +397,8 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     ny, nx = H // PATCH, W // PATCH
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
-                bm = blur_map(fr.image, lines=lines, texture=texture, **_estimate_kwargs(psf))
+                est_kw = {"psf": psf} if own_psf else _estimate_kwargs(psf)
+                bm = blur_map(fr.image, lines=lines, texture=texture, **est_kw)
                 est = _patch_estimates(bm, H, W)
                 for i, e in enumerate(est):
                     rows.append({"texture": name, "psf": psf, "sigma": s,

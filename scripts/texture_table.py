@@ -100,14 +100,15 @@ def fpd_lines() -> None:
         print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
-def textures(quick: bool, lines: bool, texture: bool = False) -> None:
+def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
     for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
         if quick:
             names = names[:2]
-        df = cov.texture_rows(names, sig, lines=lines, texture=texture)
+        df = cov.texture_rows(names, sig, psfs=("disc",) if own_psf else ("gaussian", "disc"), lines=lines,
+                              texture=texture, own_psf=own_psf)
         print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}, "
-              f"texture={texture}")
+              f"texture={texture}" + (", disc renders measured with psf='disc'" if own_psf else ""))
         s = cov.summarise_textures(df)
         print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
         for _, r in s.iterrows():
@@ -173,6 +174,8 @@ def main(argv=None) -> int:
     ap.add_argument("--texture", choices=("on", "off", "both"), default="off",
                     help="blur_map(texture=...) in the textures, spectrum and real sections: the "
                          "texture model (docs/lines_and_texture.md, 'The texture model'); default off")
+    ap.add_argument("--texture-own-psf", action="store_true",
+                    help="also measure the disc-rendered textures with psf='disc' (section textures)")
     ap.add_argument("--texture-tables", action="store_true",
                     help="print the texture model's tables: q per level and how much they depend on beta")
     args = ap.parse_args(argv)
@@ -187,6 +190,8 @@ def main(argv=None) -> int:
         for texture in onoff[args.texture]:
             if args.only in (None, "textures"):
                 textures(args.quick, lines, texture)
+                if args.texture_own_psf:
+                    textures(args.quick, lines, texture, own_psf=True)
             if args.only in (None, "spectrum"):
                 spectrum(args.quick, lines, texture)
             if args.only in (None, "real") and not args.no_real:

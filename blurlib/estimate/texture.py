@@ -72,6 +72,9 @@ MAX_STEP_SHARE = 0.5
 #: Spectral slopes of the power-law textures the tables are measured on (natural images
 #: have about 2; the table is their mean, docs/lines_and_texture.md says how much it moves).
 TABLE_BETAS = (1.5, 2.0, 2.5)
+#: A table's blur is used only where every slope's own table reads it within this fraction
+#: (the disc's tables part near the end of each level's range, where its ratio turns).
+BETA_TOL = 0.05
 #: Blurs (moment-matched sigma, px) the tables are measured at.
 TABLE_SIGMAS = tuple(float(v) for v in np.geomspace(0.25, 24.0, 22))
 #: Seeds of the table's textures: the same random phases for every slope (so that the
@@ -428,6 +431,12 @@ def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
                 v = np.concatenate(ls)
                 spread[i] = 1.4826 * np.median(np.abs(v - np.median(v)))
         spread[~np.isfinite(spread)] = 1e3
+        # where the slopes' own tables part by more than BETA_TOL, the reading depends on the
+        # slope: no precision (never used)
+        dep = t.beta_dependence()
+        with np.errstate(invalid="ignore"):
+            apart = ~np.all(np.abs(dep - 1.0) <= BETA_TOL, axis=0)
+        spread[apart] = 1e3
         out.append(TextureTable(t.scales, t.depth, t.sigma, t.q, t.q_beta, np.maximum(spread, 1e-3), t.ref_pixels))
     return tuple(out)
 
@@ -491,6 +500,13 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
             below0 = below & loud
         beyond_last = np.where(loud, beyond, beyond_last)
     use = np.isfinite(lest) & (leps <= TEXTURE_MAX_EPS)
+    # the ranges nest: a level whose coarser neighbour reads a blur beyond what the level's
+    # table uses does not see that blur (a disc's ratio turns back past its range: a fold)
+    for il in range(len(levels) - 2, -1, -1):
+        tab = tables[il]
+        top = tab.sigma[tab.spread <= TEXTURE_MAX_EPS].max(initial=0.0)
+        coarse = use[il + 1:] & (lest[il + 1:] > top)
+        use[il] &= ~np.any(coarse, axis=0)
     wgt = np.where(use, 1.0 / np.maximum(leps, 1e-6) ** 2, 0.0)
     wsum = wgt.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
