@@ -85,7 +85,8 @@ levels in [0, 1], clipped pixels, noise), :mod:`.derivatives` (kernels, pyramid 
 sub-pixel peak reading), :mod:`.edges` (edge pixels, the opposite-edge check, per-block
 sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models),
 :mod:`.psf_tables` (the measured inversions of the other models), :mod:`.scales` (per-level
-inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows).
+inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows);
+:mod:`.lines` and :mod:`.texture` hold the opt-in line and texture models.
 This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
 that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
 the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
@@ -285,9 +286,10 @@ def blur_map(
         slope (docs/lines_and_texture.md, "The texture model"). Such blocks say
         ``BlockModel.TEXTURE``; every block an edge model reads keeps its value. Its tables
         are those of ``psf``, measured on random textures at first use (about 4 s).
-        Default False: it also reads checkerboard corners, which moves a checkerboard's
-        mean blur by up to 2 % (the step blocks alone: 0.2-0.7 %), and it reads textures
-        with a characteristic size (bricks) or a blur of their own high.
+        Default False: it also reads some checkerboard corners (checkerboards of 5-12 px
+        blur move from 0.2-0.7 % to up to 2.1 % median error), it reads textures with a
+        size of their own (bricks) and small blur (below about 1.5 px) high, and it costs
+        about as much again as the edge estimator.
 
     Returns
     -------

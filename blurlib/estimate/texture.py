@@ -154,9 +154,10 @@ def _spectrum(beta: float, shape: tuple, seed: int):
     f0[0, 0] = 1.0
     amp = f0 ** (-beta / 2.0)
     amp[0, 0] = 0.0
-    spec = np.fft.fft2(rng.normal(size=shape)) * amp
-    spec /= np.real(np.fft.ifft2(spec)).std()
-    return spec, f
+    w2 = w // 2 + 1  # the spectrum of a real image: half of it (rfft2)
+    spec = np.fft.rfft2(rng.normal(size=shape)) * amp[:, :w2]
+    spec /= np.fft.irfft2(spec, s=shape).std()
+    return spec, f[:, :w2]
 
 
 def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_SIZE), *,
@@ -184,9 +185,10 @@ def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_
     from .models import GAUSSIAN
 
     psf = GAUSSIAN if psf is None else psf
-    spec, f = _spectrum(float(beta), tuple(int(v) for v in shape), int(seed))
+    shape = tuple(int(v) for v in shape)
+    spec, f = _spectrum(float(beta), shape, int(seed))
     H = _otf(psf, sigma, f) if sigma > 0 else 1.0
-    return np.real(np.fft.ifft2(spec * H))
+    return np.fft.irfft2(spec * H, s=shape)
 
 
 # --- the measurement ----------------------------------------------------------------------------
@@ -248,18 +250,25 @@ def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[
     pad = max(1, int(math.ceil(4.0 * t2))) + 1
     cy0, cy1, cx0, cx1 = max(0, y0 - pad), min(H, y1 + pad), max(0, x0 - pad), min(W, x1 + pad)
     crop = np.ascontiguousarray(lum[cy0:cy1, cx0:cx1])
+    # block index of each plane row / column (non-decreasing): the rows of blocks r0 .. r1 - 1
+    # form one run, so they are a slice
     by = (np.arange(y0, y1) * f) // block - r0
     bx = (np.arange(x0, x1) * f) // block - c0
-    ok_y, ok_x = (by >= 0) & (by < nby), (bx >= 0) & (bx < nbx)
-    bid = (by[ok_y][:, None] * nbx + bx[ok_x][None, :]).ravel()
-    sl = (slice(y0 - cy0, y1 - cy0), slice(x0 - cx0, x1 - cx0))
+    iy = np.nonzero((by >= 0) & (by < nby))[0]
+    ix = np.nonzero((bx >= 0) & (bx < nbx))[0]
+    if iy.size == 0 or ix.size == 0:
+        return sums, np.zeros(nby * nbx)
+    ya, yb, xa, xb = int(iy[0]), int(iy[-1]) + 1, int(ix[0]), int(ix[-1]) + 1
+    bid = (by[ya:yb][:, None] * nbx + bx[xa:xb][None, :]).ravel()
+    sl = (slice(y0 - cy0 + ya, y0 - cy0 + yb), slice(x0 - cx0 + xa, x0 - cx0 + xb))
     for k, t in enumerate(scales):
         g, dg = _kernels(float(t))
         gx = cv2.sepFilter2D(crop, cv2.CV_32F, dg, g, borderType=cv2.BORDER_REFLECT)[sl]
         gy = cv2.sepFilter2D(crop, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)[sl]
-        e = gx.astype(np.float64) ** 2 + gy.astype(np.float64) ** 2
-        e = e[ok_y][:, ok_x]
-        sums[k] = np.bincount(bid, weights=e.ravel(), minlength=nby * nbx)
+        e = np.multiply(gx, gx, dtype=np.float64)
+        e += np.multiply(gy, gy, dtype=np.float64)
+        e = e.ravel()
+        sums[k] = np.bincount(bid, weights=e, minlength=nby * nbx)
     npix = np.bincount(bid, minlength=nby * nbx).astype(float)
     return sums, npix
 
@@ -469,7 +478,6 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
     """
     levels = _levels_key(prep.pairs, prep.scales, pyramid)
     tables = texture_tables(model, tuple((scl, d) for _, scl, d in levels))
-    H, W = prep.shape
     if grid is None:
         grid = (0, prep.nby, 0, prep.nbx)
     nby, nbx = grid[1] - grid[0], grid[3] - grid[2]
