@@ -44,7 +44,7 @@ import cv2
 import numpy as np
 
 from .blurmap import BlockModel, BlockStatus
-from .derivatives import _kernels, _Pyramid, _pyramid_depth
+from .derivatives import PYRDOWN_VAR, _kernels, _Pyramid, _pyramid_depth
 from .models import PSFModel
 
 __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
@@ -57,6 +57,9 @@ TEXTURE_SUPPORT = 80.0
 NOISE_FLOOR = 1.0
 #: Deepest pyramid plane (level) the texture model uses: levels 0-2, blur to about 16 px.
 MAX_DEPTH = 2
+#: The energy's exponent ``gamma = (4 - beta) / 2`` a reading must imply (spectral slopes
+#: beta from 0 to 3.5; a step has 1/2, a thin line 3/2).
+GAMMA_RANGE = (0.25, 2.0)
 #: A level's reading is used while its predicted relative std is at most this.
 TEXTURE_MAX_EPS = 0.35
 #: Levels that read a block must agree: the chi-square per degree of freedom of their log
@@ -451,6 +454,12 @@ def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
 
 
 # --- in the estimator ---------------------------------------------------------------------------
+def _tables_of(prep, pyramid: bool, model: PSFModel) -> tuple[TextureTable, ...]:
+    """The texture tables of ``prep``'s levels (built at first use, cached)."""
+    levels = _levels_key(prep.pairs, prep.scales, pyramid)
+    return texture_tables(model, tuple((scl, d) for _, scl, d in levels))
+
+
 def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) -> dict:
     """The texture model's reading of every block of ``prep``'s grid.
 
@@ -477,7 +486,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
         the noise floor), ``unstable`` (readings, none precise enough).
     """
     levels = _levels_key(prep.pairs, prep.scales, pyramid)
-    tables = texture_tables(model, tuple((scl, d) for _, scl, d in levels))
+    tables = _tables_of(prep, pyramid, model)
     if grid is None:
         grid = (0, prep.nby, 0, prep.nbx)
     nby, nbx = grid[1] - grid[0], grid[3] - grid[2]
@@ -499,6 +508,14 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
         loud = np.all(sig >= NOISE_FLOOR * npix[None, :] * noise[:, None], axis=0) & (npix > 0)
         q = np.where(loud, _q(sig), np.nan)
         est, below, beyond = tab.invert(q)
+        # the slope the energies' fall implies at that blur, E(t1)/E(t2) = ((s + t2^2) /
+        # (s + t1^2))^gamma (s on the plane, the pyramid's blur added): a fall that no
+        # power law of GAMMA_RANGE gives (a ratio of two tiny differences, under a blur far
+        # beyond the level) is no reading
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sp = (est * est + (4.0**d - 1.0) / 3.0 * PYRDOWN_VAR) / float(f * f)
+            gam = np.log(sig[1] / sig[2]) / np.log((sp + scl[2] ** 2) / (sp + scl[1] ** 2))
+            est = np.where((gam >= GAMMA_RANGE[0]) & (gam <= GAMMA_RANGE[1]), est, np.nan)
         eps = tab.precision(est, npix)
         lest[il] = est
         leps[il] = np.where(np.isfinite(est), eps, np.inf)
@@ -560,6 +577,15 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
         where &= read <= MAX_STEP_SHARE * every
         if not where.any():
             return
+    # where the edge models read, in the pooled neighbourhood, a blur beyond the coarsest
+    # texture level's table, a texture reading could be a fold (a disc's ratio turns back
+    # past a level's range): no reading there
+    top = max(float(t.sigma[t.spread <= TEXTURE_MAX_EPS].max(initial=0.0)) for t in _tables_of(prep, pyramid, model))
+    with np.errstate(invalid="ignore"):
+        far = ((status == BlockStatus.VALID) & (sigma > top)).astype(float)[None, :]
+    where &= _pool(far, pool_radius(block), prep.nby, prep.nbx)[0] == 0
+    if not where.any():
+        return
     rd = measure_blocks(prep, block, pyramid, model, grid)
     ok = where & np.isfinite(rd["sigma"])
     sigma[ok] = rd["sigma"][ok]
