@@ -262,7 +262,12 @@ def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[
     if iy.size == 0 or ix.size == 0:
         return sums, np.zeros(nby * nbx)
     ya, yb, xa, xb = int(iy[0]), int(iy[-1]) + 1, int(ix[0]), int(ix[-1]) + 1
-    bid = (by[ya:yb][:, None] * nbx + bx[xa:xb][None, :]).ravel()
+    by, bx = by[ya:yb], bx[xa:xb]
+    # runs of equal block index along each axis: block sums by np.add.reduceat, a run at a
+    # time in a fixed order (a block's sum depends on its own pixels alone, whatever the crop)
+    ry = np.concatenate([[0], np.flatnonzero(np.diff(by)) + 1])
+    rx = np.concatenate([[0], np.flatnonzero(np.diff(bx)) + 1])
+    bid = (by[ry][:, None] * nbx + bx[rx][None, :]).ravel()
     sl = (slice(y0 - cy0 + ya, y0 - cy0 + yb), slice(x0 - cx0 + xa, x0 - cx0 + xb))
     for k, t in enumerate(scales):
         g, dg = _kernels(float(t))
@@ -270,9 +275,11 @@ def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[
         gy = cv2.sepFilter2D(crop, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)[sl]
         e = np.multiply(gx, gx, dtype=np.float64)
         e += np.multiply(gy, gy, dtype=np.float64)
-        e = e.ravel()
-        sums[k] = np.bincount(bid, weights=e, minlength=nby * nbx)
-    npix = np.bincount(bid, minlength=nby * nbx).astype(float)
+        part = np.add.reduceat(np.add.reduceat(e, rx, axis=1), ry, axis=0)
+        sums[k, bid] = part.ravel()
+    cnt = np.outer(np.diff(np.append(ry, by.size)), np.diff(np.append(rx, bx.size))).astype(float)
+    npix = np.zeros(nby * nbx)
+    npix[bid] = cnt.ravel()
     return sums, npix
 
 
