@@ -16,11 +16,15 @@ and the evidence behind what the line model cannot do (docs/lines_and_texture.md
 Cramer-Rao bound of a block on each grating cell (``bound``), random-phase textures of each
 spectral slope (``spectrum``) and the fpd-xp005 grid lines' own readings (``fpd-lines``).
 ``--psf disc`` draws the bars and gratings with the defocus disc and inverts them with
-``psf="disc"``.
+``psf="disc"``. ``--texture on|off|both`` runs the textures, spectrum and real sections with
+``blur_map(texture=...)`` (the texture model, docs/lines_and_texture.md "The texture model");
+``--texture-own-psf`` also measures the disc renders with ``psf="disc"``;
+``--texture-tables`` prints the texture model's tables and how much they depend on the slope.
 
 Usage::
 
     .venv/bin/python scripts/texture_table.py [--quick] [--no-real] [--only SECTION] [--psf both]
+    .venv/bin/python scripts/texture_table.py --lines off --texture both --texture-own-psf --texture-tables
 
 This measures and prints; it asserts nothing.
 """

@@ -286,10 +286,10 @@ def blur_map(
         slope (docs/lines_and_texture.md, "The texture model"). Such blocks say
         ``BlockModel.TEXTURE``; every block an edge model reads keeps its value. Its tables
         are those of ``psf``, measured on random textures at first use (about 4 s).
-        Default False: it also reads some checkerboard corners (checkerboards of 5-12 px
-        blur move from 0.2-0.7 % to up to 2.1 % median error), it reads textures with a
-        size of their own (bricks) and small blur (below about 1.5 px) high, and it costs
-        about as much again as the edge estimator.
+        Default False: it also reads some checkerboard corners (checkerboards of 8-12 px
+        blur move from 0.2-0.7 % to 0.6-0.7 % median error), it reads textures with a size
+        of their own (bricks) and small blur (below about 1.5 px) high, and it takes 2-3 x
+        the edge estimator's time.
 
     Returns
     -------

@@ -29,9 +29,12 @@ are those of the edge estimator (scales ``(presmooth, sigma_a, sigma_b)``, on it
 planes) up to :data:`MAX_DEPTH`; a block's levels are blended in log-blur with inverse
 variance weights.
 
-The model is used only where the edge models leave a block without a value because its
-structure is not an isolated edge (:data:`APPLIES_TO`); every block the step model reads is
-left as it is.
+A reading must imply a power law at its blur (:data:`GAMMA_RANGE`), or the block gets no
+number. The model is used only where the edge models leave a block without a value because
+its structure is not an isolated edge (:data:`APPLIES_TO`), and not where they read most of
+the neighbourhood (:data:`MAX_STEP_SHARE`); every block an edge model reads is left as it
+is. It is opt-in (``blur_map(..., texture=True)``): docs/lines_and_texture.md, "Why it is
+not on by default", gives the measurements.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ from .derivatives import PYRDOWN_VAR, _kernels, _Pyramid, _pyramid_depth
 from .models import PSFModel
 
 __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
+           "GAMMA_RANGE", "BETA_TOL", "MAX_STEP_SHARE",
            "energy_ratio", "power_law_texture", "texture_tables", "default_levels", "TextureTable", "measure_blocks",
            "pool_radius"]
 
