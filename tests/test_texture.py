@@ -121,3 +121,19 @@ def test_mean_blur_window_equals_the_whole_map_with_texture():
                 got = mean_blur(img, window, texture=True)
             assert got == st.mean or (np.isnan(got) and np.isnan(st.mean)), (window, got, st.mean)
     assert n_tex > 0
+
+
+def test_disc_blurred_textures_read_with_the_disc_tables():
+    # the tables of a tabulated model are measured with its PSF: a disc-blurred power-law
+    # texture read with psf="disc" gives the disc's moment-matched sigma
+    from blurlib.estimate import DISC
+    from blurlib.estimate.models import _disc_radius
+
+    rng = np.random.default_rng(0)
+    for sigma in (1.0, 2.0):
+        t = tx.power_law_texture(2.0, _disc_radius(sigma), (320, 320), psf=DISC, seed=5)
+        img = np.clip(np.round(125 + 30 * t / t.std() + rng.normal(0, 1, t.shape)), 0, 255).astype(np.uint8)
+        bm = blur_map(img, texture=True, psf="disc")
+        tex = bm.model == BlockModel.TEXTURE
+        assert tex.sum() >= 10
+        assert np.median(bm.sigma[tex]) == pytest.approx(sigma, rel=0.15)
