@@ -528,13 +528,6 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
             gam = np.log(sig[1] / sig[2]) / np.log((sp + scl[2] ** 2) / (sp + scl[1] ** 2))
             est = np.where((gam >= GAMMA_RANGE[0]) & (gam <= GAMMA_RANGE[1]), est, np.nan)
         eps = tab.precision(est, npix)
-        # a reading within its predicted precision of the end of the level's table could be
-        # any larger blur (q tends to its large-blur limit there): beyond the level
-        top = tab.sigma[tab.spread <= TEXTURE_MAX_EPS].max(initial=0.0)
-        with np.errstate(invalid="ignore"):
-            past = est * (1.0 + eps) > top
-        beyond = beyond | past
-        est = np.where(past, np.nan, est)
         lest[il] = est
         leps[il] = np.where(np.isfinite(est), eps, np.inf)
         any_reading |= np.isfinite(est)
