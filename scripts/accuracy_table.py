@@ -82,8 +82,9 @@ def _median_valid(bm) -> float:
 
 
 def estimates(sigma: float, repeats: int, rng: np.random.Generator, psf: str = "gaussian",
-              margin: float = 4.0) -> dict:
-    """Per-image estimates (px) for edges and checkerboards (squares ``8 sigma + margin``)."""
+              margin: float = 4.0, texture: bool = False) -> dict:
+    """Per-image estimates (px) for edges and checkerboards (squares ``8 sigma + margin``);
+    ``texture`` is passed to the estimator (the texture model, opt-in)."""
     invs = INVERSIONS[psf]
     out = {(kind, inv): [] for kind in ("edge", "board") for inv in invs}
     n = edge_side(sigma)
@@ -97,14 +98,14 @@ def estimates(sigma: float, repeats: int, rng: np.random.Generator, psf: str = "
         else:
             img = step_edge(sigma, (n, n), theta=theta, offset=offset, seed=rng)
         for inv in invs:
-            out["edge", inv].append(_median_valid(blur_map(img, inversion=inv, psf=psf)))
+            out["edge", inv].append(_median_valid(blur_map(img, inversion=inv, psf=psf, texture=texture)))
         phase = tuple(rng.uniform(0, 2 * sq, 2))
         make = disc_checkerboard if psf == "disc" else checkerboard
         img = make(sigma, sq, shape, phase=phase, seed=rng)
         for inv in invs:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # NaN is counted, not warned
-                out["board", inv].append(mean_blur(img, window=1.0, inversion=inv, psf=psf))
+                out["board", inv].append(mean_blur(img, window=1.0, inversion=inv, psf=psf, texture=texture))
     return {k: np.asarray(v, float) for k, v in out.items()}
 
 
@@ -137,6 +138,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tight", action="store_true",
                     help="checkerboard squares of max(16, 8 sigma) px, the tightest of the target "
                          "(default max(16, 8 sigma + 4))")
+    ap.add_argument("--texture", action="store_true",
+                    help="estimate with blur_map(texture=True) (the texture model; default off)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
@@ -145,7 +148,7 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     sigmas = tuple(args.sigmas) if args.sigmas else SIGMAS[args.psf]
     margin = SQUARE_MARGIN["tight" if args.tight else "default"]
-    results = {s: estimates(s, args.repeats, rng, args.psf, margin) for s in sigmas}
+    results = {s: estimates(s, args.repeats, rng, args.psf, margin, args.texture) for s in sigmas}
     elapsed = time.perf_counter() - t_start
 
     pattern = ("erf images sampled at pixel centres" if args.psf == "gaussian" else
