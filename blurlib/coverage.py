@@ -33,7 +33,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from .estimate import BlockStatus, blur_map
+from .estimate import BlockModel, BlockStatus, blur_map
 from .patterns import bar, grating
 
 __all__ = [
@@ -285,16 +285,20 @@ def spectral_slope(image, f_lo: float = 0.02, f_hi: float = 0.12) -> float:
 
 
 def random_texture_rows(betas=(1.0, 1.5, 2.0, 2.5, 3.0), sigmas=(1.0, 2.0, 4.0), *, seed: int = 0,
-                        lines: bool = True) -> pd.DataFrame:
+                        lines: bool = True, texture: bool = False) -> pd.DataFrame:
     """``blur_map`` on :func:`random_phase_texture` per spectral slope and sigma: fraction of
-    valid blocks and median estimate / sigma (the read factor of a texture without edges)."""
+    valid blocks and median estimate / sigma (the read factor of a texture without edges), and
+    the share and read factor of the blocks the texture model read (``texture``)."""
     rows = []
     for b in betas:
         for s in sigmas:
-            bm = blur_map(random_phase_texture(b, s, seed=seed), lines=lines)
+            bm = blur_map(random_phase_texture(b, s, seed=seed), lines=lines, texture=texture)
             v = bm.sigma[bm.valid]
+            vt = bm.sigma[bm.model == BlockModel.TEXTURE]
             rows.append({"beta": b, "sigma": s, "finite": float(bm.valid.mean()),
-                         "read_factor": float(np.median(v) / s) if v.size else math.nan})
+                         "read_factor": float(np.median(v) / s) if v.size else math.nan,
+                         "texture_share": float(vt.size / bm.sigma.size),
+                         "read_factor_texture": float(np.median(vt) / s) if vt.size else math.nan})
     return pd.DataFrame(rows)
 
 
@@ -364,10 +368,13 @@ def _patch_estimates(bm, H, W):
 
 
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
-                 *, seed: int = 0, lines: bool = True) -> pd.DataFrame:
+                 *, seed: int = 0, lines: bool = True, texture: bool = False,
+                 own_psf: bool = False) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
-    ``lines`` is passed to :func:`blurlib.blur_map` (the line model on or off).
+    ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
+    texture model on or off); ``own_psf`` measures each render with the estimator's model of
+    the PSF that rendered it (``psf="disc"`` for disc renders) instead of the Gaussian.
 
     Returns
     -------
@@ -390,7 +397,8 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     ny, nx = H // PATCH, W // PATCH
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
-                bm = blur_map(fr.image, lines=lines, **_estimate_kwargs(psf))
+                est_kw = {"psf": psf} if own_psf else _estimate_kwargs(psf)
+                bm = blur_map(fr.image, lines=lines, texture=texture, **est_kw)
                 est = _patch_estimates(bm, H, W)
                 for i, e in enumerate(est):
                     rows.append({"texture": name, "psf": psf, "sigma": s,
@@ -445,7 +453,7 @@ FPD_FOCUS_MM = 56.0
 FPD_SIDES = {"near": (-95, -52), "far": (-48, 20)}
 
 
-def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataFrame:
+def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False, texture: bool = False) -> pd.DataFrame:
     """Spearman rho of the window's mean blur with the defocus |1/R - 1/R_f| per side of
     focus on the fpd-xp005 frames (needs ``BLURLIB_FPD_XP005``), as tests/test_real_frames.py."""
     from scipy.stats import spearmanr
@@ -457,7 +465,7 @@ def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False) -> pd.DataF
     for fr in frames:
         seq = load_fpd_xp005(frame=fr)
         df = sequence_blur(seq, window=0.5, progress=False, workers=workers,
-                           settings={**(seq.settings or {}), "lines": lines})
+                           settings={**(seq.settings or {}), "lines": lines, "texture": texture})
         z = np.asarray(seq.z_mm, float)
         for side, (lo, hi) in FPD_SIDES.items():
             sel = (z >= lo) & (z <= hi)
@@ -546,8 +554,13 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
 
 
 # --- notebook 13: before / after -------------------------------------------------------------
-def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussian", *, seed: int = 0):
+def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussian", *, seed: int = 0,
+                  before=None, after=None):
     """A rendered natural texture and its blur maps before and after the line model.
+
+    ``before`` and ``after`` are the :func:`blurlib.blur_map` keyword arguments of the two
+    maps (default ``{"lines": False}`` and ``{"lines": True}``; the texture model's
+    before and after: ``after={"lines": False, "texture": True}``).
 
     Returns
     -------
@@ -560,8 +573,8 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
     from .estimate import BlockModel
 
     fr = render_texture(load_texture(texture), sigma, psf, seed=seed)
-    before = blur_map(fr.image, lines=False, **_estimate_kwargs(psf))
-    after = blur_map(fr.image, lines=True, **_estimate_kwargs(psf))
+    before = blur_map(fr.image, **({"lines": False} if before is None else before), **_estimate_kwargs(psf))
+    after = blur_map(fr.image, **({"lines": True} if after is None else after), **_estimate_kwargs(psf))
     rows, cols = np.indices(before.sigma.shape)
     table = pd.DataFrame({
         "row": rows.ravel(), "col": cols.ravel(),
@@ -574,8 +587,9 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
     return fr, table
 
 
-def plot_blur_map_pair(frame, table: pd.DataFrame):
-    """Figure: the frame, its blur map before and after the line model, and the models used."""
+def plot_blur_map_pair(frame, table: pd.DataFrame, after: str = "after (step + line)"):
+    """Figure: the frame, its blur map before and after the line model (or the texture model:
+    ``after`` is the third panel's title), and the models used."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
@@ -585,16 +599,19 @@ def plot_blur_map_pair(frame, table: pd.DataFrame):
     axes[0].set_title(f"frame, true blur {frame.sigma_total_px:.2f} px")
     vmax = 2.0 * frame.sigma_total_px
     for ax, col, title in ((axes[1], "sigma_before", "before (step)"),
-                           (axes[2], "sigma_after", "after (step + line)")):
+                           (axes[2], "sigma_after", after)):
         im = ax.imshow(table[col].to_numpy().reshape(ny, nx), vmin=0, vmax=vmax, cmap="viridis")
         fin = np.isfinite(table[col]).mean()
         ax.set_title(f"{title}: {100 * fin:.0f} % blocks")
     fig.colorbar(im, ax=axes[1:3], label="blur sigma (px)", shrink=0.8)
-    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3}
+    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3, "TEXTURE": 4}
     m = table["model"].map(codes).to_numpy().reshape(ny, nx)
-    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c"])
-    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=3.5)
-    axes[3].set_title("model: grey none, blue step,\norange line, green grating")
+    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"])
+    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=4.5)
+    if (table["model"] == "TEXTURE").any():
+        axes[3].set_title("model: grey none, blue step, orange line,\ngreen grating, red texture")
+    else:
+        axes[3].set_title("model: grey none, blue step,\norange line, green grating")
     for ax in axes:
         ax.set_xticks([])
         ax.set_yticks([])

@@ -85,7 +85,8 @@ levels in [0, 1], clipped pixels, noise), :mod:`.derivatives` (kernels, pyramid 
 sub-pixel peak reading), :mod:`.edges` (edge pixels, the opposite-edge check, per-block
 sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models),
 :mod:`.psf_tables` (the measured inversions of the other models), :mod:`.scales` (per-level
-inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows).
+inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows);
+:mod:`.lines` and :mod:`.texture` hold the opt-in line and texture models.
 This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
 that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
 the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
@@ -119,6 +120,7 @@ from .edges import _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
+from . import texture as texture_model
 from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
@@ -182,6 +184,8 @@ class EstimatorSettings:
         PSF model (see :func:`blur_map`).
     lines : bool
         Measure bars and gratings with the line model (see :func:`blur_map`).
+    texture : bool
+        Measure texture no edge model fits with the texture model (see :func:`blur_map`).
     """
 
     levels: tuple = DEFAULT_LEVELS
@@ -191,6 +195,7 @@ class EstimatorSettings:
     min_edge_pixels: int = 4
     inversion: str = "exact"
     lines: bool = False
+    texture: bool = False
 
     psf: str = "gaussian"
 
@@ -220,6 +225,7 @@ def blur_map(
     pyramid: bool = True,
     psf: str = "gaussian",
     lines: bool = False,
+    texture: bool = False,
 ) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -272,6 +278,18 @@ def blur_map(
         on a real lens (the fpd-xp005 frames) thin lines far from focus read as wide sharp
         bars, too little blur, and the window's mean stops following defocus
         (docs/lines_and_texture.md).
+    texture : bool
+        Measure the blocks no edge model fits (``AMBIGUOUS``, ``TOO_FINE``: dense texture,
+        junctions) with the texture model of :mod:`blurlib.estimate.texture`: the ratio of
+        the log gradient energies at the level's three scales, pooled over about 80 px,
+        which depends on the blur alone for a texture of power-law spectrum, whatever its
+        slope (docs/lines_and_texture.md, "The texture model"). Such blocks say
+        ``BlockModel.TEXTURE``; every block an edge model reads keeps its value. Its tables
+        are those of ``psf``, measured on random textures at first use (about 4 s).
+        Default False: it also reads some checkerboard corners (checkerboards of 8-12 px
+        blur move from 0.2-0.7 % to 0.6-0.7 % median error), it reads textures with a size
+        of their own (bricks) and small blur (below about 1.5 px) high, and it takes 2-3 x
+        the edge estimator's time.
 
     Returns
     -------
@@ -311,12 +329,12 @@ def blur_map(
     """
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane, psf=psf, lines=lines)
+                          measure=_measure_plane, psf=psf, lines=lines, texture=texture)
 
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
                    precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
-                   lines=False, grid=None, inner=None) -> BlurMap:
+                   lines=False, grid=None, inner=None, texture=False) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`).
@@ -337,6 +355,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     if not isinstance(lines, (bool, np.bool_)):
         raise TypeError(f"lines must be True or False, got {lines!r}")
+    if not isinstance(texture, (bool, np.bool_)):
+        raise TypeError(f"texture must be True or False, got {texture!r}")
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
@@ -350,6 +370,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         min_edge_pixels,
     )
     bmodel = _block_models(readings, w, status)
+    if texture:  # structure no edge model fits: the texture model (texture.py)
+        texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit)
     shape = (prep.nby, prep.nbx)
     return BlurMap(
         sigma=sigma.reshape(shape),
@@ -445,7 +467,7 @@ def mean_blur(image, window=None, **kwargs) -> float:
 
 
 _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
-                  "precision", "pyramid", "psf", "lines")
+                  "precision", "pyramid", "psf", "lines", "texture")
 
 
 def _window_map(image, window, kwargs):
@@ -472,6 +494,11 @@ def _window_map(image, window, kwargs):
     pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth, tabulated)
     pyramid = kwargs.get("pyramid", True)
     k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if pyramid else 0)) for a, b in pairs)
+    kt = 0
+    if kwargs.get("texture", False) is True:
+        # the texture model pools neighbours whose statuses need the edge model's neighbours
+        kt = texture_model.pool_radius(block)
+        k = k + kt
 
     def span(lo, hi, n):
         centres = (np.arange(n // block) + 0.5) * block
@@ -490,7 +517,9 @@ def _window_map(image, window, kwargs):
         presmooth=kwargs.get("presmooth"), snr=kwargs.get("snr", 8.0),
         min_edge_pixels=kwargs.get("min_edge_pixels", 4), precision=kwargs.get("precision", 0.05),
         pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"), grid=grid,
-        inner=(rows[0], rows[1], cols[0], cols[1]),
+        inner=(max(grid[0], rows[0] - kt), min(grid[1], rows[1] + kt),
+               max(grid[2], cols[0] - kt), min(grid[3], cols[1] + kt)),
+        texture=kwargs.get("texture", False),
     )
     i = slice(rows[0] - grid[0], rows[1] - grid[0])
     j = slice(cols[0] - grid[2], cols[1] - grid[2])
