@@ -319,6 +319,12 @@ def _measure_options(parser) -> None:
                         help=(f"PSF model the estimator inverts: {', '.join(models)} (default: "
                               f"{_psf_default() or models[0]}); docs/own-camera.md says which to pick")
                         if models else "PSF model the estimator inverts (this estimator has only a Gaussian)")
+    parser.add_argument("--lines", action="store_true",
+                        help="also measure bars, thin lines and gratings (the line model, off by default: "
+                             "docs/lines_and_texture.md says when it misleads)")
+    parser.add_argument("--texture", action="store_true",
+                        help="also read dense texture no edge model fits (the texture model; about 2-3x "
+                             "slower; docs/lines_and_texture.md)")
 
 
 # --- running a command ------------------------------------------------------------------------
@@ -479,7 +485,12 @@ def _cmd_simulate(args) -> int:
 
 # --- blur ---------------------------------------------------------------------------------------
 def _settings(args) -> dict:
-    return {} if args.psf is None else {"psf": args.psf}
+    """The estimator's keyword arguments from the measuring options (only those given)."""
+    settings = {} if args.psf is None else {"psf": args.psf}
+    for name in ("lines", "texture"):
+        if getattr(args, name, False):
+            settings[name] = True
+    return settings
 
 
 def _reasons(bm, window) -> str:
@@ -687,7 +698,7 @@ def _cmd_loom(args) -> int:
         frames = video.frames
         n = len(frames)
         labels = [f"{src.name}#{i}" for i in range(n)]
-    kwargs = {} if args.psf is None else {"psf": args.psf}
+    kwargs = _settings(args)
     # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
     # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
     monitor = LoomingMonitor(args.speed, args.r_min, ma_window=args.ma_window, offset=args.offset_px,

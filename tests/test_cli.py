@@ -376,3 +376,24 @@ def test_blur_fit_psf_prints_the_estimators_fit(run_dir, capsys):
     fit = blurlib.psf_fit([blurlib.read_image(p) for p in frames], models=cli._psf_models())
     assert out.endswith(fit.table() + "\n")
     assert "PSF models on 2 images" in out and "<- best" in out
+
+
+def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
+    from blurlib.coverage import random_phase_texture
+
+    image = random_phase_texture(2.0, 2.0, shape=(192, 192), seed=3)
+    path = tmp_path / "texture.png"
+    cv2.imwrite(str(path), image)
+    for flags, kwargs in (([], {}), (["--texture"], {"texture": True}), (["--lines"], {"lines": True}),
+                          (["--lines", "--texture"], {"lines": True, "texture": True})):
+        assert cli.main(["blur", str(path), *flags]) == 0
+        st = blurlib.blur_map(image, **kwargs).stats(0.5)
+        line = capsys.readouterr().out.strip()
+        assert f"{st.n_valid}/{st.n_blocks}" in line, (flags, line)
+        if st.n_valid:
+            assert f"{st.mean:.3f} px" in line, (flags, line)
+    # the texture model reads this edge-free texture, the edge models alone hardly do
+    assert blurlib.blur_map(image, texture=True).stats(0.5).n_valid > blurlib.blur_map(image).stats(0.5).n_valid
+    parser = cli.build_parser()
+    args = parser.parse_args(["loom", str(tmp_path), "--speed", "1", "--r-min", "1", "--texture", "--psf", "disc"])
+    assert cli._settings(args) == {"psf": "disc", "texture": True}
