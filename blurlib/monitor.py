@@ -335,6 +335,14 @@ class LoomingMonitor:
         blk = self.settings.get("block", 16)
         side = 2 * int(blk) if isinstance(blk, (int, np.integer)) and 32 <= blk <= 4096 else 64
         blur_map(np.zeros((side, side)), **self.settings)
+        if self.settings.get("texture", False):
+            # the texture model's tables are built at first use (seconds): now, not at frame 0
+            from .estimate import texture as _texture
+
+            s = self.settings
+            _texture.texture_tables(_check_psf(self.psf), _texture.default_levels(
+                _check_psf(self.psf), bool(s.get("pyramid", True)), sigma_a=s.get("sigma_a"),
+                sigma_b=s.get("sigma_b"), presmooth=s.get("presmooth")))
         self.reset()
 
     # --- state ------------------------------------------------------------------------------

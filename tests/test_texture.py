@@ -137,3 +137,45 @@ def test_disc_blurred_textures_read_with_the_disc_tables():
         tex = bm.model == BlockModel.TEXTURE
         assert tex.sum() >= 10
         assert np.median(bm.sigma[tex]) == pytest.approx(sigma, rel=0.15)
+
+
+def test_numpy_bool_texture_gives_the_whole_maps_window():
+    # texture=np.True_ is accepted like True, so the window must get the texture's margin too:
+    # a texture beside a checkerboard, a window at their border
+    from blurlib.patterns import checkerboard
+
+    left = random_phase_texture(2.0, 1.5, (240, 160), seed=2)
+    board = checkerboard(1.5, 24, (240, 160), seed=2)
+    img = np.hstack([left, np.clip(np.round(np.asarray(board, float)), 0, 255).astype(left.dtype)])
+    window = (144, 80, 176, 160)
+    whole = blur_map(img, texture=np.True_).stats(window).mean
+    got = mean_blur(img, window, texture=np.True_)
+    assert got == whole or (np.isnan(got) and np.isnan(whole))
+    assert got == mean_blur(img, window, texture=True)
+
+
+def test_psf_fit_leaves_texture_blocks_out():
+    # the texture model's spread between its levels is not the edge levels' misfit: psf_fit's
+    # verdict with texture=True is the one without it (the edge blocks are untouched)
+    from blurlib import psf_fit
+
+    img = random_phase_texture(2.0, 2.0, (192, 192), seed=7)
+    a, b = psf_fit([img]), psf_fit([img], texture=True)
+    assert a.best == b.best and a.n_blocks == b.n_blocks
+    for x, y in zip(a.misfit, b.misfit):
+        assert x == y or (np.isnan(x) and np.isnan(y)), (a.misfit, b.misfit)
+
+
+def test_monitor_with_texture_equals_mean_blur_and_builds_its_tables_when_made():
+    from blurlib import LoomingMonitor
+
+    img = random_phase_texture(2.0, 2.0, (240, 320), seed=1)
+    tx.texture_tables.cache_clear()  # as in a fresh process (costs one Gaussian build, ~3 s)
+    monitor = LoomingMonitor(speed=1.0, r_min=100.0, texture=True)
+    before = tx.texture_tables.cache_info()
+    assert before.misses >= 1  # built when the monitor was made
+    state = monitor.update(img)
+    after = tx.texture_tables.cache_info()
+    assert after.misses == before.misses  # no table built at the first frame
+    assert state.blur == mean_blur(img, texture=True)
+    assert state.blur != mean_blur(img)

@@ -495,7 +495,7 @@ def _window_map(image, window, kwargs):
     pyramid = kwargs.get("pyramid", True)
     k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if pyramid else 0)) for a, b in pairs)
     kt = 0
-    if kwargs.get("texture", False) is True:
+    if isinstance(kwargs.get("texture", False), (bool, np.bool_)) and kwargs.get("texture", False):
         # the texture model pools neighbours whose statuses need the edge model's neighbours
         kt = texture_model.pool_radius(block)
         k = k + kt
@@ -614,7 +614,9 @@ def psf_fit(images, models=("gaussian", "disc"), **kwargs) -> PSFFit:
         mis, sig = [], []
         for img in images:
             bm = blur_map(img, psf=model, **kwargs)
-            v = bm.misfit[np.isfinite(bm.misfit)]
+            # the texture model's spread between its levels is not the edge levels' misfit
+            own = bm.model != BlockModel.TEXTURE if bm.model is not None else True
+            v = bm.misfit[np.isfinite(bm.misfit) & own]
             mis.append(v)
             sig.append(bm.sigma[bm.valid])
         mis, sig = np.concatenate(mis), np.concatenate(sig)

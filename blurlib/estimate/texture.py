@@ -59,7 +59,8 @@ __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TA
 TEXTURE_SUPPORT = 80.0
 #: A scale's energy must exceed the noise's by this factor (after subtracting it).
 NOISE_FLOOR = 1.0
-#: Deepest pyramid plane (level) the texture model uses: levels 0-2, blur to about 16 px.
+#: Deepest pyramid plane (level) the texture model uses: levels 0-2, blur to about 19 px
+#: with the Gaussian, 8 px with the disc (docs/lines_and_texture.md).
 MAX_DEPTH = 2
 #: The energy's exponent ``gamma = (4 - beta) / 2`` a reading must imply (spectral slopes
 #: beta from 0 to 3.5; a step has 1/2, a thin line 3/2).
@@ -194,7 +195,8 @@ def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_
     psf = GAUSSIAN if psf is None else psf
     shape = tuple(int(v) for v in shape)
     spec, f = _spectrum(float(beta), shape, int(seed))
-    H = _otf(psf, sigma, f) if sigma > 0 else 1.0
+    # a tabulated model's size 0 is a PSF too (the disc's: the pixel aperture alone)
+    H = _otf(psf, sigma, f) if (sigma > 0 or not psf.analytic) else 1.0
     return np.fft.irfft2(spec * H, s=shape)
 
 
@@ -388,11 +390,16 @@ def _levels_key(pairs, scales, pyramid: bool):
     return tuple(out)
 
 
-def default_levels(model: PSFModel, pyramid: bool = True) -> tuple:
-    """``((plane scales, depth), ...)`` of the texture model with ``model``'s default levels."""
+def default_levels(model: PSFModel, pyramid: bool = True, *, sigma_a=None, sigma_b=None,
+                   presmooth=None) -> tuple:
+    """``((plane scales, depth), ...)`` of the texture model with ``model``'s default levels
+    (or those of the given ``sigma_a``, ``sigma_b``, ``presmooth``, as :func:`blur_map` takes
+    them). ``texture_tables(model, default_levels(model))`` builds the tables a first
+    ``blur_map(..., texture=True)`` would (a few seconds; :class:`blurlib.LoomingMonitor`
+    does it when it is made, so that its first frame does not wait)."""
     from .scales import _resolve_levels
 
-    pairs, scales = _resolve_levels(None, None, None, not model.analytic)
+    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth, not model.analytic)
     return tuple((scl, d) for _, scl, d in _levels_key(pairs, scales, pyramid))
 
 
