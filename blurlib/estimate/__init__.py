@@ -349,6 +349,11 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     (inside ``grid``): only those blocks are wanted; each level measures them and the
     neighbours it pools them with, no more.
     """
+    # the switches first: a bad one fails before a user PSF's tables are built (minutes)
+    if not isinstance(lines, (bool, np.bool_)):
+        raise TypeError(f"lines must be True or False, got {lines!r}")
+    if not isinstance(texture, (bool, np.bool_)):
+        raise TypeError(f"texture must be True or False, got {texture!r}")
     model = _check_psf(psf)
     prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
                     noise=noise, contrast=contrast, tabulated=not model.analytic)
@@ -357,10 +362,6 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         prep = dataclasses.replace(prep, nby=r1 - r0, nbx=c1 - c0)
         measure = functools.partial(measure, grid0=(r0, c0))
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
-    if not isinstance(lines, (bool, np.bool_)):
-        raise TypeError(f"lines must be True or False, got {lines!r}")
-    if not isinstance(texture, (bool, np.bool_)):
-        raise TypeError(f"texture must be True or False, got {texture!r}")
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
     readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
