@@ -76,11 +76,19 @@ def _ceil_div(a: int, b: int) -> int:
     return -((-a) // b)
 
 
-def _plane_setup(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight, lines_model, grid0, active):
+def _near_saturated(pl: _Plane, t2: float) -> np.ndarray:
+    """Pixels within the coarse scale's reach (``ceil(2 t2)`` plane px) of a clipped one."""
+    rad = int(math.ceil(2.0 * t2))
+    return cv2.dilate(pl.sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
+
+
+def _plane_setup(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight, lines_model, grid0, active,
+                 no_sat=False):
     """What :func:`_measure_plane` (and the one-call level, ``_kernels.gaussian_level``) pass
     the measurement besides the planes: ``(f, H, W, gr0, gc0, thr, rect, yin, xin, reach,
     sreach, wide, k0, k2, near, slack)`` (see :func:`._kernels.measure_plane`; ``rect`` the
-    candidates' rectangle, ``wide`` the margin the middle scale is needed beyond it)."""
+    candidates' rectangle, ``wide`` the margin the middle scale is needed beyond it;
+    ``no_sat``: leave ``near`` empty whatever the plane's clipped pixels)."""
     f = 2**d
     t0, t1, t2 = scl
     H, W = pl.lum.shape
@@ -111,9 +119,8 @@ def _plane_setup(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight, l
     if float(t0) == float(ALONG_EDGE):
         k0 = _NONE_F32  # the kernel reads the isotropic gradient's planes (the same values)
     near = _NONE_U8
-    if pl.sat is not None:
-        rad = int(math.ceil(2.0 * t2))
-        near = cv2.dilate(pl.sat, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * rad + 1, 2 * rad + 1)))
+    if pl.sat is not None and not no_sat:
+        near = _near_saturated(pl, t2)
     slack = 3.0 * math.sqrt(2.0) * pl.noise * _gradient_noise_aniso(t1)
     return f, H, W, gr0, gc0, thr, rect, yin, xin, reach, sreach, wide, k0, k2, near, slack
 

@@ -14,8 +14,8 @@ import numpy as np
 
 from . import lines
 from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
-from .derivatives import ALONG_EDGE, _diff_noise, _half_kernels, _kn, _Pyramid, _pyramid_depth
-from .edges import LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plane, _plane_setup
+from .derivatives import ALONG_EDGE, _diff_noise, _gradient_noise_aniso, _half_kernels, _kn, _Pyramid, _pyramid_depth
+from .edges import _NONE_U8, LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plane, _near_saturated, _plane_setup
 from .models import SIGMA_MIN, _lut
 
 __all__ = ["DEFAULT_LEVELS", "TABULATED_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
@@ -333,21 +333,65 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
     return readings, flags
 
 
-def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
-    """One level of the analytic model in one compiled call (``_kernels.gaussian_level``):
-    :func:`.edges._measure_plane`, :func:`_pool_blocks` and :func:`_invert_level` without the
-    Python between them, bit for bit their result; ORs the level's flags into ``flags``."""
-    kn = _kn()
-    st = _plane_setup(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, False, False, grid0, active)
-    _f, H, W, gr0, gc0, thr, rect, yin, xin, reach, sreach, wide, k0, k2, near, slack = st
+#: The arguments of ``_kernels.gaussian_level`` that depend only on the geometry and the
+#: settings (plane shape, scales, block grid, window), per level: a monitor or a video calls
+#: the estimator on frames of one shape with one window, so each level's set-up is made once
+#: and only the frame's own values (its plane, noise, grey-level span, clipped pixels) are
+#: filled in per call (:func:`_gaussian_level`).
+_LEVEL_PLANS: dict = {}
+# slots of the per-call values in a plan's argument list
+_A_LUM, _A_NEAR, _A_THR, _A_SLACK, _A_NOISE, _A_STRONG = 0, 6, 7, 25, 39, 43
+
+
+def _level_plan(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool):
+    """The argument list of ``_kernels.gaussian_level`` for this level, with the frame's own
+    values at the ``_A_*`` slots, and the constants the per-call values are made from, cached
+    by everything the rest depends on."""
+    key = (pl.lum.shape, tuple(scl), d, tuple(pair), f, block, prep.nby, prep.nbx, tuple(grid0),
+           None if active is None else tuple(active), k_pool, min_edge_pixels, prep.inversion, pl.prefilter_var)
+    plan = _LEVEL_PLANS.get(key)
+    if plan is not None:
+        return plan
+    # _plane_setup and _invert_args with a unit noise and span, no clipped pixels: what does
+    # not depend on them is kept; thr, slack, the noise and strong_thr are remade per call
+    # by the same expressions (edges._plane_setup, _invert_args) from the frame's values
+    st = _plane_setup(pl, scl, d, block, prep.nby, prep.nbx, snr, 1.0, False, False, grid0, active, no_sat=True)
+    _f, H, W, gr0, gc0, _thr, rect, yin, xin, reach, sreach, wide, k0, k2, _near, _slack = st
     gs = _half_kernels(float(ALONG_EDGE))[0]
     ka, kb = _half_kernels(float(ALONG_EDGE))[1], _half_kernels(float(scl[1]))[1]
     ey0, ey1, ex0, ex1 = rect
-    had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, r, est, eps, below, over = kn.gaussian_level(
-        pl.lum, gs, ka, kb, k0, k2, near, np.float32(thr), int(ey0), int(ey1), int(ex0), int(ex1), int(yin),
-        int(xin), int(_f), int(block), gr0, gc0, int(prep.nby), int(prep.nbx), int(reach),
-        np.float32(LINE_RATIO), int(wide), float(sreach), float(STRAIGHT_TOL), float(slack), int(k_pool),
-        int(min_edge_pixels), *_invert_args(pl, scl, pair, f, prep.inversion))
+    args = [None, gs, ka, kb, k0, k2, None, None, int(ey0), int(ey1), int(ex0), int(ex1), int(yin),
+            int(xin), int(_f), int(block), gr0, gc0, int(prep.nby), int(prep.nbx), int(reach),
+            np.float32(LINE_RATIO), int(wide), float(sreach), float(STRAIGHT_TOL), None, int(k_pool),
+            int(min_edge_pixels), *_invert_args(pl, scl, pair, f, prep.inversion)]
+    t1 = float(scl[1])
+    gn = _gradient_noise_aniso(t1)
+    _t0, _t1, t2 = (float(t) for t in scl)
+    plan = (args, gn, max(t1 * f, 1.0), math.sqrt(_diff_noise(_t1, t2) * pl.ge_norm2), t2)
+    if len(_LEVEL_PLANS) > 256:  # many shapes or windows: start over rather than grow
+        _LEVEL_PLANS.clear()
+    _LEVEL_PLANS[key] = plan
+    return plan
+
+
+def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
+    """One level of the analytic model in one compiled call (``_kernels.gaussian_level``):
+    :func:`.edges._measure_plane`, :func:`_pool_blocks` and :func:`_invert_level` without the
+    Python between them, bit for bit their result; ORs the level's flags into ``flags``. The
+    arguments that depend only on the geometry come from :func:`_level_plan`."""
+    kn = _kn()
+    args, gn, tf, sq_den, t2 = _level_plan(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0,
+                                           active, k_pool)
+    args = list(args)
+    noise = pl.noise
+    # the expressions of edges._plane_setup and _invert_args, in their order of operations
+    args[_A_LUM] = pl.lum
+    args[_A_NEAR] = _NONE_U8 if pl.sat is None else _near_saturated(pl, t2)
+    args[_A_THR] = np.float32(max(snr * noise * gn, 1e-4 * prep.contrast / tf))
+    args[_A_SLACK] = float(3.0 * math.sqrt(2.0) * noise * gn)
+    args[_A_NOISE] = float(noise)
+    args[_A_STRONG] = float(10.0 * noise * sq_den)
+    had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, r, est, eps, below, over = kn.gaussian_level(*args)
     flags["had_sat"] |= had_sat
     flags["had_unstable"] |= had_unstable
     flags["had_ambiguous"] |= had_ambiguous
