@@ -196,3 +196,61 @@ def test_compiled_kernels_are_cached_for_later_processes():
     misses, hits = (int(v) for v in runs[1].stdout.split())
     assert misses == 0, runs[1].stdout
     assert hits >= 4
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"block": 24}, {"snr": 5.0, "min_edge_pixels": 3, "precision": 0.1},
+                                    {"psf": "gaussian", "pyramid": True}], ids=str)
+def test_a_planned_window_is_the_normal_window_bit_for_bit(kwargs, monkeypatch):
+    # a plan learnt on one frame (estimate._window) measures the next frames of that shape: the
+    # same map as the normal path, field for field; grey, RGB, 16-bit, clipped and float frames
+    from blurlib.estimate import _window, _window_map
+
+    shape = (333, 517)
+    a = checkerboard(3.0, 30.0, shape, seed=3)
+    b = checkerboard(1.5, 36.0, shape, seed=4)
+    variants = {
+        "grey": lambda c: c,
+        "rgb": lambda c: np.dstack([c, np.roll(c, 5, axis=1), c[::-1]]).astype(np.uint8),
+        "uint16": lambda c: c.astype(np.uint16) * 257,
+        "clipped": lambda c: np.clip(c.astype(np.int32) * 2 - 60, 0, 255).astype(np.uint8),
+        "float": lambda c: c.astype(np.float64) / 255.0,
+    }
+    W, H = shape[1], shape[0]
+    planned_calls = n_valid = 0
+    for name, make in variants.items():
+        fa, fb = make(a), make(b)
+        for window in (None, 0.3, (0, 0, 160, 160), (W - 100, H - 90, W, H), (5, 7, W // 3, H - 3)):
+            monkeypatch.setattr(_window, "_PLANS", {})
+            _window_map(fa, window, dict(kwargs))  # learns the plan
+            planned = _window.window_map(fb, window, dict(kwargs))
+            assert planned is not None, (name, window)
+            planned_calls += 1
+            monkeypatch.setattr(_window, "_PLANS", {})
+            normal = _window_map(fb, window, dict(kwargs))
+            assert planned[1] == normal[1]
+            p, q = planned[0], normal[0]
+            for field in ("sigma", "status", "level", "n_edge", "misfit", "model"):
+                assert np.array_equal(getattr(p, field), getattr(q, field), equal_nan=field in ("sigma", "misfit")), \
+                    (name, window, field)
+            assert (p.block, p.image_shape, p.levels, p.inversion, p.noise_sigma, p.psf) == \
+                (q.block, q.image_shape, q.levels, q.inversion, q.noise_sigma, q.psf)
+            n_valid += int(np.isfinite(q.sigma).sum())
+    assert planned_calls == 25 and n_valid > 100  # numbers compared, not only NaNs
+
+
+def test_settings_a_plan_does_not_cover_go_the_normal_way(monkeypatch):
+    from blurlib.estimate import _window, _window_map
+
+    monkeypatch.setattr(_window, "_PLANS", {})
+    img = checkerboard(3.0, 30.0, (200, 240), seed=5)
+    for kwargs in ({"psf": "disc"}, {"lines": True}, {"sigma_a": 2.0, "sigma_b": 4.0}, {"inversion": "approx"},
+                   {"pyramid": False}, {"presmooth": 0.5}, {"block": 16.0}):
+        for _ in range(2):
+            try:
+                _window_map(img, None, dict(kwargs))
+            except TypeError:  # block=16.0: refused the normal way, every time
+                assert kwargs == {"block": 16.0}
+            assert _window.window_map(img, None, dict(kwargs)) is None, kwargs
+    with pytest.raises(TypeError, match="block"):
+        _window_map(img, None, {"block": 16})  # learnt for int 16 ...
+        _window_map(img, None, {"block": 16.0})  # ... a float block is still refused

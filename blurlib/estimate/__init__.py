@@ -113,6 +113,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._images import estimator_input
+from . import _window
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import _measure_plane
@@ -454,8 +455,12 @@ def _window_map(image, window, kwargs):
     The window's blocks (those whose centre lies inside) and the neighbours the coarse levels
     pool them with form a sub-grid, measured with the whole image's luminance, pyramid, noise
     and grey-level span (:func:`_blur_map_impl` with ``grid``); the map returned is the
-    window's blocks, each exactly as in the whole map.
+    window's blocks, each exactly as in the whole map. Frames of a shape, window and settings
+    seen before take the planned path of :mod:`._window` (the same map, bit for bit).
     """
+    planned = _window.window_map(image, window, kwargs)
+    if planned is not None:
+        return planned
     unknown = set(kwargs) - set(_BLUR_MAP_KEYS)
     if unknown:
         raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
@@ -499,6 +504,7 @@ def _window_map(image, window, kwargs):
         n_edge=sub.n_edge[i, j], misfit=sub.misfit[i, j], model=sub.model[i, j],
         image_shape=((rows[1] - rows[0]) * block, (cols[1] - cols[0]) * block),
     )
+    _window.learn(image, window, kwargs, grid, (rows[0], rows[1], cols[0], cols[1]))
     return bm, (0, 0, bm.image_shape[1], bm.image_shape[0])
 
 

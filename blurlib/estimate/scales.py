@@ -374,24 +374,30 @@ def _level_plan(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, a
     return plan
 
 
-def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
-    """One level of the analytic model in one compiled call (``_kernels.gaussian_level``):
-    :func:`.edges._measure_plane`, :func:`_pool_blocks` and :func:`_invert_level` without the
-    Python between them, bit for bit their result; ORs the level's flags into ``flags``. The
-    arguments that depend only on the geometry come from :func:`_level_plan`."""
-    kn = _kn()
-    args, gn, tf, sq_den, t2 = _level_plan(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0,
-                                           active, k_pool)
+def _run_level_plan(plan, pl, contrast, snr):
+    """``_kernels.gaussian_level`` with a plan's arguments (:func:`_level_plan`) and the frame's
+    own values: its plane ``pl`` (plane, noise, clipped pixels) and grey-level span."""
+    args, gn, tf, sq_den, t2 = plan
     args = list(args)
     noise = pl.noise
     # the expressions of edges._plane_setup and _invert_args, in their order of operations
     args[_A_LUM] = pl.lum
     args[_A_NEAR] = _NONE_U8 if pl.sat is None else _near_saturated(pl, t2)
-    args[_A_THR] = np.float32(max(snr * noise * gn, 1e-4 * prep.contrast / tf))
+    args[_A_THR] = np.float32(max(snr * noise * gn, 1e-4 * contrast / tf))
     args[_A_SLACK] = float(3.0 * math.sqrt(2.0) * noise * gn)
     args[_A_NOISE] = float(noise)
     args[_A_STRONG] = float(10.0 * noise * sq_den)
-    had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, r, est, eps, below, over = kn.gaussian_level(*args)
+    return _kn().gaussian_level(*args)
+
+
+def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
+    """One level of the analytic model in one compiled call (``_kernels.gaussian_level``):
+    :func:`.edges._measure_plane`, :func:`_pool_blocks` and :func:`_invert_level` without the
+    Python between them, bit for bit their result; ORs the level's flags into ``flags``. The
+    arguments that depend only on the geometry come from :func:`_level_plan`."""
+    plan = _level_plan(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool)
+    had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, r, est, eps, below, over = _run_level_plan(
+        plan, pl, prep.contrast, snr)
     flags["had_sat"] |= had_sat
     flags["had_unstable"] |= had_unstable
     flags["had_ambiguous"] |= had_ambiguous

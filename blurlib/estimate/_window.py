@@ -1,0 +1,163 @@
+"""The window of :func:`blurlib.mean_blur` (and the monitor) at the default settings, planned once
+per frame shape.
+
+Part of :mod:`blurlib.estimate`. A monitor, a video or a folder of frames measures the same
+window on frames of one shape with the same settings, frame after frame. What depends only on
+that (the window's block grid, each level's plane, rectangles, kernels, inversion table and
+constants: :func:`.scales._level_plan`) is worked out once, after a first call made the normal
+way (:func:`blurlib.estimate._window_map`, which also checks the settings and the window);
+later frames run only the per-frame work: the luminance, its noise and grey-level span, the
+pyramid, one compiled call per level, the blending and the classification, the same functions
+on the same values as the normal path, so the map is the same bit for bit
+(``tests/test_kernels.py``, ``scripts/compare_maps.py``). Only the analytic (Gaussian) model
+at the default levels without the line model takes this path; everything else (and a first
+frame) goes the normal way. docs/realtime.md, "How the fast path works".
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from .._images import estimator_input
+from .blurmap import BlockStatus, BlurMap, _classify_blocks, _resolve_window
+from .derivatives import ALONG_EDGE, _Pyramid, _pyramid_depth
+from .luminance import _contrast, _image_noise, as_luminance
+from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
+
+#: Settings the planned path takes (the others must be at their defaults), and the defaults.
+_FREE = ("block", "snr", "min_edge_pixels", "precision")
+_DEFAULTS = {"sigma_a": None, "sigma_b": None, "inversion": "exact", "presmooth": None, "pyramid": True,
+             "psf": "gaussian", "lines": False}
+_PLANS: dict = {}
+
+# the fields of .scales._LevelReading the blending, the classification and the block models read
+_Reading = namedtuple("_Reading", "est eps cnt below over beyond model too_fine nofit")
+
+_Plan = namedtuple("_Plan", "grid inner shape levels pairs depths block snr min_edge_pixels precision")
+
+
+def _key(shape, window, kwargs):
+    """The plan's key, or None when these settings do not take the planned path."""
+    for k, v in kwargs.items():
+        if k in _FREE:
+            continue
+        if k not in _DEFAULTS:
+            return None
+        dv = _DEFAULTS[k]
+        if not (v is dv or (type(v) is type(dv) and v == dv)):
+            return None
+    free = tuple((k, type(kwargs[k]), kwargs[k]) for k in _FREE if k in kwargs)
+    return (shape, type(window), window, free)
+
+
+def window_map(image, window, kwargs):
+    """``(map, window in its coordinates)`` as :func:`blurlib.estimate._window_map` gives
+    them, by a plan made earlier; None when there is none for this frame shape, window and
+    settings (the caller goes the normal way, then :func:`learn`)."""
+    if len(_PLANS) == 0:
+        return None
+    image = estimator_input(image)
+    try:
+        key = _key(image.shape, window, kwargs)
+        plan = _PLANS.get(key) if key is not None else None
+    except TypeError:  # an unhashable window or setting: the normal way
+        return None
+    if not plan:
+        return None
+    # _prepare's per-frame part: luminance, clipped pixels, noise, grey-level span
+    lum, clipped = as_luminance(image)
+    noise = _image_noise(image, lum, clipped)
+    contrast = _contrast(lum)
+    sat = clipped.astype(np.uint8) if clipped is not None and clipped.any() else None
+    planes = _Pyramid(lum, sat, noise)
+    g = plan.grid
+    nb = (g[1] - g[0]) * (g[3] - g[2])
+    had_sat = np.zeros(nb, bool)
+    had_unstable = np.zeros(nb, bool)
+    had_ambiguous = np.zeros(nb, bool)
+    readings = []
+    # scales._measure_levels and scales._gaussian_level, level by level
+    for d, lplan in zip(plan.depths, plan.levels):
+        pl = planes.get(d)
+        hs, hu, ha, cnt, mc2, ok, r, est, eps, below, over = _run_level_plan(lplan, pl, contrast, plan.snr)
+        had_sat |= hs
+        had_unstable |= hu
+        had_ambiguous |= ha
+        model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
+        readings.append(_Reading(est, eps, cnt, below, over, None, model, None, None))
+    # _blur_map_impl from here on
+    from . import _block_models
+
+    w, blended, misfit = _blend_levels(readings, plan.pairs, plan.min_edge_pixels, plan.precision)
+    cnt = np.stack([rd.cnt for rd in readings])
+    below = np.stack([rd.below for rd in readings])
+    over = np.stack([rd.over for rd in readings])
+    sigma, status, level, n_edge = _classify_blocks(w, blended, cnt, below, over, had_sat, had_unstable,
+                                                    had_ambiguous, plan.min_edge_pixels)
+    bmodel = _block_models(readings, w, status)
+    shape = (g[1] - g[0], g[3] - g[2])
+    # _window_map's slice: the window's blocks
+    r0, r1, c0, c1 = plan.inner
+    i = slice(r0 - g[0], r1 - g[0])
+    j = slice(c0 - g[2], c1 - g[2])
+    block = plan.block
+    bm = BlurMap(
+        sigma=sigma.reshape(shape)[i, j],
+        status=status.reshape(shape)[i, j],
+        level=level.reshape(shape)[i, j],
+        n_edge=n_edge.reshape(shape)[i, j],
+        block=block,
+        image_shape=((r1 - r0) * block, (c1 - c0) * block),
+        levels=plan.pairs,
+        inversion="exact",
+        noise_sigma=noise,
+        psf="gaussian",
+        misfit=np.where(status == BlockStatus.VALID, misfit, np.nan).reshape(shape)[i, j],
+        model=bmodel.reshape(shape)[i, j],
+    )
+    return bm, (0, 0, bm.image_shape[1], bm.image_shape[0])
+
+
+def learn(image, window, kwargs, grid, inner) -> None:
+    """After a normal :func:`blurlib.estimate._window_map` call that measured ``grid`` (with
+    the window's blocks ``inner``): the plan for the next frames of this shape, window and
+    settings (or a note that they take the normal way)."""
+    image = estimator_input(image)
+    try:
+        key = _key(image.shape, window, kwargs)
+        if key is None or key in _PLANS:
+            return
+    except TypeError:
+        return
+    if len(_PLANS) > 64:  # many shapes or windows: start over rather than grow
+        _PLANS.clear()
+    block = int(kwargs.get("block", 16))
+    snr = kwargs.get("snr", 8.0)
+    min_edge_pixels = kwargs.get("min_edge_pixels", 4)
+    H, W = image.shape[:2]
+    _resolve_window(window, (H, W))
+    # the geometry of scales._measure_levels for this grid: a dummy plane of each shape (its
+    # values are not read; the frame's own are filled in per call)
+    planes = _Pyramid(np.zeros((H, W), np.float32), None, 1.0)
+    prep = namedtuple("_Geometry", "nby nbx inversion")(grid[1] - grid[0], grid[3] - grid[2], "exact")
+    active = (inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
+    levels, depths = [], []
+    for a, b in DEFAULT_LEVELS:
+        sc = (a / 2.0, a, b)
+        d = _pyramid_depth(sc)
+        f = 2.0**d
+        scl = tuple(t / f for t in sc)
+        if d in depths or float(scl[1]) == float(ALONG_EDGE):  # not one call per level
+            _PLANS[key] = False
+            return
+        k_pool = _pool_radius(block, f)
+        r0, r1, c0, c1 = active
+        act = (max(0, r0 - k_pool), min(prep.nby, r1 + k_pool), max(0, c0 - k_pool), min(prep.nbx, c1 + k_pool))
+        pl = planes.get(d)
+        levels.append(_level_plan(pl, scl, d, (a, b), f, block, prep, snr, min_edge_pixels, (grid[0], grid[2]),
+                                  act, k_pool))
+        depths.append(d)
+    _PLANS[key] = _Plan(tuple(grid), tuple(inner), (H, W), tuple(levels), tuple(DEFAULT_LEVELS), tuple(depths),
+                        block, snr, min_edge_pixels, kwargs.get("precision", 0.05))
