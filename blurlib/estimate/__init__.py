@@ -432,17 +432,19 @@ def mean_blur(image, window=None, **kwargs) -> float:
         bm, win = image, window
     else:
         bm, win = _window_map(image, window, kwargs)
-    st = bm.stats(win)
-    if st.n_valid == 0:
-        m = bm.block_mask(win)
+    # the mean of BlurMap.stats (its std and median are not needed here)
+    m = bm.block_mask(win)
+    vals = bm.sigma[m & bm.valid]
+    if vals.size == 0:
         codes, counts = np.unique(bm.status[m], return_counts=True)
         why = ", ".join(f"{BlockStatus(int(c)).name}: {int(n)}" for c, n in zip(codes, counts))
         warnings.warn(
-            f"mean_blur: no valid block in the window ({st.n_blocks} blocks; {why}); returning NaN",
+            f"mean_blur: no valid block in the window ({int(m.sum())} blocks; {why}); returning NaN",
             RuntimeWarning,
             stacklevel=2,
         )
-    return st.mean
+        return math.nan
+    return float(vals.mean())
 
 
 _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._images import estimator_input
 from .blurmap import BlockStatus, BlurMap, _classify_blocks, _resolve_window
-from .derivatives import ALONG_EDGE, _Pyramid, _pyramid_depth
+from .derivatives import ALONG_EDGE, _kn, _Pyramid, _pyramid_depth
 from .luminance import _contrast, _image_noise, as_luminance
 from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
 
@@ -67,7 +67,16 @@ def window_map(image, window, kwargs):
     if not plan:
         return None
     # _prepare's per-frame part: luminance, clipped pixels, noise, grey-level span
-    lum, clipped = as_luminance(image)
+    if image.ndim == 2 and image.dtype in (np.uint8, np.uint16):
+        # as_luminance's grey path, keeping the kernel's "any clipped": an image without
+        # clipped pixels is measured as with clipped=None (noise_sigma, _prepare: the same)
+        hi = np.iinfo(image.dtype).max
+        lum, clipped, anyc = _kn().luminance_int(image, np.float32(1.0 / hi), image.dtype.type(0),
+                                                 image.dtype.type(hi))
+        if not anyc:
+            clipped = None
+    else:
+        lum, clipped = as_luminance(image)
     noise = _image_noise(image, lum, clipped)
     contrast = _contrast(lum)
     sat = clipped.astype(np.uint8) if clipped is not None and clipped.any() else None
