@@ -254,22 +254,3 @@ def test_settings_a_plan_does_not_cover_go_the_normal_way(monkeypatch):
     with pytest.raises(TypeError, match="block"):
         _window_map(img, None, {"block": 16})  # learnt for int 16 ...
         _window_map(img, None, {"block": 16.0})  # ... a float block is still refused
-
-
-def test_the_level_kernel_reads_no_value_its_scratch_planes_held():
-    # the six filtered planes are kept between calls (scales._scratch): whatever they hold
-    # on entry (NaN, another frame's values), a level's result is the same
-    from blurlib.estimate import scales
-
-    img = checkerboard(2.5, 26.0, (240, 320), seed=12)
-    results = []
-    for fill in (np.nan, 1e30, 0.0):
-        for bufs in scales._SCRATCH.__dict__.get("planes", {}).values():
-            for b in bufs:
-                b[...] = fill
-        for window in (None, (0, 0, 100, 80)):
-            results.append((window, mean_blur(img, window), blur_map(img).sigma))
-    for window, m, sigma in results[2:]:
-        w0, m0, s0 = results[0] if window is None else results[1]
-        assert m == m0 and np.array_equal(sigma, s0, equal_nan=True)
-    assert np.isfinite(results[0][2]).sum() > 50

@@ -784,14 +784,6 @@ def luminance_int(image, scale, lo, hi):
     H, W = image.shape
     lum = np.empty((H, W), np.float32)
     clipped = np.empty((H, W), np.bool_)
-    return lum, clipped, luminance_int_into(image, scale, lo, hi, lum, clipped)
-
-
-@njit(**_JIT)
-def luminance_int_into(image, scale, lo, hi, lum, clipped):
-    """:func:`luminance_int` into ``lum`` (float32) and ``clipped`` (bool) of the image's shape;
-    returns whether any pixel is clipped."""
-    H, W = image.shape
     anyc = False
     for y in range(H):
         for x in range(W):
@@ -800,7 +792,7 @@ def luminance_int_into(image, scale, lo, hi, lum, clipped):
             c = (v == hi) | (v == lo)
             clipped[y, x] = c
             anyc |= c
-    return anyc
+    return lum, clipped, anyc
 
 
 # --- the per-block stages ---------------------------------------------------------------------
@@ -1187,10 +1179,10 @@ def _grow(y0, y1, x0, x1, m, H, W):
 
 
 @njit(**_JIT)
-def gaussian_level(Sx, Sy, gxi, gyi, g1x, g1y, lum, gs, ka, kb, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, xin,
-                   f, block, gr0, gc0, nby, nbx, reach, line_ratio, wide, sreach_px, stol, slack, k_pool,
-                   min_edge_pixels, approx, rr, ss, sa, sb, t0, ae2, ff, prefilter_var, sigma_min, upper, noise,
-                   v_num, v_den, neff_div, strong_thr):
+def gaussian_level(lum, gs, ka, kb, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, xin, f, block, gr0, gc0,
+                   nby, nbx, reach, line_ratio, wide, sreach_px, stol, slack, k_pool, min_edge_pixels,
+                   approx, rr, ss, sa, sb, t0, ae2, ff, prefilter_var, sigma_min, upper, noise, v_num, v_den,
+                   neff_div, strong_thr):
     """One level of the analytic (Gaussian) model on a fresh plane in one call: the filters
     over the rectangles :func:`blurlib.estimate.edges._measure_plane` asks of its plane, the
     measurement (:func:`measure_plane`), ``mc2``, the pooling (:func:`pool_blocks`, ``k_pool >
@@ -1200,12 +1192,16 @@ def gaussian_level(Sx, Sy, gxi, gyi, g1x, g1y, lum, gs, ka, kb, c0, c2, near, th
     ``gs`` is the ALONG_EDGE smoothing kernel, ``ka, kb`` the derivative kernels of
     ALONG_EDGE and of the middle scale (different scales), ``c0, c2`` those of the fine and
     coarse scales (:func:`measure_plane`); the other arguments are those of the kernels.
-    ``Sx, Sy, gxi, gyi, g1x, g1y`` are float32 planes of ``lum``'s shape to filter into (their
-    values on entry are not read: each is written on the rectangle read from it). Returns
-    ``had_sat, had_unstable, had_ambiguous`` (before pooling) and the pooled ``cnt, mc2`` with
-    the inversion's ``ok, r, est, eps, below, over``.
+    Returns ``had_sat, had_unstable, had_ambiguous`` (before pooling) and the pooled ``cnt,
+    mc2`` with the inversion's ``ok, r, est, eps, below, over``.
     """
     H, W = lum.shape
+    Sx = np.empty((H, W), np.float32)
+    Sy = np.empty((H, W), np.float32)
+    gxi = np.empty((H, W), np.float32)
+    gyi = np.empty((H, W), np.float32)
+    g1x = np.empty((H, W), np.float32)
+    g1y = np.empty((H, W), np.float32)
     # the isotropic gradient and the middle scale on the candidates' rectangle widened by
     # ``wide``; the smoothed planes on that widened by the derivative kernels' radius and on
     # the candidates' one widened by the fine and coarse kernels' (their union)
@@ -1280,13 +1276,11 @@ def warm() -> None:
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
                  np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6)
     for c0 in (np.zeros(0, np.float32), d4):
-        gaussian_level(*[np.empty_like(lum) for _ in range(6)], lum, c, d4, d8, c0, d8, NONE_U8, np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3,
+        gaussian_level(lum, c, d4, d8, c0, d8, NONE_U8, np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3,
                        10, np.float32(0.3), 11, 1.5, 0.06, 1e-3, 1, 4, False, rr, rr[::-1].copy(), 1.0, 2.0, 0.5,
                        1.0, 1.0, 0.0, 0.05, 6.0, 1e-3, 1.0, 1.0, 2.0, 1e-2)
     for dt in (np.uint8, np.uint16):
         luminance_int(np.zeros((4, 5), dt), np.float32(1.0 / np.iinfo(dt).max), dt(0), dt(np.iinfo(dt).max))
-        luminance_int_into(np.zeros((4, 5), dt), np.float32(1.0 / np.iinfo(dt).max), dt(0), dt(np.iinfo(dt).max),
-                           np.empty((4, 5), np.float32), np.empty((4, 5), np.bool_))
     ps, pd, pc, pm = pool_blocks(sums, sums.copy(), sums.copy(), cnts, 1, 2, 3)
     w2 = np.stack([sums, sums])
     flags = np.zeros(6, np.bool_)

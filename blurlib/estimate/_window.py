@@ -16,7 +16,6 @@ frame) goes the normal way. docs/realtime.md, "How the fast path works".
 
 from __future__ import annotations
 
-import threading
 from collections import namedtuple
 
 import numpy as np
@@ -25,7 +24,7 @@ from .._images import estimator_input
 from .blurmap import BlockStatus, BlurMap, _classify_blocks, _resolve_window
 from .derivatives import ALONG_EDGE, _kn, _Pyramid, _pyramid_depth
 from .luminance import _contrast, _image_noise, as_luminance
-from .scales import _SCRATCH_MAX_PX, DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
+from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
 
 #: Settings the planned path takes (the others must be at their defaults), and the defaults.
 _FREE = ("block", "snr", "min_edge_pixels", "precision")
@@ -53,21 +52,6 @@ def _key(shape, window, kwargs):
     return (shape, type(window), window, free)
 
 
-_SCRATCH = threading.local()
-
-
-def _scratch_lum(shape) -> tuple:
-    """The luminance and clipped planes of a grey frame of ``shape``, kept for the next frame
-    on this thread (fresh ones cost page faults: see ``scales._SCRATCH_MAX_PX``); used only
-    during a call (the map returned holds neither)."""
-    kept = getattr(_SCRATCH, "lum", None)
-    if kept is None or kept[0].shape != shape:
-        kept = (np.empty(shape, np.float32), np.empty(shape, np.bool_))
-        if shape[0] * shape[1] <= _SCRATCH_MAX_PX:
-            _SCRATCH.lum = kept
-    return kept
-
-
 def window_map(image, window, kwargs):
     """``(map, window in its coordinates)`` as :func:`blurlib.estimate._window_map` gives
     them, by a plan made earlier; None when there is none for this frame shape, window and
@@ -87,9 +71,8 @@ def window_map(image, window, kwargs):
         # as_luminance's grey path, keeping the kernel's "any clipped": an image without
         # clipped pixels is measured as with clipped=None (noise_sigma, _prepare: the same)
         hi = np.iinfo(image.dtype).max
-        lum, clipped = _scratch_lum(image.shape)
-        anyc = _kn().luminance_int_into(image, np.float32(1.0 / hi), image.dtype.type(0), image.dtype.type(hi),
-                                        lum, clipped)
+        lum, clipped, anyc = _kn().luminance_int(image, np.float32(1.0 / hi), image.dtype.type(0),
+                                                 image.dtype.type(hi))
         if not anyc:
             clipped = None
     else:

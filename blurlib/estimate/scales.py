@@ -8,7 +8,6 @@ predicted relative std; the levels are then blended in log-blur with continuous 
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -375,30 +374,6 @@ def _level_plan(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, a
     return plan
 
 
-#: Planes of up to this many pixels keep the one-call kernel's six filtered planes between
-#: calls (per thread, per plane shape): fresh planes each call cost a page fault per 4 KiB
-#: touched once the allocator returns freed memory to the system, which it does or not by
-#: the process's history (at 640 x 480 about 1,400 faults, 1 ms, per window).
-_SCRATCH_MAX_PX = 1920 * 1080
-_SCRATCH = threading.local()
-
-
-def _scratch(shape) -> tuple:
-    """Six float32 planes of ``shape`` for ``_kernels.gaussian_level`` (values undefined: the
-    kernel writes each where it reads it), kept for the next call on this thread."""
-    kept = getattr(_SCRATCH, "planes", None)
-    if kept is None:
-        kept = _SCRATCH.planes = {}
-    bufs = kept.get(shape)
-    if bufs is None:
-        bufs = tuple(np.empty(shape, np.float32) for _ in range(6))
-        if shape[0] * shape[1] <= _SCRATCH_MAX_PX:
-            if len(kept) >= 16:  # many shapes: start over rather than grow
-                kept.clear()
-            kept[shape] = bufs
-    return bufs
-
-
 def _run_level_plan(plan, pl, contrast, snr):
     """``_kernels.gaussian_level`` with a plan's arguments (:func:`_level_plan`) and the frame's
     own values: its plane ``pl`` (plane, noise, clipped pixels) and grey-level span."""
@@ -412,7 +387,7 @@ def _run_level_plan(plan, pl, contrast, snr):
     args[_A_SLACK] = float(3.0 * math.sqrt(2.0) * noise * gn)
     args[_A_NOISE] = float(noise)
     args[_A_STRONG] = float(10.0 * noise * sq_den)
-    return _kn().gaussian_level(*_scratch(pl.lum.shape), *args)
+    return _kn().gaussian_level(*args)
 
 
 def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
