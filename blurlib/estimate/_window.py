@@ -22,7 +22,7 @@ import numpy as np
 
 from .._images import estimator_input
 from .blurmap import BlockStatus, BlurMap, _classify_blocks, _resolve_window
-from .derivatives import ALONG_EDGE, _kn, _Pyramid, _pyramid_depth
+from .derivatives import ALONG_EDGE, PYRDOWN_VAR, _kn, _Plane, _Pyramid, _pyramid_depth
 from .luminance import _contrast, _image_noise, as_luminance
 from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
 
@@ -147,9 +147,11 @@ def learn(image, window, kwargs, grid, inner) -> None:
     min_edge_pixels = kwargs.get("min_edge_pixels", 4)
     H, W = image.shape[:2]
     _resolve_window(window, (H, W))
-    # the geometry of scales._measure_levels for this grid: a dummy plane of each shape (its
-    # values are not read; the frame's own are filled in per call)
-    planes = _Pyramid(np.zeros((H, W), np.float32), None, 1.0)
+    # the geometry of scales._measure_levels for this grid: a stand-in for each pyramid plane
+    # (_Pyramid's shapes, cv2.pyrDown's (n + 1) // 2, and blur; no pixels: a zero-stride view,
+    # since allocating and freeing whole planes here, once, was seen to change how the memory
+    # allocator served the per-call planes ever after, with a page fault per 4 KiB each call)
+    plane_of = {0: _Plane(np.broadcast_to(np.float32(0.0), (H, W)), 0, 0.0, None, 1.0)}
     prep = namedtuple("_Geometry", "nby nbx inversion")(grid[1] - grid[0], grid[3] - grid[2], "exact")
     active = (inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
     levels, depths = [], []
@@ -164,7 +166,13 @@ def learn(image, window, kwargs, grid, inner) -> None:
         k_pool = _pool_radius(block, f)
         r0, r1, c0, c1 = active
         act = (max(0, r0 - k_pool), min(prep.nby, r1 + k_pool), max(0, c0 - k_pool), min(prep.nbx, c1 + k_pool))
-        pl = planes.get(d)
+        for dd in range(1, d + 1):
+            if dd not in plane_of:
+                prev = plane_of[dd - 1]
+                shape = ((prev.shape[0] + 1) // 2, (prev.shape[1] + 1) // 2)
+                plane_of[dd] = _Plane(np.broadcast_to(np.float32(0.0), shape), dd,
+                                      prev.prefilter_var + PYRDOWN_VAR * 4.0 ** (dd - 1), None, 1.0 / 2.0**dd)
+        pl = plane_of[d]
         levels.append(_level_plan(pl, scl, d, (a, b), f, block, prep, snr, min_edge_pixels, (grid[0], grid[2]),
                                   act, k_pool))
         depths.append(d)
