@@ -38,8 +38,8 @@ _Reading = namedtuple("_Reading", "est eps cnt below over beyond model too_fine 
 _Plan = namedtuple("_Plan", "grid inner shape levels pairs depths block snr min_edge_pixels precision")
 
 
-def _key(shape, window, kwargs):
-    """The plan's key, or None when these settings do not take the planned path."""
+def _settings(kwargs):
+    """The settings' part of a plan's key, or None when they do not take the planned path."""
     for k, v in kwargs.items():
         if k in _FREE:
             continue
@@ -48,8 +48,11 @@ def _key(shape, window, kwargs):
         dv = _DEFAULTS[k]
         if not (v is dv or (type(v) is type(dv) and v == dv)):
             return None
-    free = tuple((k, type(kwargs[k]), kwargs[k]) for k in _FREE if k in kwargs)
-    return (shape, type(window), window, free)
+    return tuple((k, type(kwargs[k]), kwargs[k]) for k in _FREE if k in kwargs)
+
+
+def _key(shape, window, settings):
+    return (shape, type(window), window, settings)
 
 
 def window_map(image, window, kwargs):
@@ -58,10 +61,12 @@ def window_map(image, window, kwargs):
     settings (the caller goes the normal way, then :func:`learn`)."""
     if len(_PLANS) == 0:
         return None
+    settings = _settings(kwargs)
+    if settings is None:
+        return None
     image = estimator_input(image)
     try:
-        key = _key(image.shape, window, kwargs)
-        plan = _PLANS.get(key) if key is not None else None
+        plan = _PLANS.get(_key(image.shape, window, settings))
     except TypeError:  # an unhashable window or setting: the normal way
         return None
     if not plan:
@@ -133,10 +138,13 @@ def learn(image, window, kwargs, grid, inner) -> None:
     """After a normal :func:`blurlib.estimate._window_map` call that measured ``grid`` (with
     the window's blocks ``inner``): the plan for the next frames of this shape, window and
     settings (or a note that they take the normal way)."""
+    settings = _settings(kwargs)
+    if settings is None:
+        return
     image = estimator_input(image)
     try:
-        key = _key(image.shape, window, kwargs)
-        if key is None or key in _PLANS:
+        key = _key(image.shape, window, settings)
+        if key in _PLANS:
             return
     except TypeError:
         return
