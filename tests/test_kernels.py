@@ -244,7 +244,8 @@ def test_settings_a_plan_does_not_cover_go_the_normal_way(monkeypatch):
     monkeypatch.setattr(_window, "_PLANS", {})
     img = checkerboard(3.0, 30.0, (200, 240), seed=5)
     for kwargs in ({"psf": "disc"}, {"lines": True}, {"sigma_a": 2.0, "sigma_b": 4.0}, {"inversion": "approx"},
-                   {"pyramid": False}, {"presmooth": 0.5}, {"block": 16.0}):
+                   {"pyramid": False}, {"presmooth": 0.5}, {"block": 16.0}, {"texture": True},
+                   {"texture": np.True_}):
         for _ in range(2):
             try:
                 _window_map(img, None, dict(kwargs))

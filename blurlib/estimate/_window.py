@@ -29,7 +29,7 @@ from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _r
 #: Settings the planned path takes (the others must be at their defaults), and the defaults.
 _FREE = ("block", "snr", "min_edge_pixels", "precision")
 _DEFAULTS = {"sigma_a": None, "sigma_b": None, "inversion": "exact", "presmooth": None, "pyramid": True,
-             "psf": "gaussian", "lines": False}
+             "psf": "gaussian", "lines": False, "texture": False}
 _PLANS: dict = {}
 
 # the fields of .scales._LevelReading the blending, the classification and the block models read
