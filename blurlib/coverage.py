@@ -16,8 +16,9 @@ issue on thin lines and texture). Three kinds of input:
   floor and its sensor noise, and measured with the estimator's default (Gaussian) model in
   both cases, so that before and after are measured alike (docs/lines_and_texture.md). The truth is the frame's ``sigma_total_px`` (PSF, floor and
   pixel box in quadrature). The estimate of a 64 x 64 patch is the median of its valid
-  blocks. The photographs' own blur (a fraction of a texel, so about a quarter pixel here) is
-  not in the truth: it makes the smallest sigmas read a little high.
+  blocks. The scene's own blur (the photograph's, and a spectrum that falls faster than a
+  power law at the finest scales: 0.7-1.2 px for most textures) is not in the truth: it makes
+  the smallest sigmas read high (:func:`scene_floor` measures it and takes it out).
 * **real frames** (:func:`fpd_rho`): the fpd-xp005 focal sweep, as ``tests/test_real_frames.py``
   measures it.
 
@@ -47,6 +48,7 @@ __all__ = [
     "texture_rows",
     "summarise_textures",
     "patch_rank_correlation",
+    "scene_floor",
     "fpd_rho",
     "fpd_line_readings",
     "grating_bound",
@@ -445,6 +447,51 @@ def patch_rank_correlation(df: pd.DataFrame) -> pd.DataFrame:
                     "rho_min": float(np.nanmin(rhos)) if rhos.size else math.nan,
                     "n_patches": int(rhos.size)})
     return pd.DataFrame(out)
+
+
+def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
+    """Each patch estimate with the patch's own blur floor taken out, the floor measured on
+    the patch's *other* blurs (leave one out, as a focal sweep or an approach would give it).
+
+    A single frame measures the optics' blur and the scene's own (a texture smoother than a
+    power law at the finest scales, the photograph's own blur) together: on the rendered
+    textures ``est^2 - truth^2`` is about constant per patch over the sweep
+    (docs/lines_and_texture.md, "Small blur: the scene's own floor"). With the floor ``f`` of
+    a patch, ``f^2 = max(median(est^2 - truth^2), 0)`` over its other rows, the corrected
+    estimate is ``sqrt(max(est^2 - f^2, 0))``, the quadrature form the project already uses
+    for the camera's floor (:func:`blurlib.calibrate.fit_blur_quadrature`).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`texture_rows` (``texture``, ``psf``, ``patch``, ``sigma``, ``truth``,
+        ``est``; px).
+    min_others : int
+        A row gets a corrected estimate only when its patch has at least this many other
+        finite rows (else NaN).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``df``'s finite rows with ``floor`` (px, the floor from the other rows) and
+        ``est_corrected`` (px).
+    """
+    if int(min_others) != min_others or min_others < 1:
+        raise ValueError(f"min_others must be an integer >= 1, got {min_others!r}")
+    d = df[np.isfinite(df["est"])].copy()
+    ex = (d["est"] ** 2 - d["truth"] ** 2).to_numpy()
+    floor = np.full(len(d), np.nan)
+    keys = d[["texture", "psf", "patch"]].astype(str).agg("|".join, axis=1).to_numpy()
+    for key in np.unique(keys):
+        idx = np.flatnonzero(keys == key)
+        if idx.size - 1 < min_others:
+            continue
+        for i in idx:
+            others = ex[idx[idx != i]]
+            floor[i] = math.sqrt(max(float(np.median(others)), 0.0))
+    d["floor"] = floor
+    d["est_corrected"] = np.sqrt(np.maximum(d["est"].to_numpy() ** 2 - floor**2, 0.0))
+    return d
 
 
 # --- real frames ------------------------------------------------------------------------------

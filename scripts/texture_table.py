@@ -32,6 +32,7 @@ This measures and prints; it asserts nothing.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -126,6 +127,15 @@ def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = Fa
         print("per texture (all sigmas):")
         for _, r in per.iterrows():
             print(f"  {r.texture:>10} {r.psf:>8}: finite {_pct(r.finite)}, err {_pct(r.err)}")
+        fl = cov.scene_floor(df)
+        print("each patch's own floor taken out, measured on its other sigmas (docs/lines_and_texture.md, "
+              "'Small blur: the scene's own floor'): err raw -> corrected, median floor (px)")
+        for (psf, sg), g in fl.groupby(["psf", "sigma"]):
+            ok = np.isfinite(g["floor"])
+            raw = np.median(np.abs(g["est"][ok] / g["truth"][ok] - 1.0)) if ok.any() else math.nan
+            cor = np.median(np.abs(g["est_corrected"][ok] / g["truth"][ok] - 1.0)) if ok.any() else math.nan
+            print(f"  {psf:>8} {sg:4.1f}: {_pct(raw)} -> {_pct(cor)}, floor {np.median(g['floor'][ok]):.2f} "
+                  f"({int(ok.sum())} patches)")
         rc = cov.patch_rank_correlation(df)
         print("per-patch rank correlation with the true blur over the sweep "
               "(stand-in for real scenes; target rho >= 0.9 and >= 80 % finite):")

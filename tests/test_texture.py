@@ -179,3 +179,30 @@ def test_monitor_with_texture_equals_mean_blur_and_builds_its_tables_when_made()
     assert after.misses == before.misses  # no table built at the first frame
     assert state.blur == mean_blur(img, texture=True)
     assert state.blur != mean_blur(img)
+
+
+def test_scene_floor_takes_out_a_quadrature_floor_measured_on_the_other_rows():
+    import pandas as pd
+
+    from blurlib.coverage import scene_floor
+
+    rng = np.random.default_rng(4)
+    truths = np.array([0.7, 1.1, 1.6, 2.1, 3.0, 4.0])
+    rows = []
+    for patch, f in enumerate((0.0, 0.4, 0.9, 1.3)):
+        for t in truths:
+            est = math.sqrt(t * t + f * f) * (1.0 + rng.normal(0.0, 0.01))
+            rows.append({"texture": "t", "psf": "gaussian", "patch": patch, "sigma": t, "truth": t, "est": est})
+    # a patch with too few other rows, and a NaN row that is left out
+    rows += [{"texture": "t", "psf": "gaussian", "patch": 9, "sigma": t, "truth": t, "est": 2.0 * t}
+             for t in truths[:3]]
+    rows.append({"texture": "t", "psf": "gaussian", "patch": 0, "sigma": 5.0, "truth": 5.0, "est": np.nan})
+    out = scene_floor(pd.DataFrame(rows))
+    assert len(out) == 4 * truths.size + 3  # the NaN row is dropped
+    for patch, f in enumerate((0.0, 0.4, 0.9, 1.3)):
+        g = out[out["patch"] == patch]
+        assert np.allclose(g["floor"], f, atol=0.08), (patch, g["floor"].to_numpy())
+        assert np.allclose(g["est_corrected"] / g["truth"], 1.0, atol=0.06), (patch, g["est_corrected"].to_numpy())
+    assert out[out["patch"] == 9]["floor"].isna().all()
+    with pytest.raises(ValueError, match="min_others"):
+        scene_floor(pd.DataFrame(rows), min_others=0)
