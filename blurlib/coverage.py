@@ -131,7 +131,8 @@ def disc_structure(kind: str, sigma: float, width: float, shape=(160, 160), *, t
 
 def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 8.0), *,
                      repeats: int = 4, shape=(160, 160), block: int = 16, seed: int = 0,
-                     kinds=("bar", "grating"), lines: bool = True, psf: str = "gaussian") -> pd.DataFrame:
+                     kinds=("bar", "grating"), lines: bool = True, psf: str = "gaussian",
+                     texture: bool = False) -> pd.DataFrame:
     """Block estimates on blurred bars and gratings of width ``w >= max(sigma / 2, 2)`` px.
 
     Parameters
@@ -153,6 +154,8 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
         The blur of the structures (:func:`blurlib.patterns.bar` / ``grating``, or
         :func:`disc_structure`) and the estimator's model (``blur_map(psf=...)``); sigma is
         the PSF's moment-matched sigma.
+    texture : bool
+        Passed to :func:`blurlib.blur_map` (the texture model on or off).
 
     Returns
     -------
@@ -178,7 +181,7 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
                     theta = float(rng.uniform(0, np.pi))
                     offset = float(rng.uniform(-0.5, 0.5))
                     img = make(s, wd, shape, theta=theta, offset=offset, seed=rng)
-                    bm = blur_map(img, block=block, lines=lines, psf=psf)
+                    bm = blur_map(img, block=block, lines=lines, psf=psf, texture=texture)
                     m = _structure_mask(shape, block, kind, wd, theta, offset)
                     model = getattr(bm, "model", None)
                     for i, j in zip(*np.nonzero(m)):

@@ -47,12 +47,12 @@ def _pct(x) -> str:
     return "   nan" if not np.isfinite(x) else f"{100 * x:5.1f}%"
 
 
-def bars(quick: bool, lines: bool, psf: str = "gaussian") -> None:
+def bars(quick: bool, lines: bool, psf: str = "gaussian", texture: bool = False) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 3.0, 4.0)
     wid = (2.0, 4.0, 8.0) if quick else (2.0, 3.0, 4.0, 6.0, 8.0)
-    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4, lines=lines, psf=psf)
+    df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4, lines=lines, psf=psf, texture=texture)
     s = cov.summarise_bars(df)
-    print(f"\n## (a) bars and gratings blurred by the {psf} PSF, blur_map(psf={psf!r}, lines={lines}): "
+    print(f"\n## (a) bars and gratings blurred by the {psf} PSF, blur_map(psf={psf!r}, lines={lines}, texture={texture}): "
           "block estimates on the structure")
     print(f"{'kind':>8} {'sigma':>5} {'w':>4} | {'err':>6} {'finite':>6} {'ambig':>6} {'n':>4}")
     for _, r in s.iterrows():
@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     ap.add_argument("--lines", choices=("on", "off", "both"), default="both",
                     help="blur_map(lines=...): after (on), before (off) or both (default)")
     ap.add_argument("--texture", choices=("on", "off", "both"), default="off",
-                    help="blur_map(texture=...) in the textures, spectrum and real sections: the "
+                    help="blur_map(texture=...) in the bars, textures, spectrum and real sections: the "
                          "texture model (docs/lines_and_texture.md, 'The texture model'); default off")
     ap.add_argument("--texture-own-psf", action="store_true",
                     help="also measure the disc-rendered textures with psf='disc' (section textures)")
@@ -198,10 +198,10 @@ def main(argv=None) -> int:
         texture_tables()
     onoff = {"on": (True,), "off": (False,), "both": (False, True)}
     for lines in onoff[args.lines]:
-        if args.only in (None, "bars"):
-            for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
-                bars(args.quick, lines, psf)
         for texture in onoff[args.texture]:
+            if args.only in (None, "bars"):
+                for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
+                    bars(args.quick, lines, psf, texture)
             if args.only in (None, "textures"):
                 textures(args.quick, lines, texture)
                 if args.texture_own_psf:

@@ -206,3 +206,29 @@ def test_scene_floor_takes_out_a_quadrature_floor_measured_on_the_other_rows():
     assert out[out["patch"] == 9]["floor"].isna().all()
     with pytest.raises(ValueError, match="min_others"):
         scene_floor(pd.DataFrame(rows), min_others=0)
+
+
+def test_lines_and_texture_together_fill_what_the_line_model_leaves():
+    # the line model's map, and where it has no value the texture model's reading of the
+    # step-model-only map: every block either of them reads is exactly its own
+    from blurlib.patterns import bar
+
+    tex = random_phase_texture(2.0, 1.5, (256, 256), seed=11)
+    thin = bar(2.0, 3.0, (256, 256), theta=0.5, offset=0.2, seed=3)
+    for img in (tex, thin, np.clip(tex.astype(float) * 0.5 + thin * 0.5, 0, 255).astype(np.uint8)):
+        both = blur_map(img, lines=True, texture=True)
+        lines = blur_map(img, lines=True)
+        alone = blur_map(img, texture=True)
+        kept = lines.valid
+        assert np.array_equal(both.sigma[kept], lines.sigma[kept])
+        assert np.array_equal(both.model[kept], lines.model[kept])
+        filled = both.valid & ~kept
+        assert np.all(both.model[filled] == BlockModel.TEXTURE)
+        assert np.array_equal(both.sigma[filled], alone.sigma[filled])
+        assert np.all(alone.model[filled] == BlockModel.TEXTURE)
+        # a block neither reads keeps the line model's reason
+        rest = ~both.valid
+        assert np.array_equal(both.status[rest], lines.status[rest])
+        # and every texture reading of the step-model-only map that the line model leaves is taken
+        assert np.array_equal(filled, alone.valid & (alone.model == BlockModel.TEXTURE) & ~kept)
+    assert (blur_map(tex, lines=True, texture=True).valid.sum() > blur_map(tex, lines=True).valid.sum())

@@ -293,8 +293,10 @@ def blur_map(
         the edge estimator's time. Under a disc-like lens (``psf="disc"``, or disc-blurred
         frames read with the Gaussian) it holds only to about 4 px: beyond, the disc's
         energy ratio folds and texture blocks read 3-5 px whatever the blur
-        (docs/lines_and_texture.md, "Where it fails"). With ``lines=True`` too it reads
-        less: the line model takes the texture's blocks first.
+        (docs/lines_and_texture.md, "Where it fails"). With ``lines=True`` too, the map is
+        ``lines=True``'s, and a block it leaves without a value takes the texture model's
+        reading of the step-model-only map (one more pass of the edge estimator;
+        docs/lines_and_texture.md, "With the line model on").
 
     Returns
     -------
@@ -365,19 +367,33 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
-    readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
-                                      lines=(model if lines else False), active=active)
-    w, blended, misfit = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
-    cnt = np.stack([rd.cnt for rd in readings])
-    below = np.stack([rd.below for rd in readings])
-    over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
-    sigma, status, level, n_edge = _classify_blocks(
-        w, blended, cnt, below, over, flags["had_sat"], flags["had_unstable"], flags["had_ambiguous"],
-        min_edge_pixels,
-    )
-    bmodel = _block_models(readings, w, status)
+
+    def edge_models(line_model):
+        readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
+                                          lines=line_model, active=active)
+        w, blended, misfit = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
+        cnt = np.stack([rd.cnt for rd in readings])
+        below = np.stack([rd.below for rd in readings])
+        over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
+        sigma, status, level, n_edge = _classify_blocks(
+            w, blended, cnt, below, over, flags["had_sat"], flags["had_unstable"], flags["had_ambiguous"],
+            min_edge_pixels,
+        )
+        return sigma, status, level, n_edge, _block_models(readings, w, status), misfit
+
+    sigma, status, level, n_edge, bmodel, misfit = edge_models(model if lines and not texture else False)
     if texture:  # structure no edge model fits: the texture model (texture.py)
         texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit)
+    if lines and texture:
+        # the line model's map; with the texture model too, the texture model reads where the
+        # step model alone leaves a block to it (the pass above) and the line model leaves it
+        # without a value (docs/lines_and_texture.md, "With the line model on")
+        tex = (bmodel == BlockModel.TEXTURE) & (status == BlockStatus.VALID)
+        t_sigma, t_level, t_misfit = sigma, level, misfit
+        sigma, status, level, n_edge, bmodel, misfit = edge_models(model)
+        take = tex & (status != BlockStatus.VALID)
+        sigma[take], level[take], misfit[take] = t_sigma[take], t_level[take], t_misfit[take]
+        status[take], bmodel[take] = BlockStatus.VALID, BlockModel.TEXTURE
     shape = (prep.nby, prep.nbx)
     return BlurMap(
         sigma=sigma.reshape(shape),
