@@ -502,6 +502,24 @@ def _reasons(bm, window) -> str:
     return ", ".join(f"{BlockStatus(int(c)).name}: {int(k)}" for c, k in zip(codes, counts))
 
 
+#: ``blur`` suggests ``--texture`` when, in an image's window, more than this share of the
+#: blocks with structure (not ``NO_EDGE``) are ones only the texture model could read.
+TEXTURE_HINT_SHARE = 0.5
+
+
+def _texture_share(bm, window) -> float:
+    """Share of the window's blocks with structure that are AMBIGUOUS or TOO_FINE."""
+    from .estimate import BlockStatus
+    import numpy as np
+
+    st = bm.status[bm.block_mask(window)]
+    structured = st != BlockStatus.NO_EDGE
+    if not structured.any():
+        return 0.0
+    dense = np.isin(st, (BlockStatus.AMBIGUOUS, BlockStatus.TOO_FINE))
+    return float(dense.sum() / structured.sum())
+
+
 def _map_png_path(template: str, image: Path, several: bool) -> Path:
     t = Path(template).expanduser()
     if not several:
@@ -517,7 +535,7 @@ def _cmd_blur(args) -> int:
     if args.map_png is not None and not Path(args.map_png).suffix:
         raise ValueError(f"--map-png must be a file name with an image suffix such as .png, got {args.map_png!r}")
     settings = _settings(args)
-    rows, failed, readable = [], 0, []
+    rows, failed, readable, dense = [], 0, [], 0
     width = max(len(str(p)) for p in paths)
     it = paths
     if args.progress and len(paths) > 1:
@@ -540,6 +558,8 @@ def _cmd_blur(args) -> int:
             continue
         if args.fit_psf:
             readable.append(image)
+        if not settings.get("texture", False) and _texture_share(bm, args.window) > TEXTURE_HINT_SHARE:
+            dense += 1
         reason = "" if st.n_valid else f"no valid block ({_reasons(bm, args.window)})"
         rows.append({"image": str(p), "blur_mean_px": st.mean, "blur_std_px": st.std,
                      "blur_median_px": st.median, "n_valid_blocks": st.n_valid,
@@ -549,6 +569,10 @@ def _cmd_blur(args) -> int:
         if args.map_png is not None:
             dst = _map_png_path(args.map_png, p, len(paths) > 1)
             _draw_blur_map(image, bm, args.window, dst)
+    if dense:
+        _say(f"hint: in {dense} of {len(paths)} image{'s' if len(paths) != 1 else ''} most blocks with "
+             "structure are AMBIGUOUS or TOO_FINE (fine texture, thin lines, junctions), which the edge "
+             "models do not read: try --texture (docs/lines_and_texture.md, 'The texture model')")
     if args.fit_psf and readable:
         from .estimate import psf_fit
 

@@ -397,3 +397,21 @@ def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
     parser = cli.build_parser()
     args = parser.parse_args(["loom", str(tmp_path), "--speed", "1", "--r-min", "1", "--texture", "--psf", "disc"])
     assert cli._settings(args) == {"psf": "disc", "texture": True}
+
+
+def test_blur_suggests_the_texture_model_where_the_edge_models_leave_most_blocks(tmp_path, capsys):
+    from blurlib.coverage import random_phase_texture
+    from blurlib.patterns import checkerboard
+
+    fine = tmp_path / "fine.png"
+    board = tmp_path / "board.png"
+    cv2.imwrite(str(fine), random_phase_texture(1.5, 1.0, shape=(192, 192), seed=3))
+    cv2.imwrite(str(board), checkerboard(2.0, 24.0, (192, 192), seed=1))
+    assert cli._texture_share(blurlib.blur_map(blurlib.read_image(fine)), 0.5) > cli.TEXTURE_HINT_SHARE
+    assert cli.main(["blur", str(fine), str(board)]) == 0
+    err = capsys.readouterr().err
+    assert "hint: in 1 of 2 images" in err and "--texture" in err
+    assert cli.main(["blur", str(fine), "--texture"]) == 0
+    assert "hint" not in capsys.readouterr().err
+    assert cli.main(["blur", str(board)]) == 0
+    assert "hint" not in capsys.readouterr().err
