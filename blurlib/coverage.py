@@ -49,6 +49,9 @@ __all__ = [
     "summarise_textures",
     "patch_rank_correlation",
     "scene_floor",
+    "texture_approach",
+    "texture_approach_summary",
+    "plot_texture_approach",
     "fpd_rho",
     "fpd_line_readings",
     "grating_bound",
@@ -495,6 +498,140 @@ def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
     d["floor"] = floor
     d["est_corrected"] = np.sqrt(np.maximum(d["est"].to_numpy() ** 2 - floor**2, 0.0))
     return d
+
+
+#: Estimator settings :func:`texture_approach` compares by default: edge models only, the
+#: texture model, and the texture model with the disc's tables.
+APPROACH_SETTINGS = {"edges": {}, "texture": {"texture": True}, "texture, disc": {"texture": True, "psf": "disc"}}
+
+
+def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
+                     start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0,
+                     settings: dict | None = None, window: float = 0.5, seed: int = 0) -> pd.DataFrame:
+    """The paper's approach with a natural texture as the target, per frame and estimator.
+
+    The camera (:func:`blurlib.optics.paper_camera`, focused at ``start_mm``) approaches a
+    flat print of ``texture`` in ``step_mm`` steps; the print fills the frame at the start
+    (two texels per pixel, as :func:`render_texture`, the frame as large as the texture
+    halved) and grows as the camera approaches. Each frame is measured with each of
+    ``settings`` over the central ``window``.
+
+    Parameters
+    ----------
+    texture : str
+        A name of :data:`DEV_TEXTURES` or :data:`HELD_OUT_TEXTURES`.
+    lens : str
+        A preset of :data:`blurlib.optics.LENS_PRESETS`.
+    psf : {"disc", "gaussian"}
+        The rendering PSF (the paper's experiment: a disc).
+    start_mm, stop_mm, step_mm : float
+        The approach (mm).
+    settings : dict of str to dict, optional
+        Label -> :func:`blurlib.blur_map` keyword arguments (default :data:`APPROACH_SETTINGS`).
+    window : float
+        Central window (fraction of each side).
+    seed : int
+        Seed of the sensor noise (frame ``i`` uses ``seed + i``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (setting, frame): ``texture``, ``lens``, ``setting``, ``frame``, ``range_mm``,
+        ``sigma_total_px`` (the truth, px), and the columns of
+        :func:`blurlib.experiment.sequence_blur` (``blur_mean`` etc.).
+    """
+    from .camera import TextureTarget, render
+    from .experiment import _blur_row
+    from .optics import magnification, paper_camera
+
+    if not start_mm > stop_mm > 0 or not step_mm > 0:
+        raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
+                         f"stop_mm={stop_mm!r}, step_mm={step_mm!r}")
+    settings = APPROACH_SETTINGS if settings is None else settings
+    tex = load_texture(texture)
+    H = int(tex.shape[0] / TEXELS_PER_PX) // PATCH * PATCH
+    W = int(tex.shape[1] / TEXELS_PER_PX) // PATCH * PATCH
+    cam = replace(paper_camera(lens, focus_mm=float(start_mm)), width_px=W, height_px=H)
+    mm_per_px = cam.pixel_pitch_mm / float(magnification(cam.lens, float(start_mm)))
+    crop = tex[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
+    target = TextureTarget(crop, width_mm=crop.shape[1] / TEXELS_PER_PX * mm_per_px)
+    n = int(math.floor((start_mm - stop_mm) / step_mm + 1e-9)) + 1
+    rows = []
+    for i, s in enumerate(start_mm - step_mm * np.arange(n)):
+        fr = render(cam, target, float(s), psf=psf, seed=seed + i)
+        for label, kw in settings.items():
+            rows.append({"texture": texture, "lens": lens, "setting": label, "frame": i, "range_mm": float(s),
+                         "sigma_total_px": fr.sigma_total_px, **_blur_row(fr.image, window, kw)})
+    return pd.DataFrame(rows)
+
+
+def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.DataFrame:
+    """Per setting: frames with a blur, the blur's error and rank correlation with the truth,
+    and the looming error of the paper's filters (:func:`blurlib.experiment.looming_table`,
+    :func:`blurlib.experiment.summarise`) over the frames with a valid blur.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``texture``, ``lens``, ``setting``, ``valid_frames`` (share), ``blur_err`` (median |blur / truth - 1|),
+        ``blur_rho`` (Spearman of blur with the truth over the valid frames),
+        ``looming_mae_raw``, ``looming_mae_ma``, ``looming_mae_kalman`` (mean |error|, 1/frame).
+    """
+    from scipy.stats import spearmanr
+
+    from .experiment import looming_table, summarise
+
+    out = []
+    for label, g in df.groupby("setting", sort=False):
+        g = g.sort_values("frame")
+        lt = looming_table(g.reset_index(drop=True), ma_window=ma_window).assign(test=1)
+        ok = lt["blur_valid"].to_numpy(bool) & np.isfinite(lt["blur_mean"].to_numpy(float))
+        b, t = lt["blur_mean"].to_numpy(float)[ok], lt["sigma_total_px"].to_numpy(float)[ok]
+        sm = summarise(lt).set_index("filter")["mean_abs_error"]
+        out.append({"texture": g["texture"].iloc[0], "lens": g["lens"].iloc[0], "setting": label,
+                    "valid_frames": float(ok.mean()),
+                    "blur_err": float(np.median(np.abs(b / t - 1.0))) if ok.any() else math.nan,
+                    "blur_rho": float(spearmanr(b, t).statistic) if ok.sum() >= 3 else math.nan,
+                    **{f"looming_mae_{f}": float(sm[f]) for f in ("raw", "ma", "kalman")}})
+    return pd.DataFrame(out)
+
+
+def plot_texture_approach(approaches, *, ma_window: int = 15):
+    """Figure: per approach (rows of :func:`texture_approach`, one per lens), the blur of each
+    setting against the truth, and its moving-average looming against the true looming.
+
+    Returns
+    -------
+    (matplotlib.figure.Figure, pandas.DataFrame)
+        The figure and its data: one row per (lens, setting, frame) with ``blur_mean``,
+        ``sigma_total_px``, ``looming_ma`` and ``looming_true``.
+    """
+    import matplotlib.pyplot as plt
+
+    from .experiment import looming_table
+
+    fig, axes = plt.subplots(len(approaches), 2, figsize=(11, 3.4 * len(approaches)), squeeze=False,
+                             constrained_layout=True)
+    data = []
+    for (axb, axl), df in zip(axes, approaches):
+        lens, tex = df["lens"].iloc[0], df["texture"].iloc[0]
+        first = df[df["setting"] == df["setting"].iloc[0]].sort_values("frame")
+        axb.plot(first["range_mm"], first["sigma_total_px"], "k-", lw=2, label="truth")
+        for label, g in df.groupby("setting", sort=False):
+            lt = looming_table(g.sort_values("frame").reset_index(drop=True), ma_window=ma_window)
+            b = lt["blur_mean"].where(lt["blur_valid"])
+            axb.plot(lt["range_mm"], b, "o-", ms=3, label=f"{label} ({100 * lt['blur_valid'].mean():.0f} % frames)")
+            axl.plot(lt["range_mm"], lt["looming_ma"], "-", label=label)
+            data.append(lt[["lens", "setting", "frame", "range_mm", "blur_mean", "sigma_total_px",
+                            "looming_ma", "looming_true"]])
+        axl.plot(first["range_mm"], data[-1]["looming_true"], "k-", lw=2, label="true")
+        axb.set(xlabel="range (mm)", ylabel="blur sigma (px)", title=f"{tex}, {lens} lens: blur",
+                xlim=(first["range_mm"].max(), first["range_mm"].min()))
+        axl.set(xlabel="range (mm)", ylabel="looming (1/frame)",
+                title=f"looming, moving average {ma_window}", xlim=axb.get_xlim())
+        axb.legend(fontsize=8)
+        axl.legend(fontsize=8)
+    return fig, pd.concat(data, ignore_index=True)
 
 
 # --- real frames ------------------------------------------------------------------------------

@@ -59,7 +59,9 @@ EXPECTED = {
                                                        "status_before", "status_after", "model"],
                              "fig31_lines_coverage": ["input", "lines", "sigma", "model", "finite",
                                                       "err", "n"],
-                             "fig32_texture_blur_maps": ["row", "col", "sigma_before", "sigma_after", "model"]},
+                             "fig32_texture_blur_maps": ["row", "col", "sigma_before", "sigma_after", "model"],
+                             "fig33_texture_approach": ["lens", "setting", "range_mm", "blur_mean",
+                                                        "sigma_total_px", "looming_ma", "looming_true"]},
 }
 
 

@@ -232,3 +232,24 @@ def test_lines_and_texture_together_fill_what_the_line_model_leaves():
         # and every texture reading of the step-model-only map that the line model leaves is taken
         assert np.array_equal(filled, alone.valid & (alone.model == BlockModel.TEXTURE) & ~kept)
     assert (blur_map(tex, lines=True, texture=True).valid.sum() > blur_map(tex, lines=True).valid.sum())
+
+
+def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frames():
+    import pandas as pd
+
+    from blurlib.coverage import plot_texture_approach, texture_approach, texture_approach_summary
+
+    kw = dict(start_mm=1000.0, stop_mm=700.0, step_mm=50.0, seed=2)
+    a = texture_approach("grass", "8mm", **kw)
+    b = texture_approach("grass", "8mm", **kw)
+    pd.testing.assert_frame_equal(a, b)
+    assert len(a) == 7 * 3 and set(a["setting"]) == {"edges", "texture", "texture, disc"}
+    assert np.all(np.diff(a[a["setting"] == "edges"]["sigma_total_px"]) > 0)  # closer: more blur
+    s = texture_approach_summary(a, ma_window=3).set_index("setting")
+    assert s.loc["texture", "valid_frames"] == 1.0
+    assert s.loc["texture", "valid_frames"] > s.loc["edges", "valid_frames"]
+    assert s.loc["texture", "blur_rho"] > 0.9  # the blur grows with the approach
+    fig, data = plot_texture_approach([a], ma_window=3)
+    assert len(data) == len(a) and {"looming_ma", "looming_true"} <= set(data.columns)
+    with pytest.raises(ValueError, match="start_mm"):
+        texture_approach("grass", "8mm", start_mm=500.0, stop_mm=700.0)
