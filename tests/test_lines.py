@@ -42,6 +42,22 @@ def test_step_edge_stays_step_and_unchanged():
     np.testing.assert_array_equal(on.sigma, off.sigma)
 
 
+@pytest.mark.parametrize("sigma, width, theta", [(1.0, 4.0, 0.7), (0.5, 4.0, 2.2), (1.0, 6.0, 1.4)])
+def test_finer_level_reads_gratings_the_default_levels_cannot(sigma, width, theta):
+    # half-period 4-6 px under 0.5-1 px of blur: at the finest default level (2, 4) nearly a
+    # sinusoid (NaN, or 12 % high); the line model's finer level (1, 2) reads them
+    img = grating(sigma, width, (160, 160), theta=theta, offset=0.2, seed=8)
+    bm = blurlib.blur_map(img, lines=True)
+    assert bm.levels[0] == L.FINE_LEVEL and bm.levels[1:] == blurlib.estimate.DEFAULT_LEVELS
+    v = _valid(bm, BlockModel.GRATING)
+    assert v.size >= 0.8 * bm.sigma.size
+    assert abs(np.median(v) / sigma - 1) < 0.05
+    # only the Gaussian's default levels get it: given levels and the disc's stay as they are
+    assert blurlib.blur_map(img, lines=True, sigma_a=2.0, sigma_b=4.0).levels == ((2.0, 4.0),)
+    assert L.FINE_LEVEL not in blurlib.blur_map(img, lines=True, psf="disc").levels
+    assert blurlib.blur_map(img).levels == blurlib.estimate.DEFAULT_LEVELS
+
+
 def test_grating_finer_than_the_blur_stays_nan_with_a_reason():
     # half-period 4 px at sigma 1.5: the blurred square wave is nearly a sinusoid, whose
     # re-blur ratio no longer depends on the blur; no model may invent a number there

@@ -121,6 +121,7 @@ from .edges import _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
+from . import lines as line_model
 from . import texture as texture_model
 from .scales import (
     BLEND_OCTAVES,
@@ -368,10 +369,21 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
 
-    def edge_models(line_model):
-        readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
-                                          lines=line_model, active=active)
-        w, blended, misfit = _blend_levels(readings, prep.pairs, min_edge_pixels, precision)
+    # the line model's pass: with the Gaussian's default levels, a finer level too (lines.py)
+    prep_l = prep
+    if lines and model.analytic and sigma_a is None and sigma_b is None and (
+            presmooth is None or presmooth < line_model.FINE_LEVEL[0]):
+        pairs_f, scales_f = _resolve_levels(*line_model.FINE_LEVEL, presmooth)
+        prep_l = dataclasses.replace(prep, pairs=tuple(pairs_f) + tuple(prep.pairs),
+                                     scales=list(scales_f) + list(prep.scales))
+
+    def edge_models(with_lines: bool):
+        p = prep_l if with_lines else prep
+        readings, flags = _measure_levels(p, block, snr, min_edge_pixels, pyramid, measure, tables,
+                                          lines=(model if with_lines else False), active=active)
+        if p is not prep:
+            readings = [_fine_line_reading(readings[0])] + list(readings[1:])
+        w, blended, misfit = _blend_levels(readings, p.pairs, min_edge_pixels, precision)
         cnt = np.stack([rd.cnt for rd in readings])
         below = np.stack([rd.below for rd in readings])
         over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
@@ -381,7 +393,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         )
         return sigma, status, level, n_edge, _block_models(readings, w, status), misfit
 
-    sigma, status, level, n_edge, bmodel, misfit = edge_models(model if lines and not texture else False)
+    sigma, status, level, n_edge, bmodel, misfit = edge_models(bool(lines and not texture))
     if texture:  # structure no edge model fits: the texture model (texture.py)
         texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit)
     if lines and texture:
@@ -390,9 +402,10 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         # without a value (docs/lines_and_texture.md, "With the line model on")
         tex = (bmodel == BlockModel.TEXTURE) & (status == BlockStatus.VALID)
         t_sigma, t_level, t_misfit = sigma, level, misfit
-        sigma, status, level, n_edge, bmodel, misfit = edge_models(model)
+        sigma, status, level, n_edge, bmodel, misfit = edge_models(True)
         take = tex & (status != BlockStatus.VALID)
-        sigma[take], level[take], misfit[take] = t_sigma[take], t_level[take], t_misfit[take]
+        sigma[take], misfit[take] = t_sigma[take], t_misfit[take]
+        level[take] = t_level[take] + (len(prep_l.pairs) - len(prep.pairs))  # index into prep_l.pairs
         status[take], bmodel[take] = BlockStatus.VALID, BlockModel.TEXTURE
     shape = (prep.nby, prep.nbx)
     return BlurMap(
@@ -402,13 +415,26 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         n_edge=n_edge.reshape(shape),
         block=int(block),
         image_shape=prep.shape if grid is None else (prep.nby * int(block), prep.nbx * int(block)),
-        levels=tuple(prep.pairs),
+        levels=tuple(prep_l.pairs),
         inversion=inversion,
         noise_sigma=prep.noise,
         psf=model.name,
         misfit=np.where(status == BlockStatus.VALID, misfit, np.nan).reshape(shape),
         model=bmodel.reshape(shape),
     )
+
+
+def _fine_line_reading(rd):
+    """The line model's finer level (:data:`.lines.FINE_LEVEL`) with only its line and
+    grating readings precise to :data:`.lines.FINE_MAX_EPS`: its step readings and the less
+    precise ones are left out, as if the level had not measured the block."""
+    if rd.model is None:
+        drop = np.ones(rd.est.shape, bool)
+    else:
+        with np.errstate(invalid="ignore"):
+            drop = (rd.model == BlockModel.STEP) | ~(rd.eps <= line_model.FINE_MAX_EPS)
+    return dataclasses.replace(rd, est=np.where(drop, np.nan, rd.est), eps=np.where(drop, np.inf, rd.eps),
+                               cnt=np.where(drop, 0, rd.cnt), below=rd.below & ~drop, over=rd.over & ~drop)
 
 
 def _block_models(readings, w, status):

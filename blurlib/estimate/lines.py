@@ -55,6 +55,21 @@ MIN_SLOPE = 0.1
 GRATING_TOL = 1.15
 #: A ratio up to this fraction below a column's end (the blurred-line limit) reads as that end.
 END_TOL = 0.05
+#: The finer level the line model adds to the Gaussian's default levels (sigma_a, sigma_b; px,
+#: pre-smoothing sigma_a / 2): at the finest default level (2, 4) a grating of half-period
+#: 3-6 px under a blur of 0.5-2 px is nearly a sinusoid and reads nothing, or reads high
+#: (docs/lines_and_texture.md, "A finer level for the line model").
+FINE_LEVEL = (1.0, 2.0)
+#: The finer level counts only with its line and grating readings (its step readings are the
+#: default levels' business) and only where they are precise: predicted relative std at most
+#: this (on near-sinusoids, which it cannot read, it predicts 0.2 or more).
+FINE_MAX_EPS = 0.10
+#: A grating reading in the last part of its table column, above this fraction of the blur
+#: where the column ends (where the ratio has almost stopped falling, MIN_SLOPE), is no
+#: reading (TOO_FINE): a near-sinusoid, whose ratio no longer depends on the blur, is read
+#: there (a grating of half-period 4 px under 1.5 px of blur read 1.2-1.3 px at the finer
+#: level; infeasible cells of texture_table.py read 0.4-15 % of their blocks).
+GRATING_CUT_FRAC = 0.9
 #: Where a ratio fits both a wide bar and a thin line (a fold of the table), the two blurs
 #: must agree within this (log) for an estimate; otherwise no model fits uniquely (NaN).
 FOLD_TOL = math.log(1.1)
@@ -427,6 +442,10 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
         j = idx[0]
         t = (cs[j] - rf[k]) / (cs[j] - cs[j + 1])
         res[k] = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
+        if kind == GRATING and res[k] > GRATING_CUT_FRAC * math.exp(ls[-1]):
+            res[k] = np.nan
+            fine_idx[k] = True
+            continue
         # beyond the cut the uncut column may come back to this ratio (the disc's lines and
         # gratings: its transfer function has side lobes): a second solution there too
         raw_k = col_raw[k]
