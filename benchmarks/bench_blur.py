@@ -111,6 +111,16 @@ def base_frame() -> np.ndarray:
     return camera.render(cam, camera.Checkerboard(), 800.0, seed=1).image
 
 
+def texture_frame() -> np.ndarray:
+    """A 640x480 natural-texture frame (uint8): scikit-image's bundled grass (512x512)
+    resized, blurred by a 1.5 px Gaussian, with noise of std 1 grey level (seed 0)."""
+    from blurlib.coverage import load_texture
+
+    img = cv2.resize(load_texture("grass").astype(np.float32), (640, 480), interpolation=cv2.INTER_LINEAR)
+    img = cv2.GaussianBlur(img, (0, 0), 1.5) + np.random.default_rng(0).normal(0.0, 1.0, img.shape)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
 def frame(size: str, vga=None) -> np.ndarray:
     vga = base_frame() if vga is None else vga
     w, h = SIZES[size]

@@ -7,7 +7,10 @@ The inputs: the benchmark's rendered checkerboard (640x480 and 1920x1080), the c
 rendered disc frames at several ranges, pattern images (Gaussian and disc steps, checkerboards,
 bars, gratings, an RGB and a uint16 frame, a clipped one, a noiseless float one), the
 fpd-xp005 sample frames in data/fpd-xp005 (if present); each with ``psf="gaussian"`` and
-``psf="disc"``, the full map and windows (the central half, corners, a rectangle). Compared:
+``psf="disc"``, the full map and windows (the central half, corners, a rectangle). With
+``texture=True`` (keys ``tex|...``, :func:`texture_inputs`): the benchmark frame, a 640x480
+natural-texture frame, rendered natural textures (Gaussian and disc), a rendered checkerboard
+and the fpd-xp005 frames; maps, windows, blocks of 8 and 24 px. Compared:
 ``status``, ``level``, ``model``, ``n_edge`` identical; ``sigma`` and ``misfit`` NaN at the
 same blocks and within ``--rtol`` (default 1e-12) relative; window means the same way.
 Prints the worst case per key; exits 1 on any difference beyond the tolerance.
@@ -24,7 +27,7 @@ import cv2
 import numpy as np
 
 import blurlib
-from blurlib import camera, optics, patterns
+from blurlib import camera, coverage, optics, patterns
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("sigma", "status", "level", "model", "n_edge", "misfit")
@@ -64,8 +67,60 @@ def inputs():
             yield f"fpd_{p.parent.name}_{p.stem}", cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
-def measure() -> dict:
+def texture_inputs():
+    """Frames for the texture model's cases: ``(name, image, psfs)``."""
+    cam = optics.paper_camera("25mm")
+    vga = camera.render(cam, camera.Checkerboard(), 800.0, seed=1).image
+    yield "bench_vga", vga, ("gaussian", "disc")
+    yield "grass_vga", texture_frame(), ("gaussian", "disc")
+    for name, s in (("grass", 2.0), ("gravel", 1.0), ("brick", 4.0), ("astronaut", 2.0)):
+        tex = coverage.load_texture(name)
+        yield f"{name}_{s}", coverage.render_texture(tex, s, seed=12).image, ("gaussian",)
+        yield f"{name}_{s}_disc", coverage.render_texture(tex, s, "disc", seed=13).image, ("disc",)
+    yield "render_disc_450", camera.render(cam, camera.Checkerboard(), 450.0, seed=2).image, ("gaussian", "disc")
+    for p in sorted((ROOT / "data" / "fpd-xp005" / "img").rglob("*.jpg"))[::12]:
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if img is not None:
+            yield f"fpd_{p.parent.name}_{p.stem}", cv2.cvtColor(img, cv2.COLOR_BGR2RGB), ("gaussian", "disc")
+
+
+def texture_frame() -> np.ndarray:
+    """A 640x480 natural-texture frame: scikit-image's grass, resized, blurred by 1.5 px, with
+    noise of std 1 (uint8); bench_blur.py's ``texture_frame``."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_blur
+
+    return bench_blur.texture_frame()
+
+
+def measure_texture() -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _measure_texture()
+
+
+def _measure_texture() -> dict:
     out = {}
+    for name, img, psfs in texture_inputs():
+        for psf in psfs:
+            bm = blurlib.blur_map(img, psf=psf, texture=True)
+            for k in KEYS:
+                out[f"tex|{name}|{psf}|map|{k}"] = np.asarray(getattr(bm, k))
+            for i, win in enumerate(windows(img.shape)):
+                out[f"tex|{name}|{psf}|mean{i}|value"] = np.float64(blurlib.mean_blur(img, win, psf=psf, texture=True))
+        for b in (8, 24):
+            bm = blurlib.blur_map(img, block=b, texture=True)
+            for k in ("sigma", "status", "model"):
+                out[f"tex|{name}|gaussian|block{b}|{k}"] = np.asarray(getattr(bm, k))
+            out[f"tex|{name}|gaussian|mean_block{b}|value"] = np.float64(
+                blurlib.mean_blur(img, 0.5, block=b, texture=True))
+    return out
+
+
+def measure(only: str = "all") -> dict:
+    out = {}
+    if only == "texture":
+        return measure_texture()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for name, img in inputs():
@@ -77,6 +132,8 @@ def measure() -> dict:
                     out[f"{name}|{psf}|mean{i}|value"] = np.float64(blurlib.mean_blur(img, win, psf=psf))
             out[f"{name}|gaussian|block8|sigma"] = blurlib.blur_map(img, block=8).sigma
             out[f"{name}|gaussian|mean_block24|value"] = np.float64(blurlib.mean_blur(img, 0.5, block=24))
+    if only == "all":
+        out.update(measure_texture())
     return out
 
 
@@ -119,15 +176,20 @@ def main(argv=None) -> int:
     ap.add_argument("mode", choices=("save", "compare"))
     ap.add_argument("path")
     ap.add_argument("--rtol", type=float, default=1e-12)
+    ap.add_argument("--only", choices=("all", "texture", "edges"), default="all",
+                    help="all cases, only the texture=True ones (tex|...) or only the others; "
+                         "compare checks the reference's keys of that set")
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)
-    new = measure()
+    new = measure(a.only)
     if a.mode == "save":
         np.savez_compressed(a.path, **new)
         print(f"saved {len(new)} arrays to {a.path} (blurlib at {blurlib.__file__})")
         return 0
     with np.load(a.path) as z:
         ref = {k: z[k] for k in z.files}
+    if a.only != "all":
+        ref = {k: v for k, v in ref.items() if k.startswith("tex|") == (a.only == "texture")}
     return compare(ref, new, a.rtol)
 
 
