@@ -1234,6 +1234,120 @@ def gaussian_level(lum, gs, ka, kb, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, 
     return had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, rat, est, eps, below, over
 
 
+# --- the texture model's block energies --------------------------------------------------------
+@njit(**_JIT)
+def _pairwise(a, s, n, st):
+    """NumPy's pairwise sum of the ``n`` values ``a[s], a[s + st], ...`` (``a`` flat float64):
+    sequential below 8 terms, eight interleaved partial sums up to 128, halves beyond, as
+    ``np.add.reduce`` adds (numpy/_core/src/umath/loops_utils.h.src), so the same bits."""
+    if n < 8:
+        r = 0.0
+        for i in range(n):
+            r += a[s + i * st]
+        return r
+    if n <= 128:
+        r0 = a[s]
+        r1 = a[s + st]
+        r2 = a[s + 2 * st]
+        r3 = a[s + 3 * st]
+        r4 = a[s + 4 * st]
+        r5 = a[s + 5 * st]
+        r6 = a[s + 6 * st]
+        r7 = a[s + 7 * st]
+        m = n - n % 8
+        i = 8
+        while i < m:
+            b = s + i * st
+            r0 += a[b]
+            r1 += a[b + st]
+            r2 += a[b + 2 * st]
+            r3 += a[b + 3 * st]
+            r4 += a[b + 4 * st]
+            r5 += a[b + 5 * st]
+            r6 += a[b + 6 * st]
+            r7 += a[b + 7 * st]
+            i += 8
+        r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            r += a[s + i * st]
+            i += 1
+        return r
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise(a, s, n2, st) + _pairwise(a, s + n2 * st, n - n2, st)
+
+
+@njit(inline="always", **_JIT)
+def _segment_sum(a, s, n, st):
+    """``np.add.reduceat``'s sum of one segment: its first value plus the pairwise sum of the
+    rest."""
+    r = a[s]
+    if n > 1:
+        r += _pairwise(a, s + st, n - 1, st)
+    return r
+
+
+@njit(**_JIT)
+def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
+    """Per-block sums of the gradient energy ``gx^2 + gy^2`` (float64) of the texture model
+    (:func:`blurlib.estimate.texture._block_energies`), in one pass without the energy plane.
+
+    ``gx, gy`` are float32 planes; the measured pixels are ``[oy, oy + ny) x [ox, ox + nx)``;
+    ``ry`` (``rx``) are the first row (column) of each block's run, relative to ``oy`` (``ox``),
+    increasing from 0. ``out[i, j]`` (float64, ``(ry.size, rx.size)``) gets the sum over row run
+    ``i`` and column run ``j``, added exactly as ``np.add.reduceat(np.add.reduceat(e, rx,
+    axis=1), ry, axis=0)`` adds (a row's runs, then the runs' rows; :func:`_segment_sum`): the
+    same bits as the NumPy path, a block's sum from its own pixels alone.
+    """
+    nry = ry.size
+    nrx = rx.size
+    mh = 0
+    for i in range(nry):
+        yb = ry[i + 1] if i + 1 < nry else ny
+        mh = max(mh, yb - ry[i])
+    e = np.empty(nx)
+    part = np.empty(mh * nrx)
+    for i in range(nry):
+        ya = ry[i]
+        yb = ry[i + 1] if i + 1 < nry else ny
+        for y in range(ya, yb):
+            gxr = gx[oy + y]
+            gyr = gy[oy + y]
+            for x in range(nx):
+                a = np.float64(gxr[ox + x])
+                b = np.float64(gyr[ox + x])
+                e[x] = a * a + b * b  # both squares exact in float64: one rounding, as NumPy's
+            for j in range(nrx):
+                xa = rx[j]
+                xb = rx[j + 1] if j + 1 < nrx else nx
+                part[(y - ya) * nrx + j] = _segment_sum(e, xa, xb - xa, 1)
+        for j in range(nrx):
+            out[i, j] = _segment_sum(part, j, yb - ya, nrx)
+
+
+@njit(**_JIT)
+def pool_sums(a, k, nby, nbx, out):
+    """Sums of ``a`` (float64 ``(m, nby * nbx)``, blocks row-major) over the (2k+1)^2
+    neighbouring blocks into ``out`` (same shape), added one offset at a time in the order of
+    :func:`blurlib.estimate.texture._pool` (dy, then dx; neighbours beyond the grid are zeros,
+    whose additions change nothing): the same bits."""
+    m = a.shape[0]
+    n = 2 * k + 1
+    for c in range(m):
+        for y in range(nby):
+            for x in range(nbx):
+                acc = 0.0
+                for dy in range(n):
+                    yy = y + dy - k
+                    if yy < 0 or yy >= nby:
+                        continue
+                    for dx in range(n):
+                        xx = x + dx - k
+                        if 0 <= xx < nbx:
+                            acc += a[c, yy * nbx + xx]
+                out[c, y * nbx + x] = acc
+
+
 # --- compilation ahead of use -----------------------------------------------------------------
 def warm() -> None:
     """Compile every kernel for the argument types the estimator passes (and cache it).
@@ -1286,3 +1400,6 @@ def warm() -> None:
     flags = np.zeros(6, np.bool_)
     classify_blocks(w2, sums, np.stack([cnts, cnts]), flags, np.stack([flags, flags]), flags, flags, flags, 4,
                     np.arange(7, dtype=np.int8))
+    runs = np.array([0, 16, 32], np.int64)
+    block_energy(lum, lum, 2, 0, 38, 40, runs, runs, np.zeros((3, 3)))
+    pool_sums(w2, 1, 2, 3, np.zeros_like(w2))

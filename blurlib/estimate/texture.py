@@ -46,6 +46,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from . import _kernels as _jit
 from .blurmap import BlockModel, BlockStatus
 from .derivatives import PYRDOWN_VAR, _kernels, _Pyramid, _pyramid_depth
 from .models import PSFModel
@@ -238,13 +239,16 @@ def _plane_rows(r0: int, r1: int, block: int, f: int, n: int, margin: int) -> tu
     return max(i0, margin), min(i1, n - margin)
 
 
-def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[np.ndarray, np.ndarray]:
+def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid, *,
+                    fast: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Per-block sums of the gradient energy at the three plane scales, and pixel counts.
 
     ``lum`` is a pyramid plane (float32), ``f = 2^depth``, ``grid = (r0, r1, c0, c1)`` the
     blocks (full-resolution block grid) to measure. The plane is filtered only on those blocks'
     pixels plus the filters' reach (every value is the one a whole-plane filter gives there);
-    pixels within ``2 t2`` of the plane's border (mirrored) are left out.
+    pixels within ``2 t2`` of the plane's border (mirrored) are left out. ``fast`` sums the
+    energies with the compiled :func:`._kernels.block_energy`, ``False`` with NumPy (the
+    reference: the same bits).
     """
     r0, r1, c0, c1 = grid
     nby, nbx = r1 - r0, c1 - c0
@@ -271,17 +275,22 @@ def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[
     by, bx = by[ya:yb], bx[xa:xb]
     # runs of equal block index along each axis: block sums by np.add.reduceat, a run at a
     # time in a fixed order (a block's sum depends on its own pixels alone, whatever the crop)
-    ry = np.concatenate([[0], np.flatnonzero(np.diff(by)) + 1])
-    rx = np.concatenate([[0], np.flatnonzero(np.diff(bx)) + 1])
+    ry = np.concatenate([[0], np.flatnonzero(np.diff(by)) + 1]).astype(np.int64)
+    rx = np.concatenate([[0], np.flatnonzero(np.diff(bx)) + 1]).astype(np.int64)
     bid = (by[ry][:, None] * nbx + bx[rx][None, :]).ravel()
-    sl = (slice(y0 - cy0 + ya, y0 - cy0 + yb), slice(x0 - cx0 + xa, x0 - cx0 + xb))
+    oy, ox = y0 - cy0 + ya, x0 - cx0 + xa
+    sl = (slice(oy, oy + yb - ya), slice(ox, ox + xb - xa))
+    part = np.empty((ry.size, rx.size))
     for k, t in enumerate(scales):
         g, dg = _kernels(float(t))
-        gx = cv2.sepFilter2D(crop, cv2.CV_32F, dg, g, borderType=cv2.BORDER_REFLECT)[sl]
-        gy = cv2.sepFilter2D(crop, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)[sl]
-        e = np.multiply(gx, gx, dtype=np.float64)
-        e += np.multiply(gy, gy, dtype=np.float64)
-        part = np.add.reduceat(np.add.reduceat(e, rx, axis=1), ry, axis=0)
+        gx = cv2.sepFilter2D(crop, cv2.CV_32F, dg, g, borderType=cv2.BORDER_REFLECT)
+        gy = cv2.sepFilter2D(crop, cv2.CV_32F, g, dg, borderType=cv2.BORDER_REFLECT)
+        if fast:
+            _jit.block_energy(gx, gy, oy, ox, yb - ya, xb - xa, ry, rx, part)
+        else:
+            e = np.multiply(gx[sl], gx[sl], dtype=np.float64)
+            e += np.multiply(gy[sl], gy[sl], dtype=np.float64)
+            part = np.add.reduceat(np.add.reduceat(e, rx, axis=1), ry, axis=0)
         sums[k, bid] = part.ravel()
     cnt = np.outer(np.diff(np.append(ry, by.size)), np.diff(np.append(rx, bx.size))).astype(float)
     npix = np.zeros(nby * nbx)
@@ -289,12 +298,18 @@ def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid) -> tuple[
     return sums, npix
 
 
-def _pool(a: np.ndarray, k: int, nby: int, nbx: int) -> np.ndarray:
+def _pool(a: np.ndarray, k: int, nby: int, nbx: int, *, fast: bool = True) -> np.ndarray:
     """Sums over the (2k+1)^2 neighbouring blocks (last axis: blocks, row-major), added in a
-    fixed order of offsets: a block's value depends on its neighbours' alone."""
+    fixed order of offsets: a block's value depends on its neighbours' alone. ``fast``: the
+    compiled :func:`._kernels.pool_sums` (the same bits as the NumPy loop of ``False``)."""
     if k == 0:
         return a
     lead = a.shape[:-1]
+    if fast:
+        flat = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, nby * nbx)
+        out = np.empty_like(flat)
+        _jit.pool_sums(flat, int(k), int(nby), int(nbx), out)
+        return out.reshape(lead + (nby * nbx,))
     g = a.reshape(lead + (nby, nbx))
     p = np.zeros(lead + (nby + 2 * k, nbx + 2 * k))
     p[..., k:k + nby, k:k + nbx] = g
