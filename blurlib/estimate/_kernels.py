@@ -1235,43 +1235,51 @@ def gaussian_level(lum, gs, ka, kb, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, 
 
 
 # --- the texture model's block energies --------------------------------------------------------
-@njit(**_JIT)
-def _pairwise(a, s, n, st):
-    """NumPy's pairwise sum of the ``n`` values ``a[s], a[s + st], ...`` (``a`` flat float64):
-    sequential below 8 terms, eight interleaved partial sums up to 128, halves beyond, as
-    ``np.add.reduce`` adds (numpy/_core/src/umath/loops_utils.h.src), so the same bits."""
+@njit(inline="always", **_JIT)
+def _pairwise128(a, s, n, st):
+    """NumPy's pairwise sum of ``n <= 128`` values ``a[s], a[s + st], ...`` (``a`` flat
+    float64): sequential below 8 terms, else eight interleaved partial sums, combined as a
+    tree, then the rest in turn; as ``np.add.reduce`` adds (numpy/_core/src/umath/
+    loops_utils.h.src, ``pairwise_sum``), so the same bits."""
     if n < 8:
         r = 0.0
         for i in range(n):
             r += a[s + i * st]
         return r
+    r0 = a[s]
+    r1 = a[s + st]
+    r2 = a[s + 2 * st]
+    r3 = a[s + 3 * st]
+    r4 = a[s + 4 * st]
+    r5 = a[s + 5 * st]
+    r6 = a[s + 6 * st]
+    r7 = a[s + 7 * st]
+    m = n - n % 8
+    i = 8
+    while i < m:
+        b = s + i * st
+        r0 += a[b]
+        r1 += a[b + st]
+        r2 += a[b + 2 * st]
+        r3 += a[b + 3 * st]
+        r4 += a[b + 4 * st]
+        r5 += a[b + 5 * st]
+        r6 += a[b + 6 * st]
+        r7 += a[b + 7 * st]
+        i += 8
+    r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        r += a[s + i * st]
+        i += 1
+    return r
+
+
+@njit(**_JIT)
+def _pairwise(a, s, n, st):
+    """NumPy's pairwise sum of any ``n`` values: beyond 128, the two halves (the first a
+    multiple of 8) summed so and added."""
     if n <= 128:
-        r0 = a[s]
-        r1 = a[s + st]
-        r2 = a[s + 2 * st]
-        r3 = a[s + 3 * st]
-        r4 = a[s + 4 * st]
-        r5 = a[s + 5 * st]
-        r6 = a[s + 6 * st]
-        r7 = a[s + 7 * st]
-        m = n - n % 8
-        i = 8
-        while i < m:
-            b = s + i * st
-            r0 += a[b]
-            r1 += a[b + st]
-            r2 += a[b + 2 * st]
-            r3 += a[b + 3 * st]
-            r4 += a[b + 4 * st]
-            r5 += a[b + 5 * st]
-            r6 += a[b + 6 * st]
-            r7 += a[b + 7 * st]
-            i += 8
-        r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            r += a[s + i * st]
-            i += 1
-        return r
+        return _pairwise128(a, s, n, st)
     n2 = n // 2
     n2 -= n2 % 8
     return _pairwise(a, s, n2, st) + _pairwise(a, s + n2 * st, n - n2, st)
@@ -1282,8 +1290,10 @@ def _segment_sum(a, s, n, st):
     """``np.add.reduceat``'s sum of one segment: its first value plus the pairwise sum of the
     rest."""
     r = a[s]
-    if n > 1:
+    if n > 129:
         r += _pairwise(a, s + st, n - 1, st)
+    elif n > 1:
+        r += _pairwise128(a, s + st, n - 1, st)
     return r
 
 
@@ -1307,6 +1317,7 @@ def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
         mh = max(mh, yb - ry[i])
     e = np.empty(nx)
     part = np.empty(mh * nrx)
+    uox = np.uint64(ox)
     for i in range(nry):
         ya = ry[i]
         yb = ry[i + 1] if i + 1 < nry else ny
@@ -1314,9 +1325,10 @@ def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
             gxr = gx[oy + y]
             gyr = gy[oy + y]
             for x in range(nx):
-                a = np.float64(gxr[ox + x])
-                b = np.float64(gyr[ox + x])
-                e[x] = a * a + b * b  # both squares exact in float64: one rounding, as NumPy's
+                ux = np.uint64(x)  # unsigned: no negative-index test, vectorised
+                a = np.float64(gxr[uox + ux])
+                b = np.float64(gyr[uox + ux])
+                e[ux] = a * a + b * b  # both squares exact in float64: one rounding, as NumPy's
             for j in range(nrx):
                 xa = rx[j]
                 xb = rx[j + 1] if j + 1 < nrx else nx
@@ -1330,22 +1342,27 @@ def pool_sums(a, k, nby, nbx, out):
     """Sums of ``a`` (float64 ``(m, nby * nbx)``, blocks row-major) over the (2k+1)^2
     neighbouring blocks into ``out`` (same shape), added one offset at a time in the order of
     :func:`blurlib.estimate.texture._pool` (dy, then dx; neighbours beyond the grid are zeros,
-    whose additions change nothing): the same bits."""
+    whose additions change nothing): the same bits. The offsets are the outer loops, so the
+    inner one runs along a row of blocks without a test."""
     m = a.shape[0]
-    n = 2 * k + 1
+    out[:] = 0.0
     for c in range(m):
-        for y in range(nby):
-            for x in range(nbx):
-                acc = 0.0
-                for dy in range(n):
-                    yy = y + dy - k
-                    if yy < 0 or yy >= nby:
-                        continue
-                    for dx in range(n):
-                        xx = x + dx - k
-                        if 0 <= xx < nbx:
-                            acc += a[c, yy * nbx + xx]
-                out[c, y * nbx + x] = acc
+        ac = a[c]
+        oc = out[c]
+        for dy in range(-k, k + 1):
+            ya = max(0, -dy)
+            yb = min(nby, nby - dy)
+            for dx in range(-k, k + 1):
+                xa = max(0, -dx)
+                n = min(nbx, nbx - dx) - xa
+                if n <= 0:
+                    continue
+                for y in range(ya, yb):
+                    o = np.uint64(y * nbx + xa)  # unsigned: no negative-index test, vectorised
+                    i = np.uint64((y + dy) * nbx + dx + xa)
+                    for x in range(n):
+                        ux = np.uint64(x)
+                        oc[o + ux] += ac[i + ux]
 
 
 # --- compilation ahead of use -----------------------------------------------------------------

@@ -486,6 +486,65 @@ def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
     return tuple(out)
 
 
+# --- which rectangles to measure ------------------------------------------------------------------
+#: The cost of one rectangle's call, in filtered plane pixels (the Python and OpenCV set-up of
+#: six filters and a kernel: about 60 us, as long as some 3,500 px of filtering take).
+TILE_CALL_PX = 4000.0
+
+
+def _tile_cost(shape, scales, f: int, block: int, grid):
+    """``cost(r0, r1, c0, c1)`` of measuring those blocks (relative to ``grid``) of a plane
+    of ``shape`` at ``scales``: the filtered crop's pixels plus :data:`TILE_CALL_PX`."""
+    H, W = shape
+    pad = max(1, int(math.ceil(4.0 * float(scales[2])))) + 1
+    bp = block / float(f)
+
+    def cost(r0, r1, c0, c1):
+        h = min(H, (grid[0] + r1) * bp + pad) - max(0, (grid[0] + r0) * bp - pad)
+        w = min(W, (grid[2] + c1) * bp + pad) - max(0, (grid[2] + c0) * bp - pad)
+        return TILE_CALL_PX + max(h, 0.0) * max(w, 0.0)
+
+    return cost
+
+
+def _cover(need: np.ndarray, cost) -> list:
+    """Disjoint rectangles ``(r0, r1, c0, c1)`` (block rows and columns) that hold every
+    True block of ``need`` (2-D bool), chosen to cost little: each rectangle is shrunk to
+    its True blocks, then cut where whole rows (or columns) of it are False when the parts,
+    each covered the same way, cost less (guillotine cuts; deterministic)."""
+    memo = {}
+
+    def best(r0, r1, c0, c1):
+        sub = need[r0:r1, c0:c1]
+        rows, cols = np.flatnonzero(sub.any(axis=1)), np.flatnonzero(sub.any(axis=0))
+        if rows.size == 0:
+            return 0.0, []
+        r0, r1, c0, c1 = r0 + int(rows[0]), r0 + int(rows[-1]) + 1, c0 + int(cols[0]), c0 + int(cols[-1]) + 1
+        key = (r0, r1, c0, c1)
+        if key in memo:
+            return memo[key]
+        out = (cost(r0, r1, c0, c1), [key])
+        sub = need[r0:r1, c0:c1]
+        for axis in (0, 1):
+            used = sub.any(axis=1 - axis)
+            if used.all():
+                continue
+            # runs of used rows (columns): the parts between the unused ones
+            edges = np.flatnonzero(np.diff(np.concatenate([[False], used, [False]]).astype(np.int8)))
+            total, boxes = 0.0, []
+            for a, b in zip(edges[0::2], edges[1::2]):
+                part = (r0 + a, r0 + b, c0, c1) if axis == 0 else (r0, r1, c0 + a, c0 + b)
+                c, bx = best(*part)
+                total += c
+                boxes += bx
+            if total < out[0]:
+                out = (total, boxes)
+        memo[key] = out
+        return out
+
+    return best(0, need.shape[0], 0, need.shape[1])[1]
+
+
 # --- in the estimator ---------------------------------------------------------------------------
 def _tables_of(prep, pyramid: bool, model: PSFModel) -> tuple[TextureTable, ...]:
     """The texture tables of ``prep``'s levels (built at first use, cached)."""
@@ -493,8 +552,8 @@ def _tables_of(prep, pyramid: bool, model: PSFModel) -> tuple[TextureTable, ...]
     return texture_tables(model, tuple((scl, d) for _, scl, d in levels))
 
 
-def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) -> dict:
-    """The texture model's reading of every block of ``prep``'s grid.
+def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, blocks=None) -> dict:
+    """The texture model's reading of the blocks of ``prep``'s grid (every one, or ``blocks``).
 
     Parameters
     ----------
@@ -509,6 +568,12 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
     grid : (r0, r1, c0, c1) or None
         Only these blocks of the image's grid (a window of :func:`blurlib.mean_blur`); the
         caller includes :func:`pool_radius` blocks of margin.
+    blocks : bool array or None
+        Flat over the grid: only these blocks are wanted. Each level then measures them and
+        the neighbours they pool with (:func:`pool_radius`), in the rectangles
+        :func:`_cover` chooses, and every wanted block reads exactly what it reads when the
+        whole grid is measured (a block's pooled sums hold its neighbours' pixels alone);
+        the other blocks get no reading (sigma NaN, level -1, every flag False).
 
     Returns
     -------
@@ -526,16 +591,34 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
     nb = nby * nbx
     k = pool_radius(block)
     planes = _Pyramid(prep.lum, None, 0.0)
-    lest = np.full((len(levels), nb), np.nan)
-    leps = np.full((len(levels), nb), np.inf)
-    any_reading = np.zeros(nb, bool)
-    below0 = np.zeros(nb, bool)
-    beyond_last = np.zeros(nb, bool)
-    quiet = np.ones(nb, bool)
+    want = need = sel = None
+    n = nb
+    if blocks is not None:
+        want = np.asarray(blocks, bool).reshape(nb)
+        need = (_pool(want.astype(float)[None, :], k, nby, nbx)[0] > 0).reshape(nby, nbx)
+        sel = np.flatnonzero(want)  # the blocks read from the pooled sums on (element-wise)
+        n = sel.size
+    lest = np.full((len(levels), n), np.nan)
+    leps = np.full((len(levels), n), np.inf)
+    any_reading = np.zeros(n, bool)
+    below0 = np.zeros(n, bool)
+    beyond_last = np.zeros(n, bool)
+    quiet = np.ones(n, bool)
     for il, ((j, scl, d), tab) in enumerate(zip(levels, tables)):
         f = 2**d
-        sums, npix = _block_energies(planes.get(d).lum, scl, f, block, grid)
+        lum = planes.get(d).lum
+        if need is None:
+            sums, npix = _block_energies(lum, scl, f, block, grid)
+        else:
+            sums, npix = np.zeros((3, nb)), np.zeros(nb)
+            for a, b, c, e in _cover(need, _tile_cost(lum.shape, scl, f, block, grid)):
+                ts, tn = _block_energies(lum, scl, f, block, (grid[0] + a, grid[0] + b, grid[2] + c, grid[2] + e))
+                idx = (np.arange(a, b)[:, None] * nbx + np.arange(c, e)[None, :]).ravel()
+                sums[:, idx] = ts
+                npix[idx] = tn
         sums, npix = _pool(sums, k, nby, nbx), _pool(npix, k, nby, nbx)
+        if sel is not None:
+            sums, npix = sums[:, sel], npix[sel]
         noise = np.array([_noise_gain(t, d) for t in scl]) * float(prep.noise) ** 2
         sig = sums - npix[None, :] * noise[:, None]
         loud = np.all(sig >= NOISE_FLOOR * npix[None, :] * noise[:, None], axis=0) & (npix > 0)
@@ -581,10 +664,18 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None) 
     level = np.where(wsum > 0, np.array([j for j, _, _ in levels])[best], -1)
     fits = chi2 <= MAX_MISFIT_CHI2
     found = (wsum > 0) & fits
-    return {"sigma": np.where(found, sigma, np.nan), "eps": eps, "level": np.where(found, level, -1),
-            "misfit": np.where(found, misfit, np.nan), "nofit": (wsum > 0) & ~fits,
-            "below": below0 & ~(wsum > 0), "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
-            "unstable": any_reading & ~(wsum > 0)}
+    out = {"sigma": np.where(found, sigma, np.nan), "eps": eps, "level": np.where(found, level, -1),
+           "misfit": np.where(found, misfit, np.nan), "nofit": (wsum > 0) & ~fits,
+           "below": below0 & ~(wsum > 0), "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
+           "unstable": any_reading & ~(wsum > 0)}
+    if sel is not None:  # back on the grid; the blocks not wanted: no reading
+        for key, none in (("sigma", np.nan), ("eps", np.inf), ("level", -1), ("misfit", np.nan),
+                          ("nofit", False), ("below", False), ("beyond", False), ("noisy", False),
+                          ("unstable", False)):
+            full = np.full(nb, none, out[key].dtype)
+            full[sel] = out[key]
+            out[key] = full
+    return out
 
 
 def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, status, level, bmodel,
@@ -619,7 +710,7 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
     where &= _pool(far, pool_radius(block), prep.nby, prep.nbx)[0] == 0
     if not where.any():
         return
-    rd = measure_blocks(prep, block, pyramid, model, grid)
+    rd = measure_blocks(prep, block, pyramid, model, grid, blocks=where)
     ok = where & np.isfinite(rd["sigma"])
     sigma[ok] = rd["sigma"][ok]
     status[ok] = BlockStatus.VALID
