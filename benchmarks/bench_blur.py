@@ -12,6 +12,9 @@ round is reported (frames/s and ratios), the median beside it:
 * ``mean_blur``: the paper's central window (the central half of each side);
 * ``monitor``: one :meth:`blurlib.LoomingMonitor.update` on the same frame (blur, looming,
   moving average, warning);
+* ``map texture``, ``win texture`` (640x480 only): ``blur_map`` and the central window with
+  the opt-in texture model (``texture=True``), whose cost the targets do not cover; the
+  summary prints their ratios to the re-blurs and to ``texture=False``;
 * ``two re-blurs``: ``cv2.GaussianBlur`` of the float32 grey frame at sigma 1 and 2 px, timed in
   the same run: the yardstick of the ratios, which compare across machines far better than
   frames/s on a shared, busy one;
@@ -191,6 +194,9 @@ def main(argv=None):
             "mean_blur": lambda: blurlib.mean_blur(img, 0.5),
             "monitor": lambda: mon.update(img),
         }
+        if size == "640x480":  # the opt-in texture model (its tables are built in the warm-up)
+            ops["map texture"] = lambda: blurlib.blur_map(img, texture=True)
+            ops["win texture"] = lambda: blurlib.mean_blur(img, 0.5, texture=True)
         times = _interleaved_times(ops, runs, warm)
         t = {name: min(ts) for name, ts in times.items()}
         b2b = _back_to_back(ops, runs) if size == "640x480" else {}
@@ -227,6 +233,9 @@ def main(argv=None):
     print(f"  central-window mean_blur / two re-blurs    = {v['mean_blur'] / v['two re-blurs']:6.2f}   (target <= 2)")
     print(f"  monitor update / mean_blur, same frame     = {v['monitor'] / v['mean_blur']:6.2f}   (target <= 1.3)")
     print(f"  4000x3000 peak memory (fresh process RSS)  = {hwm / 1024:6.2f} GB (target < 1.5)")
+    print(f"  texture=True: blur_map / two re-blurs {v['map texture'] / v['two re-blurs']:.2f} "
+          f"({v['map texture'] / v['blur_map']:.2f}x texture=False), central window "
+          f"{v['win texture'] / v['two re-blurs']:.2f} ({v['win texture'] / v['mean_blur']:.2f}x)  (no target)")
     w = res["b2b"]
     print(f"  (back to back: blur_map {w['blur_map'] / w['two re-blurs']:.2f}, "
           f"mean_blur {w['mean_blur'] / w['two re-blurs']:.2f}, "

@@ -1,6 +1,9 @@
-"""640x480 only, bench_blur.py's interleaved rounds with the disc map as a sixth operation; prints
-best/median ms and the ratios (asserts nothing). Short (about 10 s), to compare two checkouts
-run alternately in the same session, e.g. before/after a change:
+"""640x480 only, bench_blur.py's interleaved rounds with the disc map as a sixth operation and
+the opt-in texture model (``texture=True``: the map and the central window, on the benchmark
+frame and on bench_blur.texture_frame(), a natural texture, with its texture=False map and
+window); prints best/median ms and the ratios to the re-blurs and of texture=True to
+texture=False (asserts nothing). Short (about 15 s), to compare two checkouts run alternately
+in the same session, e.g. before/after a change:
 
     PYTHONPATH=/path/to/other/checkout .venv/bin/python benchmarks/bench_vga.py 25
     .venv/bin/python benchmarks/bench_vga.py 25
@@ -22,6 +25,7 @@ from blurlib import estimate  # noqa: E402
 
 cv2.setNumThreads(1)
 img = bb.base_frame()
+nat = bb.texture_frame()
 grey = img.astype(np.float32)
 mon = blurlib.LoomingMonitor(speed=20.0, r_min=300.0, history=0)
 
@@ -33,10 +37,20 @@ def reb():
 
 ops = {"reb": reb, "filters": lambda: estimate._reblur_filters(img), "map": lambda: blurlib.blur_map(img),
        "win": lambda: blurlib.mean_blur(img, 0.5), "mon": lambda: mon.update(img),
-       "disc_map": lambda: blurlib.blur_map(img, psf="disc")}
+       "disc_map": lambda: blurlib.blur_map(img, psf="disc"),
+       "map_tex": lambda: blurlib.blur_map(img, texture=True),
+       "win_tex": lambda: blurlib.mean_blur(img, 0.5, texture=True),
+       "nat_map": lambda: blurlib.blur_map(nat), "nat_win": lambda: blurlib.mean_blur(nat, 0.5),
+       "nat_map_tex": lambda: blurlib.blur_map(nat, texture=True),
+       "nat_win_tex": lambda: blurlib.mean_blur(nat, 0.5, texture=True)}
 t = bb._interleaved_times(ops, int(sys.argv[1]) if len(sys.argv) > 1 else 25, True)
 b = {k: min(v) for k, v in t.items()}
 m = {k: statistics.median(v) for k, v in t.items()}
 tag = Path(blurlib.__file__).resolve().parents[1].name + " "
 print(tag + " ".join(f"{k} {1e3*b[k]:.2f}/{1e3*m[k]:.2f}ms" for k in ops))
 print(tag + f"ratios best: map {b['map']/b['reb']:.2f} win {b['win']/b['reb']:.2f} mon/win {b['mon']/b['win']:.2f} | median: map {m['map']/m['reb']:.2f} win {m['win']/m['reb']:.2f}")
+for lab, (m_, w_, mt, wt) in (("bench", ("map", "win", "map_tex", "win_tex")),
+                              ("natural", ("nat_map", "nat_win", "nat_map_tex", "nat_win_tex"))):
+    print(tag + f"texture=True {lab} frame, best: map {b[mt]/b['reb']:.2f}x re-blurs ({b[mt]/b[m_]:.2f}x texture=False, "
+          f"+{1e3*(b[mt]-b[m_]):.2f} ms), win {b[wt]/b['reb']:.2f}x ({b[wt]/b[w_]:.2f}x, +{1e3*(b[wt]-b[w_]):.2f} ms) | "
+          f"median: map {m[mt]/m[m_]:.2f}x, win {m[wt]/m[w_]:.2f}x texture=False")
