@@ -247,10 +247,11 @@ def test_cover_holds_every_wanted_block_once_and_cuts_apart_distant_ones():
     assert len(tx._cover(_masks(30, 40, rng)["scattered"], coarse)) == 1
 
 
-@pytest.mark.parametrize("f, block", [(1, 16), (2, 16), (4, 16), (1, 8), (2, 24), (1, 10), (1, 160), (4, 24)])
+@pytest.mark.parametrize("f, block", [(1, 16), (2, 16), (4, 16), (1, 8), (2, 24), (1, 10), (4, 10), (1, 160), (4, 24)])
 def test_compiled_block_energies_equal_the_numpy_sums(f, block):
-    # the compiled kernel adds in reduceat's order (pairwise sums; runs of 160 px take the
-    # halving branch): the same bits on odd shapes, whole grids and sub-grids
+    # the compiled kernel adds in reduceat's order (pairwise sums, two runs of one length at a
+    # time; runs of 160 px take the halving branch, blocks of 2.5 plane px alternate runs of 2
+    # and 3): the same bits on odd shapes, whole grids and sub-grids
     rng = np.random.default_rng(f * 100 + block)
     lum = (rng.random((203, 341), dtype=np.float32) * rng.random((1, 341), dtype=np.float32) * 3.0)
     nby, nbx = 203 * f // block, 341 * f // block

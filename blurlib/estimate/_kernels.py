@@ -1297,6 +1297,54 @@ def _segment_sum(a, s, n, st):
     return r
 
 
+@njit(inline="always", **_JIT)
+def _segment_sums2(a, s, t, n):
+    """:func:`_segment_sum` of the two segments ``a[s:s + n]`` and ``a[t:t + n]`` (``n <=
+    129``), their additions interleaved: two independent chains at once (one alone waits on
+    each addition's latency), each in its own order, so the same bits."""
+    if n <= 8:
+        ra = 0.0
+        rb = 0.0
+        for i in range(1, n):
+            ra += a[s + i]
+            rb += a[t + i]
+        return a[s] + ra, a[t] + rb
+    m = n - 1
+    a0, a1, a2, a3 = a[s + 1], a[s + 2], a[s + 3], a[s + 4]
+    a4, a5, a6, a7 = a[s + 5], a[s + 6], a[s + 7], a[s + 8]
+    b0, b1, b2, b3 = a[t + 1], a[t + 2], a[t + 3], a[t + 4]
+    b4, b5, b6, b7 = a[t + 5], a[t + 6], a[t + 7], a[t + 8]
+    mm = m - m % 8
+    i = 8
+    while i < mm:
+        p = s + 1 + i
+        q = t + 1 + i
+        a0 += a[p]
+        a1 += a[p + 1]
+        a2 += a[p + 2]
+        a3 += a[p + 3]
+        a4 += a[p + 4]
+        a5 += a[p + 5]
+        a6 += a[p + 6]
+        a7 += a[p + 7]
+        b0 += a[q]
+        b1 += a[q + 1]
+        b2 += a[q + 2]
+        b3 += a[q + 3]
+        b4 += a[q + 4]
+        b5 += a[q + 5]
+        b6 += a[q + 6]
+        b7 += a[q + 7]
+        i += 8
+    ra = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7))
+    rb = ((b0 + b1) + (b2 + b3)) + ((b4 + b5) + (b6 + b7))
+    while i < m:
+        ra += a[s + 1 + i]
+        rb += a[t + 1 + i]
+        i += 1
+    return a[s] + ra, a[t] + rb
+
+
 @njit(**_JIT)
 def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
     """Per-block sums of the gradient energy ``gx^2 + gy^2`` (float64) of the texture model
@@ -1329,10 +1377,19 @@ def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
                 a = np.float64(gxr[uox + ux])
                 b = np.float64(gyr[uox + ux])
                 e[ux] = a * a + b * b  # both squares exact in float64: one rounding, as NumPy's
-            for j in range(nrx):
+            o = (y - ya) * nrx
+            j = 0
+            while j < nrx:  # two runs at a time where they are of one length (most are)
                 xa = rx[j]
-                xb = rx[j + 1] if j + 1 < nrx else nx
-                part[(y - ya) * nrx + j] = _segment_sum(e, xa, xb - xa, 1)
+                la = (rx[j + 1] if j + 1 < nrx else nx) - xa
+                if j + 1 < nrx and la <= 129:
+                    xb = rx[j + 1]
+                    if (rx[j + 2] if j + 2 < nrx else nx) - xb == la:
+                        part[o + j], part[o + j + 1] = _segment_sums2(e, xa, xb, la)
+                        j += 2
+                        continue
+                part[o + j] = _segment_sum(e, xa, la, 1)
+                j += 1
         for j in range(nrx):
             out[i, j] = _segment_sum(part, j, yb - ya, nrx)
 
