@@ -35,6 +35,12 @@ its structure is not an isolated edge (:data:`APPLIES_TO`), and not where they r
 the neighbourhood (:data:`MAX_STEP_SHARE`); every block an edge model reads is left as it
 is. It is opt-in (``blur_map(..., texture=True)``): docs/lines_and_texture.md, "Why it is
 not on by default", gives the measurements.
+
+Only the blocks it is used on and the neighbours they pool with are measured
+(:func:`measure_blocks` with ``blocks``, the rectangles of :func:`_cover`), and the energies'
+block sums and pooling are compiled (:func:`._kernels.block_energy`, :func:`._kernels.pool_sums`,
+adding in NumPy's order): each block reads, bit for bit, what measuring the whole grid with
+NumPy gives (docs/realtime.md, "How the fast path works", 8).
 """
 
 from __future__ import annotations
