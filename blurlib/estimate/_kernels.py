@@ -1,7 +1,7 @@
 """Compiled kernels of the estimator's fast path (numba): filters, the per-plane edge measurement.
 
 Part of :mod:`blurlib.estimate` (see its docstring for the method, and docs/realtime.md, "How the
-fast path works"). Four families, each a plain loop that numba compiles once per machine (the
+fast path works"). Five families, each a plain loop that numba compiles once per machine (the
 compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms the cache with
 ``python -m blurlib.estimate warm``, so no test or notebook pays the compilation):
 
@@ -25,6 +25,10 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   block by block in
   float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
   their call overhead, as much for a window as for the whole frame).
+* **The texture model's block energies** (:func:`block_energy`, :func:`pool_sums`): the
+  gradient energy of :mod:`blurlib.estimate.texture` summed per block and pooled over the
+  neighbouring blocks, adding in the order of the NumPy code they replace
+  (``np.add.reduceat``'s pairwise sums, the pool's offsets one by one): the same bits.
 
 The argument types are fixed (float32 C-contiguous planes, int64 and float64 scalars), so each
 kernel has one compiled signature, the one the warm-up compiles.
