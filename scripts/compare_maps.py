@@ -10,7 +10,8 @@ fpd-xp005 sample frames in data/fpd-xp005 (if present); each with ``psf="gaussia
 ``psf="disc"``, the full map and windows (the central half, corners, a rectangle). With
 ``texture=True`` (keys ``tex|...``, :func:`texture_inputs`): the benchmark frame, a 640x480
 natural-texture frame, rendered natural textures (Gaussian and disc), a rendered checkerboard
-and the fpd-xp005 frames; maps, windows, blocks of 8 and 24 px. Compared:
+and the fpd-xp005 frames; maps, windows, blocks of 8 and 24 px, three maps with
+``lines=True`` too. Compared:
 ``status``, ``level``, ``model``, ``n_edge`` identical; ``sigma`` and ``misfit`` NaN at the
 same blocks and within ``--rtol`` (default 1e-12) relative; window means the same way.
 Prints the worst case per key; exits 1 on any difference beyond the tolerance.
@@ -108,6 +109,10 @@ def _measure_texture() -> dict:
                 out[f"tex|{name}|{psf}|map|{k}"] = np.asarray(getattr(bm, k))
             for i, win in enumerate(windows(img.shape)):
                 out[f"tex|{name}|{psf}|mean{i}|value"] = np.float64(blurlib.mean_blur(img, win, psf=psf, texture=True))
+        if name in ("bench_vga", "grass_vga", "grass_2.0"):  # with the line model too
+            bm = blurlib.blur_map(img, lines=True, texture=True)
+            for k in KEYS:
+                out[f"tex|{name}|gaussian|lines_map|{k}"] = np.asarray(getattr(bm, k))
         for b in (8, 24):
             bm = blurlib.blur_map(img, block=b, texture=True)
             for k in ("sigma", "status", "model"):
