@@ -1,7 +1,7 @@
 """Compiled kernels of the estimator's fast path (numba): filters, the per-plane edge measurement.
 
 Part of :mod:`blurlib.estimate` (see its docstring for the method, and docs/realtime.md, "How the
-fast path works"). Four families, each a plain loop that numba compiles once per machine (the
+fast path works"). Five families, each a plain loop that numba compiles once per machine (the
 compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms the cache with
 ``python -m blurlib.estimate warm``, so no test or notebook pays the compilation):
 
@@ -25,6 +25,10 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   block by block in
   float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
   their call overhead, as much for a window as for the whole frame).
+* **The texture model's block energies** (:func:`block_energy`, :func:`pool_sums`): the
+  gradient energy of :mod:`blurlib.estimate.texture` summed per block and pooled over the
+  neighbouring blocks, adding in the order of the NumPy code they replace
+  (``np.add.reduceat``'s pairwise sums, the pool's offsets one by one): the same bits.
 
 The argument types are fixed (float32 C-contiguous planes, int64 and float64 scalars), so each
 kernel has one compiled signature, the one the warm-up compiles.
@@ -1234,6 +1238,194 @@ def gaussian_level(lum, gs, ka, kb, c0, c2, near, thr, ey0, ey1, ex0, ex1, yin, 
     return had_sat, had_unstable, had_ambiguous, cnt, mc2, ok, rat, est, eps, below, over
 
 
+# --- the texture model's block energies --------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _pairwise128(a, s, n, st):
+    """NumPy's pairwise sum of ``n <= 128`` values ``a[s], a[s + st], ...`` (``a`` flat
+    float64): sequential below 8 terms, else eight interleaved partial sums, combined as a
+    tree, then the rest in turn; as ``np.add.reduce`` adds (numpy/_core/src/umath/
+    loops_utils.h.src, ``pairwise_sum``), so the same bits."""
+    if n < 8:
+        r = 0.0
+        for i in range(n):
+            r += a[s + i * st]
+        return r
+    r0 = a[s]
+    r1 = a[s + st]
+    r2 = a[s + 2 * st]
+    r3 = a[s + 3 * st]
+    r4 = a[s + 4 * st]
+    r5 = a[s + 5 * st]
+    r6 = a[s + 6 * st]
+    r7 = a[s + 7 * st]
+    m = n - n % 8
+    i = 8
+    while i < m:
+        b = s + i * st
+        r0 += a[b]
+        r1 += a[b + st]
+        r2 += a[b + 2 * st]
+        r3 += a[b + 3 * st]
+        r4 += a[b + 4 * st]
+        r5 += a[b + 5 * st]
+        r6 += a[b + 6 * st]
+        r7 += a[b + 7 * st]
+        i += 8
+    r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        r += a[s + i * st]
+        i += 1
+    return r
+
+
+@njit(**_JIT)
+def _pairwise(a, s, n, st):
+    """NumPy's pairwise sum of any ``n`` values: beyond 128, the two halves (the first a
+    multiple of 8) summed so and added."""
+    if n <= 128:
+        return _pairwise128(a, s, n, st)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise(a, s, n2, st) + _pairwise(a, s + n2 * st, n - n2, st)
+
+
+@njit(inline="always", **_JIT)
+def _segment_sum(a, s, n, st):
+    """``np.add.reduceat``'s sum of one segment: its first value plus the pairwise sum of the
+    rest."""
+    r = a[s]
+    if n > 129:
+        r += _pairwise(a, s + st, n - 1, st)
+    elif n > 1:
+        r += _pairwise128(a, s + st, n - 1, st)
+    return r
+
+
+@njit(inline="always", **_JIT)
+def _segment_sums2(a, s, t, n):
+    """:func:`_segment_sum` of the two segments ``a[s:s + n]`` and ``a[t:t + n]`` (``n <=
+    129``), their additions interleaved: two independent chains at once (one alone waits on
+    each addition's latency), each in its own order, so the same bits."""
+    if n <= 8:
+        ra = 0.0
+        rb = 0.0
+        for i in range(1, n):
+            ra += a[s + i]
+            rb += a[t + i]
+        return a[s] + ra, a[t] + rb
+    m = n - 1
+    a0, a1, a2, a3 = a[s + 1], a[s + 2], a[s + 3], a[s + 4]
+    a4, a5, a6, a7 = a[s + 5], a[s + 6], a[s + 7], a[s + 8]
+    b0, b1, b2, b3 = a[t + 1], a[t + 2], a[t + 3], a[t + 4]
+    b4, b5, b6, b7 = a[t + 5], a[t + 6], a[t + 7], a[t + 8]
+    mm = m - m % 8
+    i = 8
+    while i < mm:
+        p = s + 1 + i
+        q = t + 1 + i
+        a0 += a[p]
+        a1 += a[p + 1]
+        a2 += a[p + 2]
+        a3 += a[p + 3]
+        a4 += a[p + 4]
+        a5 += a[p + 5]
+        a6 += a[p + 6]
+        a7 += a[p + 7]
+        b0 += a[q]
+        b1 += a[q + 1]
+        b2 += a[q + 2]
+        b3 += a[q + 3]
+        b4 += a[q + 4]
+        b5 += a[q + 5]
+        b6 += a[q + 6]
+        b7 += a[q + 7]
+        i += 8
+    ra = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7))
+    rb = ((b0 + b1) + (b2 + b3)) + ((b4 + b5) + (b6 + b7))
+    while i < m:
+        ra += a[s + 1 + i]
+        rb += a[t + 1 + i]
+        i += 1
+    return a[s] + ra, a[t] + rb
+
+
+@njit(**_JIT)
+def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
+    """Per-block sums of the gradient energy ``gx^2 + gy^2`` (float64) of the texture model
+    (:func:`blurlib.estimate.texture._block_energies`), in one pass without the energy plane.
+
+    ``gx, gy`` are float32 planes; the measured pixels are ``[oy, oy + ny) x [ox, ox + nx)``;
+    ``ry`` (``rx``) are the first row (column) of each block's run, relative to ``oy`` (``ox``),
+    increasing from 0. ``out[i, j]`` (float64, ``(ry.size, rx.size)``) gets the sum over row run
+    ``i`` and column run ``j``, added exactly as ``np.add.reduceat(np.add.reduceat(e, rx,
+    axis=1), ry, axis=0)`` adds (a row's runs, then the runs' rows; :func:`_segment_sum`): the
+    same bits as the NumPy path, a block's sum from its own pixels alone.
+    """
+    nry = ry.size
+    nrx = rx.size
+    mh = 0
+    for i in range(nry):
+        yb = ry[i + 1] if i + 1 < nry else ny
+        mh = max(mh, yb - ry[i])
+    e = np.empty(nx)
+    part = np.empty(mh * nrx)
+    uox = np.uint64(ox)
+    for i in range(nry):
+        ya = ry[i]
+        yb = ry[i + 1] if i + 1 < nry else ny
+        for y in range(ya, yb):
+            gxr = gx[oy + y]
+            gyr = gy[oy + y]
+            for x in range(nx):
+                ux = np.uint64(x)  # unsigned: no negative-index test, vectorised
+                a = np.float64(gxr[uox + ux])
+                b = np.float64(gyr[uox + ux])
+                e[ux] = a * a + b * b  # both squares exact in float64: one rounding, as NumPy's
+            o = (y - ya) * nrx
+            j = 0
+            while j < nrx:  # two runs at a time where they are of one length (most are)
+                xa = rx[j]
+                la = (rx[j + 1] if j + 1 < nrx else nx) - xa
+                if j + 1 < nrx and la <= 129:
+                    xb = rx[j + 1]
+                    if (rx[j + 2] if j + 2 < nrx else nx) - xb == la:
+                        part[o + j], part[o + j + 1] = _segment_sums2(e, xa, xb, la)
+                        j += 2
+                        continue
+                part[o + j] = _segment_sum(e, xa, la, 1)
+                j += 1
+        for j in range(nrx):
+            out[i, j] = _segment_sum(part, j, yb - ya, nrx)
+
+
+@njit(**_JIT)
+def pool_sums(a, k, nby, nbx, out):
+    """Sums of ``a`` (float64 ``(m, nby * nbx)``, blocks row-major) over the (2k+1)^2
+    neighbouring blocks into ``out`` (same shape), added one offset at a time in the order of
+    :func:`blurlib.estimate.texture._pool` (dy, then dx; neighbours beyond the grid are zeros,
+    whose additions change nothing): the same bits. The offsets are the outer loops, so the
+    inner one runs along a row of blocks without a test."""
+    m = a.shape[0]
+    out[:] = 0.0
+    for c in range(m):
+        ac = a[c]
+        oc = out[c]
+        for dy in range(-k, k + 1):
+            ya = max(0, -dy)
+            yb = min(nby, nby - dy)
+            for dx in range(-k, k + 1):
+                xa = max(0, -dx)
+                n = min(nbx, nbx - dx) - xa
+                if n <= 0:
+                    continue
+                for y in range(ya, yb):
+                    o = np.uint64(y * nbx + xa)  # unsigned: no negative-index test, vectorised
+                    i = np.uint64((y + dy) * nbx + dx + xa)
+                    for x in range(n):
+                        ux = np.uint64(x)
+                        oc[o + ux] += ac[i + ux]
+
+
 # --- compilation ahead of use -----------------------------------------------------------------
 def warm() -> None:
     """Compile every kernel for the argument types the estimator passes (and cache it).
@@ -1286,3 +1478,6 @@ def warm() -> None:
     flags = np.zeros(6, np.bool_)
     classify_blocks(w2, sums, np.stack([cnts, cnts]), flags, np.stack([flags, flags]), flags, flags, flags, 4,
                     np.arange(7, dtype=np.int8))
+    runs = np.array([0, 16, 32], np.int64)
+    block_energy(lum, lum, 2, 0, 38, 40, runs, runs, np.zeros((3, 3)))
+    pool_sums(w2, 1, 2, 3, np.zeros_like(w2))
