@@ -323,7 +323,7 @@ def _measure_options(parser) -> None:
                         help="also measure bars, thin lines and gratings (the line model, off by default: "
                              "docs/lines_and_texture.md says when it misleads)")
     parser.add_argument("--texture", action="store_true",
-                        help="also read dense texture no edge model fits (the texture model; about 2-4x "
+                        help="also read dense texture no edge model fits (the texture model; about 1.6-2.2x "
                              "slower; docs/lines_and_texture.md)")
 
 
