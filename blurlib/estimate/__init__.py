@@ -343,7 +343,7 @@ def blur_map(
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
                    precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
-                   lines=False, grid=None, inner=None, texture=False) -> BlurMap:
+                   lines=False, grid=None, inner=None, texture=False, wanted=None) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
     :mod:`blurlib._reference`).
@@ -352,7 +352,9 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     fast measurement only): the map returned covers them, and each block in it whose pooling
     neighbours all lie inside is exactly the whole map's block. ``inner = (r0, r1, c0, c1)``
     (inside ``grid``): only those blocks are wanted; each level measures them and the
-    neighbours it pools them with, no more.
+    neighbours it pools them with, no more. ``wanted`` (the same, inside ``inner``): the
+    blocks the texture model reads (those of a window; ``inner`` adds the neighbours whose
+    edge-model statuses it pools).
     """
     # the switches first: a bad one fails before a user PSF's tables are built (minutes)
     if not isinstance(lines, (bool, np.bool_)):
@@ -396,7 +398,10 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
 
     sigma, status, level, n_edge, bmodel, misfit = edge_models(bool(lines and not texture))
     if texture:  # structure no edge model fits: the texture model (texture.py)
-        texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit)
+        texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit,
+                                  wanted=None if wanted is None else (
+                                      wanted[0] - grid[0], wanted[1] - grid[0], wanted[2] - grid[2],
+                                      wanted[3] - grid[2]))
     if lines and texture:
         # the line model's map; with the texture model too, the texture model reads where the
         # step model alone leaves a block to it (the pass above) and the line model leaves it
@@ -574,7 +579,7 @@ def _window_map(image, window, kwargs):
         pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"), grid=grid,
         inner=(max(grid[0], rows[0] - kt), min(grid[1], rows[1] + kt),
                max(grid[2], cols[0] - kt), min(grid[3], cols[1] + kt)),
-        texture=kwargs.get("texture", False),
+        texture=kwargs.get("texture", False), wanted=(rows[0], rows[1], cols[0], cols[1]),
     )
     i = slice(rows[0] - grid[0], rows[1] - grid[0])
     j = slice(cols[0] - grid[2], cols[1] - grid[2])

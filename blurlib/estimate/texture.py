@@ -685,16 +685,22 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
 
 
 def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, status, level, bmodel,
-                misfit) -> None:
+                misfit, wanted=None) -> None:
     """Give the blocks of :data:`APPLIES_TO` the texture model's reading (modifies the flat
     arrays ``sigma``, ``status``, ``level``, ``bmodel`` and ``misfit`` in place: the misfit
     of a texture block is the weighted std of its levels' log sigma, NaN with one level).
+    ``wanted = (r0, r1, c0, c1)`` (rows and columns of ``prep``'s grid): only those blocks
+    are read (a window of :func:`blurlib.mean_blur`; the others keep the edge models' status).
 
     A block with a reading becomes VALID with model TEXTURE; one whose ratio is outside every
     level's table BELOW_RANGE or BEYOND_RANGE; one with readings none precise enough
     UNSTABLE; one whose energy is at the noise floor keeps its status (its reason stands).
     """
     where = np.isin(status, np.array([int(s) for s in APPLIES_TO], status.dtype))
+    if wanted is not None:
+        keep = np.zeros((prep.nby, prep.nbx), bool)
+        keep[wanted[0]:wanted[1], wanted[2]:wanted[3]] = True
+        where &= keep.ravel()
     if not where.any():
         return
     if MAX_STEP_SHARE < 1.0:
