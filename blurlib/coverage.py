@@ -457,7 +457,10 @@ def patch_rank_correlation(df: pd.DataFrame) -> pd.DataFrame:
 
 def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
     """Each patch estimate with the patch's own blur floor taken out, the floor measured on
-    the patch's *other* blurs (leave one out, as a focal sweep or an approach would give it).
+    the patch's *other* blurs (leave one out) with their true blur: an oracle floor, what a
+    perfect floor estimate from a sweep would give (a real sequence has to fit it from what
+    it knows, the range or the focus positions, as :func:`blurlib.calibrate.fit_blur_quadrature`
+    fits the camera's floor).
 
     A single frame measures the optics' blur and the scene's own (a texture smoother than a
     power law at the finest scales, the photograph's own blur) together: on the rendered
@@ -465,7 +468,7 @@ def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
     (docs/lines_and_texture.md, "Small blur: the scene's own floor"). With the floor ``f`` of
     a patch, ``f^2 = max(median(est^2 - truth^2), 0)`` over its other rows, the corrected
     estimate is ``sqrt(max(est^2 - f^2, 0))``, the quadrature form the project already uses
-    for the camera's floor (:func:`blurlib.calibrate.fit_blur_quadrature`).
+    for the camera's floor.
 
     Parameters
     ----------
@@ -694,7 +697,8 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
 
         def measure(pl, scl, d, *a, **k):
             m = _measure_plane(pl, scl, d, *a, **k)
-            if d == 0 and "lines" in m:
+            # the finest default level (plane scales 1, 2, 4), not the line model's finer level
+            if d == 0 and "lines" in m and tuple(float(t) for t in scl) == (1.0, 2.0, 4.0):
                 sums.append(m["lines"][L.BAR])
             return m
 

@@ -128,8 +128,9 @@ def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = Fa
         for _, r in per.iterrows():
             print(f"  {r.texture:>10} {r.psf:>8}: finite {_pct(r.finite)}, err {_pct(r.err)}")
         fl = cov.scene_floor(df)
-        print("each patch's own floor taken out, measured on its other sigmas (docs/lines_and_texture.md, "
-              "'Small blur: the scene's own floor'): err raw -> corrected, median floor (px)")
+        print("each patch's own floor taken out, measured on its other sigmas with their true blur (an "
+              "oracle; docs/lines_and_texture.md, 'Small blur: the scene's own floor'): err raw -> "
+              "corrected, median floor (px)")
         for (psf, sg), g in fl.groupby(["psf", "sigma"]):
             ok = np.isfinite(g["floor"])
             raw = np.median(np.abs(g["est"][ok] / g["truth"][ok] - 1.0)) if ok.any() else math.nan

@@ -6,7 +6,7 @@ import pytest
 import blurlib
 from blurlib import BlockModel, BlockStatus
 from blurlib.estimate import lines as L
-from blurlib.patterns import bar, grating, step_edge
+from blurlib.patterns import bar, checkerboard, grating, step_edge
 
 
 def _valid(bm, model):
@@ -33,13 +33,34 @@ def test_grating_gets_a_grating_estimate(sigma, width):
     assert abs(np.median(v) / sigma - 1) < 0.10  # measured 0.6 % and 3.9 %
 
 
-def test_step_edge_stays_step_and_unchanged():
-    img = step_edge(2.0, (160, 160), theta=0.4, seed=5)
+@pytest.mark.parametrize("sigma", [0.1, 0.2, 0.6, 2.0])
+def test_step_edge_stays_step_and_unchanged(sigma):
+    # the line model (and its finer level) leaves a step's blocks exactly as they are, down to
+    # blur below the finest default level (where that level weighs fully and says BELOW_RANGE)
+    img = step_edge(sigma, (160, 160), theta=0.4, seed=5)
     on, off = blurlib.blur_map(img, lines=True), blurlib.blur_map(img)
-    assert on.valid.any()
-    assert set(np.unique(on.model[on.valid])) == {BlockModel.STEP}
+    assert on.valid.any() or (off.status == BlockStatus.BELOW_RANGE).any()
+    assert set(np.unique(on.model[on.valid])) <= {BlockModel.STEP}
     assert (on.model[~on.valid] == BlockModel.NONE).all()
     np.testing.assert_array_equal(on.sigma, off.sigma)
+    np.testing.assert_array_equal(on.status, off.status)
+
+
+def test_sharp_checkerboard_keeps_its_below_range_blocks_with_the_line_model():
+    img = checkerboard(0.3, 24.0, (192, 192), seed=1)
+    on, off = blurlib.blur_map(img, lines=True), blurlib.blur_map(img)
+    assert (off.status == BlockStatus.BELOW_RANGE).any()
+    np.testing.assert_array_equal(on.status, off.status)
+    np.testing.assert_array_equal(on.sigma, off.sigma)
+
+
+def test_finer_level_follows_the_approximate_inversions_presmoothing():
+    # inversion="approx" means presmooth 0 (documented): the same map either way
+    img = grating(1.0, 4.0, (160, 160), theta=0.3, seed=1)
+    a = blurlib.blur_map(img, inversion="approx", lines=True)
+    b = blurlib.blur_map(img, inversion="approx", presmooth=0.0, lines=True)
+    np.testing.assert_array_equal(a.sigma, b.sigma)
+    np.testing.assert_array_equal(a.status, b.status)
 
 
 @pytest.mark.parametrize("sigma, width, theta", [(1.0, 4.0, 0.7), (0.5, 4.0, 2.2), (1.0, 6.0, 1.4)])

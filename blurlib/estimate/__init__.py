@@ -372,23 +372,33 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
 
-    # the line model's pass: with the Gaussian's default levels, a finer level too (lines.py)
-    prep_l = prep
+    # the line model's pass: with the Gaussian's default levels, a finer level too (lines.py),
+    # measured on its own: it adds only its precise line and grating readings
+    prep_f = None
+    ps = 0.0 if presmooth is None and inversion == "approx" else presmooth  # as _prepare resolves it
     if lines and model.analytic and sigma_a is None and sigma_b is None and (
-            presmooth is None or presmooth < line_model.FINE_LEVEL[0]):
-        pairs_f, scales_f = _resolve_levels(*line_model.FINE_LEVEL, presmooth)
-        prep_l = dataclasses.replace(prep, pairs=tuple(pairs_f) + tuple(prep.pairs),
-                                     scales=list(scales_f) + list(prep.scales))
+            ps is None or ps < line_model.FINE_LEVEL[0]):
+        pairs_f, scales_f = _resolve_levels(*line_model.FINE_LEVEL, ps)
+        prep_f = dataclasses.replace(prep, pairs=tuple(pairs_f), scales=list(scales_f))
+    levels_l = prep.pairs if prep_f is None else prep_f.pairs + tuple(prep.pairs)
 
     def edge_models(with_lines: bool):
-        p = prep_l if with_lines else prep
-        readings, flags = _measure_levels(p, block, snr, min_edge_pixels, pyramid, measure, tables,
+        readings, flags = _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables,
                                           lines=(model if with_lines else False), active=active)
-        if p is not prep:
-            readings = [_fine_line_reading(readings[0])] + list(readings[1:])
-        w, blended, misfit = _blend_levels(readings, p.pairs, min_edge_pixels, precision)
-        cnt = np.stack([rd.cnt for rd in readings])
+        first = None
         below = np.stack([rd.below for rd in readings])
+        if with_lines and prep_f is not None:
+            fine, _ = _measure_levels(prep_f, block, snr, min_edge_pixels, pyramid, measure, None,
+                                      lines=model, active=active)  # its flags are not the map's
+            fine = _fine_line_reading(fine[0])
+            readings = [fine] + list(readings)
+            # the finer level is a block's finest where it reads; elsewhere the first default
+            # level is, as without it (its weight below its centre, BELOW_RANGE)
+            first = np.where(np.isfinite(fine.est), 0, 1)
+            below = np.where(first == 0, fine.below, below[0])[None, :]
+        w, blended, misfit = _blend_levels(readings, levels_l if with_lines else prep.pairs, min_edge_pixels,
+                                           precision, first=first)
+        cnt = np.stack([rd.cnt for rd in readings])
         over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
         sigma, status, level, n_edge = _classify_blocks(
             w, blended, cnt, below, over, flags["had_sat"], flags["had_unstable"], flags["had_ambiguous"],
@@ -411,7 +421,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         sigma, status, level, n_edge, bmodel, misfit = edge_models(True)
         take = tex & (status != BlockStatus.VALID)
         sigma[take], misfit[take] = t_sigma[take], t_misfit[take]
-        level[take] = t_level[take] + (len(prep_l.pairs) - len(prep.pairs))  # index into prep_l.pairs
+        level[take] = t_level[take] + (len(levels_l) - len(prep.pairs))  # index into levels_l
         status[take], bmodel[take] = BlockStatus.VALID, BlockModel.TEXTURE
     shape = (prep.nby, prep.nbx)
     return BlurMap(
@@ -421,7 +431,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         n_edge=n_edge.reshape(shape),
         block=int(block),
         image_shape=prep.shape if grid is None else (prep.nby * int(block), prep.nbx * int(block)),
-        levels=tuple(prep_l.pairs),
+        levels=tuple(levels_l if lines else prep.pairs),
         inversion=inversion,
         noise_sigma=prep.noise,
         psf=model.name,
@@ -439,8 +449,11 @@ def _fine_line_reading(rd):
     else:
         with np.errstate(invalid="ignore"):
             drop = (rd.model == BlockModel.STEP) | ~(rd.eps <= line_model.FINE_MAX_EPS)
+    none = np.zeros(rd.est.shape, bool)
     return dataclasses.replace(rd, est=np.where(drop, np.nan, rd.est), eps=np.where(drop, np.inf, rd.eps),
-                               cnt=np.where(drop, 0, rd.cnt), below=rd.below & ~drop, over=rd.over & ~drop)
+                               cnt=np.where(drop, 0, rd.cnt), below=rd.below & ~drop, over=rd.over & ~drop,
+                               too_fine=none if rd.too_fine is None else rd.too_fine & ~drop,
+                               nofit=none if rd.nofit is None else rd.nofit & ~drop)
 
 
 def _block_models(readings, w, status):

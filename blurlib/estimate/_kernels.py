@@ -946,10 +946,12 @@ def _tri(pos, octaves):
 
 
 @njit(inline="always", **_JITB)
-def _level_weights(ref, w, b, usable, own, quality, half_a, octaves):
+def _level_weights(ref, w, b, usable, own, quality, half_a, octaves, j0):
     """The levels' blending weights of block ``b`` at the blur ``ref`` (px), into ``w[:, b]``:
     a triangle in log-blur around ``centre * sigma_a`` times the own-estimate weight and the
-    precision quality; returns their sum."""
+    precision quality; returns their sum. Level ``j0`` (the block's finest: 0, or the first
+    default level where the line model's finer level has no reading) weighs fully below its
+    centre."""
     nlev = w.shape[0]
     s = 0.0
     for j in range(nlev):
@@ -957,7 +959,7 @@ def _level_weights(ref, w, b, usable, own, quality, half_a, octaves):
             w[j, b] = 0.0
             continue
         pos = math.log2(ref / half_a[j])
-        if j == 0:
+        if j == j0:
             pos = _nanmax(pos, 0.0)
         if j == nlev - 1:
             pos = _nanmin(pos, 0.0)
@@ -985,12 +987,13 @@ def _blend_block(w, est, b):
 
 
 @njit(**_JITB)
-def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, octaves, steps):
+def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, octaves, steps, first):
     """Blending weights ``w`` (levels x blocks), the blended blur (px) and the misfit per block.
 
     The steps of :func:`blurlib.estimate.scales._blend_levels` (the module docstring of
     :mod:`blurlib.estimate`, "Scale selection"), block by block: ``est, eps`` (float64),
-    ``cnt`` (int64) and ``over`` (bool) are levels x blocks, ``a`` the levels' sigma_a (px).
+    ``cnt`` (int64) and ``over`` (bool) are levels x blocks, ``a`` the levels' sigma_a (px),
+    ``first`` (int64, per block) the level that counts as the block's finest.
     """
     nlev, nb = est.shape
     w = np.zeros((nlev, nb))
@@ -1008,6 +1011,7 @@ def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, oct
         half_a[j] = centre * a[j]
     for b in range(nb):
         jref = -1
+        j0 = first[b]
         for j in range(nlev):
             e = est[j, b]
             ib = cnt[j, b] >= min_edge_pixels and math.isfinite(e)
@@ -1022,7 +1026,7 @@ def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, oct
                 own[j] = 0.0
                 continue
             op = math.log2(e / half_a[j])
-            if j == 0:
+            if j == j0:
                 op = _nanmax(op, 0.0)
             if j == nlev - 1:
                 op = _nanmin(op, 0.0)
@@ -1031,10 +1035,10 @@ def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, oct
             continue
         if nlev > 1:
             ref = est[jref, b]
-            _level_weights(ref, w, b, usable, own, quality, half_a, octaves)
+            _level_weights(ref, w, b, usable, own, quality, half_a, octaves, j0)
             for _ in range(steps):
                 bl = _blend_block(w, est, b)
-                if _level_weights(bl, wn, 0, usable, own, quality, half_a, octaves) > 0:
+                if _level_weights(bl, wn, 0, usable, own, quality, half_a, octaves, j0) > 0:
                     for j in range(nlev):
                         w[j, b] = wn[j, 0]
         else:
@@ -1466,7 +1470,7 @@ def warm() -> None:
         0.05, 6.0, 1e-3, 1.0, 1.0, 2.0, 1e-2)
     stack = np.stack([est, est])
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
-                 np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6)
+                 np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6, np.zeros(est.shape[0], np.int64))
     for c0 in (np.zeros(0, np.float32), d4):
         gaussian_level(lum, c, d4, d8, c0, d8, NONE_U8, np.float32(1e-3), 9, 31, 9, 39, 32, 48, 1, 16, 0, 0, 2, 3,
                        10, np.float32(0.3), 11, 1.5, 0.06, 1e-3, 1, 4, False, rr, rr[::-1].copy(), 1.0, 2.0, 0.5,

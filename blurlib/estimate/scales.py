@@ -243,10 +243,12 @@ def ratio_limit(scales) -> float:
     return (t1 * t1 - t0 * t0) / (t2 * t2 - t1 * t1)
 
 
-def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
+def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float, first=None):
     """Blending weights ``w`` (levels x blocks), the blended blur (px, NaN where none) and the
     misfit per block: the ``w``-weighted std of log sigma over the levels (NaN where fewer
-    than two levels weigh).
+    than two levels weigh). ``first`` (per block, default 0): the level that counts as the
+    block's finest (weighs fully below its centre; the line model's finer level passes the
+    first default level where it has no reading).
 
     A reference blur from the finest level that fits, triangular weights in log-blur around
     LEVEL_CENTRE * sigma_a, BLEND_OCTAVES wide, times the level's own-estimate weight and its
@@ -264,8 +266,9 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float):
     # weights taken at the blend (a reference read from one level or its neighbour on either
     # side of a change of level then leads to the same blend, so a PSF that reads a little
     # differently at each scale makes no step in the blur curve); then the misfit
+    first = np.zeros(est.shape[1], np.int64) if first is None else np.ascontiguousarray(first, np.int64)
     w, blended, misfit = kn.blend_blocks(est, eps, cnt, over, a_arr, int(min_edge_pixels), float(precision),
-                                         float(LEVEL_CENTRE), float(BLEND_OCTAVES), int(BLEND_STEPS))
+                                         float(LEVEL_CENTRE), float(BLEND_OCTAVES), int(BLEND_STEPS), first)
     return w, blended, misfit
 
 
