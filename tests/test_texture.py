@@ -139,6 +139,33 @@ def test_disc_blurred_textures_read_with_the_disc_tables():
         assert np.median(bm.sigma[tex]) == pytest.approx(sigma, rel=0.15)
 
 
+@pytest.mark.parametrize("beta", [1.5, 2.0, 2.5])
+def test_disc_blurred_textures_read_with_the_gaussian_do_not_fold_at_4_px(beta, monkeypatch):
+    # under a disc the finest level's scales see the disc's side lobes past about 3 px: its
+    # reading stops growing (a fold); its gamma, below the next level's, vetoes it
+    # (FOLD_GAMMA_RATIO), and the reading keeps growing with the blur
+    from blurlib.estimate import DISC
+    from blurlib.estimate.models import _disc_radius
+
+    def readings():
+        rng = np.random.default_rng(0)
+        out = []
+        for sigma in (2.0, 3.0, 4.0, 6.0):
+            t = tx.power_law_texture(beta, _disc_radius(sigma), (384, 384), psf=DISC, seed=11)
+            img = np.clip(np.round(125 + 30 * t / t.std() + rng.normal(0, 1, t.shape)), 0, 255).astype(np.uint8)
+            bm = blur_map(img, texture=True)
+            tex = (bm.model == BlockModel.TEXTURE) & bm.valid
+            assert tex.sum() >= 10, sigma
+            out.append(float(np.median(bm.sigma[tex])))
+        return np.array(out)
+
+    got = readings()
+    assert np.all(np.diff(got) > 0), got
+    assert got[-1] >= 0.8 * 6.0, got
+    monkeypatch.setattr(tx, "FOLD_GAMMA_RATIO", 0.0)
+    assert readings()[-1] < 0.7 * 6.0  # the fold the rule removes
+
+
 def test_numpy_bool_texture_gives_the_whole_maps_window():
     # texture=np.True_ is accepted like True, so the window must get the texture's margin too:
     # a texture beside a checkerboard, a window at their border

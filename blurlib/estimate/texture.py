@@ -58,7 +58,7 @@ from .derivatives import PYRDOWN_VAR, _kernels, _Pyramid, _pyramid_depth
 from .models import PSFModel
 
 __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
-           "GAMMA_RANGE", "BETA_TOL", "MAX_STEP_SHARE",
+           "GAMMA_RANGE", "FOLD_GAMMA_RATIO", "FOLD_ONSET", "BETA_TOL", "MAX_STEP_SHARE",
            "energy_ratio", "power_law_texture", "texture_tables", "default_levels", "TextureTable", "measure_blocks",
            "pool_radius"]
 
@@ -74,6 +74,15 @@ MAX_DEPTH = 2
 GAMMA_RANGE = (0.25, 2.0)
 #: A level's reading is used while its predicted relative std is at most this.
 TEXTURE_MAX_EPS = 0.35
+#: The finest level is not used where the ``gamma`` its reading implies is below this
+#: fraction of the next level's, and that level reads, precisely enough to be used, a blur
+#: beyond :data:`FOLD_ONSET` times the finest level's largest scale: under a disc of that
+#: size the finest scales see the disc's side lobes, whose energies fall more slowly with
+#: scale than a blur as small as the one they read gives (a fold; docs/lines_and_texture.md,
+#: "Where it fails"). 0 turns it off.
+FOLD_GAMMA_RATIO = 0.75
+#: See :data:`FOLD_GAMMA_RATIO` (3 px with the default levels, whose finest scale is 4 px).
+FOLD_ONSET = 0.75
 #: Levels that read a block must agree: the chi-square per degree of freedom of their log
 #: sigmas about the blend, against their predicted precisions, at most this (else no number).
 #: Off (inf): the levels also disagree where the PSF is not the model's (a real lens), as
@@ -606,6 +615,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
         n = sel.size
     lest = np.full((len(levels), n), np.nan)
     leps = np.full((len(levels), n), np.inf)
+    lgam = np.full((len(levels), n), np.nan)
     any_reading = np.zeros(n, bool)
     below0 = np.zeros(n, bool)
     beyond_last = np.zeros(n, bool)
@@ -638,6 +648,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
             sp = (est * est + (4.0**d - 1.0) / 3.0 * PYRDOWN_VAR) / float(f * f)
             gam = np.log(sig[1] / sig[2]) / np.log((sp + scl[2] ** 2) / (sp + scl[1] ** 2))
             est = np.where((gam >= GAMMA_RANGE[0]) & (gam <= GAMMA_RANGE[1]), est, np.nan)
+        lgam[il] = np.where(np.isfinite(est), gam, np.nan)
         eps = tab.precision(est, npix)
         lest[il] = est
         leps[il] = np.where(np.isfinite(est), eps, np.inf)
@@ -647,6 +658,13 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
             below0 = below & loud
         beyond_last = np.where(loud, beyond, beyond_last)
     use = np.isfinite(lest) & (leps <= TEXTURE_MAX_EPS)
+    if len(levels) >= 2:
+        # the finest level's energies fall more slowly with scale than the next level's,
+        # where that one reads precisely, imply (a lower gamma): scales below a disc's radius
+        # see its side lobes, a fold
+        with np.errstate(invalid="ignore"):
+            wide = use[1] & (lest[1] > FOLD_ONSET * levels[0][1][2] * 2.0 ** levels[0][2])
+            use[0] &= ~(wide & (lgam[0] < FOLD_GAMMA_RATIO * lgam[1]))
     # the ranges nest: a level whose coarser neighbour reads a blur beyond what the level's
     # table uses does not see that blur (a disc's ratio turns back past its range: a fold)
     for il in range(len(levels) - 2, -1, -1):
