@@ -81,7 +81,8 @@ TEXTURE_MAX_EPS = 0.35
 #: scale than a blur as small as the one they read gives (a fold; docs/lines_and_texture.md,
 #: "Where it fails"). 0 turns it off.
 FOLD_GAMMA_RATIO = 0.75
-#: See :data:`FOLD_GAMMA_RATIO` (3 px with the default levels, whose finest scale is 4 px).
+#: See :data:`FOLD_GAMMA_RATIO` (3 px with the default levels: the finest level's largest
+#: scale is 4 px).
 FOLD_ONSET = 0.75
 #: Levels that read a block must agree: the chi-square per degree of freedom of their log
 #: sigmas about the blend, against their predicted precisions, at most this (else no number).
