@@ -1,7 +1,8 @@
 """The texture model (blurlib/estimate/texture.py, docs/lines_and_texture.md "The texture model").
 
 Properties: power-law random textures of several spectral slopes read within a tolerance at
-several blurs; a step edge and a thin line fit the same energy form; the measured table hardly
+several blurs; disc-blurred ones read with the Gaussian model keep growing past 4 px (the
+finest level's fold veto); a step edge and a thin line fit the same energy form; the measured table hardly
 depends on the slope; the step model's blocks are untouched; a flat image stays NaN with a
 reason; a bad ``texture=`` is a TypeError naming it; a window equals the whole map's stats.
 """

@@ -27,7 +27,8 @@ estimator's pyramid: the sampling and the pyramid's filters are in the table. Th
 give each level's predicted precision (the measured spread of block estimates). The levels
 are those of the edge estimator (scales ``(presmooth, sigma_a, sigma_b)``, on its pyramid
 planes) up to :data:`MAX_DEPTH`; a block's levels are blended in log-blur with inverse
-variance weights.
+variance weights, without the finest level where its slope says it folds under a disc
+(:data:`FOLD_GAMMA_RATIO`).
 
 A reading must imply a power law at its blur (:data:`GAMMA_RANGE`), or the block gets no
 number. The model is used only where the edge models leave a block without a value because
