@@ -41,13 +41,17 @@ from .estimate import (
     BlurMap,
     PSFFit,
     PSFModel,
+    TextureTracker,
     WindowStats,
+    WindowTexture,
     blur_map,
     central_window,
     invert_ratio,
     mean_blur,
     psf_fit,
     reblur_ratio,
+    track_texture,
+    window_texture,
 )
 from .filters import kalman_filter, moving_average
 from .looming import collision_warning, looming, looming_threshold, time_to_contact, true_looming

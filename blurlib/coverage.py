@@ -506,11 +506,15 @@ def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
 #: Estimator settings :func:`texture_approach` compares by default: edge models only, the
 #: texture model, and the texture model with the disc's tables.
 APPROACH_SETTINGS = {"edges": {}, "texture": {"texture": True}, "texture, disc": {"texture": True, "psf": "disc"}}
+#: The label of the tracked window reading (:class:`blurlib.estimate.texture_window.TextureTracker`,
+#: Gaussian tables) in :func:`texture_approach`.
+TRACKED = "texture, tracked"
 
 
 def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
                      start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0,
-                     settings: dict | None = None, window: float = 0.5, seed: int = 0) -> pd.DataFrame:
+                     settings: dict | None = None, window: float = 0.5, tracked: bool = True,
+                     seed: int = 0) -> pd.DataFrame:
     """The paper's approach with a natural texture as the target, per frame and estimator.
 
     The camera (:func:`blurlib.optics.paper_camera`, focused at ``start_mm``) approaches a
@@ -533,6 +537,11 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         Label -> :func:`blurlib.blur_map` keyword arguments (default :data:`APPROACH_SETTINGS`).
     window : float
         Central window (fraction of each side).
+    tracked : bool
+        Also read each frame's window with the texture model tracked from the frame before
+        (setting :data:`TRACKED`: :class:`blurlib.estimate.texture_window.TextureTracker`;
+        ``blur_mean`` and ``blur_median`` its blur, ``n_valid_blocks`` the window's blocks
+        where it has one, else 0).
     seed : int
         Seed of the sensor noise (frame ``i`` uses ``seed + i``).
 
@@ -544,6 +553,7 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         :func:`blurlib.experiment.sequence_blur` (``blur_mean`` etc.).
     """
     from .camera import TextureTarget, render
+    from .estimate.texture_window import TextureTracker
     from .experiment import _blur_row
     from .optics import magnification, paper_camera
 
@@ -559,12 +569,19 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
     crop = tex[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
     target = TextureTarget(crop, width_mm=crop.shape[1] / TEXELS_PER_PX * mm_per_px)
     n = int(math.floor((start_mm - stop_mm) / step_mm + 1e-9)) + 1
+    tracker = TextureTracker(window) if tracked else None
     rows = []
     for i, s in enumerate(start_mm - step_mm * np.arange(n)):
         fr = render(cam, target, float(s), psf=psf, seed=seed + i)
+        head = {"texture": texture, "lens": lens, "frame": i, "range_mm": float(s), "sigma_total_px": fr.sigma_total_px}
         for label, kw in settings.items():
-            rows.append({"texture": texture, "lens": lens, "setting": label, "frame": i, "range_mm": float(s),
-                         "sigma_total_px": fr.sigma_total_px, **_blur_row(fr.image, window, kw)})
+            rows.append({**head, "setting": label, **_blur_row(fr.image, window, kw)})
+        if tracker is not None:
+            r = tracker.update(fr.image)
+            ok = math.isfinite(r.sigma)
+            rows.append({**head, "setting": TRACKED, "blur_mean": r.sigma, "blur_std": math.nan,
+                         "blur_median": r.sigma, "n_valid_blocks": r.n_blocks if ok else 0,
+                         "n_window_blocks": r.n_blocks, "n_beyond_range": 0})
     return pd.DataFrame(rows)
 
 
@@ -578,11 +595,17 @@ def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.Dat
     pandas.DataFrame
         ``texture``, ``lens``, ``setting``, ``valid_frames`` (share), ``blur_err`` (median |blur / truth - 1|),
         ``blur_rho`` (Spearman of blur with the truth over the valid frames),
-        ``looming_mae_raw``, ``looming_mae_ma``, ``looming_mae_kalman`` (mean |error|, 1/frame).
+        ``looming_mae_raw``, ``looming_mae_ma``, ``looming_mae_kalman`` (mean |error| against the
+        true looming ``v / R``, 1/frame), and ``cue_mae_raw``, ``cue_mae_ma`` (mean |error| of the
+        raw and moving-average looming against those of the true blur, ``sigma_total_px``: what
+        a perfect blur estimator gives; near the focus distance blur looms faster than ``v /
+        R``, docs/theory.md "The corrected form", so this is the estimator's own error).
     """
     from scipy.stats import spearmanr
 
     from .experiment import looming_table, summarise
+    from .filters import moving_average
+    from .looming import looming
 
     out = []
     for label, g in df.groupby("setting", sort=False):
@@ -591,11 +614,18 @@ def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.Dat
         ok = lt["blur_valid"].to_numpy(bool) & np.isfinite(lt["blur_mean"].to_numpy(float))
         b, t = lt["blur_mean"].to_numpy(float)[ok], lt["sigma_total_px"].to_numpy(float)[ok]
         sm = summarise(lt).set_index("filter")["mean_abs_error"]
+        # the cue's own truth: the looming of the true blur, through the same filter
+        cue_true = looming(lt["sigma_total_px"].to_numpy(float))
+        cue = {"raw": (lt["looming_raw"].to_numpy(float), cue_true),
+               "ma": (lt["looming_ma"].to_numpy(float), moving_average(cue_true, ma_window, mode="centred"))}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            cue_mae = {f"cue_mae_{k}": float(np.nanmean(np.abs(a - c))) for k, (a, c) in cue.items()}
         out.append({"texture": g["texture"].iloc[0], "lens": g["lens"].iloc[0], "setting": label,
                     "valid_frames": float(ok.mean()),
                     "blur_err": float(np.median(np.abs(b / t - 1.0))) if ok.any() else math.nan,
                     "blur_rho": float(spearmanr(b, t).statistic) if ok.sum() >= 3 else math.nan,
-                    **{f"looming_mae_{f}": float(sm[f]) for f in ("raw", "ma", "kalman")}})
+                    **{f"looming_mae_{f}": float(sm[f]) for f in ("raw", "ma", "kalman")}, **cue_mae})
     return pd.DataFrame(out)
 
 

@@ -271,12 +271,17 @@ def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frame
     a = texture_approach("grass", "8mm", **kw)
     b = texture_approach("grass", "8mm", **kw)
     pd.testing.assert_frame_equal(a, b)
-    assert len(a) == 7 * 3 and set(a["setting"]) == {"edges", "texture", "texture, disc"}
+    assert len(a) == 7 * 4 and set(a["setting"]) == {"edges", "texture", "texture, disc", "texture, tracked"}
     assert np.all(np.diff(a[a["setting"] == "edges"]["sigma_total_px"]) > 0)  # closer: more blur
     s = texture_approach_summary(a, ma_window=3).set_index("setting")
     assert s.loc["texture", "valid_frames"] == 1.0
     assert s.loc["texture", "valid_frames"] > s.loc["edges", "valid_frames"]
     assert s.loc["texture", "blur_rho"] > 0.9  # the blur grows with the approach
+    # (the tracked reading's order over this short stretch, 0.49-0.6 px, is the scene floor's
+    # noise: tests/test_texture_window.py tracks a growing blur)
+    assert s.loc["texture, tracked", "valid_frames"] == 1.0
+    assert np.all(np.isfinite(s[["cue_mae_raw", "cue_mae_ma"]].to_numpy()))
+    assert len(texture_approach("grass", "8mm", tracked=False, **kw)) == 7 * 3
     fig, data = plot_texture_approach([a], ma_window=3)
     assert len(data) == len(a) and {"looming_ma", "looming_true"} <= set(data.columns)
     with pytest.raises(ValueError, match="start_mm"):

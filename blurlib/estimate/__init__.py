@@ -86,7 +86,8 @@ sub-pixel peak reading), :mod:`.edges` (edge pixels, the opposite-edge check, pe
 sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models),
 :mod:`.psf_tables` (the measured inversions of the other models), :mod:`.scales` (per-level
 inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows);
-:mod:`.lines` and :mod:`.texture` hold the opt-in line and texture models.
+:mod:`.lines` and :mod:`.texture` hold the opt-in line and texture models, and
+:mod:`.texture_window` the texture model over a whole window, tracked from frame to frame.
 This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
 that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
 the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
@@ -123,6 +124,7 @@ from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ra
 from .psf_tables import model_tables
 from . import lines as line_model
 from . import texture as texture_model
+from .texture_window import TextureTracker, WindowTexture, track_texture, window_texture
 from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
@@ -158,6 +160,10 @@ __all__ = [
     "DISC",
     "PSFFit",
     "psf_fit",
+    "window_texture",
+    "WindowTexture",
+    "TextureTracker",
+    "track_texture",
 ]
 
 #: PSF models :func:`blur_map` accepts by name.

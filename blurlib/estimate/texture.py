@@ -154,22 +154,23 @@ def _otf(model: PSFModel, size: float, f: np.ndarray) -> np.ndarray:
     return np.interp(f, fr, mtf)
 
 
-def _model_sizes(model: PSFModel) -> tuple[np.ndarray, np.ndarray]:
-    """(sizes, sigmas) the tables are measured at."""
+def _model_sizes(model: PSFModel, sigmas=TABLE_SIGMAS) -> tuple[np.ndarray, np.ndarray]:
+    """(sizes, sigmas) the tables are measured at (``sigmas`` for the Gaussian; a tabulated
+    model's own sizes over their range, about as dense)."""
     if model.analytic:
-        s = np.array(TABLE_SIGMAS)
+        s = np.array(sigmas, float)
         return s, s
     sizes = np.asarray(model.sizes, float)
     sig = model.sigmas()
-    keep = (sig >= TABLE_SIGMAS[0] * 0.99) & (sig <= TABLE_SIGMAS[-1] * 1.01)
+    keep = (sig >= sigmas[0] * 0.99) & (sig <= sigmas[-1] * 1.01)
     sizes, sig = sizes[keep], sig[keep]
-    if sizes.size > len(TABLE_SIGMAS):  # about as dense as the Gaussian's
-        idx = np.unique(np.round(np.linspace(0, sizes.size - 1, len(TABLE_SIGMAS))).astype(int))
+    if sizes.size > len(sigmas):  # about as dense as the Gaussian's
+        idx = np.unique(np.round(np.linspace(0, sizes.size - 1, len(sigmas))).astype(int))
         sizes, sig = sizes[idx], sig[idx]
     return sizes, sig
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=16)
 def _spectrum(beta: float, shape: tuple, seed: int):
     """Fourier coefficients of an unblurred ``f^-beta`` random texture of unit std, and the
     radial frequency (cycles/px) of each."""
@@ -219,9 +220,11 @@ def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_
 
 
 # --- the measurement ----------------------------------------------------------------------------
-def pool_radius(block: int) -> int:
-    """Neighbour blocks pooled on each side so the pooled side is >= TEXTURE_SUPPORT px."""
-    return max(0, int(math.ceil((TEXTURE_SUPPORT / float(block) - 1.0) / 2.0 - 1e-9)))
+def pool_radius(block: int, support: float | None = None) -> int:
+    """Neighbour blocks pooled on each side so the pooled side is >= ``support`` px
+    (default :data:`TEXTURE_SUPPORT`)."""
+    support = TEXTURE_SUPPORT if support is None else float(support)
+    return max(0, int(math.ceil((support / float(block) - 1.0) / 2.0 - 1e-9)))
 
 
 @lru_cache(maxsize=64)
@@ -405,17 +408,18 @@ class TextureTable:
         return out
 
 
-def _levels_key(pairs, scales, pyramid: bool):
+def _levels_key(pairs, scales, pyramid: bool, max_depth: int | None = None):
     """The texture model's levels: ``(index into pairs, plane scales, depth)`` for each level
-    whose plane is at most MAX_DEPTH, one per plane (the finest level on it; without the
-    pyramid the first MAX_DEPTH + 1 levels)."""
+    whose plane is at most ``max_depth`` (default :data:`MAX_DEPTH`), one per plane (the
+    finest level on it; without the pyramid the first ``max_depth + 1`` levels)."""
+    max_depth = MAX_DEPTH if max_depth is None else int(max_depth)
     out, seen = [], set()
     for j, sc in enumerate(scales):
         d = _pyramid_depth(sc) if pyramid else 0
         f = 2.0**d
         scl = tuple(float(t) / f for t in sc)
         key = d if pyramid else j
-        if d > MAX_DEPTH or (not pyramid and j > MAX_DEPTH) or key in seen:
+        if d > max_depth or (not pyramid and j > max_depth) or key in seen:
             continue
         seen.add(key)
         out.append((j, scl, d))
@@ -423,34 +427,42 @@ def _levels_key(pairs, scales, pyramid: bool):
 
 
 def default_levels(model: PSFModel, pyramid: bool = True, *, sigma_a=None, sigma_b=None,
-                   presmooth=None) -> tuple:
+                   presmooth=None, max_depth: int | None = None) -> tuple:
     """``((plane scales, depth), ...)`` of the texture model with ``model``'s default levels
     (or those of the given ``sigma_a``, ``sigma_b``, ``presmooth``, as :func:`blur_map` takes
     them). ``texture_tables(model, default_levels(model))`` builds the tables a first
     ``blur_map(..., texture=True)`` would (a few seconds; :class:`blurlib.LoomingMonitor`
-    does it when it is made, so that its first frame does not wait)."""
+    does it when it is made, so that its first frame does not wait). ``max_depth``: the
+    deepest plane (default :data:`MAX_DEPTH`; the window reading of :mod:`.texture_window`
+    goes one plane deeper)."""
     from .scales import _resolve_levels
 
     pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth, not model.analytic)
-    return tuple((scl, d) for _, scl, d in _levels_key(pairs, scales, pyramid))
+    return tuple((scl, d) for _, scl, d in _levels_key(pairs, scales, pyramid, max_depth))
 
 
 @lru_cache(maxsize=16)
-def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
+def texture_tables(model: PSFModel, levels, support: float | None = None,
+                   size: int | None = None, sigmas: tuple | None = None) -> tuple[TextureTable, ...]:
     """Measure the texture tables of ``model`` for ``levels`` (``((scales, depth), ...)``).
 
     For each slope of :data:`TABLE_BETAS` and each blur of the model (:func:`_model_sizes`),
     a noiseless :func:`power_law_texture` of TABLE_SIZE px is blurred, run through the
     estimator's pyramid, and each level's energies are measured as :func:`measure_blocks`
     does: over the whole interior (the table's ``q``) and per 16 px block pooled over
-    TEXTURE_SUPPORT (the spread of single-block estimates). Deterministic (fixed seeds);
-    cached per process (about 3 s for three levels).
+    ``support`` px (default :data:`TEXTURE_SUPPORT`; the spread of single-block estimates,
+    what the precision of a reading over that many pixels is scaled from), on textures of
+    ``size`` px (default :data:`TABLE_SIZE`; a level on plane 3 needs 1024: its scales see
+    frequencies a 512 px texture holds only a few modes of), at the blurs ``sigmas`` (px,
+    increasing; default :data:`TABLE_SIGMAS`). Deterministic (fixed seeds); cached per
+    process (about 3 s for three levels at 512 px).
     """
-    sizes, sig = _model_sizes(model)
+    sizes, sig = _model_sizes(model, TABLE_SIGMAS if sigmas is None else tuple(sigmas))
     nb, ns = len(TABLE_BETAS), len(TABLE_SEEDS)
     block = 16
-    k = pool_radius(block)
-    n = TABLE_SIZE // block
+    k = pool_radius(block, support)
+    size = TABLE_SIZE if size is None else int(size)
+    n = size // block
     qg = np.full((len(levels), nb, ns, sizes.size), np.nan)
     blocks = [[[[None] * sizes.size for _ in range(ns)] for _ in range(nb)] for _ in levels]
     pix = [None] * len(levels)
@@ -459,8 +471,8 @@ def texture_tables(model: PSFModel, levels) -> tuple[TextureTable, ...]:
     inner = inner.ravel()
     for ib, beta in enumerate(TABLE_BETAS):
         for iz, seed in enumerate(TABLE_SEEDS):
-            for js, size in enumerate(sizes):
-                img = power_law_texture(beta, float(size), psf=model, seed=seed).astype(np.float32)
+            for js, blur in enumerate(sizes):
+                img = power_law_texture(beta, float(blur), (size, size), psf=model, seed=seed).astype(np.float32)
                 planes = _Pyramid(img, None, 0.0)
                 for il, (scl, d) in enumerate(levels):
                     sums, npix = _block_energies(planes.get(d).lum, scl, 2**d, block, (0, n, 0, n))
