@@ -1,8 +1,8 @@
 """640x480 only, bench_blur.py's interleaved rounds with the disc map as a sixth operation and
 the opt-in texture model (``texture=True``: the map and the central window, on the benchmark
 frame and on bench_blur.texture_frame(), a natural texture, with its texture=False map and
-window); prints best/median ms and the ratios to the re-blurs and of texture=True to
-texture=False (asserts nothing). Short (about 15 s), to compare two checkouts run alternately
+window, and the window's tracked texture reading, ``window_texture``); prints best/median ms
+and the ratios to the re-blurs and of texture=True to texture=False (asserts nothing). Short (about 15 s), to compare two checkouts run alternately
 in the same session, e.g. before/after a change:
 
     PYTHONPATH=/path/to/other/checkout .venv/bin/python benchmarks/bench_vga.py 25
@@ -42,7 +42,9 @@ ops = {"reb": reb, "filters": lambda: estimate._reblur_filters(img), "map": lamb
        "win_tex": lambda: blurlib.mean_blur(img, 0.5, texture=True),
        "nat_map": lambda: blurlib.blur_map(nat), "nat_win": lambda: blurlib.mean_blur(nat, 0.5),
        "nat_map_tex": lambda: blurlib.blur_map(nat, texture=True),
-       "nat_win_tex": lambda: blurlib.mean_blur(nat, 0.5, texture=True)}
+       "nat_win_tex": lambda: blurlib.mean_blur(nat, 0.5, texture=True),
+       "nat_win_track": lambda: blurlib.window_texture(nat, 0.5)}
+blurlib.window_texture(nat, 0.5)  # its tables (about 10 s, once per process)
 t = bb._interleaved_times(ops, int(sys.argv[1]) if len(sys.argv) > 1 else 25, True)
 b = {k: min(v) for k, v in t.items()}
 m = {k: statistics.median(v) for k, v in t.items()}
@@ -54,3 +56,6 @@ for lab, (m_, w_, mt, wt) in (("bench", ("map", "win", "map_tex", "win_tex")),
     print(tag + f"texture=True {lab} frame, best: map {b[mt]/b['reb']:.2f}x re-blurs ({b[mt]/b[m_]:.2f}x texture=False, "
           f"+{1e3*(b[mt]-b[m_]):.2f} ms), win {b[wt]/b['reb']:.2f}x ({b[wt]/b[w_]:.2f}x, +{1e3*(b[wt]-b[w_]):.2f} ms) | "
           f"median: map {m[mt]/m[m_]:.2f}x, win {m[wt]/m[w_]:.2f}x texture=False")
+print(tag + f"window_texture natural frame, best: {b['nat_win_track']/b['reb']:.2f}x re-blurs, "
+      f"{b['nat_win_track']/b['nat_win_tex']:.2f}x the texture=True window, {b['nat_win_track']/b['nat_win']:.2f}x the "
+      f"texture=False window")

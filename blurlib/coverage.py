@@ -49,6 +49,7 @@ __all__ = [
     "summarise_textures",
     "patch_rank_correlation",
     "scene_floor",
+    "approach_frames",
     "texture_approach",
     "texture_approach_summary",
     "plot_texture_approach",
@@ -511,17 +512,14 @@ APPROACH_SETTINGS = {"edges": {}, "texture": {"texture": True}, "texture, disc":
 TRACKED = "texture, tracked"
 
 
-def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
-                     start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0,
-                     settings: dict | None = None, window: float = 0.5, tracked: bool = True,
-                     seed: int = 0) -> pd.DataFrame:
-    """The paper's approach with a natural texture as the target, per frame and estimator.
+def approach_frames(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
+                    start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0, seed: int = 0):
+    """The frames of the paper's approach with a natural texture as the target.
 
     The camera (:func:`blurlib.optics.paper_camera`, focused at ``start_mm``) approaches a
     flat print of ``texture`` in ``step_mm`` steps; the print fills the frame at the start
     (two texels per pixel, as :func:`render_texture`, the frame as large as the texture
-    halved) and grows as the camera approaches. Each frame is measured with each of
-    ``settings`` over the central ``window``.
+    halved) and grows as the camera approaches.
 
     Parameters
     ----------
@@ -533,6 +531,46 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         The rendering PSF (the paper's experiment: a disc).
     start_mm, stop_mm, step_mm : float
         The approach (mm).
+    seed : int
+        Seed of the sensor noise (frame ``i`` uses ``seed + i``).
+
+    Returns
+    -------
+    iterator of (float, blurlib.camera.Frame)
+        The range (mm) and the frame (``frame.image``, ``frame.sigma_total_px``), each
+        rendered when it is reached (the arguments are checked at the call).
+    """
+    from .camera import TextureTarget, render
+    from .optics import magnification, paper_camera
+
+    if not start_mm > stop_mm > 0 or not step_mm > 0:
+        raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
+                         f"stop_mm={stop_mm!r}, step_mm={step_mm!r}")
+    tex = load_texture(texture)
+    H = int(tex.shape[0] / TEXELS_PER_PX) // PATCH * PATCH
+    W = int(tex.shape[1] / TEXELS_PER_PX) // PATCH * PATCH
+    cam = replace(paper_camera(lens, focus_mm=float(start_mm)), width_px=W, height_px=H)
+    mm_per_px = cam.pixel_pitch_mm / float(magnification(cam.lens, float(start_mm)))
+    crop = tex[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
+    target = TextureTarget(crop, width_mm=crop.shape[1] / TEXELS_PER_PX * mm_per_px)
+    n = int(math.floor((start_mm - stop_mm) / step_mm + 1e-9)) + 1
+    ranges = start_mm - step_mm * np.arange(n)
+    return ((float(s), render(cam, target, float(s), psf=psf, seed=seed + i)) for i, s in enumerate(ranges))
+
+
+def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
+                     start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0,
+                     settings: dict | None = None, window: float = 0.5, tracked: bool = True,
+                     seed: int = 0) -> pd.DataFrame:
+    """The paper's approach with a natural texture as the target, per frame and estimator.
+
+    The frames of :func:`approach_frames` (the same arguments), each measured with each of
+    ``settings`` over the central ``window``.
+
+    Parameters
+    ----------
+    texture, lens, psf, start_mm, stop_mm, step_mm, seed
+        As :func:`approach_frames`.
     settings : dict of str to dict, optional
         Label -> :func:`blurlib.blur_map` keyword arguments (default :data:`APPROACH_SETTINGS`).
     window : float
@@ -542,8 +580,6 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         (setting :data:`TRACKED`: :class:`blurlib.estimate.texture_window.TextureTracker`;
         ``blur_mean`` and ``blur_median`` its blur, ``n_valid_blocks`` the window's blocks
         where it has one, else 0).
-    seed : int
-        Seed of the sensor noise (frame ``i`` uses ``seed + i``).
 
     Returns
     -------
@@ -552,28 +588,15 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         ``sigma_total_px`` (the truth, px), and the columns of
         :func:`blurlib.experiment.sequence_blur` (``blur_mean`` etc.).
     """
-    from .camera import TextureTarget, render
     from .estimate.texture_window import TextureTracker
     from .experiment import _blur_row
-    from .optics import magnification, paper_camera
 
-    if not start_mm > stop_mm > 0 or not step_mm > 0:
-        raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
-                         f"stop_mm={stop_mm!r}, step_mm={step_mm!r}")
     settings = APPROACH_SETTINGS if settings is None else settings
-    tex = load_texture(texture)
-    H = int(tex.shape[0] / TEXELS_PER_PX) // PATCH * PATCH
-    W = int(tex.shape[1] / TEXELS_PER_PX) // PATCH * PATCH
-    cam = replace(paper_camera(lens, focus_mm=float(start_mm)), width_px=W, height_px=H)
-    mm_per_px = cam.pixel_pitch_mm / float(magnification(cam.lens, float(start_mm)))
-    crop = tex[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
-    target = TextureTarget(crop, width_mm=crop.shape[1] / TEXELS_PER_PX * mm_per_px)
-    n = int(math.floor((start_mm - stop_mm) / step_mm + 1e-9)) + 1
     tracker = TextureTracker(window) if tracked else None
     rows = []
-    for i, s in enumerate(start_mm - step_mm * np.arange(n)):
-        fr = render(cam, target, float(s), psf=psf, seed=seed + i)
-        head = {"texture": texture, "lens": lens, "frame": i, "range_mm": float(s), "sigma_total_px": fr.sigma_total_px}
+    frames = approach_frames(texture, lens, psf=psf, start_mm=start_mm, stop_mm=stop_mm, step_mm=step_mm, seed=seed)
+    for i, (s, fr) in enumerate(frames):
+        head = {"texture": texture, "lens": lens, "frame": i, "range_mm": s, "sigma_total_px": fr.sigma_total_px}
         for label, kw in settings.items():
             rows.append({**head, "setting": label, **_blur_row(fr.image, window, kw)})
         if tracker is not None:
@@ -637,11 +660,15 @@ def plot_texture_approach(approaches, *, ma_window: int = 15):
     -------
     (matplotlib.figure.Figure, pandas.DataFrame)
         The figure and its data: one row per (lens, setting, frame) with ``blur_mean``,
-        ``sigma_total_px``, ``looming_ma`` and ``looming_true``.
+        ``sigma_total_px``, ``looming_ma``, ``looming_true`` (``v / R``) and
+        ``looming_true_blur_ma`` (the moving-average looming of the true blur: what a perfect
+        blur estimator gives, dashed).
     """
     import matplotlib.pyplot as plt
 
     from .experiment import looming_table
+    from .filters import moving_average
+    from .looming import looming
 
     fig, axes = plt.subplots(len(approaches), 2, figsize=(11, 3.4 * len(approaches)), squeeze=False,
                              constrained_layout=True)
@@ -655,9 +682,11 @@ def plot_texture_approach(approaches, *, ma_window: int = 15):
             b = lt["blur_mean"].where(lt["blur_valid"])
             axb.plot(lt["range_mm"], b, "o-", ms=3, label=f"{label} ({100 * lt['blur_valid'].mean():.0f} % frames)")
             axl.plot(lt["range_mm"], lt["looming_ma"], "-", label=label)
+            lt["looming_true_blur_ma"] = moving_average(looming(lt["sigma_total_px"].to_numpy(float)), ma_window, mode="centred")
             data.append(lt[["lens", "setting", "frame", "range_mm", "blur_mean", "sigma_total_px",
-                            "looming_ma", "looming_true"]])
-        axl.plot(first["range_mm"], data[-1]["looming_true"], "k-", lw=2, label="true")
+                            "looming_ma", "looming_true", "looming_true_blur_ma"]])
+        axl.plot(first["range_mm"], data[-1]["looming_true"], "k-", lw=2, label="true (v / R)")
+        axl.plot(first["range_mm"], data[-1]["looming_true_blur_ma"], "k--", lw=1.5, label="true blur's")
         axb.set(xlabel="range (mm)", ylabel="blur sigma (px)", title=f"{tex}, {lens} lens: blur",
                 xlim=(first["range_mm"].max(), first["range_mm"].min()))
         axl.set(xlabel="range (mm)", ylabel="looming (1/frame)",

@@ -284,5 +284,13 @@ def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frame
     assert len(texture_approach("grass", "8mm", tracked=False, **kw)) == 7 * 3
     fig, data = plot_texture_approach([a], ma_window=3)
     assert len(data) == len(a) and {"looming_ma", "looming_true"} <= set(data.columns)
+    assert np.all(np.isfinite(data["looming_true_blur_ma"]))
     with pytest.raises(ValueError, match="start_mm"):
         texture_approach("grass", "8mm", start_mm=500.0, stop_mm=700.0)
+    from blurlib.coverage import approach_frames
+
+    with pytest.raises(ValueError, match="step_mm"):  # at the call, not at the first frame
+        approach_frames("grass", "8mm", step_mm=0.0)
+    frames = list(approach_frames("grass", "8mm", **kw))  # what texture_approach measured
+    assert [r for r, _ in frames] == list(a[a["setting"] == "edges"]["range_mm"])
+    assert [f.sigma_total_px for _, f in frames] == list(a[a["setting"] == "edges"]["sigma_total_px"])
