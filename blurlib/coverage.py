@@ -561,7 +561,7 @@ def approach_frames(texture: str = "grass", lens: str = "25mm", *, psf: str = "d
 def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
                      start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0,
                      settings: dict | None = None, window: float = 0.5, tracked: bool = True,
-                     seed: int = 0) -> pd.DataFrame:
+                     tracked_psf: str = "gaussian", seed: int = 0) -> pd.DataFrame:
     """The paper's approach with a natural texture as the target, per frame and estimator.
 
     The frames of :func:`approach_frames` (the same arguments), each measured with each of
@@ -580,6 +580,8 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         (setting :data:`TRACKED`: :class:`blurlib.estimate.texture_window.TextureTracker`;
         ``blur_mean`` and ``blur_median`` its blur, ``n_valid_blocks`` the window's blocks
         where it has one, else 0).
+    tracked_psf : str
+        The tracker's PSF model (its texture tables; default the Gaussian).
 
     Returns
     -------
@@ -592,7 +594,7 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
     from .experiment import _blur_row
 
     settings = APPROACH_SETTINGS if settings is None else settings
-    tracker = TextureTracker(window) if tracked else None
+    tracker = TextureTracker(window, psf=tracked_psf) if tracked else None
     rows = []
     frames = approach_frames(texture, lens, psf=psf, start_mm=start_mm, stop_mm=stop_mm, step_mm=step_mm, seed=seed)
     for i, (s, fr) in enumerate(frames):

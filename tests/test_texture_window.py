@@ -3,10 +3,12 @@
 
 Properties: one frame of a Gaussian-blurred power-law texture reads its blur at 1-12 px (the
 finest level's reading under a large blur, where its energies are little more than the
-noise's, is not trusted); a disc-blurred approach that folds one frame's reading is followed
-in order by the tracker; a flat frame gives NaN with a reason and the tracker keeps its
-blur; bad arguments are errors naming them; ``track_texture`` is the tracker frame by frame;
-the textured approach carries the tracked setting.
+noise's, is not trusted); growing blurs (a disc that folds one frame's reading, and a
+Gaussian) are followed in order by the tracker; a sharp, flat or clipped window and a frame
+without levels give NaN with a reason, and the tracker keeps its blur; a frame sharing no
+level with the last is read alone; the window holds mean_blur's blocks; bad arguments are
+errors naming them, when the tracker is made; ``track_texture`` is the tracker frame by
+frame; the noise energy's allowance covers the noise estimate.
 """
 
 from __future__ import annotations
@@ -37,32 +39,39 @@ def test_one_frame_of_a_gaussian_blurred_texture_reads_its_blur(beta):
     for sigma in (1.0, 2.0, 4.0, 8.0, 12.0):
         r = window_texture(_frame(power_law_texture(beta, sigma, (SIZE, SIZE), seed=11), rng), 0.5)
         assert r.reason == "" and math.isfinite(r.eps)
-        # measured 0.78-1.12 over these slopes, blurs and two seeds; at 12 px the finest
-        # level alone (its energies little above the noise's) read 0.35
-        assert 0.75 < r.sigma / sigma < 1.33, (beta, sigma, r)
+        # measured 0.78-1.12 over these slopes and blurs; without the noise's share of the
+        # precision (NOISE_ENERGY_ERROR = 0) the finest level alone read 12 px as 4 (0.35)
+        assert 0.75 < r.sigma / sigma < 1.2, (beta, sigma, r)
         assert math.isclose(sum(r.weights), 1.0)
 
 
-def test_the_tracker_follows_a_disc_blur_that_folds_one_frames_reading():
-    # a power-law texture of slope 1.5 under a growing disc, 2 -> 12 px in 6 % steps: read
-    # frame by frame, the finest level's fold takes the reading to 0.1-0.3 of the truth past
-    # 8 px; tracked, each frame's levels are those matched to the last blur, and the blur
-    # keeps growing with the truth
+@pytest.mark.parametrize("psf,beta", [("disc", 1.5), ("disc", 2.0), ("disc", 2.5), ("gaussian", 2.0)])
+def test_the_tracker_follows_a_growing_blur_in_order(psf, beta):
+    # a power-law texture under a growing blur, 2 -> 12 px in 6 % steps (an approach): read
+    # frame by frame, the slope-1.5 texture's finest level folds under the disc and takes
+    # the reading to 0.1-0.3 of the truth past 8 px; tracked, each frame's levels are those
+    # matched to the last blur, and the blur keeps growing with the truth
     rng = np.random.default_rng(11)
     sigmas = 2.0 * 1.06 ** np.arange(32)
     tr = TextureTracker(0.5)
     tracked, single = [], []
     for s in sigmas:
-        img = _frame(power_law_texture(1.5, _disc_radius(s), (SIZE, SIZE), psf=DISC, seed=11), rng)
+        if psf == "disc":
+            tex = power_law_texture(beta, _disc_radius(s), (SIZE, SIZE), psf=DISC, seed=11)
+        else:
+            tex = power_law_texture(beta, s, (SIZE, SIZE), seed=11)
+        img = _frame(tex, rng)
         tracked.append(tr.update(img).sigma)
         single.append(window_texture(img, 0.5).sigma)
     tracked, single = np.array(tracked), np.array(single)
+    ratio = tracked / sigmas
     assert np.all(np.isfinite(tracked)) and tr.n_frames == sigmas.size
-    assert spearmanr(tracked, sigmas).statistic > 0.98  # measured 0.988
-    assert np.min(tracked / sigmas) > 0.5  # measured 0.54 (12 px); 1.07 at the start
-    assert np.nanmin(single / sigmas) < 0.3  # measured 0.12: the fold the tracker avoids
+    assert spearmanr(tracked, sigmas).statistic > 0.98, ratio
+    assert 0.5 < ratio.min() and ratio.max() < 1.4, ratio
     # the first frame is read alone; the others carry the levels' change
     assert math.isfinite(tr.last.change) and abs(tr.last.change) < 0.2
+    if (psf, beta) == ("disc", 1.5):
+        assert np.nanmin(single / sigmas) < 0.3  # the fold the tracker avoids
 
 
 def test_a_flat_frame_is_nan_with_a_reason_and_the_tracker_keeps_its_blur():
@@ -113,3 +122,83 @@ def test_track_texture_is_the_tracker_frame_by_frame():
     # with a prior, the first frame is read about it, alone
     assert math.isnan(df["change"].iloc[0]) and np.all(np.isfinite(df["change"].iloc[1:]))
     assert np.all(np.diff(df["blur"]) > 0)
+
+
+def test_a_sharp_or_flat_or_clipped_window_is_nan_with_its_reason():
+    sharp = power_law_texture(2.0, 0.0, (256, 256), seed=1)
+    img = np.clip(np.round(128 + 30 * sharp / sharp.std()), 0, 255).astype(np.uint8)
+    for window in (0.5, 1.0):  # the coarse levels' floors (about 4 px) are not a reading
+        r = window_texture(img, window)
+        assert math.isnan(r.sigma) and "below level" in r.reason, r
+    r = window_texture(np.full((256, 256), 0.5), 0.5)  # a noiseless flat float image
+    assert math.isnan(r.sigma) and "noise floor" in r.reason
+    rng = np.random.default_rng(2)
+    tex = power_law_texture(2.0, 3.0, (256, 256), seed=2)
+    clipped = np.clip(np.round(128 + 30 * tex / tex.std() + rng.normal(0, 1, tex.shape)), 0, 255).astype(np.uint8)
+    clipped[::8, ::8] = 255  # a clipped pixel in every 16 px block
+    r = window_texture(clipped, 0.5)
+    assert math.isnan(r.sigma) and "clipped" in r.reason
+
+
+def test_the_window_holds_the_blocks_mean_blur_counts():
+    from blurlib import blur_map
+
+    img = np.random.default_rng(0).integers(0, 255, (200, 328)).astype(np.uint8)
+    bm = blur_map(img)
+    for window in (None, 0.5, 0.3, 1.0, (10, 20, 150, 130), (0, 0, 328, 200), (40, 40, 56, 56)):
+        assert window_texture(img, window).n_blocks == int(bm.block_mask(window).sum()), window
+
+
+def test_the_tracker_checks_its_settings_when_made_and_resets_to_its_prior():
+    with pytest.raises(ValueError, match="window"):
+        TextureTracker(window=1.5)
+    with pytest.raises(TypeError, match="window"):
+        TextureTracker(window="centre")
+    with pytest.raises(ValueError, match="block"):
+        TextureTracker(block=0)
+    tr = TextureTracker(0.5, prior=2.0)
+    rng = np.random.default_rng(4)
+    tr.update(_frame(power_law_texture(2.0, 2.0, (256, 256), seed=4), rng))
+    assert tr.n_frames == 1 and tr.prior != 2.0
+    tr.reset()
+    assert tr.prior == 2.0 and tr.n_frames == 0 and tr.last is None
+
+
+def test_a_frame_sharing_no_level_with_the_last_is_read_alone(monkeypatch):
+    from blurlib.estimate import texture_window as tw
+
+    def reading(levels, eps):  # a window_texture result with these level readings
+        levels, eps = np.array(levels, float), np.array(eps, float)
+        ok = np.isfinite(levels)
+        sigma = float(np.exp(np.mean(np.log(levels[ok]))))
+        return tw.WindowTexture(sigma, 0.1, sigma, math.nan, tuple(levels), tuple(eps), tuple(ok / ok.sum()),
+                                (1.5, 3.0, 6.0, 12.0), 4)
+
+    frames = iter([reading([2.0, 2.2, np.nan, np.nan], [0.1, 0.1, np.inf, np.inf]),
+                   reading([2.1, 2.4, np.nan, np.nan], [0.1, 0.1, np.inf, np.inf]),
+                   reading([np.nan, np.nan, 9.0, np.nan], [np.inf, np.inf, 0.2, np.inf])])
+    monkeypatch.setattr(tw, "window_texture", lambda *a, **k: next(frames))
+    tr = tw.TextureTracker(0.5)
+    first = tr.update(None)
+    second = tr.update(None)
+    third = tr.update(None)
+    assert math.isnan(first.change) and math.isfinite(second.change) and second.sigma > first.sigma
+    # no level of the third frame read the second: its own reading, not a lost step
+    assert math.isnan(third.change) and math.isclose(third.sigma, 9.0) and tr.prior == third.sigma
+
+
+def test_the_noise_energy_error_covers_the_noise_estimate_on_blurred_textures():
+    # NOISE_ENERGY_ERROR is how far the square of the estimated noise std may be off where
+    # it matters (blurred texture): measured 0.85-0.99 of the true std (quantisation
+    # included) on 8-bit power-law textures blurred 2-12 px with noise std 0.5-4
+    from blurlib.estimate import texture_window as tw
+    from blurlib.estimate.luminance import _prepare
+
+    rng = np.random.default_rng(3)
+    for sigma in (2.0, 8.0):
+        for noise in (0.5, 1.0, 4.0):
+            tex = power_law_texture(2.0, sigma, (256, 256), seed=3)
+            img = np.clip(np.round(128 + 30 * tex / tex.std() + rng.normal(0, noise, tex.shape)), 0, 255)
+            est = _prepare(img.astype(np.uint8), None, None, 16, "exact", None, 8.0, 4).noise * 255
+            energy = (est / math.sqrt(noise**2 + 1 / 12)) ** 2
+            assert abs(energy - 1.0) <= tw.NOISE_ENERGY_ERROR, (sigma, noise, energy)

@@ -10,26 +10,36 @@ blur of the last frame is known. This module uses both:
 
 1. **The window's levels.** Each texture level's three gradient energies are summed over
    the window's blocks (those whose centre lies inside, as :func:`blurlib.mean_blur` counts
-   them), the noise's energy subtracted, and the ratio ``q`` read through that level's table
-   (:func:`.texture.texture_tables`, precisions measured over :data:`WINDOW_SUPPORT` px), one
-   plane deeper than per block (:data:`WINDOW_MAX_DEPTH`): a level reading a blur with a
-   predicted relative std of at most :data:`.texture.TEXTURE_MAX_EPS`, and an energy fall
-   that a power law gives (:data:`.texture.GAMMA_RANGE`), is usable.
+   them; blocks holding clipped pixels are left out), the noise's energy subtracted (each
+   scale must keep at least as much, and :data:`MIN_ENERGY`), and the ratio ``q`` read
+   through that level's table (:func:`window_tables`), one plane deeper than per block
+   (:data:`WINDOW_MAX_DEPTH`). A level whose predicted relative std is at most
+   :data:`.texture.TEXTURE_MAX_EPS` is usable; the precision includes how far the reading
+   moves with the noise's energy known to :data:`NOISE_ENERGY_ERROR`. (The per-block
+   :data:`.texture.GAMMA_RANGE` test is not applied: it guards readings of levels far beyond
+   their range, which weigh nothing here, and a photograph's spectrum steepening at coarse
+   scales fails it where the reading is sound.) Where the finest level that reads says the
+   blur is below its table, the window is sharper than any level reads: NaN.
 2. **Scale-matched weights.** The usable levels are blended in log-blur with triangular
-   weights in ``log2(reference / centre)``, ``centre`` a level's middle scale at full
-   resolution (2, 4, 8, 16 px), zero :data:`WINDOW_BLEND_OCTAVES` away: a level counts
-   where its scales match the blur, so a fine level's fold at a large blur weighs nothing.
-   The weights are then taken at the blend itself (:data:`WINDOW_BLEND_STEPS` fixed-point
-   steps), so the reading moves smoothly from level to level.
-3. **The reference.** ``prior``, the blur a frame ago when tracked (:class:`TextureTracker`);
-   without one, the finest usable level's reading that no coarser level's reading puts
-   beyond that level's table (the ranges nest, as per block). A single frame is as far
-   from the fold as the block model; a tracked sequence follows the blur past it, as long as
-   it changes by well under an octave per frame. Where no usable level lies within the
-   band, the one whose centre is nearest the reference is read.
+   weights in ``log2(reference / centre)`` (:data:`WINDOW_LEVEL_CENTRE`: centres 1.5, 3, 6,
+   12 px), zero :data:`WINDOW_BLEND_OCTAVES` away (the finest level weighs fully below its
+   centre: no finer one takes over), times the inverse variance: a level counts where its
+   scales match the blur, so a fine level's fold at a large blur weighs nothing. The weights
+   are then taken at the blend itself (:data:`WINDOW_BLEND_STEPS` fixed-point steps), so the
+   reading moves smoothly from level to level. Where no usable level matches the blur, NaN
+   with the reason (beyond the coarsest level's band, or no matching level precise enough).
+3. **The reference.** ``prior``, given; without one, the finest usable level's reading that
+   no coarser level's reading puts beyond that level's table (the ranges nest, as per
+   block). A single frame is as far from the fold as the block model.
+4. **Tracked** (:class:`TextureTracker`), each frame is read about the last frame's own
+   reading, and its blur is the last tracked blur times the change its levels read: a
+   level's photograph bias is the same from frame to frame, so its change is the blur's and
+   passing from level to level makes no step. A tracked sequence follows the blur past the
+   single frame's fold, as long as it starts below the fold and changes by well under an
+   octave per frame.
 
 The measurements are in docs/lines_and_texture.md, "Tracking a texture's blur"
-(``scripts/texture_approach.py``).
+(``scripts/texture_approach.py``, ``tests/test_texture_window.py``).
 """
 
 from __future__ import annotations
@@ -41,18 +51,19 @@ import numpy as np
 
 from .blurmap import _resolve_window
 from .derivatives import _Pyramid
-from .luminance import _prepare
+from .luminance import _check_block, _prepare
 from .models import PSFModel
 from . import texture as _tx
 
 __all__ = ["WINDOW_MAX_DEPTH", "WINDOW_SUPPORT", "WINDOW_BLEND_OCTAVES", "WINDOW_LEVEL_CENTRE",
-           "WINDOW_TABLE_SIZE", "WINDOW_TABLE_SIGMAS", "WINDOW_BLEND_STEPS", "NOISE_ENERGY_ERROR", "window_tables",
+           "WINDOW_TABLE_SIZE", "WINDOW_TABLE_SIGMAS", "WINDOW_BLEND_STEPS", "NOISE_ENERGY_ERROR", "MIN_ENERGY", "window_tables",
            "WindowTexture", "window_texture", "TextureTracker", "track_texture"]
 
-#: Deepest pyramid plane of the window's levels (levels 0-3: scales to 64 px).
+#: Deepest pyramid plane of the window's levels (levels 0-3: scales to 32 px).
 WINDOW_MAX_DEPTH = 3
-#: Side (px) of the square the window tables' precisions are measured over (a reading over
-#: other windows scales them by the square root of the pixel counts).
+#: Side (px) of the square the window tables' precisions are measured over (16 px blocks
+#: pooled 9 x 9, 144 px: at least this; a reading over other windows scales them by the
+#: square root of the pixel counts).
 WINDOW_SUPPORT = 128.0
 #: Half-width (octaves) of a level's triangular weight about its centre.
 WINDOW_BLEND_OCTAVES = 1.0
@@ -70,11 +81,16 @@ WINDOW_TABLE_SIGMAS = tuple(float(v) for v in np.geomspace(0.25, 48.0, 25))
 WINDOW_BLEND_STEPS = 3
 #: Relative error of the noise's energy (the square of the estimated noise std): on 8-bit
 #: power-law textures blurred 2-12 px with noise std 0.5-4 the estimate
-#: (:func:`blurlib.estimate.noise_sigma`) is 0.86-0.99 of the true std (quantisation
-#: included), so its square 0.74-0.98. A level's precision includes how far its reading moves
-#: when that much more or less of the noise's energy is subtracted: under a large blur its
-#: finest scales hold little more than the noise's energy.
-NOISE_ENERGY_ERROR = 0.25
+#: (:func:`blurlib.estimate.noise_sigma`) is 0.85-0.99 of the true std (quantisation
+#: included), so its square 0.72-0.98 (``tests/test_texture_window.py``). A level's
+#: precision includes how far its reading moves when that much more or less of the noise's
+#: energy is subtracted: under a large blur its finest scales hold little more than the
+#: noise's energy.
+NOISE_ENERGY_ERROR = 0.3
+#: Least gradient energy per pixel (luminance units squared, the image's grey levels in
+#: [0, 1]) a scale must hold, whatever the noise: a noiseless flat image's round-off is not
+#: a texture (1e-8: a gradient of 0.026 grey levels of 8 bits).
+MIN_ENERGY = 1e-8
 
 
 @dataclass(frozen=True)
@@ -90,7 +106,8 @@ class WindowTexture:
     reference : float
         The blur (px) the final weights are centred on (NaN where none).
     prior : float
-        The ``prior`` given (px; NaN for none).
+        The blur (px) the levels were matched to at the start: the ``prior`` given (in a
+        :class:`TextureTracker`, the last frame's own reading); NaN for none.
     level_sigma : tuple of float
         Each level's own reading (px, NaN where none), finest first.
     level_eps : tuple of float
@@ -105,7 +122,7 @@ class WindowTexture:
         Empty where ``sigma`` is finite, else why it is NaN.
     change : float
         :class:`TextureTracker`: the change of log blur from the last frame the levels read
-        (NaN for a frame read alone).
+        (NaN for a frame read alone; then ``sigma`` is the frame's own reading).
     """
 
     sigma: float
@@ -147,17 +164,25 @@ def _window_blocks(window, shape, block: int) -> tuple[int, int, int, int]:
     return r0, r1, c0, c1
 
 
-def _tri(reference: float, centres: np.ndarray, usable: np.ndarray, eps: np.ndarray) -> np.ndarray:
+def _weights(reference: float, centres: np.ndarray, usable: np.ndarray, eps: np.ndarray) -> np.ndarray:
     """Weights of the usable levels about ``reference`` (px): triangular in
-    ``log2(reference / centre)``, zero :data:`WINDOW_BLEND_OCTAVES` away, times the level's
-    inverse variance; where no usable level is within the band, the one whose centre is
-    nearest."""
-    x = np.abs(np.log2(reference / centres))
-    w = np.where(usable, np.clip(1.0 - x / WINDOW_BLEND_OCTAVES, 0.0, None) / np.where(usable, eps, 1.0) ** 2, 0.0)
-    if w.sum() <= 0 and usable.any():
-        w = np.zeros_like(w)
-        w[np.flatnonzero(usable)[np.argmin(x[usable])]] = 1.0
-    return w
+    ``log2(reference / centre)``, zero :data:`WINDOW_BLEND_OCTAVES` away (the finest level
+    in full below its centre), times the level's inverse variance (``eps`` its relative
+    std); all zero where no usable level matches."""
+    x = np.log2(reference / centres)
+    x[0] = max(float(x[0]), 0.0)
+    taper = np.clip(1.0 - np.abs(x) / WINDOW_BLEND_OCTAVES, 0.0, None)
+    return np.where(usable, taper / np.where(usable, eps, 1.0) ** 2, 0.0)
+
+
+def _no_match(reference: float, centres: np.ndarray) -> str:
+    """The reason no usable level weighs at ``reference`` (px)."""
+    top = float(centres[-1]) * 2.0**WINDOW_BLEND_OCTAVES
+    if reference >= top:
+        return (f"the blur ({reference:.3g} px) is beyond the coarsest level's band ({top:.3g} px; "
+                f"the window is too small for a coarser one)")
+    return (f"no level whose scales match the blur ({reference:.3g} px) reads the window precisely "
+            f"enough (relative std above {_tx.TEXTURE_MAX_EPS:g})")
 
 
 def window_tables(model: PSFModel, levels) -> tuple:
@@ -207,14 +232,15 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     p = _check_prior(prior)
     model: PSFModel = _check_psf(psf)
     prep = _prepare(image, None, None, block, "exact", None, 8.0, 4, tabulated=not model.analytic)
-    grid = _window_blocks(window, prep.shape, block)
-    n_blocks = (grid[1] - grid[0]) * (grid[3] - grid[2])
+    r0, r1, c0, c1 = grid = _window_blocks(window, prep.shape, block)
+    n_blocks = (r1 - r0) * (c1 - c0)
     levels = _tx._levels_key(prep.pairs, prep.scales, True, WINDOW_MAX_DEPTH)
     tables = window_tables(model, tuple((scl, d) for _, scl, d in levels))
     centres = np.array([WINDOW_LEVEL_CENTRE * float(scl[1]) * 2.0**d for _, scl, d in levels])
     nl = len(levels)
     est = np.full(nl, np.nan)
     eps = np.full(nl, np.inf)
+    noise_eps = np.full(nl, np.inf)  # how far a level's reading moves with the noise's energy
     loud = np.zeros(nl, bool)
     below = np.zeros(nl, bool)
     beyond = np.zeros(nl, bool)
@@ -224,48 +250,69 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
                              tuple(float(v) for v in eps), tuple(float(v) for v in w),
                              tuple(float(c) for c in centres), int(n_blocks), reason)
 
+    def none(reason, ref=math.nan):
+        return result(math.nan, math.inf, ref, np.zeros(nl), reason)
+
     if n_blocks == 0:
-        return result(math.nan, math.inf, math.nan, np.zeros(nl), "the window holds no block")
+        return none("the window holds no block")
+    # blocks holding clipped pixels are left out: their texture is cut off at the grey-level limit
+    keep = np.ones(n_blocks, bool)
+    if prep.sat is not None:
+        clipped = prep.sat[r0 * block:r1 * block, c0 * block:c1 * block]
+        keep = ~clipped.reshape(r1 - r0, block, c1 - c0, block).any(axis=(1, 3)).ravel()
+        if not keep.any():
+            return none(f"every block of the window ({n_blocks}) holds clipped pixels")
     planes = _Pyramid(prep.lum, None, 0.0)
     for il, ((_, scl, d), tab) in enumerate(zip(levels, tables)):
         f = 2**d
         sums, npix = _tx._block_energies(planes.get(d).lum, scl, f, block, grid)
-        n = float(npix.sum())
+        total, n = sums[:, keep].sum(axis=1), float(npix[keep].sum())
         noise = np.array([_tx._noise_gain(t, d) for t in scl]) * float(prep.noise) ** 2
-        sig = sums.sum(axis=1) - n * noise
-        loud[il] = n > 0 and bool(np.all(sig >= _tx.NOISE_FLOOR * n * noise))
+        sig = total - n * noise
+        loud[il] = n > 0 and bool(np.all(sig >= np.maximum(_tx.NOISE_FLOOR * n * noise, MIN_ENERGY * n)))
         if not loud[il]:
             continue
         e, lo, hi = tab.invert(_tx._q(sig[:, None]))
         below[il], beyond[il] = bool(lo[0]), bool(hi[0])
         e = float(e[0])
         if not math.isfinite(e):
+            if below[il]:
+                noise_eps[il] = 0.0  # q above the table whatever the noise's energy
             continue
-        # (no GAMMA_RANGE test, as per block: it guards a reading of a level far beyond its
-        # range, which weighs nothing here; a photograph's spectrum steepening at coarse
-        # scales fails it where the reading is sound)
         est[il] = e
         # the noise's energy is known only as well as its std: the readings with
         # NOISE_ENERGY_ERROR more and less of it subtracted bound the reading
         span = []
         for k in (1.0 - NOISE_ENERGY_ERROR, 1.0 + NOISE_ENERGY_ERROR):
-            v = sums.sum(axis=1) - k * n * noise
+            v = total - k * n * noise
             span.append(float(tab.invert(_tx._q(v[:, None]))[0][0]) if np.all(v > 0) else math.nan)
         e_noise = abs(math.log(span[1] / span[0])) / 2.0 if all(math.isfinite(v) for v in span) else math.inf
+        noise_eps[il] = e_noise
         eps[il] = math.hypot(float(tab.precision(np.array([e]), np.array([n]))[0]), e_noise)
+    if not loud.any():
+        return none("the window's texture is at the noise floor at every level")
+    # the finest level whose reading does not hang on the noise's energy (under a large blur
+    # the finest scales hold little else): where it reads the blur below its table, or below
+    # where it reads precisely, no coarser level can read it (their readings there are floors)
+    # (unless a coarser level reads, precisely, a blur beyond that level's table: the ranges
+    # nest, and under a large disc a fine level's fold can read anything)
     usable = np.isfinite(est) & (eps <= _tx.TEXTURE_MAX_EPS)
+    sure = np.flatnonzero(loud & (noise_eps <= _tx.TEXTURE_MAX_EPS))
+    if sure.size:
+        j = int(sure[0])
+        tab = tables[j]
+        precise = tab.sigma[tab.spread <= _tx.TEXTURE_MAX_EPS]
+        lowest, top = float(precise.min(initial=np.inf)), float(precise.max(initial=0.0))
+        folded = bool(np.any(usable[j + 1:] & (est[j + 1:] > top)))
+        if not folded and (below[j] or (np.isfinite(est[j]) and est[j] < lowest)):
+            return none(f"the blur is below level {j}'s range (it reads precisely from {lowest:.2g} px): "
+                        f"the window is sharper than the levels read")
     if not usable.any():
-        if not loud.any():
-            why = "the window's texture is at the noise floor at every level"
-        elif np.isfinite(est).any():
-            why = f"no level reads the window precisely enough (relative std above {_tx.TEXTURE_MAX_EPS:g})"
-        elif below[loud].all() or (loud[0] and below[0]):
-            why = "the blur is below the finest level's table"
-        elif beyond[loud].all():
-            why = "the blur is beyond every level's table"
-        else:
-            why = "no level's energies fall as a blurred texture's do"
-        return result(math.nan, math.inf, math.nan, np.zeros(nl), why)
+        if np.isfinite(est).any():
+            return none(f"no level reads the window precisely enough (relative std above {_tx.TEXTURE_MAX_EPS:g})")
+        if beyond[loud].all():
+            return none("the blur is beyond every level's table")
+        return none("no level's energies fall as a blurred texture's do")
     if math.isfinite(p):
         ref = p
     else:
@@ -282,7 +329,9 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     sigma = ref
     for _ in range(1 + WINDOW_BLEND_STEPS):
         ref = sigma
-        w = _tri(ref, centres, usable, eps)
+        w = _weights(ref, centres, usable, eps)
+        if w.sum() <= 0:
+            return none(_no_match(ref, centres), ref)
         w = w / w.sum()
         sigma = float(np.exp((w * logs).sum()))
     e = float(math.sqrt(float(np.sum((w * np.where(usable, eps, 0.0)) ** 2))))
@@ -307,20 +356,25 @@ class TextureTracker:
     Notes
     -----
     The first frame (and the first after :meth:`reset`) is read alone, by
-    :func:`window_texture`. Every later frame's blur is the last one's times
-    ``exp(change)``, ``change`` the weighted mean of the change of log blur each level reads
-    from the last frame to this one, over the levels usable in both, with the weights of
-    :func:`window_texture` about the last blur (triangular in scale, times the inverse of
-    the two readings' variances). A level reads a photograph with a bias of its own (its
-    scales see more or less of the scene's coarse structure), but the same bias frame after
-    frame: its change is the blur's, so passing from level to level makes no step, and a
-    fine level that folds under a large disc weighs nothing once the blur has left its band.
-    Where no level reads both frames the blur is NaN (with the reason) and the next frame is
-    compared with this one. Feed the blur to :meth:`blurlib.LoomingMonitor.update_cue` for
-    looming, its filters and the warning (docs/lines_and_texture.md, "Tracking a texture's
-    blur"). The tracker assumes the blur changes by well under an octave
-    (:data:`WINDOW_BLEND_OCTAVES`) per frame and starts where the blur is within the block
-    model's reach (about 4 px under a disc); after a cut, :meth:`reset` it.
+    :func:`window_texture`. Each later frame is read about the last frame's own reading (its
+    ``prior``), and its blur is the last tracked blur times ``exp(change)``: ``change`` is
+    the weighted mean, over the levels usable in both frames, of the change of log blur each
+    reads from the last frame to this one, with the weights of :func:`window_texture` at
+    this frame's own reading (triangular in scale, times the inverse of the two readings'
+    variances). A level reads a photograph with a bias of its own (its scales see more or
+    less of the scene's coarse structure), but the same bias frame after frame: its change
+    is the blur's, so passing from level to level makes no step, and a fine level that folds
+    under a large disc weighs nothing once the blur has left its band.
+
+    A frame without a reading of its own is NaN (with its reason), and the next frame is
+    compared with the last one that had one; a frame whose matching levels read none of the
+    last frame's is read alone (its own reading, ``change`` NaN). The tracked blur drifts
+    with the levels' small errors (``eps`` is the frame's own reading's, not the drift's).
+    Feed the blur to :meth:`blurlib.LoomingMonitor.update_cue` for looming, its filters and
+    the warning (docs/lines_and_texture.md, "Tracking a texture's blur"). The tracker
+    assumes the blur changes by well under an octave (:data:`WINDOW_BLEND_OCTAVES`) per
+    frame and starts where the blur is within the block model's reach (about 4 px under a
+    disc); after a cut, :meth:`reset` it.
 
     Examples
     --------
@@ -338,20 +392,26 @@ class TextureTracker:
     def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16):
         from . import _check_psf
 
-        _check_psf(psf)
+        model = _check_psf(psf)
+        # the window and the block are checked now (whether a rectangle fits is the frame's)
+        if window is not None:
+            _resolve_window(window, (1 << 30, 1 << 30))
+        _check_block(block, (1 << 30, 1 << 30))
         self.window = window
         self.psf = psf
         self.block = block
         self._start = _check_prior(prior)
+        # the window tables are built at first use (about 10 s): now, not at the first frame
+        window_tables(model, _tx.default_levels(model, True, max_depth=WINDOW_MAX_DEPTH))
         self.reset()
 
     def reset(self) -> None:
         """Forget the frames seen: the next one is read alone (about ``prior``, if given)."""
-        self.prior = self._start
-        self._anchor = self._start  # the last frame's own reading (window_texture), its levels' band
+        self.prior = self._start  # the tracked blur of the last frame with one
+        self._anchor = self._start  # the last frame's own reading: the next frame's levels' band
+        self._levels = None  # that frame's (level_sigma, level_eps)
         self.last: WindowTexture | None = None
         self.n_frames = 0
-        self._levels = None  # the last frame's (level_sigma, level_eps) with a usable level
 
     def update(self, frame) -> WindowTexture:
         """Read one frame (an image array): see the class Notes.
@@ -360,32 +420,26 @@ class TextureTracker:
         -------
         WindowTexture
             ``sigma`` the tracked blur (px), ``change`` its change of log blur from the last
-            frame (NaN for a frame read alone), ``weights`` the levels' weights in it.
+            frame (NaN for a frame read alone), ``weights`` the levels' weights in it;
+            NaN with the frame's own reason where it has no reading (the tracker then keeps
+            its blur, and the next frame is compared with the last frame that had one).
         """
         r = window_texture(frame, self.window, prior=None if math.isnan(self._anchor) else self._anchor,
                            psf=self.psf, block=self.block)
         if math.isfinite(r.sigma):
-            self._anchor = r.sigma
-        e1, p1 = np.array(r.level_sigma), np.array(r.level_eps)
-        usable1 = np.isfinite(e1) & (p1 <= _tx.TEXTURE_MAX_EPS)
-        if self._levels is not None and math.isfinite(self.prior) and usable1.any():
-            e0, p0 = self._levels
-            both = usable1 & np.isfinite(e0) & (p0 <= _tx.TEXTURE_MAX_EPS)
-            if both.any():
+            e1, p1 = np.array(r.level_sigma), np.array(r.level_eps)
+            usable1 = np.isfinite(e1) & (p1 <= _tx.TEXTURE_MAX_EPS)
+            if self._levels is not None and math.isfinite(self.prior):
+                e0, p0 = self._levels
+                both = usable1 & np.isfinite(e0) & (p0 <= _tx.TEXTURE_MAX_EPS)
                 var = np.where(both, p0, 1.0) ** 2 + np.where(both, p1, 1.0) ** 2
-                w = _tri(r.reference if math.isfinite(r.reference) else self._anchor, np.array(r.centres), both,
-                         np.sqrt(var))
-                w = w / w.sum()
-                change = float(np.sum(w * np.log(np.where(both, e1, 1.0) / np.where(both, e0, 1.0))))
-                r = replace(r, sigma=self.prior * math.exp(change), weights=tuple(w), change=change, reason="")
-            else:
-                r = replace(r, sigma=math.nan, weights=tuple(0.0 for _ in e1),
-                            reason="no level reads both this frame and the last")
-        elif self._levels is not None and not usable1.any() and not r.reason:
-            r = replace(r, sigma=math.nan, reason="no level reads this frame")
-        if usable1.any():
+                w = _weights(r.reference, np.array(r.centres), both, np.sqrt(var))
+                if w.sum() > 0:  # else: no level matching the blur reads both frames, read alone
+                    w = w / w.sum()
+                    change = float(np.sum(w * np.log(np.where(both, e1, 1.0) / np.where(both, e0, 1.0))))
+                    r = replace(r, sigma=self.prior * math.exp(change), weights=tuple(w), change=change)
+            self._anchor = float(r.reference)
             self._levels = (e1, p1)
-        if math.isfinite(r.sigma):
             self.prior = r.sigma
         self.last = r
         self.n_frames += 1
@@ -397,14 +451,16 @@ class TextureTracker:
 
 
 def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int = 16):
-    """Track the texture blur of ``frames`` (an iterable of image arrays).
+    """Track the texture blur of ``frames`` (an iterable of image arrays) with a
+    :class:`TextureTracker` (the same arguments).
 
     Returns
     -------
     pandas.DataFrame
         One row per frame: ``frame``, ``blur`` (px, NaN where none), ``change`` (of log
-        blur from the last frame), ``eps``, ``reference`` (px), ``reason``
-        (:class:`TextureTracker`).
+        blur from the last frame; NaN for a frame read alone), ``eps`` (the frame's own
+        reading's predicted relative std, not the tracked blur's drift), ``reference`` (px),
+        ``reason``.
     """
     import pandas as pd
 
