@@ -39,10 +39,23 @@ def test_one_frame_of_a_gaussian_blurred_texture_reads_its_blur(beta):
     for sigma in (1.0, 2.0, 4.0, 8.0, 12.0):
         r = window_texture(_frame(power_law_texture(beta, sigma, (SIZE, SIZE), seed=11), rng), 0.5)
         assert r.reason == "" and math.isfinite(r.eps)
-        # measured 0.78-1.12 over these slopes and blurs; without the noise's share of the
-        # precision (NOISE_ENERGY_ERROR = 0) the finest level alone read 12 px as 4 (0.35)
+        # measured 0.78-1.12 over these slopes and blurs
         assert 0.75 < r.sigma / sigma < 1.2, (beta, sigma, r)
         assert math.isclose(sum(r.weights), 1.0)
+
+
+def test_a_noisy_frame_reads_its_blur_with_the_noise_in_the_precision():
+    # 20 grey levels of texture under noise std 2-8: the fine scales of a large blur hold
+    # little more than the noise's energy. Measured 0.69-1.26; with NOISE_ENERGY_ERROR = 0
+    # one of these frames read 0.07 of its 16 px and another none
+    for noise in (2.0, 4.0, 8.0):
+        for beta in (1.5, 2.5):
+            rng = np.random.default_rng(11)
+            for sigma in (4.0, 8.0, 12.0, 16.0):
+                tex = power_law_texture(beta, sigma, (SIZE, SIZE), seed=11)
+                img = np.clip(np.round(128 + 20 * tex / tex.std() + rng.normal(0, noise, tex.shape)), 0, 255)
+                r = window_texture(img.astype(np.uint8), 0.5)
+                assert 0.6 < r.sigma / sigma < 1.35, (noise, beta, sigma, r)
 
 
 @pytest.mark.parametrize("psf,beta", [("disc", 1.5), ("disc", 2.0), ("disc", 2.5), ("gaussian", 2.0)])
