@@ -512,7 +512,7 @@ APPROACH_SETTINGS = {"edges": {}, "texture": {"texture": True}, "texture, disc":
 TRACKED = "texture, tracked"
 
 
-def approach_frames(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
+def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
                     start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0, seed: int = 0):
     """The frames of the paper's approach with a natural texture as the target.
 
@@ -523,8 +523,9 @@ def approach_frames(texture: str = "grass", lens: str = "25mm", *, psf: str = "d
 
     Parameters
     ----------
-    texture : str
-        A name of :data:`DEV_TEXTURES` or :data:`HELD_OUT_TEXTURES`.
+    texture : str or numpy.ndarray
+        A name of :data:`DEV_TEXTURES` or :data:`HELD_OUT_TEXTURES`, or a grey texture
+        (2-D, 0-255): an image resized up makes larger frames of the same scene.
     lens : str
         A preset of :data:`blurlib.optics.LENS_PRESETS`.
     psf : {"disc", "gaussian"}
@@ -546,9 +547,13 @@ def approach_frames(texture: str = "grass", lens: str = "25mm", *, psf: str = "d
     if not start_mm > stop_mm > 0 or not step_mm > 0:
         raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
                          f"stop_mm={stop_mm!r}, step_mm={step_mm!r}")
-    tex = load_texture(texture)
+    tex = load_texture(texture) if isinstance(texture, str) else np.asarray(texture)
+    if tex.ndim != 2:
+        raise ValueError(f"texture must be a name or a 2-D grey image, got an array of shape {tex.shape}")
     H = int(tex.shape[0] / TEXELS_PER_PX) // PATCH * PATCH
     W = int(tex.shape[1] / TEXELS_PER_PX) // PATCH * PATCH
+    if H < PATCH or W < PATCH:
+        raise ValueError(f"texture of shape {tex.shape} is too small for one {PATCH} px patch")
     cam = replace(paper_camera(lens, focus_mm=float(start_mm)), width_px=W, height_px=H)
     mm_per_px = cam.pixel_pitch_mm / float(magnification(cam.lens, float(start_mm)))
     crop = tex[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
@@ -558,10 +563,10 @@ def approach_frames(texture: str = "grass", lens: str = "25mm", *, psf: str = "d
     return ((float(s), render(cam, target, float(s), psf=psf, seed=seed + i)) for i, s in enumerate(ranges))
 
 
-def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "disc",
+def texture_approach(texture="grass", lens: str = "25mm", *, psf: str = "disc",
                      start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0,
                      settings: dict | None = None, window: float = 0.5, tracked: bool = True,
-                     tracked_psf: str = "gaussian", seed: int = 0) -> pd.DataFrame:
+                     tracked_psf: str = "gaussian", label: str | None = None, seed: int = 0) -> pd.DataFrame:
     """The paper's approach with a natural texture as the target, per frame and estimator.
 
     The frames of :func:`approach_frames` (the same arguments), each measured with each of
@@ -582,6 +587,8 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
         where it has one, else 0).
     tracked_psf : str
         The tracker's PSF model (its texture tables; default the Gaussian).
+    label : str, optional
+        The ``texture`` column (default the texture's name; ``"custom"`` for an array).
 
     Returns
     -------
@@ -594,11 +601,12 @@ def texture_approach(texture: str = "grass", lens: str = "25mm", *, psf: str = "
     from .experiment import _blur_row
 
     settings = APPROACH_SETTINGS if settings is None else settings
+    name = label if label is not None else (texture if isinstance(texture, str) else "custom")
     tracker = TextureTracker(window, psf=tracked_psf) if tracked else None
     rows = []
     frames = approach_frames(texture, lens, psf=psf, start_mm=start_mm, stop_mm=stop_mm, step_mm=step_mm, seed=seed)
     for i, (s, fr) in enumerate(frames):
-        head = {"texture": texture, "lens": lens, "frame": i, "range_mm": s, "sigma_total_px": fr.sigma_total_px}
+        head = {"texture": name, "lens": lens, "frame": i, "range_mm": s, "sigma_total_px": fr.sigma_total_px}
         for label, kw in settings.items():
             rows.append({**head, "setting": label, **_blur_row(fr.image, window, kw)})
         if tracker is not None:

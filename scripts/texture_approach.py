@@ -11,13 +11,14 @@ error against the true looming v / R (raw, moving average 15, Kalman; 1/frame) a
 the looming of the true blur (``cue_mae_raw``, ``cue_mae_ma``: the estimator's own error) over
 the valid frames (:func:`blurlib.coverage.texture_approach_summary`). ``--ratios`` also prints
 each setting's blur over the truth at 800, 700, ..., 200 mm; ``--tracked-psf disc`` gives
-the tracker the disc's tables. The checkerboard's, for comparison, are in
+the tracker the disc's tables; ``--upscale 2`` renders each texture resized up 2 x (frames
+and window twice as large: 512 px, the window 256 px). The checkerboard's, for comparison, are in
 figures/summary.csv. Measures and prints; asserts nothing.
 
 Usage::
 
     .venv/bin/python scripts/texture_approach.py [--lenses 25mm,8mm,4.3mm] [--textures grass,gravel,astronaut,coffee]
-        [--ratios] [--tracked-psf gaussian|disc]
+        [--ratios] [--tracked-psf gaussian|disc] [--upscale 2]
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import argparse
 import sys
 import time
 
+import cv2
 import pandas as pd
 
 from blurlib import coverage as cov
@@ -40,12 +42,16 @@ def main(argv=None) -> int:
     ap.add_argument("--ratios", action="store_true", help="also print blur / truth at 800, 700, ..., 200 mm")
     ap.add_argument("--tracked-psf", default="gaussian", choices=("gaussian", "disc"),
                     help="the tracker's PSF model (default gaussian)")
+    ap.add_argument("--upscale", type=int, default=1,
+                    help="resize each texture up by this factor first: larger frames (and window) of the same scene")
     args = ap.parse_args(argv)
     t = time.perf_counter()
     rows, ratios = [], []
     for lens in args.lenses.split(","):
         for tex in args.textures.split(","):
-            a = cov.texture_approach(tex, lens, seed=args.seed, tracked_psf=args.tracked_psf)
+            src = tex if args.upscale == 1 else cv2.resize(cov.load_texture(tex), None, fx=args.upscale,
+                                                           fy=args.upscale, interpolation=cv2.INTER_CUBIC)
+            a = cov.texture_approach(src, lens, seed=args.seed, tracked_psf=args.tracked_psf, label=tex)
             rows.append(cov.texture_approach_summary(a))
             at = a[a["range_mm"].isin(range(200, 801, 100))]
             ratios.append(at.assign(ratio=at["blur_mean"] / at["sigma_total_px"])
