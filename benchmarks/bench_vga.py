@@ -2,8 +2,9 @@
 the opt-in texture model (``texture=True``: the map and the central window, on the benchmark
 frame and on bench_blur.texture_frame(), a natural texture, with its texture=False map and
 window, and the window's tracked texture reading, ``window_texture``); prints best/median ms
-and the ratios to the re-blurs and of texture=True to texture=False (asserts nothing). Short (about 15 s), to compare two checkouts run alternately
-in the same session, e.g. before/after a change:
+and the ratios to the re-blurs and of texture=True to texture=False (asserts nothing). Short
+(about 25 s, 10 s of it building the window tables), to compare two checkouts run
+alternately in the same session, e.g. before/after a change:
 
     PYTHONPATH=/path/to/other/checkout .venv/bin/python benchmarks/bench_vga.py 25
     .venv/bin/python benchmarks/bench_vga.py 25

@@ -512,6 +512,9 @@ def texture_tables(model: PSFModel, levels, support: float | None = None,
             apart = ~np.all(np.abs(dep - 1.0) <= BETA_TOL, axis=0)
         spread[apart] = 1e3
         out.append(TextureTable(t.scales, t.depth, t.sigma, t.q, t.q_beta, np.maximum(spread, 1e-3), t.ref_pixels))
+    # the textures' spectra are needed only while tables are built (six 1024 px ones hold
+    # about 75 MB): not for the rest of the process
+    _spectrum.cache_clear()
     return tuple(out)
 
 
