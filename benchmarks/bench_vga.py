@@ -1,7 +1,7 @@
 """640x480 only, bench_blur.py's interleaved rounds with the disc map as a sixth operation and
 the opt-in texture model (``texture=True``: the map and the central window, on the benchmark
 frame and on bench_blur.texture_frame(), a natural texture, with its texture=False map and
-window, and the window's tracked texture reading, ``window_texture``); prints best/median ms
+window, and the window's single-frame texture reading, ``window_texture``); prints best/median ms
 and the ratios to the re-blurs and of texture=True to texture=False (asserts nothing). Short
 (about 25 s, 10 s of it building the window tables), to compare two checkouts run
 alternately in the same session, e.g. before/after a change:

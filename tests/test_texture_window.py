@@ -142,7 +142,14 @@ def test_a_sharp_or_flat_or_clipped_window_is_nan_with_its_reason():
     img = np.clip(np.round(128 + 30 * sharp / sharp.std()), 0, 255).astype(np.uint8)
     for window in (0.5, 1.0):  # the coarse levels' floors (about 4 px) are not a reading
         r = window_texture(img, window)
-        assert math.isnan(r.sigma) and "below level" in r.reason, r
+        assert math.isnan(r.sigma) and ("below level 0" in r.reason or "precisely enough" in r.reason), r
+    # a noisy frame's finer levels drowned in the noise do not make it "sharper than the levels"
+    rng = np.random.default_rng(0)
+    for sigma in (2.0, 4.0, 16.0):
+        tex = power_law_texture(2.0, sigma, (SIZE, SIZE), seed=1)
+        noisy = np.clip(np.round(128 + 5 * tex / tex.std() + rng.normal(0, 8, tex.shape)), 0, 255)
+        r = window_texture(noisy.astype(np.uint8), 0.5)
+        assert "sharper" not in r.reason and (math.isnan(r.sigma) or 0.6 < r.sigma / sigma < 1.35), (sigma, r)
     r = window_texture(np.full((256, 256), 0.5), 0.5)  # a noiseless flat float image
     assert math.isnan(r.sigma) and "noise floor" in r.reason
     rng = np.random.default_rng(2)

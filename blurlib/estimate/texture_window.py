@@ -240,7 +240,7 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     nl = len(levels)
     est = np.full(nl, np.nan)
     eps = np.full(nl, np.inf)
-    noise_eps = np.full(nl, np.inf)  # how far a level's reading moves with the noise's energy
+    sharp = np.zeros(nl, bool)  # the level reads the blur below its precise range, whatever the noise
     loud = np.zeros(nl, bool)
     below = np.zeros(nl, bool)
     beyond = np.zeros(nl, bool)
@@ -272,41 +272,39 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
         loud[il] = n > 0 and bool(np.all(sig >= np.maximum(_tx.NOISE_FLOOR * n * noise, MIN_ENERGY * n)))
         if not loud[il]:
             continue
+        lowest = float(tab.sigma[tab.spread <= _tx.TEXTURE_MAX_EPS].min(initial=np.inf))
         e, lo, hi = tab.invert(_tx._q(sig[:, None]))
         below[il], beyond[il] = bool(lo[0]), bool(hi[0])
         e = float(e[0])
-        if not math.isfinite(e):
-            if below[il]:
-                noise_eps[il] = 0.0  # q above the table whatever the noise's energy
-            continue
-        est[il] = e
         # the noise's energy is known only as well as its std: the readings with
-        # NOISE_ENERGY_ERROR more and less of it subtracted bound the reading
-        span = []
+        # NOISE_ENERGY_ERROR more and less of it subtracted bound the reading (more of it
+        # subtracted takes more from the fine scales: a larger blur)
+        span, span_below = [], []
         for k in (1.0 - NOISE_ENERGY_ERROR, 1.0 + NOISE_ENERGY_ERROR):
             v = total - k * n * noise
-            span.append(float(tab.invert(_tx._q(v[:, None]))[0][0]) if np.all(v > 0) else math.nan)
+            ev, lv, _ = tab.invert(_tx._q(v[:, None])) if np.all(v > 0) else (np.array([np.nan]), [False], None)
+            span.append(float(ev[0]))
+            span_below.append(bool(lv[0]) or float(ev[0]) < lowest)
+        sharp[il] = (below[il] or e < lowest) and span_below[1]
+        if not math.isfinite(e):
+            continue
+        est[il] = e
         e_noise = abs(math.log(span[1] / span[0])) / 2.0 if all(math.isfinite(v) for v in span) else math.inf
-        noise_eps[il] = e_noise
         eps[il] = math.hypot(float(tab.precision(np.array([e]), np.array([n]))[0]), e_noise)
     if not loud.any():
         return none("the window's texture is at the noise floor at every level")
-    # the finest level whose reading does not hang on the noise's energy (under a large blur
-    # the finest scales hold little else): where it reads the blur below its table, or below
-    # where it reads precisely, no coarser level can read it (their readings there are floors)
-    # (unless a coarser level reads, precisely, a blur beyond that level's table: the ranges
-    # nest, and under a large disc a fine level's fold can read anything)
     usable = np.isfinite(est) & (eps <= _tx.TEXTURE_MAX_EPS)
-    sure = np.flatnonzero(loud & (noise_eps <= _tx.TEXTURE_MAX_EPS))
-    if sure.size:
-        j = int(sure[0])
-        tab = tables[j]
-        precise = tab.sigma[tab.spread <= _tx.TEXTURE_MAX_EPS]
-        lowest, top = float(precise.min(initial=np.inf)), float(precise.max(initial=0.0))
-        folded = bool(np.any(usable[j + 1:] & (est[j + 1:] > top)))
-        if not folded and (below[j] or (np.isfinite(est[j]) and est[j] < lowest)):
-            return none(f"the blur is below level {j}'s range (it reads precisely from {lowest:.2g} px): "
-                        f"the window is sharper than the levels read")
+    # the finest level that reads: where it reads the blur below its table, or below where it
+    # reads precisely, even with the noise's energy overestimated, no coarser level can read
+    # it (their readings there are their floors), unless a coarser level reads precisely a
+    # blur beyond that level's table (the ranges nest: under a large disc a fine level's fold
+    # can read anything)
+    j = int(np.flatnonzero(loud)[0])
+    top = float(tables[j].sigma[tables[j].spread <= _tx.TEXTURE_MAX_EPS].max(initial=0.0))
+    if sharp[j] and not np.any(usable[j + 1:] & (est[j + 1:] > top)):
+        lowest = float(tables[j].sigma[tables[j].spread <= _tx.TEXTURE_MAX_EPS].min(initial=np.inf))
+        return none(f"the blur is below level {j}'s range (it reads precisely from {lowest:.2g} px): "
+                    f"the window is sharper than the levels read")
     if not usable.any():
         if np.isfinite(est).any():
             return none(f"no level reads the window precisely enough (relative std above {_tx.TEXTURE_MAX_EPS:g})")
@@ -324,7 +322,7 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
             top = tab.sigma[tab.spread <= _tx.TEXTURE_MAX_EPS].max(initial=0.0)
             if np.any(usable[il + 1:] & (est[il + 1:] > top)):
                 ok[il] = False
-        ref = float(est[np.flatnonzero(ok)[0]] if ok.any() else est[np.flatnonzero(usable)[-1]])
+        ref = float(est[np.flatnonzero(ok)[0]])  # (the coarsest usable level is never vetoed)
     logs = np.log(np.where(usable, est, 1.0))
     sigma = ref
     for _ in range(1 + WINDOW_BLEND_STEPS):
@@ -429,7 +427,7 @@ class TextureTracker:
         if math.isfinite(r.sigma):
             e1, p1 = np.array(r.level_sigma), np.array(r.level_eps)
             usable1 = np.isfinite(e1) & (p1 <= _tx.TEXTURE_MAX_EPS)
-            if self._levels is not None and math.isfinite(self.prior):
+            if self._levels is not None:
                 e0, p0 = self._levels
                 both = usable1 & np.isfinite(e0) & (p0 <= _tx.TEXTURE_MAX_EPS)
                 var = np.where(both, p0, 1.0) ** 2 + np.where(both, p1, 1.0) ** 2
