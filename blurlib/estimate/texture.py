@@ -399,6 +399,12 @@ class TextureTable:
             sp = np.exp(np.interp(np.log(sigma), np.log(self.sigma), np.log(self.spread)))
             return np.where(pixels > 0, sp * np.sqrt(self.ref_pixels / pixels), np.inf)
 
+    def precise_range(self) -> tuple[float, float]:
+        """(lowest, highest) blur (px) the table reads with a predicted relative std of at
+        most :data:`TEXTURE_MAX_EPS` at its reference support; (inf, 0) where none."""
+        precise = self.sigma[self.spread <= TEXTURE_MAX_EPS]
+        return float(precise.min(initial=np.inf)), float(precise.max(initial=0.0))
+
     def beta_dependence(self) -> np.ndarray:
         """Per slope and table sigma: its own reading's ratio to the table's (the sigma a
         texture of that slope would read at the table's q, divided by the table's sigma)."""
@@ -686,7 +692,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
     # table uses does not see that blur (a disc's ratio turns back past its range: a fold)
     for il in range(len(levels) - 2, -1, -1):
         tab = tables[il]
-        top = tab.sigma[tab.spread <= TEXTURE_MAX_EPS].max(initial=0.0)
+        top = tab.precise_range()[1]
         coarse = use[il + 1:] & (lest[il + 1:] > top)
         use[il] &= ~np.any(coarse, axis=0)
     wgt = np.where(use, 1.0 / np.maximum(leps, 1e-6) ** 2, 0.0)
@@ -751,7 +757,7 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
     # where the edge models read, in the pooled neighbourhood, a blur beyond the coarsest
     # texture level's table, a texture reading could be a fold (a disc's ratio turns back
     # past a level's range): no reading there
-    top = max(float(t.sigma[t.spread <= TEXTURE_MAX_EPS].max(initial=0.0)) for t in _tables_of(prep, pyramid, model))
+    top = max(t.precise_range()[1] for t in _tables_of(prep, pyramid, model))
     with np.errstate(invalid="ignore"):
         far = ((status == BlockStatus.VALID) & (sigma > top)).astype(float)[None, :]
     where &= _pool(far, pool_radius(block), prep.nby, prep.nbx)[0] == 0

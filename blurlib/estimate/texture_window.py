@@ -272,7 +272,7 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
         loud[il] = n > 0 and bool(np.all(sig >= np.maximum(_tx.NOISE_FLOOR * n * noise, MIN_ENERGY * n)))
         if not loud[il]:
             continue
-        lowest = float(tab.sigma[tab.spread <= _tx.TEXTURE_MAX_EPS].min(initial=np.inf))
+        lowest = tab.precise_range()[0]
         e, lo, hi = tab.invert(_tx._q(sig[:, None]))
         below[il], beyond[il] = bool(lo[0]), bool(hi[0])
         e = float(e[0])
@@ -300,9 +300,8 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     # blur beyond that level's table (the ranges nest: under a large disc a fine level's fold
     # can read anything)
     j = int(np.flatnonzero(loud)[0])
-    top = float(tables[j].sigma[tables[j].spread <= _tx.TEXTURE_MAX_EPS].max(initial=0.0))
+    lowest, top = tables[j].precise_range()
     if sharp[j] and not np.any(usable[j + 1:] & (est[j + 1:] > top)):
-        lowest = float(tables[j].sigma[tables[j].spread <= _tx.TEXTURE_MAX_EPS].min(initial=np.inf))
         return none(f"the blur is below level {j}'s range (it reads precisely from {lowest:.2g} px): "
                     f"the window is sharper than the levels read")
     if not usable.any():
@@ -319,7 +318,7 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
         ok = usable.copy()
         for il in range(nl - 2, -1, -1):
             tab = tables[il]
-            top = tab.sigma[tab.spread <= _tx.TEXTURE_MAX_EPS].max(initial=0.0)
+            top = tab.precise_range()[1]
             if np.any(usable[il + 1:] & (est[il + 1:] > top)):
                 ok[il] = False
         ref = float(est[np.flatnonzero(ok)[0]])  # (the coarsest usable level is never vetoed)
