@@ -1,11 +1,12 @@
 """The ``blurlib`` command line: simulate an approach, measure blur, get looming and a warning.
 
-Three subcommands, each a thin layer over the library (docs/cli.md shows what a user types
+Four subcommands, each a thin layer over the library (docs/cli.md shows what a user types
 and sees)::
 
     blurlib simulate --lens 25mm --out run/          # render an approach: PNG frames + metadata.csv
     blurlib blur run/frame_000.png run/frame_010.png  # mean blur (px) and valid blocks per image
     blurlib loom run/ --speed 20 --r-min 300          # looming.csv, looming.png, the first warning
+    blurlib defects run/ --out defects.png            # the camera's hot/dead pixels, for --defects
 
 ``python -m blurlib`` is the same program; the console script ``blurlib`` is installed with
 the package (``[project.scripts]`` in pyproject.toml).
@@ -230,8 +231,22 @@ or a .csv list has range_mm, the true range and looming are added.
 """
 
 
+_DEFECTS_EXAMPLES = """\
+examples:
+  blurlib defects my_frames --out defects.png
+  blurlib defects dark/ --out defects.png          # a few frames with the lens capped
+  blurlib loom my_frames --speed 5 --r-min 150 --defects defects.png
+
+finds the pixels whose difference from the median of their eight neighbours stays large
+frame after frame (the scene moves, a defect does not) and writes them as a mask image:
+255 at a defective pixel. --defects MASK on blur and loom repairs each such pixel from its
+neighbours before measuring (docs/own-camera.md, "Hot, dead and stuck pixels"). A frame
+that cannot be read is reported and left out.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``)."""
+    """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``, ``defects``)."""
     from . import optics
 
     lenses = getattr(optics, "LENS_PRESETS", optics.PAPER_LENSES)  # every preset the camera knows
@@ -307,6 +322,24 @@ def build_parser() -> argparse.ArgumentParser:
                     help="finite-focus correction r_f (px): L = dr / (r + r_f); 0 is the paper's dr/r")
     _measure_options(lo)
     lo.set_defaults(func=_cmd_loom)
+
+    d = sub.add_parser("defects", parents=[common], formatter_class=_Formatter, epilog=_DEFECTS_EXAMPLES,
+                       help="find the camera's hot, dead and stuck pixels (a mask for --defects)",
+                       description="Find the pixels that stand out from their neighbours in most "
+                                   "frames (blurlib.find_defects) and write them as a mask image.")
+    d.add_argument("source", metavar="SOURCE",
+                   help="a folder of frames, a frame list (.txt, .csv) or a video file: frames in which "
+                        "the scene moves, or dark frames (lens capped)")
+    d.add_argument("--pattern", metavar="GLOB", default=None,
+                   help="glob of the frame files in a folder (default: every image file)")
+    d.add_argument("--out", required=True, metavar="FILE",
+                   help="the mask image to write (PNG: 255 at a defective pixel, 0 elsewhere)")
+    d.add_argument("--max-frames", type=_positive_int, default=50, metavar="N",
+                   help="use at most N frames, evenly spaced over SOURCE")
+    d.add_argument("--threshold", type=_positive_float, default=None, metavar="K",
+                   help="defect threshold in local robust standard deviations "
+                        "(default blurlib.estimate.defects.DEFECT_THRESHOLD)")
+    d.set_defaults(func=_cmd_defects)
     return p
 
 
@@ -325,6 +358,9 @@ def _measure_options(parser) -> None:
     parser.add_argument("--texture", action="store_true",
                         help="also read dense texture no edge model fits (the texture model; about 1.6-2.2x "
                              "slower; docs/lines_and_texture.md)")
+    parser.add_argument("--defects", metavar="MASK", default=None,
+                        help="the camera's defective pixels (a mask image, nonzero = defective, as "
+                             "'blurlib defects' writes it): each is repaired from its neighbours first")
 
 
 # --- running a command ------------------------------------------------------------------------
@@ -490,7 +526,23 @@ def _settings(args) -> dict:
     for name in ("lines", "texture"):
         if getattr(args, name, False):
             settings[name] = True
+    if getattr(args, "defects", None) is not None:
+        settings["defects"] = _read_defects(Path(args.defects).expanduser())
     return settings
+
+
+def _read_defects(path: Path):
+    """A defect mask written by ``blurlib defects`` (or any image: nonzero = defective)."""
+    import numpy as np
+
+    from .datasets import read_image
+
+    if not path.is_file():
+        raise FileNotFoundError(f"--defects file not found: {str(path)!r} (write one with 'blurlib defects')")
+    mask = read_image(path)
+    if mask.ndim == 3:
+        mask = mask.max(axis=2)
+    return np.asarray(mask) > 0
 
 
 def _reasons(bm, window) -> str:
@@ -686,6 +738,48 @@ def _listed_frames(path: Path):
     return files, ranges
 
 
+def _source_frames(src: Path, pattern):
+    """``(frames, labels, ranges, video)`` of a SOURCE: a folder, a frame list or a video.
+
+    ``frames`` are file paths (each read where it is used, so an unreadable one costs only
+    itself) or a video's lazy frames; ``ranges`` (mm) where the folder's metadata.csv or the
+    list gives them, else None; ``video`` the :class:`blurlib.VideoFrames`, or None.
+    """
+    if not src.exists():
+        raise FileNotFoundError(f"SOURCE not found: {str(src)!r} (expected a folder of frames, a frame list "
+                                "or a video file)")
+    if src.is_dir():
+        files = _folder_frames(src, pattern)
+        return files, [f.name for f in files], _known_ranges(src, files), None
+    if src.suffix.lower() in LIST_SUFFIXES:
+        if pattern is not None:
+            raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a frame list")
+        files, ranges = _listed_frames(src)
+        return files, [f.name for f in files], ranges, None
+    if pattern is not None:
+        raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a file (a video)")
+    from .datasets import load_video
+
+    video = load_video(src)
+    return video.frames, [f"{src.name}#{i}" for i in range(len(video.frames))], None, video
+
+
+def _check_defects_shape(mask, frames, video, name) -> None:
+    """A --defects mask of another shape than the frames fails once, not as a NaN per frame."""
+    from .datasets import read_image
+
+    for i in range(min(len(frames), 5)):  # the first readable frame decides
+        try:
+            f = frames[i] if video is not None else read_image(frames[i])
+        except (TypeError, ValueError, OSError):
+            continue
+        if tuple(f.shape[:2]) != tuple(mask.shape):
+            raise ValueError(f"--defects mask {name!r} is {mask.shape[0]} x {mask.shape[1]} px, but the "
+                             f"frames are {f.shape[0]} x {f.shape[1]} px: find the defects on this camera's "
+                             "frames ('blurlib defects')")
+        return
+
+
 def _cmd_loom(args) -> int:
     import numpy as np
     import pandas as pd
@@ -694,35 +788,11 @@ def _cmd_loom(args) -> int:
     from .monitor import LoomingMonitor
 
     src = Path(args.source).expanduser()
-    if not src.exists():
-        raise FileNotFoundError(f"SOURCE not found: {str(src)!r} (expected a folder of frames, a frame list "
-                                "or a video file)")
-    ranges = None
-    if src.is_dir():
-        files = _folder_frames(src, args.pattern)
-        n = len(files)
-        labels = [f.name for f in files]
-        frames = files  # the monitor reads each file itself (on_error="nan": unreadable -> NaN row)
-        ranges = _known_ranges(src, files)
-        video = None
-    elif src.suffix.lower() in LIST_SUFFIXES:
-        if args.pattern is not None:
-            raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a frame list")
-        files, ranges = _listed_frames(src)
-        n = len(files)
-        labels = [f.name for f in files]
-        frames = files
-        video = None
-    else:
-        if args.pattern is not None:
-            raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a file (a video)")
-        from .datasets import load_video
-
-        video = load_video(src)
-        frames = video.frames
-        n = len(frames)
-        labels = [f"{src.name}#{i}" for i in range(n)]
+    frames, labels, ranges, video = _source_frames(src, args.pattern)
+    n = len(frames)
     kwargs = _settings(args)
+    if "defects" in kwargs and n:
+        _check_defects_shape(kwargs["defects"], frames, video, args.defects)
     # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
     # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
     monitor = LoomingMonitor(args.speed, args.r_min, ma_window=args.ma_window, offset=args.offset_px,
@@ -795,6 +865,51 @@ def _cmd_loom(args) -> int:
         print(f"{no_blur} frame{'s' if no_blur != 1 else ''} read but without a valid blur "
               "(too few valid blocks or most edges beyond range): NaN looming there")
     print(f"wrote {csv_path} and {png_path}")
+    return EXIT_OK
+
+
+# --- defects ------------------------------------------------------------------------------------
+def _cmd_defects(args) -> int:
+    import cv2
+    import numpy as np
+
+    from .datasets import read_image
+    from .estimate.defects import DEFECT_THRESHOLD, find_defects
+
+    out = Path(args.out).expanduser()
+    if out.suffix.lower() not in (".png", ".tif", ".tiff", ".bmp", ".pgm"):
+        raise ValueError(f"--out must be a lossless image file (.png, .tif, .bmp, .pgm), got {args.out!r}")
+    frames, labels, _, video = _source_frames(Path(args.source).expanduser(), args.pattern)
+    n = len(frames)
+    if n == 0:
+        raise ValueError(f"SOURCE {args.source!r} holds no frame")
+    picks = np.unique(np.linspace(0, n - 1, min(n, args.max_frames)).round().astype(int))
+
+    def read():
+        for i in picks:
+            try:
+                yield frames[i] if video is not None else read_image(frames[i])
+            except (TypeError, ValueError, OSError) as exc:
+                _say(f"warning: frame {labels[i]} left out: {_one_line(exc)}")
+                skipped.append(i)
+
+    skipped: list = []
+    threshold = DEFECT_THRESHOLD if args.threshold is None else args.threshold
+    dm = find_defects(read(), threshold=threshold)
+    ok, buf = cv2.imencode(out.suffix.lower(), np.where(dm.mask, 255, 0).astype(np.uint8))
+    if not ok:  # pragma: no cover - OpenCV encodes every suffix accepted above
+        raise OSError(f"cannot encode the mask as {out.suffix}")
+    _atomic_write(out, lambda fh: fh.write(buf.tobytes()))
+    hot = int((dm.mask & (dm.residual > 0)).sum())
+    used = dm.n_frames
+    print(f"{dm.count} defective pixel{'s' if dm.count != 1 else ''} of {dm.mask.size} "
+          f"({100.0 * dm.count / dm.mask.size:.3g} %): {hot} hot, {dm.count - hot} dead, "
+          f"from {used} frame{'s' if used != 1 else ''} of {args.source}"
+          + (f" ({len(skipped)} unreadable, left out)" if skipped else ""))
+    if used < 5:
+        print("fewer than 5 frames: unless they are dark frames, a still scene's sharp points can be "
+              "taken for defects (use frames in which the scene moves)")
+    print(f"wrote {out}")
     return EXIT_OK
 
 

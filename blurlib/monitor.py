@@ -45,6 +45,7 @@ import numpy as np
 from ._checks import _abbrev, _number, _positive
 from .datasets import read_image
 from .estimate import BlockStatus, _check_psf, _resolve_window, _window_map, blur_map
+from .estimate.defects import check_defects
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
 
@@ -250,7 +251,8 @@ class LoomingMonitor:
         (default 1000; 0 keeps none). None keeps every state (memory grows with the run).
     **settings
         Keyword arguments for :func:`blurlib.estimate.blur_map` (``block``, ``snr``,
-        ``min_edge_pixels``, ``precision``, ...).
+        ``min_edge_pixels``, ``precision``, ``defects`` (the camera's defective pixels,
+        :func:`blurlib.find_defects`, repaired in every frame), ...).
 
     Raises
     ------
@@ -334,7 +336,10 @@ class LoomingMonitor:
         # a bad setting fails here, naming itself, not at every frame (nor as a NaN frame)
         blk = self.settings.get("block", 16)
         side = 2 * int(blk) if isinstance(blk, (int, np.integer)) and 32 <= blk <= 4096 else 64
-        blur_map(np.zeros((side, side)), **self.settings)
+        checked = {k: v for k, v in self.settings.items() if k != "defects"}
+        if settings.get("defects") is not None:
+            check_defects(settings["defects"])  # its shape is each frame's to match
+        blur_map(np.zeros((side, side)), **checked)
         if self.settings.get("texture", False):
             # the texture model's tables are built at first use (seconds): now, not at frame 0
             from .estimate import texture as _texture

@@ -119,6 +119,7 @@ from . import _window
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import _measure_plane
+from .defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
@@ -164,6 +165,10 @@ __all__ = [
     "WindowTexture",
     "TextureTracker",
     "track_texture",
+    "DefectMap",
+    "find_defects",
+    "repair_defects",
+    "DEFECT_THRESHOLD",
 ]
 
 #: PSF models :func:`blur_map` accepts by name.
@@ -234,6 +239,7 @@ def blur_map(
     psf: str = "gaussian",
     lines: bool = False,
     texture: bool = False,
+    defects=None,
 ) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -305,6 +311,10 @@ def blur_map(
         ``lines=True``'s, and a block it leaves without a value takes the texture model's
         reading of the step-model-only map (one more pass of the edge estimator;
         docs/lines_and_texture.md, "With the line model on").
+    defects : DefectMap or numpy.ndarray, optional
+        The camera's defective (hot, dead, stuck) pixels, from :func:`find_defects` or a
+        bool ``(H, W)`` mask: the image is measured as :func:`repair_defects` repairs it
+        (each such pixel the median of its good neighbours). Default None: as it is.
 
     Returns
     -------
@@ -342,6 +352,8 @@ def blur_map(
     >>> round(float(np.nanmedian(blur_map(img).sigma)), 1)
     3.0
     """
+    if defects is not None:
+        image = repair_defects(image, defects)
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
                           measure=_measure_plane, psf=psf, lines=lines, texture=texture)
@@ -542,7 +554,7 @@ def mean_blur(image, window=None, **kwargs) -> float:
 
 
 _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
-                  "precision", "pyramid", "psf", "lines", "texture")
+                  "precision", "pyramid", "psf", "lines", "texture", "defects")
 
 
 def _window_map(image, window, kwargs):
@@ -554,6 +566,9 @@ def _window_map(image, window, kwargs):
     window's blocks, each exactly as in the whole map. Frames of a shape, window and settings
     seen before take the planned path of :mod:`._window` (the same map, bit for bit).
     """
+    if kwargs.get("defects") is not None:  # the repaired frame is what every path measures
+        kwargs = dict(kwargs)
+        image = repair_defects(image, kwargs.pop("defects"))
     planned = _window.window_map(image, window, kwargs)
     if planned is not None:
         return planned

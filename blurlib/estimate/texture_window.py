@@ -50,6 +50,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .blurmap import _resolve_window
+from .defects import check_defects, repair_defects
 from .derivatives import _Pyramid
 from .luminance import _check_block, _prepare
 from .models import PSFModel
@@ -192,7 +193,8 @@ def window_tables(model: PSFModel, levels) -> tuple:
     return _tx.texture_tables(model, levels, WINDOW_SUPPORT, WINDOW_TABLE_SIZE, WINDOW_TABLE_SIGMAS)
 
 
-def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int = 16) -> WindowTexture:
+def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int = 16,
+                   defects=None) -> WindowTexture:
     """The texture model's blur of one window, its levels matched to a reference blur.
 
     Parameters
@@ -209,6 +211,10 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
         The PSF model whose texture tables read the energies (default the Gaussian).
     block : int
         Block size (px) the window is counted in.
+    defects : DefectMap or numpy.ndarray, optional
+        The camera's defective pixels (:func:`blurlib.find_defects`): the image is read as
+        :func:`blurlib.repair_defects` repairs it. A hot pixel's fine-scale energy reads as
+        sharpness (docs/own-camera.md, "Hot, dead and stuck pixels").
 
     Returns
     -------
@@ -231,6 +237,8 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
 
     p = _check_prior(prior)
     model: PSFModel = _check_psf(psf)
+    if defects is not None:
+        image = repair_defects(image, defects)
     prep = _prepare(image, None, None, block, "exact", None, 8.0, 4, tabulated=not model.analytic)
     r0, r1, c0, c1 = grid = _window_blocks(window, prep.shape, block)
     n_blocks = (r1 - r0) * (c1 - c0)
@@ -349,6 +357,8 @@ class TextureTracker:
         matched to it (default: none, the first frame reads alone).
     block : int
         Block size (px).
+    defects : DefectMap or numpy.ndarray, optional
+        The camera's defective pixels, repaired in every frame (:func:`window_texture`).
 
     Notes
     -----
@@ -386,10 +396,13 @@ class TextureTracker:
     0.083
     """
 
-    def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16):
+    def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None):
         from . import _check_psf
 
         model = _check_psf(psf)
+        if defects is not None:
+            check_defects(defects)  # its shape is each frame's to match
+        self.defects = defects
         # the window and the block are checked now (whether a rectangle fits is the frame's)
         if window is not None:
             _resolve_window(window, (1 << 30, 1 << 30))
@@ -422,7 +435,7 @@ class TextureTracker:
             its blur, and the next frame is compared with the last frame that had one).
         """
         r = window_texture(frame, self.window, prior=None if math.isnan(self._anchor) else self._anchor,
-                           psf=self.psf, block=self.block)
+                           psf=self.psf, block=self.block, defects=self.defects)
         if math.isfinite(r.sigma):
             e1, p1 = np.array(r.level_sigma), np.array(r.level_eps)
             usable1 = np.isfinite(e1) & (p1 <= _tx.TEXTURE_MAX_EPS)
@@ -447,7 +460,7 @@ class TextureTracker:
                 f"n_frames={self.n_frames})")
 
 
-def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int = 16):
+def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None):
     """Track the texture blur of ``frames`` (an iterable of image arrays) with a
     :class:`TextureTracker` (the same arguments).
 
@@ -461,7 +474,7 @@ def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int
     """
     import pandas as pd
 
-    tr = TextureTracker(window, psf=psf, prior=prior, block=block)
+    tr = TextureTracker(window, psf=psf, prior=prior, block=block, defects=defects)
     rows = []
     for i, f in enumerate(frames):
         r = tr.update(f)

@@ -1,0 +1,212 @@
+"""A camera's hot, dead and stuck pixels: found from its frames, repaired before measuring.
+
+``blurlib.find_defects`` on moving power-law textures and on dark frames with planted
+defects; ``blurlib.repair_defects`` changes only the defects; every estimator that takes
+``defects=`` measures exactly the repaired frame; and the repair gives back the coverage
+and the texture reading that hot pixels take (docs/own-camera.md, "Hot, dead and stuck
+pixels").
+"""
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import blurlib
+from blurlib import cli
+from blurlib.estimate.texture import power_law_texture
+
+SHAPE = (192, 192)
+PROPS = settings(max_examples=25, deadline=None, derandomize=True)
+
+
+def _defect_pixels(p, seed=5):
+    return np.random.default_rng(seed).random(SHAPE) < p
+
+
+def _frame(sigma, seed, shift=0, defects=None, value=255, add=None):
+    """A slope-2 texture (std 30 around grey 128, noise std 1) blurred by ``sigma`` px, cut at
+    column ``shift`` of a wider draw (the scene moving), with ``defects`` set to ``value``
+    (stuck) or, given ``add``, moved by ``add`` grey levels (warm or cold, not clipped)."""
+    t = power_law_texture(2.0, sigma, (SHAPE[0], SHAPE[1] + 80), seed=seed)[:, shift:shift + SHAPE[1]]
+    img = 128 + 30 * t / t.std() + np.random.default_rng(seed + 1000).normal(0, 1, SHAPE)
+    if defects is not None:
+        img[defects] = value if add is None else img[defects] + add
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def _moving(defects, value=255, add=None, n=8, sigma=2.0):
+    return [_frame(sigma, 40 + k, shift=8 * k, defects=defects, value=value, add=add) for k in range(n)]
+
+
+# --- finding them --------------------------------------------------------------------------------
+@pytest.mark.parametrize("kind, value, add", [("stuck hot", 255, None), ("stuck dead", 0, None),
+                                               ("warm", None, 40), ("cold", None, -40)])
+def test_defects_are_found_in_moving_frames_and_nothing_else(kind, value, add):
+    truth = _defect_pixels(0.003)
+    dm = blurlib.find_defects(_moving(truth, value, add))
+    assert np.array_equal(dm.mask, truth)
+    assert dm.n_frames == 8 and dm.count == int(truth.sum()) and dm.shape == SHAPE
+    hot = dm.residual[truth] > 0
+    assert hot.all() if kind in ("stuck hot", "warm") else not hot.any()
+
+
+def test_one_dark_frame_is_enough_and_the_threshold_orders_the_masks():
+    rng = np.random.default_rng(3)
+    dark = np.clip(np.round(rng.normal(6.0, 1.0, SHAPE)), 0, 255).astype(np.uint8)
+    truth = _defect_pixels(0.001, seed=9)
+    dark[truth] = np.where(rng.random(int(truth.sum())) < 0.5, 30, 200).astype(np.uint8)
+    dm = blurlib.find_defects([dark])
+    assert np.array_equal(dm.mask, truth)
+    # a higher threshold finds a subset of what a lower one finds
+    lo = blurlib.find_defects([dark], threshold=3.0).mask
+    hi = blurlib.find_defects([dark], threshold=12.0).mask
+    assert (hi <= dm.mask).all() and (dm.mask <= lo).all() and lo.sum() > dm.mask.sum()
+
+
+def test_a_moving_scene_gives_fewer_false_defects_than_one_frame():
+    # a sharp texture (0.5 px) without defects: one frame's sharp points stand out, but they
+    # move; the median over frames keeps only what stays
+    frames = _moving(None, sigma=0.5)
+    one, many = blurlib.find_defects(frames[:1]).count, blurlib.find_defects(frames).count
+    assert many <= one and many <= 2e-4 * np.prod(SHAPE)
+
+
+@pytest.mark.parametrize("frames, exc, words", [
+    ([], ValueError, "frames is empty"),
+    ([np.zeros((20, 20), np.uint8), np.zeros((20, 21), np.uint8)], ValueError, "frames[1] is 20 x 21"),
+    (np.zeros((20, 20), np.uint8), TypeError, "pass [image]"),
+    ([np.zeros((2, 20), np.uint8)], ValueError, "at least 3 x 3"),
+    ([np.zeros((20, 20), bool)], TypeError, "frames[0]"),
+])
+def test_bad_frames_are_named(frames, exc, words):
+    with pytest.raises(exc) as info:
+        blurlib.find_defects(frames)
+    assert words in str(info.value)
+
+
+@pytest.mark.parametrize("threshold", [0, -1.0, float("nan"), True, "6"])
+def test_bad_threshold_is_named(threshold):
+    with pytest.raises(ValueError, match="threshold must be a positive finite number"):
+        blurlib.find_defects([np.zeros((20, 20), np.uint8)], threshold=threshold)
+
+
+# --- repairing them ------------------------------------------------------------------------------
+@PROPS
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 0.5), st.sampled_from(["uint8", "uint16", "float32"]),
+       st.sampled_from([1, 3]))
+def test_repair_changes_only_defects_and_stays_in_their_range(seed, p, dtype, channels):
+    rng = np.random.default_rng(seed)
+    shape = (17, 23) + ((channels,) if channels > 1 else ())
+    hi = 255 if dtype == "uint8" else 65535 if dtype == "uint16" else 1.0
+    img = (rng.random(shape) * hi).astype(dtype)
+    mask = rng.random((17, 23)) < p
+    mask[0, 0] = False  # at least one good pixel
+    out = blurlib.repair_defects(img, mask)
+    assert out.dtype == img.dtype and out.shape == img.shape and out is not img
+    assert np.array_equal(out[~mask], img[~mask])
+    good = img[~mask].reshape(-1, channels)
+    rep = out[mask].reshape(-1, channels)
+    assert (rep >= good.min(axis=0)).all() and (rep <= good.max(axis=0)).all()
+
+
+def test_repair_takes_the_median_of_the_good_neighbours_and_fills_a_cluster():
+    img = np.random.default_rng(2).integers(0, 200, (7, 7)).astype(np.uint8)
+    mask = np.zeros((7, 7), bool)
+    mask[3, 3] = mask[2, 2] = True  # a defect next to another: the good seven decide
+    good = img[2:5, 2:5].ravel()[[1, 2, 3, 5, 6, 7, 8]].astype(float)
+    assert blurlib.repair_defects(img, mask)[3, 3] == np.rint(np.median(good))
+    mask[2:5, 2:5] = True  # a 3 x 3 cluster: its edge first, then its centre from the repaired edge
+    out = blurlib.repair_defects(img, mask)
+    assert np.array_equal(out[~mask], img[~mask]) and out[3, 3] > 0
+    flat = np.full((7, 7), 90, np.uint8)
+    assert (blurlib.repair_defects(flat, mask) == 90).all()
+
+
+@pytest.mark.parametrize("defects, exc, words", [
+    (np.ones((8, 8), bool), ValueError, "covers every pixel"),
+    (np.zeros((8, 9), bool), ValueError, "the image's shape 8 x 8"),
+    (np.zeros((8, 8), float), TypeError, "dtype float64"),
+    ([[0]], TypeError, "got list"),
+    (np.zeros((8, 8, 1), bool), ValueError, "2-D"),
+])
+def test_bad_masks_are_named(defects, exc, words):
+    with pytest.raises(exc) as info:
+        blurlib.repair_defects(np.zeros((8, 8), np.uint8), defects)
+    assert "defects" in str(info.value) and words in str(info.value)
+
+
+# --- the estimators measure the repaired frame --------------------------------------------------
+def test_every_estimator_measures_exactly_the_repaired_frame():
+    truth = _defect_pixels(0.003)
+    dm = blurlib.find_defects(_moving(truth))
+    img = _frame(2.0, 3, defects=truth)
+    fixed = blurlib.repair_defects(img, dm)
+    a, b = blurlib.blur_map(img, texture=True, defects=dm), blurlib.blur_map(fixed, texture=True)
+    assert np.array_equal(a.sigma, b.sigma, equal_nan=True) and np.array_equal(a.status, b.status)
+    for _ in range(2):  # the second call takes the window's planned path
+        assert blurlib.mean_blur(img, defects=dm.mask) == blurlib.mean_blur(fixed)
+    assert blurlib.window_texture(img, defects=dm).sigma == blurlib.window_texture(fixed).sigma
+    tracked = blurlib.track_texture([img, img], defects=dm)
+    assert np.array_equal(tracked["blur"], blurlib.track_texture([fixed, fixed])["blur"])
+    m1 = blurlib.LoomingMonitor(20.0, 300.0, defects=dm.mask)
+    m2 = blurlib.LoomingMonitor(20.0, 300.0)
+    assert m1.update(img).blur == m2.update(fixed).blur
+    with pytest.raises(TypeError, match="defects must be a DefectMap"):
+        blurlib.LoomingMonitor(20.0, 300.0, defects="mask.png")
+    with pytest.raises(TypeError, match="defects must be a DefectMap"):
+        blurlib.TextureTracker(defects=[1, 2])
+
+
+def test_repair_gives_back_what_hot_pixels_take():
+    """0.3 % of the pixels stuck at 255: the estimator loses the blocks near them (clipped);
+    repaired, it has the clean frame's coverage."""
+    truth = _defect_pixels(0.003)
+    dm = blurlib.find_defects(_moving(truth))
+    for sigma in (1.0, 2.0):
+        clean, hot = _frame(sigma, 3), _frame(sigma, 3, defects=truth)
+        cov = {k: blurlib.blur_map(im, texture=True, defects=d).valid.mean()
+               for k, im, d in (("clean", clean, None), ("hot", hot, None), ("repaired", hot, dm))}
+        assert cov["hot"] < 0.5 * cov["clean"]
+        assert cov["repaired"] >= 0.9 * cov["clean"]
+    # 1 % of the pixels warm (60 grey levels too bright, not clipped): the texture model's
+    # window reads sharper; repaired, as the clean frame
+    warm_px = _defect_pixels(0.01)
+    clean, warm = _frame(2.0, 3), _frame(2.0, 3, defects=warm_px, add=60)
+    s0 = blurlib.window_texture(clean).sigma
+    assert blurlib.window_texture(warm).sigma < 0.85 * s0
+    dm = blurlib.find_defects(_moving(warm_px, add=60))
+    assert np.array_equal(dm.mask, warm_px)
+    assert blurlib.window_texture(warm, defects=dm).sigma == pytest.approx(s0, rel=0.05)
+
+
+# --- the command line ----------------------------------------------------------------------------
+def test_cli_defects_writes_the_mask_and_blur_uses_it(tmp_path, capsys):
+    truth = _defect_pixels(0.003)
+    for k, f in enumerate(_moving(truth)):
+        cv2.imwrite(str(tmp_path / f"frame_{k:02d}.png"), f)
+    out = tmp_path / "masks" / "defects.png"
+    assert cli.main(["defects", str(tmp_path), "--out", str(out)]) == cli.EXIT_OK
+    said = capsys.readouterr().out
+    assert f"{int(truth.sum())} defective pixels" in said and "0 dead" in said
+    mask = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
+    assert mask.dtype == np.uint8 and np.array_equal(mask > 0, truth)
+    frame = tmp_path / "frame_00.png"
+    assert cli.main(["blur", str(frame), "--texture", "--defects", str(out)]) == cli.EXIT_OK
+    line = capsys.readouterr().out
+    fixed = blurlib.repair_defects(cv2.imread(str(frame), cv2.IMREAD_UNCHANGED), truth)
+    assert f"{blurlib.mean_blur(fixed, window=0.5, texture=True):7.3f} px" in line
+
+
+def test_cli_defects_bad_inputs_are_one_line(tmp_path, capsys):
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((40, 40), np.uint8))
+    cv2.imwrite(str(tmp_path / "small.png"), np.zeros((10, 10), np.uint8))
+    assert cli.main(["defects", str(tmp_path), "--out", str(tmp_path / "d.jpg")]) == cli.EXIT_INPUT
+    assert "--out must be a lossless image file" in capsys.readouterr().err
+    assert cli.main(["loom", str(tmp_path), "--pattern", "a.png", "--speed", "20", "--r-min", "300",
+                     "--defects", str(tmp_path / "small.png"), "--out", str(tmp_path / "o")]) == cli.EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "--defects mask" in err and "10 x 10 px" in err and "40 x 40 px" in err and "Traceback" not in err
+    assert cli.main(["blur", str(tmp_path / "a.png"), "--defects", str(tmp_path / "none.png")]) == cli.EXIT_INPUT
+    assert "--defects file not found" in capsys.readouterr().err
