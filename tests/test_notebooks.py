@@ -89,6 +89,12 @@ def test_every_expected_notebook_exists():
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_is_clean_with_one_parameters_cell(path):
+    import json
+
+    # every cell has its own id, on disk (nbformat >= 5.1; a cell without one warns now and
+    # will be an error, and nbformat.read would quietly make one up)
+    ids = [c.get("id") for c in json.loads(path.read_text())["cells"]]
+    assert None not in ids and len(set(ids)) == len(ids), f"{path.name}: cell ids {ids}"
     nb = nbformat.read(path, as_version=4)
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert code, f"{path.name} has no code cells"
