@@ -1,7 +1,8 @@
 """640x480 only, bench_blur.py's interleaved rounds with the disc map as a sixth operation and
 the opt-in texture model (``texture=True``: the map and the central window, on the benchmark
 frame and on bench_blur.texture_frame(), a natural texture, with its texture=False map and
-window, and the window's single-frame texture reading, ``window_texture``); prints best/median ms
+window, the window's single-frame texture reading, ``window_texture``, and the window with
+0.1 % of its pixels given as defects, ``mean_blur(defects=...)``); prints best/median ms
 and the ratios to the re-blurs and of texture=True to texture=False (asserts nothing). Short
 (about 25 s, 10 s of it building the window tables), to compare two checkouts run
 alternately in the same session, e.g. before/after a change:
@@ -29,6 +30,7 @@ img = bb.base_frame()
 nat = bb.texture_frame()
 grey = img.astype(np.float32)
 mon = blurlib.LoomingMonitor(speed=20.0, r_min=300.0, history=0)
+defects = np.random.default_rng(0).random(img.shape[:2]) < 0.001  # 307 pixels repaired a frame
 
 
 def reb():
@@ -44,7 +46,8 @@ ops = {"reb": reb, "filters": lambda: estimate._reblur_filters(img), "map": lamb
        "nat_map": lambda: blurlib.blur_map(nat), "nat_win": lambda: blurlib.mean_blur(nat, 0.5),
        "nat_map_tex": lambda: blurlib.blur_map(nat, texture=True),
        "nat_win_tex": lambda: blurlib.mean_blur(nat, 0.5, texture=True),
-       "nat_win_track": lambda: blurlib.window_texture(nat, 0.5)}
+       "nat_win_track": lambda: blurlib.window_texture(nat, 0.5),
+       "win_defects": lambda: blurlib.mean_blur(img, 0.5, defects=defects)}
 blurlib.window_texture(nat, 0.5)  # its tables (about 10 s, once per process)
 t = bb._interleaved_times(ops, int(sys.argv[1]) if len(sys.argv) > 1 else 25, True)
 b = {k: min(v) for k, v in t.items()}
@@ -60,3 +63,5 @@ for lab, (m_, w_, mt, wt) in (("bench", ("map", "win", "map_tex", "win_tex")),
 print(tag + f"window_texture natural frame, best: {b['nat_win_track']/b['reb']:.2f}x re-blurs, "
       f"{b['nat_win_track']/b['nat_win_tex']:.2f}x the texture=True window, {b['nat_win_track']/b['nat_win']:.2f}x the "
       f"texture=False window")
+print(tag + f"defects: the window with 0.1 % of the pixels repaired first, best: {b['win_defects']/b['win']:.2f}x "
+      f"the window (+{1e3*(b['win_defects']-b['win']):.2f} ms)")

@@ -240,8 +240,9 @@ examples:
 finds the pixels whose difference from the median of their eight neighbours stays large
 frame after frame (the scene moves, a defect does not) and writes them as a mask image:
 255 at a defective pixel. --defects MASK on blur and loom repairs each such pixel from its
-neighbours before measuring (docs/own-camera.md, "Hot, dead and stuck pixels"). A frame
-that cannot be read is reported and left out.
+neighbours before measuring (docs/own-camera.md, "Hot, dead and stuck pixels"). SOURCE is
+a folder, a frame list, a video or one image (a dark frame). A frame that cannot be read,
+or of another size than the first, is reported and replaced by another.
 """
 
 
@@ -328,8 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Find the pixels that stand out from their neighbours in most "
                                    "frames (blurlib.find_defects) and write them as a mask image.")
     d.add_argument("source", metavar="SOURCE",
-                   help="a folder of frames, a frame list (.txt, .csv) or a video file: frames in which "
-                        "the scene moves, or dark frames (lens capped)")
+                   help="a folder of frames, a frame list (.txt, .csv), a video file or one image: frames "
+                        "in which the scene moves, or dark frames (lens capped)")
     d.add_argument("--pattern", metavar="GLOB", default=None,
                    help="glob of the frame files in a folder (default: every image file)")
     d.add_argument("--out", required=True, metavar="FILE",
@@ -359,8 +360,9 @@ def _measure_options(parser) -> None:
                         help="also read dense texture no edge model fits (the texture model; about 1.6-2.2x "
                              "slower; docs/lines_and_texture.md)")
     parser.add_argument("--defects", metavar="MASK", default=None,
-                        help="the camera's defective pixels (a mask image, nonzero = defective, as "
-                             "'blurlib defects' writes it): each is repaired from its neighbours first")
+                        help="the camera's defective pixels (a mask image, above half the grey scale = "
+                             "defective, as 'blurlib defects' writes it): each is repaired from its "
+                             "neighbours first")
 
 
 # --- running a command ------------------------------------------------------------------------
@@ -539,10 +541,15 @@ def _read_defects(path: Path):
 
     if not path.is_file():
         raise FileNotFoundError(f"--defects file not found: {str(path)!r} (write one with 'blurlib defects')")
-    mask = read_image(path)
+    try:
+        mask = np.asarray(read_image(path))
+    except (TypeError, ValueError, OSError) as exc:
+        raise type(exc)(f"--defects: {exc}") from None
     if mask.ndim == 3:
-        mask = mask.max(axis=2)
-    return np.asarray(mask) > 0
+        mask = mask[..., :3].max(axis=2)  # an alpha channel says nothing about the pixels
+    # above half the grey scale: a mask saved lossy (JPEG) rings around its pixels
+    half = (np.iinfo(mask.dtype).max // 2) if mask.dtype.kind in "ui" else 0.5
+    return mask > half
 
 
 def _reasons(bm, window) -> str:
@@ -582,6 +589,7 @@ def _map_png_path(template: str, image: Path, several: bool) -> Path:
 def _cmd_blur(args) -> int:
     from .datasets import read_image
     from .estimate import blur_map
+    from .estimate import repair_defects as blurlib_repair
 
     paths = [Path(p).expanduser() for p in args.images]
     if args.map_png is not None and not Path(args.map_png).suffix:
@@ -608,8 +616,9 @@ def _cmd_blur(args) -> int:
                          "blur_median_px": math.nan, "n_valid_blocks": 0, "n_window_blocks": 0,
                          "reason": _one_line(exc)})
             continue
-        if args.fit_psf:
-            readable.append(image)
+        if args.fit_psf:  # the PSF is fitted on what was measured: the repaired image
+            d = settings.get("defects")
+            readable.append(image if d is None else blurlib_repair(image, d))
         if not settings.get("texture", False) and _texture_share(bm, args.window) > TEXTURE_HINT_SHARE:
             dense += 1
         reason = "" if st.n_valid else f"no valid block ({_reasons(bm, args.window)})"
@@ -879,23 +888,48 @@ def _cmd_defects(args) -> int:
     out = Path(args.out).expanduser()
     if out.suffix.lower() not in (".png", ".tif", ".tiff", ".bmp", ".pgm"):
         raise ValueError(f"--out must be a lossless image file (.png, .tif, .bmp, .pgm), got {args.out!r}")
-    frames, labels, _, video = _source_frames(Path(args.source).expanduser(), args.pattern)
+    src = Path(args.source).expanduser()
+    if src.is_file() and src.suffix.lower() in IMAGE_SUFFIXES:  # one image: a dark frame
+        if args.pattern is not None:
+            raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is an image")
+        frames, labels, video = [src], [src.name], None
+    else:
+        frames, labels, _, video = _source_frames(src, args.pattern)
+        if video is None:  # the mask must not become a frame of SOURCE (here, or in a later run)
+            keep = [k for k, f in enumerate(frames) if Path(f).resolve() != out.resolve()]
+            if len(keep) < len(frames):
+                _say(f"warning: {out} is in SOURCE: it is not read as a frame here, but 'loom' on SOURCE "
+                     "would read it; write the mask elsewhere")
+            frames, labels = [frames[k] for k in keep], [labels[k] for k in keep]
     n = len(frames)
     if n == 0:
         raise ValueError(f"SOURCE {args.source!r} holds no frame")
-    picks = np.unique(np.linspace(0, n - 1, min(n, args.max_frames)).round().astype(int))
-
-    def read():
-        for i in picks:
-            try:
-                yield frames[i] if video is not None else read_image(frames[i])
-            except (TypeError, ValueError, OSError) as exc:
-                _say(f"warning: frame {labels[i]} left out: {_one_line(exc)}")
-                skipped.append(i)
-
-    skipped: list = []
+    # evenly spaced frames first; an unreadable one (or one of another size) is replaced by
+    # the next frame not yet used
+    picks = np.unique(np.linspace(0, n - 1, min(n, args.max_frames)).round().astype(int)).tolist()
+    order = picks + [i for i in range(n) if i not in set(picks)]
+    used, skipped, shape = [], [], None
+    for i in order:
+        if len(used) == args.max_frames:
+            break
+        try:
+            f = frames[i] if video is not None else read_image(frames[i])
+        except (TypeError, ValueError, OSError) as exc:
+            _say(f"warning: frame {labels[i]} left out: {_one_line(exc)}")
+            skipped.append(i)
+            continue
+        if shape is None:
+            shape = f.shape
+        elif f.shape != shape:
+            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, the first frame is "
+                 f"{shape[0]} x {shape[1]} px")
+            skipped.append(i)
+            continue
+        used.append(f)
+    if not used:
+        raise ValueError(f"no frame of SOURCE {args.source!r} could be read ({len(skipped)} tried)")
     threshold = DEFECT_THRESHOLD if args.threshold is None else args.threshold
-    dm = find_defects(read(), threshold=threshold)
+    dm = find_defects(used, threshold=threshold)
     ok, buf = cv2.imencode(out.suffix.lower(), np.where(dm.mask, 255, 0).astype(np.uint8))
     if not ok:  # pragma: no cover - OpenCV encodes every suffix accepted above
         raise OSError(f"cannot encode the mask as {out.suffix}")
@@ -905,7 +939,7 @@ def _cmd_defects(args) -> int:
     print(f"{dm.count} defective pixel{'s' if dm.count != 1 else ''} of {dm.mask.size} "
           f"({100.0 * dm.count / dm.mask.size:.3g} %): {hot} hot, {dm.count - hot} dead, "
           f"from {used} frame{'s' if used != 1 else ''} of {args.source}"
-          + (f" ({len(skipped)} unreadable, left out)" if skipped else ""))
+          + (f" ({len(skipped)} left out)" if skipped else ""))
     if used < 5:
         print("fewer than 5 frames: unless they are dark frames, a still scene's sharp points can be "
               "taken for defects (use frames in which the scene moves)")

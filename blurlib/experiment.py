@@ -509,8 +509,9 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         opts.update(settings)
     unknown = sorted(set(opts) - set(inspect.signature(blur_map).parameters) - {"image"})
     if unknown:  # a typo must not turn every frame into a NaN row
+        shown = {k: (f"<array {v.shape}>" if isinstance(v, np.ndarray) else v) for k, v in opts.items()}
         raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
-                        f"got settings {opts!r}")
+                        f"got settings {shown!r}")
     n = len(sequence.frames)
     from .estimate import _resolve_window
 
@@ -526,6 +527,10 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
             continue
         if isinstance(first, np.ndarray) and first.ndim >= 2:
             _resolve_window(window, first.shape[:2])
+            if opts.get("defects") is not None:  # a mask of another shape: one error, not a NaN row a frame
+                from .estimate.defects import _check_mask
+
+                _check_mask(opts["defects"], first.shape[:2])
         break
     show = (n > 50) if progress is None else bool(progress)
     if workers > 1:

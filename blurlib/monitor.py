@@ -54,6 +54,14 @@ __all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
 #: Exceptions that make one frame unusable (an unreadable file, an array that is not an image)
 #: rather than the run: what ``on_error="nan"`` turns into a NaN state with its reason.
 _FRAME_ERRORS = (OSError, ValueError, TypeError, cv2.error)
+
+
+class _SettingMismatch(Exception):
+    """A setting that does not fit a frame (raised as ``error``, whatever ``on_error``)."""
+
+    def __init__(self, error: Exception):
+        super().__init__(str(error))
+        self.error = error
 #: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
 ON_ERROR = ("raise", "nan")
 _WARN_ON = ("ma", "kalman")
@@ -392,7 +400,10 @@ class LoomingMonitor:
         TypeError, ValueError, OSError
             The frame cannot be read or is not an image (whatever ``on_error``).
         """
-        return self._summarise(self._blur_map(frame))
+        try:
+            return self._summarise(self._blur_map(frame))
+        except _SettingMismatch as exc:
+            raise exc.error from None
 
     def _blur_map(self, frame):
         """(map, window in its coordinates, frame shape): the map of only the window's blocks
@@ -401,6 +412,13 @@ class LoomingMonitor:
             raise TypeError("frame must be an image array or a file path, got None (no frame)")
         image = read_image(frame) if isinstance(frame, (str, os.PathLike)) else frame
         shape = np.shape(image)[:2]
+        mask = self.settings.get("defects")
+        if mask is not None and isinstance(image, np.ndarray) and image.ndim in (2, 3):
+            mshape = np.shape(mask.mask if hasattr(mask, "mask") else mask)
+            if tuple(mshape) != tuple(shape):  # a setting's error, whatever on_error
+                raise _SettingMismatch(ValueError(
+                    f"defects is a mask of {mshape[0]} x {mshape[1]} px, but frame {self._k} is "
+                    f"{shape[0]} x {shape[1]} px: find the defects on this camera's frames"))
         if self.settings.get("lines") or not _fits(self.window, shape):
             # the line model measures whole planes; a rectangle that does not fit is refused
             # in _summarise, whatever on_error
@@ -451,13 +469,16 @@ class LoomingMonitor:
             With ``on_error="raise"``, a frame that cannot be read or measured. With
             ``on_error="nan"`` the state has NaN blur and the error as its reason, and a
             ``RuntimeWarning`` names the frame. A window rectangle that does not fit the
-            frame is a setting's error and raises whatever ``on_error``.
+            frame, or a ``defects`` mask of another shape, is a setting's error and raises
+            whatever ``on_error``.
         """
         return self._update(lambda: frame, frame)
 
     def _update(self, get, frame) -> MonitorState:
         try:
             bm = self._blur_map(get())
+        except _SettingMismatch as exc:
+            raise exc.error from None
         except _FRAME_ERRORS as exc:
             if self.on_error == "raise":
                 raise

@@ -15,6 +15,8 @@ from hypothesis import strategies as st
 
 import blurlib
 from blurlib import cli
+from blurlib import coverage as cov
+from blurlib.experiment import sequence_blur
 from blurlib.estimate.texture import power_law_texture
 
 SHAPE = (192, 192)
@@ -66,11 +68,58 @@ def test_one_dark_frame_is_enough_and_the_threshold_orders_the_masks():
 
 
 def test_a_moving_scene_gives_fewer_false_defects_than_one_frame():
-    # a sharp texture (0.5 px) without defects: one frame's sharp points stand out, but they
-    # move; the median over frames keeps only what stays
-    frames = _moving(None, sigma=0.5)
-    one, many = blurlib.find_defects(frames[:1]).count, blurlib.find_defects(frames).count
-    assert many <= one and many <= 2e-4 * np.prod(SHAPE)
+    # a sharp photograph (brick, 0.5 px) without defects: one frame's sharp points stand out,
+    # but they move; the median over frames keeps only what stays
+    fr = cov.render_texture(cov.load_texture("brick"), 0.5, "gaussian", seed=0).image
+    H, W = fr.shape
+    crops = [fr[: H - 40, 4 * k: 4 * k + W - 40] for k in range(10)]
+    one, many = blurlib.find_defects(crops[:1]).count, blurlib.find_defects(crops).count
+    assert one > 50 and many <= one / 20
+
+
+def _dark(n=1, seed=3, shape=(64, 64), mean=8.0):
+    rng = np.random.default_rng(seed)
+    return [np.clip(np.round(rng.normal(mean, 1.0, shape)), 0, 255).astype(np.uint8) for _ in range(n)]
+
+
+@pytest.mark.parametrize("layout", ["corner pair", "2x2", "column", "border row pair"])
+def test_pairs_clusters_and_columns_are_found(layout):
+    mask = np.zeros((64, 64), bool)
+    if layout == "corner pair":
+        mask[0, 0] = mask[0, 1] = True
+    elif layout == "2x2":
+        mask[20:22, 30:32] = True
+    elif layout == "column":
+        mask[:, 33] = True
+    else:
+        mask[63, 5:7] = True
+    frames = _dark(3)
+    for f in frames:
+        f[mask] = 200
+    assert np.array_equal(blurlib.find_defects(frames).mask, mask)
+
+
+def test_a_defect_in_one_colour_channel_is_found():
+    truth = _defect_pixels(0.003)
+    frames = []
+    for f in _moving(None):
+        rgb = np.repeat(f[..., None], 3, axis=2)
+        rgb[truth, 2] = 255  # blue stuck: the luminance moves by 0.114 of it, the clipped mask by all
+        frames.append(rgb)
+    assert np.array_equal(blurlib.find_defects(frames).mask, truth)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "uint8"])
+def test_noiseless_smooth_edges_are_not_defects(dtype):
+    # a noiseless blurred disc and step, moving: no pixel stands out from its neighbours
+    yy, xx = np.mgrid[0:96, 0:96]
+    frames = []
+    for k in range(5):
+        d = np.hypot(yy - 48 - k, xx - 40 - 2 * k)
+        img = 40 + 160 / (1 + np.exp((d - 20) / 1.5)) + 30 / (1 + np.exp((xx - 70 + k) / 1.2))
+        frames.append(img.astype(dtype) if dtype == "float32" else np.round(img).astype(np.uint8))
+    assert blurlib.find_defects(frames[:1]).count <= 4  # at most the blurred disc's peak
+    assert blurlib.find_defects(frames).count == 0
 
 
 @pytest.mark.parametrize("frames, exc, words", [
@@ -79,6 +128,7 @@ def test_a_moving_scene_gives_fewer_false_defects_than_one_frame():
     (np.zeros((20, 20), np.uint8), TypeError, "pass [image]"),
     ([np.zeros((2, 20), np.uint8)], ValueError, "at least 3 x 3"),
     ([np.zeros((20, 20), bool)], TypeError, "frames[0]"),
+    (None, TypeError, "frames must be a sequence"),
 ])
 def test_bad_frames_are_named(frames, exc, words):
     with pytest.raises(exc) as info:
@@ -86,9 +136,10 @@ def test_bad_frames_are_named(frames, exc, words):
     assert words in str(info.value)
 
 
-@pytest.mark.parametrize("threshold", [0, -1.0, float("nan"), True, "6"])
-def test_bad_threshold_is_named(threshold):
-    with pytest.raises(ValueError, match="threshold must be a positive finite number"):
+@pytest.mark.parametrize("threshold, exc", [(0, ValueError), (-1.0, ValueError), (float("nan"), ValueError),
+                                            (True, TypeError), ("6", TypeError)])
+def test_bad_threshold_is_named(threshold, exc):
+    with pytest.raises(exc, match="threshold must be a positive finite number"):
         blurlib.find_defects([np.zeros((20, 20), np.uint8)], threshold=threshold)
 
 
@@ -137,6 +188,29 @@ def test_bad_masks_are_named(defects, exc, words):
     assert "defects" in str(info.value) and words in str(info.value)
 
 
+def test_repair_refuses_what_the_estimator_refuses():
+    img, mask = np.zeros((8, 8), np.uint8), np.zeros((8, 8), bool)
+    for bad in (img.tolist(), np.ma.masked_array(img, mask), None):
+        with pytest.raises(TypeError) as a:
+            blurlib.blur_map(bad)
+        with pytest.raises(TypeError) as b:
+            blurlib.blur_map(bad, defects=mask)
+        assert str(a.value) == str(b.value)
+
+
+def test_a_mask_of_another_shape_is_a_settings_error_whatever_on_error():
+    frames = _moving(None, n=2)
+    small = np.zeros((50, 50), bool)
+    m = blurlib.LoomingMonitor(20.0, 300.0, on_error="nan", defects=small)
+    with pytest.raises(ValueError, match="defects is a mask of 50 x 50 px, but frame 0 is 192 x 192"):
+        m.update(frames[0])
+    seq = blurlib.ImageSequence(paths=[], frames=frames)
+    with pytest.raises(ValueError, match="the image's shape 192 x 192"):
+        sequence_blur(seq, settings={"defects": small}, on_error="nan", progress=False)
+    with pytest.raises(ValueError, match="covers every pixel"):
+        blurlib.LoomingMonitor(20.0, 300.0, defects=np.ones((192, 192), bool))
+
+
 # --- the estimators measure the repaired frame --------------------------------------------------
 def test_every_estimator_measures_exactly_the_repaired_frame():
     truth = _defect_pixels(0.003)
@@ -166,10 +240,10 @@ def test_repair_gives_back_what_hot_pixels_take():
     dm = blurlib.find_defects(_moving(truth))
     for sigma in (1.0, 2.0):
         clean, hot = _frame(sigma, 3), _frame(sigma, 3, defects=truth)
-        cov = {k: blurlib.blur_map(im, texture=True, defects=d).valid.mean()
-               for k, im, d in (("clean", clean, None), ("hot", hot, None), ("repaired", hot, dm))}
-        assert cov["hot"] < 0.5 * cov["clean"]
-        assert cov["repaired"] >= 0.9 * cov["clean"]
+        valid = {k: blurlib.blur_map(im, texture=True, defects=d).valid.mean()
+                 for k, im, d in (("clean", clean, None), ("hot", hot, None), ("repaired", hot, dm))}
+        assert valid["hot"] < 0.5 * valid["clean"]
+        assert valid["repaired"] == valid["clean"]
     # 1 % of the pixels warm (60 grey levels too bright, not clipped): the texture model's
     # window reads sharper; repaired, as the clean frame
     warm_px = _defect_pixels(0.01)
@@ -210,3 +284,37 @@ def test_cli_defects_bad_inputs_are_one_line(tmp_path, capsys):
     assert "--defects mask" in err and "10 x 10 px" in err and "40 x 40 px" in err and "Traceback" not in err
     assert cli.main(["blur", str(tmp_path / "a.png"), "--defects", str(tmp_path / "none.png")]) == cli.EXIT_INPUT
     assert "--defects file not found" in capsys.readouterr().err
+
+
+def test_cli_defects_reads_one_image_and_replaces_unreadable_frames(tmp_path, capsys):
+    truth = _defect_pixels(0.003)
+    frames = _moving(truth, n=7)
+    for k, f in enumerate(frames):
+        cv2.imwrite(str(tmp_path / f"frame_{k:02d}.png"), f)
+    # 6 of 7, evenly spaced: 0, 1, 2, 4, 5, 6; frame 4 is unreadable and frame 3 takes its place
+    (tmp_path / "frame_04.png").write_bytes(b"not an image")
+    out = tmp_path / "d.png"
+    assert cli.main(["defects", str(tmp_path), "--out", str(out), "--max-frames", "6"]) == cli.EXIT_OK
+    said = capsys.readouterr()
+    assert "from 6 frames" in said.out and "frame_04.png left out" in said.err
+    good = [f for k, f in enumerate(frames) if k != 4]
+    assert np.array_equal(cv2.imread(str(out), cv2.IMREAD_UNCHANGED) > 0, blurlib.find_defects(good).mask)
+    assert cli.main(["defects", str(tmp_path / "frame_00.png"), "--out", str(tmp_path / "one.png")]) == cli.EXIT_OK
+    said = capsys.readouterr().out
+    assert "from 1 frame of" in said and "fewer than 5 frames" in said
+
+
+def test_cli_mask_images_read_as_masks_and_fit_psf_sees_the_repair(tmp_path, capsys):
+    truth = _defect_pixels(0.003)
+    img = _frame(2.0, 3, defects=truth)
+    cv2.imwrite(str(tmp_path / "img.png"), img)
+    grey = np.where(truth, 255, 0).astype(np.uint8)
+    rgba = np.dstack([grey, grey, grey, np.full_like(grey, 255)])  # opaque: alpha is not a defect
+    cv2.imwrite(str(tmp_path / "rgba.png"), rgba)
+    cv2.imwrite(str(tmp_path / "lossy.jpg"), grey, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    for name in ("rgba.png", "lossy.jpg"):
+        assert np.array_equal(cli._read_defects(tmp_path / name), truth), name
+    assert cli.main(["blur", str(tmp_path / "img.png"), "--fit-psf", "--defects", str(tmp_path / "rgba.png")]) == 0
+    table = capsys.readouterr().out.split("smaller fits better):\n")[1]
+    fixed = blurlib.repair_defects(img, truth)
+    assert table.strip() == blurlib.psf_fit([fixed], models=cli._psf_models()).table().strip()

@@ -566,9 +566,11 @@ def _window_map(image, window, kwargs):
     window's blocks, each exactly as in the whole map. Frames of a shape, window and settings
     seen before take the planned path of :mod:`._window` (the same map, bit for bit).
     """
-    if kwargs.get("defects") is not None:  # the repaired frame is what every path measures
+    if "defects" in kwargs:  # the repaired frame is what every path measures (None: as it is)
         kwargs = dict(kwargs)
-        image = repair_defects(image, kwargs.pop("defects"))
+        defects = kwargs.pop("defects")
+        if defects is not None:
+            image = repair_defects(image, defects)
     planned = _window.window_map(image, window, kwargs)
     if planned is not None:
         return planned

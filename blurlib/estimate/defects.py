@@ -1,4 +1,4 @@
-"""Stage 0 of the estimator, before the luminance: a camera's hot, dead and stuck pixels.
+"""Before stage 0 of the estimator: a camera's hot, dead and stuck pixels.
 
 Part of :mod:`blurlib.estimate` (:func:`find_defects`, :func:`repair_defects`,
 :class:`DefectMap`; ``blur_map(image, defects=...)`` and every estimator that takes
@@ -14,29 +14,46 @@ gradient energy that the texture model reads as sharpness.
 
 A single frame cannot tell a defect from a sharp point of the scene. A defect stays at the
 same pixel from frame to frame while the scene moves, and stands out in a dark frame (lens
-capped), so it is found from several frames:
+capped), so it is found from several frames, in each colour channel (a defect may be in one):
 
-1. **Residual.** In each frame, every pixel's luminance minus the median of its eight
-   neighbours (edge pixels take the border's), in the input's grey levels.
-2. **Across frames.** The per-pixel median of the residuals over the frames: the scene's
-   own fine structure moves and averages out; a defect keeps its sign and size.
-3. **Threshold.** A pixel is a defect where that median exceeds :data:`DEFECT_THRESHOLD`
-   local robust standard deviations: 1.4826 x the median of the absolute median residual
-   over the :data:`DEFECT_NEIGHBOURHOOD` px square around it, and at least the residual's
-   std for the frames' noise alone (:data:`NOISE_RESIDUAL` x the noise std that
-   :func:`blurlib.estimate.noise_sigma` measures, their median over the frames). The scale
-   is local because a scene's residuals are: small on a wall, large in foliage, and one
-   frame-wide scale takes a textured region's ordinary pixels for defects; the noise floor
-   keeps a quantised dark frame (most residuals exactly 0) from a zero scale.
+1. **Residual.** In each frame, how far every pixel lies outside the middle pair of its
+   eight neighbours' values (above the 5th smallest, positive, or below the 4th, negative;
+   0 between them), in the input's grey levels. At the border the neighbours are mirrored
+   about the edge pixel, so a pixel is never its own neighbour. A defect stands out from
+   all its neighbours but at most three (a pair, a line, a 2 x 2 cluster); a pixel of a
+   smooth edge lies between its neighbours and has none.
+2. **Across frames.** The per-pixel median of the residuals over the frames: the scene's own
+   fine structure moves and averages out; a defect keeps its sign and size.
+3. **Threshold.** A pixel is a defect where the median residual exceeds
+   :data:`DEFECT_THRESHOLD` local robust standard deviations. The scale is 1.4826 x the
+   median, over the :data:`DEFECT_NEIGHBOURHOOD` px square around the pixel, of the
+   absolute median (over frames) of the pixel minus its neighbours' median (the residual
+   itself is 0 for half the pixels and would give a scale near 0) (local, because a scene's residuals are: small on a wall, large in
+   foliage), and at least the noise's own in one frame: :data:`NOISE_RESIDUAL` x the frames'
+   noise std (:func:`blurlib.estimate.noise_sigma`), and a quantisation step's std for an
+   integer image. The floor is one frame's even for the median of many (whose noise is
+   smaller): lowered so, it took a moving photograph's persistent structure for defects
+   (brick, 10 frames: 9 -> 115 false defects), so more frames do not find fainter defects.
 
-:func:`repair_defects` replaces each defect by the median of its non-defect neighbours, per
-colour channel, in the frame's own dtype: the frame the estimator then reads has no isolated
+4. **Confirmed.** A found pixel next to another found one is tested again against its
+   neighbours not found (one defect in a ring moves its median by half a rank: beside a
+   dead pixel in texture, a false one).
+
+Larger clusters (3 x 3: only its corners stand out) and runs two pixels wide (two adjacent
+columns) are not found: their pixels have more than three defective neighbours. Growing a
+found defect into its neighbours, tested against their good neighbours, was tried: in a
+sharp photograph it spread from a few false defects through the texture (brick, one frame:
+5471 false defects with it, 1166 without).
+
+:func:`repair_defects` replaces each defect by the median of its good neighbours, per colour
+channel, in the frame's own dtype: the frame the estimator then reads has no isolated
 outlier and no false clipped pixel. Nothing else in the frame changes.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,25 +62,27 @@ from scipy import ndimage
 from .._images import estimator_input
 
 __all__ = ["DEFECT_THRESHOLD", "DEFECT_NEIGHBOURHOOD", "NOISE_RESIDUAL", "DefectMap", "find_defects",
-           "repair_defects"]
+           "repair_defects", "check_defects"]
 
-#: A pixel is a defect where the median over frames of its residual (its luminance minus the
-#: median of its eight neighbours) exceeds this many local robust standard deviations of
-#: that median. At 6 a Gaussian residual gives a false defect on about 2 pixels in a
-#: billion; the scene's sharp points (heavier tailed) are what the median over moving
-#: frames removes.
+#: A pixel is a defect where the median over frames of its residual (how far it lies outside
+#: the middle pair of its eight neighbours) exceeds this many local robust standard
+#: deviations of that median. For white noise the residual's 1-in-10^6 level is 5.4 of its
+#: std; the scene's sharp points (heavier tailed) are what the median over moving frames
+#: removes.
 DEFECT_THRESHOLD = 6.0
 #: Side (px) of the square over which the residual's local robust std is taken.
 DEFECT_NEIGHBOURHOOD = 9
-#: The std of a pixel minus the median of its eight neighbours, for white noise of std 1
-#: (1.09 measured on 10^6 pixels; 1.16 for noise of std 1 rounded to integers).
+#: The noise floor of the residual's scale, for white noise of std 1: the std of a pixel
+#: minus its eight neighbours' median (1.09 measured on 4 x 10^6 pixels; 1.13 for noise
+#: rounded to integers), a little above the residual's own (0.97; 1.04 rounded).
 NOISE_RESIDUAL = 1.1
+#: Elements per strip of the neighbour stack (frames x 8 x rows x columns): about 64 MB.
+_STRIP_ELEMENTS = 1 << 24
 
-_RING = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], bool)
 _OFFSETS = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DefectMap:
     """A camera's defective pixels, as :func:`find_defects` found them.
 
@@ -72,12 +91,13 @@ class DefectMap:
     mask : numpy.ndarray
         ``(H, W)`` bool: True at a defective pixel.
     residual : numpy.ndarray
-        ``(H, W)`` float32: the median over the frames of each pixel's luminance minus the
-        median of its eight neighbours, in the input's grey levels (0-255 for uint8 frames;
-        a float frame's own units). Hot pixels are positive, dead ones negative.
+        ``(H, W)`` float32: the median over the frames of how far each pixel lies outside
+        the middle pair of its eight neighbours' values, in the input's grey levels (0-255 for uint8 frames; a float
+        frame's values), in the colour channel where it stands out most. Hot pixels are
+        positive, dead ones negative.
     scale : numpy.ndarray
-        ``(H, W)`` float32: the local robust standard deviation of ``residual`` (grey
-        levels), which ``threshold`` multiplies.
+        ``(H, W)`` float32: the local robust std of ``residual`` (grey levels), with its
+        noise floor, which ``threshold`` multiplies.
     threshold : float
         The threshold used, in robust standard deviations.
     n_frames : int
@@ -107,25 +127,101 @@ class DefectMap:
                 f"{float(np.median(self.scale)):.3g} grey levels)")
 
 
-def _grey(frame, i: int) -> tuple[np.ndarray, float, float]:
-    """A frame's luminance in its own grey levels (float32), its quantisation step's std and
-    its noise std (grey levels)."""
-    from .luminance import _image_noise, as_luminance
+def _reflect(i: np.ndarray, n: int) -> np.ndarray:
+    """Indices mirrored about the edge pixels (numpy's 'reflect': -1 -> 1, n -> n - 2)."""
+    i = np.abs(i)
+    return np.where(i >= n, 2 * (n - 1) - i, i)
+
+
+def _planes(frame, i: int):
+    """A frame as ``(H, W, C)`` grey levels in its own dtype (C = 1 grey, 3 colour), its
+    quantisation step's std and the noise std of each channel (grey levels)."""
+    from .luminance import noise_sigma
 
     try:
         image = estimator_input(frame)
     except (TypeError, ValueError) as exc:
         raise type(exc)(f"frames[{i}]: {exc}") from None
-    if image.ndim not in (2, 3):
-        raise ValueError(f"frames[{i}] must be an (H, W) or (H, W, 3|4) image, got shape {image.shape}")
-    lum, clipped = as_luminance(image)
-    if min(lum.shape) < 3:
-        raise ValueError(f"frames must be at least 3 x 3 px, got {lum.shape[0]} x {lum.shape[1]}")
-    noise = _image_noise(image, lum, clipped)
-    if image.dtype.kind in "ui":
+    if min(image.shape[:2]) < 3:
+        raise ValueError(f"frames must be at least 3 x 3 px, got frames[{i}] of {image.shape[0]} x {image.shape[1]}")
+    if image.dtype.kind == "f":  # its own values, not the estimator's power-of-two rescaling
+        raw = np.asarray(frame)
+        vals = (raw[..., :3] if raw.ndim == 3 else raw).astype(np.float32)
+        hi, quant, levels = 1.0, 0.0, None
+    else:
+        vals = image
         hi = float(np.iinfo(image.dtype).max)
-        return lum * np.float32(hi), 1.0 / math.sqrt(12.0), noise * hi
-    return lum, 0.0, noise
+        quant, levels = 1.0 / math.sqrt(12.0), int(hi) + 1
+    vals = vals.reshape(vals.shape[0], vals.shape[1], -1)
+    clipped = None if image.dtype.kind == "f" else (vals == 0) | (vals == hi)
+    noise = [noise_sigma(np.ascontiguousarray(vals[..., c], np.float32) / np.float32(hi),
+                         None if clipped is None else clipped[..., c], levels) * hi
+             for c in range(vals.shape[2])]
+    return vals, quant, noise
+
+
+def _statistics(stack: list, c: int, H: int, W: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel of channel ``c``: the median over frames of the residual (how far it lies
+    outside its eight neighbours' middle pair) and of the pixel minus its neighbours'
+    median (whose spread gives the scale), computed in strips of rows."""
+    n = len(stack)
+    m = np.empty((H, W), np.float32)
+    plain = np.empty((H, W), np.float32)
+    cols = _reflect(np.arange(-1, W + 1), W)
+    rows_per = max(1, _STRIP_ELEMENTS // (8 * n * (W + 2)))
+    for y0 in range(0, H, rows_per):
+        y1 = min(H, y0 + rows_per)
+        rows = _reflect(np.arange(y0 - 1, y1 + 1), H)
+        blk = np.stack([f[rows][:, cols, c] for f in stack]).astype(np.float32)  # (n, h + 2, W + 2)
+        h = y1 - y0
+        centre = blk[:, 1:h + 1, 1:W + 1]
+        nb = np.stack([blk[:, 1 + dy:h + 1 + dy, 1 + dx:W + 1 + dx] for dy, dx in _OFFSETS], axis=1)
+        nb.sort(axis=1)
+        res = np.maximum(centre - nb[:, 4], 0) - np.maximum(nb[:, 3] - centre, 0)
+        med = centre - 0.5 * (nb[:, 3] + nb[:, 4])
+        m[y0:y1] = res[0] if n == 1 else np.median(res, axis=0)
+        plain[y0:y1] = med[0] if n == 1 else np.median(med, axis=0)
+    return m, plain
+
+
+def _local_scale(a: np.ndarray) -> np.ndarray:
+    """1.4826 x the median of ``a`` (an absolute median residual) over the
+    :data:`DEFECT_NEIGHBOURHOOD` square about each pixel; on the frame's border rows and
+    columns over that row or column alone (their neighbours are mirrored, fewer are
+    distinct, and their residuals vary more than the inside's)."""
+    k = DEFECT_NEIGHBOURHOOD
+    local = 1.4826 * ndimage.median_filter(a, size=k, mode="reflect")
+    H, W = a.shape
+    for sl in ((0, slice(None)), (H - 1, slice(None)), (slice(None), 0), (slice(None), W - 1)):
+        edge = 1.4826 * ndimage.median_filter(a[sl], size=k, mode="reflect")
+        local[sl] = np.maximum(local[sl], edge)
+    return local
+
+
+def _confirm(stack: list, c: int, found: np.ndarray, m: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """``found`` without the pixels that stood out only through a defect among their
+    neighbours: each found pixel next to another is tested again against its neighbours
+    that were not found (channel ``c``; the same sign and ``limit``). One defect in the ring
+    moves its median by half a rank, which beside a dead pixel in texture is a false one."""
+    H, W = found.shape
+    touching = found & (ndimage.convolve(found.astype(np.uint8), np.ones((3, 3), np.uint8),
+                                         mode="mirror") > 1)
+    if not touching.any():
+        return found
+    ys, xs = np.nonzero(touching)
+    yy = _reflect(ys[:, None] + np.array([dy for dy, _ in _OFFSETS]), H)
+    xx = _reflect(xs[:, None] + np.array([dx for _, dx in _OFFSETS]), W)
+    good = ~found[yy, xx]  # (k, 8): at least one, or the pixel is inside a cluster
+    vals = np.stack([f[yy, xx, c] for f in stack]).astype(np.float64)  # (n, k, 8)
+    centre = np.stack([f[ys, xs, c] for f in stack]).astype(np.float64)  # (n, k)
+    vals[:, ~good] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # no good neighbour: kept below
+        res = np.median(centre - np.nanmedian(vals, axis=2), axis=0)
+    keep = ~good.any(axis=1) | ((np.abs(res) > limit[ys, xs]) & (np.sign(res) == np.sign(m[ys, xs])))
+    out = found.copy()
+    out[ys[~keep], xs[~keep]] = False
+    return out
 
 
 def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
@@ -135,10 +231,10 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
     ----------
     frames : sequence or iterable of numpy.ndarray
         Frames of one camera, all of one shape: ``(H, W)`` grey or ``(H, W, 3|4)`` colour, any
-        dtype :func:`blurlib.blur_map` reads. Best are frames in which the scene moves (an
-        approach, a walk with the camera: 10-50 frames) or dark frames (the lens capped),
-        where one frame is enough. In a still scene its sharp points stay too and may be
-        taken for defects.
+        dtype :func:`blurlib.blur_map` reads (or an ``(N, H, W)`` stack). Best are frames in
+        which the scene moves (an approach, a walk with the camera: 10-50 frames) or dark
+        frames (the lens capped), where one frame is enough.
+        In a still scene its sharp points stay too and may be taken for defects.
     threshold : float, optional
         In robust standard deviations of the median residual (:data:`DEFECT_THRESHOLD`).
 
@@ -150,8 +246,16 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
     Raises
     ------
     TypeError, ValueError
-        No frame, frames of different shapes, a frame that is not an image, or a
-        ``threshold`` that is not a positive finite number; the message names it.
+        ``frames`` not a sequence of images, empty, or of different shapes; a frame that is
+        not an image; a ``threshold`` that is not a positive finite number. The message
+        names it.
+
+    Notes
+    -----
+    The frames are kept in memory as given (one byte per pixel and channel for uint8), and
+    the statistics are taken in strips of rows. A pixel stuck at about the scene's own grey
+    level (a mid-grey in a mid-grey texture) barely differs from its neighbours and may not
+    be found; it also barely changes a reading.
 
     Examples
     --------
@@ -163,36 +267,55 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
     >>> find_defects(dark).count
     1
     """
-    if isinstance(threshold, (bool, np.bool_)) or not isinstance(threshold, (int, float, np.integer, np.floating)) \
-            or not (math.isfinite(float(threshold)) and threshold > 0):
+    if isinstance(threshold, (bool, np.bool_)) or not isinstance(threshold, (int, float, np.integer, np.floating)):
+        raise TypeError(f"threshold must be a positive finite number (robust standard deviations), "
+                        f"got {threshold!r}")
+    if not (math.isfinite(float(threshold)) and threshold > 0):
         raise ValueError(f"threshold must be a positive finite number (robust standard deviations), "
                          f"got {threshold!r}")
     if isinstance(frames, np.ndarray) and (frames.ndim == 2 or (frames.ndim == 3 and frames.shape[2] in (3, 4))):
         raise TypeError(f"frames must be a sequence of frames (a list of images, or an (N, H, W) stack), "
                         f"got one image of shape {frames.shape}: pass [image]")
-    residuals, shape, quant, noises = [], None, 0.0, []
-    for i, frame in enumerate(frames):
-        lum, q, noise = _grey(frame, i)
+    try:
+        it = iter(frames)
+    except TypeError:
+        raise TypeError(f"frames must be a sequence or iterable of images, got {type(frames).__name__}") from None
+    stack, shape, quant, noises = [], None, 0.0, []
+    for i, frame in enumerate(it):
+        vals, q, noise = _planes(frame, i)
         if shape is None:
-            shape = lum.shape
-        elif lum.shape != shape:
-            raise ValueError(f"frames must all have one shape: frames[0] is {shape[0]} x {shape[1]}, "
-                             f"frames[{i}] is {lum.shape[0]} x {lum.shape[1]}")
+            shape = vals.shape
+        elif vals.shape != shape:
+            raise ValueError(f"frames must all have one shape: frames[0] is {shape[0]} x {shape[1]}"
+                             f"{' x %d' % shape[2] if shape[2] > 1 else ''}, frames[{i}] is "
+                             f"{vals.shape[0]} x {vals.shape[1]}{' x %d' % vals.shape[2] if vals.shape[2] > 1 else ''}")
+        stack.append(vals)
         quant = max(quant, q)
         noises.append(noise)
-        med = ndimage.median_filter(lum, footprint=_RING, mode="nearest")
-        residuals.append((lum - med).astype(np.float32))
     if shape is None:
         raise ValueError("frames is empty: find_defects needs at least one frame")
-    stack = np.stack(residuals)
-    m = np.median(stack, axis=0).astype(np.float32) if len(residuals) > 1 else residuals[0]
-    a = np.abs(m)
-    local = 1.4826 * ndimage.median_filter(a, size=DEFECT_NEIGHBOURHOOD, mode="reflect")
-    # the noise's own residual; a noiseless float frame: no zero scale either
-    floor = max(quant, NOISE_RESIDUAL * float(np.median(noises)), 1e-12 * float(a.max()))
-    scale = np.maximum(local, np.float32(floor)).astype(np.float32)
-    mask = a > float(threshold) * scale
-    return DefectMap(mask, m, scale, float(threshold), len(residuals))
+    n = len(stack)
+    H, W, C = shape
+    mask = np.zeros((H, W), bool)
+    best = np.full((H, W), -1.0, np.float32)
+    residual = np.zeros((H, W), np.float32)
+    scale_out = np.zeros((H, W), np.float32)
+    for c in range(C):
+        m, plain = _statistics(stack, c, H, W)
+        a = np.abs(m)
+        local = _local_scale(np.abs(plain))
+        noise = float(np.median([nz[c] for nz in noises]))
+        # the noise's own residual; a noiseless float frame: no zero scale either
+        floor = max(quant, NOISE_RESIDUAL * noise, 1e-6 * float(a.max()))
+        scale = np.maximum(local, np.float32(floor)).astype(np.float32)
+        limit = float(threshold) * scale
+        mask |= _confirm(stack, c, a > limit, m, limit)
+        z = a / scale
+        take = z > best
+        best = np.where(take, z, best)
+        residual = np.where(take, m, residual)
+        scale_out = np.where(take, scale, scale_out)
+    return DefectMap(mask, residual, scale_out, float(threshold), n)
 
 
 def check_defects(defects) -> np.ndarray:
@@ -206,7 +329,11 @@ def check_defects(defects) -> np.ndarray:
         raise TypeError(f"defects must be a bool (or integer, nonzero = defective) mask, got dtype {mask.dtype}")
     if mask.ndim != 2:
         raise ValueError(f"defects must be a 2-D (H, W) mask, got shape {mask.shape}")
-    return mask.astype(bool, copy=False)
+    mask = mask.astype(bool, copy=False)
+    if mask.size and mask.all():
+        raise ValueError(f"defects covers every pixel of its {mask.shape[0]} x {mask.shape[1]} mask: "
+                         "nothing to repair them from (a mask image must be 0 where the pixels are good)")
+    return mask
 
 
 def _check_mask(defects, shape) -> np.ndarray:
@@ -224,7 +351,7 @@ def repair_defects(image, defects) -> np.ndarray:
     Parameters
     ----------
     image : numpy.ndarray
-        ``(H, W)`` grey or ``(H, W, C)`` colour, any dtype :func:`blurlib.blur_map` reads.
+        ``(H, W)`` grey or ``(H, W, 3|4)`` colour, any dtype :func:`blurlib.blur_map` reads.
     defects : DefectMap or numpy.ndarray
         From :func:`find_defects`, or a bool ``(H, W)`` mask (an integer mask counts nonzero
         as defective, as a mask PNG reads).
@@ -233,49 +360,44 @@ def repair_defects(image, defects) -> np.ndarray:
     -------
     numpy.ndarray
         A copy in the image's dtype (integers rounded); only the defective pixels differ.
-        Each takes, per channel, the median of its eight neighbours that are not defective;
-        a pixel whose neighbours all are (a cluster) is filled from the cluster's edge
-        inwards. The image itself is not changed.
+        Each takes, per channel, the median of its eight neighbours that are not defective
+        (mirrored at the border); a pixel whose neighbours all are (a cluster) is filled
+        from the cluster's edge inwards. The image itself is not changed.
 
     Raises
     ------
     TypeError, ValueError
-        A mask that is not bool or integer, of another shape than the image, or covering
-        every pixel; the message names it.
+        An image :func:`blurlib.blur_map` would refuse (the same message); a mask that is
+        not bool or integer, of another shape than the image, or covering every pixel.
     """
+    estimator_input(image)  # the estimator's own checks and messages (a list, a masked array)
     img = np.asarray(image)
-    if img.ndim not in (2, 3):
-        raise ValueError(f"image must be (H, W) or (H, W, C), got shape {img.shape}")
     mask = _check_mask(defects, img.shape[:2])
     out = img.copy()
-    todo = mask.copy()
-    if not todo.any():
+    if not mask.any():
         return out
-    if todo.all():
-        raise ValueError(f"defects covers every pixel of the {img.shape[0]} x {img.shape[1]} image: "
-                         "nothing to repair it from")
     H, W = img.shape[:2]
-    vals = out.reshape(H, W, -1).astype(np.float64)
-    good = ~todo
+    flat = out.reshape(H, W, -1)
+    good = ~mask
+    todo = mask.copy()
+    dy = np.array([d for d, _ in _OFFSETS])
+    dx = np.array([d for _, d in _OFFSETS])
     while todo.any():
         ys, xs = np.nonzero(todo)
-        nb = np.empty((ys.size, 8, vals.shape[2]))
-        ok = np.empty((ys.size, 8), bool)
-        for k, (dy, dx) in enumerate(_OFFSETS):
-            yy, xx = ys + dy, xs + dx
-            inside = (yy >= 0) & (yy < H) & (xx >= 0) & (xx < W)
-            yy, xx = np.clip(yy, 0, H - 1), np.clip(xx, 0, W - 1)
-            ok[:, k] = inside & good[yy, xx]
-            nb[:, k] = vals[yy, xx]
+        yy, xx = _reflect(ys[:, None] + dy, H), _reflect(xs[:, None] + dx, W)
+        ok = good[yy, xx]  # (k, 8)
         ready = ok.any(axis=1)  # a cluster's inside waits for its edge
-        nb[~ok] = np.nan
-        fill = np.nanmedian(nb[ready], axis=1)
-        vals[ys[ready], xs[ready]] = fill
-        good[ys[ready], xs[ready]] = True
-        todo[ys[ready], xs[ready]] = False
-    if img.dtype.kind in "ui":
-        info = np.iinfo(img.dtype)
-        vals = np.clip(np.rint(vals), info.min, info.max)
-    res = vals.astype(img.dtype).reshape(img.shape)
-    out[mask] = res[mask]
+        ys, xs, yy, xx, ok = ys[ready], xs[ready], yy[ready], xx[ready], ok[ready]
+        nb = flat[yy, xx].astype(np.float64)  # (k, 8, C): only the defects' neighbours
+        nb[~ok] = np.inf  # sorted last: the good ones are the first g
+        nb.sort(axis=1)
+        g = ok.sum(axis=1)
+        rows = np.arange(g.size)
+        fill = 0.5 * (nb[rows, (g - 1) // 2] + nb[rows, g // 2])  # their median (k, C)
+        if img.dtype.kind in "ui":
+            info = np.iinfo(img.dtype)
+            fill = np.clip(np.rint(fill), info.min, info.max)
+        flat[ys, xs] = fill.astype(img.dtype)
+        good[ys, xs] = True
+        todo[ys, xs] = False
     return out
