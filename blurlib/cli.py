@@ -237,9 +237,9 @@ examples:
   blurlib defects dark/ --out defects.png          # a few frames with the lens capped
   blurlib loom my_frames --speed 5 --r-min 150 --defects defects.png
 
-finds the pixels whose difference from the median of their eight neighbours stays large
-frame after frame (the scene moves, a defect does not) and writes them as a mask image:
-255 at a defective pixel. --defects MASK on blur and loom repairs each such pixel from its
+finds the pixels that stand out from nearly all their eight neighbours frame after frame
+(the scene moves, a defect does not) and writes them as a mask image: 255 at a defective
+pixel. --defects MASK on blur and loom repairs each such pixel from its
 neighbours before measuring (docs/own-camera.md, "Hot, dead and stuck pixels"). SOURCE is
 a folder, a frame list, a video or one image (a dark frame). A frame that cannot be read,
 or of another size than the first, is reported and replaced by another.
@@ -338,8 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--max-frames", type=_positive_int, default=50, metavar="N",
                    help="use at most N frames, evenly spaced over SOURCE")
     d.add_argument("--threshold", type=_positive_float, default=None, metavar="K",
-                   help="defect threshold in local robust standard deviations "
-                        "(default blurlib.estimate.defects.DEFECT_THRESHOLD)")
+                   help="defect threshold in local robust standard deviations (default 6, "
+                        "blurlib.estimate.defects.DEFECT_THRESHOLD)")
     d.set_defaults(func=_cmd_defects)
     return p
 
@@ -534,10 +534,13 @@ def _settings(args) -> dict:
 
 
 def _read_defects(path: Path):
-    """A defect mask written by ``blurlib defects`` (or any image: nonzero = defective)."""
+    """A defect mask written by ``blurlib defects``, or any mask image: with two grey levels
+    at most (0/1, 0/255, any bit depth) nonzero is defective, with more (a lossy copy's
+    ringing) above half the grey scale; an alpha channel is ignored."""
     import numpy as np
 
     from .datasets import read_image
+    from .estimate.defects import check_defects
 
     if not path.is_file():
         raise FileNotFoundError(f"--defects file not found: {str(path)!r} (write one with 'blurlib defects')")
@@ -547,9 +550,14 @@ def _read_defects(path: Path):
         raise type(exc)(f"--defects: {exc}") from None
     if mask.ndim == 3:
         mask = mask[..., :3].max(axis=2)  # an alpha channel says nothing about the pixels
-    # above half the grey scale: a mask saved lossy (JPEG) rings around its pixels
-    half = (np.iinfo(mask.dtype).max // 2) if mask.dtype.kind in "ui" else 0.5
-    return mask > half
+    if np.unique(mask).size <= 2:
+        out = mask > 0
+    else:  # a mask saved lossy (JPEG) rings around its pixels
+        out = mask > ((np.iinfo(mask.dtype).max // 2) if mask.dtype.kind in "ui" else 0.5)
+    try:
+        return check_defects(out)
+    except ValueError as exc:
+        raise ValueError(f"--defects {str(path)!r}: {exc}") from None
 
 
 def _reasons(bm, window) -> str:
@@ -605,6 +613,10 @@ def _cmd_blur(args) -> int:
     for p in it:
         try:
             image = read_image(p)
+            if "defects" in settings and settings["defects"].shape != image.shape[:2]:
+                raise ValueError(f"--defects mask {args.defects!r} is {settings['defects'].shape[0]} x "
+                                 f"{settings['defects'].shape[1]} px, but {str(p)!r} is {image.shape[0]} x "
+                                 f"{image.shape[1]} px: find the defects on this camera's frames")
             bm = blur_map(image, **settings)
             st = bm.stats(args.window)
         except (TypeError, ValueError, OSError) as exc:
@@ -896,11 +908,12 @@ def _cmd_defects(args) -> int:
     else:
         frames, labels, _, video = _source_frames(src, args.pattern)
         if video is None:  # the mask must not become a frame of SOURCE (here, or in a later run)
-            keep = [k for k, f in enumerate(frames) if Path(f).resolve() != out.resolve()]
-            if len(keep) < len(frames):
+            frames, labels = zip(*[(f, lab) for f, lab in zip(frames, labels)
+                                   if Path(f).resolve() != out.resolve()]) if frames else ([], [])
+            frames, labels = list(frames), list(labels)
+            if src.is_dir() and out.resolve().parent == src.resolve() and out.suffix.lower() in IMAGE_SUFFIXES:
                 _say(f"warning: {out} is in SOURCE: it is not read as a frame here, but 'loom' on SOURCE "
                      "would read it; write the mask elsewhere")
-            frames, labels = [frames[k] for k in keep], [labels[k] for k in keep]
     n = len(frames)
     if n == 0:
         raise ValueError(f"SOURCE {args.source!r} holds no frame")
@@ -916,6 +929,10 @@ def _cmd_defects(args) -> int:
             f = frames[i] if video is not None else read_image(frames[i])
         except (TypeError, ValueError, OSError) as exc:
             _say(f"warning: frame {labels[i]} left out: {_one_line(exc)}")
+            skipped.append(i)
+            continue
+        if min(f.shape[:2]) < 3:
+            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, smaller than 3 x 3")
             skipped.append(i)
             continue
         if shape is None:

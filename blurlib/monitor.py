@@ -45,7 +45,7 @@ import numpy as np
 from ._checks import _abbrev, _number, _positive
 from .datasets import read_image
 from .estimate import BlockStatus, _check_psf, _resolve_window, _window_map, blur_map
-from .estimate.defects import check_defects
+from .estimate.defects import DefectMap, check_defects
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
 
@@ -414,7 +414,7 @@ class LoomingMonitor:
         shape = np.shape(image)[:2]
         mask = self.settings.get("defects")
         if mask is not None and isinstance(image, np.ndarray) and image.ndim in (2, 3):
-            mshape = np.shape(mask.mask if hasattr(mask, "mask") else mask)
+            mshape = np.shape(mask.mask if isinstance(mask, DefectMap) else mask)
             if tuple(mshape) != tuple(shape):  # a setting's error, whatever on_error
                 raise _SettingMismatch(ValueError(
                     f"defects is a mask of {mshape[0]} x {mshape[1]} px, but frame {self._k} is "

@@ -11,7 +11,10 @@ share of their pixels stuck at 255 or warm (+60 grey levels, not clipped):
 
 then the false defects on frames without any: the scikit-image textures the project
 develops on (rendered sharp, 0.5 px; one frame and 10 frames of a moving crop) and the real
-fpd-xp005 frames (all 116; one frame and all).
+fpd-xp005 frames (all 116; one frame and all); how faint a defect can be (dark frames, noise
+std 1, defects 6-12 grey levels too bright; one frame and 10); and the noise floor lowered
+for the median of 10 frames (what it would find fainter, and what it takes for defects in
+a moving photograph), which is not kept.
 
 Usage::
 
@@ -88,6 +91,36 @@ def false_defects() -> None:
           f"all {every.n_frames} frames {every.count}")
 
 
+def faint(seed: int) -> None:
+    from blurlib.estimate import defects as D
+
+    print("\n## faint defects: dark frames (grey 8, noise std 1), defects on 0.5 % of the pixels a given number of grey levels "
+          "too bright; found from one frame and from 10")
+    rng = np.random.default_rng(seed)
+    truth = rng.random((80, 96)) < 0.005
+    dark = [np.round(rng.normal(8.0, 1.0, truth.shape)) for _ in range(10)]
+    for excess in (6, 7, 8, 10, 12):
+        frames = [np.clip(np.where(truth, d + excess, d), 0, 255).astype(np.uint8) for d in dark]
+        one, ten = D.find_defects(frames[:1]), D.find_defects(frames)
+        print(f"  +{excess:2d}: one frame {int((one.mask & truth).sum()):2d}/{int(truth.sum())} "
+              f"(false {int((one.mask & ~truth).sum())}), 10 frames {int((ten.mask & truth).sum()):2d} "
+              f"(false {int((ten.mask & ~truth).sum())})")
+    print("\n## tried, not kept: the noise floor lowered by sqrt(pi / 2n) for the median of n = 10 frames")
+    keep = D.NOISE_RESIDUAL
+    frames = [np.clip(np.where(truth, d + 7, d), 0, 255).astype(np.uint8) for d in dark]
+    fr = cov.render_texture(cov.load_texture("brick"), 0.5, "gaussian", seed=0).image
+    H, W = fr.shape
+    crops = [fr[: H - 40, 4 * k: 4 * k + W - 40] for k in range(10)]
+    for label, factor in (("kept (one frame's floor)", 1.0), ("lowered", float(np.sqrt(np.pi / 20)))):
+        D.NOISE_RESIDUAL = keep * factor
+        try:
+            dm, br = D.find_defects(frames), D.find_defects(crops)
+        finally:
+            D.NOISE_RESIDUAL = keep
+        print(f"  {label:>24}: dark, +7: {int((dm.mask & truth).sum())}/{int(truth.sum())} found; "
+              f"brick (sharp, 10 moving frames, no defects): {br.count} false")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=5, help="seed of the textures and the defects' places")
@@ -95,6 +128,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     planted(args.seed)
     false_defects()
+    faint(args.seed)
     print(f"\n# {time.perf_counter() - t0:.0f} s")
     return 0
 

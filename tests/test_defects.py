@@ -101,24 +101,51 @@ def test_pairs_clusters_and_columns_are_found(layout):
 
 def test_a_defect_in_one_colour_channel_is_found():
     truth = _defect_pixels(0.003)
-    frames = []
+    red = truth & (np.arange(SHAPE[1]) < SHAPE[1] // 2)  # red stuck on the left, blue on the right:
+    frames = []  # the luminance moves by 0.3 or 0.1 of it, the clipped mask by all of it
     for f in _moving(None):
         rgb = np.repeat(f[..., None], 3, axis=2)
-        rgb[truth, 2] = 255  # blue stuck: the luminance moves by 0.114 of it, the clipped mask by all
+        rgb[red, 0] = 255
+        rgb[truth & ~red, 2] = 255
         frames.append(rgb)
     assert np.array_equal(blurlib.find_defects(frames).mask, truth)
 
 
-@pytest.mark.parametrize("dtype", ["float32", "uint8"])
-def test_noiseless_smooth_edges_are_not_defects(dtype):
-    # a noiseless blurred disc and step, moving: no pixel stands out from its neighbours
+def test_a_dark_frame_clipped_at_zero_is_one_frame_enough():
+    # most pixels at 0 (mean 0.3, noise std 1 before clipping): the noise is measured with the
+    # zeros, not without every pixel next to one
+    rng = np.random.default_rng(1)
+    truth = rng.random((80, 96)) < 0.005
+    dark = np.clip(np.round(rng.normal(0.3, 1.0, (80, 96))), 0, 255).astype(np.uint8)
+    dark[truth] = 200
+    assert (dark == 0).mean() > 0.5
+    assert np.array_equal(blurlib.find_defects([dark]).mask, truth)
+
+
+def test_a_camera_loop_refilling_one_buffer_is_read_frame_by_frame():
+    truth = _defect_pixels(0.003)
+    frames = _moving(truth, sigma=0.5)
+    buf = np.empty_like(frames[0])
+
+    def camera():
+        for f in frames:
+            buf[...] = f
+            yield buf
+
+    assert np.array_equal(blurlib.find_defects(camera()).mask, blurlib.find_defects(frames).mask)
+
+
+def test_noiseless_sharp_edges_are_not_defects():
+    # a noiseless oblique edge and disc 0.3 px wide, moving: a pixel of an edge lies between
+    # its neighbours (a pixel minus its neighbours' median took 189 of them for defects)
     yy, xx = np.mgrid[0:96, 0:96]
     frames = []
     for k in range(5):
+        u = (xx - 48 - 1.3 * k) * np.cos(0.4) + (yy - 48) * np.sin(0.4)
         d = np.hypot(yy - 48 - k, xx - 40 - 2 * k)
-        img = 40 + 160 / (1 + np.exp((d - 20) / 1.5)) + 30 / (1 + np.exp((xx - 70 + k) / 1.2))
-        frames.append(img.astype(dtype) if dtype == "float32" else np.round(img).astype(np.uint8))
-    assert blurlib.find_defects(frames[:1]).count <= 4  # at most the blurred disc's peak
+        img = 40 + 160 / (1 + np.exp(u / 0.3)) + 30 / (1 + np.exp((d - 20) / 0.3))
+        frames.append(np.round(img).astype(np.uint8))
+    assert blurlib.find_defects(frames[:1]).count <= 10
     assert blurlib.find_defects(frames).count == 0
 
 
@@ -129,6 +156,7 @@ def test_noiseless_smooth_edges_are_not_defects(dtype):
     ([np.zeros((2, 20), np.uint8)], ValueError, "at least 3 x 3"),
     ([np.zeros((20, 20), bool)], TypeError, "frames[0]"),
     (None, TypeError, "frames must be a sequence"),
+    ("my_frames/", TypeError, "got the path 'my_frames/'"),
 ])
 def test_bad_frames_are_named(frames, exc, words):
     with pytest.raises(exc) as info:
@@ -137,7 +165,7 @@ def test_bad_frames_are_named(frames, exc, words):
 
 
 @pytest.mark.parametrize("threshold, exc", [(0, ValueError), (-1.0, ValueError), (float("nan"), ValueError),
-                                            (True, TypeError), ("6", TypeError)])
+                                            (10**400, ValueError), (True, TypeError), ("6", TypeError)])
 def test_bad_threshold_is_named(threshold, exc):
     with pytest.raises(exc, match="threshold must be a positive finite number"):
         blurlib.find_defects([np.zeros((20, 20), np.uint8)], threshold=threshold)
@@ -231,6 +259,8 @@ def test_every_estimator_measures_exactly_the_repaired_frame():
         blurlib.LoomingMonitor(20.0, 300.0, defects="mask.png")
     with pytest.raises(TypeError, match="defects must be a DefectMap"):
         blurlib.TextureTracker(defects=[1, 2])
+    masked = blurlib.LoomingMonitor(20.0, 300.0, defects=np.ma.masked_array(dm.mask))
+    assert masked.update(img).blur == m2.update(fixed).blur
 
 
 def test_repair_gives_back_what_hot_pixels_take():
@@ -312,8 +342,14 @@ def test_cli_mask_images_read_as_masks_and_fit_psf_sees_the_repair(tmp_path, cap
     rgba = np.dstack([grey, grey, grey, np.full_like(grey, 255)])  # opaque: alpha is not a defect
     cv2.imwrite(str(tmp_path / "rgba.png"), rgba)
     cv2.imwrite(str(tmp_path / "lossy.jpg"), grey, [cv2.IMWRITE_JPEG_QUALITY, 90])
-    for name in ("rgba.png", "lossy.jpg"):
+    cv2.imwrite(str(tmp_path / "zero_one.png"), truth.astype(np.uint8))  # 0/1: nonzero is defective
+    cv2.imwrite(str(tmp_path / "deep.png"), truth.astype(np.uint16) * 255)  # 16 bit, 0/255
+    for name in ("rgba.png", "lossy.jpg", "zero_one.png", "deep.png"):
         assert np.array_equal(cli._read_defects(tmp_path / name), truth), name
+    cv2.imwrite(str(tmp_path / "small.png"), grey[:30, :30])
+    assert cli.main(["blur", str(tmp_path / "img.png"), "--defects", str(tmp_path / "small.png")]) == cli.EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "small.png' is 30 x 30 px, but" in err and "img.png' is 192 x 192 px" in err
     assert cli.main(["blur", str(tmp_path / "img.png"), "--fit-psf", "--defects", str(tmp_path / "rgba.png")]) == 0
     table = capsys.readouterr().out.split("smaller fits better):\n")[1]
     fixed = blurlib.repair_defects(img, truth)

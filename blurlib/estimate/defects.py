@@ -27,23 +27,25 @@ capped), so it is found from several frames, in each colour channel (a defect ma
 3. **Threshold.** A pixel is a defect where the median residual exceeds
    :data:`DEFECT_THRESHOLD` local robust standard deviations. The scale is 1.4826 x the
    median, over the :data:`DEFECT_NEIGHBOURHOOD` px square around the pixel, of the
-   absolute median (over frames) of the pixel minus its neighbours' median (the residual
-   itself is 0 for half the pixels and would give a scale near 0) (local, because a scene's residuals are: small on a wall, large in
-   foliage), and at least the noise's own in one frame: :data:`NOISE_RESIDUAL` x the frames'
-   noise std (:func:`blurlib.estimate.noise_sigma`), and a quantisation step's std for an
-   integer image. The floor is one frame's even for the median of many (whose noise is
-   smaller): lowered so, it took a moving photograph's persistent structure for defects
-   (brick, 10 frames: 9 -> 115 false defects), so more frames do not find fainter defects.
+   absolute median (over frames) of the pixel minus its neighbours' median: local, because
+   a scene's residuals are small on a wall and large in foliage; not of the residual
+   itself, which is 0 for half the pixels. On the border rows and columns it is at least
+   that row's or column's own. And the scale is at least the noise's own in one frame:
+   :data:`NOISE_RESIDUAL` x the frames' noise std (:func:`blurlib.estimate.noise_sigma`,
+   with the pixels at 0 counted: a dark frame clips its noise there), and one grey level
+   for an integer image. The floor is one frame's even for the median of many (whose noise
+   is smaller): lowered, it also takes more of a moving photograph's persistent structure
+   for defects, and more so with more frames (``scripts/defects_table.py`` prints both), so
+   more frames do not find fainter defects.
 
-4. **Confirmed.** A found pixel next to another found one is tested again against its
-   neighbours not found (one defect in a ring moves its median by half a rank: beside a
-   dead pixel in texture, a false one).
-
-Larger clusters (3 x 3: only its corners stand out) and runs two pixels wide (two adjacent
-columns) are not found: their pixels have more than three defective neighbours. Growing a
-found defect into its neighbours, tested against their good neighbours, was tried: in a
-sharp photograph it spread from a few false defects through the texture (brick, one frame:
-5471 false defects with it, 1166 without).
+What is not found: larger clusters (of a 3 x 3 only its corners stand out) and runs two
+pixels wide (two adjacent columns), whose pixels have more than three defective neighbours;
+on the frame's outermost rows and columns, whose neighbours are mirrored, a run along the
+border or a cluster touching it; defects less than about 10 x the noise std from their
+neighbours only in part, and less than 6 x not at all (``scripts/defects_table.py``). Growing a found defect into its
+neighbours, tested against their good neighbours, was tried on an earlier variant: it spread
+through a sharp photograph's texture (brick, one frame: 5471 false defects with it, 1166
+without).
 
 :func:`repair_defects` replaces each defect by the median of its good neighbours, per colour
 channel, in the frame's own dtype: the frame the estimator then reads has no isolated
@@ -53,7 +55,7 @@ outlier and no false clipped pixel. Nothing else in the frame changes.
 from __future__ import annotations
 
 import math
-import warnings
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +79,7 @@ DEFECT_NEIGHBOURHOOD = 9
 #: rounded to integers), a little above the residual's own (0.97; 1.04 rounded).
 NOISE_RESIDUAL = 1.1
 #: Elements per strip of the neighbour stack (frames x 8 x rows x columns): about 64 MB.
-_STRIP_ELEMENTS = 1 << 24
+_STRIP_ELEMENTS = 1 << 23
 
 _OFFSETS = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
 
@@ -91,12 +93,12 @@ class DefectMap:
     mask : numpy.ndarray
         ``(H, W)`` bool: True at a defective pixel.
     residual : numpy.ndarray
-        ``(H, W)`` float32: the median over the frames of how far each pixel lies outside
+        ``(H, W)`` float: the median over the frames of how far each pixel lies outside
         the middle pair of its eight neighbours' values, in the input's grey levels (0-255 for uint8 frames; a float
         frame's values), in the colour channel where it stands out most. Hot pixels are
         positive, dead ones negative.
     scale : numpy.ndarray
-        ``(H, W)`` float32: the local robust std of ``residual`` (grey levels), with its
+        ``(H, W)`` float: the local robust std of ``residual`` (grey levels), with its
         noise floor, which ``threshold`` multiplies.
     threshold : float
         The threshold used, in robust standard deviations.
@@ -146,16 +148,23 @@ def _planes(frame, i: int):
         raise ValueError(f"frames must be at least 3 x 3 px, got frames[{i}] of {image.shape[0]} x {image.shape[1]}")
     if image.dtype.kind == "f":  # its own values, not the estimator's power-of-two rescaling
         raw = np.asarray(frame)
-        vals = (raw[..., :3] if raw.ndim == 3 else raw).astype(np.float32)
+        vals = (raw[..., :3] if raw.ndim == 3 else raw).astype(np.float64)  # no float32 overflow
+        top = float(np.max(np.abs(image)))
+        unit = float(np.max(np.abs(vals))) / top if top > 0 else 1.0  # the rescaling undone
         hi, quant, levels = 1.0, 0.0, None
     else:
+        unit = 1.0
         vals = image
         hi = float(np.iinfo(image.dtype).max)
-        quant, levels = 1.0 / math.sqrt(12.0), int(hi) + 1
+        quant, levels = 1.0, int(hi) + 1  # a grey level: a defect is at least 6 of them out
     vals = vals.reshape(vals.shape[0], vals.shape[1], -1)
-    clipped = None if image.dtype.kind == "f" else (vals == 0) | (vals == hi)
-    noise = [noise_sigma(np.ascontiguousarray(vals[..., c], np.float32) / np.float32(hi),
-                         None if clipped is None else clipped[..., c], levels) * hi
+    # only the top clips a defect's neighbourhood; a dark frame sits at 0 with its noise cut
+    # there, and leaving out every pixel next to a 0 would leave no noise to measure
+    clipped = None if image.dtype.kind == "f" else (vals == hi)
+    # the noise on the estimator's own (rescaled, float32-safe) values, in the frame's units
+    est = image.reshape(image.shape[0], image.shape[1], -1)
+    noise = [noise_sigma(np.ascontiguousarray(est[..., c], np.float32) / np.float32(hi),
+                         None if clipped is None else clipped[..., c], levels) * hi * unit
              for c in range(vals.shape[2])]
     return vals, quant, noise
 
@@ -165,14 +174,14 @@ def _statistics(stack: list, c: int, H: int, W: int) -> tuple[np.ndarray, np.nda
     outside its eight neighbours' middle pair) and of the pixel minus its neighbours'
     median (whose spread gives the scale), computed in strips of rows."""
     n = len(stack)
-    m = np.empty((H, W), np.float32)
-    plain = np.empty((H, W), np.float32)
+    m = np.empty((H, W))
+    plain = np.empty((H, W))
     cols = _reflect(np.arange(-1, W + 1), W)
     rows_per = max(1, _STRIP_ELEMENTS // (8 * n * (W + 2)))
     for y0 in range(0, H, rows_per):
         y1 = min(H, y0 + rows_per)
         rows = _reflect(np.arange(y0 - 1, y1 + 1), H)
-        blk = np.stack([f[rows][:, cols, c] for f in stack]).astype(np.float32)  # (n, h + 2, W + 2)
+        blk = np.stack([f[rows][:, cols, c] for f in stack]).astype(np.float64)  # (n, h + 2, W + 2)
         h = y1 - y0
         centre = blk[:, 1:h + 1, 1:W + 1]
         nb = np.stack([blk[:, 1 + dy:h + 1 + dy, 1 + dx:W + 1 + dx] for dy, dx in _OFFSETS], axis=1)
@@ -196,32 +205,6 @@ def _local_scale(a: np.ndarray) -> np.ndarray:
         edge = 1.4826 * ndimage.median_filter(a[sl], size=k, mode="reflect")
         local[sl] = np.maximum(local[sl], edge)
     return local
-
-
-def _confirm(stack: list, c: int, found: np.ndarray, m: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """``found`` without the pixels that stood out only through a defect among their
-    neighbours: each found pixel next to another is tested again against its neighbours
-    that were not found (channel ``c``; the same sign and ``limit``). One defect in the ring
-    moves its median by half a rank, which beside a dead pixel in texture is a false one."""
-    H, W = found.shape
-    touching = found & (ndimage.convolve(found.astype(np.uint8), np.ones((3, 3), np.uint8),
-                                         mode="mirror") > 1)
-    if not touching.any():
-        return found
-    ys, xs = np.nonzero(touching)
-    yy = _reflect(ys[:, None] + np.array([dy for dy, _ in _OFFSETS]), H)
-    xx = _reflect(xs[:, None] + np.array([dx for _, dx in _OFFSETS]), W)
-    good = ~found[yy, xx]  # (k, 8): at least one, or the pixel is inside a cluster
-    vals = np.stack([f[yy, xx, c] for f in stack]).astype(np.float64)  # (n, k, 8)
-    centre = np.stack([f[ys, xs, c] for f in stack]).astype(np.float64)  # (n, k)
-    vals[:, ~good] = np.nan
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # no good neighbour: kept below
-        res = np.median(centre - np.nanmedian(vals, axis=2), axis=0)
-    keep = ~good.any(axis=1) | ((np.abs(res) > limit[ys, xs]) & (np.sign(res) == np.sign(m[ys, xs])))
-    out = found.copy()
-    out[ys[~keep], xs[~keep]] = False
-    return out
 
 
 def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
@@ -270,12 +253,20 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
     if isinstance(threshold, (bool, np.bool_)) or not isinstance(threshold, (int, float, np.integer, np.floating)):
         raise TypeError(f"threshold must be a positive finite number (robust standard deviations), "
                         f"got {threshold!r}")
-    if not (math.isfinite(float(threshold)) and threshold > 0):
+    try:
+        finite = math.isfinite(float(threshold))
+    except OverflowError:
+        finite = False
+    if not (finite and threshold > 0):
         raise ValueError(f"threshold must be a positive finite number (robust standard deviations), "
                          f"got {threshold!r}")
     if isinstance(frames, np.ndarray) and (frames.ndim == 2 or (frames.ndim == 3 and frames.shape[2] in (3, 4))):
         raise TypeError(f"frames must be a sequence of frames (a list of images, or an (N, H, W) stack), "
                         f"got one image of shape {frames.shape}: pass [image]")
+    if isinstance(frames, (str, bytes, os.PathLike)):
+        raise TypeError(f"frames must be a sequence of images (arrays), got the path {str(frames)!r}: read "
+                        "them first (blurlib.load_image_folder, blurlib.read_image), or use 'blurlib defects'")
+    keep_as_given = isinstance(frames, (list, tuple, np.ndarray))
     try:
         it = iter(frames)
     except TypeError:
@@ -289,7 +280,8 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
             raise ValueError(f"frames must all have one shape: frames[0] is {shape[0]} x {shape[1]}"
                              f"{' x %d' % shape[2] if shape[2] > 1 else ''}, frames[{i}] is "
                              f"{vals.shape[0]} x {vals.shape[1]}{' x %d' % vals.shape[2] if vals.shape[2] > 1 else ''}")
-        stack.append(vals)
+        # an iterator (a camera loop) may refill one buffer: keep a copy of each frame
+        stack.append(vals if keep_as_given else vals.copy())
         quant = max(quant, q)
         noises.append(noise)
     if shape is None:
@@ -297,19 +289,19 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
     n = len(stack)
     H, W, C = shape
     mask = np.zeros((H, W), bool)
-    best = np.full((H, W), -1.0, np.float32)
-    residual = np.zeros((H, W), np.float32)
-    scale_out = np.zeros((H, W), np.float32)
+    best = np.full((H, W), -1.0)
+    residual = np.zeros((H, W))
+    scale_out = np.zeros((H, W))
     for c in range(C):
         m, plain = _statistics(stack, c, H, W)
         a = np.abs(m)
         local = _local_scale(np.abs(plain))
         noise = float(np.median([nz[c] for nz in noises]))
         # the noise's own residual; a noiseless float frame: no zero scale either
-        floor = max(quant, NOISE_RESIDUAL * noise, 1e-6 * float(a.max()))
-        scale = np.maximum(local, np.float32(floor)).astype(np.float32)
+        floor = max(quant, NOISE_RESIDUAL * noise, 1e-6 * float(a.max()), 1e-30)
+        scale = np.maximum(local, floor)
         limit = float(threshold) * scale
-        mask |= _confirm(stack, c, a > limit, m, limit)
+        mask |= a > limit
         z = a / scale
         take = z > best
         best = np.where(take, z, best)
