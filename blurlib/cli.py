@@ -360,9 +360,9 @@ def _measure_options(parser) -> None:
                         help="also read dense texture no edge model fits (the texture model; about 1.6-2.2x "
                              "slower; docs/lines_and_texture.md)")
     parser.add_argument("--defects", metavar="MASK", default=None,
-                        help="the camera's defective pixels (a mask image, above half the grey scale = "
-                             "defective, as 'blurlib defects' writes it): each is repaired from its "
-                             "neighbours first")
+                        help="the camera's defective pixels (a mask image as 'blurlib defects' writes it: "
+                             "nonzero is defective, or above half the grey scale in a lossy copy): each "
+                             "is repaired from its neighbours first")
 
 
 # --- running a command ------------------------------------------------------------------------

@@ -55,6 +55,10 @@ __all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
 #: rather than the run: what ``on_error="nan"`` turns into a NaN state with its reason.
 _FRAME_ERRORS = (OSError, ValueError, TypeError, cv2.error)
 
+#: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
+ON_ERROR = ("raise", "nan")
+_WARN_ON = ("ma", "kalman")
+
 
 class _SettingMismatch(Exception):
     """A setting that does not fit a frame (raised as ``error``, whatever ``on_error``)."""
@@ -62,9 +66,8 @@ class _SettingMismatch(Exception):
     def __init__(self, error: Exception):
         super().__init__(str(error))
         self.error = error
-#: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
-ON_ERROR = ("raise", "nan")
-_WARN_ON = ("ma", "kalman")
+
+
 def _fits(window, shape) -> bool:
     """Whether a window setting resolves on a frame of this shape (not: let the caller say)."""
     try:

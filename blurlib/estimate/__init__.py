@@ -117,9 +117,9 @@ import numpy as np
 from .._images import estimator_input
 from . import _window
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
+from .defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import _measure_plane
-from .defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, SIGMA_MIN, PSFModel, invert_ratio, reblur_ratio
 from .psf_tables import model_tables

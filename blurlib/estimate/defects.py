@@ -94,12 +94,13 @@ class DefectMap:
         ``(H, W)`` bool: True at a defective pixel.
     residual : numpy.ndarray
         ``(H, W)`` float: the median over the frames of how far each pixel lies outside
-        the middle pair of its eight neighbours' values, in the input's grey levels (0-255 for uint8 frames; a float
-        frame's values), in the colour channel where it stands out most. Hot pixels are
-        positive, dead ones negative.
+        the middle pair of its eight neighbours' values, in the input's grey levels (0-255
+        for uint8 frames; a float frame's values), in the colour channel where it stands
+        out most. Hot pixels are positive, dead ones negative.
     scale : numpy.ndarray
-        ``(H, W)`` float: the local robust std of ``residual`` (grey levels), with its
-        noise floor, which ``threshold`` multiplies.
+        ``(H, W)`` float: the local robust std of the pixels' residuals from their
+        neighbours' median (grey levels), with its noise floor, which ``threshold``
+        multiplies: a pixel is a defect where ``abs(residual) > threshold * scale``.
     threshold : float
         The threshold used, in robust standard deviations.
     n_frames : int
@@ -136,8 +137,9 @@ def _reflect(i: np.ndarray, n: int) -> np.ndarray:
 
 
 def _planes(frame, i: int):
-    """A frame as ``(H, W, C)`` grey levels in its own dtype (C = 1 grey, 3 colour), its
-    quantisation step's std and the noise std of each channel (grey levels)."""
+    """A frame as ``(H, W, C)`` grey levels in its own dtype (C = 1 grey, 3 colour; floats
+    as float64), its scale's floor (one grey level for an integer frame, else 0) and the
+    noise std of each channel (grey levels)."""
     from .luminance import noise_sigma
 
     try:
