@@ -376,14 +376,29 @@ def _patch_estimates(bm, H, W):
         return np.nanmedian(p, axis=2).ravel()
 
 
+def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
+    """``image`` stored as a JPEG of ``quality`` (1-100, OpenCV's encoder) and decoded."""
+    import cv2
+
+    if isinstance(quality, bool) or not isinstance(quality, (int, np.integer)) or not 1 <= quality <= 100:
+        raise ValueError(f"jpeg quality must be an integer 1-100, got {quality!r}")
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:  # pragma: no cover - OpenCV encodes every uint8 image
+        raise ValueError(f"OpenCV could not encode an image of shape {image.shape} as JPEG")
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+
+
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
                  *, seed: int = 0, lines: bool = True, texture: bool = False,
-                 own_psf: bool = False) -> pd.DataFrame:
+                 own_psf: bool = False, jpeg: int | None = None) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
     ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
     texture model on or off); ``own_psf`` measures each render with the estimator's model of
-    the PSF that rendered it (``psf="disc"`` for disc renders) instead of the Gaussian.
+    the PSF that rendered it (``psf="disc"`` for disc renders) instead of the Gaussian;
+    ``jpeg`` (a quality, 1-100) stores each render as a JPEG of that quality (OpenCV's
+    encoder, 4:2:0 does not apply to grey) and measures what it decodes to, as a phone's
+    frames would be; the structured mask is the uncompressed sharpest render's.
 
     Returns
     -------
@@ -407,7 +422,8 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
                 est_kw = {"psf": psf} if own_psf else _estimate_kwargs(psf)
-                bm = blur_map(fr.image, lines=lines, texture=texture, **est_kw)
+                bm = blur_map(fr.image if jpeg is None else jpeg_round_trip(fr.image, jpeg),
+                              lines=lines, texture=texture, **est_kw)
                 est = _patch_estimates(bm, H, W)
                 for i, e in enumerate(est):
                     rows.append({"texture": name, "psf": psf, "sigma": s,

@@ -19,7 +19,8 @@ spectral slope (``spectrum``) and the fpd-xp005 grid lines' own readings (``fpd-
 ``psf="disc"``. ``--texture on|off|both`` runs the textures, spectrum and real sections with
 ``blur_map(texture=...)`` (the texture model, docs/lines_and_texture.md "The texture model");
 ``--texture-own-psf`` also measures the disc renders with ``psf="disc"``;
-``--texture-tables`` prints the texture model's tables and how much they depend on the slope.
+``--texture-tables`` prints the texture model's tables and how much they depend on the slope;
+``--jpeg Q`` stores each texture render as a JPEG of quality Q before it is measured.
 
 Usage::
 
@@ -105,15 +106,16 @@ def fpd_lines() -> None:
         print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
-def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False) -> None:
+def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False, jpeg=None) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
     for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
         if quick:
             names = names[:2]
         df = cov.texture_rows(names, sig, psfs=("disc",) if own_psf else ("gaussian", "disc"), lines=lines,
-                              texture=texture, own_psf=own_psf)
+                              texture=texture, own_psf=own_psf, jpeg=jpeg)
         print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}, "
-              f"texture={texture}" + (", disc renders measured with psf='disc'" if own_psf else ""))
+              f"texture={texture}" + (", disc renders measured with psf='disc'" if own_psf else "")
+              + (f", each render stored as JPEG quality {jpeg}" if jpeg is not None else ""))
         s = cov.summarise_textures(df)
         print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
         for _, r in s.iterrows():
@@ -191,9 +193,14 @@ def main(argv=None) -> int:
                          "texture model (docs/lines_and_texture.md, 'The texture model'); default off")
     ap.add_argument("--texture-own-psf", action="store_true",
                     help="also measure the disc-rendered textures with psf='disc' (section textures)")
+    ap.add_argument("--jpeg", type=int, default=None, metavar="Q",
+                    help="store each texture render as a JPEG of quality Q before measuring it (a phone's "
+                         "frames are JPEG): the textures section only")
     ap.add_argument("--texture-tables", action="store_true",
                     help="print the texture model's tables: q per level and how much they depend on beta")
     args = ap.parse_args(argv)
+    if args.jpeg is not None and not 1 <= args.jpeg <= 100:
+        ap.error(f"--jpeg must be a quality 1-100, got {args.jpeg}")
     t = time.perf_counter()
     if args.texture_tables:
         texture_tables()
@@ -204,9 +211,9 @@ def main(argv=None) -> int:
                 for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
                     bars(args.quick, lines, psf, texture)
             if args.only in (None, "textures"):
-                textures(args.quick, lines, texture)
+                textures(args.quick, lines, texture, jpeg=args.jpeg)
                 if args.texture_own_psf:
-                    textures(args.quick, lines, texture, own_psf=True)
+                    textures(args.quick, lines, texture, own_psf=True, jpeg=args.jpeg)
             if args.only in (None, "spectrum"):
                 spectrum(args.quick, lines, texture)
             if args.only in (None, "real") and not args.no_real:

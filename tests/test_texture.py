@@ -294,3 +294,21 @@ def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frame
     frames = list(approach_frames("grass", "8mm", **kw))  # what texture_approach measured
     assert [r for r, _ in frames] == list(a[a["setting"] == "edges"]["range_mm"])
     assert [f.sigma_total_px for _, f in frames] == list(a[a["setting"] == "edges"]["sigma_total_px"])
+
+
+def test_jpeg_stand_in_stores_each_render_as_a_jpeg():
+    """coverage.texture_rows(jpeg=Q) measures each render after a JPEG round trip (the
+    stand-in for a phone's frames, texture_table.py --jpeg): near-lossless at 100, coarse at
+    10, and the patch estimates move with it."""
+    from blurlib import coverage as cov
+
+    img = cov.render_texture(cov.load_texture("camera"), 2.0, "gaussian", seed=0).image
+    assert np.abs(cov.jpeg_round_trip(img, 100).astype(int) - img).max() <= 2
+    assert np.abs(cov.jpeg_round_trip(img, 10).astype(int) - img).mean() > 1.0
+    for bad in (0, 101, 2.5, True):
+        with pytest.raises(ValueError, match="jpeg quality must be an integer 1-100"):
+            cov.jpeg_round_trip(img, bad)
+    kw = dict(names=("camera",), sigmas=(2.0,), psfs=("gaussian",), lines=False, texture=True)
+    raw, coarse = cov.texture_rows(**kw), cov.texture_rows(**kw, jpeg=10)
+    assert np.array_equal(raw["structured"], coarse["structured"])
+    assert not np.allclose(raw["est"], coarse["est"], equal_nan=True)
