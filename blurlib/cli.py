@@ -1,12 +1,13 @@
 """The ``blurlib`` command line: simulate an approach, measure blur, get looming and a warning.
 
-Four subcommands, each a thin layer over the library (docs/cli.md shows what a user types
+Five subcommands, each a thin layer over the library (docs/cli.md shows what a user types
 and sees)::
 
     blurlib simulate --lens 25mm --out run/          # render an approach: PNG frames + metadata.csv
     blurlib blur run/frame_000.png run/frame_010.png  # mean blur (px) and valid blocks per image
     blurlib loom run/ --speed 20 --r-min 300          # looming.csv, looming.png, the first warning
     blurlib defects run/ --out defects.png            # the camera's hot/dead pixels, for --defects
+    blurlib noise still/                              # the camera's noise, for --noise (JPEG frames)
 
 ``python -m blurlib`` is the same program; the console script ``blurlib`` is installed with
 the package (``[project.scripts]`` in pyproject.toml).
@@ -91,6 +92,16 @@ def _finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _noise_level(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a noise std in grey levels (a number >= 0), got {text!r}") from None
+    if not (v >= 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a noise std in grey levels (a finite number >= 0), got {text!r}")
     return v
 
 
@@ -246,8 +257,22 @@ or of another size than the first, is reported and replaced by another.
 """
 
 
+_NOISE_EXAMPLES = """\
+examples:
+  blurlib noise still/                              # 5-20 frames of a still scene, tripod
+  blurlib loom my_jpeg_frames --speed 5 --r-min 150 --noise 1.3
+
+measures how much each pixel's gradient fluctuates from one frame to the next (the scene
+does not move, the noise does) and prints it as a noise std in grey levels. A JPEG frame's
+own noise estimate reads far too low (the compression removes the finest noise but leaves
+its own errors): pass the measured value as --noise to blur and loom (docs/own-camera.md,
+"JPEG frames"). Frames of a moving scene read high, and a warning says so.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``, ``defects``)."""
+    """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``, ``defects``,
+    ``noise``)."""
     from . import optics
 
     lenses = getattr(optics, "LENS_PRESETS", optics.PAPER_LENSES)  # every preset the camera knows
@@ -341,6 +366,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="defect threshold in local robust standard deviations (default 6, "
                         "blurlib.estimate.defects.DEFECT_THRESHOLD)")
     d.set_defaults(func=_cmd_defects)
+
+    nz = sub.add_parser("noise", parents=[common], formatter_class=_Formatter, epilog=_NOISE_EXAMPLES,
+                        help="measure the camera's noise from still frames (for --noise on JPEG frames)",
+                        description="Measure the camera's noise std (grey levels) from frames of a still "
+                                    "scene (blurlib.measure_noise), compression included.")
+    nz.add_argument("source", metavar="SOURCE",
+                    help="a folder of frames, a frame list (.txt, .csv) or a video file: two or more frames "
+                         "of a scene that does not move, at one exposure (a tripod)")
+    nz.add_argument("--pattern", metavar="GLOB", default=None,
+                    help="glob of the frame files in a folder (default: every image file)")
+    nz.add_argument("--max-frames", type=_positive_int, default=20, metavar="N",
+                    help="use at most N frames, evenly spaced over SOURCE")
+    nz.set_defaults(func=_cmd_noise)
     return p
 
 
@@ -359,6 +397,9 @@ def _measure_options(parser) -> None:
     parser.add_argument("--texture", action="store_true",
                         help="also read dense texture no edge model fits (the texture model; about 1.6-2.2x "
                              "slower; docs/lines_and_texture.md)")
+    parser.add_argument("--noise", type=_noise_level, default=None, metavar="DN",
+                        help="the camera's noise std in grey levels, instead of each frame's own estimate: "
+                             "give it for JPEG frames ('blurlib noise' measures it; docs/own-camera.md)")
     parser.add_argument("--defects", metavar="MASK", default=None,
                         help="the camera's defective pixels (a mask image as 'blurlib defects' writes it: "
                              "nonzero is defective, or above half the grey scale in a lossy copy): each "
@@ -530,6 +571,8 @@ def _settings(args) -> dict:
             settings[name] = True
     if getattr(args, "defects", None) is not None:
         settings["defects"] = _read_defects(Path(args.defects).expanduser())
+    if getattr(args, "noise", None) is not None:
+        settings["noise"] = args.noise
     return settings
 
 
@@ -889,6 +932,90 @@ def _cmd_loom(args) -> int:
     return EXIT_OK
 
 
+def _pick_frames(frames, labels, video, max_frames: int, source, min_side: int = 3):
+    """Up to ``max_frames`` readable frames of one shape, evenly spaced over ``frames``; an
+    unreadable one (or one of another size, or smaller than ``min_side``) is reported and
+    replaced by the next frame not yet used. Returns ``(used arrays, skipped indices)``."""
+    import numpy as np
+
+    from .datasets import read_image
+
+    n = len(frames)
+    picks = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int)).tolist()
+    order = picks + [i for i in range(n) if i not in set(picks)]
+    used, skipped, shape = [], [], None
+    for i in order:
+        if len(used) == max_frames:
+            break
+        try:
+            f = frames[i] if video is not None else read_image(frames[i])
+        except (TypeError, ValueError, OSError) as exc:
+            _say(f"warning: frame {labels[i]} left out: {_one_line(exc)}")
+            skipped.append(i)
+            continue
+        if min(f.shape[:2]) < min_side:
+            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, smaller than "
+                 f"{min_side} x {min_side}")
+            skipped.append(i)
+            continue
+        if shape is None:
+            shape = f.shape
+        elif f.shape != shape:
+            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, the first frame is "
+                 f"{shape[0]} x {shape[1]} px")
+            skipped.append(i)
+            continue
+        used.append(f)
+    if not used:
+        raise ValueError(f"no frame of SOURCE {source!r} could be read ({len(skipped)} tried)")
+    return used, skipped
+
+
+# --- noise --------------------------------------------------------------------------------------
+def _cmd_noise(args) -> int:
+    import numpy as np
+
+    from ._images import estimator_input
+    from .estimate import jpeg_steps, measure_noise
+    from .estimate.luminance import _image_noise, as_luminance
+    from .estimate.noise import _grey_scale
+
+    src = Path(args.source).expanduser()
+    if src.is_file() and src.suffix.lower() in IMAGE_SUFFIXES:
+        raise ValueError(f"SOURCE {args.source!r} is one image: the noise is measured from two or more frames of "
+                         "a still scene (a folder, a frame list or a video)")
+    frames, labels, _, video = _source_frames(src, args.pattern)
+    if len(frames) < 2:
+        raise ValueError(f"SOURCE {args.source!r} holds {len(frames)} frame{'s' if len(frames) != 1 else ''}: "
+                         "the noise is measured from two or more frames of a still scene")
+    used, skipped = _pick_frames(frames, labels, video, args.max_frames, args.source, min_side=16)
+    if len(used) < 2:
+        raise ValueError(f"only {len(used)} frame of SOURCE {args.source!r} could be read ({len(skipped)} left "
+                         "out): the noise is measured from two or more frames of a still scene")
+    sigma = measure_noise(used)
+    if not math.isfinite(sigma):
+        raise ValueError(f"no pixel of SOURCE {args.source!r} can be measured: every one is clipped (at 0 or the "
+                         "maximum) in some frame; expose so that the scene is not black or white")
+    own = []
+    for f in used:  # the estimate blur and loom make of each frame (_prepare's), in grey levels
+        img = estimator_input(f)
+        lum, clipped = as_luminance(img)
+        own.append(_image_noise(img, lum, clipped, check_jpeg=False) * _grey_scale(f, img))
+    steps = jpeg_steps(used[0])
+    print(f"noise std {sigma:.2f} grey levels, frame to frame at the 1 px gradient scale, from {len(used)} frames "
+          f"of {args.source}" + (f" ({len(skipped)} left out)" if skipped else ""))
+    print(f"each frame's own estimate (what blur and loom use without --noise): {float(np.median(own)):.2f} "
+          "grey levels (median)")
+    if steps:
+        low = steps.get((0, 1), steps.get((1, 0), max(steps.values())))
+        print(f"the frames are JPEG (quantiser step {low} at the lowest frequency), whose own estimate reads "
+              f"too low: pass --noise {sigma:.2f} to blur and loom (docs/own-camera.md, 'JPEG frames')")
+    else:
+        print(f"pass --noise {sigma:.2f} to blur and loom to use it (needed for JPEG frames; for others the "
+              "frame's own estimate serves)")
+    return EXIT_OK
+
+
 # --- defects ------------------------------------------------------------------------------------
 def _cmd_defects(args) -> int:
     import cv2
@@ -917,34 +1044,7 @@ def _cmd_defects(args) -> int:
     n = len(frames)
     if n == 0:
         raise ValueError(f"SOURCE {args.source!r} holds no frame")
-    # evenly spaced frames first; an unreadable one (or one of another size) is replaced by
-    # the next frame not yet used
-    picks = np.unique(np.linspace(0, n - 1, min(n, args.max_frames)).round().astype(int)).tolist()
-    order = picks + [i for i in range(n) if i not in set(picks)]
-    used, skipped, shape = [], [], None
-    for i in order:
-        if len(used) == args.max_frames:
-            break
-        try:
-            f = frames[i] if video is not None else read_image(frames[i])
-        except (TypeError, ValueError, OSError) as exc:
-            _say(f"warning: frame {labels[i]} left out: {_one_line(exc)}")
-            skipped.append(i)
-            continue
-        if min(f.shape[:2]) < 3:
-            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, smaller than 3 x 3")
-            skipped.append(i)
-            continue
-        if shape is None:
-            shape = f.shape
-        elif f.shape != shape:
-            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, the first frame is "
-                 f"{shape[0]} x {shape[1]} px")
-            skipped.append(i)
-            continue
-        used.append(f)
-    if not used:
-        raise ValueError(f"no frame of SOURCE {args.source!r} could be read ({len(skipped)} tried)")
+    used, skipped = _pick_frames(frames, labels, video, args.max_frames, args.source)
     threshold = DEFECT_THRESHOLD if args.threshold is None else args.threshold
     dm = find_defects(used, threshold=threshold)
     ok, buf = cv2.imencode(out.suffix.lower(), np.where(dm.mask, 255, 0).astype(np.uint8))

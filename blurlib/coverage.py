@@ -34,7 +34,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from .estimate import BlockModel, BlockStatus, blur_map
+from .estimate import BlockModel, BlockStatus, JPEGWarning, blur_map, measure_noise
 from .patterns import bar, grating
 
 __all__ = [
@@ -388,9 +388,13 @@ def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
     return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
 
 
+#: Still frames :func:`texture_rows` measures the noise from (``measured_noise``).
+NOISE_FRAMES = 5
+
+
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
                  *, seed: int = 0, lines: bool = True, texture: bool = False,
-                 own_psf: bool = False, jpeg: int | None = None) -> pd.DataFrame:
+                 own_psf: bool = False, jpeg: int | None = None, measured_noise: bool = False) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
     ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
@@ -399,6 +403,10 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
     ``jpeg`` (a quality, 1-100) stores each render as a JPEG of that quality (OpenCV's
     encoder, 4:2:0 does not apply to grey) and measures what it decodes to, as a phone's
     frames would be; the structured mask is the uncompressed sharpest render's.
+    ``measured_noise`` measures each render with ``noise=`` the camera's noise as
+    :func:`blurlib.measure_noise` reads it from that render and :data:`NOISE_FRAMES` - 1 more
+    of the same scene (other noise seeds, stored the same way): what a user does with a few
+    still frames (docs/own-camera.md, "JPEG frames").
 
     Returns
     -------
@@ -422,8 +430,16 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
                 est_kw = {"psf": psf} if own_psf else _estimate_kwargs(psf)
-                bm = blur_map(fr.image if jpeg is None else jpeg_round_trip(fr.image, jpeg),
-                              lines=lines, texture=texture, **est_kw)
+                stored = (lambda im: im) if jpeg is None else (lambda im: jpeg_round_trip(im, jpeg))
+                img = stored(fr.image)
+                if measured_noise:  # still frames of the same scene: other noise draws
+                    still = [img] + [stored(render_texture(tex, s, psf, seed=seed + k + 1000 * m).image)
+                                     for m in range(1, NOISE_FRAMES)]
+                    est_kw["noise"] = measure_noise(still)
+                with warnings.catch_warnings():
+                    # JPEG without noise= is the comparison's point, not news at every render
+                    warnings.simplefilter("ignore", JPEGWarning)
+                    bm = blur_map(img, lines=lines, texture=texture, **est_kw)
                 est = _patch_estimates(bm, H, W)
                 for i, e in enumerate(est):
                     rows.append({"texture": name, "psf": psf, "sigma": s,

@@ -531,6 +531,11 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
                 from .estimate.defects import _check_mask
 
                 _check_mask(opts["defects"], first.shape[:2])
+            if opts.get("noise") is not None:  # a bad noise: one error, not a NaN row a frame
+                from ._images import estimator_input
+                from .estimate.noise import noise_in_luminance
+
+                noise_in_luminance(first, estimator_input(first), opts["noise"])
         break
     show = (n > 50) if progress is None else bool(progress)
     if workers > 1:

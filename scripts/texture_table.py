@@ -20,7 +20,9 @@ spectral slope (``spectrum``) and the fpd-xp005 grid lines' own readings (``fpd-
 ``blur_map(texture=...)`` (the texture model, docs/lines_and_texture.md "The texture model");
 ``--texture-own-psf`` also measures the disc renders with ``psf="disc"``;
 ``--texture-tables`` prints the texture model's tables and how much they depend on the slope;
-``--jpeg Q`` stores each texture render as a JPEG of quality Q before it is measured.
+``--jpeg Q`` stores each texture render as a JPEG of quality Q before it is measured;
+``--measured-noise`` measures each render with ``noise=`` what ``blurlib.measure_noise`` reads
+from it and four more still frames of the same scene (docs/own-camera.md, "JPEG frames").
 
 Usage::
 
@@ -106,16 +108,18 @@ def fpd_lines() -> None:
         print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
-def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False, jpeg=None) -> None:
+def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False, jpeg=None,
+             measured_noise: bool = False) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
     for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
         if quick:
             names = names[:2]
         df = cov.texture_rows(names, sig, psfs=("disc",) if own_psf else ("gaussian", "disc"), lines=lines,
-                              texture=texture, own_psf=own_psf, jpeg=jpeg)
+                              texture=texture, own_psf=own_psf, jpeg=jpeg, measured_noise=measured_noise)
         print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}, "
               f"texture={texture}" + (", disc renders measured with psf='disc'" if own_psf else "")
-              + (f", each render stored as JPEG quality {jpeg}" if jpeg is not None else ""))
+              + (f", each render stored as JPEG quality {jpeg}" if jpeg is not None else "")
+              + (", noise= measured from 5 still frames" if measured_noise else ""))
         s = cov.summarise_textures(df)
         print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
         for _, r in s.iterrows():
@@ -196,6 +200,9 @@ def main(argv=None) -> int:
     ap.add_argument("--jpeg", type=int, default=None, metavar="Q",
                     help="store each texture render as a JPEG of quality Q before measuring it (a phone's "
                          "frames are JPEG): the textures section only")
+    ap.add_argument("--measured-noise", action="store_true",
+                    help="measure each texture render with noise= the camera's noise, measured from it and four "
+                         "more still frames (blurlib.measure_noise): the textures section only")
     ap.add_argument("--texture-tables", action="store_true",
                     help="print the texture model's tables: q per level and how much they depend on beta")
     args = ap.parse_args(argv)
@@ -211,9 +218,10 @@ def main(argv=None) -> int:
                 for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
                     bars(args.quick, lines, psf, texture)
             if args.only in (None, "textures"):
-                textures(args.quick, lines, texture, jpeg=args.jpeg)
+                textures(args.quick, lines, texture, jpeg=args.jpeg, measured_noise=args.measured_noise)
                 if args.texture_own_psf:
-                    textures(args.quick, lines, texture, own_psf=True, jpeg=args.jpeg)
+                    textures(args.quick, lines, texture, own_psf=True, jpeg=args.jpeg,
+                             measured_noise=args.measured_noise)
             if args.only in (None, "spectrum"):
                 spectrum(args.quick, lines, texture)
             if args.only in (None, "real") and not args.no_real:

@@ -88,7 +88,9 @@ sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models
 inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows);
 :mod:`.lines` and :mod:`.texture` hold the opt-in line and texture models, and
 :mod:`.texture_window` the texture model over a whole window, tracked from frame to frame.
-This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
+Before stage 0, :mod:`.defects` repairs a sensor's defective pixels, and :mod:`.noise`
+measures a camera's noise from still frames (for ``noise=``, which JPEG frames need) and
+tells a JPEG frame. This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
 that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
 the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
 env``): the derivatives are separable, so the 1 px along-edge smoothing is done once per
@@ -118,6 +120,7 @@ from .._images import estimator_input
 from . import _window
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _classify_blocks, _resolve_window, central_window
 from .defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
+from .noise import JPEGWarning, jpeg_steps, measure_noise, noise_in_luminance
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
@@ -168,6 +171,9 @@ __all__ = [
     "DefectMap",
     "find_defects",
     "repair_defects",
+    "measure_noise",
+    "jpeg_steps",
+    "JPEGWarning",
     "DEFECT_THRESHOLD",
 ]
 
@@ -240,6 +246,7 @@ def blur_map(
     lines: bool = False,
     texture: bool = False,
     defects=None,
+    noise: float | None = None,
 ) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -315,6 +322,15 @@ def blur_map(
         The camera's defective (hot, dead, stuck) pixels, from :func:`find_defects` or a
         bool ``(H, W)`` mask: the image is measured as :func:`repair_defects` repairs it
         (each such pixel the median of its good neighbours). Default None: as it is.
+    noise : float, optional
+        The image's noise std in its own grey levels (0-255 for uint8, the values of a
+        float image), used instead of the estimate from the image itself (its finest
+        frequencies: :func:`noise_sigma`). Give it for a JPEG frame, whose compression
+        removes those frequencies' noise but not its own errors: the estimate then reads
+        4-5 x too low and large blurs from texture read 0.5-0.9 x (docs/own-camera.md,
+        "JPEG frames"). :func:`measure_noise` measures it from a few still frames of the
+        camera. Default None: the image's own; a JPEG frame (:func:`jpeg_steps`) then
+        gives a :class:`JPEGWarning`.
 
     Returns
     -------
@@ -356,7 +372,16 @@ def blur_map(
         image = repair_defects(image, defects)
     return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
                           min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane, psf=psf, lines=lines, texture=texture)
+                          measure=_measure_plane, psf=psf, lines=lines, texture=texture,
+                          noise=_given_noise(image, noise))
+
+
+def _given_noise(image, noise):
+    """A user's ``noise=`` (grey levels of ``image``) in the estimator's luminance units, or
+    None (the image's own estimate)."""
+    if noise is None:
+        return None
+    return noise_in_luminance(image, estimator_input(image), noise)
 
 
 def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
@@ -554,7 +579,7 @@ def mean_blur(image, window=None, **kwargs) -> float:
 
 
 _BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
-                  "precision", "pyramid", "psf", "lines", "texture", "defects")
+                  "precision", "pyramid", "psf", "lines", "texture", "defects", "noise")
 
 
 def _window_map(image, window, kwargs):
@@ -577,6 +602,7 @@ def _window_map(image, window, kwargs):
     unknown = set(kwargs) - set(_BLUR_MAP_KEYS)
     if unknown:
         raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
+    given_noise = _given_noise(image, kwargs.get("noise"))  # in the units of the image as given
     image = estimator_input(image)  # the dtype rule, as blur_map applies it
     H, W = image.shape[:2]
     x0, y0, x1, y1 = _resolve_window(window, (H, W))
@@ -616,6 +642,7 @@ def _window_map(image, window, kwargs):
         inner=(max(grid[0], rows[0] - kt), min(grid[1], rows[1] + kt),
                max(grid[2], cols[0] - kt), min(grid[3], cols[1] + kt)),
         texture=kwargs.get("texture", False), wanted=(rows[0], rows[1], cols[0], cols[1]),
+        noise=given_noise,
     )
     i = slice(rows[0] - grid[0], rows[1] - grid[0])
     j = slice(cols[0] - grid[2], cols[1] - grid[2])

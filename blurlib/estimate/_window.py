@@ -24,6 +24,7 @@ from .._images import estimator_input
 from .blurmap import BlockStatus, BlurMap, _classify_blocks, _resolve_window
 from .derivatives import ALONG_EDGE, PYRDOWN_VAR, _kn, _Plane, _Pyramid, _pyramid_depth
 from .luminance import _contrast, _image_noise, as_luminance
+from .noise import noise_in_luminance
 from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
 
 #: Settings the planned path takes (the others must be at their defaults), and the defaults.
@@ -41,14 +42,17 @@ _Plan = namedtuple("_Plan", "grid inner shape levels pairs depths block snr min_
 def _settings(kwargs):
     """The settings' part of a plan's key, or None when they do not take the planned path."""
     for k, v in kwargs.items():
-        if k in _FREE:
+        if k in _FREE or k == "noise":  # the noise is each frame's (given or estimated), not the plan's
             continue
         if k not in _DEFAULTS:
             return None
         dv = _DEFAULTS[k]
         if not (v is dv or (type(v) is type(dv) and v == dv)):
             return None
-    return tuple((k, type(kwargs[k]), kwargs[k]) for k in _FREE if k in kwargs)
+    # whether the noise is given is in the key (a plan learned from a frame whose noise was
+    # estimated has checked that the camera's frames are not JPEG); its value is not
+    return tuple((k, type(kwargs[k]), kwargs[k]) for k in _FREE if k in kwargs) + (
+        ("noise given", kwargs.get("noise") is not None),)
 
 
 def _key(shape, window, settings):
@@ -64,6 +68,7 @@ def window_map(image, window, kwargs):
     settings = _settings(kwargs)
     if settings is None:
         return None
+    raw = image
     image = estimator_input(image)
     try:
         plan = _PLANS.get(_key(image.shape, window, settings))
@@ -82,7 +87,12 @@ def window_map(image, window, kwargs):
             clipped = None
     else:
         lum, clipped = as_luminance(image)
-    noise = _image_noise(image, lum, clipped)
+    given = kwargs.get("noise")
+    if given is not None:
+        noise = noise_in_luminance(raw, image, given)
+    else:
+        # the first frame (the normal path) warned if the camera's frames are JPEG
+        noise = _image_noise(image, lum, clipped, check_jpeg=False)
     contrast = _contrast(lum)
     sat = clipped.astype(np.uint8) if clipped is not None and clipped.any() else None
     planes = _Pyramid(lum, sat, noise)

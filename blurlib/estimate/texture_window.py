@@ -49,8 +49,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._images import estimator_input
 from .blurmap import _resolve_window
 from .defects import check_defects, repair_defects
+from .noise import noise_in_luminance
 from .derivatives import _Pyramid
 from .luminance import _check_block, _prepare
 from .models import PSFModel
@@ -194,7 +196,7 @@ def window_tables(model: PSFModel, levels) -> tuple:
 
 
 def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int = 16,
-                   defects=None) -> WindowTexture:
+                   defects=None, noise=None) -> WindowTexture:
     """The texture model's blur of one window, its levels matched to a reference blur.
 
     Parameters
@@ -215,6 +217,9 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
         The camera's defective pixels (:func:`blurlib.find_defects`): the image is read as
         :func:`blurlib.repair_defects` repairs it. A hot pixel's fine-scale energy reads as
         sharpness (docs/own-camera.md, "Hot, dead and stuck pixels").
+    noise : float, optional
+        The image's noise std in its grey levels, instead of its own estimate: give it for
+        JPEG frames (:func:`blurlib.blur_map`'s ``noise``; docs/own-camera.md, "JPEG frames").
 
     Returns
     -------
@@ -225,7 +230,7 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     Raises
     ------
     TypeError, ValueError
-        A bad ``prior``, ``window``, ``psf``, ``block`` or image, naming it.
+        A bad ``prior``, ``window``, ``psf``, ``block``, ``noise`` or image, naming it.
 
     Notes
     -----
@@ -239,7 +244,8 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     model: PSFModel = _check_psf(psf)
     if defects is not None:
         image = repair_defects(image, defects)
-    prep = _prepare(image, None, None, block, "exact", None, 8.0, 4, tabulated=not model.analytic)
+    given = None if noise is None else noise_in_luminance(image, estimator_input(image), noise)
+    prep = _prepare(image, None, None, block, "exact", None, 8.0, 4, noise=given, tabulated=not model.analytic)
     r0, r1, c0, c1 = grid = _window_blocks(window, prep.shape, block)
     n_blocks = (r1 - r0) * (c1 - c0)
     levels = _tx._levels_key(prep.pairs, prep.scales, True, WINDOW_MAX_DEPTH)
@@ -359,6 +365,9 @@ class TextureTracker:
         Block size (px).
     defects : DefectMap or numpy.ndarray, optional
         The camera's defective pixels, repaired in every frame (:func:`window_texture`).
+    noise : float, optional
+        The camera's noise std in grey levels, for every frame (:func:`window_texture`; give
+        it for JPEG frames: :func:`blurlib.measure_noise`).
 
     Notes
     -----
@@ -396,13 +405,17 @@ class TextureTracker:
     0.083
     """
 
-    def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None):
+    def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None,
+                 noise=None):
         from . import _check_psf
 
         model = _check_psf(psf)
         if defects is not None:
             check_defects(defects)  # its shape is each frame's to match
         self.defects = defects
+        if noise is not None:
+            noise_in_luminance(np.zeros(1, np.uint8), np.zeros(1, np.uint8), noise)  # checked now
+        self.noise = noise
         # the window and the block are checked now (whether a rectangle fits is the frame's)
         if window is not None:
             _resolve_window(window, (1 << 30, 1 << 30))
@@ -435,7 +448,7 @@ class TextureTracker:
             its blur, and the next frame is compared with the last frame that had one).
         """
         r = window_texture(frame, self.window, prior=None if math.isnan(self._anchor) else self._anchor,
-                           psf=self.psf, block=self.block, defects=self.defects)
+                           psf=self.psf, block=self.block, defects=self.defects, noise=self.noise)
         if math.isfinite(r.sigma):
             e1, p1 = np.array(r.level_sigma), np.array(r.level_eps)
             usable1 = np.isfinite(e1) & (p1 <= _tx.TEXTURE_MAX_EPS)
@@ -460,7 +473,8 @@ class TextureTracker:
                 f"n_frames={self.n_frames})")
 
 
-def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None):
+def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None,
+                  noise=None):
     """Track the texture blur of ``frames`` (an iterable of image arrays) with a
     :class:`TextureTracker` (the same arguments).
 
@@ -474,7 +488,7 @@ def track_texture(frames, window=None, *, psf="gaussian", prior=None, block: int
     """
     import pandas as pd
 
-    tr = TextureTracker(window, psf=psf, prior=prior, block=block, defects=defects)
+    tr = TextureTracker(window, psf=psf, prior=prior, block=block, defects=defects, noise=noise)
     rows = []
     for i, f in enumerate(frames):
         r = tr.update(f)
