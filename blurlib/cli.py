@@ -959,10 +959,10 @@ def _pick_frames(frames, labels, video, max_frames: int, source, min_side: int =
             skipped.append(i)
             continue
         if shape is None:
-            shape = f.shape
-        elif f.shape != shape:
-            _say(f"warning: frame {labels[i]} left out: {f.shape[0]} x {f.shape[1]} px, the first frame is "
-                 f"{shape[0]} x {shape[1]} px")
+            shape = (f.shape, f.dtype)
+        elif (f.shape, f.dtype) != shape:
+            _say(f"warning: frame {labels[i]} left out: {_frame_kind(f.shape, f.dtype)}, the first frame is "
+                 f"{_frame_kind(*shape)}")
             skipped.append(i)
             continue
         used.append(f)
@@ -971,7 +971,17 @@ def _pick_frames(frames, labels, video, max_frames: int, source, min_side: int =
     return used, skipped
 
 
+def _frame_kind(shape, dtype) -> str:
+    chans = f", {shape[2]} channels" if len(shape) == 3 else ", grey"
+    return f"{shape[0]} x {shape[1]} px{chans}, {dtype}"
+
+
 # --- noise --------------------------------------------------------------------------------------
+#: Video codecs that code every frame alone (what ``blurlib noise`` can read the noise of).
+_INTRA_CODECS = ("MJPG", "MJPEG", "FFV1", "HFYU", "PNG", "MPNG", "RAW", "I420", "IYUV", "YUY2", "Y800", "GREY",
+                 "RGBA", "DIB", "TIFF")
+
+
 def _cmd_noise(args) -> int:
     import numpy as np
 
@@ -988,14 +998,18 @@ def _cmd_noise(args) -> int:
     if len(frames) < 2:
         raise ValueError(f"SOURCE {args.source!r} holds {len(frames)} frame{'s' if len(frames) != 1 else ''}: "
                          "the noise is measured from two or more frames of a still scene")
-    used, skipped = _pick_frames(frames, labels, video, args.max_frames, args.source, min_side=16)
+    fourcc = str(getattr(video.frames, "fourcc", "") or "") if video is not None else ""
+    if video is not None and fourcc.upper() not in _INTRA_CODECS:
+        _say(f"warning: the video's codec ({fourcc or 'unknown'}) may predict frames from the last one and "
+             "copy unchanged blocks, and the noise then reads low: use still images or an intra-frame codec "
+             "(MJPG, FFV1)")
+    used, skipped = _pick_frames(frames, labels, video, args.max_frames, args.source, min_side=11)
     if len(used) < 2:
         raise ValueError(f"only {len(used)} frame of SOURCE {args.source!r} could be read ({len(skipped)} left "
                          "out): the noise is measured from two or more frames of a still scene")
     sigma = measure_noise(used)
     if not math.isfinite(sigma):
-        raise ValueError(f"no pixel of SOURCE {args.source!r} can be measured: every one is clipped (at 0 or the "
-                         "maximum) in some frame; expose so that the scene is not black or white")
+        raise ValueError(f"the noise of SOURCE {args.source!r} could not be measured (the warning above says why)")
     own = []
     for f in used:  # the estimate blur and loom make of each frame (_prepare's), in grey levels
         img = estimator_input(f)

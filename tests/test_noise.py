@@ -55,9 +55,10 @@ def test_measured_noise_is_in_the_frames_grey_levels_whatever_the_dtype():
     frames = [scene + rng.normal(0, 0.01, scene.shape) for _ in range(4)]
     base = blurlib.measure_noise(frames)
     assert base == pytest.approx(0.01, rel=0.04)
-    # a float image far outside [0, 1] is rescaled inside the estimator by a power of two:
+    # a float image far outside FLOAT_SAFE is rescaled inside the estimator by a power of two:
     # the noise comes back in the frames' own units
-    assert blurlib.measure_noise([f * 1e6 for f in frames]) == pytest.approx(base * 1e6, rel=1e-6)
+    assert blurlib.measure_noise([f * 2.0**40 for f in frames]) == pytest.approx(base * 2.0**40, rel=1e-6)
+    assert blurlib.measure_noise([f * 1e-9 for f in frames]) == pytest.approx(base * 1e-9, rel=1e-6)
     u16 = [np.clip(np.round(f * 65535), 0, 65535).astype(np.uint16) for f in frames]
     assert blurlib.measure_noise(u16) == pytest.approx(0.01 * 65535, rel=0.04)
     rgb = [np.dstack([f] * 3) for f in _still(2.0, 4, n=3)]
@@ -76,9 +77,21 @@ def test_jpeg_frames_hide_their_noise_from_the_frame_but_not_from_measure_noise(
 
 
 def test_a_moving_scene_or_too_few_frames_is_said():
-    moving = [_frame(2.0, 5, 200 + k, shift=6 * k) for k in range(4)]
-    with pytest.warns(RuntimeWarning, match=r"the scene or the\s+camera moved"):
-        assert blurlib.measure_noise(moving) > 3.0
+    for shift in (1, 6):  # a shift of a pixel or more follows the scene's gradient everywhere
+        moving = [_frame(2.0, 5, 200 + k, shift=shift * k) for k in range(4)]
+        with pytest.warns(RuntimeWarning, match="the whole frame moved"):
+            assert math.isnan(blurlib.measure_noise(moving))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # still frames, JPEG or not: no warning
+        for q in (None, 90, 50):
+            blurlib.measure_noise(_still(4.0, 3, n=3, quality=q))
+    # something moving in one corner only
+    part = _still(2.0, 5, n=3)
+    for k, f in enumerate(part):
+        f[:40, :40] = _frame(2.0, 9, 300 + k, shift=8 * k)[:40, :40]
+    with pytest.warns(RuntimeWarning, match=r"% of the frame changed far more than the rest, and it is left out"):
+        # the corner is left out: the rest's noise
+        assert blurlib.measure_noise(part) == pytest.approx(blurlib.measure_noise(_still(2.0, 5, n=3)), rel=0.05)
     with pytest.raises(ValueError, match="at least two frames"):
         blurlib.measure_noise([moving[0]])
     with pytest.raises(TypeError, match="got one image of shape"):
@@ -91,14 +104,39 @@ def test_a_moving_scene_or_too_few_frames_is_said():
         blurlib.measure_noise([moving[0], "b.png"])
     with pytest.raises(ValueError, match="scale must be a positive finite number"):
         blurlib.measure_noise(moving, scale=0)
-    with pytest.raises(ValueError, match="larger than 32 x 32"):
-        blurlib.measure_noise([np.zeros((32, 32), np.uint8)] * 2)
+    with pytest.raises(ValueError, match="larger than 10 x 10"):
+        blurlib.measure_noise([np.zeros((10, 10), np.uint8)] * 2)
+    with pytest.raises(ValueError, match=r"frames\[1\] is 256 x 256 px grey uint16"):
+        blurlib.measure_noise([moving[0], moving[1].astype(np.uint16)])
+    with pytest.raises(ValueError, match=r"frames\[1\] is 256 x 256 px colour uint8"):
+        blurlib.measure_noise([moving[0], np.dstack([moving[1]] * 3)])
 
 
-def test_clipped_frames_give_nan_and_say_why():
+def test_clipped_frames_give_nan_and_say_why_and_partly_clipped_ones_a_value():
     white = [np.full((64, 64), 255, np.uint8)] * 3
-    with pytest.warns(RuntimeWarning, match="every pixel is clipped"):
+    with pytest.warns(RuntimeWarning, match="no pixel is far enough from a clipped one"):
         assert math.isnan(blurlib.measure_noise(white))
+    frames = _still(2.0, 8, n=4)
+    for f in frames:
+        f[:, :100] = 255  # a blown-out third of the frame
+    assert blurlib.measure_noise(frames) == pytest.approx(math.sqrt(1.5**2 + 1 / 12), rel=0.05)
+    with pytest.warns(RuntimeWarning, match="the frames are identical"):
+        assert blurlib.measure_noise([frames[0]] * 3) == 0.0
+
+
+def test_jpeg_stills_with_unchanging_blocks_do_not_collapse():
+    # strongly compressed frames of a blurred scene: most blocks do not change at all from one
+    # frame to the next, and the measured noise is still the compression's and the sensor's
+    from blurlib.camera import render  # noqa: F401  (the renders come from coverage)
+
+    tex = cov.load_texture("rocket")
+    raw = [cov.render_texture(tex, 4.0, "gaussian", seed=k).image for k in range(4)]
+    base = blurlib.measure_noise(raw)
+    for q in (75, 50, 30):
+        stored = [cov.jpeg_round_trip(f, q) for f in raw]
+        same = np.mean([np.mean(a == b) for a, b in zip(stored[:-1], stored[1:])])
+        assert same > 0.5 or q == 75
+        assert blurlib.measure_noise(stored) > 0.8 * base
 
 
 def test_an_iterator_of_frames_is_read_frame_by_frame():
@@ -115,14 +153,31 @@ def test_jpeg_frames_are_told_by_their_quantiser(quality, step):
     assert found, quality
     if step is not None:  # the IJG table's (0, 1) entry 11, scaled by quality (rounded)
         assert found[(0, 1)] == step
-    rgb = cv2.imdecode(cv2.imencode(".jpg", np.dstack([img] * 3), [cv2.IMWRITE_JPEG_QUALITY, quality])[1], 1)
-    assert blurlib.jpeg_steps(rgb)
+    # a colour frame (4:2:0 chroma), in RGB order (blurlib.read_image) or BGR (cv2.imread)
+    t = [power_law_texture(2.0, 2.0, SHAPE, seed=s) for s in (1, 2, 3)]
+    colour = np.clip(np.round(np.dstack([128 + 30 * x / x.std() for x in t])), 0, 255).astype(np.uint8)
+    bgr = cv2.imdecode(cv2.imencode(".jpg", colour, [cv2.IMWRITE_JPEG_QUALITY, quality])[1], cv2.IMREAD_COLOR)
+    assert blurlib.jpeg_steps(bgr) and blurlib.jpeg_steps(bgr[..., ::-1].copy())
+    assert blurlib.jpeg_steps(colour) == {}
 
 
 @PROPS
 @given(sigma=st.floats(0.3, 6.0), seed=st.integers(0, 1000), noise=st.sampled_from([0.0, 0.5, 2.0]))
 def test_frames_never_compressed_show_no_quantiser(sigma, seed, noise):
     assert blurlib.jpeg_steps(_frame(sigma, seed, seed + 1, noise=noise)) == {}
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.3, 1.0])
+def test_synthetic_patterns_show_no_quantiser(noise):
+    from blurlib import patterns
+
+    for seed in range(6):
+        for square in (12, 16, 32):
+            board = patterns.checkerboard(1.5, square, (240, 320), noise=noise, seed=seed,
+                                          phase=(seed * 0.07 % 1, seed * 0.13 % 1))
+            assert blurlib.jpeg_steps(board) == {}, (seed, square)
+    for width in (2.0, 4.0, 6.0, 8.0):
+        assert blurlib.jpeg_steps(patterns.grating(1.0, width, (240, 320), noise=noise, seed=1)) == {}
 
 
 def test_no_quantiser_where_it_cannot_be_told():
@@ -175,11 +230,17 @@ def test_noise_is_used_as_given_on_every_path():
     assert blurlib.mean_blur(img, noise=5.0) != want
     tex = blurlib.window_texture(img, noise=2.0)
     assert tex.sigma != blurlib.window_texture(img).sigma
-    assert np.array_equal(blurlib.track_texture([img, img], noise=2.0)["blur"],
-                          blurlib.track_texture([img, img], noise=2.0)["blur"])
     assert blurlib.track_texture([img], noise=2.0)["blur"][0] == tex.sigma
+    assert blurlib.track_texture([img], noise=2.0)["blur"][0] != blurlib.track_texture([img])["blur"][0]
+    # lines=True takes mean_blur's whole-map path: the noise in the image's units there too
+    big = img.astype(np.float64) * 2.0**40
+    assert blurlib.mean_blur(big, lines=True, noise=2.0 * 2.0**40) == \
+        blurlib.blur_map(big, lines=True, noise=2.0 * 2.0**40).stats(0.5).mean
     m = blurlib.LoomingMonitor(20.0, 300.0, noise=2.0)
     assert m.update(img).blur == blurlib.mean_blur(img, 0.5, noise=2.0)
+    seq = ImageSequence((), frames=[img, img])
+    rows = sequence_blur(seq, settings={"noise": 2.0}, workers=2, progress=False)
+    assert np.array_equal(rows["blur_mean"], [blurlib.mean_blur(img, 0.5, noise=2.0)] * 2)
 
 
 def test_a_planned_window_still_warns_when_the_noise_is_not_given():
@@ -191,10 +252,24 @@ def test_a_planned_window_still_warns_when_the_noise_is_not_given():
             blurlib.mean_blur(frame, noise=1.5)
     with pytest.warns(blurlib.JPEGWarning):
         blurlib.mean_blur(frame)
+    # a stream that turns JPEG after its plan was made on frames that are not: told within
+    # JPEG_CHECK_EVERY frames
+    _window._PLANS.clear()
+    png = _frame(2.0, 11, 13)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", blurlib.JPEGWarning)
+        for _ in range(3):
+            blurlib.mean_blur(png)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always", blurlib.JPEGWarning)
+        for _ in range(_window.JPEG_CHECK_EVERY):
+            blurlib.mean_blur(frame)
+    assert sum(w.category is blurlib.JPEGWarning for w in seen) >= 1
 
 
 @pytest.mark.parametrize("noise, exc", [(-1.0, ValueError), (math.nan, ValueError), (math.inf, ValueError),
-                                        ("1.5", TypeError), (True, TypeError), ([1.0], TypeError)])
+                                        (2**2000, ValueError), ("1.5", TypeError), (True, TypeError),
+                                        ([1.0], TypeError)])
 def test_bad_noise_is_named_everywhere(noise, exc):
     img = _frame(2.0, 1, 2)
     for call in (lambda: blurlib.blur_map(img, noise=noise), lambda: blurlib.mean_blur(img, noise=noise),
@@ -235,6 +310,20 @@ def test_cli_noise_bad_inputs_are_one_line(tmp_path, capsys):
     assert "--noise" in capsys.readouterr().err
     for k in range(3):
         cv2.imwrite(str(tmp_path / f"m{k}.png"), _frame(2.0, 5, 20 + k, shift=6 * k))
-    assert cli.main(["noise", str(tmp_path), "--pattern", "m*.png"]) == cli.EXIT_OK
+    assert cli.main(["noise", str(tmp_path), "--pattern", "m*.png"]) == cli.EXIT_INPUT
     said = capsys.readouterr()
-    assert "warning: measure_noise" in said.err and "moved" in said.err
+    assert "warning: measure_noise: the whole frame moved" in said.err and "could not be measured" in said.err
+
+
+def test_cli_noise_warns_of_a_video_codec_that_copies_blocks(tmp_path, capsys):
+    frames = _still(2.0, 4, n=6, noise=2.0)
+    for fourcc, ext in (("mp4v", ".mp4"), ("MJPG", ".avi")):
+        path = tmp_path / f"still{ext}"
+        w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), 10, SHAPE[::-1], isColor=False)
+        assert w.isOpened(), fourcc  # both ship with opencv-python-headless
+        for f in frames:
+            w.write(f)
+        w.release()
+        assert cli.main(["noise", str(path)]) == cli.EXIT_OK
+        err = capsys.readouterr().err
+        assert ("copy unchanged blocks" in err) == (fourcc == "mp4v")

@@ -603,6 +603,7 @@ def _window_map(image, window, kwargs):
     if unknown:
         raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
     given_noise = _given_noise(image, kwargs.get("noise"))  # in the units of the image as given
+    as_given = image  # blur_map below takes it so: noise= is in its units, not the rescaled ones
     image = estimator_input(image)  # the dtype rule, as blur_map applies it
     H, W = image.shape[:2]
     x0, y0, x1, y1 = _resolve_window(window, (H, W))
@@ -631,7 +632,7 @@ def _window_map(image, window, kwargs):
     if rows is None or cols is None or kwargs.get("lines", False) is not False:
         # no block in the window (the whole map says why not), or the line model, which
         # measures whole planes (its spacings reach past any block)
-        return blur_map(image, **kwargs), window
+        return blur_map(as_given, **kwargs), window
     nby, nbx = H // block, W // block
     grid = (max(0, rows[0] - k), min(nby, rows[1] + k), max(0, cols[0] - k), min(nbx, cols[1] + k))
     sub = _blur_map_impl(

@@ -32,6 +32,11 @@ _FREE = ("block", "snr", "min_edge_pixels", "precision")
 _DEFAULTS = {"sigma_a": None, "sigma_b": None, "inversion": "exact", "presmooth": None, "pyramid": True,
              "psf": "gaussian", "lines": False, "texture": False}
 _PLANS: dict = {}
+#: Frames each plan has measured (for the JPEG check of frames whose noise is not given).
+_SEEN: dict = {}
+#: A planned frame whose noise is not given is checked for JPEG (:func:`.noise.jpeg_steps`)
+#: every this many frames; the plan's first frame, on the normal path, always is.
+JPEG_CHECK_EVERY = 16
 
 # the fields of .scales._LevelReading the blending, the classification and the block models read
 _Reading = namedtuple("_Reading", "est eps cnt below over beyond model too_fine nofit")
@@ -71,7 +76,8 @@ def window_map(image, window, kwargs):
     raw = image
     image = estimator_input(image)
     try:
-        plan = _PLANS.get(_key(image.shape, window, settings))
+        key = _key(image.shape, window, settings)
+        plan = _PLANS.get(key)
     except TypeError:  # an unhashable window or setting: the normal way
         return None
     if not plan:
@@ -91,8 +97,11 @@ def window_map(image, window, kwargs):
     if given is not None:
         noise = noise_in_luminance(raw, image, given)
     else:
-        # the first frame (the normal path) warned if the camera's frames are JPEG
-        noise = _image_noise(image, lum, clipped, check_jpeg=False)
+        # the first frame (the normal path) was checked for JPEG; then every JPEG_CHECK_EVERY-th
+        # (0.6 ms a VGA frame: not every frame's cost, but a stream that turns JPEG is told)
+        n_seen = _SEEN.get(key, 0) + 1
+        _SEEN[key] = n_seen
+        noise = _image_noise(image, lum, clipped, check_jpeg=n_seen % JPEG_CHECK_EVERY == 0)
     contrast = _contrast(lum)
     sat = clipped.astype(np.uint8) if clipped is not None and clipped.any() else None
     planes = _Pyramid(lum, sat, noise)
@@ -160,6 +169,7 @@ def learn(image, window, kwargs, grid, inner) -> None:
         return
     if len(_PLANS) > 64:  # many shapes or windows: start over rather than grow
         _PLANS.clear()
+        _SEEN.clear()
     block = int(kwargs.get("block", 16))
     snr = kwargs.get("snr", 8.0)
     min_edge_pixels = kwargs.get("min_edge_pixels", 4)

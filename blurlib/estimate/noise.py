@@ -10,11 +10,11 @@ median of a Laplacian response: the finest frequencies, where a scene has least 
 It needs it twice: edges must stand ``snr`` times above the noise, and the texture model
 subtracts the noise's energy at each scale before it compares the scales. A JPEG encoder
 quantises each 8 x 8 block's cosine coefficients, and the finest ones of a camera's noise
-mostly round to zero: the estimate falls (sensor noise 1.24 grey levels reads 0.29 at
-quality 90, 0.25 at 75). The errors the compression leaves are not smaller, only moved to
+mostly round to zero: the estimate falls (sensor noise 1.24 grey levels reads 0.49 at
+quality 95, and 0.29, its floor, at 90 and below). The errors the compression leaves are not smaller, only moved to
 coarser frequencies and the block edges, where the texture model's scales see them (a
-noise-equivalent 1.2-1.5 grey levels at quality 90 on the 1 px gradient scale, 1.1-2.1 at
-75, on the rendered textures of docs/lines_and_texture.md). Too little is subtracted, a
+noise-equivalent 1.25-1.31 grey levels at quality 90 on the 1 px gradient scale, 1.4-1.75 at
+50-30, on the rendered textures of docs/lines_and_texture.md: ``scripts/jpeg_table.py``). Too little is subtracted, a
 blurred texture keeps fine-scale energy it does not have, and large blurs read low (4 px:
 0.5-0.9 x). One JPEG frame cannot tell the camera's noise
 from its compression errors, so:
@@ -62,27 +62,44 @@ JPEG_SCORE = 0.5
 #: score's std without a lattice is then at most 0.09: 0.5 is 5.7 of them).
 _JPEG_MIN_COUNT = 64
 #: The coefficients' RMS distance from the nearest multiple of a step must be at most this
-#: (orthonormal DCT units): a decoder's rounding gives about 0.3, a camera's noise 1 or more,
-#: so a few tight clusters of values of a noisy frame (a checkerboard's edge blocks) that
-#: happen to lie near multiples of a large step are not taken for a quantiser.
-_JPEG_MAX_RMS = 0.6
+#: (orthonormal DCT units): a decoder's rounding gives about 0.3 (a colour frame's luma,
+#: recomputed from rounded RGB, 0.3-0.55), a camera's noise 1 or more, so a few tight
+#: clusters of values of a noisy frame (a checkerboard's edge blocks) that happen to lie near
+#: multiples of a large step are not taken for a quantiser.
+_JPEG_MAX_RMS = 0.7
 #: Distinct multiples of a step above 2 the coefficients must fall on (a quantiser fills many;
 #: a noiseless pattern's few clusters may lie on one or two by chance).
 _JPEG_MIN_MULTIPLES = 4
+#: Distinct kinds of block (their tested coefficients, to half a unit) a frame needs for its
+#: steps to be looked for: a JPEG of a scene has hundreds; a noiseless periodic pattern a few.
+_JPEG_MIN_KINDS = 32
+#: Frequency pairs a quantisation table steps alike (the IJG tables: 11 and 12, 16 and 16,
+#: scaled by the quality): a frame is taken for a JPEG only where both of a pair show a step,
+#: within :data:`_JPEG_PAIR_RATIO` of each other.
+_JPEG_PAIRS = (((0, 1), (1, 0)), ((0, 3), (2, 2)))
+_JPEG_PAIR_RATIO = 1.25
+#: Rec. 601 luma weights (JPEG's Y), for colours in RGB order.
+_LUMA = np.array([0.299, 0.587, 0.114])
 #: The orthonormal 8-point DCT-II (rows: frequencies), JPEG's transform.
 _DCT = np.sqrt(2.0 / 8.0) * np.cos(np.pi * (2 * np.arange(8)[None, :] + 1) * np.arange(8)[:, None] / 16.0)
 _DCT[0] /= np.sqrt(2.0)
-#: Pixels whose frame-to-frame gradient energy exceeds this many times the median are left
-#: out of :func:`measure_noise` (motion, flicker); pure noise has 1e-6 of its pixels there.
-_OUTLIER = 20.0
-#: Above this share of pixels left out, the scene or the camera moved: a warning.
+#: Tiles (:data:`_MOTION_TILE` px) whose mean frame-to-frame gradient energy exceeds this
+#: many times the other tiles' are left out of :func:`measure_noise` (something changed in
+#: part of the frame); white noise's tiles vary by about 15 %. (Against the mean, not the
+#: median: in JPEG frames of a still scene most blocks may not change at all from one frame
+#: to the next.)
+_OUTLIER = 10.0
+#: Above this share of pixels left out: a warning that something moved.
 _MOVED_SHARE = 0.01
-#: The coarser scale (x ``scale``) :func:`measure_noise` also reads, to tell motion: a still
-#: camera's noise, JPEG's errors included, reads about the same std there (1.0-1.3 x at
-#: quality 50-100; 2.4 x at quality 30 and 4 px blur), a scene that moved by a pixel 3.8 x.
-_MOTION_SCALE = 4.0
-#: Above this ratio of the coarse to the fine reading: a warning that the scene moved.
-_MOTION_RATIO = 3.0
+#: A tile (:data:`_MOTION_TILE` px) where more than this share of the frame-to-frame
+#: difference follows the scene's gradient (a shift there) moved: it is left out, with a
+#: warning. Measured per tile: white noise at most 0.04, JPEG's errors (quality 30-50) at
+#: most 0.32; a shift of 1 px at least 0.69, of 0.3 px 0.13-0.27 (not told apart).
+_MOTION_SHARE = 0.5
+_MOTION_TILE = 32
+#: Where more than this share of the frame moved in a pair, the rest is not taken for still
+#: either (a large shift leaves tiles its linear fit does not explain): NaN, with a warning.
+_MOVED_MOST = 0.5
 
 
 class JPEGWarning(UserWarning):
@@ -109,7 +126,10 @@ def noise_in_luminance(raw, image, noise) -> float:
     if isinstance(noise, (bool, np.bool_)) or not isinstance(noise, (int, float, np.integer, np.floating)):
         raise TypeError(f"noise must be a non-negative number (the noise std in the image's grey levels) or None, "
                         f"got {noise!r}")
-    v = float(noise)
+    try:
+        v = float(noise)
+    except OverflowError:  # a Python int beyond float's range
+        v = math.inf
     if not (math.isfinite(v) and v >= 0):
         raise ValueError(f"noise must be a non-negative finite number (the noise std in the image's grey levels), "
                          f"got {noise!r}")
@@ -173,12 +193,26 @@ def jpeg_steps(image) -> dict:
     px = (rows[:, None] * 8 + np.arange(8)[None, :]).ravel()
     pc = (cols[:, None] * 8 + np.arange(8)[None, :]).ravel()
     sub = image[np.ix_(px, pc)].astype(np.float64)
-    if sub.ndim == 3:
-        sub = sub @ np.array([0.299, 0.587, 0.114])
-    b = sub.reshape(rows.size, 8, cols.size, 8).transpose(0, 2, 1, 3).reshape(-1, 8, 8)
+    if sub.ndim == 2:
+        return _lattice_steps(sub, rows.size, cols.size)
+    # JPEG's Y is the Rec. 601 luma of the colours in their true order; an array may hold them
+    # as RGB (blurlib.read_image) or BGR (cv2.imread): the order that shows more steps
+    found = [_lattice_steps(sub @ w, rows.size, cols.size) for w in (_LUMA, _LUMA[::-1])]
+    return max(found, key=len)
+
+
+def _lattice_steps(lum: np.ndarray, nr: int, nc: int) -> dict:
+    """:func:`jpeg_steps` on the luminance of ``nr x nc`` gathered 8 x 8 blocks."""
+    b = lum.reshape(nr, 8, nc, 8).transpose(0, 2, 1, 3).reshape(-1, 8, 8)
     u = [f[0] for f in JPEG_FREQUENCIES]
     v = [f[1] for f in JPEG_FREQUENCIES]
     d = (_DCT @ b @ _DCT.T)[:, u, v].T  # (frequency, block)
+    # a noiseless periodic pattern (a synthetic checkerboard on the 8 px grid) has only a few
+    # kinds of block, whose few coefficient values may fall near a step's multiples by chance
+    busy = np.any(np.abs(d) >= 1.0, axis=0)
+    kinds = np.unique(np.rint(d[:, busy].T * 2.0), axis=0).shape[0] if busy.any() else 0
+    if kinds < _JPEG_MIN_KINDS:
+        return {}
     q = np.arange(2, _JPEG_MAX_STEP + 1, dtype=np.float64)[None, :, None]
     far = np.abs(d)[:, None, :] >= q / 2.0
     cnt = far.sum(axis=2)
@@ -194,6 +228,12 @@ def jpeg_steps(image) -> dict:
             if ks.size >= (_JPEG_MIN_MULTIPLES if step > 2 else 2):
                 out[f] = step
                 break
+    # a quantisation table steps the horizontal and vertical frequencies of one order alike;
+    # a pattern's chance lattices fall on unrelated steps
+    for a, b in _JPEG_PAIRS:
+        if a in out and b in out and max(out[a], out[b]) <= _JPEG_PAIR_RATIO * min(out[a], out[b]):
+            return out
+    return {}
     return out
 
 
@@ -240,10 +280,13 @@ def measure_noise(frames, *, scale: float = NOISE_SCALE) -> float:
     Parameters
     ----------
     frames : sequence or iterable of numpy.ndarray
-        Two or more frames of one shape, of a scene that does not move, taken at the same
-        exposure (a tripod; 5-10 frames are plenty): ``(H, W)`` grey or ``(H, W, 3|4)``
-        colour (its luminance, Rec. 601), any dtype :func:`blurlib.blur_map` reads (or an
-        ``(N, H, W)`` stack). JPEG frames as the camera stores them.
+        Two or more frames of one shape and dtype, of a scene that does not move, taken at
+        the same exposure (a tripod; 5-10 frames are plenty): ``(H, W)`` grey or
+        ``(H, W, 3|4)`` colour (its luminance, Rec. 601), any dtype :func:`blurlib.blur_map`
+        reads (or an ``(N, H, W)`` stack). JPEG frames as the camera stores them; not the
+        frames of a video whose codec predicts one frame from the last (MPEG-4, H.264: they
+        copy unchanged blocks, and the noise reads low), only an intra-frame codec's (MJPG,
+        FFV1).
     scale : float, optional
         Gradient scale (px) the fluctuation is read at (:data:`NOISE_SCALE`, 1 px: the
         texture model's finest).
@@ -254,34 +297,39 @@ def measure_noise(frames, *, scale: float = NOISE_SCALE) -> float:
         The std (grey levels of the frames: 0-255 for uint8) of the white noise whose
         gradient at ``scale`` fluctuates as much as the frames' does from one frame to the
         next: for white noise the pixel std; for a JPEG frame the noise the estimator should
-        subtract, to pass as ``blur_map(..., noise=...)``. NaN, with a warning, if every
-        pixel is clipped (at 0 or the dtype's maximum) in some frame.
+        subtract, to pass as ``blur_map(..., noise=...)``. 0 (with a warning) for identical
+        frames. NaN, with a warning, where no pixel is far enough from a clipped one (at 0
+        or the dtype's maximum, in some frame) to be read.
 
     Raises
     ------
     TypeError, ValueError
         ``frames`` one image, a path, not a sequence, fewer than two, or of different
-        shapes; a frame that is not an image; ``scale`` not a positive finite number. The
-        message names it.
+        shapes or dtypes; a frame that is not an image; ``scale`` not a positive finite
+        number. The message names it.
 
     Warns
     -----
     RuntimeWarning
-        The frames differ by more than noise (the scene or the camera moved, or the light
-        flickered): more than 1 % of the pixels fluctuate far beyond the rest, or the
-        fluctuation at 4 x ``scale`` reads more than 3 x the std it reads at ``scale`` (a
-        still camera's noise reads about the same at both). The value may read high.
+        The frames differ by more than noise: in some 32 px tiles more than
+        :data:`_MOTION_SHARE` of the frame-to-frame difference follows the scene's own
+        gradient (the scene or the camera moved there), or changed more than 10 x the rest
+        (something moved in them, a light flickered): those tiles are left out, and the
+        value may still read high. Also: identical frames; no pixel to read.
 
     Notes
     -----
-    For each pair of consecutive frames, the difference of their luminances is filtered by
-    the Gaussian derivatives of std ``scale`` along both axes; the mean of the squared
-    gradient over the pixels (without the border the coarse scale needs, pixels near a
-    clipped one in either frame, and those beyond 20 x the median, :data:`_OUTLIER`) is
-    divided by the white noise's
-    (the filters' squared sums, times 2 for a difference). The pairs' variances are
-    averaged. A still scene's structure cancels in the difference; what fluctuates is the
-    sensor's noise as the camera's processing and compression leave it.
+    For each pair of consecutive frames, the difference ``d`` of their luminances is filtered
+    by the Gaussian derivatives of std ``scale`` along both axes; the mean of the squared
+    gradient over the pixels (without the border, pixels within the filter's reach of one
+    clipped in either frame, and the 32 px tiles that moved or changed far more than the
+    rest, :data:`_OUTLIER`) is divided by the white noise's (the filters' squared sums, times 2 for a difference). The pairs'
+    variances are averaged, weighted by their pixels. A still scene's structure cancels in
+    the difference; what fluctuates is the sensor's noise as the camera's processing and
+    compression leave it. Motion: in each 32 px tile ``d`` is regressed on the mean frame's
+    two gradient components (a shift); the share of ``d``'s variance that explains is about
+    0 for noise (JPEG's errors: up to 0.32), 0.7-0.8 for a shift of a pixel; a tile above
+    0.5 is left out. A sub-pixel shift (vibration) is not told from noise and reads high.
 
     Examples
     --------
@@ -296,65 +344,128 @@ def measure_noise(frames, *, scale: float = NOISE_SCALE) -> float:
     if isinstance(scale, (bool, np.bool_)) or not isinstance(scale, (int, float, np.integer, np.floating)) or not (
             math.isfinite(float(scale)) and scale > 0):
         raise ValueError(f"scale must be a positive finite number of pixels, got {scale!r}")
-    scales = (float(scale), float(scale) * _MOTION_SCALE)
-    m = int(np.ceil(4.0 * scales[1]))  # the coarse kernel's radius: both read the same pixels
+    from .derivatives import _kernels
+
+    g, dg = _kernels(float(scale))
+    g64, dg64 = g.astype(np.float64), dg.astype(np.float64)
+    gain = float((g64 @ g64) * (dg64 @ dg64))  # one component's variance for unit white noise
+    m = g.size // 2
     prev = None
-    shape = None
-    variances, left_out, n = [], 0, 0
+    kind = None
+    pairs, left_out, total, moved = [], 0, 0, []
+    n = 0
     for i, raw, image in _frames(frames, "measure_noise"):
         lum, clipped = as_luminance(image)
-        units = _grey_scale(raw, image)
-        if shape is None:
-            shape = lum.shape
-            if min(shape) <= 2 * m:
-                raise ValueError(f"frames must be larger than {2 * m} x {2 * m} px for the {scale:g} px gradient "
-                                 f"(and the {scales[1]:g} px one that tells motion), got {shape[0]} x {shape[1]}")
-        elif lum.shape != shape:
-            raise ValueError(f"frames must all have one shape: frames[0] is {shape[0]} x {shape[1]}, frames[{i}] is "
-                             f"{lum.shape[0]} x {lum.shape[1]}")
-        cur = (lum.astype(np.float64) * units, clipped)
+        this = (lum.shape, image.dtype, image.ndim)
+        if kind is None:
+            kind = this
+            if min(lum.shape) <= 2 * m + 2:
+                raise ValueError(f"frames must be larger than {2 * m + 2} x {2 * m + 2} px for the {scale:g} px "
+                                 f"gradient, got {lum.shape[0]} x {lum.shape[1]}")
+        elif this != kind:
+            raise ValueError(f"frames must all have one shape and dtype: frames[0] is {_describe_frame(kind)}, "
+                             f"frames[{i}] is {_describe_frame(this)}")
+        cur = (lum.astype(np.float64) * _grey_scale(raw, image), clipped)
         n += 1
         if prev is not None:
-            keep = np.ones((shape[0] - 2 * m, shape[1] - 2 * m), bool)
+            keep = np.ones((lum.shape[0] - 2 * m, lum.shape[1] - 2 * m), bool)
             for c in (prev[1], cur[1]):
                 if c is not None and c.any():
                     near = cv2.dilate(c.astype(np.uint8), np.ones((2 * m + 1, 2 * m + 1), np.uint8))
                     keep &= near[m:-m, m:-m] == 0
             if keep.any():
-                v = [_gradient_variance(prev[0] - cur[0], t, m, keep) for t in scales]
-                left_out += v[0][2]
-                variances.append((v[0][0], v[0][1], int(keep.sum()), v[1][0]))
+                d = prev[0] - cur[0]
+                gx = cv2.sepFilter2D(d, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+                gy = cv2.sepFilter2D(d, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+                e = gx * gx + gy * gy
+                still = keep & ~_moving_tiles(d, 0.5 * (prev[0] + cur[0]), g64, dg64, m, keep)
+                moved.append(1.0 - still.sum() / keep.sum())
+                ok = still & ~_loud_tiles(e, still)
+                left_out += int(still.sum() - ok.sum())
+                total += int(still.sum())
+                if ok.any():
+                    # two components, and the difference of two frames holds twice one frame's noise
+                    pairs.append((float(e[ok].mean()) / (4.0 * gain), int(ok.sum())))
         prev = cur
     if n < 2:
         raise ValueError(f"frames must hold at least two frames of a still scene, got {n}")
-    if not variances:
-        warnings.warn("measure_noise: every pixel is clipped (at 0 or the maximum) in some frame: no noise to "
-                      "measure; returning NaN", RuntimeWarning, stacklevel=2)
+    if not pairs or (moved and max(moved) > _MOVED_MOST):
+        if moved:  # pixels to read, but most of the frame moved (what is left moved too, by more than a shift)
+            warnings.warn("measure_noise: the whole frame moved from one frame to the next (its difference follows "
+                          "the scene's gradient in most of it): no still part to read the noise from; returning NaN: "
+                          "use frames of a still scene (a tripod)", RuntimeWarning, stacklevel=2)
+        else:
+            warnings.warn("measure_noise: no pixel is far enough from a clipped one (at 0 or the maximum, in some "
+                          "frame) to be read; returning NaN: expose so that less of the scene is black or white",
+                          RuntimeWarning, stacklevel=2)
         return math.nan
-    total = sum(v[2] for v in variances)
-    coarse = float(np.mean([v[3] for v in variances]))
-    fine = float(np.mean([v[0] for v in variances]))
-    if left_out > _MOVED_SHARE * total or coarse > _MOTION_RATIO**2 * fine:
-        warnings.warn("measure_noise: the frames differ by more than noise from one to the next (the scene or the "
-                      "camera moved, or the light flickered): the value may read high", RuntimeWarning, stacklevel=2)
-    weights = np.array([v[1] for v in variances], float)
-    return float(math.sqrt(np.sum(weights * np.array([v[0] for v in variances])) / weights.sum()))
+    var = float(np.average([v for v, _ in pairs], weights=[max(w, 1) for _, w in pairs]))
+    if var == 0.0:
+        warnings.warn("measure_noise: the frames are identical: copies of one frame (or a codec repeating it), "
+                      "not a camera's successive frames; returning 0", RuntimeWarning, stacklevel=2)
+        return 0.0
+    share = max(moved) if moved else 0.0
+    if share > 0 or left_out > _MOVED_SHARE * total:
+        why = (f"{100.0 * share:.0f} % of the frame moved: its difference follows the scene's gradient, and it "
+               "is left out" if share > 0 else f"{100.0 * left_out / total:.1f} % of the frame changed far more "
+               "than the rest, and it is left out")
+        warnings.warn(f"measure_noise: the frames differ by more than noise ({why}): the scene or the camera "
+                      "moved, or the light flickered; the value may read high", RuntimeWarning, stacklevel=2)
+    return float(math.sqrt(var))
 
 
-def _gradient_variance(d: np.ndarray, t: float, m: int, keep: np.ndarray) -> tuple[float, int, int]:
-    """``(variance, pixels used, pixels left out)``: the white noise's variance (per frame,
-    ``d`` being the difference of two) whose gradient at scale ``t`` has the mean energy of
-    ``d``'s over the pixels ``keep`` (inside the margin ``m``), without those beyond
-    :data:`_OUTLIER` times the median."""
-    from .derivatives import _kernels
+def _describe_frame(kind) -> str:
+    (h, w), dtype, ndim = kind
+    return f"{h} x {w} px {'colour' if ndim == 3 else 'grey'} {np.dtype(dtype).name}"
 
-    g, dg = _kernels(t)
-    g64, dg64 = g.astype(np.float64), dg.astype(np.float64)
-    gain = float((g64 @ g64) * (dg64 @ dg64))  # one component's variance for unit white noise
-    gx = cv2.sepFilter2D(d, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)
-    gy = cv2.sepFilter2D(d, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)
-    e = (gx * gx + gy * gy)[m:-m, m:-m][keep]
-    med = float(np.median(e))
-    ok = e <= _OUTLIER * med if med > 0 else np.ones(e.size, bool)
-    # two components, and the difference of two frames holds twice one frame's noise
-    return float(e[ok].mean()) / (4.0 * gain), int(ok.sum()), int(e.size - ok.sum())
+
+def _loud_tiles(e, still) -> np.ndarray:
+    """Pixels of the :data:`_MOTION_TILE` px tiles whose mean energy ``e`` (over ``still``) is
+    above :data:`_OUTLIER` x the mean of the other tiles' (iterated): a part of the frame that
+    changed (something moved in it, a light flickered) without following the gradient."""
+    T = _MOTION_TILE
+    H, W = e.shape
+    ny, nx = -(-H // T), -(-W // T)
+    pad = ((0, ny * T - H), (0, nx * T - W))
+    es = np.pad(np.where(still, e, 0.0), pad).reshape(ny, T, nx, T).sum(axis=(1, 3))
+    ns = np.pad(still.astype(float), pad).reshape(ny, T, nx, T).sum(axis=(1, 3))
+    has = ns >= 32
+    loud = np.zeros_like(has)
+    for _ in range(3):
+        rest = has & ~loud
+        if not rest.any():
+            break
+        ref = es[rest].sum() / ns[rest].sum()
+        new = has & (es > _OUTLIER * ref * ns) & (ref > 0)
+        if np.array_equal(new, loud):
+            break
+        loud = new
+    return np.repeat(np.repeat(loud, T, axis=0), T, axis=1)[:H, :W]
+
+
+def _moving_tiles(d, mean_frame, g64, dg64, m, keep) -> np.ndarray:
+    """Pixels (inside the margin ``m``) of the :data:`_MOTION_TILE` px tiles where more than
+    :data:`_MOTION_SHARE` of ``d``'s variance follows the mean frame's gradient (a shift of
+    the scene there, fitted on every second pixel of ``keep``)."""
+    gx = cv2.sepFilter2D(mean_frame, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+    gy = cv2.sepFilter2D(mean_frame, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+    t = d[m:-m, m:-m]
+    out = np.zeros(keep.shape, bool)
+    T = _MOTION_TILE
+    for y0 in range(0, keep.shape[0], T):
+        for x0 in range(0, keep.shape[1], T):
+            sl = (slice(y0, y0 + T), slice(x0, x0 + T))
+            k = keep[sl][::2, ::2]
+            if k.sum() < 32:
+                continue
+            a, b, v = gx[sl][::2, ::2][k], gy[sl][::2, ::2][k], t[sl][::2, ::2][k]
+            v = v - v.mean()
+            tot = float(v @ v)
+            if tot <= 0:
+                continue
+            A = np.stack([a - a.mean(), b - b.mean()], axis=1)
+            coef, *_ = np.linalg.lstsq(A, v, rcond=None)
+            r = v - A @ coef
+            if 1.0 - float(r @ r) / tot > _MOTION_SHARE:
+                out[sl] = True
+    return out
