@@ -392,9 +392,23 @@ def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
 NOISE_FRAMES = 5
 
 
+def unsharp_mask(image: np.ndarray, amount: float, radius: float) -> np.ndarray:
+    """``image`` sharpened as a camera's processing does: ``image + amount * (image - G_radius *
+    image)`` (a Gaussian of std ``radius`` px), rounded and clipped to its 8-bit range."""
+    import cv2
+
+    if not (isinstance(amount, (int, float)) and math.isfinite(amount) and amount >= 0):
+        raise ValueError(f"sharpen amount must be a non-negative number, got {amount!r}")
+    if not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
+        raise ValueError(f"sharpen radius must be a positive number of pixels, got {radius!r}")
+    f = np.asarray(image, np.float64)
+    return np.clip(np.rint(f + amount * (f - cv2.GaussianBlur(f, (0, 0), radius))), 0, 255).astype(np.uint8)
+
+
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
                  *, seed: int = 0, lines: bool = True, texture: bool = False,
-                 own_psf: bool = False, jpeg: int | None = None, measured_noise: bool = False) -> pd.DataFrame:
+                 own_psf: bool = False, jpeg: int | None = None, measured_noise: bool = False,
+                 sharpen: tuple | None = None) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
     ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
@@ -406,7 +420,9 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
     ``measured_noise`` measures each render with ``noise=`` the camera's noise as
     :func:`blurlib.measure_noise` reads it from that render and :data:`NOISE_FRAMES` - 1 more
     of the same scene (other noise seeds, stored the same way): what a user does with a few
-    still frames (docs/own-camera.md, "JPEG frames").
+    still frames (docs/own-camera.md, "JPEG frames"). ``sharpen = (amount, radius)``
+    sharpens each render first (:func:`unsharp_mask`, before any JPEG), as a phone's
+    processing does.
 
     Returns
     -------
@@ -430,7 +446,11 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
                 est_kw = {"psf": psf} if own_psf else _estimate_kwargs(psf)
-                stored = (lambda im: im) if jpeg is None else (lambda im: jpeg_round_trip(im, jpeg))
+                def stored(im):
+                    if sharpen is not None:
+                        im = unsharp_mask(im, *sharpen)
+                    return im if jpeg is None else jpeg_round_trip(im, jpeg)
+
                 img = stored(fr.image)
                 if measured_noise:  # still frames of the same scene: other noise draws
                     still = [img] + [stored(render_texture(tex, s, psf, seed=seed + k + 1000 * m).image)

@@ -22,7 +22,9 @@ spectral slope (``spectrum``) and the fpd-xp005 grid lines' own readings (``fpd-
 ``--texture-tables`` prints the texture model's tables and how much they depend on the slope;
 ``--jpeg Q`` stores each texture render as a JPEG of quality Q before it is measured;
 ``--measured-noise`` measures each render with ``noise=`` what ``blurlib.measure_noise`` reads
-from it and four more still frames of the same scene (docs/own-camera.md, "JPEG frames").
+from it and four more still frames of the same scene (docs/own-camera.md, "JPEG frames");
+``--sharpen A,R`` sharpens each render first (an unsharp mask of amount A and radius R px, as
+a phone's processing does; before any JPEG).
 
 Usage::
 
@@ -108,18 +110,30 @@ def fpd_lines() -> None:
         print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
+def _sharpen(text: str):
+    try:
+        a, r = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected AMOUNT,RADIUS (two numbers), got {text!r}") from None
+    if not (a >= 0 and r > 0 and math.isfinite(a) and math.isfinite(r)):
+        raise argparse.ArgumentTypeError(f"expected AMOUNT >= 0 and RADIUS > 0, got {text!r}")
+    return a, r
+
+
 def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False, jpeg=None,
-             measured_noise: bool = False) -> None:
+             measured_noise: bool = False, sharpen=None) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
     for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
         if quick:
             names = names[:2]
         df = cov.texture_rows(names, sig, psfs=("disc",) if own_psf else ("gaussian", "disc"), lines=lines,
-                              texture=texture, own_psf=own_psf, jpeg=jpeg, measured_noise=measured_noise)
+                              texture=texture, own_psf=own_psf, jpeg=jpeg, measured_noise=measured_noise,
+                              sharpen=sharpen)
         print(f"\n## (b) natural textures, {label}: {', '.join(names)}; 64x64 patches, lines={lines}, "
               f"texture={texture}" + (", disc renders measured with psf='disc'" if own_psf else "")
               + (f", each render stored as JPEG quality {jpeg}" if jpeg is not None else "")
-              + (", noise= measured from 5 still frames" if measured_noise else ""))
+              + (", noise= measured from 5 still frames" if measured_noise else "")
+              + (f", sharpened (amount {sharpen[0]:g}, radius {sharpen[1]:g} px)" if sharpen else ""))
         s = cov.summarise_textures(df)
         print(f"{'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'fin.str':>7} {'err':>6} {'median':>6}")
         for _, r in s.iterrows():
@@ -203,6 +217,9 @@ def main(argv=None) -> int:
     ap.add_argument("--measured-noise", action="store_true",
                     help="measure each texture render with noise= the camera's noise, measured from it and four "
                          "more still frames (blurlib.measure_noise): the textures section only")
+    ap.add_argument("--sharpen", type=_sharpen, default=None, metavar="A,R",
+                    help="sharpen each texture render first: an unsharp mask of amount A, radius R px (a phone's "
+                         "processing; before any --jpeg): the textures section only")
     ap.add_argument("--texture-tables", action="store_true",
                     help="print the texture model's tables: q per level and how much they depend on beta")
     args = ap.parse_args(argv)
@@ -218,10 +235,11 @@ def main(argv=None) -> int:
                 for psf in (("gaussian", "disc") if args.psf == "both" else (args.psf,)):
                     bars(args.quick, lines, psf, texture)
             if args.only in (None, "textures"):
-                textures(args.quick, lines, texture, jpeg=args.jpeg, measured_noise=args.measured_noise)
+                textures(args.quick, lines, texture, jpeg=args.jpeg, measured_noise=args.measured_noise,
+                         sharpen=args.sharpen)
                 if args.texture_own_psf:
                     textures(args.quick, lines, texture, own_psf=True, jpeg=args.jpeg,
-                             measured_noise=args.measured_noise)
+                             measured_noise=args.measured_noise, sharpen=args.sharpen)
             if args.only in (None, "spectrum"):
                 spectrum(args.quick, lines, texture)
             if args.only in (None, "real") and not args.no_real:

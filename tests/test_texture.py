@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 from scipy.special import erf
@@ -312,3 +313,20 @@ def test_jpeg_stand_in_stores_each_render_as_a_jpeg():
     raw, coarse = cov.texture_rows(**kw), cov.texture_rows(**kw, jpeg=10)
     assert np.array_equal(raw["structured"], coarse["structured"])
     assert not np.allclose(raw["est"], coarse["est"], equal_nan=True)
+
+
+def test_sharpening_stand_in_makes_blur_read_smaller():
+    """coverage.unsharp_mask (a phone's sharpening, texture_table.py --sharpen): amount 0 is
+    the identity, more sharpening more fine-scale contrast, and the texture reads less blur."""
+    from blurlib import coverage as cov
+
+    img = cov.render_texture(cov.load_texture("gravel"), 2.0, "gaussian", seed=0).image
+    assert np.array_equal(cov.unsharp_mask(img, 0.0, 1.0), img)
+    lap = [np.abs(cv2.Laplacian(cov.unsharp_mask(img, a, 1.0).astype(float), cv2.CV_64F)).mean() for a in (0, 0.5, 1)]
+    assert lap[0] < lap[1] < lap[2]
+    for bad in ((-1.0, 1.0), (1.0, 0.0), (float("nan"), 1.0)):
+        with pytest.raises(ValueError, match="sharpen"):
+            cov.unsharp_mask(img, *bad)
+    kw = dict(names=("gravel",), sigmas=(2.0,), psfs=("gaussian",), lines=False, texture=True)
+    raw, sharp = cov.texture_rows(**kw), cov.texture_rows(**kw, sharpen=(1.0, 1.0))
+    assert np.nanmedian(sharp["est"]) < 0.95 * np.nanmedian(raw["est"])
