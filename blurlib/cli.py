@@ -967,7 +967,7 @@ def _pick_frames(frames, labels, video, max_frames: int, source, min_side: int =
             continue
         used.append(f)
     if not used:
-        raise ValueError(f"no frame of SOURCE {source!r} could be read ({len(skipped)} tried)")
+        raise ValueError(f"no frame of SOURCE {source!r} could be used ({len(skipped)} tried, each left out above)")
     return used, skipped
 
 
@@ -1010,6 +1010,9 @@ def _cmd_noise(args) -> int:
     sigma = measure_noise(used)
     if not math.isfinite(sigma):
         raise ValueError(f"the noise of SOURCE {args.source!r} could not be measured (the warning above says why)")
+    if sigma == 0:
+        raise ValueError(f"the frames of SOURCE {args.source!r} are identical: copies of one frame, not a camera's "
+                         "successive frames; no noise measured")
     own = []
     for f in used:  # the estimate blur and loom make of each frame (_prepare's), in grey levels
         img = estimator_input(f)

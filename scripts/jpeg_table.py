@@ -32,7 +32,7 @@ from blurlib import patterns
 from blurlib.camera import Checkerboard, render
 from blurlib.optics import paper_camera
 
-QUALITIES = (98, 95, 90, 75, 50, 30)
+QUALITIES = (98, 95, 90, 89, 85, 75, 60, 50, 30)
 
 
 def false_findings() -> None:

@@ -79,7 +79,7 @@ def test_jpeg_frames_hide_their_noise_from_the_frame_but_not_from_measure_noise(
 def test_a_moving_scene_or_too_few_frames_is_said():
     for shift in (1, 6):  # a shift of a pixel or more follows the scene's gradient everywhere
         moving = [_frame(2.0, 5, 200 + k, shift=shift * k) for k in range(4)]
-        with pytest.warns(RuntimeWarning, match="the whole frame moved"):
+        with pytest.warns(RuntimeWarning, match="3 of 3 pairs of frames moved as a whole"):
             assert math.isnan(blurlib.measure_noise(moving))
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # still frames, JPEG or not: no warning
@@ -89,7 +89,7 @@ def test_a_moving_scene_or_too_few_frames_is_said():
     part = _still(2.0, 5, n=3)
     for k, f in enumerate(part):
         f[:40, :40] = _frame(2.0, 9, 300 + k, shift=8 * k)[:40, :40]
-    with pytest.warns(RuntimeWarning, match=r"% of the frame changed far more than the rest, and it is left out"):
+    with pytest.warns(RuntimeWarning, match=r"% changed far more than the rest: left out"):
         # the corner is left out: the rest's noise
         assert blurlib.measure_noise(part) == pytest.approx(blurlib.measure_noise(_still(2.0, 5, n=3)), rel=0.05)
     with pytest.raises(ValueError, match="at least two frames"):
@@ -114,7 +114,7 @@ def test_a_moving_scene_or_too_few_frames_is_said():
 
 def test_clipped_frames_give_nan_and_say_why_and_partly_clipped_ones_a_value():
     white = [np.full((64, 64), 255, np.uint8)] * 3
-    with pytest.warns(RuntimeWarning, match="no pixel is far enough from a clipped one"):
+    with pytest.warns(RuntimeWarning, match="without a pixel far enough from a clipped one"):
         assert math.isnan(blurlib.measure_noise(white))
     frames = _still(2.0, 8, n=4)
     for f in frames:
@@ -122,13 +122,17 @@ def test_clipped_frames_give_nan_and_say_why_and_partly_clipped_ones_a_value():
     assert blurlib.measure_noise(frames) == pytest.approx(math.sqrt(1.5**2 + 1 / 12), rel=0.05)
     with pytest.warns(RuntimeWarning, match="the frames are identical"):
         assert blurlib.measure_noise([frames[0]] * 3) == 0.0
+    # grey levels of 1e300 do not overflow (the energies are taken in luminance units)
+    huge = [f.astype(np.float64) * 1e300 for f in _still(2.0, 8, n=3)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert blurlib.measure_noise(huge) == pytest.approx(blurlib.measure_noise(_still(2.0, 8, n=3)) * 1e300,
+                                                            rel=1e-6)
 
 
 def test_jpeg_stills_with_unchanging_blocks_do_not_collapse():
     # strongly compressed frames of a blurred scene: most blocks do not change at all from one
     # frame to the next, and the measured noise is still the compression's and the sensor's
-    from blurlib.camera import render  # noqa: F401  (the renders come from coverage)
-
     tex = cov.load_texture("rocket")
     raw = [cov.render_texture(tex, 4.0, "gaussian", seed=k).image for k in range(4)]
     base = blurlib.measure_noise(raw)
@@ -139,6 +143,33 @@ def test_jpeg_stills_with_unchanging_blocks_do_not_collapse():
         assert blurlib.measure_noise(stored) > 0.8 * base
 
 
+def test_a_bumped_repeated_or_re_exposed_pair_is_left_out_and_said():
+    still = _still(2.0, 12, n=6, noise=2.0)
+    base = blurlib.measure_noise(still)
+    bumped = still[:3] + [_frame(2.0, 12, 500, noise=2.0, shift=3)] + still[3:]  # the camera knocked once
+    with pytest.warns(RuntimeWarning, match="2 of 6 pairs of frames moved as a whole"):
+        assert blurlib.measure_noise(bumped) == pytest.approx(base, rel=0.05)
+    doubled = [f for f in still for _ in range(2)]  # every frame repeated (a frame-rate conversion)
+    with pytest.warns(RuntimeWarning, match=r"5 of 11 pairs .*\n?.*|6 of 11 pairs of frames identical"):
+        assert blurlib.measure_noise(doubled) == pytest.approx(base, rel=1e-9)
+    brighter = still[:2] + [np.clip(np.round(still[2] * 1.26), 0, 255).astype(np.uint8)] + still[3:]
+    with pytest.warns(RuntimeWarning, match="of another exposure, gain or light"):
+        assert blurlib.measure_noise(brighter) == pytest.approx(base, rel=0.1)
+
+
+def test_flat_parts_a_jpeg_repeats_do_not_pull_the_noise_down():
+    from blurlib.camera import Checkerboard, render
+    from blurlib.optics import paper_camera
+
+    raw = [render(paper_camera("25mm"), Checkerboard(), 800.0, seed=k).image for k in range(4)]
+    base = blurlib.measure_noise(raw)
+    for q in (75, 50, 40):  # most of a checkerboard is flat: its blocks repeat from frame to frame
+        stored = [cov.jpeg_round_trip(f, q) for f in raw]
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # still frames: no warning either
+            assert blurlib.measure_noise(stored) > 0.8 * base, q
+
+
 def test_an_iterator_of_frames_is_read_frame_by_frame():
     frames = _still(2.0, 6, n=4)
     assert blurlib.measure_noise(iter(frames)) == blurlib.measure_noise(frames)
@@ -146,11 +177,13 @@ def test_an_iterator_of_frames_is_read_frame_by_frame():
 
 
 # --- jpeg_steps ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("quality, step", [(95, None), (90, 2), (75, 6), (50, 11)])
+@pytest.mark.parametrize("quality, step", [(95, None), (90, 2), (89, None), (85, None), (75, 6), (50, 11)])
 def test_jpeg_frames_are_told_by_their_quantiser(quality, step):
     img = _frame(2.0, 7, 8)
     found = blurlib.jpeg_steps(cov.jpeg_round_trip(img, quality))
     assert found, quality
+    # strongly blurred, only the lowest pair shows steps (3 and 4 at quality 85, 2 and 3 at 89)
+    assert blurlib.jpeg_steps(cov.jpeg_round_trip(_frame(4.0, 7, 8), quality)) or quality == 95
     if step is not None:  # the IJG table's (0, 1) entry 11, scaled by quality (rounded)
         assert found[(0, 1)] == step
     # a colour frame (4:2:0 chroma), in RGB order (blurlib.read_image) or BGR (cv2.imread)
@@ -306,13 +339,17 @@ def test_cli_noise_bad_inputs_are_one_line(tmp_path, capsys):
     assert "is one image" in capsys.readouterr().err
     assert cli.main(["noise", str(tmp_path)]) == cli.EXIT_INPUT
     assert "holds 1 frame" in capsys.readouterr().err
+    cv2.imwrite(str(tmp_path / "b.png"), _frame(2.0, 1, 2))  # a copy of a.png
+    assert cli.main(["noise", str(tmp_path)]) == cli.EXIT_INPUT
+    assert "are identical" in capsys.readouterr().err
+    (tmp_path / "b.png").unlink()
     assert cli.main(["blur", str(tmp_path / "a.png"), "--noise", "-1"]) == cli.EXIT_USAGE
     assert "--noise" in capsys.readouterr().err
     for k in range(3):
         cv2.imwrite(str(tmp_path / f"m{k}.png"), _frame(2.0, 5, 20 + k, shift=6 * k))
     assert cli.main(["noise", str(tmp_path), "--pattern", "m*.png"]) == cli.EXIT_INPUT
     said = capsys.readouterr()
-    assert "warning: measure_noise: the whole frame moved" in said.err and "could not be measured" in said.err
+    assert "pairs of frames moved as a whole" in said.err and "could not be measured" in said.err
 
 
 def test_cli_noise_warns_of_a_video_codec_that_copies_blocks(tmp_path, capsys):

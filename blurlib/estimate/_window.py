@@ -98,7 +98,7 @@ def window_map(image, window, kwargs):
         noise = noise_in_luminance(raw, image, given)
     else:
         # the first frame (the normal path) was checked for JPEG; then every JPEG_CHECK_EVERY-th
-        # (0.6 ms a VGA frame: not every frame's cost, but a stream that turns JPEG is told)
+        # (about 1 ms a grey VGA frame: not every frame's cost, but a stream that turns JPEG is told)
         n_seen = _SEEN.get(key, 0) + 1
         _SEEN[key] = n_seen
         noise = _image_noise(image, lum, clipped, check_jpeg=n_seen % JPEG_CHECK_EVERY == 0)

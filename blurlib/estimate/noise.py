@@ -74,8 +74,9 @@ _JPEG_MIN_MULTIPLES = 4
 #: steps to be looked for: a JPEG of a scene has hundreds; a noiseless periodic pattern a few.
 _JPEG_MIN_KINDS = 32
 #: Frequency pairs a quantisation table steps alike (the IJG tables: 11 and 12, 16 and 16,
-#: scaled by the quality): a frame is taken for a JPEG only where both of a pair show a step,
-#: within :data:`_JPEG_PAIR_RATIO` of each other.
+#: scaled by the quality and rounded: 3 and 4 at quality 85, 2 and 3 at 89): a frame is taken
+#: for a JPEG only where both of a pair show a step, one step apart or within
+#: :data:`_JPEG_PAIR_RATIO` of each other.
 _JPEG_PAIRS = (((0, 1), (1, 0)), ((0, 3), (2, 2)))
 _JPEG_PAIR_RATIO = 1.25
 #: Rec. 601 luma weights (JPEG's Y), for colours in RGB order.
@@ -89,17 +90,26 @@ _DCT[0] /= np.sqrt(2.0)
 #: median: in JPEG frames of a still scene most blocks may not change at all from one frame
 #: to the next.)
 _OUTLIER = 10.0
-#: Above this share of pixels left out: a warning that something moved.
+#: Above this share of the tiles' pixels left out: a warning that something changed.
 _MOVED_SHARE = 0.01
-#: A tile (:data:`_MOTION_TILE` px) where more than this share of the frame-to-frame
-#: difference follows the scene's gradient (a shift there) moved: it is left out, with a
-#: warning. Measured per tile: white noise at most 0.04, JPEG's errors (quality 30-50) at
-#: most 0.32; a shift of 1 px at least 0.69, of 0.3 px 0.13-0.27 (not told apart).
+#: A tile where more than this share of the frame-to-frame difference follows the scene's
+#: gradient (a shift there), and whose energy is above :data:`_MOVING_ENERGY` x the median
+#: tile's, moved: it is left out, with a warning. Measured per tile: white noise at most 0.04,
+#: still JPEG frames up to 0.69 (at the noise's energy); a shift of 1 px at least 0.69, of
+#: 0.3 px 0.13-0.27 (not told apart).
 _MOTION_SHARE = 0.5
+_MOVING_ENERGY = 3.0
 _MOTION_TILE = 32
-#: Where more than this share of the frame moved in a pair, the rest is not taken for still
-#: either (a large shift leaves tiles its linear fit does not explain): NaN, with a warning.
+#: A pair of frames where more than this share of the tiles follows the gradient moved as a
+#: whole (no still part to compare with): it is left out, with a warning.
 _MOVED_MOST = 0.5
+#: A tile where more than this share of the pixels is the same in both frames is one the
+#: compression repeats (a flat part of a JPEG): it says nothing of the noise, and is left out.
+#: Frames never compressed, of noise std 1 grey level or more, have about 0.2-0.3.
+_QUIET_SHARE = 0.9
+#: A pair whose difference follows the mean frame's brightness by more than this share of its
+#: variance changed exposure, gain or light: it is left out, with a warning.
+_EXPOSURE_SHARE = 0.2
 
 
 class JPEGWarning(UserWarning):
@@ -167,7 +177,8 @@ def jpeg_steps(image) -> dict:
     :data:`_JPEG_MAX_STEP` (a multiple of the step scores ``P(even) - P(odd)``, not near 1,
     unless the coefficients happen to fill only the even multiples: then the step found is
     twice the encoder's, as on strongly blurred frames). Up to
-    :data:`JPEG_BLOCKS` blocks, evenly spread, are read (0.6 ms for a VGA frame).
+    :data:`JPEG_BLOCKS` blocks, evenly spread, are read (about 1 ms for a grey VGA frame, 2 ms for a
+    colour one, tried in both channel orders).
 
     Examples
     --------
@@ -231,10 +242,10 @@ def _lattice_steps(lum: np.ndarray, nr: int, nc: int) -> dict:
     # a quantisation table steps the horizontal and vertical frequencies of one order alike;
     # a pattern's chance lattices fall on unrelated steps
     for a, b in _JPEG_PAIRS:
-        if a in out and b in out and max(out[a], out[b]) <= _JPEG_PAIR_RATIO * min(out[a], out[b]):
+        if a in out and b in out and abs(out[a] - out[b]) <= max(1.0, _JPEG_PAIR_RATIO * min(out[a], out[b]) - min(
+                out[a], out[b])):
             return out
     return {}
-    return out
 
 
 def _warn_jpeg(image) -> None:
@@ -352,7 +363,10 @@ def measure_noise(frames, *, scale: float = NOISE_SCALE) -> float:
     m = g.size // 2
     prev = None
     kind = None
-    pairs, left_out, total, moved = [], 0, 0, []
+    unit0 = None
+    pairs = []  # (variance, pixels) of the pairs read
+    dropped = {"identical": [], "moved": [], "exposure": [], "quiet": [], "clipped": []}
+    left = {"moved": 0, "changed": 0, "total": 0}
     n = 0
     for i, raw, image in _frames(frames, "measure_noise"):
         lum, clipped = as_luminance(image)
@@ -365,107 +379,163 @@ def measure_noise(frames, *, scale: float = NOISE_SCALE) -> float:
         elif this != kind:
             raise ValueError(f"frames must all have one shape and dtype: frames[0] is {_describe_frame(kind)}, "
                              f"frames[{i}] is {_describe_frame(this)}")
-        cur = (lum.astype(np.float64) * _grey_scale(raw, image), clipped)
+        units = _grey_scale(raw, image)
+        if unit0 is None:
+            unit0 = units
+        # in the first frame's luminance units (a float frame's power-of-two rescaling may
+        # differ from frame to frame; grey levels of 1e300 would overflow the energies)
+        cur = (lum.astype(np.float64) * (units / unit0), clipped)
         n += 1
         if prev is not None:
-            keep = np.ones((lum.shape[0] - 2 * m, lum.shape[1] - 2 * m), bool)
-            for c in (prev[1], cur[1]):
-                if c is not None and c.any():
-                    near = cv2.dilate(c.astype(np.uint8), np.ones((2 * m + 1, 2 * m + 1), np.uint8))
-                    keep &= near[m:-m, m:-m] == 0
-            if keep.any():
-                d = prev[0] - cur[0]
-                gx = cv2.sepFilter2D(d, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
-                gy = cv2.sepFilter2D(d, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
-                e = gx * gx + gy * gy
-                still = keep & ~_moving_tiles(d, 0.5 * (prev[0] + cur[0]), g64, dg64, m, keep)
-                moved.append(1.0 - still.sum() / keep.sum())
-                ok = still & ~_loud_tiles(e, still)
-                left_out += int(still.sum() - ok.sum())
-                total += int(still.sum())
-                if ok.any():
-                    # two components, and the difference of two frames holds twice one frame's noise
-                    pairs.append((float(e[ok].mean()) / (4.0 * gain), int(ok.sum())))
+            why, v = _pair_variance(prev, cur, g64, dg64, gain, m, left)
+            if why is None:
+                pairs.append(v)
+            else:
+                dropped[why].append(i)
         prev = cur
     if n < 2:
         raise ValueError(f"frames must hold at least two frames of a still scene, got {n}")
-    if not pairs or (moved and max(moved) > _MOVED_MOST):
-        if moved:  # pixels to read, but most of the frame moved (what is left moved too, by more than a shift)
-            warnings.warn("measure_noise: the whole frame moved from one frame to the next (its difference follows "
-                          "the scene's gradient in most of it): no still part to read the noise from; returning NaN: "
-                          "use frames of a still scene (a tripod)", RuntimeWarning, stacklevel=2)
-        else:
-            warnings.warn("measure_noise: no pixel is far enough from a clipped one (at 0 or the maximum, in some "
-                          "frame) to be read; returning NaN: expose so that less of the scene is black or white",
-                          RuntimeWarning, stacklevel=2)
+    npairs = n - 1
+    said = []
+    for why, text in (("identical", "identical (a repeated frame)"),
+                      ("exposure", "of another exposure, gain or light (the difference follows the scene's own "
+                                   "brightness)"),
+                      ("moved", "moved as a whole (the difference follows the scene's gradient in most of it)"),
+                      ("quiet", "without a pixel that changes (flat, or every block repeated by the compression)"),
+                      ("clipped", "without a pixel far enough from a clipped one (at 0 or the maximum) to be read")):
+        if dropped[why]:
+            ks = ", ".join(f"{k - 1}-{k}" for k in dropped[why][:6]) + (" ..." if len(dropped[why]) > 6 else "")
+            said.append(f"{len(dropped[why])} of {npairs} pairs of frames {text}: left out ({ks})")
+    if not pairs:
+        if len(dropped["identical"]) == npairs:
+            warnings.warn("measure_noise: the frames are identical: copies of one frame (or a codec repeating it), "
+                          "not a camera's successive frames; returning 0", RuntimeWarning, stacklevel=2)
+            return 0.0
+        reason = "; ".join(said)
+        if dropped["clipped"]:
+            reason += "; expose so that less of the scene is black or white"
+        warnings.warn(f"measure_noise: no noise to read: {reason}; returning NaN (use frames of a still scene, a "
+                      "tripod, at one exposure)", RuntimeWarning, stacklevel=2)
         return math.nan
-    var = float(np.average([v for v, _ in pairs], weights=[max(w, 1) for _, w in pairs]))
-    if var == 0.0:
-        warnings.warn("measure_noise: the frames are identical: copies of one frame (or a codec repeating it), "
-                      "not a camera's successive frames; returning 0", RuntimeWarning, stacklevel=2)
-        return 0.0
-    share = max(moved) if moved else 0.0
-    if share > 0 or left_out > _MOVED_SHARE * total:
-        why = (f"{100.0 * share:.0f} % of the frame moved: its difference follows the scene's gradient, and it "
-               "is left out" if share > 0 else f"{100.0 * left_out / total:.1f} % of the frame changed far more "
-               "than the rest, and it is left out")
-        warnings.warn(f"measure_noise: the frames differ by more than noise ({why}): the scene or the camera "
-                      "moved, or the light flickered; the value may read high", RuntimeWarning, stacklevel=2)
-    return float(math.sqrt(var))
+    if left["moved"] or left["changed"] > _MOVED_SHARE * left["total"]:
+        parts = []
+        if left["moved"]:
+            parts.append(f"{100.0 * left['moved'] / left['total']:.1f} % of it moved (its difference follows the "
+                         "scene's gradient)")
+        if left["changed"]:
+            parts.append(f"{100.0 * left['changed'] / left['total']:.1f} % changed far more than the rest")
+        said.append(" and ".join(parts) + ": left out")
+    if said:
+        warnings.warn(f"measure_noise: the frames differ by more than noise: {'; '.join(said)}. The value is the "
+                      "rest's, and may read high if more moved than was found", RuntimeWarning, stacklevel=2)
+    var = float(np.average([v for v, _ in pairs], weights=[w for _, w in pairs]))
+    return float(math.sqrt(var) * unit0)
+
+
+def _pair_variance(prev, cur, g64, dg64, gain, m, left):
+    """``(None, (variance, pixels))`` of one pair of frames, or ``(reason, None)`` where the
+    pair is left out: ``clipped`` (no pixel far enough from a clipped one), ``identical``,
+    ``exposure`` (the difference follows the mean frame's brightness), ``moved`` (more than
+    :data:`_MOVED_MOST` of the tiles moved) or ``quiet`` (no tile with pixels that change). ``left`` counts the pixels of tiles left out."""
+    keep = np.ones((prev[0].shape[0] - 2 * m, prev[0].shape[1] - 2 * m), bool)
+    for c in (prev[1], cur[1]):
+        if c is not None and c.any():
+            near = cv2.dilate(c.astype(np.uint8), np.ones((2 * m + 1, 2 * m + 1), np.uint8))
+            keep &= near[m:-m, m:-m] == 0
+    if not keep.any():
+        return "clipped", None
+    d = prev[0] - cur[0]
+    inner = d[m:-m, m:-m]
+    if not np.any(inner[keep]):
+        return "identical", None
+    mean_frame = 0.5 * (prev[0] + cur[0])
+    # a change of exposure or gain (or flicker) scales the scene: the difference follows its
+    # brightness (a constant offset cancels in the gradients and is no matter)
+    bright = mean_frame[m:-m, m:-m][keep][::4]
+    t = inner[keep][::4]
+    bright, t = bright - bright.mean(), t - t.mean()
+    bb, tt = float(bright @ bright), float(t @ t)
+    if bb > 0 and tt > 0 and float(bright @ t) ** 2 / (bb * tt) > _EXPOSURE_SHARE:
+        return "exposure", None
+    gx = cv2.sepFilter2D(d, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+    gy = cv2.sepFilter2D(d, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+    e = gx * gx + gy * gy
+    tiles = _tiles(inner, mean_frame, e, g64, dg64, m, keep)
+    active = tiles["n"] >= 32
+    active &= tiles["same"] <= _QUIET_SHARE * tiles["n"]  # not a tile every frame repeats
+    if not active.any():
+        return "quiet", None
+    shifted = active & (tiles["r2"] > _MOTION_SHARE)
+    if shifted.sum() > _MOVED_MOST * active.sum():
+        return "moved", None
+    # a part that moved stands out from the still rest by its energy too (a still JPEG's tile
+    # may follow the gradient by chance, at the noise's energy)
+    per_px = tiles["e"] / np.maximum(tiles["n"], 1)
+    ref = float(np.median(per_px[active]))
+    moving = shifted & (per_px > _MOVING_ENERGY * ref)
+    loud = _loud(tiles["e"], tiles["n"], active & ~moving)
+    use = active & ~moving & ~loud
+    left["moved"] += int(tiles["n"][moving].sum())
+    left["changed"] += int(tiles["n"][loud].sum())
+    left["total"] += int(tiles["n"][active].sum())
+    npx = float(tiles["n"][use].sum())
+    # two components, and the difference of two frames holds twice one frame's noise
+    return None, (float(tiles["e"][use].sum()) / npx / (4.0 * gain), npx)
+
+
+def _tiles(inner, mean_frame, e, g64, dg64, m, keep) -> dict:
+    """Per :data:`_MOTION_TILE` px tile: kept pixels ``n``, their energy sum ``e``, pixels
+    whose difference is exactly 0 (``same``), and ``r2``: the share of the difference's
+    variance its regression on the mean frame's two gradient components (a shift of the
+    scene there) explains, fitted on every second pixel (0 where it cannot be)."""
+    gx = cv2.sepFilter2D(mean_frame, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+    gy = cv2.sepFilter2D(mean_frame, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
+    T = _MOTION_TILE
+    H, W = keep.shape
+    ny, nx = -(-H // T), -(-W // T)
+    out = {k: np.zeros((ny, nx)) for k in ("n", "e", "same", "r2")}
+    for iy in range(ny):
+        for ix in range(nx):
+            sl = (slice(iy * T, iy * T + T), slice(ix * T, ix * T + T))
+            k = keep[sl]
+            nk = int(k.sum())
+            if nk == 0:
+                continue
+            v = inner[sl]
+            out["n"][iy, ix] = nk
+            out["e"][iy, ix] = float(e[sl][k].sum())
+            out["same"][iy, ix] = int(np.count_nonzero(v[k] == 0))
+            k2 = k[::2, ::2]
+            if k2.sum() < 32:
+                continue
+            a, b, t = gx[sl][::2, ::2][k2], gy[sl][::2, ::2][k2], v[::2, ::2][k2]
+            t = t - t.mean()
+            tot = float(t @ t)
+            if tot <= 0:
+                continue
+            A = np.stack([a - a.mean(), b - b.mean()], axis=1)
+            coef, *_ = np.linalg.lstsq(A, t, rcond=None)
+            r = t - A @ coef
+            out["r2"][iy, ix] = max(0.0, 1.0 - float(r @ r) / tot)
+    return out
+
+
+def _loud(e, n, cand) -> np.ndarray:
+    """Tiles of ``cand`` whose mean energy is above :data:`_OUTLIER` x the other candidates'
+    (iterated): a part of the frame that changed without following the gradient."""
+    loud = np.zeros_like(cand)
+    for _ in range(3):
+        rest = cand & ~loud
+        if not rest.any():
+            break
+        ref = e[rest].sum() / n[rest].sum()
+        new = cand & (e > _OUTLIER * ref * n) & (ref > 0)
+        if np.array_equal(new, loud):
+            break
+        loud = new
+    return loud
 
 
 def _describe_frame(kind) -> str:
     (h, w), dtype, ndim = kind
     return f"{h} x {w} px {'colour' if ndim == 3 else 'grey'} {np.dtype(dtype).name}"
-
-
-def _loud_tiles(e, still) -> np.ndarray:
-    """Pixels of the :data:`_MOTION_TILE` px tiles whose mean energy ``e`` (over ``still``) is
-    above :data:`_OUTLIER` x the mean of the other tiles' (iterated): a part of the frame that
-    changed (something moved in it, a light flickered) without following the gradient."""
-    T = _MOTION_TILE
-    H, W = e.shape
-    ny, nx = -(-H // T), -(-W // T)
-    pad = ((0, ny * T - H), (0, nx * T - W))
-    es = np.pad(np.where(still, e, 0.0), pad).reshape(ny, T, nx, T).sum(axis=(1, 3))
-    ns = np.pad(still.astype(float), pad).reshape(ny, T, nx, T).sum(axis=(1, 3))
-    has = ns >= 32
-    loud = np.zeros_like(has)
-    for _ in range(3):
-        rest = has & ~loud
-        if not rest.any():
-            break
-        ref = es[rest].sum() / ns[rest].sum()
-        new = has & (es > _OUTLIER * ref * ns) & (ref > 0)
-        if np.array_equal(new, loud):
-            break
-        loud = new
-    return np.repeat(np.repeat(loud, T, axis=0), T, axis=1)[:H, :W]
-
-
-def _moving_tiles(d, mean_frame, g64, dg64, m, keep) -> np.ndarray:
-    """Pixels (inside the margin ``m``) of the :data:`_MOTION_TILE` px tiles where more than
-    :data:`_MOTION_SHARE` of ``d``'s variance follows the mean frame's gradient (a shift of
-    the scene there, fitted on every second pixel of ``keep``)."""
-    gx = cv2.sepFilter2D(mean_frame, cv2.CV_64F, dg64, g64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
-    gy = cv2.sepFilter2D(mean_frame, cv2.CV_64F, g64, dg64, borderType=cv2.BORDER_REFLECT)[m:-m, m:-m]
-    t = d[m:-m, m:-m]
-    out = np.zeros(keep.shape, bool)
-    T = _MOTION_TILE
-    for y0 in range(0, keep.shape[0], T):
-        for x0 in range(0, keep.shape[1], T):
-            sl = (slice(y0, y0 + T), slice(x0, x0 + T))
-            k = keep[sl][::2, ::2]
-            if k.sum() < 32:
-                continue
-            a, b, v = gx[sl][::2, ::2][k], gy[sl][::2, ::2][k], t[sl][::2, ::2][k]
-            v = v - v.mean()
-            tot = float(v @ v)
-            if tot <= 0:
-                continue
-            A = np.stack([a - a.mean(), b - b.mean()], axis=1)
-            coef, *_ = np.linalg.lstsq(A, v, rcond=None)
-            r = v - A @ coef
-            if 1.0 - float(r @ r) / tot > _MOTION_SHARE:
-                out[sl] = True
-    return out
