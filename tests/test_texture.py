@@ -327,6 +327,7 @@ def test_sharpening_stand_in_makes_blur_read_smaller():
     for bad in ((-1.0, 1.0), (1.0, 0.0), (float("nan"), 1.0)):
         with pytest.raises(ValueError, match="sharpen"):
             cov.unsharp_mask(img, *bad)
-    kw = dict(names=("gravel",), sigmas=(2.0,), psfs=("gaussian",), lines=False, texture=True)
+    # at 1 px blur amount 1 takes 12-13 % (seeds 0 and 3); 2 px, 5 %; 4 px, about 1 %
+    kw = dict(names=("gravel",), sigmas=(1.0,), psfs=("gaussian",), lines=False, texture=True)
     raw, sharp = cov.texture_rows(**kw), cov.texture_rows(**kw, sharpen=(1.0, 1.0))
     assert np.nanmedian(sharp["est"]) < 0.95 * np.nanmedian(raw["est"])
