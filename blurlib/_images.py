@@ -137,6 +137,25 @@ def estimator_input(image) -> np.ndarray:
     return arr.astype(np.uint8 if hi <= _UINT8_MAX else np.uint16)
 
 
+def frame_sequence(frames, one_image_hint: str, command: str):
+    """An iterator over ``frames`` (a sequence, an ``(N, H, W)`` stack or any iterable of
+    images), refusing one image (``one_image_hint`` says what to do instead) and a path
+    (``command`` is the CLI subcommand that reads files), each with a TypeError that says so.
+    The frames themselves are not checked here."""
+    import os
+
+    if isinstance(frames, np.ndarray) and (frames.ndim == 2 or (frames.ndim == 3 and frames.shape[2] in (3, 4))):
+        raise TypeError(f"frames must be a sequence of frames (a list of images, or an (N, H, W) stack), "
+                        f"got one image of shape {frames.shape}: {one_image_hint}")
+    if isinstance(frames, (str, bytes, os.PathLike)):
+        raise TypeError(f"frames must be a sequence of images (arrays), got the path {str(frames)!r}: read "
+                        f"them first (blurlib.load_image_folder, blurlib.read_image), or use 'blurlib {command}'")
+    try:
+        return iter(frames)
+    except TypeError:
+        raise TypeError(f"frames must be a sequence or iterable of images, got {type(frames).__name__}") from None
+
+
 # --- frames that cannot be measured ------------------------------------------------------------
 def _frame_errors() -> tuple:
     import cv2

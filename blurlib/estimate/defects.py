@@ -55,13 +55,12 @@ outlier and no false clipped pixel. Nothing else in the frame changes.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
 
-from .._images import estimator_input
+from .._images import estimator_input, frame_sequence
 
 __all__ = ["DEFECT_THRESHOLD", "DEFECT_NEIGHBOURHOOD", "NOISE_RESIDUAL", "DefectMap", "find_defects",
            "repair_defects", "check_defects"]
@@ -262,17 +261,8 @@ def find_defects(frames, *, threshold: float = DEFECT_THRESHOLD) -> DefectMap:
     if not (finite and threshold > 0):
         raise ValueError(f"threshold must be a positive finite number (robust standard deviations), "
                          f"got {threshold!r}")
-    if isinstance(frames, np.ndarray) and (frames.ndim == 2 or (frames.ndim == 3 and frames.shape[2] in (3, 4))):
-        raise TypeError(f"frames must be a sequence of frames (a list of images, or an (N, H, W) stack), "
-                        f"got one image of shape {frames.shape}: pass [image]")
-    if isinstance(frames, (str, bytes, os.PathLike)):
-        raise TypeError(f"frames must be a sequence of images (arrays), got the path {str(frames)!r}: read "
-                        "them first (blurlib.load_image_folder, blurlib.read_image), or use 'blurlib defects'")
     keep_as_given = isinstance(frames, (list, tuple, np.ndarray))
-    try:
-        it = iter(frames)
-    except TypeError:
-        raise TypeError(f"frames must be a sequence or iterable of images, got {type(frames).__name__}") from None
+    it = frame_sequence(frames, "pass [image]", "defects")
     stack, shape, quant, noises = [], None, 0.0, []
     for i, frame in enumerate(it):
         vals, q, noise = _planes(frame, i)

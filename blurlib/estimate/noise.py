@@ -31,13 +31,12 @@ from its compression errors, so:
 from __future__ import annotations
 
 import math
-import os
 import warnings
 
 import cv2
 import numpy as np
 
-from .._images import estimator_input
+from .._images import estimator_input, frame_sequence
 from .luminance import as_luminance
 
 __all__ = ["JPEGWarning", "jpeg_steps", "measure_noise", "NOISE_SCALE", "JPEG_BLOCKS", "JPEG_FREQUENCIES",
@@ -267,16 +266,7 @@ def _warn_jpeg(image) -> None:
 
 def _frames(frames, who: str):
     """Yield ``(index, raw, image)`` of each frame, refusing one image and paths."""
-    if isinstance(frames, np.ndarray) and (frames.ndim == 2 or (frames.ndim == 3 and frames.shape[2] in (3, 4))):
-        raise TypeError(f"frames must be a sequence of frames (a list of images, or an (N, H, W) stack), "
-                        f"got one image of shape {frames.shape}: {who} needs two frames or more")
-    if isinstance(frames, (str, bytes, os.PathLike)):
-        raise TypeError(f"frames must be a sequence of images (arrays), got the path {str(frames)!r}: read "
-                        "them first (blurlib.load_image_folder, blurlib.read_image), or use 'blurlib noise'")
-    try:
-        it = iter(frames)
-    except TypeError:
-        raise TypeError(f"frames must be a sequence or iterable of images, got {type(frames).__name__}") from None
+    it = frame_sequence(frames, f"{who} needs two frames or more", "noise")
     for i, frame in enumerate(it):
         try:
             image = estimator_input(frame)
