@@ -90,8 +90,8 @@ inversion, predicted precision, blending) and :mod:`.blurmap` (the result type a
 :mod:`.texture_window` the texture model over a whole window, tracked from frame to frame.
 Before stage 0, :mod:`.defects` repairs a sensor's defective pixels, and :mod:`.noise`
 measures a camera's noise from still frames (for ``noise=``, which JPEG frames need) and
-tells a JPEG frame. This module holds :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit`, which run them in
-that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
+tells a JPEG frame. This module holds :func:`blur_map`, :func:`mean_blur` and
+:func:`psf_fit`, which run them in that order. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
 the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
 env``): the derivatives are separable, so the 1 px along-edge smoothing is done once per
 plane and each scale is one 1-D pass across; the middle scale is filtered over the plane

@@ -10,14 +10,14 @@ median of a Laplacian response: the finest frequencies, where a scene has least 
 It needs it twice: edges must stand ``snr`` times above the noise, and the texture model
 subtracts the noise's energy at each scale before it compares the scales. A JPEG encoder
 quantises each 8 x 8 block's cosine coefficients, and the finest ones of a camera's noise
-mostly round to zero: the estimate falls (sensor noise 1.24 grey levels reads 0.49 at
-quality 95, and 0.29, its floor, at 90 and below). The errors the compression leaves are not smaller, only moved to
-coarser frequencies and the block edges, where the texture model's scales see them (a
-noise-equivalent 1.25-1.31 grey levels at quality 90 on the 1 px gradient scale, 1.4-1.75 at
-50-30, on the rendered textures of docs/lines_and_texture.md: ``scripts/jpeg_table.py``). Too little is subtracted, a
-blurred texture keeps fine-scale energy it does not have, and large blurs read low (4 px:
-0.5-0.9 x). One JPEG frame cannot tell the camera's noise
-from its compression errors, so:
+mostly round to zero: the estimate falls (sensor noise of 1.24 grey levels reads 0.29-0.49
+at quality 95, and 0.29, its floor, at 90 and below). The errors the compression leaves are
+not smaller, only moved to coarser frequencies and the block edges, where the texture
+model's scales see them (a noise-equivalent 1.25-1.32 grey levels on the 1 px gradient scale
+at quality 85-90, 1.4-1.8 at 60-30, on the rendered textures of docs/lines_and_texture.md:
+``scripts/jpeg_table.py``). Too little is subtracted, a blurred texture keeps fine-scale
+energy it does not have, and large blurs read low (4 px: 0.5-0.9 x). One JPEG frame cannot
+tell the camera's noise from its compression errors, so:
 
 * :func:`measure_noise` measures it from a few frames of a still scene (a tripod, the same
   exposure): the fluctuation from frame to frame, at the 1 px gradient scale the texture
