@@ -231,8 +231,10 @@ def test_the_measured_noise_restores_the_large_blurs_jpeg_takes():
     for q in (90, 75):
         frames = _still(4.0, 1, quality=q)
         n = blurlib.measure_noise(frames)
-        with pytest.warns(blurlib.JPEGWarning, match="looks JPEG-compressed"):
+        with pytest.warns(blurlib.JPEGWarning, match="looks JPEG-compressed") as seen:
             own = np.nanmedian(blurlib.blur_map(frames[0], texture=True).sigma)
+        # it names the caller's line, not blurlib's
+        assert {w.filename for w in seen if w.category is blurlib.JPEGWarning} == {__file__}
         with warnings.catch_warnings():
             warnings.simplefilter("error", blurlib.JPEGWarning)  # given: no warning
             given_ = np.nanmedian(blurlib.blur_map(frames[0], texture=True, noise=n).sigma)

@@ -260,8 +260,22 @@ def _warn_jpeg(image) -> None:
         "command line): the camera's noise std in grey levels, which blurlib.measure_noise ('blurlib noise') "
         "measures from a few still frames (docs/own-camera.md, 'JPEG frames')",
         JPEGWarning,
-        stacklevel=3,
+        stacklevel=_outside_blurlib(),
     )
+
+
+def _outside_blurlib() -> int:
+    """The ``stacklevel`` of the first caller outside the blurlib package, seen from the
+    function that calls this one: a warning then names the user's line (a notebook cell, a
+    script), and Python's once-per-place filter shows it once per such line."""
+    import os
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+    frame, level = sys._getframe(2), 2  # the caller of _warn_jpeg is at stacklevel 2
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(root):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _frames(frames, who: str):
