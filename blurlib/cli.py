@@ -1,6 +1,6 @@
 """The ``blurlib`` command line: simulate an approach, measure blur, get looming and a warning.
 
-Five subcommands, each a thin layer over the library (docs/cli.md shows what a user types
+Six subcommands, each a thin layer over the library (docs/cli.md shows what a user types
 and sees)::
 
     blurlib simulate --lens 25mm --out run/          # render an approach: PNG frames + metadata.csv
@@ -8,6 +8,7 @@ and sees)::
     blurlib loom run/ --speed 20 --r-min 300          # looming.csv, looming.png, the first warning
     blurlib defects run/ --out defects.png            # the camera's hot/dead pixels, for --defects
     blurlib noise still/                              # the camera's noise, for --noise (JPEG frames)
+    blurlib scene my_scene.jpg                        # how the estimator reads your scene at known blurs
 
 ``python -m blurlib`` is the same program; the console script ``blurlib`` is installed with
 the package (``[project.scripts]`` in pyproject.toml).
@@ -136,6 +137,39 @@ def _nonnegative_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _sigma_list(text: str) -> tuple:
+    """Four or more distinct positive blurs (px), comma-separated."""
+    expected = "four or more distinct positive blur sigmas in px, comma-separated (e.g. 0.5,1,2,4)"
+    try:
+        vals = tuple(sorted({float(v) for v in text.split(",")}))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if len(vals) < 4 or not all(v > 0 and math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"expected {expected} (the rank correlation needs four), got {text!r}")
+    return vals
+
+
+def _amount_radius(text: str) -> tuple:
+    """``A,R``: an unsharp mask's amount (>= 0) and radius (px, > 0)."""
+    try:
+        a, r = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected AMOUNT,RADIUS (two numbers), got {text!r}") from None
+    if not (a >= 0 and r > 0 and math.isfinite(a) and math.isfinite(r)):
+        raise argparse.ArgumentTypeError(f"expected AMOUNT >= 0 and RADIUS > 0, got {text!r}")
+    return a, r
+
+
+def _jpeg_quality(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a JPEG quality, an integer 1-100, got {text!r}") from None
+    if not 1 <= v <= 100:
+        raise argparse.ArgumentTypeError(f"expected a JPEG quality, an integer 1-100, got {text!r}")
     return v
 
 
@@ -270,9 +304,26 @@ its own errors): pass the measured value as --noise to blur and loom (docs/own-c
 """
 
 
+_SCENE_EXAMPLES = """\
+examples:
+  blurlib scene my_scene.jpg                       # a sharp photograph of what the robot will see
+  blurlib scene moon cell --psf disc --own-psf     # images bundled with scikit-image
+  blurlib scene my_scene.jpg --jpeg 90 --noise-measured --csv patches.csv
+
+prints, per photograph and PSF, what blur_map(texture=True) reads at each known blur (the
+share of 64 px patches with an estimate, their median and median relative error against the
+truth) and, over the sweep, the per-patch rank correlation of the estimate with the blur:
+the stand-in for a focal sweep of that scene, with the targets for a real scene (>= 80 % of
+the patch estimates finite, median rho >= 0.9). The photograph's own blur (focus, processing)
+is in every reading and makes the small blurs read high: "own floor" is its median over the
+patches (docs/own-camera.md, "Will it read your scene?"). A photograph that cannot be read
+is reported and the others are still measured (exit status 1).
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``, ``defects``,
-    ``noise``)."""
+    ``noise``, ``scene``)."""
     from . import optics
 
     lenses = getattr(optics, "LENS_PRESETS", optics.PAPER_LENSES)  # every preset the camera knows
@@ -379,6 +430,39 @@ def build_parser() -> argparse.ArgumentParser:
     nz.add_argument("--max-frames", type=_positive_int, default=20, metavar="N",
                     help="use at most N frames, evenly spaced over SOURCE")
     nz.set_defaults(func=_cmd_noise)
+
+    sc = sub.add_parser("scene", parents=[common], formatter_class=_Formatter, epilog=_SCENE_EXAMPLES,
+                        help="how the estimator reads your scene: a sharp photograph of it rendered at known blurs",
+                        description="Render a sharp photograph of a scene through the paper's 25 mm camera at a "
+                                    "sweep of known blurs and measure each render (blurlib.coverage.texture_rows): "
+                                    "coverage, error and per-patch rank correlation, against the targets for a "
+                                    "real scene.")
+    sc.add_argument("photos", nargs="+", metavar="PHOTO",
+                    help="a sharp photograph of the scene (an image file), or an image bundled with "
+                         "scikit-image (moon, cell, brick, astronaut, ...)")
+    sc.add_argument("--sigmas", type=_sigma_list, default=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), metavar="LIST",
+                    help="the blurs to render (moment-matched sigma, px)")
+    sc.add_argument("--psf", choices=("gaussian", "disc", "both"), default="both",
+                    help="the PSF the renders are blurred by (a disc is a real lens' defocus)")
+    sc.add_argument("--own-psf", action="store_true",
+                    help="measure the disc renders with psf='disc' (default: the estimator's Gaussian model)")
+    sc.add_argument("--lines", action="store_true", help="also use the line model (blur_map(lines=True))")
+    sc.add_argument("--edges-only", action="store_true",
+                    help="without the texture model (blur_map's default; the texture model is on here)")
+    sc.add_argument("--jpeg", type=_jpeg_quality, default=None, metavar="Q",
+                    help="store each render as a JPEG of quality Q first, as a phone does")
+    sc.add_argument("--noise-measured", action="store_true",
+                    help="measure each render with noise= as blurlib.measure_noise reads it from still frames "
+                         "(what to do with JPEG frames)")
+    sc.add_argument("--sharpen", type=_amount_radius, default=None, metavar="A,R",
+                    help="sharpen each render first (unsharp mask of amount A, radius R px), as a phone does")
+    sc.add_argument("--max-side", type=_int_at_least(128), default=1024, metavar="PX",
+                    help="use at most PX pixels of each side of the photograph, the centre (two of them "
+                         "make one camera pixel)")
+    sc.add_argument("--seed", type=_nonnegative_int, default=0, metavar="N", help="seed of the sensor noise")
+    sc.add_argument("--csv", metavar="FILE", default=None,
+                    help="write every patch estimate (texture, psf, sigma, truth, patch, est, structured)")
+    sc.set_defaults(func=_cmd_scene)
     return p
 
 
@@ -1030,6 +1114,69 @@ def _cmd_noise(args) -> int:
     else:
         print(f"pass --noise {sigma:.2f} to blur and loom to use it (needed for JPEG frames; for others the "
               "frame's own estimate serves)")
+    return EXIT_OK
+
+
+# --- scene --------------------------------------------------------------------------------------
+def _cmd_scene(args) -> int:
+    import pandas as pd
+
+    from . import coverage
+
+    psfs = ("gaussian", "disc") if args.psf == "both" else (args.psf,)
+    setting = ("lines=True, " if args.lines else "") + ("texture=False" if args.edges_only else "texture=True")
+    tables, failed = [], 0
+    it = args.photos
+    if args.progress and len(args.photos) > 1:
+        from tqdm import tqdm
+
+        it = tqdm(args.photos, desc="scene", unit="photo", leave=False, file=sys.stderr)
+    for photo in it:
+        try:
+            tex = coverage.load_texture(photo, max_side=args.max_side)
+            df = coverage.texture_rows((photo,), args.sigmas, psfs, seed=args.seed, lines=args.lines,
+                                       texture=not args.edges_only, own_psf=args.own_psf, jpeg=args.jpeg,
+                                       measured_noise=args.noise_measured, sharpen=args.sharpen,
+                                       max_side=args.max_side)
+        except (TypeError, ValueError, OSError) as exc:
+            if args.debug:
+                raise
+            _say(f"error: {photo}: {_one_line(exc)}")
+            failed += 1
+            continue
+        tables.append(df)
+        by_sigma, by_scene = coverage.scene_summary(df)
+        n = int(df["patch"].max()) + 1
+        side = int(coverage.PATCH * coverage.TEXELS_PER_PX)
+        print(f"{photo}: {tex.shape[1]} x {tex.shape[0]} px used, {n} patch{'es' if n != 1 else ''} of "
+              f"{coverage.PATCH} camera px ({side} px of the photograph); blur_map({setting}"
+              + (", psf='disc' on the disc renders" if args.own_psf and "disc" in psfs else "") + ")"
+              + (f"; JPEG quality {args.jpeg}" if args.jpeg is not None else "")
+              + ("; noise= measured" if args.noise_measured else "")
+              + (f"; sharpened {args.sharpen[0]:g},{args.sharpen[1]:g}" if args.sharpen else ""))
+        print(f"  {'psf':>8} {'sigma':>5} {'truth':>5} | {'finite':>6} {'median':>6} {'err':>6}")
+        for _, r in by_sigma.iterrows():
+            fin = "   nan" if not math.isfinite(r.finite) else f"{100 * r.finite:5.1f}%"
+            err = "   nan" if not math.isfinite(r.err) else f"{100 * r.err:5.1f}%"
+            print(f"  {r.psf:>8} {r.sigma:5.2f} {r.truth:5.2f} | {fin:>6} {r.median_est:6.2f} {err:>6}")
+        for _, r in by_scene.iterrows():
+            rho = (f"median {r.rho_median:.2f}, min {r.rho_min:.2f} over {r.n_patches} patches"
+                   if r.n_patches else "no patch finite at 4 or more blurs")
+            floor = f"{r.floor_px:.2f} px" if math.isfinite(r.floor_px) else "unknown"
+            verdict = "meets" if r.meets else "misses"
+            print(f"  {r.psf}: {100 * r.finite:.0f} % of the patch estimates finite "
+                  f"({100 * r.finite_structured:.0f} % where there is structure), own floor {floor}; "
+                  f"rank correlation with the blur {rho}\n"
+                  f"    -> {verdict} the targets for a real scene (>= {100 * coverage.SCENE_FINITE:.0f} % "
+                  f"finite, median rho >= {coverage.SCENE_RHO})")
+    if args.csv is not None and tables:
+        table = pd.concat(tables, ignore_index=True)
+        _atomic_write(Path(args.csv).expanduser(),
+                      lambda fh: table.to_csv(fh, index=False, float_format="%.6g"), mode="w")
+    if failed:
+        if len(args.photos) > 1:
+            _say(f"error: {failed} of {len(args.photos)} photographs could not be measured")
+        return EXIT_INPUT
     return EXIT_OK
 
 

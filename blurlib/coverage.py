@@ -40,6 +40,7 @@ from .patterns import bar, grating
 __all__ = [
     "DEV_TEXTURES",
     "HELD_OUT_TEXTURES",
+    "MORE_TEXTURES",
     "load_texture",
     "disc_structure",
     "bar_grating_rows",
@@ -49,6 +50,7 @@ __all__ = [
     "summarise_textures",
     "patch_rank_correlation",
     "scene_floor",
+    "scene_summary",
     "approach_frames",
     "texture_approach",
     "texture_approach_summary",
@@ -69,6 +71,13 @@ __all__ = [
 DEV_TEXTURES = ("camera", "brick", "grass", "gravel", "text")
 #: Held out: measured and reported, never used to choose anything.
 HELD_OUT_TEXTURES = ("astronaut", "coffee", "chelsea", "rocket", "page", "coins")
+#: More bundled images, first measured after every choice of the models was made (a third
+#: check; ``texture_table.py --images``, ``blurlib scene``). ``clock`` is a motion-blurred
+#: photograph, ``retina`` has a black surround, ``hubble_deep_field`` is stars on black.
+MORE_TEXTURES = ("moon", "cell", "clock", "immunohistochemistry", "retina", "hubble_deep_field")
+#: The issue's targets for a real scene's focal sweep: the share of patch estimates finite,
+#: and the per-patch rank correlation of blur with defocus (median over the patches).
+SCENE_FINITE, SCENE_RHO = 0.8, 0.9
 
 #: Patch side (px) of the natural-texture measurement.
 PATCH = 64
@@ -312,25 +321,61 @@ def random_texture_rows(betas=(1.0, 1.5, 2.0, 2.5, 3.0), sigmas=(1.0, 2.0, 4.0),
 
 
 # --- natural textures -------------------------------------------------------------------------
-def load_texture(name: str) -> np.ndarray:
-    """A bundled scikit-image image as grey uint8 (never downloads: bundled images only).
+def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
+    """A sharp photograph as grey uint8: an image bundled with scikit-image, or your own file.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        One of :data:`DEV_TEXTURES`, :data:`HELD_OUT_TEXTURES` or :data:`MORE_TEXTURES`
+        (bundled with scikit-image, never downloaded), or the path of an image file
+        (:func:`blurlib.read_image`: grey, RGB or RGBA, 8 or 16 bit, or floats in [0, 1]).
+        Colour is turned to grey (scikit-image's ``rgb2gray``, alpha dropped).
+    max_side : int or None
+        Keep at most this many pixels of each side, the centre (a large photograph renders
+        slowly: each camera pixel is two of its pixels, :func:`render_texture`).
 
     Raises
     ------
+    FileNotFoundError
+        ``source`` is not a bundled name and no such file exists.
     ValueError
-        If ``name`` is not one of :data:`DEV_TEXTURES` or :data:`HELD_OUT_TEXTURES`.
+        The file is not a readable image, holds floats outside [0, 1], or ``max_side`` is not
+        a positive integer.
     """
-    if name not in DEV_TEXTURES + HELD_OUT_TEXTURES:
-        raise ValueError(
-            f"name must be one of {DEV_TEXTURES + HELD_OUT_TEXTURES}, got {name!r}"
-        )
-    import skimage.data
+    import os
+
     from skimage.color import rgb2gray
     from skimage.util import img_as_ubyte
 
-    img = getattr(skimage.data, name)()
+    if max_side is not None and (isinstance(max_side, bool) or not isinstance(max_side, (int, np.integer))
+                                 or max_side < 1):
+        raise ValueError(f"max_side must be a positive integer number of pixels or None, got {max_side!r}")
+    if isinstance(source, str) and source in DEV_TEXTURES + HELD_OUT_TEXTURES + MORE_TEXTURES:
+        import skimage.data
+
+        img = getattr(skimage.data, source)()
+    elif isinstance(source, (str, os.PathLike)):
+        from .datasets import read_image
+
+        p = os.path.expanduser(os.fspath(source))
+        if not os.path.exists(p) and not os.path.splitext(p)[1] and os.sep not in p:
+            raise FileNotFoundError(
+                f"source must be a bundled image ({', '.join(DEV_TEXTURES + HELD_OUT_TEXTURES + MORE_TEXTURES)})"
+                f" or an image file, got {os.fspath(source)!r}: no such file")
+        img = read_image(p)
+        if img.dtype.kind == "f" and not (np.all(np.isfinite(img)) and img.min() >= 0.0 and img.max() <= 1.0):
+            raise ValueError(f"image {p!r} holds floats outside [0, 1] (or NaN): give grey levels as 8 or "
+                             "16 bit, or floats in [0, 1]")
+    else:
+        raise TypeError(f"source must be a bundled image's name or a path, got {type(source).__name__}")
     if img.ndim == 3:
-        img = img_as_ubyte(rgb2gray(img[..., :3]))
+        img = rgb2gray(img[..., :3])
+    img = img_as_ubyte(img)
+    if max_side is not None:
+        r0 = max((img.shape[0] - max_side) // 2, 0)
+        c0 = max((img.shape[1] - max_side) // 2, 0)
+        img = img[r0:r0 + max_side, c0:c0 + max_side]
     return np.ascontiguousarray(img, dtype=np.uint8)
 
 
@@ -351,7 +396,9 @@ def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, 
     H = int(rows / TEXELS_PER_PX) // PATCH * PATCH
     W = int(cols / TEXELS_PER_PX) // PATCH * PATCH
     if H < PATCH or W < PATCH:
-        raise ValueError(f"texture of shape {texture.shape} is too small for one {PATCH} px patch")
+        need = int(PATCH * TEXELS_PER_PX)
+        raise ValueError(f"texture of {cols} x {rows} px is too small: one {PATCH} px patch of the frame needs "
+                         f"{need} x {need} px of it ({TEXELS_PER_PX:g} texture px per camera px)")
     cam = replace(paper_camera("25mm"), width_px=W, height_px=H)
     s = 1000.0
     mm_per_px = cam.pixel_pitch_mm / float(magnification(cam.lens, s))
@@ -408,9 +455,12 @@ def unsharp_mask(image: np.ndarray, amount: float, radius: float) -> np.ndarray:
 def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs=("gaussian", "disc"),
                  *, seed: int = 0, lines: bool = True, texture: bool = False,
                  own_psf: bool = False, jpeg: int | None = None, measured_noise: bool = False,
-                 sharpen: tuple | None = None) -> pd.DataFrame:
+                 sharpen: tuple | None = None, max_side: int | None = None) -> pd.DataFrame:
     """Patch estimates on natural textures rendered at each sigma and PSF.
 
+    ``names`` are bundled images or image files (:func:`load_texture`, with ``max_side``):
+    your own sharp photograph of a scene, rendered at known blurs, shows how the estimator
+    reads that scene (``blurlib scene``, :func:`scene_summary`).
     ``lines`` and ``texture`` are passed to :func:`blurlib.blur_map` (the line and the
     texture model on or off); ``own_psf`` measures each render with the estimator's model of
     the PSF that rendered it (``psf="disc"`` for disc renders) instead of the Gaussian;
@@ -434,7 +484,8 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
     """
     rows = []
     for name in names:
-        tex = load_texture(name)
+        tex = load_texture(name, max_side=max_side)
+        name = name if isinstance(name, str) else str(name)
         for psf in psfs:
             structured = None
             for k, s in enumerate(sorted(sigmas)):
@@ -554,6 +605,37 @@ def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
     d["floor"] = floor
     d["est_corrected"] = np.sqrt(np.maximum(d["est"].to_numpy() ** 2 - floor**2, 0.0))
     return d
+
+
+def scene_summary(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """How the estimator read each scene of a :func:`texture_rows` sweep, against the targets
+    for a real scene (:data:`SCENE_FINITE`, :data:`SCENE_RHO`).
+
+    Returns
+    -------
+    by_sigma : pandas.DataFrame
+        Per ``texture``, ``psf`` and ``sigma``: :func:`summarise_textures`' columns
+        (``finite``, ``finite_structured``, ``err``, ``median_est`` and ``truth`` in px).
+    by_scene : pandas.DataFrame
+        Per ``texture`` and ``psf``: :func:`patch_rank_correlation`'s columns (``finite`` over
+        the sweep, ``rho_median``, ``rho_min``, ``n_patches``), ``finite_structured`` (the
+        patches with structure only), ``floor_px`` (the median patch's own floor,
+        :func:`scene_floor`: the photograph's blur, NaN where no patch has one) and ``meets``
+        (both targets met).
+    """
+    by_sigma = summarise_textures(df, by=("texture", "psf", "sigma"))
+    by_scene = patch_rank_correlation(df)
+    st = df[df["structured"]]
+    fin = st.groupby(["texture", "psf"])["est"].apply(lambda e: float(np.isfinite(e).mean()))
+    fl = scene_floor(df)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        floor = fl.groupby(["texture", "psf"])["floor"].median()
+    keys = list(zip(by_scene["texture"], by_scene["psf"]))
+    by_scene["finite_structured"] = [float(fin.get(k, math.nan)) for k in keys]
+    by_scene["floor_px"] = [float(floor.get(k, math.nan)) for k in keys]
+    by_scene["meets"] = (by_scene["finite"] >= SCENE_FINITE) & (by_scene["rho_median"] >= SCENE_RHO)
+    return by_sigma, by_scene
 
 
 #: Estimator settings :func:`texture_approach` compares by default: edge models only, the

@@ -24,7 +24,8 @@ spectral slope (``spectrum``) and the fpd-xp005 grid lines' own readings (``fpd-
 ``--measured-noise`` measures each render with ``noise=`` what ``blurlib.measure_noise`` reads
 from it and four more still frames of the same scene (docs/own-camera.md, "JPEG frames");
 ``--sharpen A,R`` sharpens each render first (an unsharp mask of amount A and radius R px, as
-a phone's processing does; before any JPEG).
+a phone's processing does; before any JPEG); ``--images a,b`` measures those images (bundled
+names such as ``coverage.MORE_TEXTURES``, or your own files) instead of the two sets.
 
 Usage::
 
@@ -46,6 +47,7 @@ import numpy as np
 import pandas as pd
 
 from blurlib import coverage as cov
+from blurlib.cli import _amount_radius
 
 
 def _pct(x) -> str:
@@ -110,20 +112,12 @@ def fpd_lines() -> None:
         print(df.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
 
 
-def _sharpen(text: str):
-    try:
-        a, r = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected AMOUNT,RADIUS (two numbers), got {text!r}") from None
-    if not (a >= 0 and r > 0 and math.isfinite(a) and math.isfinite(r)):
-        raise argparse.ArgumentTypeError(f"expected AMOUNT >= 0 and RADIUS > 0, got {text!r}")
-    return a, r
-
-
 def textures(quick: bool, lines: bool, texture: bool = False, own_psf: bool = False, jpeg=None,
-             measured_noise: bool = False, sharpen=None) -> None:
+             measured_noise: bool = False, sharpen=None, images=None) -> None:
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
-    for label, names in (("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)):
+    sets = ((("development", cov.DEV_TEXTURES), ("held out", cov.HELD_OUT_TEXTURES)) if images is None
+            else (("given", tuple(images)),))
+    for label, names in sets:
         if quick:
             names = names[:2]
         df = cov.texture_rows(names, sig, psfs=("disc",) if own_psf else ("gaussian", "disc"), lines=lines,
@@ -217,9 +211,12 @@ def main(argv=None) -> int:
     ap.add_argument("--measured-noise", action="store_true",
                     help="measure each texture render with noise= the camera's noise, measured from it and four "
                          "more still frames (blurlib.measure_noise): the textures section only")
-    ap.add_argument("--sharpen", type=_sharpen, default=None, metavar="A,R",
+    ap.add_argument("--sharpen", type=_amount_radius, default=None, metavar="A,R",
                     help="sharpen each texture render first: an unsharp mask of amount A, radius R px (a phone's "
                          "processing; before any --jpeg): the textures section only")
+    ap.add_argument("--images", type=lambda t: tuple(v for v in t.split(",") if v), default=None, metavar="LIST",
+                    help="comma-separated images (bundled names, e.g. coverage.MORE_TEXTURES, or image files) "
+                         "instead of the development and held-out sets: the textures section only")
     ap.add_argument("--texture-tables", action="store_true",
                     help="print the texture model's tables: q per level and how much they depend on beta")
     args = ap.parse_args(argv)
@@ -236,10 +233,10 @@ def main(argv=None) -> int:
                     bars(args.quick, lines, psf, texture)
             if args.only in (None, "textures"):
                 textures(args.quick, lines, texture, jpeg=args.jpeg, measured_noise=args.measured_noise,
-                         sharpen=args.sharpen)
+                         sharpen=args.sharpen, images=args.images)
                 if args.texture_own_psf:
                     textures(args.quick, lines, texture, own_psf=True, jpeg=args.jpeg,
-                             measured_noise=args.measured_noise, sharpen=args.sharpen)
+                             measured_noise=args.measured_noise, sharpen=args.sharpen, images=args.images)
             if args.only in (None, "spectrum"):
                 spectrum(args.quick, lines, texture)
             if args.only in (None, "real") and not args.no_real:

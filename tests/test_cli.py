@@ -320,7 +320,7 @@ def test_debug_lets_the_exception_through(tmp_path):
 
 
 # --- in-process: help, exit codes, a bug ---------------------------------------------------------
-@pytest.mark.parametrize("command", ["simulate", "blur", "loom"])
+@pytest.mark.parametrize("command", ["simulate", "blur", "loom", "defects", "noise", "scene"])
 def test_every_subcommand_has_help_with_examples(command, capsys):
     assert cli.main([command, "--help"]) == 0
     text = capsys.readouterr().out

@@ -164,8 +164,8 @@ def test_coverage_scores_bars_and_names_its_textures():
     assert len(s) == 1 and s["n"].iloc[0] == len(df) > 0
     assert set(df["model"]) <= {"NONE", "LINE", "STEP", "GRATING"}
     assert s["finite"].iloc[0] >= 0.8 and s["err"].iloc[0] < 0.10
-    with pytest.raises(ValueError, match="name must be one of"):
-        coverage.load_texture("lena")
+    with pytest.raises(FileNotFoundError, match="must be a bundled image"):
+        coverage.load_texture("lena")  # neither bundled nor a file
     fr = coverage.render_texture(coverage.load_texture("camera"), 1.0, "disc", seed=0)
     assert fr.image.shape == (256, 256) and fr.psf == "disc"
     assert abs(fr.sigma_total_px - np.sqrt(1.0 + 0.4**2 + 1 / 12)) < 1e-9
