@@ -65,6 +65,7 @@ __all__ = [
     "plot_blur_map_pair",
     "coverage_table",
     "plot_coverage",
+    "plot_scene",
 ]
 
 #: scikit-image images used to develop the estimator (bundled, no download).
@@ -619,18 +620,20 @@ def scene_summary(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     by_scene : pandas.DataFrame
         Per ``texture`` and ``psf``: :func:`patch_rank_correlation`'s columns (``finite`` over
         the sweep, ``rho_median``, ``rho_min``, ``n_patches``), ``finite_structured`` (the
-        patches with structure only), ``floor_px`` (the median patch's own floor,
-        :func:`scene_floor`: the photograph's blur, NaN where no patch has one) and ``meets``
-        (both targets met).
+        patches with structure only), ``floor_px`` (the scene's own blur, px: the median over
+        the patches of ``sqrt(max(est^2 - truth^2, 0))`` at the sweep's smallest blur, where
+        it weighs most; NaN where no patch has an estimate there) and ``meets`` (both targets
+        met).
     """
     by_sigma = summarise_textures(df, by=("texture", "psf", "sigma"))
     by_scene = patch_rank_correlation(df)
     st = df[df["structured"]]
     fin = st.groupby(["texture", "psf"])["est"].apply(lambda e: float(np.isfinite(e).mean()))
-    fl = scene_floor(df)
+    low = df[df["sigma"] == df["sigma"].min()]
+    own = np.sqrt(np.maximum(low["est"] ** 2 - low["truth"] ** 2, 0.0))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        floor = fl.groupby(["texture", "psf"])["floor"].median()
+        floor = own.groupby([low["texture"], low["psf"]]).median()
     keys = list(zip(by_scene["texture"], by_scene["psf"]))
     by_scene["finite_structured"] = [float(fin.get(k, math.nan)) for k in keys]
     by_scene["floor_px"] = [float(floor.get(k, math.nan)) for k in keys]
@@ -1068,4 +1071,35 @@ def plot_coverage(table: pd.DataFrame):
     axes[0].set(xlabel="true blur sigma (px)", ylabel="blocks / patches with an estimate (%)", ylim=(0, 105))
     axes[1].set(xlabel="true blur sigma (px)", ylabel="median relative error (%)", yscale="log")
     axes[0].legend(fontsize=7, ncol=2)
+    return fig
+
+
+def plot_scene(df: pd.DataFrame):
+    """Figure: each patch's estimate against the true blur over a :func:`texture_rows` sweep,
+    one panel per scene and PSF: the patches (thin), their median (bold), the truth (dashed)
+    and the truth with the scene's own blur in quadrature (dotted, ``floor_px`` of
+    :func:`scene_summary`)."""
+    import matplotlib.pyplot as plt
+
+    _, by_scene = scene_summary(df)
+    groups = list(df.groupby(["texture", "psf"]))
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8), squeeze=False,
+                             constrained_layout=True)
+    for ax, ((tex, psf), g) in zip(axes[0], groups):
+        for _, p in g.groupby("patch"):
+            p = p.sort_values("truth")
+            ax.plot(p["truth"], p["est"], color="0.7", lw=0.7)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med = g.groupby("truth")["est"].median()
+        ax.plot(med.index, med.to_numpy(), "o-", color="C0", lw=2, label="median patch")
+        t = np.linspace(0.0, float(g["truth"].max()), 100)
+        ax.plot(t, t, "k--", lw=1, label="truth")
+        r = by_scene[(by_scene["texture"] == tex) & (by_scene["psf"] == psf)].iloc[0]
+        if math.isfinite(r.floor_px):
+            ax.plot(t, np.sqrt(t**2 + r.floor_px**2), "k:", lw=1, label=f"truth and the scene's own {r.floor_px:.2f} px")
+        rho = f"rho {r.rho_median:.2f}" if math.isfinite(r.rho_median) else "no rho"
+        ax.set(xlabel="true blur sigma (px)", ylabel="patch estimate (px)", xlim=(0, None), ylim=(0, None),
+               title=f"{tex}, {psf}: {100 * r.finite:.0f} % finite, {rho}")
+        ax.legend(fontsize=7)
     return fig
