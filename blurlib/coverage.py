@@ -10,7 +10,8 @@ issue on thin lines and texture). Three kinds of input:
   within ``w / 2 + 4`` px of the block centre (every interior block for a grating); blocks
   within 16 px of the border are left out (the estimator's derivative filters need a margin).
 * **natural textures** (:func:`texture_rows`): photographs and textures bundled with
-  scikit-image (no download), printed as a :class:`blurlib.camera.TextureTarget` at two
+  scikit-image (no download), or a user's own photograph (:func:`load_texture`;
+  :func:`scene_summary` and ``blurlib scene`` score it against the real-scene targets), printed as a :class:`blurlib.camera.TextureTarget` at two
   texels per pixel and rendered by :func:`blurlib.camera.render` with a Gaussian or a disc PSF
   of moment-matched sigma ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px
   floor and its sensor noise, and measured with the estimator's default (Gaussian) model in
