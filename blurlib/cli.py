@@ -164,6 +164,7 @@ def _amount_radius(text: str) -> tuple:
 
 
 def _jpeg_quality(text: str) -> int:
+    """A JPEG quality, 1-100."""
     try:
         v = int(text)
     except ValueError:
@@ -727,6 +728,7 @@ def _cmd_blur(args) -> int:
     from .estimate import repair_defects as blurlib_repair
 
     paths = [Path(p).expanduser() for p in args.images]
+    _check_csv(args.csv)
     if args.map_png is not None and not Path(args.map_png).suffix:
         raise ValueError(f"--map-png must be a file name with an image suffix such as .png, got {args.map_png!r}")
     settings = _settings(args)
@@ -1118,11 +1120,23 @@ def _cmd_noise(args) -> int:
 
 
 # --- scene --------------------------------------------------------------------------------------
+def _check_csv(value) -> None:
+    """Refuse a ``--csv`` that cannot be a file before any work is done."""
+    if value is not None and Path(value).expanduser().is_dir():
+        raise ValueError(f"--csv {value!r} is a folder: give a file name, such as {str(Path(value) / 'out.csv')!r}")
+
+
 def _cmd_scene(args) -> int:
     import pandas as pd
 
     from . import coverage
 
+    _check_csv(args.csv)
+    bundled = coverage.DEV_TEXTURES + coverage.HELD_OUT_TEXTURES + coverage.MORE_TEXTURES
+    for photo in args.photos:
+        if photo in bundled and Path(photo).exists():
+            _say(f"warning: {photo!r} is the name of an image bundled with scikit-image, which is what is "
+                 f"measured; for the file of that name write './{photo}'")
     psfs = ("gaussian", "disc") if args.psf == "both" else (args.psf,)
     setting = ("lines=True, " if args.lines else "") + ("texture=False" if args.edges_only else "texture=True")
     tables, failed = [], 0
@@ -1148,8 +1162,10 @@ def _cmd_scene(args) -> int:
         by_sigma, by_scene = coverage.scene_summary(df)
         n = int(df["patch"].max()) + 1
         side = int(coverage.PATCH * coverage.TEXELS_PER_PX)
-        print(f"{photo}: {tex.shape[1]} x {tex.shape[0]} px used, {n} patch{'es' if n != 1 else ''} of "
-              f"{coverage.PATCH} camera px ({side} px of the photograph); blur_map({setting}"
+        used = (tex.shape[1] // side * side, tex.shape[0] // side * side)
+        print(f"{photo}: {used[0]} x {used[1]} px used (of {tex.shape[1]} x {tex.shape[0]}), "
+              f"{n} patch{'es' if n != 1 else ''} of {coverage.PATCH} camera px ({side} px of the photograph); "
+              f"blur_map({setting}"
               + (", psf='disc' on the disc renders" if args.own_psf and "disc" in psfs else "") + ")"
               + (f"; JPEG quality {args.jpeg}" if args.jpeg is not None else "")
               + ("; noise= measured" if args.noise_measured else "")
@@ -1164,8 +1180,9 @@ def _cmd_scene(args) -> int:
                    if r.n_patches else "no patch finite at 4 or more blurs")
             floor = f"{r.floor_px:.2f} px" if math.isfinite(r.floor_px) else "unknown"
             verdict = "meets" if r.meets else "misses"
-            print(f"  {r.psf}: {100 * r.finite:.0f} % of the patch estimates finite "
-                  f"({100 * r.finite_structured:.0f} % where there is structure), own floor {floor}; "
+            where = (f"{100 * r.finite_structured:.0f} % where there is structure"
+                     if math.isfinite(r.finite_structured) else "no patch has structure")
+            print(f"  {r.psf}: {100 * r.finite:.0f} % of the patch estimates finite ({where}), own floor {floor}; "
                   f"rank correlation with the blur {rho}\n"
                   f"    -> {verdict} the targets for a real scene (>= {100 * coverage.SCENE_FINITE:.0f} % "
                   f"finite, median rho >= {coverage.SCENE_RHO})")

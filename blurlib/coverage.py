@@ -332,18 +332,25 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
         One of :data:`DEV_TEXTURES`, :data:`HELD_OUT_TEXTURES` or :data:`MORE_TEXTURES`
         (bundled with scikit-image, never downloaded), or the path of an image file
         (:func:`blurlib.read_image`: grey, RGB or RGBA, 8 or 16 bit, or floats in [0, 1]).
-        Colour is turned to grey (scikit-image's ``rgb2gray``, alpha dropped).
+        Colour is turned to grey (scikit-image's ``rgb2gray``, alpha dropped). A 16-bit file
+        is scaled by the bit depth its largest value needs (a 12-bit camera's 0-4095 fill
+        the 8-bit range as 0-255 do).
     max_side : int or None
         Keep at most this many pixels of each side, the centre (a large photograph renders
         slowly: each camera pixel is two of its pixels, :func:`render_texture`).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8 grey levels.
 
     Raises
     ------
     FileNotFoundError
         ``source`` is not a bundled name and no such file exists.
     ValueError
-        The file is not a readable image, holds floats outside [0, 1], or ``max_side`` is not
-        a positive integer.
+        The file is not a readable image, holds signed integers or floats outside [0, 1], or
+        ``max_side`` is not a positive integer.
     """
     import os
 
@@ -369,23 +376,33 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
         if img.dtype.kind == "f" and not (np.all(np.isfinite(img)) and img.min() >= 0.0 and img.max() <= 1.0):
             raise ValueError(f"image {p!r} holds floats outside [0, 1] (or NaN): give grey levels as 8 or "
                              "16 bit, or floats in [0, 1]")
+        if img.dtype not in (np.uint8, np.uint16, np.bool_) and img.dtype.kind != "f":
+            raise ValueError(f"image {p!r} holds {img.dtype} values: give grey levels as unsigned 8 or 16 "
+                             "bit, or floats in [0, 1]")
     else:
         raise TypeError(f"source must be a bundled image's name or a path, got {type(source).__name__}")
-    if img.ndim == 3:
-        img = rgb2gray(img[..., :3])
-    img = img_as_ubyte(img)
-    if max_side is not None:
+    if max_side is not None:  # the centre, before anything is converted (a large photograph)
         r0 = max((img.shape[0] - max_side) // 2, 0)
         c0 = max((img.shape[1] - max_side) // 2, 0)
         img = img[r0:r0 + max_side, c0:c0 + max_side]
+    if img.dtype == np.uint16:
+        # a 10-, 12- or 14-bit camera's values in a 16-bit file: scaled by that depth, judged
+        # from the largest value (at least 8 bits), not by the file's 16
+        bits = max(8, int(img.max()).bit_length())
+        img = img / float(2**bits - 1)
+    if img.ndim == 3:
+        img = rgb2gray(img[..., :3])
+    img = img_as_ubyte(img)
     return np.ascontiguousarray(img, dtype=np.uint8)
 
 
-def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, seed: int = 0):
+def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, seed: int = 0,
+                   noise: bool = True):
     """Render ``texture`` at two texels per pixel through the 25 mm paper camera.
 
-    The frame's side is the texture's halved, rounded down to whole 64 px patches. ``sigma``
-    is the PSF's moment-matched sigma (px): a Gaussian's std, a disc's radius / 2.
+    The frame's side is the texture's halved, rounded down to whole 64 px patches (the top
+    left of the texture). ``sigma`` is the PSF's moment-matched sigma (px): a Gaussian's
+    std, a disc's radius / 2. ``noise=False`` leaves the sensor's noise out.
 
     Returns
     -------
@@ -408,9 +425,9 @@ def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, 
     tex = texture[: int(H * TEXELS_PER_PX), : int(W * TEXELS_PER_PX)]
     target = TextureTarget(tex, width_mm=tex.shape[1] / TEXELS_PER_PX * mm_per_px)
     if psf == "gaussian":
-        return render(cam, target, s, psf="gaussian", sigma_px=sigma, seed=seed)
+        return render(cam, target, s, psf="gaussian", sigma_px=sigma, seed=seed, noise=noise)
     if psf == "disc":
-        return render(cam, target, s, psf="disc", blur_circle_px=4.0 * sigma, seed=seed)
+        return render(cam, target, s, psf="disc", blur_circle_px=4.0 * sigma, seed=seed, noise=noise)
     raise ValueError(f"psf must be 'gaussian' or 'disc', got {psf!r}")
 
 
@@ -482,7 +499,7 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
         One row per 64 x 64 patch: ``texture``, ``psf``, ``sigma`` (the PSF's moment sigma,
         px), ``truth`` (the frame's ``sigma_total_px``), ``patch`` (index), ``est`` (px, NaN
         if no valid block), ``structured`` (the patch's grey-level std in the sharpest render
-        is above 4 DN: there is something to measure).
+        without the sensor's noise is above 4 DN: there is something to measure).
     """
     rows = []
     for name in names:
@@ -494,7 +511,10 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                 fr = render_texture(tex, s, psf, seed=seed + k)
                 H, W = fr.image.shape
                 if structured is None:
-                    img = fr.image.astype(float)
+                    # the scene's structure: not the sensor's noise, nor the frame's outermost
+                    # pixels (they see the wall around the print)
+                    img = render_texture(tex, s, psf, seed=seed + k, noise=False).image.astype(float)
+                    img = np.pad(img[2:-2, 2:-2], 2, mode="edge")
                     ny, nx = H // PATCH, W // PATCH
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
