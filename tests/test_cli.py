@@ -265,6 +265,9 @@ def _bad_cases(root: Path, frame: Path) -> dict:
         "no command": ([], "required: COMMAND", 2),
         "list of missing files": (["loom", root / "list.txt", *loom], "none of the 2 files listed", 1),
         "empty list": (["loom", root / "empty.csv", *loom], "lists no frame", 1),
+        "csv is a folder": (["blur", frame, "--csv", root], "is a folder: give a file name", 1),
+        "missing photo": (["scene", root / "nope.jpg"], "nope.jpg: image file not found", 1),
+        "too few sigmas": (["scene", "camera", "--sigmas", "1,2,3"], "argument --sigmas", 2),
     }
 
 
@@ -272,7 +275,7 @@ SUBPROCESS_CASES = ["missing image", "missing source", "empty folder", "unknown 
                     "unreadable video", "unreadable image", "bad window"]
 IN_PROCESS_CASES = ["no match", "start below stop", "zero r-min", "not an mp4", "pattern on a video",
                     "window off the image", "bad psf", "bad ma window", "no command", "list of missing files",
-                    "empty list"]
+                    "empty list", "csv is a folder", "missing photo", "too few sigmas"]
 
 
 def _check_one_line(stdout, stderr, rc, fragment, code):
