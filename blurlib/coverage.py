@@ -633,6 +633,12 @@ def scene_summary(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """How the estimator read each scene of a :func:`texture_rows` sweep, against the targets
     for a real scene (:data:`SCENE_FINITE`, :data:`SCENE_RHO`).
 
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`texture_rows` (``texture``, ``psf``, ``sigma``, ``truth``, ``patch``,
+        ``est`` in px, ``structured``).
+
     Returns
     -------
     by_sigma : pandas.DataFrame
@@ -1099,7 +1105,17 @@ def plot_scene(df: pd.DataFrame):
     """Figure: each patch's estimate against the true blur over a :func:`texture_rows` sweep,
     one panel per scene and PSF: the patches (thin), their median (bold), the truth (dashed)
     and the truth with the scene's own blur in quadrature (dotted, ``floor_px`` of
-    :func:`scene_summary`)."""
+    :func:`scene_summary`).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`texture_rows`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import matplotlib.pyplot as plt
 
     _, by_scene = scene_summary(df)
