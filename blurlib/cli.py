@@ -439,8 +439,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "coverage, error and per-patch rank correlation, against the targets for a "
                                     "real scene.")
     sc.add_argument("photos", nargs="+", metavar="PHOTO",
-                    help="a sharp photograph of the scene (an image file), or an image bundled with "
-                         "scikit-image (moon, cell, brick, astronaut, ...)")
+                    help="a sharp photograph of the scene (an image file: grey or colour, 8 or 16 bit, or "
+                         "floats in [0, 1]; 16-bit values below 1024/4096/16384 are read as 10/12/14-bit data, "
+                         "with a warning), or an image bundled with scikit-image (moon, cell, brick, ...)")
     sc.add_argument("--sigmas", type=_sigma_list, default=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), metavar="LIST",
                     help="the blurs to render (moment-matched sigma, px)")
     sc.add_argument("--psf", choices=("gaussian", "disc", "both"), default="both",
@@ -1148,10 +1149,12 @@ def _cmd_scene(args) -> int:
     for photo in it:
         try:
             tex = coverage.load_texture(photo, max_side=args.max_side)
-            df = coverage.texture_rows((photo,), args.sigmas, psfs, seed=args.seed, lines=args.lines,
-                                       texture=not args.edges_only, own_psf=args.own_psf, jpeg=args.jpeg,
-                                       measured_noise=args.noise_measured, sharpen=args.sharpen,
-                                       max_side=args.max_side)
+            with warnings.catch_warnings():  # its bit depth is said once, above
+                warnings.filterwarnings("ignore", message=r"image .* is 16-bit with values up to")
+                df = coverage.texture_rows((photo,), args.sigmas, psfs, seed=args.seed, lines=args.lines,
+                                           texture=not args.edges_only, own_psf=args.own_psf, jpeg=args.jpeg,
+                                           measured_noise=args.noise_measured, sharpen=args.sharpen,
+                                           max_side=args.max_side)
         except (TypeError, ValueError, OSError) as exc:
             if args.debug:
                 raise
@@ -1180,8 +1183,9 @@ def _cmd_scene(args) -> int:
                    if r.n_patches else "no patch finite at 4 or more blurs")
             floor = f"{r.floor_px:.2f} px" if math.isfinite(r.floor_px) else "unknown"
             verdict = "meets" if r.meets else "misses"
-            where = (f"{100 * r.finite_structured:.0f} % where there is structure"
-                     if math.isfinite(r.finite_structured) else "no patch has structure")
+            n_st = int(df[(df["psf"] == r.psf) & (df["sigma"] == df["sigma"].min())]["structured"].sum())
+            where = (f"{100 * r.finite_structured:.0f} % on the {n_st} patches with a contrast above 4 grey levels"
+                     if math.isfinite(r.finite_structured) else "no patch has a contrast above 4 grey levels")
             print(f"  {r.psf}: {100 * r.finite:.0f} % of the patch estimates finite ({where}), own floor {floor}; "
                   f"rank correlation with the blur {rho}\n"
                   f"    -> {verdict} the targets for a real scene (>= {100 * coverage.SCENE_FINITE:.0f} % "

@@ -11,12 +11,13 @@ issue on thin lines and texture). Three kinds of input:
   within 16 px of the border are left out (the estimator's derivative filters need a margin).
 * **natural textures** (:func:`texture_rows`): photographs and textures bundled with
   scikit-image (no download), or a user's own photograph (:func:`load_texture`;
-  :func:`scene_summary` and ``blurlib scene`` score it against the real-scene targets), printed as a :class:`blurlib.camera.TextureTarget` at two
-  texels per pixel and rendered by :func:`blurlib.camera.render` with a Gaussian or a disc PSF
-  of moment-matched sigma ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px
-  floor and its sensor noise, and measured with the estimator's default (Gaussian) model in
-  both cases, so that before and after are measured alike (docs/lines_and_texture.md). The truth is the frame's ``sigma_total_px`` (PSF, floor and
-  pixel box in quadrature). The estimate of a 64 x 64 patch is the median of its valid
+  :func:`scene_summary` and ``blurlib scene`` score it against the real-scene targets),
+  printed as a :class:`blurlib.camera.TextureTarget` at two texels per pixel and rendered by
+  :func:`blurlib.camera.render` with a Gaussian or a disc PSF of moment-matched sigma
+  ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px floor and its sensor
+  noise, and measured with the estimator's default (Gaussian) model in both cases, so that
+  before and after are measured alike (docs/lines_and_texture.md). The truth is the frame's
+  ``sigma_total_px`` (PSF, floor and pixel box in quadrature). The estimate of a 64 x 64 patch is the median of its valid
   blocks. The scene's own blur (the photograph's, and a spectrum that falls faster than a
   power law at the finest scales: 0.7-1.2 px for most textures) is not in the truth: it makes
   the smallest sigmas read high (:func:`scene_floor` measures it and takes it out).
@@ -333,8 +334,8 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
         (bundled with scikit-image, never downloaded), or the path of an image file
         (:func:`blurlib.read_image`: grey, RGB or RGBA, 8 or 16 bit, or floats in [0, 1]).
         Colour is turned to grey (scikit-image's ``rgb2gray``, alpha dropped). A 16-bit file
-        is scaled by the bit depth its largest value needs (a 12-bit camera's 0-4095 fill
-        the 8-bit range as 0-255 do).
+        whose values stay below 1024, 4096 or 16384 (a 10-, 12- or 14-bit camera's) is read
+        as data of that depth, with a warning: its range fills the 8-bit one as 0-255 do.
     max_side : int or None
         Keep at most this many pixels of each side, the centre (a large photograph renders
         slowly: each camera pixel is two of its pixels, :func:`render_texture`).
@@ -381,15 +382,23 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
                              "bit, or floats in [0, 1]")
     else:
         raise TypeError(f"source must be a bundled image's name or a path, got {type(source).__name__}")
+    scale = None
+    if img.dtype == np.uint16:
+        # a 10-, 12- or 14-bit camera's values in a 16-bit file: scaled by that depth, judged
+        # from the whole image's largest grey or colour value (alpha left out), not by the
+        # file's 16 bits; said, since a dark photograph of full 16-bit depth reads so too
+        top = int((img[..., :3] if img.ndim == 3 else img).max())
+        bits = next(b for b in (10, 12, 14, 16) if top < 2**b)
+        scale = float(2**bits - 1)
+        if bits < 16:
+            warnings.warn(f"image {os.fspath(source)!r} is 16-bit with values up to {top}: read as {bits}-bit "
+                          f"data (0-{2**bits - 1} is the full range)", UserWarning, stacklevel=2)
     if max_side is not None:  # the centre, before anything is converted (a large photograph)
         r0 = max((img.shape[0] - max_side) // 2, 0)
         c0 = max((img.shape[1] - max_side) // 2, 0)
         img = img[r0:r0 + max_side, c0:c0 + max_side]
-    if img.dtype == np.uint16:
-        # a 10-, 12- or 14-bit camera's values in a 16-bit file: scaled by that depth, judged
-        # from the largest value (at least 8 bits), not by the file's 16
-        bits = max(8, int(img.max()).bit_length())
-        img = img / float(2**bits - 1)
+    if scale is not None:
+        img = np.minimum(img / scale, 1.0)
     if img.ndim == 3:
         img = rgb2gray(img[..., :3])
     img = img_as_ubyte(img)
@@ -514,7 +523,8 @@ def texture_rows(names=DEV_TEXTURES, sigmas=(0.5, 1.0, 1.5, 2.0, 3.0, 4.0), psfs
                     # the scene's structure: not the sensor's noise, nor the frame's outermost
                     # pixels (they see the wall around the print)
                     img = render_texture(tex, s, psf, seed=seed + k, noise=False).image.astype(float)
-                    img = np.pad(img[2:-2, 2:-2], 2, mode="edge")
+                    m = 2 + math.ceil(3.0 * s)  # the PSF's reach (a disc's radius is 2 sigma)
+                    img = np.pad(img[m:-m, m:-m], m, mode="edge")
                     ny, nx = H // PATCH, W // PATCH
                     blocks = img[: ny * PATCH, : nx * PATCH].reshape(ny, PATCH, nx, PATCH)
                     structured = (blocks.std(axis=(1, 3)) > 4.0).ravel()
@@ -687,9 +697,9 @@ def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
 
     Parameters
     ----------
-    texture : str or numpy.ndarray
-        A name of :data:`DEV_TEXTURES` or :data:`HELD_OUT_TEXTURES`, or a grey texture
-        (2-D, 0-255): an image resized up makes larger frames of the same scene.
+    texture : str, os.PathLike or numpy.ndarray
+        What :func:`load_texture` takes (a bundled image's name, or an image file), or a grey
+        texture (2-D, 0-255): an image resized up makes larger frames of the same scene.
     lens : str
         A preset of :data:`blurlib.optics.LENS_PRESETS`.
     psf : {"disc", "gaussian"}
@@ -711,9 +721,12 @@ def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
     if not start_mm > stop_mm > 0 or not step_mm > 0:
         raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
                          f"stop_mm={stop_mm!r}, step_mm={step_mm!r}")
-    tex = load_texture(texture) if isinstance(texture, str) else np.asarray(texture)
+    import os
+
+    tex = load_texture(texture) if isinstance(texture, (str, os.PathLike)) else np.asarray(texture)
     if tex.ndim != 2:
-        raise ValueError(f"texture must be a name or a 2-D grey image, got an array of shape {tex.shape}")
+        raise ValueError(f"texture must be a name, an image file or a 2-D grey image, got an array of shape "
+                         f"{tex.shape}")
     H = int(tex.shape[0] / TEXELS_PER_PX) // PATCH * PATCH
     W = int(tex.shape[1] / TEXELS_PER_PX) // PATCH * PATCH
     if H < PATCH or W < PATCH:
@@ -1134,7 +1147,8 @@ def plot_scene(df: pd.DataFrame):
         ax.plot(t, t, "k--", lw=1, label="truth")
         r = by_scene[(by_scene["texture"] == tex) & (by_scene["psf"] == psf)].iloc[0]
         if math.isfinite(r.floor_px):
-            ax.plot(t, np.sqrt(t**2 + r.floor_px**2), "k:", lw=1, label=f"truth and the scene's own {r.floor_px:.2f} px")
+            ax.plot(t, np.sqrt(t**2 + r.floor_px**2), "k:", lw=1,
+                    label=f"truth and the scene's own {r.floor_px:.2f} px")
         rho = f"rho {r.rho_median:.2f}" if math.isfinite(r.rho_median) else "no rho"
         ax.set(xlabel="true blur sigma (px)", ylabel="patch estimate (px)", xlim=(0, None), ylim=(0, None),
                title=f"{tex}, {psf}: {100 * r.finite:.0f} % finite, {rho}")

@@ -26,7 +26,16 @@ def test_a_photograph_file_loads_as_the_bundled_image_does(tmp_path):
     cv2.imwrite(str(tmp_path / "cam16.png"), cam.astype(np.uint16) * 257)
     assert np.array_equal(cov.load_texture(tmp_path / "cam16.png"), cam)
     cv2.imwrite(str(tmp_path / "cam12.png"), cam.astype(np.uint16) * 16 + 15)
-    assert np.abs(cov.load_texture(tmp_path / "cam12.png").astype(int) - cam).max() <= 1
+    with pytest.warns(UserWarning, match="16-bit with values up to 4095: read as 12-bit data"):
+        assert np.abs(cov.load_texture(tmp_path / "cam12.png").astype(int) - cam).max() <= 1
+    # the depth is the whole image's, not the crop's, and alpha does not decide it
+    with pytest.warns(UserWarning, match="12-bit"):
+        assert np.array_equal(cov.load_texture(tmp_path / "cam12.png", max_side=100),
+                              cov.load_texture(tmp_path / "cam12.png")[206:306, 206:306])
+    rgba = np.dstack([cam.astype(np.uint16) * 16] * 3 + [np.full(cam.shape, 65535, np.uint16)])
+    cv2.imwrite(str(tmp_path / "cam12a.png"), rgba)
+    with pytest.warns(UserWarning, match="12-bit"):
+        assert np.abs(cov.load_texture(tmp_path / "cam12a.png").astype(int) - cam).max() <= 2
     # colour (stored BGR, read RGB) goes to grey as a bundled colour image does
     import skimage.data
     from skimage.color import rgb2gray
@@ -116,10 +125,11 @@ def test_scene_summary_scores_a_textured_scene_and_gives_nan_for_a_blank_one(tmp
     assert r.finite >= cov.SCENE_FINITE and r.rho_median >= cov.SCENE_RHO and r.meets
     assert 0.0 <= r.floor_px < 1.5
     # a blank wall, dark or bright: nothing to read at any blur, and nothing made up; its
-    # sensor noise (5 grey levels when bright) is not structure
-    for grey in (120, 255):
+    # sensor noise (5 grey levels when bright) is not structure, nor the wall around the
+    # print that a wide blur brings into the frame's edge
+    for grey, kw in ((120, SWEEP), (255, SWEEP), (255, {**SWEEP, "sigmas": (2.0, 3.0, 4.0, 6.0), "psfs": ("disc",)})):
         cv2.imwrite(str(tmp_path / "wall.png"), np.full((256, 256), grey, np.uint8))
-        df = cov.texture_rows((tmp_path / "wall.png",), **SWEEP)
+        df = cov.texture_rows((tmp_path / "wall.png",), **kw)
         assert not df["structured"].any() and not np.isfinite(df["est"]).any()
         (w,) = cov.scene_summary(df)[1].itertuples()
         assert w.finite == 0.0 and w.n_patches == 0 and not w.meets
@@ -161,6 +171,21 @@ def test_the_scene_command_prints_the_sweep_and_writes_every_patch(tmp_path, cap
     assert cli.main(["scene", "camera", "--csv", str(tmp_path), "--no-progress"]) == cli.EXIT_INPUT
     text, err = capsys.readouterr()
     assert text == "" and "is a folder: give a file name" in err
+
+
+def test_the_scene_command_says_which_of_a_name_and_a_file_it_measures(tmp_path, monkeypatch, capsys):
+    (tmp_path / "moon").write_bytes(cv2.imencode(".png", cov.load_texture("camera"))[1].tobytes())
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["scene", "moon", "--sigmas", "0.5,1,2,4", "--psf", "gaussian", "--max-side", "256",
+                     "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    assert "'moon' is the name of an image bundled with scikit-image" in err and "write './moon'" in err
+    # ./moon is the file: the camera's photograph, not the moon
+    assert cli.main(["scene", "./moon", "--sigmas", "0.5,1,2,4", "--psf", "gaussian", "--max-side", "256",
+                     "--no-progress", "--csv", "own.csv"]) == 0
+    capsys.readouterr()
+    cam = cov.texture_rows(("camera",), **SWEEP, max_side=256)
+    np.testing.assert_allclose(pd.read_csv("own.csv")["est"], cam["est"], rtol=1e-5)
 
 
 def test_the_scene_command_passes_every_option_to_texture_rows(monkeypatch, capsys):
