@@ -316,8 +316,8 @@ share of 64 px patches with an estimate, their median and median relative error 
 truth) and, over the sweep, the per-patch rank correlation of the estimate with the blur:
 the stand-in for a focal sweep of that scene, with the targets for a real scene (>= 80 % of
 the patch estimates finite, median rho >= 0.9). The photograph's own blur (focus, processing)
-is in every reading and makes the small blurs read high: "own floor" is its median over the
-patches (docs/own-camera.md, "Will it read your scene?"). A photograph that cannot be read
+is in every reading and makes the small blurs read high: "own floor" is it, read at the
+smallest blur (docs/own-camera.md, "Will it read your scene?"). A photograph that cannot be read
 is reported and the others are still measured (exit status 1).
 """
 
