@@ -1133,9 +1133,8 @@ def _cmd_scene(args) -> int:
     from . import coverage
 
     _check_csv(args.csv)
-    bundled = coverage.DEV_TEXTURES + coverage.HELD_OUT_TEXTURES + coverage.MORE_TEXTURES
     for photo in args.photos:
-        if photo in bundled and Path(photo).exists():
+        if photo in coverage.BUNDLED_TEXTURES and Path(photo).exists():
             _say(f"warning: {photo!r} is the name of an image bundled with scikit-image, which is what is "
                  f"measured; for the file of that name write './{photo}'")
     psfs = ("gaussian", "disc") if args.psf == "both" else (args.psf,)

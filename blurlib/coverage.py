@@ -43,6 +43,7 @@ __all__ = [
     "DEV_TEXTURES",
     "HELD_OUT_TEXTURES",
     "MORE_TEXTURES",
+    "BUNDLED_TEXTURES",
     "load_texture",
     "disc_structure",
     "bar_grating_rows",
@@ -78,6 +79,8 @@ HELD_OUT_TEXTURES = ("astronaut", "coffee", "chelsea", "rocket", "page", "coins"
 #: check; ``texture_table.py --images``, ``blurlib scene``). ``clock`` is a motion-blurred
 #: photograph, ``retina`` has a black surround, ``hubble_deep_field`` is stars on black.
 MORE_TEXTURES = ("moon", "cell", "clock", "immunohistochemistry", "retina", "hubble_deep_field")
+#: Every name :func:`load_texture` takes as a bundled image (anything else is a file).
+BUNDLED_TEXTURES = DEV_TEXTURES + HELD_OUT_TEXTURES + MORE_TEXTURES
 #: The issue's targets for a real scene's focal sweep: the share of patch estimates finite,
 #: and the per-patch rank correlation of blur with defocus (median over the patches).
 SCENE_FINITE, SCENE_RHO = 0.8, 0.9
@@ -361,7 +364,7 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
     if max_side is not None and (isinstance(max_side, bool) or not isinstance(max_side, (int, np.integer))
                                  or max_side < 1):
         raise ValueError(f"max_side must be a positive integer number of pixels or None, got {max_side!r}")
-    if isinstance(source, str) and source in DEV_TEXTURES + HELD_OUT_TEXTURES + MORE_TEXTURES:
+    if isinstance(source, str) and source in BUNDLED_TEXTURES:
         import skimage.data
 
         img = getattr(skimage.data, source)()
@@ -371,7 +374,7 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
         p = os.path.expanduser(os.fspath(source))
         if not os.path.exists(p) and not os.path.splitext(p)[1] and os.sep not in p:
             raise FileNotFoundError(
-                f"source must be a bundled image ({', '.join(DEV_TEXTURES + HELD_OUT_TEXTURES + MORE_TEXTURES)})"
+                f"source must be a bundled image ({', '.join(BUNDLED_TEXTURES)})"
                 f" or an image file, got {os.fspath(source)!r}: no such file")
         img = read_image(p)
         if img.dtype.kind == "f" and not (np.all(np.isfinite(img)) and img.min() >= 0.0 and img.max() <= 1.0):
