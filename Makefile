@@ -1,19 +1,25 @@
 # blurlib: `make figures` and `make test` are the two commands a user needs; both create
 # the environment first if it is missing or out of date.  `make help` lists every target.
 
-PYTHON ?= $(shell command -v python3.11 || command -v python3)
-VENV   := .venv
+# Python 3.11, 3.12 and 3.13 are supported. The default (the first of python3.11, python3.12,
+# python3.13, python3 that runs and is one of them) lives in .venv; `PYTHON=python3.12 make test` builds and uses its
+# own .venv-3.12 beside it, so two versions never share (or rebuild) one environment.
+SUPPORTED := python3.11 python3.12 python3.13 python3
+PYTHON ?= $(firstword $(foreach p,$(SUPPORTED),$(shell $(p) -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 13))' >/dev/null 2>&1 && echo $(p))))
+PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+VENV   := $(if $(filter file,$(origin PYTHON)),.venv,$(if $(filter environment command,$(origin PYTHON)),.venv-$(PYVER),.venv))
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# the estimator's compiled kernels, cached by numba beside their source (re-made when it changes)
-WARM   := blurlib/estimate/__pycache__/.kernels-warm
+# the estimator's compiled kernels, cached by numba beside their source per Python version
+# (re-made when the source changes); the stamp is the environment's own
+WARM   := $(VENV)/.kernels-warm
 DATA_STAMP := data/synthetic/.complete
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.ipynb))
 EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 export MPLBACKEND := Agg
 
 .DEFAULT_GOAL := help
-.PHONY: help env data data-real figures test lab bench clean
+.PHONY: help env data data-real figures check-figures test lab bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -22,7 +28,8 @@ help:  ## list the targets
 env: $(STAMP) $(WARM)  ## create .venv from environment.txt, register the python3 kernel, compile the kernels
 
 $(STAMP): environment.txt pyproject.toml
-	@test -n "$(PYTHON)" || { echo "error: Python 3.11 not found (set PYTHON=...)"; exit 1; }
+	@test -n "$(PYVER)" || { echo "error: no Python found (PYTHON='$(PYTHON)'; set PYTHON=python3.11, 3.12 or 3.13)"; exit 1; }
+	@case "$(PYVER)" in 3.11|3.12|3.13) ;; *) echo "error: $(PYTHON) is Python $(PYVER); blurlib supports 3.11, 3.12 and 3.13 (set PYTHON=...)"; exit 1;; esac
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r environment.txt
@@ -33,7 +40,7 @@ $(STAMP): environment.txt pyproject.toml
 # numba compiles the fast path once (about 30 s) and caches it: no test or notebook compiles
 $(WARM): $(STAMP) blurlib/estimate/_kernels.py
 	$(BIN)/python -m blurlib.estimate warm
-	@mkdir -p $(dir $@) && touch $@
+	@touch $@
 
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
@@ -53,6 +60,9 @@ figures: $(STAMP) $(WARM) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and ever
 	$(BIN)/python -m blurlib.report summary --figures figures
 	$(BIN)/python -m blurlib.plotting animate --data data/synthetic --out figures/approach_8mm.gif
 	@echo "figures written to figures/"
+
+check-figures: figures  ## regenerate every figure, then check figures/ against the last commit (README, "Reproducible")
+	$(BIN)/python scripts/check_figures.py
 
 test: $(STAMP) $(WARM)  ## run the test suite (unit, property, notebook execution)
 	$(BIN)/python -m pytest -q

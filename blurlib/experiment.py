@@ -21,6 +21,7 @@ import hashlib
 import inspect
 import json
 import math
+import multiprocessing
 import os
 import time
 import warnings
@@ -377,7 +378,7 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
     if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
+        with _process_pool(workers) as ex:
             done = list(ex.map(_make_one, jobs))
     else:
         done = [_make_one(j) for j in jobs]
@@ -391,6 +392,17 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
     seqs = sorted(f"{lens}/test{test}" for lens, test, _, _ in done)
     atomic_write_text(root / MARKER, json.dumps({"config": config.key(), "sequences": seqs}, indent=1) + "\n")
     return {"elapsed_s": elapsed, "runs": done}
+
+
+def _process_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` fresh interpreters ("spawn"), never a fork of this process.
+
+    NumPy's BLAS, numba and a notebook's kernel run threads; forking a threaded process may
+    deadlock the child (Python 3.12 warns). Spawned workers import blurlib anew, so results
+    are the same as one process; a script that starts workers needs the usual
+    ``if __name__ == "__main__":`` guard.
+    """
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 # --- measuring a sequence ---------------------------------------------------------------------
@@ -539,7 +551,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         break
     show = (n > 50) if progress is None else bool(progress)
     if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
+        with _process_pool(workers) as ex:
             # send paths when the frames are on disk (cheap to pickle), else the arrays
             args = ((_fetch(sequence, i, on_error), window, opts, on_error, _frame_name(sequence, i))
                     for i in range(n))

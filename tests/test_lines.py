@@ -110,7 +110,10 @@ def test_lines_argument_checked():
 
 
 def test_shipped_disc_line_tables_are_what_the_measurement_makes():
-    # the shipped file must be exactly what build-tables measures now (a stale file fails)
+    # the shipped file must be what build-tables measures now (a stale file fails). Not bit for
+    # bit: the measurement sums profiles through NumPy and the compiled kernels, whose last bits
+    # differ between CPUs (one value of 44 moved by 1.6e-16 on another machine); 1e-9 relative
+    # is millions of times that and far below any change of the measurement itself.
     from blurlib.estimate.models import DISC
 
     profiles = L.model_profiles(DISC)
@@ -118,7 +121,7 @@ def test_shipped_disc_line_tables_are_what_the_measurement_makes():
         shipped = L._shipped(DISC, (1.0, 2.0, 4.0), kind)
         assert shipped is not None
         for a, b in zip(shipped, L.build_line_table((1.0, 2.0, 4.0), kind, profiles[kind])):
-            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=0, equal_nan=True)
 
 
 def test_disc_line_tables_are_shipped_for_every_level_the_disc_uses():

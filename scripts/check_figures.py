@@ -1,0 +1,296 @@
+"""Check that ``figures/`` is what the code makes, to the precision the README promises.
+
+Run after ``make figures`` (``make check-figures`` does both; ``.ci/run`` calls it)::
+
+    .venv/bin/python scripts/check_figures.py                 # figures/ against the last commit
+    .venv/bin/python scripts/check_figures.py --against REV   # ... against another commit
+    .venv/bin/python scripts/check_figures.py --reference DIR # ... against another folder
+    .venv/bin/python scripts/check_figures.py --exact         # same machine: identical bytes
+
+What "reproducible" means here (README, "Reproducible"):
+
+* **Same machine**: ``make figures`` writes identical bytes (``--exact`` checks that).
+* **Another machine** (another CPU, another Python of those supported): floating-point
+  results may differ in their last bits (the BLAS kernel, the vector width and the compiled
+  kernels are chosen per processor; JPEG decoding and ``libm`` may differ too). Every number
+  in every CSV beside a figure (and ``summary.csv``, ``claims.csv``) must then agree within
+  ``RTOL`` relative to the value, or within ``RTOL`` of the column's largest magnitude for a
+  value near zero; every text cell and every NaN must be where it was. An image (PNG, GIF) is
+  not compared byte for byte: it must keep its size, and be pixel-identical where its data
+  are byte-identical, or differ in at most ``MAX_PIXEL_SHARE`` of its pixels where its data
+  moved within the tolerance.
+
+A file that is new (not in the reference) or missing fails. The report names each file that
+moved, the column, how many values moved, the largest move and the row where it is.
+Exit status: 0 when everything holds, 1 when something does not, 2 for a bad argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parent.parent
+# The CSVs are written with 6 significant digits: a last-bit change of a number can move its
+# printed form by one unit in the 6th digit (1e-5 relative at worst); 1e-4 leaves a margin of
+# ten and still catches any change a reader could see on a figure.
+RTOL = 1e-4
+# An image whose data moved within RTOL may differ in a few antialiased pixels (a line that
+# moved by a millionth of the axis); a changed label, curve or colour moves far more.
+MAX_PIXEL_SHARE = 0.01
+DATA_SUFFIXES = {".csv"}
+IMAGE_SUFFIXES = {".png", ".gif"}
+
+
+@dataclass
+class Report:
+    """The outcome for one file: ``ok`` and the lines that say what moved."""
+
+    path: str
+    ok: bool = True
+    identical: bool = True
+    lines: list[str] = field(default_factory=list)
+
+    def fail(self, text: str) -> None:
+        self.ok = False
+        self.lines.append(text)
+
+
+# --- where the reference comes from -----------------------------------------------------------
+class GitReference:
+    """The files under ``folder`` as committed at ``rev``."""
+
+    def __init__(self, rev: str, folder: str = "figures", root: Path = ROOT):
+        self.rev, self.folder, self.root = rev, folder, root
+        out = _git(root, "ls-tree", "-r", "--name-only", rev, "--", folder)
+        self._names = {Path(p).relative_to(folder).as_posix() for p in out.decode().splitlines()}
+
+    def names(self) -> set[str]:
+        return set(self._names)
+
+    def read(self, name: str) -> bytes:
+        return _git(self.root, "show", f"{self.rev}:{self.folder}/{name}")
+
+    def __str__(self) -> str:
+        return f"{self.folder}/ at {self.rev}"
+
+
+class FolderReference:
+    """The files of another folder (another run, another machine's output)."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+
+    def names(self) -> set[str]:
+        return {p.relative_to(self.folder).as_posix() for p in self.folder.rglob("*") if p.is_file()}
+
+    def read(self, name: str) -> bytes:
+        return (self.folder / name).read_bytes()
+
+    def __str__(self) -> str:
+        return str(self.folder)
+
+
+def _git(root: Path, *args: str) -> bytes:
+    try:
+        return subprocess.run(["git", *args], cwd=root, check=True, capture_output=True).stdout
+    except FileNotFoundError:
+        raise SystemExit("check_figures: error: git not found (use --reference DIR)") from None
+    except subprocess.CalledProcessError as exc:
+        msg = exc.stderr.decode().strip().splitlines()
+        raise SystemExit(f"check_figures: error: git {' '.join(args[:2])}: {msg[-1] if msg else exc}") from None
+
+
+# --- comparing one table -----------------------------------------------------------------------
+def compare_tables(ref: pd.DataFrame, new: pd.DataFrame, rtol: float = RTOL) -> list[str]:
+    """What differs between two tables beyond ``rtol``; an empty list when they agree.
+
+    Columns and row count must match. A numeric column agrees where both values are NaN, or
+    ``|new - ref| <= rtol * max(|ref|, |new|, scale)`` with ``scale`` the column's largest
+    finite magnitude in ``ref`` times ``rtol`` (so a value near zero is judged against the
+    column's size, not its own). Any other column must be equal cell for cell.
+    """
+    if list(ref.columns) != list(new.columns):
+        return [f"columns differ: {list(ref.columns)} -> {list(new.columns)}"]
+    if len(ref) != len(new):
+        return [f"row count differs: {len(ref)} -> {len(new)}"]
+    found = []
+    for col in ref.columns:
+        a, b = ref[col], new[col]
+        if pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b) \
+                and not pd.api.types.is_bool_dtype(a) and not pd.api.types.is_bool_dtype(b):
+            found += _compare_numbers(col, a.to_numpy(float), b.to_numpy(float), rtol)
+        else:
+            bad = np.flatnonzero(a.astype(str).to_numpy() != b.astype(str).to_numpy())
+            if bad.size:
+                i = bad[0]
+                found.append(f"{col}: {bad.size} text cells differ, first at row {i}: "
+                             f"{a.iloc[i]!r} -> {b.iloc[i]!r}")
+    return found
+
+
+def _compare_numbers(col: str, a: np.ndarray, b: np.ndarray, rtol: float) -> list[str]:
+    na, nb = np.isnan(a), np.isnan(b)
+    found = []
+    if (na != nb).any():
+        i = int(np.flatnonzero(na != nb)[0])
+        found.append(f"{col}: {int((na != nb).sum())} values became or stopped being NaN, "
+                     f"first at row {i}: {a[i]} -> {b[i]}")
+    both = ~na & ~nb
+    fin = both & np.isfinite(a) & np.isfinite(b)
+    if (both & ~fin).any() and not np.array_equal(a[both & ~fin], b[both & ~fin]):
+        found.append(f"{col}: an infinite value changed")
+    scale = float(np.max(np.abs(a[fin]))) if fin.any() else 0.0
+    diff = np.abs(b - a)
+    limit = rtol * np.maximum(np.maximum(np.abs(a), np.abs(b)), scale)
+    moved = fin & (diff > limit)
+    if moved.any():
+        rel = np.where(fin, diff / np.maximum(np.maximum(np.abs(a), np.abs(b)), scale), 0.0)
+        i = int(np.argmax(np.where(moved, rel, -1.0)))
+        found.append(f"{col}: {int(moved.sum())} of {int(fin.sum())} values moved beyond rtol {rtol:g}; "
+                     f"largest at row {i}: {a[i]:.6g} -> {b[i]:.6g} (relative {rel[i]:.2g})")
+    return found
+
+
+def largest_move(ref: pd.DataFrame, new: pd.DataFrame) -> float:
+    """The largest relative move of any number (as :func:`compare_tables` measures it), 0 if none."""
+    worst = 0.0
+    for col in ref.columns:
+        if col in new and pd.api.types.is_numeric_dtype(ref[col]) and pd.api.types.is_numeric_dtype(new[col]) \
+                and not pd.api.types.is_bool_dtype(ref[col]):
+            a, b = ref[col].to_numpy(float), new[col].to_numpy(float)
+            if a.shape != b.shape:
+                continue
+            fin = np.isfinite(a) & np.isfinite(b)
+            if fin.any():
+                scale = max(float(np.max(np.abs(a[fin]))), np.finfo(float).tiny)
+                den = np.maximum(np.maximum(np.abs(a[fin]), np.abs(b[fin])), scale)
+                worst = max(worst, float(np.max(np.abs(b[fin] - a[fin]) / den)))
+    return worst
+
+
+# --- comparing images ----------------------------------------------------------------------------
+def _pixels(data: bytes) -> np.ndarray:
+    """Decoded pixels (frames x rows x columns x channels) of a PNG or GIF."""
+    from PIL import Image, ImageSequence, UnidentifiedImageError  # Pillow: matplotlib's own dependency
+
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            return np.stack([np.asarray(f.convert("RGBA")) for f in ImageSequence.Iterator(im)])
+    except (UnidentifiedImageError, OSError) as exc:
+        raise ValueError(f"the image could not be decoded: {exc}") from None
+
+
+def compare_images(ref: bytes, new: bytes, data_identical: bool,
+                   max_share: float = MAX_PIXEL_SHARE) -> list[str]:
+    """What is wrong with an image that is not byte-identical to its reference; [] if nothing."""
+    try:
+        a, b = _pixels(ref), _pixels(new)
+    except ValueError as exc:
+        return [str(exc)]
+    if a.shape != b.shape:
+        return [f"size differs: {a.shape} -> {b.shape}"]
+    differ = (a != b).any(axis=-1)  # per pixel of every frame
+    share = float(differ.mean())
+    if data_identical and share > 0:
+        return [f"{share:.3%} of the pixels differ although the data beside it are identical"]
+    if share > max_share:
+        return [f"{share:.2%} of the pixels differ (at most {max_share:.0%} allowed where the data moved)"]
+    return []
+
+
+# --- the whole folder ------------------------------------------------------------------------------
+def check(folder: Path, reference, rtol: float = RTOL, exact: bool = False) -> list[Report]:
+    """One :class:`Report` per file of ``folder`` or of ``reference``, sorted by name."""
+    folder = Path(folder)
+    here = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+    there = reference.names()
+    reports: dict[str, Report] = {}
+    for name in sorted(here | there):
+        rep = reports[name] = Report(name)
+        if name not in there:
+            rep.identical = False
+            rep.fail("new: not in the reference (commit what the code makes)")
+            continue
+        if name not in here:
+            rep.identical = False
+            rep.fail("missing: the reference has it, the run did not write it")
+            continue
+        a, b = reference.read(name), (folder / name).read_bytes()
+        if a == b:
+            continue
+        rep.identical = False
+        if exact:
+            rep.fail("bytes differ (--exact)")
+        elif Path(name).suffix in DATA_SUFFIXES:
+            try:
+                ta, tb = pd.read_csv(io.BytesIO(a)), pd.read_csv(io.BytesIO(b))
+            except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+                rep.fail(f"cannot be read as CSV: {exc}")
+                continue
+            problems = compare_tables(ta, tb, rtol)
+            for p in problems:
+                rep.fail(p)
+            if not problems:
+                rep.lines.append(f"within tolerance (largest relative move {largest_move(ta, tb):.2g})")
+    for name, rep in reports.items():  # images after their data: they are judged by them
+        if exact or rep.ok is False or rep.identical or Path(name).suffix not in IMAGE_SUFFIXES:
+            continue
+        data = reports.get(str(Path(name).with_suffix(".csv")))
+        data_identical = data is None or data.identical
+        if data is not None and not data.ok:
+            rep.fail("its data moved beyond the tolerance (see the CSV)")
+            continue
+        problems = compare_images(reference.read(name), (folder / name).read_bytes(), data_identical)
+        for p in problems:
+            rep.fail(p)
+        if not problems:
+            rep.lines.append("pixels within tolerance (its data moved within tolerance)")
+    return [reports[k] for k in sorted(reports)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="check_figures.py", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--figures", type=Path, default=ROOT / "figures", help="the folder to check (default figures/)")
+    src = ap.add_mutually_exclusive_group()
+    src.add_argument("--against", default="HEAD", metavar="REV", help="compare with this commit (default HEAD)")
+    src.add_argument("--reference", type=Path, metavar="DIR", help="compare with this folder instead")
+    ap.add_argument("--rtol", type=float, default=RTOL, help=f"relative tolerance (default {RTOL:g})")
+    ap.add_argument("--exact", action="store_true", help="demand identical bytes (the same machine)")
+    args = ap.parse_args(argv)
+    if not args.figures.is_dir():
+        ap.error(f"--figures: {str(args.figures)!r} is not a folder")
+    if not (0 <= args.rtol < 1):
+        ap.error(f"--rtol: {args.rtol!r} is not in [0, 1)")
+    if args.reference is not None:
+        if not args.reference.is_dir():
+            ap.error(f"--reference: {str(args.reference)!r} is not a folder")
+        ref = FolderReference(args.reference)
+    else:
+        rel = args.figures.resolve().relative_to(ROOT) if args.figures.resolve().is_relative_to(ROOT) else None
+        if rel is None:
+            ap.error(f"--figures: {str(args.figures)!r} is outside the repository; use --reference DIR")
+        ref = GitReference(args.against, rel.as_posix())
+    reports = check(args.figures, ref, args.rtol, args.exact)
+    bad = [r for r in reports if not r.ok]
+    moved = [r for r in reports if r.ok and not r.identical]
+    for r in bad + moved:
+        print(f"{'FAIL' if not r.ok else 'ok  '} {r.path}")
+        for line in r.lines:
+            print(f"       {line}")
+    same = len(reports) - len(bad) - len(moved)
+    mode = "identical bytes" if args.exact else f"rtol {args.rtol:g}"
+    print(f"check_figures: {len(reports)} files against {ref} ({mode}): {same} identical, "
+          f"{len(moved)} within tolerance, {len(bad)} failing")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
