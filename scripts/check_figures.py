@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -128,7 +129,10 @@ def compare_tables(ref: pd.DataFrame, new: pd.DataFrame, rtol: float = RTOL) -> 
                 and not pd.api.types.is_bool_dtype(a) and not pd.api.types.is_bool_dtype(b):
             found += _compare_numbers(col, a.to_numpy(float), b.to_numpy(float), rtol)
         else:
-            bad = np.flatnonzero(a.astype(str).to_numpy() != b.astype(str).to_numpy())
+            # missing cells are equal to each other (pandas' string dtype keeps them NaN)
+            sa = a.astype(object).where(a.notna(), "<NA>").astype(str).to_numpy()
+            sb = b.astype(object).where(b.notna(), "<NA>").astype(str).to_numpy()
+            bad = np.flatnonzero(sa != sb)
             if bad.size:
                 i = bad[0]
                 found.append(f"{col}: {bad.size} text cells differ, first at row {i}: "
@@ -189,21 +193,22 @@ def _pixels(data: bytes) -> np.ndarray:
 
 
 def compare_images(ref: bytes, new: bytes, data_identical: bool,
-                   max_share: float = MAX_PIXEL_SHARE) -> list[str]:
-    """What is wrong with an image that is not byte-identical to its reference; [] if nothing."""
+                   max_share: float = MAX_PIXEL_SHARE) -> tuple[list[str], float]:
+    """What is wrong with an image that is not byte-identical to its reference ([] if nothing),
+    and the share of its pixels that differ (NaN where the two cannot be compared)."""
     try:
         a, b = _pixels(ref), _pixels(new)
     except ValueError as exc:
-        return [str(exc)]
+        return [str(exc)], math.nan
     if a.shape != b.shape:
-        return [f"size differs: {a.shape} -> {b.shape}"]
+        return [f"size differs: {a.shape} -> {b.shape}"], math.nan
     differ = (a != b).any(axis=-1)  # per pixel of every frame
     share = float(differ.mean())
     if data_identical and share > 0:
-        return [f"{share:.3%} of the pixels differ although the data beside it are identical"]
+        return [f"{share:.3%} of the pixels differ although the data beside it are identical"], share
     if share > max_share:
-        return [f"{share:.2%} of the pixels differ (at most {max_share:.0%} allowed where the data moved)"]
-    return []
+        return [f"{share:.2%} of the pixels differ (at most {max_share:.0%} allowed where the data moved)"], share
+    return [], share
 
 
 # --- the whole folder ------------------------------------------------------------------------------
@@ -248,11 +253,11 @@ def check(folder: Path, reference, rtol: float = RTOL, exact: bool = False) -> l
         if data is not None and not data.ok:
             rep.fail("its data moved beyond the tolerance (see the CSV)")
             continue
-        problems = compare_images(reference.read(name), (folder / name).read_bytes(), data_identical)
+        problems, share = compare_images(reference.read(name), (folder / name).read_bytes(), data_identical)
         for p in problems:
             rep.fail(p)
         if not problems:
-            rep.lines.append("pixels within tolerance (its data moved within tolerance)")
+            rep.lines.append(f"{share:.3%} of the pixels differ (its data moved within tolerance)")
     return [reports[k] for k in sorted(reports)]
 
 

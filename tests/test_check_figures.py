@@ -21,7 +21,7 @@ cf = importlib.util.module_from_spec(_spec)
 sys.modules["check_figures"] = cf  # its dataclasses look their module up there
 _spec.loader.exec_module(cf)
 
-TABLE = pd.DataFrame({"lens": ["25mm", "25mm", "8mm", "8mm"], "range_mm": [800.0, 780.0, 800.0, 780.0],
+TABLE = pd.DataFrame({"lens": ["25mm", "25mm", "8mm", "8mm"], "warning": [None, "True", None, "False"], "range_mm": [800.0, 780.0, 800.0, 780.0],
                       "blur_mean": [1.98808, 2.05338, 0.872068, np.nan], "error": [0.0123, -0.0004, 0.0, 1e-9]})
 
 
@@ -72,6 +72,7 @@ def test_last_digit_moves_pass_and_are_reported(tmp_path):
     ("blur_mean", 2, np.nan, "became or stopped being NaN"),
     ("error", 0, 0.0124, "error: 1 of 4 values moved"),
     ("lens", 2, "4.3mm", "lens: 1 text cells differ"),
+    ("warning", 0, "True", "warning: 1 text cells differ"),
 ])
 def test_a_visible_change_fails_and_names_the_column(tmp_path, col, row, value, words):
     ref, new, _ = _folders(tmp_path)
