@@ -323,7 +323,9 @@ def build_line_table(scales: tuple, kind: int = BAR, profile=None):
                 dmax = d_w[k]
         r_w, d_w = r_w[keep], d_w[keep]
         d_start[i], r_start[i] = d_w[0], r_w[0]
-        inside = (TABLE_D >= d_w[0]) & (TABLE_D <= d_w[-1])
+        # a node within 1e-9 of the measured spacings counts as inside: the widest structure's
+        # spacing lands on TABLE_D's last node, and which side of it is the CPU's last bit
+        inside = (TABLE_D >= d_w[0] * (1 - 1e-9)) & (TABLE_D <= d_w[-1] * (1 + 1e-9))
         r_of_d[i, inside] = np.interp(np.log(TABLE_D[inside]), np.log(d_w), r_w)
     # each spacing's column: keep sigmas from the smallest while r falls steeply enough
     # (slope against the log of the finest measurement's total blur sqrt(sigma^2 + t0^2):
