@@ -17,8 +17,10 @@ What "reproducible" means here (README, "Reproducible"):
   ``RTOL`` relative to the value, or within ``RTOL`` of the column's largest magnitude for a
   value near zero; every text cell and every NaN must be where it was. An image (PNG, GIF) is
   not compared byte for byte: it must keep its size, and be pixel-identical where its data
-  are byte-identical, or differ in at most ``MAX_PIXEL_SHARE`` of its pixels where its data
-  moved within the tolerance.
+  are byte-identical, or, where its data moved within the tolerance, differ by more than
+  ``STRONG`` grey levels in at most ``MAX_PIXEL_SHARE`` of its pixels (a curve shifted by a
+  fraction of a pixel changes many pixels a little; a changed curve or label changes pixels
+  by much).
 
 A file that is new (not in the reference) or missing fails. The report names each file that
 moved, the column, how many values moved, the largest move and the row where it is.
@@ -39,13 +41,19 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parent.parent
-# The CSVs are written with 6 significant digits: a last-bit change of a number can move its
-# printed form by one unit in the 6th digit (1e-5 relative at worst); 1e-4 leaves a margin of
-# ten and still catches any change a reader could see on a figure.
-RTOL = 1e-4
-# An image whose data moved within RTOL may differ in a few antialiased pixels (a line that
-# moved by a millionth of the axis); a changed label, curve or colour moves far more.
-MAX_PIXEL_SHARE = 0.01
+# What another CPU moves (docs/notes/2026-12-23-reproducibility.md): the blur itself by at
+# most 2e-5 relative; looming, a difference quotient of the blur (L ~ 0.1), amplifies that by
+# about 1/L: up to 2.1e-4 (fig. 33's moving average, on an emulated CPU without AVX2). 1e-3
+# leaves a margin of five over that and still catches any change a reader could see on a
+# figure (a thousandth of the axis is below a pixel of every plot).
+RTOL = 1e-3
+# An image whose data moved within RTOL may differ in many antialiased pixels by a little (an
+# axis whose limit moved by a millionth shifts every curve by a fraction of a pixel: 0.9 % of
+# fig. 33's pixels, nearly all by less than 32 grey levels); a changed label, curve or colour
+# changes pixels by far more. So: at most MAX_PIXEL_SHARE of the pixels may differ by more
+# than STRONG grey levels (0-255, any channel).
+STRONG = 64
+MAX_PIXEL_SHARE = 0.001
 DATA_SUFFIXES = {".csv"}
 IMAGE_SUFFIXES = {".png", ".gif"}
 
@@ -195,20 +203,22 @@ def _pixels(data: bytes) -> np.ndarray:
 def compare_images(ref: bytes, new: bytes, data_identical: bool,
                    max_share: float = MAX_PIXEL_SHARE) -> tuple[list[str], float]:
     """What is wrong with an image that is not byte-identical to its reference ([] if nothing),
-    and the share of its pixels that differ (NaN where the two cannot be compared)."""
+    and the share of its pixels that differ by more than :data:`STRONG` grey levels (NaN where
+    the two cannot be compared)."""
     try:
         a, b = _pixels(ref), _pixels(new)
     except ValueError as exc:
         return [str(exc)], math.nan
     if a.shape != b.shape:
         return [f"size differs: {a.shape} -> {b.shape}"], math.nan
-    differ = (a != b).any(axis=-1)  # per pixel of every frame
-    share = float(differ.mean())
+    step = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1)  # per pixel of every frame
+    share, strong = float((step > 0).mean()), float((step > STRONG).mean())
     if data_identical and share > 0:
-        return [f"{share:.3%} of the pixels differ although the data beside it are identical"], share
-    if share > max_share:
-        return [f"{share:.2%} of the pixels differ (at most {max_share:.0%} allowed where the data moved)"], share
-    return [], share
+        return [f"{share:.3%} of the pixels differ although the data beside it are identical"], strong
+    if strong > max_share:
+        return [f"{strong:.3%} of the pixels differ by more than {STRONG} grey levels (at most "
+                f"{max_share:.1%} allowed where the data moved; {share:.2%} differ at all)"], strong
+    return [], strong
 
 
 # --- the whole folder ------------------------------------------------------------------------------
@@ -257,7 +267,8 @@ def check(folder: Path, reference, rtol: float = RTOL, exact: bool = False) -> l
         for p in problems:
             rep.fail(p)
         if not problems:
-            rep.lines.append(f"{share:.3%} of the pixels differ (its data moved within tolerance)")
+            rep.lines.append(f"{share:.3%} of the pixels differ by more than {STRONG} grey levels "
+                             "(its data moved within tolerance)")
     return [reports[k] for k in sorted(reports)]
 
 

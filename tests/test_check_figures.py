@@ -67,7 +67,7 @@ def test_last_digit_moves_pass_and_are_reported(tmp_path):
 
 
 @pytest.mark.parametrize("col, row, value, words", [
-    ("blur_mean", 0, 1.99, "blur_mean: 1 of 3 values moved"),
+    ("blur_mean", 0, 2.0, "blur_mean: 1 of 3 values moved"),
     ("blur_mean", 3, 0.5, "became or stopped being NaN"),
     ("blur_mean", 2, np.nan, "became or stopped being NaN"),
     ("error", 0, 0.0124, "error: 1 of 4 values moved"),
