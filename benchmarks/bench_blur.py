@@ -19,7 +19,7 @@ round is reported (frames/s and ratios), the median beside it:
   the same run: the yardstick of the ratios, which compare across machines far better than
   frames/s on a shared, busy one;
 * ``own filters``: exactly the filtering the estimator performs
-  (``blurlib.estimate._reblur_filters``), so ``blur_map / own filters`` shows what the rest
+  (``blurlib.estimate.pipeline._reblur_filters``), so ``blur_map / own filters`` shows what the rest
   (noise, edges, peaks, inversion, blending) costs on top;
 * ``b2b ms`` (640x480 only): the best of the same number of calls of each operation timed back
   to back (warm caches, no other operation in between), beside the interleaved rounds: on a
@@ -189,7 +189,7 @@ def main(argv=None):
 
         ops = {
             "two re-blurs": reblurs,
-            "own filters": lambda: estimate._reblur_filters(img),
+            "own filters": lambda: estimate.pipeline._reblur_filters(img),
             "blur_map": lambda: blurlib.blur_map(img),
             "mean_blur": lambda: blurlib.mean_blur(img, 0.5),
             "monitor": lambda: mon.update(img),

@@ -38,7 +38,7 @@ def reb():
     cv2.GaussianBlur(grey, (0, 0), 2.0)
 
 
-ops = {"reb": reb, "filters": lambda: estimate._reblur_filters(img), "map": lambda: blurlib.blur_map(img),
+ops = {"reb": reb, "filters": lambda: estimate.pipeline._reblur_filters(img), "map": lambda: blurlib.blur_map(img),
        "win": lambda: blurlib.mean_blur(img, 0.5), "mon": lambda: mon.update(img),
        "disc_map": lambda: blurlib.blur_map(img, psf="disc"),
        "map_tex": lambda: blurlib.blur_map(img, texture=True),

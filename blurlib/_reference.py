@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .estimate import _blur_map_impl
+from .estimate.pipeline import _blur_map_impl
 from .estimate.derivatives import _gradient_noise_aniso
 from .estimate import lines
 from .estimate.edges import LINE_RATIO, LINE_REACH, _straight

@@ -930,7 +930,7 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
     """
     from .datasets import load_fpd_xp005
     from .estimate import BlockModel
-    from .estimate import _blur_map_impl
+    from .estimate.pipeline import _blur_map_impl
     from .estimate import lines as L
     from .estimate.edges import _measure_plane
     from .estimate.models import DISC
@@ -947,8 +947,8 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
         def measure(pl, scl, d, *a, **k):
             m = _measure_plane(pl, scl, d, *a, **k)
             # the finest default level (plane scales 1, 2, 4), not the line model's finer level
-            if d == 0 and "lines" in m and tuple(float(t) for t in scl) == (1.0, 2.0, 4.0):
-                sums.append(m["lines"][L.BAR])
+            if d == 0 and "line_pixels" in m and tuple(float(t) for t in scl) == (1.0, 2.0, 4.0):
+                sums.append(L.measure_plane_lines(pl, scl, *m["line_pixels"])[L.BAR])
             return m
 
         img = np.asarray(seq.frames[i])

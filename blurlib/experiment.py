@@ -174,7 +174,7 @@ def _window_blur(image, window, **settings):
 
 def _crop_window(image, window, margin: int = 48):
     """The window plus a margin (px) for the re-blur kernels, and the window inside it."""
-    from .estimate import _resolve_window
+    from .estimate.blurmap import _resolve_window
 
     h, w = image.shape[:2]
     x0, y0, x1, y1 = _resolve_window(window, (h, w))
@@ -525,7 +525,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
                         f"got settings {shown!r}")
     n = len(sequence.frames)
-    from .estimate import _resolve_window
+    from .estimate.blurmap import _resolve_window
 
     # fail on a bad window now, naming it, not in a worker at frame k: checked on the first
     # frame that reads (with "nan", unreadable ones are skipped here and reported below)

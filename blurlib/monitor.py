@@ -44,7 +44,10 @@ import numpy as np
 
 from ._checks import _abbrev, _number, _positive
 from .datasets import read_image
-from .estimate import BlockStatus, _check_psf, _resolve_window, _window_map, blur_map
+from .estimate import BlockStatus, blur_map
+from .estimate.blurmap import _resolve_window
+from .estimate.models import _check_psf
+from .estimate.pipeline import _window_map
 from .estimate.defects import DefectMap, check_defects
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact

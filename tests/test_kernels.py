@@ -203,7 +203,8 @@ def test_compiled_kernels_are_cached_for_later_processes():
 def test_a_planned_window_is_the_normal_window_bit_for_bit(kwargs, monkeypatch):
     # a plan learnt on one frame (estimate._window) measures the next frames of that shape: the
     # same map as the normal path, field for field; grey, RGB, 16-bit, clipped and float frames
-    from blurlib.estimate import _window, _window_map
+    from blurlib.estimate import _window
+    from blurlib.estimate.pipeline import _window_map
 
     shape = (333, 517)
     a = checkerboard(3.0, 30.0, shape, seed=3)
@@ -239,7 +240,8 @@ def test_a_planned_window_is_the_normal_window_bit_for_bit(kwargs, monkeypatch):
 
 
 def test_settings_a_plan_does_not_cover_go_the_normal_way(monkeypatch):
-    from blurlib.estimate import _window, _window_map
+    from blurlib.estimate import _window
+    from blurlib.estimate.pipeline import _window_map
 
     monkeypatch.setattr(_window, "_PLANS", {})
     img = checkerboard(3.0, 30.0, (200, 240), seed=5)

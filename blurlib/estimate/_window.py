@@ -5,7 +5,7 @@ Part of :mod:`blurlib.estimate`. A monitor, a video or a folder of frames measur
 window on frames of one shape with the same settings, frame after frame. What depends only on
 that (the window's block grid, each level's plane, rectangles, kernels, inversion table and
 constants: :func:`.scales._level_plan`) is worked out once, after a first call made the normal
-way (:func:`blurlib.estimate._window_map`, which also checks the settings and the window);
+way (:func:`blurlib.estimate.pipeline._window_map`, which also checks the settings and the window);
 later frames run only the per-frame work: the luminance, its noise and grey-level span, the
 pyramid, one compiled call per level, the blending and the classification, the same functions
 on the same values as the normal path, so the map is the same bit for bit
@@ -21,7 +21,7 @@ from collections import namedtuple
 import numpy as np
 
 from .._images import estimator_input
-from .blurmap import BlockStatus, BlurMap, _classify_blocks, _resolve_window
+from .blurmap import BlockStatus, BlurMap, _block_models, _classify_blocks, _resolve_window
 from .derivatives import ALONG_EDGE, PYRDOWN_VAR, _kn, _Plane, _Pyramid, _pyramid_depth
 from .luminance import _contrast, _image_noise, as_luminance
 from .noise import noise_in_luminance
@@ -34,7 +34,7 @@ _DEFAULTS = {"sigma_a": None, "sigma_b": None, "inversion": "exact", "presmooth"
 _PLANS: dict = {}
 #: Frames each plan has measured (for the JPEG check of frames whose noise is not given).
 _SEEN: dict = {}
-#: A planned frame whose noise is not given is checked for JPEG (:func:`.noise.jpeg_steps`)
+#: A planned frame whose noise is not given is checked for JPEG (:func:`.jpeg.jpeg_steps`)
 #: every this many frames; the plan's first frame, on the normal path, always is.
 JPEG_CHECK_EVERY = 16
 
@@ -65,7 +65,7 @@ def _key(shape, window, settings):
 
 
 def window_map(image, window, kwargs):
-    """``(map, window in its coordinates)`` as :func:`blurlib.estimate._window_map` gives
+    """``(map, window in its coordinates)`` as :func:`blurlib.estimate.pipeline._window_map` gives
     them, by a plan made earlier; None when there is none for this frame shape, window and
     settings (the caller goes the normal way, then :func:`learn`)."""
     if len(_PLANS) == 0:
@@ -121,8 +121,6 @@ def window_map(image, window, kwargs):
         model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
         readings.append(_Reading(est, eps, cnt, below, over, None, model, None, None))
     # _blur_map_impl from here on
-    from . import _block_models
-
     w, blended, misfit = _blend_levels(readings, plan.pairs, plan.min_edge_pixels, plan.precision)
     cnt = np.stack([rd.cnt for rd in readings])
     below = np.stack([rd.below for rd in readings])
@@ -154,7 +152,7 @@ def window_map(image, window, kwargs):
 
 
 def learn(image, window, kwargs, grid, inner) -> None:
-    """After a normal :func:`blurlib.estimate._window_map` call that measured ``grid`` (with
+    """After a normal :func:`blurlib.estimate.pipeline._window_map` call that measured ``grid`` (with
     the window's blocks ``inner``): the plan for the next frames of this shape, window and
     settings (or a note that they take the normal way)."""
     settings = _settings(kwargs)

@@ -198,3 +198,19 @@ def _classify_blocks(w, blended, cnt, below, over, had_sat, had_unstable, had_am
         np.ascontiguousarray(had_unstable, np.bool_), np.ascontiguousarray(had_ambiguous, np.bool_),
         int(min_edge_pixels), codes)
     return sigma, status, level, n_edge
+
+
+def _block_models(readings, w, status):
+    """BlockModel of the level that weighs most in each valid block; AMBIGUOUS blocks whose
+    line pixels were all finer than the tables reach become TOO_FINE (modifies ``status``)."""
+    nb = status.size
+    models = np.stack([rd.model if rd.model is not None else np.zeros(nb, np.int8) for rd in readings])
+    jbest = np.argmax(w, axis=0)
+    valid = status == BlockStatus.VALID
+    out = np.where(valid, models[jbest, np.arange(nb)], BlockModel.NONE).astype(np.int8)
+    fine = [rd.too_fine for rd in readings if rd.too_fine is not None]
+    nofit = [rd.nofit for rd in readings if rd.nofit is not None]
+    if fine:
+        too_fine = np.any(fine, axis=0) & ~np.any(nofit, axis=0)
+        status[(status == BlockStatus.AMBIGUOUS) & too_fine] = BlockStatus.TOO_FINE
+    return out

@@ -15,7 +15,6 @@ import math
 import cv2
 import numpy as np
 
-from . import lines
 from .derivatives import ALONG_EDGE, _expand, _gradient_noise_aniso, _half_kernels, _kn, _Plane
 
 __all__ = ["LINE_REACH", "LINE_RATIO", "STRAIGHT_REACH", "STRAIGHT_TOL"]
@@ -163,14 +162,14 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     np.divide(sw, sden, out=mc2, where=sden > 0)  # sw / sden where sden > 0, else 1
     out = {"snum": snum, "sden": sden, "cnt": cnt, "mc2": mc2,
            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
-    if lines_model:  # opt-in (blur_map(lines=True)): the line model (lines.py) measures these
+    if lines_model:  # opt-in (blur_map(lines=True)): what the line model (lines.py) measures,
+        # the ambiguous edge pixels; the caller (scales._measure_levels) hands them to it
         ys, xs = np.divmod(amb_idx[:n_amb], W)
         sx1, sy1 = pl.signed(t1)
         ax1, ay1 = pl.grad(t1)
         h = pl.horiz[ys, xs]
         v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
-        out["lines"] = lines.measure_plane_lines(pl, scl, edge, ys, xs, h, v0, amb_bid[:n_amb],
-                                                 nblocks, reach, sx1, sy1, ax1, ay1)
+        out["line_pixels"] = (edge, ys, xs, h, v0, amb_bid[:n_amb], nblocks, reach, sx1, sy1, ax1, ay1)
     return out
 
 

@@ -39,6 +39,9 @@ import numpy as np
 from scipy.ndimage import correlate1d
 from scipy.special import erf
 
+from .derivatives import ALONG_EDGE, _diff_noise, _edge_offset, _kernels, _peak
+from .edges import LINE_RATIO
+
 #: Sigma grid of the line tables (plane px).
 TABLE_SIGMAS = np.geomspace(0.2, 12.0, 44)
 #: Bar-width grid of the line tables (plane px).
@@ -274,8 +277,6 @@ def build_line_table(scales: tuple, kind: int = BAR, profile=None):
         blurred-line limit) and its ratio: the end of each spacing's column, where sigma is
         largest for that spacing.
     """
-    from .derivatives import _kernels
-
     if profile is None:
         profile = _bar_profile if kind == BAR else _grating_profile
     t2 = scales[2]
@@ -541,8 +542,6 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     derivative and block. Returns a dict of per-block sums for each kind (BAR, GRATING) and
     counts of the pixels no model fits.
     """
-    from .derivatives import _edge_offset, _peak
-
     H, W = edge.shape
     horiz = pl.horiz
     pos_x = edge & horiz & (sx1 > 0)
@@ -600,8 +599,6 @@ def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, 
     size_ax = np.where(h, W, H)
     room_r = pos_ax + reach < size_ax - margin
     room_l = pos_ax - reach >= margin
-    from .edges import LINE_RATIO
-
     quiet_r = opp_r < LINE_RATIO * np.abs(v0)
     quiet_l = opp_l < LINE_RATIO * np.abs(v0)
     one &= np.where(np.isfinite(d_r), room_l & quiet_l, room_r & quiet_r)
@@ -640,8 +637,6 @@ def invert_level(lines, scl, f, pl, min_edge_pixels, psf=None):
 
     ``psf``: the estimator's :class:`.models.PSFModel` (None or the Gaussian: the closed-form
     profiles); its bars and gratings (:func:`model_profiles`) make the tables."""
-    from .derivatives import ALONG_EDGE, _diff_noise
-
     nb = lines["nofit"].size
     best = {"est": np.full(nb, np.nan), "eps": np.full(nb, np.inf), "cnt": np.zeros(nb, np.int64),
             "kind": np.full(nb, -1), "too_fine": np.zeros(nb, bool)}
@@ -722,8 +717,6 @@ def bar_solutions(r: float, d: float, scales=(1.0, 2.0, 4.0), profile=None,
     list of (float, float)
         ``(sigma, w)`` pairs, increasing in sigma (px); empty where nothing fits.
     """
-    from .derivatives import _kernels
-
     prof_f = _bar_profile if profile is None else profile
     sigmas = np.geomspace(0.3, 6.0, 80) if sigmas is None else np.asarray(sigmas, float)
     widths = np.geomspace(0.2, 16.0, 120) if widths is None else np.asarray(widths, float)
@@ -769,8 +762,6 @@ def bar_solutions(r: float, d: float, scales=(1.0, 2.0, 4.0), profile=None,
 def bar_reading(sigma: float, w: float, scales=(1.0, 2.0, 4.0), profile=None) -> tuple:
     """The noiseless ``(d, r)`` (spacing, plane px; ratio) this measurement gives on a bar of
     width ``w`` blurred by ``sigma`` (plane px), averaged over the table's sub-pixel phases."""
-    from .derivatives import _kernels
-
     prof_f = _bar_profile if profile is None else profile
     N = int(2 * math.ceil(4.0 * scales[2] + 6.0 * sigma + w) + 32)
     x = np.arange(N, dtype=float) - N // 2

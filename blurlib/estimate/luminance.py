@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from .._images import estimator_input
+from .jpeg import _warn_jpeg
 from .scales import _resolve_levels
 
 __all__ = ["as_luminance", "noise_sigma"]
@@ -118,13 +119,11 @@ def _check_block(block, shape):
 def _image_noise(image, lum, clipped, *, check_jpeg: bool = True) -> float:
     """:func:`noise_sigma` of an image, with the quantisation floor of its integer dtype.
 
-    ``check_jpeg``: warn (:class:`blurlib.estimate.noise.JPEGWarning`) if the image is a
+    ``check_jpeg``: warn (:class:`blurlib.estimate.jpeg.JPEGWarning`) if the image is a
     decoded JPEG, whose noise this cannot read (docs/own-camera.md, "JPEG frames").
     """
     levels_q = (np.iinfo(image.dtype).max + 1) if image.dtype.kind in "ui" else None
     if check_jpeg:
-        from .noise import _warn_jpeg
-
         _warn_jpeg(image)
     return noise_sigma(lum, clipped, levels_q)
 

@@ -333,3 +333,19 @@ GAUSSIAN = PSFModel("gaussian", profile=_gaussian_profile, sigma=float, analytic
 #: (px); sigma = sqrt(radius^2 / 4 + 1/12), the std of the disc convolved with the pixel.
 DISC = PSFModel("disc", profile=_disc_profile, sigma=_disc_sigma,
                 sizes=tuple(_disc_radius(s) for s in DISC_SIGMAS))
+
+
+#: PSF models :func:`blur_map` accepts by name.
+PSF_MODELS = {"gaussian": GAUSSIAN, "disc": DISC}
+PSF_NAMES = tuple(PSF_MODELS)
+
+
+def _check_psf(psf) -> PSFModel:
+    """The PSF model named by ``psf`` (or ``psf`` itself); a clear error for anything else."""
+    if isinstance(psf, PSFModel):
+        return psf
+    if not isinstance(psf, str):
+        raise TypeError(f"psf must be one of {PSF_NAMES} or a PSFModel, got {psf!r}")
+    if psf not in PSF_NAMES:
+        raise ValueError(f"psf must be one of {PSF_NAMES} or a PSFModel, got {psf!r}")
+    return PSF_MODELS[psf]

@@ -55,7 +55,7 @@ from .defects import check_defects, repair_defects
 from .noise import noise_in_luminance
 from .derivatives import _Pyramid
 from .luminance import _check_block, _prepare
-from .models import PSFModel
+from .models import PSFModel, _check_psf
 from . import texture as _tx
 
 __all__ = ["WINDOW_MAX_DEPTH", "WINDOW_SUPPORT", "WINDOW_BLEND_OCTAVES", "WINDOW_LEVEL_CENTRE",
@@ -238,8 +238,6 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     docstring (:mod:`blurlib.estimate.texture_window`) and docs/lines_and_texture.md,
     "Tracking a texture's blur".
     """
-    from . import _check_psf
-
     p = _check_prior(prior)
     model: PSFModel = _check_psf(psf)
     if defects is not None:
@@ -407,8 +405,6 @@ class TextureTracker:
 
     def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None,
                  noise=None):
-        from . import _check_psf
-
         model = _check_psf(psf)
         if defects is not None:
             check_defects(defects)  # its shape is each frame's to match
