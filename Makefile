@@ -19,7 +19,7 @@ EXECUTED  := $(patsubst notebooks/%.ipynb,build/notebooks/%.ipynb,$(NOTEBOOKS))
 export MPLBACKEND := Agg
 
 .DEFAULT_GOAL := help
-.PHONY: help env data data-real figures check-figures test lab bench clean
+.PHONY: help env data data-real figures check-figures test test-fast lab bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -66,6 +66,9 @@ check-figures: figures  ## regenerate every figure, then check figures/ against 
 
 test: $(STAMP) $(WARM)  ## run the test suite (unit, property, notebook execution)
 	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP) $(WARM)  ## the tests a developer reruns while working (not the slow ones: notebooks, make data, Dask, table rebuilds)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 lab: $(STAMP) $(WARM)  ## open JupyterLab on the repository
 	env -u MPLBACKEND $(BIN)/jupyter lab --notebook-dir=.  # inline figures: not the headless Agg

@@ -66,6 +66,7 @@ def uninterrupted(tmp_path_factory):
     return ref
 
 
+@pytest.mark.slow  # make_data, in this process and killed in another
 def test_make_data_killed_mid_sequence_then_rerun_gives_the_uninterrupted_bytes(tmp_path, uninterrupted):
     ref, root = uninterrupted, tmp_path / "interrupted"
     proc = _killed_run(root, 2, TINY)
@@ -84,6 +85,7 @@ def test_make_data_killed_mid_sequence_then_rerun_gives_the_uninterrupted_bytes(
     assert json.loads((root / _io.MARKER).read_text())["sequences"] == ["25mm/test1"]
 
 
+@pytest.mark.slow  # make_data, in this process and killed in another
 def test_a_killed_rewrite_keeps_the_previous_complete_sequence(tmp_path, uninterrupted):
     tmp_path = tmp_path / "data"
     shutil.copytree(uninterrupted, tmp_path)

@@ -10,6 +10,7 @@ CAM = paper_camera("4.3mm")
 FAST = dict(start_mm=600.0, speed_mm=20.0, r_min_mm=300.0, max_frames=30)
 
 
+@pytest.mark.slow  # over 5 s
 def test_deterministic_for_a_seed():
     a = avoidance.closed_loop_cues(CAM, ("blur", "scale"), seed=5, **FAST)
     b = avoidance.closed_loop_cues(CAM, ("blur", "scale"), seed=5, **FAST)
@@ -28,6 +29,7 @@ def test_stops_before_the_wall_and_logs():
     np.testing.assert_allclose(r.log["range_mm"], 600.0 - 20.0 * np.arange(r.n_frames))
 
 
+@pytest.mark.slow  # over 5 s
 def test_one_drive_equals_separate_runs():
     both = avoidance.closed_loop_cues(CAM, ("blur", "blur_finite"), offset_px=0.3, seed=2, **FAST)
     one = avoidance.closed_loop(CAM, "blur_finite", offset_px=0.3, seed=2, **FAST)

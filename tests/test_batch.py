@@ -10,17 +10,15 @@ from distributed import Client
 from blurlib import batch, experiment
 from blurlib.datasets import ImageSequence, load_synthetic
 
-ROOT = experiment.REPO_ROOT / "data" / "synthetic"
+pytestmark = pytest.mark.slow  # a Dask client, on the rendered data
 
 
 @pytest.fixture(scope="module")
-def sequences():
+def sequences(synthetic_data):
     """Four frames of each of three make-data approaches (frames read from disk where they run)."""
-    if not (ROOT / "8mm" / "test2" / "metadata.csv").exists():
-        experiment.make_data(ROOT, experiment.PAPER)
     out = {}
     for lens, test in (("25mm", 1), ("8mm", 2), ("4.3mm", 1)):
-        s = load_synthetic(ROOT, lens, test)
+        s = load_synthetic(synthetic_data, lens, test)
         out[s.name] = ImageSequence(paths=s.paths[::10], range_mm=s.range_mm[::10], name=s.name)
     return out
 

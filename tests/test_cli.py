@@ -87,6 +87,7 @@ def test_simulate_rerun_after_interruption_gives_the_same_bytes(run_dir, tmp_pat
 
 
 # --- blur ---------------------------------------------------------------------------------------
+@pytest.mark.slow  # over 5 s
 def test_blur_prints_one_line_per_image_and_writes_the_table_and_maps(run_dir, tmp_path):
     out, _ = run_dir
     flat = tmp_path / "flat.png"
@@ -302,6 +303,7 @@ def test_every_case_is_listed_once():
     assert sorted(SUBPROCESS_CASES + IN_PROCESS_CASES) == sorted(cases)
 
 
+@pytest.mark.slow  # the subprocesses of bad_runs: over 5 s
 @pytest.mark.parametrize("case", SUBPROCESS_CASES)
 def test_bad_input_is_one_line_and_a_nonzero_exit(bad_runs, case):
     _check_one_line(*bad_runs[case])
@@ -381,6 +383,7 @@ def test_blur_fit_psf_prints_the_estimators_fit(run_dir, capsys):
     assert "PSF models on 2 images" in out and "<- best" in out
 
 
+@pytest.mark.slow  # over 5 s
 def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
     from blurlib.coverage import random_phase_texture
 

@@ -240,6 +240,7 @@ def test_a_mask_of_another_shape_is_a_settings_error_whatever_on_error():
 
 
 # --- the estimators measure the repaired frame --------------------------------------------------
+@pytest.mark.slow  # over 5 s
 def test_every_estimator_measures_exactly_the_repaired_frame():
     truth = _defect_pixels(0.003)
     dm = blurlib.find_defects(_moving(truth))

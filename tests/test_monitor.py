@@ -17,7 +17,6 @@ from blurlib.filters import kalman_filter, moving_average
 from blurlib.looming import collision_warning, looming, time_to_contact
 from blurlib.monitor import BlurMeasurement, LoomingMonitor, MonitorState
 
-ROOT = experiment.REPO_ROOT / "data" / "synthetic"
 SPEED, R_MIN = 20.0, 400.0
 
 
@@ -41,11 +40,9 @@ class _WithBlanks(Sequence):
 
 
 @pytest.fixture(scope="module")
-def rendered():
+def rendered(synthetic_data):
     """The make-data 25 mm approach (1000 -> 200 mm), frames on disk."""
-    if not (ROOT / "25mm" / "test1" / "metadata.csv").exists():
-        experiment.make_data(ROOT, experiment.PAPER)
-    return load_synthetic(ROOT, "25mm", 1)
+    return load_synthetic(synthetic_data, "25mm", 1)
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,11 @@
 """The notebooks: committed clean, one parameters cell, and each one runs and writes its figures.
 
 Execution uses papermill with the ``python3`` kernel (the venv's, ``make env``) and
-``cwd = notebooks/``; figures go to a temporary folder. The measured table is cached by
-:func:`blurlib.experiment.paper_results`, so the six notebooks run in well under a minute
-once the cache exists.
+``cwd = notebooks/``; figures go to a temporary folder, and a notebook that reads the
+rendered synthetic data (its parameters cell names ``../data/synthetic``) is given the
+session's copy instead (the ``synthetic_data`` fixture, tests/conftest.py). The measured table
+is cached by :func:`blurlib.experiment.paper_results`, so it is measured once for all the
+notebooks that read it. Executing them is ``slow`` (``make test-fast`` leaves it out).
 """
 
 import os
@@ -13,7 +15,6 @@ import nbformat
 import pandas as pd
 import pytest
 
-from blurlib import experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
@@ -112,25 +113,31 @@ def test_notebook_is_clean_with_one_parameters_cell(path):
         ast.literal_eval(stmt.value)
 
 
-@pytest.fixture(scope="session")
-def synthetic_data():
-    root = ROOT / "data" / "synthetic"
-    complete = all((root / lens / f"test{t}" / "metadata.csv").exists()
-                   for lens in experiment.PAPER.lenses for t in range(1, experiment.PAPER.tests + 1))
-    if not complete:
-        experiment.make_data("data/synthetic")
-    return root
+#: the data folder a notebook's parameters cell names when it reads ``make data``'s sequences
+SYNTHETIC_DEFAULT = "../data/synthetic"
 
 
+def _default_parameters(path) -> dict:
+    """The values a notebook's parameters cell sets (plain literals, as checked above)."""
+    import ast
+
+    cell = next(c for c in nbformat.read(path, as_version=4).cells
+                if "parameters" in c.metadata.get("tags", []))
+    return {t.id: ast.literal_eval(stmt.value) for stmt in ast.parse(cell.source).body for t in stmt.targets}
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_notebook_runs_and_writes_its_figures(path, tmp_path, synthetic_data, monkeypatch):
+def test_notebook_runs_and_writes_its_figures(path, tmp_path, request, monkeypatch):
     import papermill
 
     monkeypatch.setenv("MPLBACKEND", "Agg")
     out_dir = tmp_path / "figures"
+    parameters = {"output_dir": str(out_dir)}
+    if _default_parameters(path).get("data_root") == SYNTHETIC_DEFAULT:  # rendered only if needed
+        parameters["data_root"] = str(request.getfixturevalue("synthetic_data"))
     papermill.execute_notebook(str(path), str(tmp_path / path.name), kernel_name="python3",
-                               cwd=str(NB_DIR), parameters={"output_dir": str(out_dir)},
-                               progress_bar=False)
+                               cwd=str(NB_DIR), parameters=parameters, progress_bar=False)
     for name, columns in EXPECTED.get(path.stem, {}).items():  # others: must just run
         png, csv = out_dir / f"{name}.png", out_dir / f"{name}.csv"
         assert png.exists() and png.stat().st_size > 1000, f"{png.name} missing or empty"

@@ -11,15 +11,6 @@ import blurlib
 from blurlib import camera, experiment, optics, report
 from blurlib.datasets import load_synthetic
 
-def _make_data_root():
-    """``data/synthetic`` with every run of the paper's config (rendered here if missing)."""
-    root = experiment.REPO_ROOT / "data" / "synthetic"
-    if not all((root / lens / f"test{t}" / "metadata.csv").exists()
-               for lens in experiment.PAPER.lenses for t in range(1, experiment.PAPER.tests + 1)):
-        experiment.make_data(root, experiment.PAPER)
-    return root
-
-
 SMALL = experiment.ApproachConfig(lenses=("25mm",), tests=1, stop_mm=900.0, focus_settings=3)
 
 
@@ -51,6 +42,7 @@ def test_run_seeds_are_distinct():
     assert len(seeds) == 8
 
 
+@pytest.mark.slow  # make_data
 def test_make_data_is_byte_reproducible(tmp_path):
     """Same config, same seed: byte-identical PNGs and identical measured tables."""
     a, b = tmp_path / "a", tmp_path / "b"
@@ -71,6 +63,7 @@ def test_make_data_is_byte_reproducible(tmp_path):
     assert (a / "25mm/test1" / f0).read_bytes() != (c / "25mm/test1" / f0).read_bytes()
 
 
+@pytest.mark.slow  # make_data
 def test_sequence_blur_parallel_equals_serial(tmp_path):
     experiment.make_data(tmp_path, SMALL, workers=1, verbose=False)
     seq = load_synthetic(tmp_path, "25mm", 1)
@@ -106,10 +99,9 @@ def test_looming_table_treats_invalid_frames_as_dropped():
     assert np.isfinite(tab.loc[7, "looming_ma"])  # the moving average bridges the gap
 
 
-def test_generated_25mm_blur_rises_with_approach():
-    """Issue check on the real `make data` sequences (generated here if missing)."""
-    root = _make_data_root()
-    res = experiment.paper_results(experiment.PAPER, root)
+def test_generated_25mm_blur_rises_with_approach(synthetic_data):
+    """Issue check on the real `make data` sequences (the session's, tests/conftest.py)."""
+    res = experiment.paper_results(experiment.PAPER, synthetic_data)
     for test, g in res[res.lens == "25mm"].groupby("test"):
         v = g[g.blur_valid]
         rho = spearmanr(v.blur_mean, 1.0 / v.range_mm).statistic
@@ -143,9 +135,8 @@ def test_sequence_blur_checks_window_before_processing():
         experiment.sequence_blur(seq, settings=[("block", 8)])
 
 
-def test_summary_cli_writes_every_looming_form(tmp_path):
-    root = _make_data_root()
-    assert report.main(["summary", "--data", str(root), "--figures", str(tmp_path)]) == 0
+def test_summary_cli_writes_every_looming_form(tmp_path, synthetic_data):
+    assert report.main(["summary", "--data", str(synthetic_data), "--figures", str(tmp_path)]) == 0
     summ = pd.read_csv(tmp_path / "summary.csv")
     assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
                                   "min_range_mm", "max_range_mm", "n_frames"]
@@ -173,6 +164,7 @@ def test_run_seed_hand_focus_and_summarise_reject_bad_input():
         experiment.summarise(pd.DataFrame({"lens": ["25mm"]}))
 
 
+@pytest.mark.slow  # make_data
 def test_paper_results_measures_with_the_rendering_psf(tmp_path):
     """The experiment measures what its camera makes: frames rendered with a disc are measured
     with the disc model (issue 11, item 4), not the estimator's Gaussian default."""

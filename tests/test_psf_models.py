@@ -207,6 +207,7 @@ def test_disc_edge_spread_by_hand():
     assert disc_edge_spread(-3.0, 3.0) == 0.0 and disc_edge_spread(5.0, 3.0) == 1.0
 
 
+@pytest.mark.slow  # a table rebuild
 @pytest.mark.parametrize("pair", [(4.0, 8.0), TABULATED_LEVELS[1]])
 def test_shipped_disc_table_matches_a_rebuild(pair):
     shipped = level_table(DISC, pair)

@@ -20,6 +20,8 @@ from blurlib.experiment import sequence_blur
 FRAMES = fpd_xp005_frames()  # [1, 2] for the sample, [1, 2, 3] for the full set
 
 R_FOCUS_MM = 56.0
+#: every test measures a real frame folder whole (over 5 s each)
+pytestmark = pytest.mark.slow
 
 
 def _measure(frame):

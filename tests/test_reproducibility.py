@@ -13,23 +13,15 @@ from blurlib import experiment
 NOTEBOOKS = experiment.REPO_ROOT / "notebooks"
 
 
-@pytest.fixture(scope="module")
-def data_root():
-    root = experiment.REPO_ROOT / "data" / "synthetic"
-    if not all((root / lens / f"test{t}" / "metadata.csv").exists()
-               for lens in experiment.PAPER.lenses for t in range(1, experiment.PAPER.tests + 1)):
-        experiment.make_data(root, experiment.PAPER, verbose=False)
-    return root
-
-
-def test_figure_csvs_identical_across_runs(tmp_path, data_root):
+@pytest.mark.slow  # a notebook executed twice, measuring every frame each time
+def test_figure_csvs_identical_across_runs(tmp_path, synthetic_data):
     outs = []
     for k in (1, 2):
         out = tmp_path / f"run{k}"
         papermill.execute_notebook(
             str(NOTEBOOKS / "05_looming_moving_average.ipynb"), str(tmp_path / f"nb{k}.ipynb"),
             kernel_name="python3", cwd=str(NOTEBOOKS), progress_bar=False,
-            parameters={"output_dir": str(out), "data_root": str(data_root), "use_cache": False},
+            parameters={"output_dir": str(out), "data_root": str(synthetic_data), "use_cache": False},
         )
         outs.append(out)
     csvs = sorted(p.name for p in outs[0].glob("*.csv"))

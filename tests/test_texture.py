@@ -195,6 +195,7 @@ def test_psf_fit_leaves_texture_blocks_out():
         assert x == y or (np.isnan(x) and np.isnan(y)), (a.misfit, b.misfit)
 
 
+@pytest.mark.slow  # a table rebuild
 def test_monitor_with_texture_equals_mean_blur_and_builds_its_tables_when_made():
     from blurlib import LoomingMonitor
 
@@ -263,6 +264,7 @@ def test_lines_and_texture_together_fill_what_the_line_model_leaves():
     assert (blur_map(tex, lines=True, texture=True).valid.sum() > blur_map(tex, lines=True).valid.sum())
 
 
+@pytest.mark.slow  # three approaches rendered and measured: over 5 s
 def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frames():
     import pandas as pd
 
