@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -224,9 +223,6 @@ def test_discrete_kernel_is_moment_matched(c, sigma0, step):
 
 
 # --- the effective blur: the pixel box is counted once --------------------------------------
-_MOMENT_TABLE: list[str] = []
-
-
 @pytest.mark.parametrize("separable", [True, False], ids=["svd", "2d"])
 @pytest.mark.parametrize(
     "psf, size", [("disc", c) for c in (1, 2, 3, 5, 8, 12, 20, 30)]
@@ -243,10 +239,6 @@ def test_edge_second_moment_is_psf_plus_floor_plus_pixel_box(psf, size, separabl
     for phase in (0.0, 0.37, 0.5):
         _, row, _ = _edge_row(cam, phase, separable=separable, psf=psf, **kw)
         measured = _esf_variance(row)
-        _MOMENT_TABLE.append(
-            f"{psf:8s} {size:5.1f} {'svd' if separable else '2d':3s} phase {phase:.2f}: "
-            f"measured {measured:8.4f}  expected {expected:8.4f}  ({measured / expected - 1:+.2%})"
-        )
         # Counting the pixel box twice would add 1/12 px^2: +27 % for the 1 px disc. The 2-D
         # path (grid capped at 4 cells per pixel) has a phase-dependent error of a few 0.01 px^2.
         assert measured == pytest.approx(expected, rel=0.015 if separable else 0.05)
@@ -259,9 +251,30 @@ def test_frame_sigma_total_is_what_an_edge_shows():
     assert _esf_variance(row) == pytest.approx(fr.sigma_total_px**2, rel=0.01)
 
 
-def test_print_moment_table():
-    print("\nedge second moment (px^2) against sigma_psf^2 + sigma0^2 + 1/12:")
-    print("\n".join(_MOMENT_TABLE))
+def test_edge_moments_fit_one_pixel_box_on_both_paths():
+    """What the edge second moments say about the pixel box, as one number per render path:
+    the mean of (measured - sigma_psf^2 - sigma0^2) over the small blurs, where 1/12 px^2 is
+    no small part of the moment, is nearer one box (1/12) than none (0) or two (2/12).
+    (The rows are printed, with -s, as a table.)"""
+    cam = _edge_camera(width=200)
+    rows, box = [], {}
+    for separable in (True, False):
+        path = "svd" if separable else "2d"
+        excess = []
+        for psf, size in [("disc", 1), ("disc", 2), ("disc", 3), ("gaussian", 0.5), ("gaussian", 1)]:
+            psf_var, kw = ((size / 2) ** 2 / 4, dict(c=size)) if psf == "disc" else (size**2, dict(sigma=size))
+            for phase in (0.0, 0.37, 0.5):
+                _, row, _ = _edge_row(cam, phase, separable=separable, psf=psf, **kw)
+                measured = _esf_variance(row)
+                excess.append(measured - psf_var - cam.sigma0_px**2)
+                rows.append(f"{psf:8s} {size:5.1f} {path:3s} phase {phase:.2f}: measured {measured:8.4f}  "
+                            f"sigma_psf^2 + sigma0^2 {psf_var + cam.sigma0_px**2:8.4f}  box {excess[-1]:+.4f}")
+        box[path] = float(np.mean(excess))
+    print("\nedge second moment (px^2) against sigma_psf^2 + sigma0^2 (+ 1/12 = 0.0833 for the pixel box):")
+    print("\n".join(rows))
+    print("mean pixel box (px^2):", {k: round(v, 4) for k, v in box.items()})
+    for path, b in box.items():
+        assert abs(b - 1 / 12) < min(abs(b), abs(b - 2 / 12)), (path, b)
 
 
 @pytest.mark.parametrize("c", [0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 16.0, 30.0])
@@ -418,22 +431,3 @@ def test_checkerboard_reflectance_top_left_dark_and_alternating():
     assert b.reflectance(x0 + b.square_mm, y0) == pytest.approx(b.light)
     assert b.reflectance(x0 + b.square_mm, y0 + b.square_mm) == pytest.approx(b.dark)
     assert b.reflectance(b.width_mm, 0.0) == pytest.approx(b.background)
-
-
-# --- benchmark (prints, asserts nothing about time) -----------------------------------------
-def test_print_render_timing():
-    cam = paper_camera("25mm")
-    tex = TextureTarget(np.random.default_rng(0).random((360, 480)), width_mm=480.0)
-    rows = []
-    for label, target, kw in [
-        ("checkerboard, 100 px disc", Checkerboard(), dict(blur_circle_px=100.0)),
-        ("checkerboard, in focus (0.4 px floor)", Checkerboard(), dict(blur_circle_px=0.0)),
-        ("texture, 100 px disc", tex, dict(blur_circle_px=100.0)),
-        ("texture, in focus (0.4 px floor)", tex, dict(blur_circle_px=0.0)),
-    ]:
-        render(cam, target, 500.0, seed=0, **kw)
-        t0 = time.perf_counter()
-        for _ in range(3):
-            render(cam, target, 500.0, seed=0, **kw)
-        rows.append(f"  {label:40s} {(time.perf_counter() - t0) / 3 * 1e3:6.1f} ms")
-    print("\nrender, 640 x 480, with noise:\n" + "\n".join(rows))
