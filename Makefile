@@ -44,8 +44,8 @@ $(WARM): $(STAMP) blurlib/estimate/_kernels.py
 
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) $(WARM) blurlib/optics.py blurlib/camera.py $(wildcard blurlib/estimate/*.py) $(wildcard blurlib/estimate/tables/*.npz) blurlib/experiment.py blurlib/report.py blurlib/_io.py
-	$(BIN)/python -m blurlib.report make-data --out data/synthetic
+$(DATA_STAMP): $(STAMP) $(WARM) $(wildcard blurlib/simulate/*.py) $(shell find blurlib/estimate -name "*.py") $(wildcard blurlib/estimate/tables/*.npz) blurlib/analysis/experiment.py blurlib/analysis/report.py blurlib/io/atomic.py
+	$(BIN)/python -m blurlib.analysis.report make-data --out data/synthetic
 	@touch $@
 
 data-real:  ## fetch the real fpd-xp005 frames into data/fpd-xp005 (needs internet and git)
@@ -57,7 +57,7 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
 	@echo "  ran $<"
 
 figures: $(STAMP) $(WARM) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv, the approach GIF)
-	$(BIN)/python -m blurlib.report summary --figures figures
+	$(BIN)/python -m blurlib.analysis.report summary --figures figures
 	$(BIN)/python -m blurlib.plotting animate --data data/synthetic --out figures/approach_8mm.gif
 	@echo "figures written to figures/"
 

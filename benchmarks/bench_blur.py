@@ -50,7 +50,8 @@ import cv2
 import numpy as np
 
 import blurlib
-from blurlib import camera, estimate, optics
+from blurlib.simulate import camera, optics
+from blurlib import estimate
 
 HERE = Path(__file__).resolve().parent
 SIZES = {"640x480": (640, 480), "1920x1080": (1920, 1080), "4000x3000": (4000, 3000)}
@@ -117,7 +118,7 @@ def base_frame() -> np.ndarray:
 def texture_frame() -> np.ndarray:
     """A 640x480 natural-texture frame (uint8): scikit-image's bundled grass (512x512)
     resized, blurred by a 1.5 px Gaussian, with noise of std 1 grey level (seed 0)."""
-    from blurlib.coverage import load_texture
+    from blurlib.analysis.coverage import load_texture
 
     img = cv2.resize(load_texture("grass").astype(np.float32), (640, 480), interpolation=cv2.INTER_LINEAR)
     img = cv2.GaussianBlur(img, (0, 0), 1.5) + np.random.default_rng(0).normal(0.0, 1.0, img.shape)

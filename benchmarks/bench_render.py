@@ -1,4 +1,4 @@
-"""Time the camera simulation (``blurlib.camera.render``); print, assert nothing.
+"""Time the camera simulation (``blurlib.simulate.camera.render``); print, assert nothing.
 
     .venv/bin/python benchmarks/bench_render.py [--runs N]
 
@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from blurlib.camera import Checkerboard, TextureTarget, render
-from blurlib.optics import paper_camera
+from blurlib.simulate.camera import Checkerboard, TextureTarget, render
+from blurlib.simulate.optics import paper_camera
 
 
 def cases():

@@ -15,9 +15,11 @@ The names most users need are re-exported here::
     Lma = blurlib.moving_average(L, 15)     # the paper's smoothing
 """
 
-from . import avoidance, calibrate, cues, datasets, estimate, filters, looming as _looming_module, optics, patterns
-from .avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
-from .calibrate import (
+# the stages, lowest first (docs/CONTRIBUTING.md): frames in, the world, the estimator,
+# from blur to a warning, the experiment's tables
+from . import io, simulate, estimate, collision, analysis
+from .analysis.avoidance import CUES, AvoidanceResult, closed_loop, closed_loop_cues, stop_table
+from .analysis.calibrate import (
     BlurRangeCalibration,
     QuadratureCalibration,
     calibrate_focus_offset,
@@ -32,8 +34,8 @@ from .calibrate import (
     spearman_by_side,
     thin_lens_blur,
 )
-from .cues import cue_looming_table, edge_line_positions, projected_scale, sequence_cues, synthetic_cues
-from .datasets import ImageSequence, VideoFrames, load_fpd_xp005, load_image_folder, load_synthetic, load_video, read_image
+from .collision.cues import cue_looming_table, edge_line_positions, projected_scale, sequence_cues, synthetic_cues
+from .io.datasets import ImageSequence, VideoFrames, load_fpd_xp005, load_image_folder, load_synthetic, load_video, read_image
 from .estimate import (
     DEFAULT_LEVELS,
     BlockModel,
@@ -59,9 +61,9 @@ from .estimate import (
     track_texture,
     window_texture,
 )
-from .filters import kalman_filter, moving_average
-from .looming import collision_warning, looming, looming_threshold, time_to_contact, true_looming
-from .optics import (
+from .collision.filters import kalman_filter, moving_average
+from .collision.looming import collision_warning, looming, looming_threshold, time_to_contact, true_looming
+from .simulate.optics import (
     LENS_4_3MM,
     LENS_8MM,
     LENS_25MM,
@@ -80,8 +82,7 @@ from .optics import (
 )
 
 # the online monitor, videos and many recordings (docs/realtime.md)
-from . import batch, monitor
-from .batch import blur_sequences
-from .monitor import BlurMeasurement, LoomingMonitor, MonitorState
+from .analysis.batch import blur_sequences
+from .collision.monitor import BlurMeasurement, LoomingMonitor, MonitorState
 
-__version__ = "0.1.0"
+from ._version import __version__

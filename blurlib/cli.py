@@ -38,6 +38,8 @@ import tempfile
 import warnings
 from pathlib import Path
 
+from ._version import __version__
+
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_INPUT", "EXIT_USAGE", "EXIT_BUG", "EXIT_INTERRUPTED",
            "IMAGE_SUFFIXES"]
 
@@ -325,7 +327,7 @@ is reported and the others are still measured (exit status 1).
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``, ``defects``,
     ``noise``, ``scene``)."""
-    from . import optics
+    from .simulate import optics
 
     lenses = getattr(optics, "LENS_PRESETS", optics.PAPER_LENSES)  # every preset the camera knows
 
@@ -342,8 +344,6 @@ def build_parser() -> argparse.ArgumentParser:
                 description="Optical blur and visual looming for obstacle avoidance (blurlib).",
                 epilog="run 'blurlib COMMAND --help' for a command's options and examples; "
                        "docs/cli.md has a walk-through")
-    from . import __version__
-
     p.add_argument("--version", action="version", version=f"blurlib {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
@@ -352,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="render a simulated approach to a checkerboard (PNG frames + metadata.csv)",
                        description="Render the paper's approach with one lens: hand focus at the start "
                                    "range, then one frame per step towards the checkerboard.")
-    s.add_argument("--lens", required=True, choices=sorted(lenses), help="lens preset (blurlib.optics)")
+    s.add_argument("--lens", required=True, choices=sorted(lenses), help="lens preset (blurlib.simulate.optics)")
     s.add_argument("--out", required=True, metavar="DIR", help="folder for the frames (created)")
     s.add_argument("--start-mm", type=_positive_float, default=1000.0, metavar="MM",
                    help="first range, where the camera is focused by hand (mm)")
@@ -416,7 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="use at most N frames, evenly spaced over SOURCE")
     d.add_argument("--threshold", type=_positive_float, default=None, metavar="K",
                    help="defect threshold in local robust standard deviations (default 6, "
-                        "blurlib.estimate.defects.DEFECT_THRESHOLD)")
+                        "blurlib.estimate.sensor.defects.DEFECT_THRESHOLD)")
     d.set_defaults(func=_cmd_defects)
 
     nz = sub.add_parser("noise", parents=[common], formatter_class=_Formatter, epilog=_NOISE_EXAMPLES,
@@ -435,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc = sub.add_parser("scene", parents=[common], formatter_class=_Formatter, epilog=_SCENE_EXAMPLES,
                         help="how the estimator reads your scene: a sharp photograph of it rendered at known blurs",
                         description="Render a sharp photograph of a scene through the paper's 25 mm camera at a "
-                                    "sweep of known blurs and measure each render (blurlib.coverage.texture_rows): "
+                                    "sweep of known blurs and measure each render (blurlib.analysis.coverage.texture_rows): "
                                     "coverage, error and per-patch rank correlation, against the targets for a "
                                     "real scene.")
     sc.add_argument("photos", nargs="+", metavar="PHOTO",
@@ -598,9 +598,9 @@ def _atomic_write(path, write, mode: str = "wb") -> Path:
     """Call ``write(fh)`` on a temporary file beside ``path``, then rename it onto ``path``.
 
     A reader (or a re-run after an interruption) never sees a half-written ``path``: it is
-    either the old file, absent, or the complete new one (:func:`blurlib._io.atomic_open`).
+    either the old file, absent, or the complete new one (:func:`blurlib.io.atomic.atomic_open`).
     """
-    from ._io import atomic_open
+    from .io.atomic import atomic_open
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -616,7 +616,7 @@ def _written_files(folder: Path):
 
 
 def _cmd_simulate(args) -> int:
-    from .experiment import ApproachConfig, simulate_approach, write_sequence
+    from .analysis.experiment import ApproachConfig, simulate_approach, write_sequence
 
     config = ApproachConfig(start_mm=args.start_mm, step_mm=args.step_mm, stop_mm=args.stop_mm,
                             lenses=(args.lens,), tests=args.test, focus_settings=args.focus_settings,
@@ -668,8 +668,8 @@ def _read_defects(path: Path):
     ringing) above half the grey scale; an alpha channel is ignored."""
     import numpy as np
 
-    from .datasets import read_image
-    from .estimate.defects import check_defects
+    from .io.datasets import read_image
+    from .estimate.sensor.defects import check_defects
 
     if not path.is_file():
         raise FileNotFoundError(f"--defects file not found: {str(path)!r} (write one with 'blurlib defects')")
@@ -724,7 +724,7 @@ def _map_png_path(template: str, image: Path, several: bool) -> Path:
 
 
 def _cmd_blur(args) -> int:
-    from .datasets import read_image
+    from .io.datasets import read_image
     from .estimate import blur_map
     from .estimate import repair_defects as blurlib_repair
 
@@ -818,7 +818,7 @@ def _draw_blur_map(image, bm, window, path: Path) -> None:
 # --- loom ---------------------------------------------------------------------------------------
 def _folder_frames(folder: Path, pattern):
     """The frame files of ``folder`` in natural order (every image file, or those matching)."""
-    from .datasets import load_image_folder, natural_sort_key
+    from .io.datasets import load_image_folder, natural_sort_key
 
     if pattern is not None:
         return list(load_image_folder(folder, pattern).paths)
@@ -909,7 +909,7 @@ def _source_frames(src: Path, pattern):
         return files, [f.name for f in files], ranges, None
     if pattern is not None:
         raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a file (a video)")
-    from .datasets import load_video
+    from .io.datasets import load_video
 
     video = load_video(src)
     return video.frames, [f"{src.name}#{i}" for i in range(len(video.frames))], None, video
@@ -917,7 +917,7 @@ def _source_frames(src: Path, pattern):
 
 def _check_defects_shape(mask, frames, video, name) -> None:
     """A --defects mask of another shape than the frames fails once, not as a NaN per frame."""
-    from .datasets import read_image
+    from .io.datasets import read_image
 
     for i in range(min(len(frames), 5)):  # the first readable frame decides
         try:
@@ -935,8 +935,8 @@ def _cmd_loom(args) -> int:
     import numpy as np
     import pandas as pd
 
-    from .looming import true_looming
-    from .monitor import LoomingMonitor
+    from .collision.looming import true_looming
+    from .collision.monitor import LoomingMonitor
 
     src = Path(args.source).expanduser()
     frames, labels, ranges, video = _source_frames(src, args.pattern)
@@ -1025,7 +1025,7 @@ def _pick_frames(frames, labels, video, max_frames: int, source, min_side: int =
     replaced by the next frame not yet used. Returns ``(used arrays, skipped indices)``."""
     import numpy as np
 
-    from .datasets import read_image
+    from .io.datasets import read_image
 
     n = len(frames)
     picks = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int)).tolist()
@@ -1072,10 +1072,10 @@ _INTRA_CODECS = ("MJPG", "MJPEG", "FFV1", "HFYU", "PNG", "MPNG", "RAW", "I420", 
 def _cmd_noise(args) -> int:
     import numpy as np
 
-    from ._images import estimator_input
+    from .io.images import estimator_input
     from .estimate import jpeg_steps, measure_noise
     from .estimate.luminance import _image_noise, as_luminance
-    from .estimate.noise import _grey_scale
+    from .estimate.sensor.noise import _grey_scale
 
     src = Path(args.source).expanduser()
     if src.is_file() and src.suffix.lower() in IMAGE_SUFFIXES:
@@ -1130,7 +1130,7 @@ def _check_csv(value) -> None:
 def _cmd_scene(args) -> int:
     import pandas as pd
 
-    from . import coverage
+    from .analysis import coverage
 
     _check_csv(args.csv)
     for photo in args.photos:
@@ -1205,8 +1205,8 @@ def _cmd_defects(args) -> int:
     import cv2
     import numpy as np
 
-    from .datasets import read_image
-    from .estimate.defects import DEFECT_THRESHOLD, find_defects
+    from .io.datasets import read_image
+    from .estimate.sensor.defects import DEFECT_THRESHOLD, find_defects
 
     out = Path(args.out).expanduser()
     if out.suffix.lower() not in (".png", ".tif", ".tiff", ".bmp", ".pgm"):

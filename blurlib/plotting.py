@@ -4,7 +4,7 @@ Every ``figNN_*`` function draws onto a new figure and returns ``(fig, data)``, 
 ``data`` is the :class:`pandas.DataFrame` that was plotted; :func:`save_figure` writes both
 (``figNN_<name>.png`` at 150 dpi and ``figNN_<name>.csv``), so a test can check the numbers
 rather than the pixels. The per-frame figures take the tidy table of
-:func:`blurlib.experiment.paper_results` (one row per frame).
+:func:`blurlib.analysis.experiment.paper_results` (one row per frame).
 
 Conventions of every "vs range" figure: one line per lens (colour, :data:`LENS_COLORS`) and
 test (line style, :data:`TEST_STYLES`); the x axis is range in mm, **decreasing from left to
@@ -13,7 +13,7 @@ valid blocks or most edges beyond the estimator's range) are left out, which lea
 
 The real-camera figures (11-14, notebook 07) take tidy tables with a ``sequence`` column
 (one label per image sequence, e.g. ``"img1"``), built by the notebook from
-:mod:`blurlib.experiment` and :mod:`blurlib.calibrate`; this module computes nothing but the
+:mod:`blurlib.analysis.experiment` and :mod:`blurlib.analysis.calibrate`; this module computes nothing but the
 drawing.
 
 Nothing in the library imports this module (figures are a consumer, not a dependency).
@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.patches import Ellipse, Rectangle
 
-from .optics import blur_circle_px, paper_camera
+from .simulate.optics import blur_circle_px, paper_camera
 
 __all__ = [
     "DPI", "LENS_COLORS", "TEST_STYLES", "use_style", "save_figure", "select", "lines_vs_range",
@@ -214,7 +214,7 @@ def fig01_circle_of_confusion(lenses=("25mm", "8mm", "4.3mm"), focus_mm: float =
     Parameters
     ----------
     lenses : sequence of str
-        Presets of :func:`blurlib.optics.paper_camera`.
+        Presets of :func:`blurlib.simulate.optics.paper_camera`.
     focus_mm : float
         Focus distance (mm). Default 1000 (the paper's hand focus).
     ranges_mm : array_like, optional
@@ -399,18 +399,18 @@ def fig10_error_kalman(results):
                              "Kalman looming error vs range", zero_line=True)
 
 
-# --- finite-focus correction (the offsets and tables come from blurlib.calibrate) ----------------
+# --- finite-focus correction (the offsets and tables come from blurlib.analysis.calibrate) ----------------
 def fig15_looming_corrected(corrected, ylim=None):
     """Moving-average looming of each looming form vs range, one panel per form, with the truth.
 
     Parameters
     ----------
     corrected : pandas.DataFrame or dict of str to pandas.DataFrame
-        One per-frame table (one panel), e.g. :func:`blurlib.calibrate.corrected_results`,
+        One per-frame table (one panel), e.g. :func:`blurlib.analysis.calibrate.corrected_results`,
         or ``{panel title: table}`` to show forms side by side: the paper's ``L = dc / c``
-        (:func:`blurlib.experiment.paper_results`), the finite-focus line fit
-        (:func:`blurlib.calibrate.corrected_results`) and the corrected form with the floor in
-        quadrature (:func:`blurlib.calibrate.quadrature_results`).
+        (:func:`blurlib.analysis.experiment.paper_results`), the finite-focus line fit
+        (:func:`blurlib.analysis.calibrate.corrected_results`) and the corrected form with the floor in
+        quadrature (:func:`blurlib.analysis.calibrate.quadrature_results`).
     ylim : (float, float), optional
         Looming axis limits (1/frame), shared by the panels.
 
@@ -448,8 +448,8 @@ def fig22_longer_lens(forms: dict, lenses=("25mm", "50mm"), ylim=(-0.05, 0.6)):
     ----------
     forms : dict of str to pandas.DataFrame
         ``{panel title: per-frame table}``, e.g. the paper's form
-        (:func:`blurlib.experiment.paper_results`) and the corrected form
-        (:func:`blurlib.calibrate.quadrature_results`).
+        (:func:`blurlib.analysis.experiment.paper_results`) and the corrected form
+        (:func:`blurlib.analysis.calibrate.quadrature_results`).
     lenses : sequence of str
         The lenses drawn (one colour each, :data:`LENS_COLORS`).
     ylim : (float, float)
@@ -594,7 +594,7 @@ def fig13_real_looming(loom: pd.DataFrame, ylim=(-0.1, 0.3)):
     loom : pandas.DataFrame
         ``form`` (panel title), ``sequence``, ``offset_px``, ``range_mm``, ``looming_true``,
         ``looming_raw``, ``looming_ma``, ``looming_kalman`` (1/frame), one row per frame,
-        as :func:`blurlib.experiment.looming_table` gives them.
+        as :func:`blurlib.analysis.experiment.looming_table` gives them.
     ylim : (float, float)
         Looming axis limits (1/frame).
 
@@ -721,10 +721,10 @@ def fig21_own_camera(blur: pd.DataFrame, model: pd.DataFrame, history: pd.DataFr
     ----------
     blur : pandas.DataFrame
         Per-frame blur, columns ``sequence`` (e.g. calibration / test), ``range_mm``,
-        ``blur_mean`` (px) (:func:`blurlib.experiment.sequence_blur` rows).
+        ``blur_mean`` (px) (:func:`blurlib.analysis.experiment.sequence_blur` rows).
     model : pandas.DataFrame
         The fitted blur-range model, columns ``range_mm``, ``blur_px``
-        (:meth:`blurlib.calibrate.QuadratureCalibration.blur_at` on a grid).
+        (:meth:`blurlib.analysis.calibrate.QuadratureCalibration.blur_at` on a grid).
     history : pandas.DataFrame
         :meth:`blurlib.LoomingMonitor.history` with ``range_mm`` and ``looming_true`` added.
     r_min_mm : float
@@ -1067,8 +1067,8 @@ def main(argv=None) -> int:
     """``python -m blurlib.plotting animate``: the approach GIF that ``make figures`` writes.
 
     Measures the rendered approach ``<data>/<lens>/test<test>`` (``make data``; the measured
-    table is :func:`blurlib.experiment.paper_results`, cached), calibrates the finite-focus
-    offset c_f on another test of the same lens (:func:`blurlib.calibrate.calibrate_focus_offset`),
+    table is :func:`blurlib.analysis.experiment.paper_results`, cached), calibrates the finite-focus
+    offset c_f on another test of the same lens (:func:`blurlib.analysis.calibrate.calibrate_focus_offset`),
     and writes :func:`approach_animation` of :func:`blurlib.teaching.approach_movie` with a
     CSV of the plotted table beside the GIF.
     """
@@ -1076,8 +1076,9 @@ def main(argv=None) -> int:
     import sys
     import time
 
-    from . import calibrate, experiment, teaching
-    from .datasets import load_synthetic
+    from .analysis import calibrate, experiment
+    from . import teaching
+    from .io.datasets import load_synthetic
 
     p = argparse.ArgumentParser(prog="python -m blurlib.plotting",
                                 description="figures that are not a notebook's: the approach animation")

@@ -10,13 +10,13 @@ computes, it draws nothing.
   range: the notebook's sliders) and returns a :class:`DefocusView`: the thin-lens geometry
   of that state (image distances, the blur circle, depth of field; docs/theory.md, "Thin lens
   and the circle of confusion"), a rendered checkerboard frame at that range
-  (:func:`blurlib.camera.render`) and its blur map (:func:`blurlib.estimate.blur_map`), and the
+  (:func:`blurlib.simulate.camera.render`) and its blur map (:func:`blurlib.estimate.blur_map`), and the
   model blur and looming along an approach: the true looming, the paper's form ``dc / c`` and
   the finite-focus form ``dc / (c + c_f)`` (docs/theory.md, "Looming").
 * :func:`approach_movie` takes a rendered approach (``make data``) and returns an
   :class:`ApproachMovie`: per frame the window blur, the looming formed online (a trailing
-  moving average, :func:`blurlib.filters.moving_average`) and the collision warning
-  ``L > v / R_min`` (:func:`blurlib.looming.collision_warning`), and the blur maps of the
+  moving average, :func:`blurlib.collision.filters.moving_average`) and the collision warning
+  ``L > v / R_min`` (:func:`blurlib.collision.looming.collision_warning`), and the blur maps of the
   frames to be shown.
 
 Lengths in mm, image quantities in pixels, looming in 1/frame.
@@ -37,12 +37,12 @@ import numpy as np
 import pandas as pd
 
 from ._checks import _abbrev, _number, _positive
-from .camera import Checkerboard, Frame, render
-from .datasets import ImageSequence
+from .simulate.camera import Checkerboard, Frame, render
+from .io.datasets import ImageSequence
 from .estimate import BlurMap, WindowStats, blur_map
-from .experiment import looming_table, sequence_blur
-from .looming import collision_warning, looming, looming_threshold, true_looming
-from .optics import (
+from .analysis.experiment import looming_table, sequence_blur
+from .collision.looming import collision_warning, looming, looming_threshold, true_looming
+from .simulate.optics import (
     SENSOR_PITCH_MM,
     Camera,
     Lens,
@@ -153,7 +153,7 @@ class DefocusView:
     Attributes
     ----------
     state : DefocusState
-    camera : blurlib.optics.Camera
+    camera : blurlib.simulate.optics.Camera
     optics : dict
         Thin-lens numbers of the state: ``aperture_mm`` (A = f/N), ``sensor_mm`` (v_f, the
         lens-to-sensor distance: the image of the focus plane), ``image_mm`` (v, where the
@@ -163,7 +163,7 @@ class DefocusView:
         (``"near"``, ``"far"`` or ``"focus"``: the target relative to the focus plane) and, at
         the current range after one step of ``speed_mm``, ``looming_true``,
         ``looming_paper`` and ``looming_finite`` (1/frame).
-    frame : blurlib.camera.Frame
+    frame : blurlib.simulate.camera.Frame
         The rendered checkerboard at ``range_mm`` (its ground truth included).
     bmap : blurlib.estimate.BlurMap
         Its blur map.
@@ -250,7 +250,7 @@ def explore(state: DefocusState | None = None, **changes) -> DefocusView:
 
     Notes
     -----
-    The model blur is the thin lens of :mod:`blurlib.optics` (docs/theory.md, "Thin lens and the
+    The model blur is the thin lens of :mod:`blurlib.simulate.optics` (docs/theory.md, "Thin lens and the
     circle of confusion"): ``v = 1 / (1/f - 1/s)``, ``c = A |v - v_f| / v`` on the sensor, which
     is ``A f |s - s_f| / (s (s_f - f))``. Along the approach the paper's looming ``dc / c`` is
     exact only for a lens focused at infinity; with finite focus ``c + c_f = K / s`` nearer
@@ -349,22 +349,22 @@ def approach_movie(sequence: ImageSequence, *, r_min_mm: float = 400.0, offset_p
                    blur: pd.DataFrame | None = None) -> ApproachMovie:
     """Measure an approach online and pick the frames of its animation.
 
-    Each frame's blur is averaged over the central window (:func:`blurlib.experiment.sequence_blur`),
+    Each frame's blur is averaged over the central window (:func:`blurlib.analysis.experiment.sequence_blur`),
     the looming ``L = dr / (r + c_f)`` is formed and smoothed by a *trailing* moving average
-    (only past frames, what a robot can run: :func:`blurlib.experiment.looming_table` with
+    (only past frames, what a robot can run: :func:`blurlib.analysis.experiment.looming_table` with
     ``ma_mode="trailing"``) and the warning fires where it exceeds ``v / R_min``
-    (:func:`blurlib.looming.collision_warning`, paper section 2.1).
+    (:func:`blurlib.collision.looming.collision_warning`, paper section 2.1).
 
     Parameters
     ----------
-    sequence : blurlib.datasets.ImageSequence
+    sequence : blurlib.io.datasets.ImageSequence
         The frames in approach order with their ``range_mm`` (mm) at a constant step, e.g.
-        :func:`blurlib.datasets.load_synthetic`. The range gives the speed and the true
+        :func:`blurlib.io.datasets.load_synthetic`. The range gives the speed and the true
         looming only; the blur and the warning come from the images.
     r_min_mm : float
         Minimum safe range R_min (mm), > 0. Default 400.
     offset_px : float
-        Finite-focus offset c_f (px), finite; e.g. from :func:`blurlib.calibrate.calibrate_focus_offset`
+        Finite-focus offset c_f (px), finite; e.g. from :func:`blurlib.analysis.calibrate.calibrate_focus_offset`
         on another run of the same camera. Default 0, the paper's form.
     ma_window : int
         Trailing moving-average window (frames), 1-100. Default 15 (the paper's).
@@ -374,8 +374,8 @@ def approach_movie(sequence: ImageSequence, *, r_min_mm: float = 400.0, offset_p
     window : float
         Central averaging window (fraction of each side, (0, 1]). Default 0.5.
     blur : pandas.DataFrame, optional
-        The sequence's :func:`~blurlib.experiment.sequence_blur` table if already measured
-        (e.g. rows of :func:`blurlib.experiment.paper_results`); measured here if None.
+        The sequence's :func:`~blurlib.analysis.experiment.sequence_blur` table if already measured
+        (e.g. rows of :func:`blurlib.analysis.experiment.paper_results`); measured here if None.
 
     Returns
     -------
@@ -390,7 +390,7 @@ def approach_movie(sequence: ImageSequence, *, r_min_mm: float = 400.0, offset_p
         with another number of rows, or an argument out of range.
     """
     if not isinstance(sequence, ImageSequence):
-        raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence, got {type(sequence).__name__}")
+        raise TypeError(f"sequence must be a blurlib.io.datasets.ImageSequence, got {type(sequence).__name__}")
     n = len(sequence)
     if n < 3:
         raise ValueError(f"sequence must have at least 3 frames, got {n}")

@@ -2,12 +2,12 @@
 
 For each true blur sigma (px) the script renders straight step edges (random orientation and
 sub-pixel offset) and checkerboards (squares wider than 8 sigma, random phase) with
-:mod:`blurlib.patterns`, 130 grey levels on a floor of 60, additive noise of std 1, rounded
+:mod:`blurlib.simulate.patterns`, 130 grey levels on a floor of 60, additive noise of std 1, rounded
 to uint8. With ``--psf gaussian`` (default) the patterns are the erf image of a
 Gaussian-blurred pattern sampled at pixel centres, estimated with ``inversion="exact"`` and
 ``inversion="approx"`` on the same images. With ``--psf disc`` they are blurred by a uniform
-disc through the camera's optics (:func:`blurlib.patterns.disc_step_edge`,
-:func:`~blurlib.patterns.disc_checkerboard`; the true sigma is the moment-matched sigma,
+disc through the camera's optics (:func:`blurlib.simulate.patterns.disc_step_edge`,
+:func:`~blurlib.simulate.patterns.disc_checkerboard`; the true sigma is the moment-matched sigma,
 pixel area included) and estimated with ``psf="disc"``.
 
 Per image the estimate is the median of the valid block sigmas of :func:`blurlib.blur_map`
@@ -33,7 +33,7 @@ import warnings
 import numpy as np
 
 from blurlib.estimate import blur_map, mean_blur
-from blurlib.patterns import checkerboard, disc_checkerboard, disc_step_edge, step_edge
+from blurlib.simulate.patterns import checkerboard, disc_checkerboard, disc_step_edge, step_edge
 
 SIGMAS = {"gaussian": (0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0),
           "disc": (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0, 25.0, 30.0)}
@@ -152,9 +152,9 @@ def main(argv=None) -> int:
     elapsed = time.perf_counter() - t_start
 
     pattern = ("erf images sampled at pixel centres" if args.psf == "gaussian" else
-               "disc-blurred images through blurlib.camera (sigma = moment-matched, pixel area included)")
+               "disc-blurred images through blurlib.simulate.camera (sigma = moment-matched, pixel area included)")
     print(
-        f"# psf = {args.psf!r}. Inputs: blurlib.patterns {pattern}, low 60, amplitude 130 "
+        f"# psf = {args.psf!r}. Inputs: blurlib.simulate.patterns {pattern}, low 60, amplitude 130 "
         f"grey levels, noise std 1, uint8; {args.repeats} images per sigma and pattern, seed "
         f"{args.seed}.\n"
         f"# edges: straight step, random orientation, sub-pixel offset, square side 160-640 px, "

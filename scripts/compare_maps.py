@@ -28,7 +28,8 @@ import cv2
 import numpy as np
 
 import blurlib
-from blurlib import camera, coverage, optics, patterns
+from blurlib.simulate import camera, optics, patterns
+from blurlib.analysis import coverage
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("sigma", "status", "level", "model", "n_edge", "misfit")

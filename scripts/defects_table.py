@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 import blurlib
-from blurlib import coverage as cov
-from blurlib.estimate.texture import power_law_texture
+from blurlib.analysis import coverage as cov
+from blurlib.estimate.texture.model import power_law_texture
 
 SHAPE = (384, 384)
 
@@ -92,7 +92,7 @@ def false_defects() -> None:
 
 
 def faint(seed: int) -> None:
-    from blurlib.estimate import defects as D
+    from blurlib.estimate.sensor import defects as D
 
     print("\n## faint defects: dark frames (grey 8, noise std 1), defects on 0.5 % of the pixels a given number of grey levels "
           "too bright; found from one frame and from 10")

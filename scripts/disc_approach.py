@@ -1,6 +1,6 @@
 """The estimator on the rendered approach: mean_blur / true sigma per PSF model, and psf_fit.
 
-Reads one sequence written by ``make data`` (:func:`blurlib.datasets.load_synthetic`; the
+Reads one sequence written by ``make data`` (:func:`blurlib.io.datasets.load_synthetic`; the
 camera renders a defocus disc) and prints, at a few ranges, ``mean_blur(frame, psf=...)``
 divided by the frame's true moment-matched blur (metadata ``sigma_total_px``), for the
 Gaussian and the disc model; then :func:`blurlib.psf_fit` on frames at 700, 500 and 300 mm.
@@ -21,7 +21,7 @@ import warnings
 import numpy as np
 
 from blurlib import mean_blur, psf_fit
-from blurlib.datasets import load_synthetic
+from blurlib.io.datasets import load_synthetic
 
 RANGES_MM = (900, 800, 700, 600, 500, 460, 440, 400, 350, 300, 250, 200)
 

@@ -6,7 +6,7 @@
 #   DEST/LICENSE            the upstream licence
 #   DEST/SOURCE-README.md   the upstream description (XP005-focal-range/README.md)
 #
-# which is what blurlib.datasets.load_fpd_xp005 reads. Upstream the frames live in
+# which is what blurlib.io.datasets.load_fpd_xp005 reads. Upstream the frames live in
 # XP005-focal-range/img/rep{1,2,3}/img{1,2,3}/; the figures and the separate neopixel-lit
 # series in XP005-focal-range/img/ are not copied. Only a sparse, blob-filtered clone of that
 # one folder is downloaded (about 120 MB of JPEGs for the three repetitions, plus the

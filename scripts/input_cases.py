@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 
 import blurlib
-from blurlib.patterns import step_edge
+from blurlib.simulate.patterns import step_edge
 img = step_edge(2.0, (128, 128), theta=0.3, seed=0)
 ref = blurlib.mean_blur(img)
 def run(x):

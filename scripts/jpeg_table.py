@@ -3,7 +3,7 @@
 Prints (docs/own-camera.md, "JPEG frames: give the camera's noise", quotes it):
 
 * false findings of :func:`blurlib.jpeg_steps` on frames never compressed: synthetic
-  checkerboards and gratings (``blurlib.patterns``, noise std 0-1), the camera's rendered
+  checkerboards and gratings (``blurlib.simulate.patterns``, noise std 0-1), the camera's rendered
   checkerboards (three lenses, with and without noise) and the scikit-image textures rendered
   at 0.5-8 px (both PSFs);
 * frames it misses, per JPEG quality: grey renders (the textures at 0.5-8 px, three
@@ -27,10 +27,10 @@ import cv2
 import numpy as np
 
 import blurlib
-from blurlib import coverage as cov
-from blurlib import patterns
-from blurlib.camera import Checkerboard, render
-from blurlib.optics import paper_camera
+from blurlib.analysis import coverage as cov
+from blurlib.simulate import patterns
+from blurlib.simulate.camera import Checkerboard, render
+from blurlib.simulate.optics import paper_camera
 
 QUALITIES = (98, 95, 90, 89, 85, 75, 60, 50, 30)
 

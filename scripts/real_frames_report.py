@@ -1,7 +1,7 @@
 """Blur, range and looming on the real fixed-focus approach (fpd-xp005, rep 1).
 
 For every frame folder the data holds (img1, img2 in the repository's sample; img1-img3 in
-the full set): :func:`blurlib.experiment.sequence_blur` with the sequence's own settings
+the full set): :func:`blurlib.analysis.experiment.sequence_blur` with the sequence's own settings
 (library defaults, or ``--psf``) over the central window (0.5, the documented choice; 1.0,
 the whole frame, is reported beside it), then
 
@@ -13,9 +13,9 @@ the whole frame, is reported beside it), then
   (``--calibrate-on``, ``--test-on``; default img1 at even Z and img2 at odd Z, the split the
   repository's sample carries, which works on the full set too): the floor in quadrature,
   sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2, fitted on the calibration set
-  (:func:`blurlib.calibrate.range_from_blur_test`) and inverted for the test set (median and
+  (:func:`blurlib.analysis.calibrate.range_from_blur_test`) and inverted for the test set (median and
   90th percentile of the relative range error); the straight line blur = K/R + b beside it;
-* near-side looming with :func:`blurlib.experiment.looming_table`: the paper's form
+* near-side looming with :func:`blurlib.analysis.experiment.looming_table`: the paper's form
   (L = dr/r), the finite-focus line (L = dr/(r + c_f), c_f = -b) and the corrected form
   (L = dc/(c + c_f) on c = sqrt(sigma^2 - sigma0^2), c_f = K/R_f), mean absolute error of the
   raw, moving-average and Kalman looming against the true looming per step, per sequence.
@@ -34,10 +34,10 @@ import time
 
 import numpy as np
 import pandas as pd
-from blurlib import calibrate
-from blurlib.calibrate import fit_blur_vs_inverse_range, frame_set, select_side, spearman_by_side
-from blurlib.datasets import fpd_xp005_frames, load_fpd_xp005
-from blurlib.experiment import looming_table, sequence_blur
+from blurlib.analysis import calibrate
+from blurlib.analysis.calibrate import fit_blur_vs_inverse_range, frame_set, select_side, spearman_by_side
+from blurlib.io.datasets import fpd_xp005_frames, load_fpd_xp005
+from blurlib.analysis.experiment import looming_table, sequence_blur
 
 R_FOCUS_MM = 56.0
 NEAR = (-95.0, -52.0)   # Z range (mm), inclusive
@@ -52,7 +52,7 @@ TARGETS = {"median_abs_rel_error": 0.01, "p90_abs_rel_error": 0.03, "rho": 0.99}
 
 
 def side(df, name):
-    """The rows of ``df`` on one side of focus (:func:`blurlib.calibrate.select_side`)."""
+    """The rows of ``df`` on one side of focus (:func:`blurlib.analysis.calibrate.select_side`)."""
     return select_side(df, name, near=NEAR, far=FAR, column="z_mm")
 
 
@@ -82,7 +82,7 @@ def measure(frames=None, windows=WINDOWS, root=None, workers=1, psf=None):
 
 
 def rho_table(results):
-    """Spearman rho per window, sequence, side and stat (:func:`blurlib.calibrate.spearman_by_side`)."""
+    """Spearman rho per window, sequence, side and stat (:func:`blurlib.analysis.calibrate.spearman_by_side`)."""
     parts = [spearman_by_side(g, R_FOCUS_MM, near=NEAR, far=FAR, stats=STATS).assign(window=w, sequence=name)
              for w, df in results.items() for name, g in df.groupby("sequence", sort=False)]
     return pd.concat(parts, ignore_index=True)

@@ -1,7 +1,7 @@
 """The paper's approach with a natural texture as the target: blur and looming per estimator.
 
 For each lens and texture (scikit-image's, printed to fill the frame at 1 m;
-:func:`blurlib.coverage.texture_approach`), the camera focused at 1 m approaches in 20 mm steps
+:func:`blurlib.analysis.coverage.texture_approach`), the camera focused at 1 m approaches in 20 mm steps
 to 200 mm through a disc PSF, and each frame's central window is measured with the edge
 models only, the texture model, the texture model with the disc's tables, and the window's
 texture reading tracked from frame to frame (``texture, tracked``:
@@ -9,7 +9,7 @@ texture reading tracked from frame to frame (``texture, tracked``:
 the blur's median error and rank correlation with the truth, the looming's mean absolute
 error against the true looming v / R (raw, moving average 15, Kalman; 1/frame) and against
 the looming of the true blur (``cue_mae_raw``, ``cue_mae_ma``: the estimator's own error) over
-the valid frames (:func:`blurlib.coverage.texture_approach_summary`). ``--ratios`` also prints
+the valid frames (:func:`blurlib.analysis.coverage.texture_approach_summary`). ``--ratios`` also prints
 each setting's blur over the truth at 800, 700, ..., 200 mm; ``--tracked-psf disc`` gives
 the tracker the disc's tables; ``--upscale 2`` renders each texture resized up 2 x (frames
 and window twice as large: 512 px, the window 256 px). The checkerboard's, for comparison, are in
@@ -30,7 +30,7 @@ import time
 import cv2
 import pandas as pd
 
-from blurlib import coverage as cov
+from blurlib.analysis import coverage as cov
 
 
 def main(argv=None) -> int:

@@ -1,11 +1,11 @@
 """Coverage and accuracy of blur_map on bars, gratings, natural textures and the real frames.
 
-Prints the tables of the issue on thin lines and texture (see blurlib/coverage.py for how each
+Prints the tables of the issue on thin lines and texture (see blurlib/analysis/coverage.py for how each
 input is made and scored) and the targets beside the measured values:
 
 * bars and gratings, w >= max(sigma/2, 2) px, sigma 0.5-4 px: median relative error <= 10 %
   and >= 80 % of the blocks on the structure finite, in every (sigma, w) cell;
-* natural textures (scikit-image's bundled images through blurlib.camera, Gaussian and disc
+* natural textures (scikit-image's bundled images through blurlib.simulate.camera, Gaussian and disc
   PSFs), 64 x 64 patches: >= 80 % finite, median relative error <= 15 %, monotone in sigma;
   development images and held-out images separately (nothing is chosen on the held-out ones);
 * per-patch rank correlation of blur with the true blur over the sweep (the stand-in for a
@@ -46,7 +46,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from blurlib import coverage as cov
+from blurlib.analysis import coverage as cov
 from blurlib.cli import _amount_radius
 
 
@@ -172,7 +172,7 @@ def real(quick: bool, lines: bool, texture: bool = False) -> None:
 
 def texture_tables() -> None:
     from blurlib.estimate import DISC, GAUSSIAN
-    from blurlib.estimate import texture as tx
+    from blurlib.estimate.texture import model as tx
 
     for model in (GAUSSIAN, DISC):
         tabs = tx.texture_tables(model, tx.default_levels(model))

@@ -26,7 +26,7 @@ from scipy.stats import spearmanr
 from blurlib import TextureTracker, window_texture
 from blurlib.estimate import DISC
 from blurlib.estimate.models import _disc_radius
-from blurlib.estimate.texture import power_law_texture
+from blurlib.estimate.texture.model import power_law_texture
 
 SIZE = 384
 

@@ -64,8 +64,8 @@ def _prune(base: Path, keep: Path) -> None:
 def synthetic_data(tmp_path_factory) -> Path:
     """The folder of the paper's rendered approach sequences (``experiment.PAPER``), outside
     the checkout: rendered here if this package version has none yet, else reused."""
-    from blurlib import experiment
-    from blurlib._io import MARKER
+    from blurlib.analysis import experiment
+    from blurlib.io.atomic import MARKER
 
     config = experiment.PAPER
     base = tmp_path_factory.getbasetemp().parent / "blurlib-synthetic"

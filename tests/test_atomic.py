@@ -1,4 +1,4 @@
-"""Nothing half-written (issue 15.5): blurlib._io and make data, really interrupted.
+"""Nothing half-written (issue 15.5): blurlib.io.atomic and make data, really interrupted.
 
 A subprocess renders a tiny approach and is killed with SIGKILL after a few frames; the
 sequence must not exist (or the previous complete one must be intact), and a re-run must
@@ -20,9 +20,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from blurlib import _io, experiment
-from blurlib.camera import Frame
-from blurlib.datasets import load_synthetic
+from blurlib.io import atomic as _io
+from blurlib.analysis import experiment
+from blurlib.simulate.camera import Frame
+from blurlib.io.datasets import load_synthetic
 
 ROOT = Path(__file__).resolve().parent.parent
 #: 3 frames, 2 focus settings: the smallest approach that still renders real frames
@@ -37,7 +38,7 @@ def _tree(root: Path) -> dict:
 _KILLER = textwrap.dedent("""
     import os, signal, sys
     import cv2
-    from blurlib import experiment
+    from blurlib.analysis import experiment
     real, n = cv2.imwrite, [0]
     def imwrite(path, img, *a):
         if n[0] == int(sys.argv[2]):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from blurlib import avoidance
-from blurlib.optics import paper_camera
+from blurlib.analysis import avoidance
+from blurlib.simulate.optics import paper_camera
 
 CAM = paper_camera("4.3mm")
 FAST = dict(start_mm=600.0, speed_mm=20.0, r_min_mm=300.0, max_frames=30)

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 from distributed import Client
 
-from blurlib import batch, experiment
-from blurlib.datasets import ImageSequence, load_synthetic
+from blurlib.analysis import batch, experiment
+from blurlib.io.datasets import ImageSequence, load_synthetic
 
 pytestmark = pytest.mark.slow  # a Dask client, on the rendered data
 

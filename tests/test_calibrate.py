@@ -1,4 +1,4 @@
-"""blurlib.calibrate: defocus, side of focus, the blur-vs-1/R line and the focus offset c_f."""
+"""blurlib.analysis.calibrate: defocus, side of focus, the blur-vs-1/R line and the focus offset c_f."""
 
 import math
 
@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from blurlib import calibrate
-from blurlib.calibrate import (
+from blurlib.analysis import calibrate
+from blurlib.analysis.calibrate import (
     BlurRangeCalibration,
     calibrate_focus_offset,
     corrected_results,
@@ -241,7 +241,7 @@ def test_thin_lens_blur_hand_worked_and_symmetric():
 
 
 # --- the floor in quadrature ------------------------------------------------------------------------
-from blurlib.calibrate import (  # noqa: E402
+from blurlib.analysis.calibrate import (  # noqa: E402
     CalibrationWarning,
     QuadratureCalibration,
     calibrate_quadrature,
@@ -313,8 +313,8 @@ def test_corrected_looming_equals_the_thin_lens_truth():
     sigma_d = 0.5 c / 2 / 0.0074 mm, so K = 228.938 / 0.0296 = 7734.4 px mm and c_f = K / 1000
     = 7.734 px; at 800 mm sigma_d = 7734.4 (1/800 - 1/1000) = 1.934 px.
     """
-    from blurlib import optics
-    from blurlib.looming import looming, true_looming
+    from blurlib.simulate import optics
+    from blurlib.collision.looming import looming, true_looming
 
     cam = optics.paper_camera("25mm", focus_mm=1000.0)
     r = np.arange(1000.0, 199.0, -20.0)
@@ -427,8 +427,8 @@ def test_calibrate_quadrature_per_run_and_exact_corrected_looming(focus):
 @pytest.mark.parametrize("lens, r", [("25mm", 800.0), ("50mm", 900.0), ("4.3mm", 400.0)])
 def test_paper_form_ratio_is_the_discrete_paper_looming_over_the_truth(lens, r):
     """L_b / L = R_f/(R_f - R) c^2/(c^2 + sigma0^2), against the paper's form on tiny steps."""
-    from blurlib import optics
-    from blurlib.looming import looming, true_looming
+    from blurlib.simulate import optics
+    from blurlib.collision.looming import looming, true_looming
 
     cam = optics.paper_camera(lens)
     cal = QuadratureCalibration.from_camera(cam, pixel_area=False)

@@ -1,4 +1,4 @@
-"""Tests of blurlib.camera: geometry, pixel integration, PSF bookkeeping, sensor noise."""
+"""Tests of blurlib.simulate.camera: geometry, pixel integration, PSF bookkeeping, sensor noise."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-import blurlib.camera as bc
-from blurlib.camera import Checkerboard, Frame, TextureTarget, optical_image, render
-from blurlib.optics import (
+import blurlib.simulate.camera as bc
+from blurlib.simulate.camera import Checkerboard, Frame, TextureTarget, optical_image, render
+from blurlib.simulate.optics import (
     LENS_25MM,
     Camera,
     blur_circle_px,

@@ -18,8 +18,8 @@ import pytest
 
 import blurlib
 from blurlib import cli
-from blurlib._io import MARKER, is_complete
-from blurlib.experiment import looming_table, sequence_blur
+from blurlib.io.atomic import MARKER, is_complete
+from blurlib.analysis.experiment import looming_table, sequence_blur
 
 # a short approach: 1000, 960, 920, 880 mm
 SIM_ARGS = ["--lens", "25mm", "--start-mm", "1000", "--stop-mm", "880", "--step-mm", "40",
@@ -385,7 +385,7 @@ def test_blur_fit_psf_prints_the_estimators_fit(run_dir, capsys):
 
 @pytest.mark.slow  # over 5 s
 def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
-    from blurlib.coverage import random_phase_texture
+    from blurlib.analysis.coverage import random_phase_texture
 
     image = random_phase_texture(2.0, 2.0, shape=(192, 192), seed=3)
     path = tmp_path / "texture.png"
@@ -406,8 +406,8 @@ def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
 
 
 def test_blur_suggests_the_texture_model_where_the_edge_models_leave_most_blocks(tmp_path, capsys):
-    from blurlib.coverage import random_phase_texture
-    from blurlib.patterns import checkerboard
+    from blurlib.analysis.coverage import random_phase_texture
+    from blurlib.simulate.patterns import checkerboard
 
     fine = tmp_path / "fine.png"
     board = tmp_path / "board.png"

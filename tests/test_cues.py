@@ -4,10 +4,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from blurlib import cues
-from blurlib.camera import Checkerboard, render
-from blurlib.looming import looming, true_looming
-from blurlib.optics import magnification, paper_camera
+from blurlib.collision import cues
+from blurlib.simulate.camera import Checkerboard, render
+from blurlib.collision.looming import looming, true_looming
+from blurlib.simulate.optics import magnification, paper_camera
 
 
 def _expected_px(cam, s):
@@ -110,7 +110,7 @@ def _tables():
 
 
 def test_compare_cues_masks_each_form_where_its_cue_was_missing():
-    from blurlib.cues import compare_cues, cue_errors
+    from blurlib.collision.cues import compare_cues, cue_errors
     table = compare_cues(*_tables())
     assert list(table["frame"]) == [0, 1, 2]
     # frame 1: blur not valid -> both blur forms NaN; no scale -> scale and area NaN
@@ -122,7 +122,7 @@ def test_compare_cues_masks_each_form_where_its_cue_was_missing():
 
 
 def test_compare_cues_rejects_bad_tables():
-    from blurlib.cues import compare_cues
+    from blurlib.collision.cues import compare_cues
     results, finite, scale = _tables()
     with pytest.raises(TypeError, match="finite must be a pandas DataFrame"):
         compare_cues(results, [1], scale)
@@ -133,7 +133,7 @@ def test_compare_cues_rejects_bad_tables():
 def test_fig16_and_fig17_draw_and_return_their_data():
     import pandas as pd
     from blurlib import plotting
-    from blurlib.cues import compare_cues
+    from blurlib.collision.cues import compare_cues
     fig, data = plotting.fig16_looming_cues(compare_cues(*_tables()), ["25mm"], 1)
     assert len(fig.axes) == 1 and len(data) == 3
     logs = pd.DataFrame({"lens": ["8mm"] * 4, "ma_window": [5] * 4, "cue": ["blur"] * 2 + ["scale"] * 2,

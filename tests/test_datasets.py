@@ -1,4 +1,4 @@
-"""Tests of blurlib.datasets: the real fpd-xp005 loader, a user's folder, rendered sequences.
+"""Tests of blurlib.io.datasets: the real fpd-xp005 loader, a user's folder, rendered sequences.
 
 The real frames are the sample the repository carries in ``data/fpd-xp005`` (img1 at even Z,
 img2 at odd Z, original bytes) or, when ``BLURLIB_FPD_XP005`` points to one, a fuller copy;
@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 import pytest
 
-from blurlib import datasets
-from blurlib.datasets import (
+from blurlib.io import datasets
+from blurlib.io.datasets import (
     FPD_XP005_ENV,
     FPD_XP005_RANGE_OFFSET_MM,
     ImageSequence,
@@ -29,7 +29,7 @@ from blurlib.datasets import (
     read_image,
 )
 
-REPO = Path(datasets.__file__).resolve().parent.parent
+REPO = Path(datasets.__file__).resolve().parents[2]
 SAMPLE = REPO / "data" / "fpd-xp005"
 #: The frames these tests read: the sample, or the fuller copy the environment points to.
 FPD = datasets.fpd_xp005_root()

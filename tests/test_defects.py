@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 
 import blurlib
 from blurlib import cli
-from blurlib import coverage as cov
-from blurlib.experiment import sequence_blur
-from blurlib.estimate.texture import power_law_texture
+from blurlib.analysis import coverage as cov
+from blurlib.analysis.experiment import sequence_blur
+from blurlib.estimate.texture.model import power_law_texture
 
 SHAPE = (192, 192)
 PROPS = settings(max_examples=25, deadline=None, derandomize=True)

@@ -1,6 +1,6 @@
 """Tests for blurlib.estimate: the re-blur blur estimator of Hu & de Haan (docs/theory.md, "The re-blur estimator").
 
-Accuracy on analytic inputs (blurlib.patterns: the erf image of a Gaussian-blurred step or
+Accuracy on analytic inputs (blurlib.simulate.patterns: the erf image of a Gaussian-blurred step or
 checkerboard sampled at pixel centres, 130 grey levels on 60, noise std 1, rounded to uint8),
 the edge model r_0 and its inversions against hand-worked numbers, invariances as hypothesis
 properties, edge cases that must give NaN and a reason, and bad input that must raise an
@@ -27,7 +27,7 @@ from blurlib.estimate import (
     mean_blur,
     reblur_ratio,
 )
-from blurlib.patterns import checkerboard, step_edge
+from blurlib.simulate.patterns import checkerboard, step_edge
 
 #: hypothesis: few examples (each runs the estimator on a few small images), reproducible.
 PROPS = settings(max_examples=12, deadline=None, derandomize=True)

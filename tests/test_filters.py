@@ -1,4 +1,4 @@
-"""Tests for blurlib.filters: the moving average and the Kalman filter, each against an
+"""Tests for blurlib.collision.filters: the moving average and the Kalman filter, each against an
 independent implementation written here, plus properties (fixed points, ramps, NaN rules)."""
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from blurlib.filters import KALMAN_Q, KALMAN_R, kalman_filter, moving_average
+from blurlib.collision.filters import KALMAN_Q, KALMAN_R, kalman_filter, moving_average
 
 
 def _with_nans(rng, n, frac=0.2):

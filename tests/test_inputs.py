@@ -1,6 +1,6 @@
 """Inputs users pass every day (issue 15): every NumPy dtype and layout of an image, and
 what the estimator does with random images (fuzzing), and series arguments (lists, tuples,
-arrays, pandas Series; None as a missing value). The rule is in blurlib._images and
+arrays, pandas Series; None as a missing value). The rule is in blurlib.io.images and
 docs/inputs.md; every random draw is seeded and hypothesis runs derandomized.
 """
 
@@ -24,9 +24,9 @@ from blurlib import (
     time_to_contact,
     true_looming,
 )
-from blurlib._images import FLOAT_SAFE, estimator_input
+from blurlib.io.images import FLOAT_SAFE, estimator_input
 from blurlib.estimate import BlockStatus, as_luminance
-from blurlib.patterns import checkerboard, step_edge
+from blurlib.simulate.patterns import checkerboard, step_edge
 
 #: few examples (each runs the estimator on a small image), reproducible in CI
 PROPS = settings(max_examples=15, deadline=None, derandomize=True,

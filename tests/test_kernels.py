@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from blurlib import blur_map, mean_blur
-from blurlib.datasets import load_fpd_xp005
+from blurlib.io.datasets import load_fpd_xp005
 from blurlib.estimate import _kernels as kn
 from blurlib.estimate.derivatives import ALONG_EDGE, _half_kernels, _kernels, _Plane
 from blurlib.estimate.luminance import as_luminance, noise_sigma
-from blurlib.patterns import checkerboard
+from blurlib.simulate.patterns import checkerboard
 
 RNG = np.random.default_rng(13)
 
@@ -177,7 +177,7 @@ _CHILD = """
 import numpy as np
 import blurlib
 from blurlib.estimate import _kernels as kn
-from blurlib.patterns import step_edge
+from blurlib.simulate.patterns import step_edge
 img = step_edge(2.0, (96, 96), theta=0.3, low=100, amplitude=200, seed=1)
 blurlib.blur_map(img)
 blurlib.mean_blur(img, 0.5, psf="disc")

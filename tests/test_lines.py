@@ -1,12 +1,12 @@
-"""The line model (blurlib.estimate.lines): bars and gratings get a blur, steps stay steps."""
+"""The line model (blurlib.estimate.lines.model): bars and gratings get a blur, steps stay steps."""
 
 import numpy as np
 import pytest
 
 import blurlib
 from blurlib import BlockModel, BlockStatus
-from blurlib.estimate import lines as L
-from blurlib.patterns import bar, checkerboard, grating, step_edge
+from blurlib.estimate.lines import model as L
+from blurlib.simulate.patterns import bar, checkerboard, grating, step_edge
 
 
 def _valid(bm, model):
@@ -160,7 +160,7 @@ def test_disc_table_reads_a_noiseless_disc_bar_or_refuses_at_a_fold():
 
 
 def test_coverage_scores_bars_and_names_its_textures():
-    from blurlib import coverage
+    from blurlib.analysis import coverage
 
     df = coverage.bar_grating_rows((1.0,), (4.0,), repeats=1, kinds=("bar",))
     s = coverage.summarise_bars(df)
@@ -175,7 +175,7 @@ def test_coverage_scores_bars_and_names_its_textures():
 
 
 def test_disc_line_model_runs_with_psf_disc_and_refuses_disc_side_lobes():
-    from blurlib import coverage
+    from blurlib.analysis import coverage
 
     img = coverage.disc_structure("bar", 0.5, 8.0, (160, 160), theta=0.4, offset=0.2, seed=7)
     bm = blurlib.blur_map(img, psf="disc", lines=True)
@@ -203,7 +203,7 @@ def test_bar_solutions_find_the_bar_and_the_disc_fold():
 
 
 def test_grating_bound_and_random_texture_slope():
-    from blurlib import coverage
+    from blurlib.analysis import coverage
 
     g = coverage.grating_bound().set_index(["sigma", "width"])["crb"]
     assert g[(0.5, 4.0)] < 0.01 and g[(1.0, 8.0)] < 0.01

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from blurlib.looming import (
+from blurlib.collision.looming import (
     collision_warning,
     looming,
     looming_threshold,

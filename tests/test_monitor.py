@@ -10,12 +10,12 @@ import pandas as pd
 import pytest
 
 import blurlib
-from blurlib import experiment
-from blurlib.datasets import ImageSequence, load_synthetic
+from blurlib.analysis import experiment
+from blurlib.io.datasets import ImageSequence, load_synthetic
 from blurlib.estimate import mean_blur
-from blurlib.filters import kalman_filter, moving_average
-from blurlib.looming import collision_warning, looming, time_to_contact
-from blurlib.monitor import BlurMeasurement, LoomingMonitor, MonitorState
+from blurlib.collision.filters import kalman_filter, moving_average
+from blurlib.collision.looming import collision_warning, looming, time_to_contact
+from blurlib.collision.monitor import BlurMeasurement, LoomingMonitor, MonitorState
 
 SPEED, R_MIN = 20.0, 400.0
 
@@ -271,8 +271,8 @@ def test_update_cue_and_run_validation():
 
 def test_floor_gives_the_corrected_form_offline():
     """With floor=sigma0 the monitor's looming is the offline corrected form on c = sqrt(b^2 - s0^2)."""
-    from blurlib.filters import moving_average
-    from blurlib.looming import looming
+    from blurlib.collision.filters import moving_average
+    from blurlib.collision.looming import looming
 
     rng = np.random.default_rng(3)
     blur = np.sqrt(0.8**2 + np.linspace(0.5, 6.0, 30) ** 2) * (1 + 0.01 * rng.standard_normal(30))

@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 
 import blurlib
 from blurlib import cli
-from blurlib import coverage as cov
-from blurlib.experiment import ImageSequence, sequence_blur
+from blurlib.analysis import coverage as cov
+from blurlib.analysis.experiment import ImageSequence, sequence_blur
 from blurlib.estimate import _window
-from blurlib.estimate.texture import power_law_texture
+from blurlib.estimate.texture.model import power_law_texture
 
 SHAPE = (256, 256)
 PROPS = settings(max_examples=15, deadline=None, derandomize=True)
@@ -158,8 +158,8 @@ def test_a_bumped_repeated_or_re_exposed_pair_is_left_out_and_said():
 
 
 def test_flat_parts_a_jpeg_repeats_do_not_pull_the_noise_down():
-    from blurlib.camera import Checkerboard, render
-    from blurlib.optics import paper_camera
+    from blurlib.simulate.camera import Checkerboard, render
+    from blurlib.simulate.optics import paper_camera
 
     raw = [render(paper_camera("25mm"), Checkerboard(), 800.0, seed=k).image for k in range(4)]
     base = blurlib.measure_noise(raw)
@@ -202,7 +202,7 @@ def test_frames_never_compressed_show_no_quantiser(sigma, seed, noise):
 
 @pytest.mark.parametrize("noise", [0.0, 0.3, 1.0])
 def test_synthetic_patterns_show_no_quantiser(noise):
-    from blurlib import patterns
+    from blurlib.simulate import patterns
 
     for seed in range(6):
         for square in (12, 16, 32):
@@ -214,8 +214,8 @@ def test_synthetic_patterns_show_no_quantiser(noise):
 
 
 def test_no_quantiser_where_it_cannot_be_told():
-    from blurlib.camera import Checkerboard, render
-    from blurlib.optics import paper_camera
+    from blurlib.simulate.camera import Checkerboard, render
+    from blurlib.simulate.optics import paper_camera
 
     board = render(paper_camera("25mm"), Checkerboard(), 800.0, seed=1, noise=False).image
     assert blurlib.jpeg_steps(board) == {}  # plain squares, aligned or not: no lattice

@@ -4,7 +4,7 @@ Execution uses papermill with the ``python3`` kernel (the venv's, ``make env``) 
 ``cwd = notebooks/``; figures go to a temporary folder, and a notebook that reads the
 rendered synthetic data (its parameters cell names ``../data/synthetic``) is given the
 session's copy instead (the ``synthetic_data`` fixture, tests/conftest.py). The measured table
-is cached by :func:`blurlib.experiment.paper_results`, so it is measured once for all the
+is cached by :func:`blurlib.analysis.experiment.paper_results`, so it is measured once for all the
 notebooks that read it. Executing them is ``slow`` (``make test-fast`` leaves it out).
 """
 
@@ -68,7 +68,7 @@ EXPECTED = {
 
 def _check_explorer(out_dir):
     """Notebook 10's default state: the current row's blur circle is the thin lens's, and measured."""
-    from blurlib import optics
+    from blurlib.simulate import optics
 
     data = pd.read_csv(out_dir / "fig20_defocus_explorer.csv")
     now = data[data["current"]].iloc[0]

@@ -1,10 +1,10 @@
-"""blurlib.optics: the lens presets against thin-lens numbers worked by hand."""
+"""blurlib.simulate.optics: the lens presets against thin-lens numbers worked by hand."""
 
 import math
 
 import pytest
 
-from blurlib import optics
+from blurlib.simulate import optics
 
 
 def test_50mm_preset_hand_worked_thin_lens():

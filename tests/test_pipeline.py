@@ -8,8 +8,9 @@ import pytest
 from scipy.stats import spearmanr
 
 import blurlib
-from blurlib import camera, experiment, optics, report
-from blurlib.datasets import load_synthetic
+from blurlib.simulate import camera, optics
+from blurlib.analysis import experiment, report
+from blurlib.io.datasets import load_synthetic
 
 SMALL = experiment.ApproachConfig(lenses=("25mm",), tests=1, stop_mm=900.0, focus_settings=3)
 

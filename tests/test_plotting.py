@@ -9,9 +9,10 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from blurlib import calibrate, plotting  # noqa: E402
+from blurlib.analysis import calibrate
+from blurlib import plotting# noqa: E402
 from blurlib.estimate import blur_map  # noqa: E402
-from blurlib.patterns import checkerboard  # noqa: E402
+from blurlib.simulate.patterns import checkerboard  # noqa: E402
 
 
 def _results():
@@ -85,7 +86,7 @@ def test_save_figure_rejects_bad_name(tmp_path):
 
 
 def test_fig15_plots_a_corrected_table():
-    # plotting only consumes the table of blurlib.calibrate.corrected_results
+    # plotting only consumes the table of blurlib.analysis.calibrate.corrected_results
     res = _results()
     cor = calibrate.corrected_results(res, calibrate.calibrate_focus_offset(res))
     fig, data = plotting.fig15_looming_corrected(cor)

@@ -2,7 +2,7 @@
 
 The disc's inversion tables are built from the analytic disc edge-spread function integrated
 over the pixel (blurlib.estimate.models); the images here come from another route, the
-camera's optics (blurlib.patterns.disc_step_edge / disc_checkerboard: a sub-pixel disc
+camera's optics (blurlib.simulate.patterns.disc_step_edge / disc_checkerboard: a sub-pixel disc
 kernel, pixel-area integration), with 130 grey levels, noise std 1 and 8-bit rounding. The
 true sigma is the moment-matched sigma, pixel area included. Every random draw is seeded.
 See docs/psf-models.md.
@@ -20,7 +20,7 @@ from blurlib.estimate import BlockStatus
 from blurlib.estimate.models import disc_edge_spread, reblur_ratio
 from blurlib.estimate.scales import TABULATED_LEVELS, ratio_limit
 from blurlib.estimate.psf_tables import _build_level, level_table
-from blurlib.patterns import checkerboard, disc_checkerboard, disc_step_edge
+from blurlib.simulate.patterns import checkerboard, disc_checkerboard, disc_step_edge
 
 
 def _median_valid(bm) -> float:

@@ -14,8 +14,8 @@ import pytest
 import blurlib
 from scipy.stats import spearmanr
 
-from blurlib.datasets import fpd_xp005_frames, load_fpd_xp005
-from blurlib.experiment import sequence_blur
+from blurlib.io.datasets import fpd_xp005_frames, load_fpd_xp005
+from blurlib.analysis.experiment import sequence_blur
 
 FRAMES = fpd_xp005_frames()  # [1, 2] for the sample, [1, 2, 3] for the full set
 
@@ -114,7 +114,7 @@ def test_range_from_blur_calibrated_on_one_set_tested_on_another(img1, img2):
     """
     import pandas as pd
 
-    from blurlib import calibrate
+    from blurlib.analysis import calibrate
 
     both = pd.concat([img1[1].assign(sequence="img1"), img2[1].assign(sequence="img2")], ignore_index=True)
     near = calibrate.select_side(both, "near", near=(-95.0, -52.0), far=(-48.0, 20.0))

@@ -1,6 +1,6 @@
 """The fast estimator against its loop-by-loop reference (same algorithm, same filters).
 
-blurlib._reference measures each plane's edge pixels one at a time; blur_map does it with
+blurlib.estimate._reference measures each plane's edge pixels one at a time; blur_map does it with
 array operations (shifted comparisons, a grey dilation for the opposite-edge check,
 fancy indexing, bincount). They must agree to 1e-6 relative, block status for block status.
 """
@@ -8,10 +8,11 @@ fancy indexing, bincount). They must agree to 1e-6 relative, block status for bl
 import numpy as np
 import pytest
 
-from blurlib import blur_map, camera, optics
-from blurlib._reference import reference_blur_map
-from blurlib.datasets import load_fpd_xp005
-from blurlib.patterns import checkerboard, step_edge
+from blurlib import blur_map
+from blurlib.simulate import camera, optics
+from blurlib.estimate._reference import reference_blur_map
+from blurlib.io.datasets import load_fpd_xp005
+from blurlib.simulate.patterns import checkerboard, step_edge
 
 
 def _thin_lines():

@@ -1,10 +1,10 @@
-"""blurlib.report: the looming forms of the summary and the ratio table (synthetic tables)."""
+"""blurlib.analysis.report: the looming forms of the summary and the ratio table (synthetic tables)."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from blurlib import calibrate, report
+from blurlib.analysis import calibrate, report
 
 
 def _runs():
@@ -18,7 +18,7 @@ def _runs():
                                "focus_mm": 1000.0, "blur_mean": sigma, "blur_std": 0.1, "blur_median": sigma,
                                "n_valid_blocks": 30, "n_window_blocks": 300, "n_beyond_range": 0})
             rows.append(df)
-    from blurlib.experiment import looming_table
+    from blurlib.analysis.experiment import looming_table
 
     return pd.concat([looming_table(g.drop(columns=["lens", "test", "focus_mm"]).reset_index(drop=True))
                       .assign(lens=g["lens"].iloc[0], test=g["test"].iloc[0], focus_mm=1000.0)
@@ -72,7 +72,7 @@ def test_perfect_cue_results_is_the_filters_own_error():
     assert len(perfect) == len(res) and (perfect["blur_valid"] == res["blur_valid"]).all()
     ok = perfect["error_raw"].notna()
     assert np.abs(perfect.loc[ok, "error_raw"]).max() < 1e-12  # a perfect cue, raw
-    from blurlib import filters
+    from blurlib.collision import filters
 
     r = np.arange(1000.0, 199.0, -20.0)
     L = 20.0 / r

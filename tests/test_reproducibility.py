@@ -8,7 +8,7 @@ again from the PNGs, and the plotted data must match byte for byte.
 import papermill
 import pytest
 
-from blurlib import experiment
+from blurlib.analysis import experiment
 
 NOTEBOOKS = experiment.REPO_ROOT / "notebooks"
 

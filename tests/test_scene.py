@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from blurlib import cli
-from blurlib import coverage as cov
+from blurlib.analysis import coverage as cov
 
 SWEEP = dict(sigmas=(0.5, 1.0, 2.0, 4.0), psfs=("gaussian",), lines=False, texture=True)
 

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from blurlib import ImageSequence, load_image_folder
-from blurlib.experiment import BLUR_COLUMNS, looming_table, sequence_blur
-from blurlib.patterns import step_edge
+from blurlib.analysis.experiment import BLUR_COLUMNS, looming_table, sequence_blur
+from blurlib.simulate.patterns import step_edge
 
 N = 7
 

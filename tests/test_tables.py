@@ -12,7 +12,7 @@ import pytest  # noqa: E402
 
 from blurlib import plotting  # noqa: E402
 from blurlib.estimate import blur_map  # noqa: E402
-from blurlib.patterns import checkerboard  # noqa: E402
+from blurlib.simulate.patterns import checkerboard  # noqa: E402
 
 RNG = np.arange(1000.0, 799.0, -20.0)
 

@@ -13,11 +13,12 @@ import pandas as pd
 import pytest
 from PIL import Image, ImageSequence as PILSequence
 
-from blurlib import optics, plotting, teaching
-from blurlib.datasets import ImageSequence
-from blurlib.filters import moving_average
-from blurlib.looming import true_looming
-from blurlib.patterns import checkerboard
+from blurlib.simulate import optics
+from blurlib import plotting, teaching
+from blurlib.io.datasets import ImageSequence
+from blurlib.collision.filters import moving_average
+from blurlib.collision.looming import true_looming
+from blurlib.simulate.patterns import checkerboard
 
 SMALL = {"width_px": 96, "height_px": 64}  # renders in a fraction of a second
 

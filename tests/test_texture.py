@@ -1,4 +1,4 @@
-"""The texture model (blurlib/estimate/texture.py, docs/lines_and_texture.md "The texture model").
+"""The texture model (blurlib/estimate/texture/model.py, docs/lines_and_texture.md "The texture model").
 
 Properties: power-law random textures of several spectral slopes read within a tolerance at
 several blurs; disc-blurred ones read with the Gaussian model keep growing past 4 px (the
@@ -18,10 +18,10 @@ import pytest
 from scipy.special import erf
 
 from blurlib import blur_map, mean_blur
-from blurlib.coverage import random_phase_texture
-from blurlib.datasets import load_fpd_xp005
+from blurlib.analysis.coverage import random_phase_texture
+from blurlib.io.datasets import load_fpd_xp005
 from blurlib.estimate import GAUSSIAN, BlockModel, BlockStatus
-from blurlib.estimate import texture as tx
+from blurlib.estimate.texture import model as tx
 
 LEVELS = tx.default_levels(GAUSSIAN)
 
@@ -171,7 +171,7 @@ def test_disc_blurred_textures_read_with_the_gaussian_do_not_fold_at_4_px(beta, 
 def test_numpy_bool_texture_gives_the_whole_maps_window():
     # texture=np.True_ is accepted like True, so the window must get the texture's margin too:
     # a texture beside a checkerboard, a window at their border
-    from blurlib.patterns import checkerboard
+    from blurlib.simulate.patterns import checkerboard
 
     left = random_phase_texture(2.0, 1.5, (240, 160), seed=2)
     board = checkerboard(1.5, 24, (240, 160), seed=2)
@@ -214,7 +214,7 @@ def test_monitor_with_texture_equals_mean_blur_and_builds_its_tables_when_made()
 def test_scene_floor_takes_out_a_quadrature_floor_measured_on_the_other_rows():
     import pandas as pd
 
-    from blurlib.coverage import scene_floor
+    from blurlib.analysis.coverage import scene_floor
 
     rng = np.random.default_rng(4)
     truths = np.array([0.7, 1.1, 1.6, 2.1, 3.0, 4.0])
@@ -241,7 +241,7 @@ def test_scene_floor_takes_out_a_quadrature_floor_measured_on_the_other_rows():
 def test_lines_and_texture_together_fill_what_the_line_model_leaves():
     # the line model's map, and where it has no value the texture model's reading of the
     # step-model-only map: every block either of them reads is exactly its own
-    from blurlib.patterns import bar
+    from blurlib.simulate.patterns import bar
 
     tex = random_phase_texture(2.0, 1.5, (256, 256), seed=11)
     thin = bar(2.0, 3.0, (256, 256), theta=0.5, offset=0.2, seed=3)
@@ -268,7 +268,7 @@ def test_lines_and_texture_together_fill_what_the_line_model_leaves():
 def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frames():
     import pandas as pd
 
-    from blurlib.coverage import plot_texture_approach, texture_approach, texture_approach_summary
+    from blurlib.analysis.coverage import plot_texture_approach, texture_approach, texture_approach_summary
 
     kw = dict(start_mm=1000.0, stop_mm=700.0, step_mm=50.0, seed=2)
     a = texture_approach("grass", "8mm", **kw)
@@ -290,7 +290,7 @@ def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frame
     assert np.all(np.isfinite(data["looming_true_blur_ma"]))
     with pytest.raises(ValueError, match="start_mm"):
         texture_approach("grass", "8mm", start_mm=500.0, stop_mm=700.0)
-    from blurlib.coverage import approach_frames
+    from blurlib.analysis.coverage import approach_frames
 
     with pytest.raises(ValueError, match="step_mm"):  # at the call, not at the first frame
         approach_frames("grass", "8mm", step_mm=0.0)
@@ -303,7 +303,7 @@ def test_jpeg_stand_in_stores_each_render_as_a_jpeg():
     """coverage.texture_rows(jpeg=Q) measures each render after a JPEG round trip (the
     stand-in for a phone's frames, texture_table.py --jpeg): near-lossless at 100, coarse at
     10, and the patch estimates move with it."""
-    from blurlib import coverage as cov
+    from blurlib.analysis import coverage as cov
 
     img = cov.render_texture(cov.load_texture("camera"), 2.0, "gaussian", seed=0).image
     assert np.abs(cov.jpeg_round_trip(img, 100).astype(int) - img).max() <= 2
@@ -320,7 +320,7 @@ def test_jpeg_stand_in_stores_each_render_as_a_jpeg():
 def test_sharpening_stand_in_makes_blur_read_smaller():
     """coverage.unsharp_mask (a phone's sharpening, texture_table.py --sharpen): amount 0 is
     the identity, more sharpening more fine-scale contrast, and the texture reads less blur."""
-    from blurlib import coverage as cov
+    from blurlib.analysis import coverage as cov
 
     img = cov.render_texture(cov.load_texture("gravel"), 2.0, "gaussian", seed=0).image
     assert np.array_equal(cov.unsharp_mask(img, 0.0, 1.0), img)

@@ -1,4 +1,4 @@
-"""The texture model's fast path (blurlib/estimate/texture.py, docs/realtime.md "How the fast
+"""The texture model's fast path (blurlib/estimate/texture/model.py, docs/realtime.md "How the fast
 path works", 8).
 
 Measuring only the blocks wanted (and their pooling neighbours, in the rectangles ``_cover``
@@ -14,9 +14,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from blurlib.coverage import random_phase_texture
+from blurlib.analysis.coverage import random_phase_texture
 from blurlib.estimate import GAUSSIAN
-from blurlib.estimate import texture as tx
+from blurlib.estimate.texture import model as tx
 
 
 def _prepared(img, block):

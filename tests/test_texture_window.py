@@ -1,4 +1,4 @@
-"""The texture model over a window, tracked (blurlib/estimate/texture_window.py; docs/lines_and_texture.md,
+"""The texture model over a window, tracked (blurlib/estimate/texture/window.py; docs/lines_and_texture.md,
 "Tracking a texture's blur").
 
 Properties: one frame of a Gaussian-blurred power-law texture reads its blur at 1-12 px (the
@@ -22,7 +22,7 @@ from scipy.stats import spearmanr
 from blurlib import TextureTracker, track_texture, window_texture
 from blurlib.estimate import DISC
 from blurlib.estimate.models import _disc_radius
-from blurlib.estimate.texture import power_law_texture
+from blurlib.estimate.texture.model import power_law_texture
 
 SIZE = 384
 
@@ -185,7 +185,7 @@ def test_the_tracker_checks_its_settings_when_made_and_resets_to_its_prior():
 
 
 def test_a_frame_sharing_no_level_with_the_last_is_read_alone(monkeypatch):
-    from blurlib.estimate import texture_window as tw
+    from blurlib.estimate.texture import window as tw
 
     def reading(levels, eps):  # a window_texture result with these level readings
         levels, eps = np.array(levels, float), np.array(eps, float)
@@ -211,7 +211,7 @@ def test_the_noise_energy_error_covers_the_noise_estimate_on_blurred_textures():
     # NOISE_ENERGY_ERROR is how far the square of the estimated noise std may be off where
     # it matters (blurred texture): measured 0.85-0.99 of the true std (quantisation
     # included) on 8-bit power-law textures blurred 2-12 px with noise std 0.5-4
-    from blurlib.estimate import texture_window as tw
+    from blurlib.estimate.texture import window as tw
     from blurlib.estimate.luminance import _prepare
 
     rng = np.random.default_rng(3)

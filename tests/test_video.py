@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 import blurlib
-from blurlib import experiment
-from blurlib.datasets import ImageSequence, VideoFrames, load_video
-from blurlib.monitor import LoomingMonitor
+from blurlib.analysis import experiment
+from blurlib.io.datasets import ImageSequence, VideoFrames, load_video
+from blurlib.collision.monitor import LoomingMonitor
 
 
 def _frames(n=6, h=96, w=128):

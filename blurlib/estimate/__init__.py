@@ -86,11 +86,12 @@ sub-pixel peak reading), :mod:`.edges` (edge pixels, the opposite-edge check, pe
 sums), :mod:`.models` (the Gaussian edge model and its inversion, the PSF models),
 :mod:`.psf_tables` (the measured inversions of the other models), :mod:`.scales` (per-level
 inversion, predicted precision, blending) and :mod:`.blurmap` (the result type and windows);
-:mod:`.lines` and :mod:`.texture` hold the opt-in line and texture models, and
-:mod:`.texture_window` the texture model over a whole window, tracked from frame to frame.
-Before stage 0, :mod:`.defects` repairs a sensor's defective pixels, :mod:`.jpeg` tells a
-frame decoded from a JPEG, and :mod:`.noise` measures a camera's noise from still frames (for
-``noise=``, which JPEG frames need). :mod:`.pipeline` holds :func:`blur_map`,
+:mod:`.lines` and :mod:`.texture` are the opt-in models, each a folder (lines: the model and
+its tables; texture: the model and its reading over a whole window, tracked from frame to
+frame). Before stage 0, :mod:`.sensor` holds what a real sensor needs (:mod:`.sensor.defects`
+repairs defective pixels, :mod:`.sensor.noise` measures a camera's noise from still frames,
+for ``noise=``, which JPEG frames need), and :mod:`.jpeg` tells a frame decoded from a JPEG.
+:mod:`.pipeline` holds :func:`blur_map`,
 :func:`mean_blur` and :func:`psf_fit`, which run the stages in that order; this module only
 names what a user calls. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
 the block sums) runs in compiled kernels, :mod:`._kernels` (numba, compiled once by ``make
@@ -98,7 +99,7 @@ env``): the derivatives are separable, so the 1 px along-edge smoothing is done 
 plane and each scale is one 1-D pass across; the middle scale is filtered over the plane
 (edge pixels are its maxima), the fine and coarse ones are read at the edge pixels only, bit
 for bit the values a whole-plane filter would hold there (docs/realtime.md, "How the fast
-path works"). :mod:`blurlib._reference` does the same measurement one pixel at a time.
+path works"). :mod:`blurlib.estimate._reference` does the same measurement one pixel at a time.
 
 References
 ----------
@@ -114,9 +115,9 @@ from .luminance import as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, PSF_NAMES, PSFModel, invert_ratio, reblur_ratio
 from .pipeline import EstimatorSettings, PSFFit, blur_map, mean_blur, psf_fit
 from .scales import DEFAULT_LEVELS, TABULATED_LEVELS
-from .defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
-from .noise import JPEGWarning, jpeg_steps, measure_noise
-from .texture_window import TextureTracker, WindowTexture, track_texture, window_texture
+from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
+from .sensor.noise import JPEGWarning, jpeg_steps, measure_noise
+from .texture.window import TextureTracker, WindowTexture, track_texture, window_texture
 
 __all__ = [
     "BlockStatus",

@@ -26,7 +26,7 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
   their call overhead, as much for a window as for the whole frame).
 * **The texture model's block energies** (:func:`block_energy`, :func:`pool_sums`): the
-  gradient energy of :mod:`blurlib.estimate.texture` summed per block and pooled over the
+  gradient energy of :mod:`blurlib.estimate.texture.model` summed per block and pooled over the
   neighbouring blocks, adding in the order of the NumPy code they replace
   (``np.add.reduceat``'s pairwise sums, the pool's offsets one by one): the same bits.
 
@@ -1356,7 +1356,7 @@ def _segment_sums2(a, s, t, n):
 @njit(**_JIT)
 def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
     """Per-block sums of the gradient energy ``gx^2 + gy^2`` (float64) of the texture model
-    (:func:`blurlib.estimate.texture._block_energies`), in one pass without the energy plane.
+    (:func:`blurlib.estimate.texture.model._block_energies`), in one pass without the energy plane.
 
     ``gx, gy`` are float32 planes; the measured pixels are ``[oy, oy + ny) x [ox, ox + nx)``;
     ``ry`` (``rx``) are the first row (column) of each block's run, relative to ``oy`` (``ox``),
@@ -1406,7 +1406,7 @@ def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
 def pool_sums(a, k, nby, nbx, out):
     """Sums of ``a`` (float64 ``(m, nby * nbx)``, blocks row-major) over the (2k+1)^2
     neighbouring blocks into ``out`` (same shape), added one offset at a time in the order of
-    :func:`blurlib.estimate.texture._pool` (dy, then dx; neighbours beyond the grid are zeros,
+    :func:`blurlib.estimate.texture.model._pool` (dy, then dx; neighbours beyond the grid are zeros,
     whose additions change nothing): the same bits. The offsets are the outer loops, so the
     inner one runs along a row of blocks without a test."""
     m = a.shape[0]

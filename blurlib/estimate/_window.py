@@ -20,11 +20,11 @@ from collections import namedtuple
 
 import numpy as np
 
-from .._images import estimator_input
+from ..io.images import estimator_input
 from .blurmap import BlockStatus, BlurMap, _block_models, _classify_blocks, _resolve_window
 from .derivatives import ALONG_EDGE, PYRDOWN_VAR, _kn, _Plane, _Pyramid, _pyramid_depth
 from .luminance import _contrast, _image_noise, as_luminance
-from .noise import noise_in_luminance
+from .sensor.noise import noise_in_luminance
 from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
 
 #: Settings the planned path takes (the others must be at their defaults), and the defaults.

@@ -32,9 +32,9 @@ class BlockModel(IntEnum):
 
     NONE = 0  #: no estimate
     STEP = 1  #: isolated step edges (Hu & de Haan's model)
-    LINE = 2  #: bars, thin lines: an opposite edge on one side (:mod:`blurlib.estimate.lines`)
+    LINE = 2  #: bars, thin lines: an opposite edge on one side (:mod:`blurlib.estimate.lines.model`)
     GRATING = 3  #: gratings: opposite edges at equal spacing on both sides (same module)
-    TEXTURE = 4  #: texture: gradient energy at three scales (:mod:`blurlib.estimate.texture`)
+    TEXTURE = 4  #: texture: gradient energy at three scales (:mod:`blurlib.estimate.texture.model`)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ Part of :mod:`blurlib.estimate` (see its docstring for the method). :func:`_meas
 measures one level on one pyramid plane with the compiled kernel
 :func:`._kernels.measure_plane`; the opposite-edge check is its ``_opposite_edge`` (with
 LINE_REACH and LINE_RATIO from here), the straightness check its ``_straight_at``, whose
-NumPy form is :func:`_straight` (used by the reference); :mod:`blurlib._reference` does the
+NumPy form is :func:`_straight` (used by the reference); :mod:`blurlib.estimate._reference` does the
 same steps one pixel at a time.
 """
 
@@ -162,7 +162,7 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
     np.divide(sw, sden, out=mc2, where=sden > 0)  # sw / sden where sden > 0, else 1
     out = {"snum": snum, "sden": sden, "cnt": cnt, "mc2": mc2,
            "had_sat": had_sat, "had_unstable": had_unstable, "had_ambiguous": had_ambiguous}
-    if lines_model:  # opt-in (blur_map(lines=True)): what the line model (lines.py) measures,
+    if lines_model:  # opt-in (blur_map(lines=True)): what the line model (lines/model.py) measures,
         # the ambiguous edge pixels; the caller (scales._measure_levels) hands them to it
         ys, xs = np.divmod(amb_idx[:n_amb], W)
         sx1, sy1 = pl.signed(t1)

@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 
-from .._images import estimator_input
+from ..io.images import estimator_input
 
 __all__ = ["JPEGWarning", "jpeg_steps", "JPEG_BLOCKS", "JPEG_FREQUENCIES", "JPEG_SCORE"]
 
@@ -168,7 +168,7 @@ def _lattice_steps(lum: np.ndarray, nr: int, nc: int) -> dict:
 
 
 def _warn_jpeg(image) -> None:
-    """:class:`JPEGWarning` if ``image`` (as :func:`blurlib._images.estimator_input` gives
+    """:class:`JPEGWarning` if ``image`` (as :func:`blurlib.io.images.estimator_input` gives
     it) is a decoded JPEG. The message is the same for every frame (Python shows it once
     per place, not once per frame)."""
     if not jpeg_steps(image):
@@ -188,7 +188,7 @@ def _outside_blurlib() -> int:
     """The ``stacklevel`` of the first caller outside the blurlib package, seen from the
     function that calls this one: a warning then names the user's line (a notebook cell, a
     script), and Python's once-per-place filter shows it once per such line."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep  # blurlib/
     frame, level = sys._getframe(2), 2  # the caller of _warn_jpeg is at stacklevel 2
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(root):
         frame, level = frame.f_back, level + 1

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .._images import estimator_input
+from ..io.images import estimator_input
 from .jpeg import _warn_jpeg
 from .scales import _resolve_levels
 
@@ -39,7 +39,7 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
         Pixels at 0 or at the maximum of uint8/uint16 (the dtype an integer image is read
         as) in any colour channel; None for floats.
     """
-    image = estimator_input(image)  # the dtype rule (blurlib._images): uint8, uint16 or float
+    image = estimator_input(image)  # the dtype rule (blurlib.io.images): uint8, uint16 or float
     if image.ndim == 2 and image.dtype in (np.uint8, np.uint16):
         # a grey integer frame (a camera's): both in one compiled pass, the same float32 values
         from . import _kernels

@@ -158,7 +158,7 @@ class PSFModel:
         """Noiseless straight edge (float64, 0 dark to 1 bright) through the image centre.
 
         ``theta`` is the direction of the edge normal (radians), ``offset`` the shift (px) of
-        the edge along it; pixel centres at integer indices, as in :mod:`blurlib.patterns`.
+        the edge along it; pixel centres at integer indices, as in :mod:`blurlib.simulate.patterns`.
         """
         h, w = shape
         e = self.profile(size, theta)

@@ -16,19 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._images import estimator_input
+from ..io.images import estimator_input
 from . import _window
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _block_models, _classify_blocks, _resolve_window, central_window
-from .defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
-from .noise import JPEGWarning, jpeg_steps, measure_noise, noise_in_luminance
+from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
+from .sensor.noise import JPEGWarning, jpeg_steps, measure_noise, noise_in_luminance
 from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
 from .edges import _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, PSF_MODELS, PSF_NAMES, SIGMA_MIN, PSFModel, _check_psf, invert_ratio, reblur_ratio
 from .psf_tables import model_tables
-from . import lines as line_model
-from . import texture as texture_model
-from .texture_window import TextureTracker, WindowTexture, track_texture, window_texture
+from .lines import model as line_model
+from .texture import model as texture_model
+from .texture.window import TextureTracker, WindowTexture, track_texture, window_texture
 from .scales import (
     BLEND_OCTAVES,
     BLEND_STEPS,
@@ -144,7 +144,7 @@ def blur_map(
         (seconds to minutes). Whatever the model, ``sigma`` is its moment-matched sigma.
     lines : bool
         Also measure edges that have an opposite edge within reach (bars, thin lines,
-        gratings) with the line model of :mod:`blurlib.estimate.lines`, instead of marking
+        gratings) with the line model of :mod:`blurlib.estimate.lines.model`, instead of marking
         them ``AMBIGUOUS``; :attr:`BlurMap.model` says which model each block used. The
         line tables are those of ``psf`` (the disc's ship with the package). Default False:
         on a real lens (the fpd-xp005 frames) thin lines far from focus read as wide sharp
@@ -152,7 +152,7 @@ def blur_map(
         (docs/lines_and_texture.md).
     texture : bool
         Measure the blocks no edge model fits (``AMBIGUOUS``, ``TOO_FINE``: dense texture,
-        junctions) with the texture model of :mod:`blurlib.estimate.texture`: the ratio of
+        junctions) with the texture model of :mod:`blurlib.estimate.texture.model`: the ratio of
         the log gradient energies at the level's three scales, pooled over about 80 px,
         which depends on the blur alone for a texture of power-law spectrum, whatever its
         slope (docs/lines_and_texture.md, "The texture model"). Such blocks say
@@ -214,7 +214,7 @@ def blur_map(
     A step edge blurred by a Gaussian of 3 px (8-bit, noise std 1 grey level):
 
     >>> import numpy as np
-    >>> from blurlib.patterns import step_edge
+    >>> from blurlib.simulate.patterns import step_edge
     >>> img = step_edge(3.0, (128, 128), theta=0.3, seed=0)
     >>> round(float(np.nanmedian(blur_map(img).sigma)), 1)
     3.0
@@ -240,7 +240,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
                    lines=False, grid=None, inner=None, texture=False, wanted=None) -> BlurMap:
     """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
     measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
-    :mod:`blurlib._reference`).
+    :mod:`blurlib.estimate._reference`).
 
     ``grid = (r0, r1, c0, c1)`` measures only those rows and columns of the block grid (the
     fast measurement only): the map returned covers them, and each block in it whose pooling
@@ -266,7 +266,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
 
-    # the line model's pass: with the Gaussian's default levels, a finer level too (lines.py),
+    # the line model's pass: with the Gaussian's default levels, a finer level too (lines/model.py),
     # measured on its own: it adds only its precise line and grating readings
     prep_f = None
     ps = 0.0 if presmooth is None and inversion == "approx" else presmooth  # as _prepare resolves it
@@ -301,7 +301,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         return sigma, status, level, n_edge, _block_models(readings, w, status), misfit
 
     sigma, status, level, n_edge, bmodel, misfit = edge_models(bool(lines and not texture))
-    if texture:  # structure no edge model fits: the texture model (texture.py)
+    if texture:  # structure no edge model fits: the texture model (texture/model.py)
         texture_model.fill_blocks(prep, block, pyramid, model, grid, sigma, status, level, bmodel, misfit,
                                   wanted=None if wanted is None else (
                                       wanted[0] - grid[0], wanted[1] - grid[0], wanted[2] - grid[2],

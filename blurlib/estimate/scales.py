@@ -12,8 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import lines
-from . import lines as line_model  # (the name `lines` is also a flag of _measure_levels)
+from .lines import model as lines
+from .lines import model as line_model# (the name `lines` is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _gradient_noise_aniso, _half_kernels, _kn, _Pyramid, _pyramid_depth
 from .edges import _NONE_U8, LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plane, _near_saturated, _plane_setup
 from .models import SIGMA_MIN, _lut
@@ -134,7 +134,7 @@ class _LevelReading:
     over: np.ndarray
     ratio: np.ndarray | None = None
     cos2: np.ndarray | None = None
-    model: np.ndarray | None = None  #: BlockModel code of the estimate (lines.py)
+    model: np.ndarray | None = None  #: BlockModel code of the estimate (lines/model.py)
     too_fine: np.ndarray | None = None  #: line pixels closer than any tabulated spacing
     nofit: np.ndarray | None = None  #: line pixels no model fits
     #: tabulated models: the ratio is within its noise of ratio_limit (see _nest_ranges)
@@ -209,7 +209,7 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
     too_fine = nofit = None
     if "lines" in m:
-        # the line model (lines.py) where it has more edge pixels than the step model
+        # the line model (lines/model.py) where it has more edge pixels than the step model
         ln = lines.invert_level(m["lines"], scl, f, pl, min_edge_pixels, psf=m.get("lines_psf"))
         use = np.isfinite(ln["est"]) & ((ln["cnt"] > cnt) | ~np.isfinite(est))
         est, eps, cnt = est.copy(), eps.copy(), cnt.copy()
@@ -322,7 +322,7 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
             continue
         used.add(d)
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
-                    lines_model=lines is not False, **kw)  # the line model (lines.py) is opt-in: measured only then
+                    lines_model=lines is not False, **kw)  # the line model (lines/model.py) is opt-in: measured only then
         if "line_pixels" in m:
             m["lines"] = line_model.measure_plane_lines(pl, scl, *m.pop("line_pixels"))
         for k in flags:

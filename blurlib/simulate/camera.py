@@ -1,8 +1,8 @@
-"""Render what a :class:`~blurlib.optics.Camera` sees of a planar target facing it.
+"""Render what a :class:`~blurlib.simulate.optics.Camera` sees of a planar target facing it.
 
 The paper's experiment is a camera focused at 1 m stepping towards a checkerboard on a wall.
 This module makes those frames synthetically, with the thin-lens geometry of
-:mod:`blurlib.optics` (docs/theory.md, "Thin lens and the circle of confusion"), a defocus point-spread function (PSF), the
+:mod:`blurlib.simulate.optics` (docs/theory.md, "Thin lens and the circle of confusion"), a defocus point-spread function (PSF), the
 area integration of each pixel and the sensor's shot and read noise.
 
 Image formation, per frame (lengths in mm, image quantities in pixels):
@@ -569,7 +569,7 @@ def _blur_params(camera, distance_mm, psf, sigma_px, blur_circle_px):
 
 def _check_common(camera, target, distance_mm, psf, supersample):
     if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
+        raise TypeError(f"camera must be a blurlib.simulate.optics.Camera, got {type(camera).__name__}")
     if not isinstance(target, (Checkerboard, TextureTarget)):
         raise TypeError(
             f"target must be a Checkerboard or a TextureTarget, got {type(target).__name__}"
@@ -772,7 +772,7 @@ def render(
 
     Examples
     --------
-    >>> from blurlib.optics import paper_camera
+    >>> from blurlib.simulate.optics import paper_camera
     >>> fr = render(paper_camera("25mm"), Checkerboard(), 800.0, seed=1)
     >>> fr.image.shape, fr.image.dtype.name, round(fr.blur_circle_px, 2)
     ((480, 640), 'uint8', 7.73)

@@ -1,12 +1,12 @@
 """The reproduction's command line and summary table: looming error per lens, test, filter, method.
 
 The last stage of the data flow (``experiment -> calibrate -> report``): it renders the
-approach sequences (:func:`blurlib.experiment.make_data`), reads the per-frame tables of
-:func:`blurlib.experiment.paper_results`, applies the corrections of :mod:`blurlib.calibrate`
+approach sequences (:func:`blurlib.analysis.experiment.make_data`), reads the per-frame tables of
+:func:`blurlib.analysis.experiment.paper_results`, applies the corrections of :mod:`blurlib.analysis.calibrate`
 and writes ``figures/summary.csv``. ``make data`` and ``make figures`` run it::
 
-    python -m blurlib.report make-data --out data/synthetic
-    python -m blurlib.report summary --data data/synthetic --figures figures
+    python -m blurlib.analysis.report make-data --out data/synthetic
+    python -m blurlib.analysis.report summary --data data/synthetic --figures figures
 
 Like :mod:`blurlib.plotting`, it is a consumer: ``import blurlib`` does not import it.
 """
@@ -29,17 +29,17 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     results : pandas.DataFrame
-        Per-frame table of :func:`blurlib.experiment.paper_results`.
+        Per-frame table of :func:`blurlib.analysis.experiment.paper_results`.
 
     Returns
     -------
     pandas.DataFrame
-        :func:`blurlib.experiment.summarise` rows for ``method="paper"`` (the paper's
+        :func:`blurlib.analysis.experiment.summarise` rows for ``method="paper"`` (the paper's
         ``L = dc / c``), ``method="finite_focus"`` (``L = dc / (c + c_f)`` with ``c_f``
         from a per-run straight-line fit of blur against 1 / range) and
         ``method="corrected"`` (the same form on the defocus part
         ``c = sqrt(sigma^2 - sigma0^2)``, with ``sigma0`` and ``c_f = K / R_f`` from a
-        per-run fit of the floor in quadrature, :func:`blurlib.calibrate.calibrate_quadrature`;
+        per-run fit of the floor in quadrature, :func:`blurlib.analysis.calibrate.calibrate_quadrature`;
         docs/theory.md, "The corrected form").
     """
     return pd.concat([summarise(t, method) for method, t in looming_forms(results).items()],
@@ -52,15 +52,15 @@ def looming_forms(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: str = 
     Parameters
     ----------
     results : pandas.DataFrame
-        Per-frame table of :func:`blurlib.experiment.paper_results` (the paper's form).
+        Per-frame table of :func:`blurlib.analysis.experiment.paper_results` (the paper's form).
     ma_window, ma_mode
-        Moving average of the recomputed forms (:func:`blurlib.filters.moving_average`).
+        Moving average of the recomputed forms (:func:`blurlib.collision.filters.moving_average`).
 
     Returns
     -------
     dict of str to pandas.DataFrame
-        ``results`` itself, :func:`blurlib.calibrate.corrected_results` with the per-run line
-        offsets and :func:`blurlib.calibrate.quadrature_results` with the per-run quadrature
+        ``results`` itself, :func:`blurlib.analysis.calibrate.corrected_results` with the per-run line
+        offsets and :func:`blurlib.analysis.calibrate.quadrature_results` with the per-run quadrature
         fits, in that order.
     """
     kw = {"ma_window": ma_window, "ma_mode": ma_mode}
@@ -74,16 +74,16 @@ def perfect_cue_results(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: 
 
     Each run's blur is replaced by ``1 / range_mm`` (a cue exactly proportional to the
     inverse range, whose raw looming equals the true looming) on the same valid frames, so
-    :func:`blurlib.experiment.summarise` of the result is the floor no blur measurement or
+    :func:`blurlib.analysis.experiment.summarise` of the result is the floor no blur measurement or
     calibration can go below: the moving average's own error (a centred window over a curved
     truth, shrinking at the end of the approach) and the Kalman filter's.
 
     Parameters
     ----------
     results : pandas.DataFrame
-        Per-frame table of :func:`blurlib.experiment.paper_results`.
+        Per-frame table of :func:`blurlib.analysis.experiment.paper_results`.
     ma_window, ma_mode
-        Moving average (:func:`blurlib.filters.moving_average`).
+        Moving average (:func:`blurlib.collision.filters.moving_average`).
 
     Returns
     -------
@@ -177,7 +177,7 @@ def write_summary(data_root="data/synthetic", figures="figures",
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m blurlib.report",
+    p = argparse.ArgumentParser(prog="python -m blurlib.analysis.report",
                                 description="render the approach data; write figures/summary.csv")
     sub = p.add_subparsers(dest="cmd", required=True)
     d = sub.add_parser("make-data", help="render the synthetic approach sequences")

@@ -49,14 +49,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._images import estimator_input
-from .blurmap import _resolve_window
-from .defects import check_defects, repair_defects
-from .noise import noise_in_luminance
-from .derivatives import _Pyramid
-from .luminance import _check_block, _prepare
-from .models import PSFModel, _check_psf
-from . import texture as _tx
+from ...io.images import estimator_input
+from ..blurmap import _resolve_window
+from ..sensor.defects import check_defects, repair_defects
+from ..sensor.noise import noise_in_luminance
+from ..derivatives import _Pyramid
+from ..luminance import _check_block, _prepare
+from ..models import PSFModel, _check_psf
+from . import model as _tx
 
 __all__ = ["WINDOW_MAX_DEPTH", "WINDOW_SUPPORT", "WINDOW_BLEND_OCTAVES", "WINDOW_LEVEL_CENTRE",
            "WINDOW_TABLE_SIZE", "WINDOW_TABLE_SIGMAS", "WINDOW_BLEND_STEPS", "NOISE_ENERGY_ERROR", "MIN_ENERGY", "window_tables",
@@ -235,7 +235,7 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     Notes
     -----
     The method, and why a sequence is read further than a frame, are in the module
-    docstring (:mod:`blurlib.estimate.texture_window`) and docs/lines_and_texture.md,
+    docstring (:mod:`blurlib.estimate.texture.window`) and docs/lines_and_texture.md,
     "Tracking a texture's blur".
     """
     p = _check_prior(prior)
@@ -393,7 +393,7 @@ class TextureTracker:
     Examples
     --------
     >>> import numpy as np
-    >>> from blurlib.estimate.texture import power_law_texture
+    >>> from blurlib.estimate.texture.model import power_law_texture
     >>> def frame(s):  # a noiseless texture of slope 2 blurred by s px
     ...     return np.clip(128 + 30 * power_law_texture(2.0, s, (256, 256)), 0, 255).astype(np.uint8)
     >>> tr = TextureTracker(window=0.5)

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ._checks import _abbrev, _number, _positive, _series
+from .._checks import _abbrev, _number, _positive, _series
 from .experiment import looming_table
 
 __all__ = [
@@ -340,7 +340,7 @@ def calibrate_focus_offset(results: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     results : pandas.DataFrame
-        Tidy per-frame table (:func:`blurlib.experiment.paper_results`): ``lens``, ``test``,
+        Tidy per-frame table (:func:`blurlib.analysis.experiment.paper_results`): ``lens``, ``test``,
         ``range_mm`` (mm), ``blur_mean`` (px), ``blur_valid``.
 
     Returns
@@ -366,19 +366,19 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
                       ma_mode: str = "centred", zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
     """The looming columns recomputed with the finite-focus offset, ``L = dc / (c + c_f)``.
 
-    Calls :func:`blurlib.experiment.looming_table` per run with ``offset`` from ``offsets``
+    Calls :func:`blurlib.analysis.experiment.looming_table` per run with ``offset`` from ``offsets``
     (:func:`calibrate_focus_offset`).
 
     Parameters
     ----------
     results : pandas.DataFrame
-        Tidy per-frame table (:func:`blurlib.experiment.paper_results`).
+        Tidy per-frame table (:func:`blurlib.analysis.experiment.paper_results`).
     offsets : pandas.DataFrame
         ``lens``, ``test``, ``offset`` (px), one row per run of ``results``.
     ma_window : int
         Moving-average window (frames).
     ma_mode : str
-        Moving-average mode (:func:`blurlib.filters.moving_average`).
+        Moving-average mode (:func:`blurlib.collision.filters.moving_average`).
     zero_at_mm : float, optional
         Range (mm) at which the zeroed true looming is zero (the paper's 1 m).
 
@@ -671,25 +671,25 @@ class QuadratureCalibration:
         ``K = k A f s_f / ((s_f - f) 2 p)`` px mm (``k`` the camera's ``psf_factor``; 0.5 for
         the moment-matched disc), ``R_f`` its focus and ``sigma0`` its in-focus floor, with
         the pixel's area (a box of variance 1/12 px^2) added in quadrature when
-        ``pixel_area`` (what :func:`blurlib.camera.render` draws and an estimator sees).
+        ``pixel_area`` (what :func:`blurlib.simulate.camera.render` draws and an estimator sees).
 
         Parameters
         ----------
-        camera : blurlib.optics.Camera
+        camera : blurlib.simulate.optics.Camera
         pixel_area : bool
             Include the pixel's area in the floor (default True).
 
         Examples
         --------
-        >>> from blurlib.optics import paper_camera
+        >>> from blurlib.simulate.optics import paper_camera
         >>> cal = QuadratureCalibration.from_camera(paper_camera("25mm"))
         >>> round(cal.slope_px_mm, 1), cal.focus_mm, round(cal.floor_px, 4)
         (7734.4, 1000.0, 0.4933)
         """
-        from .optics import Camera, blur_constant_mm2
+        from ..simulate.optics import Camera, blur_constant_mm2
 
         if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
+            raise TypeError(f"camera must be a blurlib.simulate.optics.Camera, got {type(camera).__name__}")
         k = camera.psf_factor * blur_constant_mm2(camera) / (2 * camera.pixel_pitch_mm)
         floor = math.sqrt(camera.sigma0_px**2 + (1.0 / 12.0 if pixel_area else 0.0))
         return cls(float(k), float(camera.focus_mm), floor, False, 0)
@@ -723,7 +723,7 @@ class QuadratureCalibration:
 
         ``c`` is the defocus part of each blur (:meth:`defocus_px`) and ``c_f = K / R_f``
         (:attr:`focus_offset_px`); nearer than focus ``c + c_f = K / R``, so the discrete
-        :func:`blurlib.looming.looming` of ``c + c_f`` equals the true looming exactly. On the
+        :func:`blurlib.collision.looming.looming` of ``c + c_f`` equals the true looming exactly. On the
         far side ``c_f - c = K / R`` and the looming is ``-dc / (c_f - c)``. See
         docs/theory.md, "The corrected form".
 
@@ -741,7 +741,7 @@ class QuadratureCalibration:
         numpy.ndarray
             Looming (1/time unit); ``L[0]`` is NaN.
         """
-        from .looming import looming as _looming
+        from ..collision.looming import looming as _looming
 
         _side(side)
         c = np.atleast_1d(self.defocus_px(_series("blur", blur)))
@@ -877,7 +877,7 @@ def calibrate_quadrature(results: pd.DataFrame, *, focus: str = "fit") -> pd.Dat
     Parameters
     ----------
     results : pandas.DataFrame
-        Tidy per-frame table (:func:`blurlib.experiment.paper_results`): ``lens``, ``test``,
+        Tidy per-frame table (:func:`blurlib.analysis.experiment.paper_results`): ``lens``, ``test``,
         ``range_mm`` (mm), ``blur_mean`` (px), ``blur_valid``, and ``focus_mm`` (mm) when
         ``focus="hand"``.
     focus : {"fit", "hand"}
@@ -913,13 +913,13 @@ def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: 
 
     Per run, ``c = sqrt(max(blur_mean^2 - sigma0^2, 0))`` is the defocus part of the blur and
     ``c_f = K / R_f`` (``fits``, from :func:`calibrate_quadrature`); the looming of ``c``
-    with offset ``c_f`` (:func:`blurlib.experiment.looming_table`) is exact for a thin lens
+    with offset ``c_f`` (:func:`blurlib.analysis.experiment.looming_table`) is exact for a thin lens
     nearer than focus with a floor in quadrature (docs/theory.md, "The corrected form").
 
     Parameters
     ----------
     results : pandas.DataFrame
-        Tidy per-frame table (:func:`blurlib.experiment.paper_results`).
+        Tidy per-frame table (:func:`blurlib.analysis.experiment.paper_results`).
     fits : pandas.DataFrame
         ``lens``, ``test``, ``floor_px`` (px), ``offset`` (px), one row per run of ``results``.
     ma_window, ma_mode, zero_at_mm
@@ -966,7 +966,7 @@ def _corrected_looming(blur: pd.DataFrame, floor_px: float, offset_px: float, si
 
 def corrected_looming_table(blur: pd.DataFrame, calibration: QuadratureCalibration, *, side: str = "near",
                             **kwargs) -> pd.DataFrame:
-    """:func:`blurlib.experiment.looming_table` with the corrected form ``L = dc / (c + c_f)``.
+    """:func:`blurlib.analysis.experiment.looming_table` with the corrected form ``L = dc / (c + c_f)``.
 
     The defocus part ``c`` of each frame's ``blur_mean`` and ``c_f`` come from
     ``calibration`` (:meth:`QuadratureCalibration.looming` for a whole table); beyond focus
@@ -975,14 +975,14 @@ def corrected_looming_table(blur: pd.DataFrame, calibration: QuadratureCalibrati
     Parameters
     ----------
     blur : pandas.DataFrame
-        A per-frame table of :func:`blurlib.experiment.sequence_blur`, in approach order, all
+        A per-frame table of :func:`blurlib.analysis.experiment.sequence_blur`, in approach order, all
         on one side of focus.
     calibration : QuadratureCalibration
         The fitted model (:func:`fit_blur_quadrature`).
     side : {"near", "far"}
         The side of focus of the frames.
     **kwargs
-        Passed to :func:`blurlib.experiment.looming_table` (``ma_window``, ``ma_mode``, ...).
+        Passed to :func:`blurlib.analysis.experiment.looming_table` (``ma_window``, ``ma_mode``, ...).
 
     Returns
     -------
@@ -1122,7 +1122,7 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
     Parameters
     ----------
     lenses : sequence of str
-        Presets of :func:`blurlib.optics.paper_camera` (e.g. ``("25mm", "50mm")``).
+        Presets of :func:`blurlib.simulate.optics.paper_camera` (e.g. ``("25mm", "50mm")``).
     ranges_mm : array_like
         Ranges (mm), nearer than focus.
     focus_mm : float
@@ -1145,7 +1145,7 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
     >>> t["finite_focus_factor"].round(6).tolist()     # the same for every lens: 1000 / 100
     [10.0, 10.0]
     """
-    from .optics import paper_camera
+    from ..simulate.optics import paper_camera
 
     r = _series("ranges_mm", ranges_mm)
     top = _positive("max_blur_px", max_blur_px)

@@ -129,7 +129,7 @@ class Camera:
 
     def __post_init__(self):
         if not isinstance(self.lens, Lens):
-            raise TypeError(f"lens must be a blurlib.optics.Lens, got {self.lens!r}")
+            raise TypeError(f"lens must be a blurlib.simulate.optics.Lens, got {self.lens!r}")
         _positive("pixel_pitch_mm", self.pixel_pitch_mm)
         for name in ("width_px", "height_px"):
             v = getattr(self, name)

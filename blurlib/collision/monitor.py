@@ -3,13 +3,13 @@
 :class:`LoomingMonitor` is the offline pipeline of the paper run one frame at a time, in the
 spirit of filterpy's ``predict``/``update`` objects: each :meth:`LoomingMonitor.update`
 measures the frame's mean blur over a central window (:func:`blurlib.estimate.mean_blur`),
-forms the looming against the previous frame (:func:`blurlib.looming.looming`, ``L = Δr / r``
+forms the looming against the previous frame (:func:`blurlib.collision.looming.looming`, ``L = Δr / r``
 or, with ``offset``, the finite-focus form ``Δr / (r + r_f)``), smooths it with the trailing
-moving average (:func:`blurlib.filters.moving_average` with ``mode="trailing"``, only past
-frames) and, optionally, the Kalman filter (:func:`blurlib.filters.kalman_filter`, one
+moving average (:func:`blurlib.collision.filters.moving_average` with ``mode="trailing"``, only past
+frames) and, optionally, the Kalman filter (:func:`blurlib.collision.filters.kalman_filter`, one
 filterpy ``predict``/``update`` per frame), and raises the collision warning
-``L > v / R_min`` (:func:`blurlib.looming.collision_warning`) with the time to contact
-``1 / L`` (:func:`blurlib.looming.time_to_contact`).
+``L > v / R_min`` (:func:`blurlib.collision.looming.collision_warning`) with the time to contact
+``1 / L`` (:func:`blurlib.collision.looming.time_to_contact`).
 
 The states equal the offline functions run on the whole series, bit for bit, including the
 start-up (the first frame has no looming; the first ``ma_window - 1`` averages are over the
@@ -42,13 +42,13 @@ from dataclasses import asdict, dataclass, fields
 import cv2
 import numpy as np
 
-from ._checks import _abbrev, _number, _positive
-from .datasets import read_image
-from .estimate import BlockStatus, blur_map
-from .estimate.blurmap import _resolve_window
-from .estimate.models import _check_psf
-from .estimate.pipeline import _window_map
-from .estimate.defects import DefectMap, check_defects
+from .._checks import _abbrev, _number, _positive
+from ..io.datasets import read_image
+from ..estimate import BlockStatus, blur_map
+from ..estimate.blurmap import _resolve_window
+from ..estimate.models import _check_psf
+from ..estimate.pipeline import _window_map
+from ..estimate.sensor.defects import DefectMap, check_defects
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
 
@@ -228,7 +228,7 @@ class LoomingMonitor:
         on the defocus part ``c = sqrt(max(blur^2 - floor^2, 0))`` of each blur, the corrected
         form ``L = Δc / (c + offset)`` nearer than focus (docs/theory.md, "The corrected
         form"; ``floor`` and ``offset = K / R_f`` from
-        :func:`blurlib.calibrate.fit_blur_quadrature`), equal to
+        :func:`blurlib.analysis.calibrate.fit_blur_quadrature`), equal to
         ``QuadratureCalibration.looming``. Default 0: the blur itself.
     psf : str, optional
         The point-spread-function model of the blur estimator, one of
@@ -237,21 +237,21 @@ class LoomingMonitor:
     dt : float, optional
         Time between frames (time units; default 1, one frame).
     power : float, optional
-        Exponent of the cue's power law in range (:func:`blurlib.looming.looming`); 1 for
+        Exponent of the cue's power law in range (:func:`blurlib.collision.looming.looming`); 1 for
         blur (default).
     min_valid_blocks : int, optional
         A frame's blur counts only with at least this many valid blocks in the window.
         Default 1 (what :func:`blurlib.estimate.mean_blur` returns); 3 is
-        :func:`blurlib.experiment.looming_table`'s default.
+        :func:`blurlib.analysis.experiment.looming_table`'s default.
     max_beyond_fraction : float, optional
         ... and with fewer than this fraction of its edge blocks beyond the estimator's range,
         in (0, 1]. Default 1.0 (no such rule); 0.5 is ``looming_table``'s default.
     kalman : bool, optional
         Also run the Kalman filter (filterpy, one predict/update per frame), equal to
-        :func:`blurlib.filters.kalman_filter` on the raw looming. Default False.
+        :func:`blurlib.collision.filters.kalman_filter` on the raw looming. Default False.
     kalman_q, kalman_r : float, optional
-        Its process- and measurement-noise variances (:data:`blurlib.filters.KALMAN_Q`,
-        :data:`blurlib.filters.KALMAN_R`).
+        Its process- and measurement-noise variances (:data:`blurlib.collision.filters.KALMAN_Q`,
+        :data:`blurlib.collision.filters.KALMAN_R`).
     warn_on : {"ma", "kalman"}, optional
         Which smoothed looming the warning and the time to contact use. Default ``"ma"``, the
         paper's; ``"kalman"`` needs ``kalman=True``.
@@ -356,7 +356,7 @@ class LoomingMonitor:
         blur_map(np.zeros((side, side)), **checked)
         if self.settings.get("texture", False):
             # the texture model's tables are built at first use (seconds): now, not at frame 0
-            from .estimate import texture as _texture
+            from ..estimate.texture import model as _texture
 
             s = self.settings
             _texture.texture_tables(_check_psf(self.psf), _texture.default_levels(
@@ -393,7 +393,7 @@ class LoomingMonitor:
         ----------
         frame : numpy.ndarray or str or os.PathLike
             An image (see :func:`blurlib.estimate.blur_map`) or a file to read
-            (:func:`blurlib.datasets.read_image`).
+            (:func:`blurlib.io.datasets.read_image`).
 
         Returns
         -------
@@ -524,7 +524,7 @@ class LoomingMonitor:
     def _step(self, m: BlurMeasurement) -> MonitorState:
         k = self._k
         cue = m.blur
-        if self.floor > 0:  # the defocus part, as blurlib.calibrate computes it
+        if self.floor > 0:  # the defocus part, as blurlib.analysis.calibrate computes it
             with np.errstate(invalid="ignore"):
                 cue = math.nan if math.isnan(cue) else float(np.sqrt(np.maximum(
                     np.float64(cue) ** 2 - self.floor**2, 0.0)))
@@ -588,8 +588,8 @@ class LoomingMonitor:
         Parameters
         ----------
         frames : iterable
-            Frames (arrays or paths), e.g. a :class:`blurlib.datasets.ImageSequence`'s
-            ``frames``, a video from :func:`blurlib.datasets.load_video` or a generator
+            Frames (arrays or paths), e.g. a :class:`blurlib.io.datasets.ImageSequence`'s
+            ``frames``, a video from :func:`blurlib.io.datasets.load_video` or a generator
             reading a camera. An ``ImageSequence`` itself is accepted. From a sequence
             (``len`` and indexing, such as lazy frames) each frame is read inside the
             ``on_error`` handling, so with ``"nan"`` a frame that cannot be read is a NaN row.
@@ -599,7 +599,7 @@ class LoomingMonitor:
         pandas.DataFrame
             One row per frame of this call (see :meth:`history`).
         """
-        from .datasets import ImageSequence
+        from ..io.datasets import ImageSequence
 
         if isinstance(frames, ImageSequence):
             frames = frames.frames

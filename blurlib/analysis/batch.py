@@ -1,14 +1,14 @@
 """Many recordings: one task per sequence, on one machine or a Dask cluster.
 
 Sequences are independent, so a collection of recordings parallelises by sequence.
-:func:`blur_sequences` runs :func:`blurlib.experiment.sequence_blur` on each: serially in
+:func:`blur_sequences` runs :func:`blurlib.analysis.experiment.sequence_blur` on each: serially in
 this process without a client, or as one task per sequence submitted to a
 ``dask.distributed.Client`` the caller made (a laptop's ``LocalCluster``, an HPC or cloud
 cluster). blurlib has no scheduler of its own: Dask places, retries and reports the tasks.
 See docs/realtime.md ("Many recordings").
 
 Frames are read where the task runs: a folder's frames (paths) and a video
-(:func:`blurlib.datasets.load_video`, reopened on the worker) must be reachable from the
+(:func:`blurlib.io.datasets.load_video`, reopened on the worker) must be reachable from the
 workers under the same path; in-memory frames travel with the task.
 
 References
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ._checks import _abbrev
-from .datasets import ImageSequence
+from .._checks import _abbrev
+from ..io.datasets import ImageSequence
 from .experiment import sequence_blur
 
 __all__ = ["blur_sequences"]
@@ -33,13 +33,13 @@ def blur_sequences(sequences, client=None, **kwargs):
 
     Parameters
     ----------
-    sequences : sequence or mapping of blurlib.datasets.ImageSequence
+    sequences : sequence or mapping of blurlib.io.datasets.ImageSequence
         The recordings (a list, or a dict name -> sequence).
     client : dask.distributed.Client, optional
         Submit one task per sequence to this client (``client.submit``, then
         ``client.gather``). Default None: run them one after another here.
     **kwargs
-        Passed to :func:`blurlib.experiment.sequence_blur` (``window``, ``settings``,
+        Passed to :func:`blurlib.analysis.experiment.sequence_blur` (``window``, ``settings``,
         ``workers``, ...). ``progress`` defaults to False with a client. With a client,
         ``workers`` must be 1: the cluster is the parallelism (a Dask worker process cannot
         start a process pool of its own).
@@ -72,14 +72,14 @@ def blur_sequences(sequences, client=None, **kwargs):
         keys, seqs = None, list(sequences)
     else:
         raise TypeError(
-            f"sequences must be a list, tuple or dict of blurlib.datasets.ImageSequence, "
+            f"sequences must be a list, tuple or dict of blurlib.io.datasets.ImageSequence, "
             f"got {_abbrev(sequences)} ({type(sequences).__name__})"
         )
     for i, s in enumerate(seqs):
         if not isinstance(s, ImageSequence):
             where = repr(keys[i]) if keys is not None else i
             raise TypeError(
-                f"sequences[{where}] must be a blurlib.datasets.ImageSequence, "
+                f"sequences[{where}] must be a blurlib.io.datasets.ImageSequence, "
                 f"got {_abbrev(s)} ({type(s).__name__})"
             )
     if client is None:

@@ -18,7 +18,7 @@ process id, so a re-run after an interruption gives byte-identical files.
 
 Use::
 
-    from blurlib._io import atomic_folder, atomic_open, atomic_write_text
+    from blurlib.io.atomic import atomic_folder, atomic_open, atomic_write_text
 
     with atomic_open("table.csv", "w", newline="") as fh:   # a file
         df.to_csv(fh, index=False)

@@ -3,8 +3,8 @@
 The measurements behind ``scripts/texture_table.py`` and notebook 13 (the targets of the
 issue on thin lines and texture). Three kinds of input:
 
-* **bars and gratings** (:func:`bar_grating_rows`): :func:`blurlib.patterns.bar` and
-  :func:`blurlib.patterns.grating`, exact erf images of a Gaussian-blurred bar of width
+* **bars and gratings** (:func:`bar_grating_rows`): :func:`blurlib.simulate.patterns.bar` and
+  :func:`blurlib.simulate.patterns.grating`, exact erf images of a Gaussian-blurred bar of width
   ``w`` (or a square wave of half-period ``w``), any orientation and sub-pixel offset, 130 grey
   levels, noise std 1, 8-bit. A block is *on the structure* when the bar's centre line passes
   within ``w / 2 + 4`` px of the block centre (every interior block for a grating); blocks
@@ -12,8 +12,8 @@ issue on thin lines and texture). Three kinds of input:
 * **natural textures** (:func:`texture_rows`): photographs and textures bundled with
   scikit-image (no download), or a user's own photograph (:func:`load_texture`;
   :func:`scene_summary` and ``blurlib scene`` score it against the real-scene targets),
-  printed as a :class:`blurlib.camera.TextureTarget` at two texels per pixel and rendered by
-  :func:`blurlib.camera.render` with a Gaussian or a disc PSF of moment-matched sigma
+  printed as a :class:`blurlib.simulate.camera.TextureTarget` at two texels per pixel and rendered by
+  :func:`blurlib.simulate.camera.render` with a Gaussian or a disc PSF of moment-matched sigma
   ``sigma`` (the disc's diameter is ``4 sigma``), the camera's 0.4 px floor and its sensor
   noise, and measured with the estimator's default (Gaussian) model in both cases, so that
   before and after are measured alike (docs/lines_and_texture.md). The truth is the frame's
@@ -36,8 +36,8 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from .estimate import BlockModel, BlockStatus, JPEGWarning, blur_map, measure_noise
-from .patterns import bar, grating
+from ..estimate import BlockModel, BlockStatus, JPEGWarning, blur_map, measure_noise
+from ..simulate.patterns import bar, grating
 
 __all__ = [
     "DEV_TEXTURES",
@@ -125,8 +125,8 @@ def disc_structure(kind: str, sigma: float, width: float, shape=(160, 160), *, t
     blurred by the defocus disc of moment-matched ``sigma`` (px) seen through square pixels:
     the disc model's exact edge (:data:`blurlib.estimate.models.DISC`, pixel aperture at the
     structure's orientation ``theta``) summed over the structure's edges, with the grey
-    levels, noise and 8-bit rounding of :func:`blurlib.patterns.bar`."""
-    from .estimate.models import DISC, _disc_radius
+    levels, noise and 8-bit rounding of :func:`blurlib.simulate.patterns.bar`."""
+    from ..estimate.models import DISC, _disc_radius
 
     if kind not in ("bar", "grating"):
         raise ValueError(f"kind must be 'bar' or 'grating', got {kind!r}")
@@ -170,7 +170,7 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
     lines : bool
         Passed to :func:`blurlib.blur_map` (the line model on or off: after / before).
     psf : {"gaussian", "disc"}
-        The blur of the structures (:func:`blurlib.patterns.bar` / ``grating``, or
+        The blur of the structures (:func:`blurlib.simulate.patterns.bar` / ``grating``, or
         :func:`disc_structure`) and the estimator's model (``blur_map(psf=...)``); sigma is
         the PSF's moment-matched sigma.
     texture : bool
@@ -213,7 +213,7 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
 
 
 def _model_name(model, i, j) -> str:
-    from .estimate import BlockModel
+    from ..estimate import BlockModel
 
     return BlockModel(int(model[i, j])).name
 
@@ -369,7 +369,7 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
 
         img = getattr(skimage.data, source)()
     elif isinstance(source, (str, os.PathLike)):
-        from .datasets import read_image
+        from ..io.datasets import read_image
 
         p = os.path.expanduser(os.fspath(source))
         if not os.path.exists(p) and not os.path.splitext(p)[1] and os.sep not in p:
@@ -418,10 +418,10 @@ def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, 
 
     Returns
     -------
-    blurlib.camera.Frame
+    blurlib.simulate.camera.Frame
     """
-    from .camera import TextureTarget, render
-    from .optics import magnification, paper_camera
+    from ..simulate.camera import TextureTarget, render
+    from ..simulate.optics import magnification, paper_camera
 
     rows, cols = texture.shape
     H = int(rows / TEXELS_PER_PX) // PATCH * PATCH
@@ -598,7 +598,7 @@ def scene_floor(df: pd.DataFrame, *, min_others: int = 3) -> pd.DataFrame:
     """Each patch estimate with the patch's own blur floor taken out, the floor measured on
     the patch's *other* blurs (leave one out) with their true blur: an oracle floor, what a
     perfect floor estimate from a sweep would give (a real sequence has to fit it from what
-    it knows, the range or the focus positions, as :func:`blurlib.calibrate.fit_blur_quadrature`
+    it knows, the range or the focus positions, as :func:`blurlib.analysis.calibrate.fit_blur_quadrature`
     fits the camera's floor).
 
     A single frame measures the optics' blur and the scene's own (a texture smoother than a
@@ -684,7 +684,7 @@ def scene_summary(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
 #: Estimator settings :func:`texture_approach` compares by default: edge models only, the
 #: texture model, and the texture model with the disc's tables.
 APPROACH_SETTINGS = {"edges": {}, "texture": {"texture": True}, "texture, disc": {"texture": True, "psf": "disc"}}
-#: The label of the tracked window reading (:class:`blurlib.estimate.texture_window.TextureTracker`,
+#: The label of the tracked window reading (:class:`blurlib.estimate.texture.window.TextureTracker`,
 #: Gaussian tables) in :func:`texture_approach`.
 TRACKED = "texture, tracked"
 
@@ -693,7 +693,7 @@ def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
                     start_mm: float = 1000.0, stop_mm: float = 200.0, step_mm: float = 20.0, seed: int = 0):
     """The frames of the paper's approach with a natural texture as the target.
 
-    The camera (:func:`blurlib.optics.paper_camera`, focused at ``start_mm``) approaches a
+    The camera (:func:`blurlib.simulate.optics.paper_camera`, focused at ``start_mm``) approaches a
     flat print of ``texture`` in ``step_mm`` steps; the print fills the frame at the start
     (two texels per pixel, as :func:`render_texture`, the frame as large as the texture
     halved) and grows as the camera approaches.
@@ -704,7 +704,7 @@ def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
         What :func:`load_texture` takes (a bundled image's name, or an image file), or a grey
         texture (2-D, 0-255): an image resized up makes larger frames of the same scene.
     lens : str
-        A preset of :data:`blurlib.optics.LENS_PRESETS`.
+        A preset of :data:`blurlib.simulate.optics.LENS_PRESETS`.
     psf : {"disc", "gaussian"}
         The rendering PSF (the paper's experiment: a disc).
     start_mm, stop_mm, step_mm : float
@@ -714,12 +714,12 @@ def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
 
     Returns
     -------
-    iterator of (float, blurlib.camera.Frame)
+    iterator of (float, blurlib.simulate.camera.Frame)
         The range (mm) and the frame (``frame.image``, ``frame.sigma_total_px``), each
         rendered when it is reached (the arguments are checked at the call).
     """
-    from .camera import TextureTarget, render
-    from .optics import magnification, paper_camera
+    from ..simulate.camera import TextureTarget, render
+    from ..simulate.optics import magnification, paper_camera
 
     if not start_mm > stop_mm > 0 or not step_mm > 0:
         raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
@@ -762,7 +762,7 @@ def texture_approach(texture="grass", lens: str = "25mm", *, psf: str = "disc",
         Central window (fraction of each side).
     tracked : bool
         Also read each frame's window with the texture model tracked from the frame before
-        (setting :data:`TRACKED`: :class:`blurlib.estimate.texture_window.TextureTracker`;
+        (setting :data:`TRACKED`: :class:`blurlib.estimate.texture.window.TextureTracker`;
         ``blur_mean`` and ``blur_median`` its blur, ``n_valid_blocks`` the window's blocks
         where it has one, else 0).
     tracked_psf : str
@@ -775,9 +775,9 @@ def texture_approach(texture="grass", lens: str = "25mm", *, psf: str = "disc",
     pandas.DataFrame
         One row per (setting, frame): ``texture``, ``lens``, ``setting``, ``frame``, ``range_mm``,
         ``sigma_total_px`` (the truth, px), and the columns of
-        :func:`blurlib.experiment.sequence_blur` (``blur_mean`` etc.).
+        :func:`blurlib.analysis.experiment.sequence_blur` (``blur_mean`` etc.).
     """
-    from .estimate.texture_window import TextureTracker
+    from ..estimate.texture.window import TextureTracker
     from .experiment import _blur_row
 
     settings = APPROACH_SETTINGS if settings is None else settings
@@ -800,8 +800,8 @@ def texture_approach(texture="grass", lens: str = "25mm", *, psf: str = "disc",
 
 def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.DataFrame:
     """Per setting: frames with a blur, the blur's error and rank correlation with the truth,
-    and the looming error of the paper's filters (:func:`blurlib.experiment.looming_table`,
-    :func:`blurlib.experiment.summarise`) over the frames with a valid blur.
+    and the looming error of the paper's filters (:func:`blurlib.analysis.experiment.looming_table`,
+    :func:`blurlib.analysis.experiment.summarise`) over the frames with a valid blur.
 
     Returns
     -------
@@ -817,8 +817,8 @@ def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.Dat
     from scipy.stats import spearmanr
 
     from .experiment import looming_table, summarise
-    from .filters import moving_average
-    from .looming import looming
+    from ..collision.filters import moving_average
+    from ..collision.looming import looming
 
     out = []
     for label, g in df.groupby("setting", sort=False):
@@ -857,8 +857,8 @@ def plot_texture_approach(approaches, *, ma_window: int = 15):
     import matplotlib.pyplot as plt
 
     from .experiment import looming_table
-    from .filters import moving_average
-    from .looming import looming
+    from ..collision.filters import moving_average
+    from ..collision.looming import looming
 
     fig, axes = plt.subplots(len(approaches), 2, figsize=(11, 3.4 * len(approaches)), squeeze=False,
                              constrained_layout=True)
@@ -897,7 +897,7 @@ def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False, texture: bo
     focus on the fpd-xp005 frames (needs ``BLURLIB_FPD_XP005``), as tests/test_real_frames.py."""
     from scipy.stats import spearmanr
 
-    from .datasets import load_fpd_xp005
+    from ..io.datasets import load_fpd_xp005
     from .experiment import sequence_blur
 
     out = []
@@ -928,12 +928,12 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
     ``gaussian_s_at_w_expected``: the Gaussian blur whose bar of that width has the measured
     spacing, and ``its_r`` the ratio such a bar would show.
     """
-    from .datasets import load_fpd_xp005
-    from .estimate import BlockModel
-    from .estimate.pipeline import _blur_map_impl
-    from .estimate import lines as L
-    from .estimate.edges import _measure_plane
-    from .estimate.models import DISC
+    from ..io.datasets import load_fpd_xp005
+    from ..estimate import BlockModel
+    from ..estimate.pipeline import _blur_map_impl
+    from ..estimate.lines import model as L
+    from ..estimate.edges import _measure_plane
+    from ..estimate.models import DISC
 
     seq = load_fpd_xp005(frame=frame)
     z = np.asarray(seq.z_mm, float)
@@ -1004,13 +1004,13 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
 
     Returns
     -------
-    frame : blurlib.camera.Frame
+    frame : blurlib.simulate.camera.Frame
     table : pandas.DataFrame
         One row per block: ``row``, ``col``, ``sigma_before``, ``sigma_after`` (px, NaN where
         invalid), ``status_before``, ``status_after`` (names), ``model`` (name, after),
         ``truth`` (the frame's ``sigma_total_px``).
     """
-    from .estimate import BlockModel
+    from ..estimate import BlockModel
 
     fr = render_texture(load_texture(texture), sigma, psf, seed=seed)
     before = blur_map(fr.image, **({"lines": False} if before is None else before), **_estimate_kwargs(psf))

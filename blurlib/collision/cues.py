@@ -1,11 +1,11 @@
 """Looming cues other than blur, measured from the image alone: the projected texture scale.
 
 A texture printed on the obstacle is imaged at the lateral magnification ``m = f / (s - f)``
-(:func:`blurlib.optics.magnification`), so any length measured in the image, here the
+(:func:`blurlib.simulate.optics.magnification`), so any length measured in the image, here the
 spacing of the checkerboard's edge lines (the side of a square, ``X m / p`` pixels for a
 square of ``X`` mm and a pixel pitch ``p`` mm), grows as ``1 / (s - f)``; its square, the
 projected area of a square, as ``1 / (s - f)**2``. Either gives looming with no
-calibration: :func:`blurlib.looming.looming` with ``power=1`` on the scale, ``power=2`` on
+calibration: :func:`blurlib.collision.looming.looming` with ``power=1`` on the scale, ``power=2`` on
 the area (the exact discrete forms agree to rounding), or Sahin & Gaudiano's first-order
 ``L = Ȧ / (2A)`` [1]_ on the area.
 
@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ._checks import _abbrev, _number
+from .._checks import _abbrev, _number
 from .filters import moving_average
 from .looming import looming, true_looming
 
@@ -202,8 +202,8 @@ def projected_scale(image, window=0.5, *, min_lines: int = 2, rel_threshold: flo
 
     Examples
     --------
-    >>> from blurlib.camera import Checkerboard, render
-    >>> from blurlib.optics import paper_camera, magnification
+    >>> from blurlib.simulate.camera import Checkerboard, render
+    >>> from blurlib.simulate.optics import paper_camera, magnification
     >>> cam = paper_camera("8mm")
     >>> img = render(cam, Checkerboard(), 600.0, seed=0).image
     >>> expected = 30.0 * magnification(cam.lens, 600.0) / cam.pixel_pitch_mm
@@ -235,7 +235,7 @@ def sequence_cues(sequence, window=0.5, **kwargs) -> pd.DataFrame:
 
     Parameters
     ----------
-    sequence : blurlib.datasets.ImageSequence or sequence of 2-D arrays
+    sequence : blurlib.io.datasets.ImageSequence or sequence of 2-D arrays
         Frames in approach order; an ``ImageSequence`` also gives ``range_mm``.
     window : float or (x0, y0, x1, y1)
         Measurement window (:func:`projected_scale`). Default the central half.
@@ -248,14 +248,14 @@ def sequence_cues(sequence, window=0.5, **kwargs) -> pd.DataFrame:
         ``frame``, ``range_mm`` (mm; NaN if unknown), ``scale_px`` (px), ``area_px2``
         (``scale_px**2``, px²), ``scale_x_px``, ``scale_y_px``, ``n_lines_x``, ``n_lines_y``.
     """
-    from .datasets import ImageSequence
+    from ..io.datasets import ImageSequence
 
     if isinstance(sequence, ImageSequence):
         frames, rng = sequence.frames, sequence.range_mm
     elif isinstance(sequence, (list, tuple)):
         frames, rng = sequence, None
     else:
-        raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence or a list of images, "
+        raise TypeError(f"sequence must be a blurlib.io.datasets.ImageSequence or a list of images, "
                         f"got {type(sequence).__name__}")
     rows = []
     for i in range(len(frames)):
@@ -279,7 +279,7 @@ def cue_looming_table(cues: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 1
     dt : float
         Time per frame (default 1: looming per frame).
     ma_window, ma_mode
-        Moving average (:func:`blurlib.filters.moving_average`); ``"centred"`` as the paper
+        Moving average (:func:`blurlib.collision.filters.moving_average`); ``"centred"`` as the paper
         smoothed offline, ``"trailing"`` for what a robot can run.
 
     Returns
@@ -316,7 +316,7 @@ def synthetic_cues(data_root="data/synthetic", lenses=("25mm", "8mm", "4.3mm"), 
     Parameters
     ----------
     data_root : str or os.PathLike
-        Root of the rendered sequences (:func:`blurlib.datasets.load_synthetic`).
+        Root of the rendered sequences (:func:`blurlib.io.datasets.load_synthetic`).
     lenses : sequence of str
         Lens names.
     tests : sequence of int
@@ -331,7 +331,7 @@ def synthetic_cues(data_root="data/synthetic", lenses=("25mm", "8mm", "4.3mm"), 
     pandas.DataFrame
         ``lens``, ``test`` and the columns of :func:`cue_looming_table`, one row per frame.
     """
-    from .datasets import load_synthetic
+    from ..io.datasets import load_synthetic
 
     parts = []
     for lens in lenses:
@@ -354,9 +354,9 @@ def compare_cues(results: pd.DataFrame, finite: pd.DataFrame, scale: pd.DataFram
     Parameters
     ----------
     results : pandas.DataFrame
-        :func:`blurlib.experiment.paper_results` (blur looming in the paper's form).
+        :func:`blurlib.analysis.experiment.paper_results` (blur looming in the paper's form).
     finite : pandas.DataFrame
-        :func:`blurlib.calibrate.corrected_results` (blur looming with the focus offset).
+        :func:`blurlib.analysis.calibrate.corrected_results` (blur looming with the focus offset).
     scale : pandas.DataFrame
         :func:`synthetic_cues` (projected-scale and area looming).
 

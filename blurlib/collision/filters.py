@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ._checks import _abbrev, _number, _positive, _series
+from .._checks import _abbrev, _number, _positive, _series
 
 __all__ = ["moving_average", "kalman_filter", "KALMAN_Q", "KALMAN_R"]
 

@@ -39,8 +39,8 @@ import numpy as np
 from scipy.ndimage import correlate1d
 from scipy.special import erf
 
-from .derivatives import ALONG_EDGE, _diff_noise, _edge_offset, _kernels, _peak
-from .edges import LINE_RATIO
+from ..derivatives import ALONG_EDGE, _diff_noise, _edge_offset, _kernels, _peak
+from ..edges import LINE_RATIO
 
 #: Sigma grid of the line tables (plane px).
 TABLE_SIGMAS = np.geomspace(0.2, 12.0, 44)
@@ -468,7 +468,7 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
 
 # --- shipped tables ---------------------------------------------------------------------------
 #: Where the shipped line tables live (one file per PSF model: ``<name>_lines.npz``).
-LINE_TABLE_DIR = Path(__file__).parent / "tables"
+LINE_TABLE_DIR = Path(__file__).resolve().parents[1] / "tables"
 #: Version of the line tables' format and measurement (bump when either changes).
 LINE_TABLE_VERSION = 2
 #: Plane scales of the shipped tables: those of every level of scales.DEFAULT_LEVELS (1, 2, 4)

@@ -1,6 +1,6 @@
-"""Command line of the line model's shipped tables (:mod:`blurlib.estimate.lines`).
+"""Command line of the line model's shipped tables (:mod:`blurlib.estimate.lines.model`).
 
-``python -m blurlib.estimate.line_tables build-tables`` measures the disc's bar and grating
+``python -m blurlib.estimate.lines.tables build-tables`` measures the disc's bar and grating
 tables (a few seconds) and writes ``blurlib/estimate/tables/disc_lines.npz``;
 ``show-tables`` prints what they hold. See docs/lines_and_texture.md.
 """
@@ -13,14 +13,14 @@ import numpy as np
 
 
 def main(argv=None) -> int:
-    """``python -m blurlib.estimate.line_tables build-tables``: measure and write the disc's line
+    """``python -m blurlib.estimate.lines.tables build-tables``: measure and write the disc's line
     tables (a few seconds); ``show-tables`` prints what they hold."""
     import argparse
 
-    from .lines import BAR, LINE_TABLE_DIR, load_line_tables, save_line_tables
-    from .models import DISC
+    from .model import BAR, LINE_TABLE_DIR, load_line_tables, save_line_tables
+    from ..models import DISC
 
-    ap = argparse.ArgumentParser(prog="python -m blurlib.estimate.line_tables",
+    ap = argparse.ArgumentParser(prog="python -m blurlib.estimate.lines.tables",
                                  description="Build the line-model tables shipped with blurlib.")
     ap.add_argument("command", choices=["build-tables", "show-tables"])
     ap.add_argument("--out", default=None, help="file (default: the package's tables/disc_lines.npz)")

@@ -4,7 +4,7 @@ These are the validation inputs of the estimator. :func:`step_edge` and :func:`c
 are analytic (no camera model, no optics): the exact erf profile of a step blurred by a
 Gaussian, sampled at pixel centres, with optional additive noise and 8-bit rounding.
 :func:`disc_step_edge` and :func:`disc_checkerboard` are blurred by a uniform disc through
-the optics of :mod:`blurlib.camera` (sub-pixel PSF grid, pixel-area integration, no in-focus
+the optics of :mod:`blurlib.simulate.camera` (sub-pixel PSF grid, pixel-area integration, no in-focus
 floor), with the same grey levels and noise as the Gaussian ones.
 """
 
@@ -180,7 +180,7 @@ def disc_checkerboard(
 ) -> np.ndarray:
     """An axis-aligned checkerboard of ``square_px`` squares, blurred by a uniform disc.
 
-    Rendered by :func:`blurlib.camera.optical_image` (a board larger than the frame, no
+    Rendered by :func:`blurlib.simulate.camera.optical_image` (a board larger than the frame, no
     in-focus floor) with the disc of :func:`disc_diameter`, so the image's moment-matched
     blur, pixel area included, is ``sigma`` (px). Other parameters as in :func:`checkerboard`.
     """
@@ -218,7 +218,7 @@ def disc_step_edge(
     """A straight step edge through the image centre, blurred by a uniform disc.
 
     The step is printed as a texture (``texels_per_px`` texels per pixel, anti-aliased) and
-    imaged by :func:`blurlib.camera.optical_image` with the disc of :func:`disc_diameter`, so
+    imaged by :func:`blurlib.simulate.camera.optical_image` with the disc of :func:`disc_diameter`, so
     the moment-matched blur, pixel area included, is ``sigma`` (px); the texture's bilinear
     sampling adds about ``1 / (6 texels_per_px^2)`` px^2. Parameters as in :func:`step_edge`.
     """
@@ -244,7 +244,7 @@ def disc_step_edge(
     return _grey(refl, low, amplitude, noise, quantise, seed)
 
 
-# --- bars and gratings (the line model of blurlib.estimate.lines) -------------------------------
+# --- bars and gratings (the line model of blurlib.estimate.lines.model) -------------------------------
 def _signed_distance(shape, theta, offset):
     h, w = shape
     y, x = np.mgrid[0:h, 0:w].astype(float)

@@ -20,10 +20,10 @@ import math
 
 import numpy as np
 
-from .estimate.pipeline import _blur_map_impl
-from .estimate.derivatives import _gradient_noise_aniso
-from .estimate import lines
-from .estimate.edges import LINE_RATIO, LINE_REACH, _straight
+from .pipeline import _blur_map_impl
+from .derivatives import _gradient_noise_aniso
+from .lines import model as lines
+from .edges import LINE_RATIO, LINE_REACH, _straight
 
 __all__ = ["reference_blur_map"]
 

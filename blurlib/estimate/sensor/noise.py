@@ -36,9 +36,9 @@ import warnings
 import cv2
 import numpy as np
 
-from .._images import estimator_input, frame_sequence
-from .jpeg import JPEGWarning, jpeg_steps
-from .luminance import as_luminance
+from ...io.images import estimator_input, frame_sequence
+from ..jpeg import JPEGWarning, jpeg_steps
+from ..luminance import as_luminance
 
 __all__ = ["JPEGWarning", "jpeg_steps", "measure_noise", "NOISE_SCALE"]
 
@@ -87,7 +87,7 @@ def _grey_scale(raw: np.ndarray, image: np.ndarray) -> float:
 def noise_in_luminance(raw, image, noise) -> float:
     """``noise`` (grey levels of ``raw``) in the estimator's luminance units, checked.
 
-    ``raw`` is the image as given, ``image`` what :func:`blurlib._images.estimator_input`
+    ``raw`` is the image as given, ``image`` what :func:`blurlib.io.images.estimator_input`
     made of it.
     """
     if isinstance(noise, (bool, np.bool_)) or not isinstance(noise, (int, float, np.integer, np.floating)):
@@ -184,7 +184,7 @@ def measure_noise(frames, *, scale: float = NOISE_SCALE) -> float:
     if isinstance(scale, (bool, np.bool_)) or not isinstance(scale, (int, float, np.integer, np.floating)) or not (
             math.isfinite(float(scale)) and scale > 0):
         raise ValueError(f"scale must be a positive finite number of pixels, got {scale!r}")
-    from .derivatives import _kernels
+    from ..derivatives import _kernels
 
     g, dg = _kernels(float(scale))
     g64, dg64 = g.astype(np.float64), dg.astype(np.float64)

@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 #: The repository root: the parent of the ``blurlib`` package. Relative data paths resolve here.
-_REPO_ROOT = Path(__file__).resolve().parent.parent
+_REPO_ROOT = Path(__file__).resolve().parents[2]
 
 # --- fpd-xp005 constants -------------------------------------------------------------------
 #: Environment variable that points at the fpd-xp005 folder (the one holding ``img/``).

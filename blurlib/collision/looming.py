@@ -10,7 +10,7 @@ range, ``g ∝ R**(-p)``, gives ``L = (dg/dt) / (p g)`` with no camera calibrati
 * ``p = -1``: any cue proportional to range.
 
 With the lens focused at a finite distance ``s_f`` and the object nearer than focus,
-``c + c_f = K / s`` (``c_f`` the blur of an object at infinity, :mod:`blurlib.optics`), so
+``c + c_f = K / s`` (``c_f`` the blur of an object at infinity, :mod:`blurlib.simulate.optics`), so
 ``looming(c, offset=c_f)`` is exact, while the paper's form ``offset=0`` overestimates by
 ``s_f / (s_f - s)``.
 
@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from ._checks import _abbrev, _number, _positive, _series
+from .._checks import _abbrev, _number, _positive, _series
 
 __all__ = [
     "looming",
@@ -74,7 +74,7 @@ def looming(g, dt=1.0, *, power=1.0, offset=0.0) -> np.ndarray:
     offset : float, optional
         Added to ``g`` before the ratio (same unit as ``g``). For blur with the lens focused
         at ``s_f`` and the object nearer than focus, pass ``c_f``, the blur of an object at
-        infinity (:func:`blurlib.optics.blur_at_infinity_mm` in the unit of ``g``): then
+        infinity (:func:`blurlib.simulate.optics.blur_at_infinity_mm` in the unit of ``g``): then
         ``L = ċ / (c + c_f)`` exactly. Default 0, the paper's form ``L = ċ / c``, which
         overestimates by the factor ``s_f / (s_f - s)`` (large near focus).
 

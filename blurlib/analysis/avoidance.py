@@ -1,21 +1,21 @@
 """Closed-loop obstacle avoidance: drive at a wall, stop when the looming warning fires.
 
 A robot drives straight at a wall carrying the checkerboard at a constant speed ``v``
-(mm/frame). Each frame is rendered (:func:`blurlib.camera.render`, seeded per frame), a cue
+(mm/frame). Each frame is rendered (:func:`blurlib.simulate.camera.render`, seeded per frame), a cue
 is measured from the image alone, the looming is formed online by a
-:class:`blurlib.monitor.LoomingMonitor` per cue (:func:`blurlib.looming.looming` against the
-previous frame, then a *trailing* moving average, :func:`blurlib.filters.moving_average`: only
+:class:`blurlib.collision.monitor.LoomingMonitor` per cue (:func:`blurlib.collision.looming.looming` against the
+previous frame, then a *trailing* moving average, :func:`blurlib.collision.filters.moving_average`: only
 past frames, what a robot can run, at constant cost per frame), and the robot stops at the
-first frame where :func:`blurlib.looming.collision_warning` fires, ``L > v / R_min`` (paper
+first frame where :func:`blurlib.collision.looming.collision_warning` fires, ``L > v / R_min`` (paper
 section 2.1).
 
 Cues (``cue``):
 
 * ``"blur"``: the paper's ``L = Δr / r`` on the mean blur (:func:`blurlib.estimate.mean_blur`);
 * ``"blur_finite"``: the finite-focus form ``L = Δr / (r + r_f)``, ``r_f = offset_px`` given
-  by the caller (docs/theory.md, "Looming"; e.g. from :func:`blurlib.calibrate.calibrate_focus_offset`
+  by the caller (docs/theory.md, "Looming"; e.g. from :func:`blurlib.analysis.calibrate.calibrate_focus_offset`
   or the optics);
-* ``"scale"``: the projected texture scale (:func:`blurlib.cues.projected_scale`), ``power=1``.
+* ``"scale"``: the projected texture scale (:func:`blurlib.collision.cues.projected_scale`), ``power=1``.
 
 The trajectory does not depend on the cue until the robot stops, so :func:`closed_loop_cues`
 runs several cues on one drive (the same frames): each cue's result is exactly what a
@@ -30,12 +30,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ._checks import _abbrev, _number, _positive
-from .camera import Checkerboard, render
-from .cues import projected_scale
-from .looming import looming_threshold, true_looming
-from .monitor import LoomingMonitor
-from .optics import Camera
+from .._checks import _abbrev, _number, _positive
+from ..simulate.camera import Checkerboard, render
+from ..collision.cues import projected_scale
+from ..collision.looming import looming_threshold, true_looming
+from ..collision.monitor import LoomingMonitor
+from ..simulate.optics import Camera
 
 __all__ = ["CUES", "AvoidanceResult", "closed_loop", "closed_loop_cues", "stop_table"]
 
@@ -106,7 +106,7 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
 
     Parameters
     ----------
-    camera : blurlib.optics.Camera
+    camera : blurlib.simulate.optics.Camera
         The robot's camera (lens, focus, sensor); frames are 640 x 480 for the paper camera.
     cues : sequence of str
         Any of :data:`CUES`, each at most once.
@@ -126,11 +126,11 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
     window : float or (x0, y0, x1, y1)
         Blur window (:func:`blurlib.estimate.mean_blur`; default the central half).
     scale_window : float or (x0, y0, x1, y1)
-        Projected-scale window (:func:`blurlib.cues.projected_scale`; default the whole frame,
+        Projected-scale window (:func:`blurlib.collision.cues.projected_scale`; default the whole frame,
         which keeps two edge lines in view to a nearer range).
     seed : int
         Seed of the sensor noise; frame ``k`` uses child ``k`` of ``SeedSequence(seed)``.
-    target : blurlib.camera.Checkerboard, optional
+    target : blurlib.simulate.camera.Checkerboard, optional
         The wall's texture; default the paper's 30 mm checkerboard.
     bumper_mm : float
         The drive ends (a crash, for cues that have not fired) when the next step would bring
@@ -154,7 +154,7 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
         ``offset_px``, or an int out of range.
     """
     if not isinstance(camera, Camera):
-        raise TypeError(f"camera must be a blurlib.optics.Camera, got {type(camera).__name__}")
+        raise TypeError(f"camera must be a blurlib.simulate.optics.Camera, got {type(camera).__name__}")
     if isinstance(cues, str) or not hasattr(cues, "__iter__"):
         raise TypeError(f"cues must be a sequence of names from {CUES}, got {_abbrev(cues)}")
     cues = list(cues)
@@ -188,7 +188,7 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
     thr = looming_threshold(v, r_min)
     children = np.random.SeedSequence(int(seed)).spawn(max_frames)
     offsets = {"blur": 0.0, "blur_finite": off}
-    # one online monitor per cue (blurlib.monitor): constant work per frame, and exactly the
+    # one online monitor per cue (blurlib.collision.monitor): constant work per frame, and exactly the
     # offline looming -> trailing moving average -> warning on the frames so far
     monitors = {c: LoomingMonitor(speed=v, r_min=r_min, ma_window=ma_window, offset=offsets.get(c, 0.0),
                                   window=window, history=None) for c in cues}
@@ -236,7 +236,7 @@ def closed_loop(camera: Camera, cue: str = "blur", **kwargs) -> AvoidanceResult:
 
     Parameters
     ----------
-    camera : blurlib.optics.Camera
+    camera : blurlib.simulate.optics.Camera
         The robot's camera.
     cue : {"blur", "blur_finite", "scale"}
         The cue (module docstring); ``"blur_finite"`` takes ``offset_px``.
@@ -251,7 +251,7 @@ def closed_loop(camera: Camera, cue: str = "blur", **kwargs) -> AvoidanceResult:
 
     Examples
     --------
-    >>> from blurlib.optics import paper_camera
+    >>> from blurlib.simulate.optics import paper_camera
     >>> r = closed_loop(paper_camera("4.3mm"), "scale", start_mm=500.0, r_min_mm=1000.0, seed=1)
     >>> r.stopped, r.stop_frame
     (True, 1)
@@ -268,7 +268,7 @@ def stop_table(lenses=("25mm", "8mm", "4.3mm"), *, offsets_px=None, ma_windows=(
     Parameters
     ----------
     lenses : sequence of str
-        Paper lens names (:func:`blurlib.optics.paper_camera`).
+        Paper lens names (:func:`blurlib.simulate.optics.paper_camera`).
     offsets_px : dict of str to float, optional
         ``r_f`` (px) per lens for ``"blur_finite"``; required if that cue is run.
     ma_windows : sequence of int
@@ -290,7 +290,7 @@ def stop_table(lenses=("25mm", "8mm", "4.3mm"), *, offsets_px=None, ma_windows=(
     logs : pandas.DataFrame
         The per-frame logs, with ``lens``, ``ma_window`` and ``cue`` columns.
     """
-    from .optics import paper_camera
+    from ..simulate.optics import paper_camera
 
     cues = list(cues)
     if "blur_finite" in cues and not isinstance(offsets_px, dict):

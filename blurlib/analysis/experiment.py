@@ -10,7 +10,7 @@ Two stages, as in the paper: rendering frames (:func:`simulate_approach`, ``make
 and measuring them (:func:`sequence_blur`, :func:`looming_table`), which never sees the
 ground truth except to compute the true looming and the errors.
 
-The command line that renders the data and writes the summary is :mod:`blurlib.report`
+The command line that renders the data and writes the summary is :mod:`blurlib.analysis.report`
 (``make data``, ``make figures``).
 """
 
@@ -33,14 +33,14 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from . import camera as _camera
-from ._images import FRAME_ERRORS, frame_error_reason
-from ._io import MARKER, atomic_folder, atomic_open, atomic_write_text
-from .datasets import ImageSequence, load_synthetic, read_image
-from .estimate import BlockStatus, blur_map
-from .filters import kalman_filter, moving_average
-from .looming import looming, true_looming
-from .optics import LENS_PRESETS, PAPER_LENSES, blur_at_infinity_mm, paper_camera
+from ..simulate import camera as _camera
+from ..io.images import FRAME_ERRORS, frame_error_reason
+from ..io.atomic import MARKER, atomic_folder, atomic_open, atomic_write_text
+from ..io.datasets import ImageSequence, load_synthetic, read_image
+from ..estimate import BlockStatus, blur_map
+from ..collision.filters import kalman_filter, moving_average
+from ..collision.looming import looming, true_looming
+from ..simulate.optics import LENS_PRESETS, PAPER_LENSES, blur_at_infinity_mm, paper_camera
 
 __all__ = [
     "ApproachConfig",
@@ -60,7 +60,7 @@ __all__ = [
 ]
 
 #: The repository root (the parent of the package): paths in the config are relative to it.
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True)
@@ -78,8 +78,8 @@ class ApproachConfig:
         its blur (about 31 px disc, sigma 8 px at 500 mm, 31 px at 200 mm) is too large to
         estimate, and the paper's plots end near there.
     lenses : tuple of str
-        Preset names (:data:`blurlib.optics.LENS_PRESETS`): the paper's three lenses and the
-        50 mm lens of its open question (:data:`blurlib.optics.LENS_50MM`).
+        Preset names (:data:`blurlib.simulate.optics.LENS_PRESETS`): the paper's three lenses and the
+        50 mm lens of its open question (:data:`blurlib.simulate.optics.LENS_50MM`).
     tests : int
         Independent tests per lens: each its own hand focusing and noise draws.
     square_mm : float
@@ -174,7 +174,7 @@ def _window_blur(image, window, **settings):
 
 def _crop_window(image, window, margin: int = 48):
     """The window plus a margin (px) for the re-blur kernels, and the window inside it."""
-    from .estimate.blurmap import _resolve_window
+    from ..estimate.blurmap import _resolve_window
 
     h, w = image.shape[:2]
     x0, y0, x1, y1 = _resolve_window(window, (h, w))
@@ -193,7 +193,7 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
 
     Parameters
     ----------
-    camera : blurlib.optics.Camera
+    camera : blurlib.simulate.optics.Camera
         The camera (its focus is ignored).
     target : Checkerboard or TextureTarget
     distance_mm : float
@@ -245,7 +245,7 @@ def simulate_approach(config: ApproachConfig, lens: str, test: int, *, progress:
 
     Returns
     -------
-    frames : list of blurlib.camera.Frame
+    frames : list of blurlib.simulate.camera.Frame
     info : dict
         ``lens``, ``test``, ``seed``, ``focus_mm`` (the hand focus), ``sweep`` (DataFrame).
     """
@@ -270,7 +270,7 @@ METADATA_COLUMNS = ["frame", "range_mm", "focus_mm", "blur_circle_px", "sigma_px
                     "sigma_total_px", "seed", "lens", "test", "psf"]
 
 
-#: Attributes of a frame :func:`write_sequence` writes (those of :class:`blurlib.camera.Frame`).
+#: Attributes of a frame :func:`write_sequence` writes (those of :class:`blurlib.simulate.camera.Frame`).
 FRAME_FIELDS = ("image", "distance_mm", "focus_mm", "blur_circle_px", "sigma_px", "sigma_total_px",
                 "psf")
 #: Keys of the run information :func:`write_sequence` writes (from :func:`simulate_approach`).
@@ -280,14 +280,14 @@ INFO_KEYS = ("seed", "lens", "test", "sweep")
 def _check_sequence_input(frames, info) -> None:
     """Name what is missing from ``frames`` or ``info``, with what was given."""
     if isinstance(frames, (str, bytes)) or not hasattr(frames, "__len__") or not hasattr(frames, "__getitem__"):
-        raise TypeError(f"frames must be a sequence of blurlib.camera.Frame, got {type(frames).__name__}")
+        raise TypeError(f"frames must be a sequence of blurlib.simulate.camera.Frame, got {type(frames).__name__}")
     if len(frames) == 0:
         raise ValueError("frames must hold at least one frame, got an empty sequence")
     for i, fr in enumerate(frames):
         missing = [a for a in FRAME_FIELDS if not hasattr(fr, a)]
         if missing:
             given = sorted(a for a in dir(fr) if not a.startswith("_"))
-            raise ValueError(f"frames[{i}] lacks the fields {missing} (a blurlib.camera.Frame has "
+            raise ValueError(f"frames[{i}] lacks the fields {missing} (a blurlib.simulate.camera.Frame has "
                              f"{list(FRAME_FIELDS)}), got a {type(fr).__name__} with {given}")
         img = fr.image
         if not isinstance(img, np.ndarray) or img.dtype not in (np.uint8, np.uint16) or not (
@@ -310,14 +310,14 @@ def write_sequence(frames, info, out_dir) -> Path:
     """Write ``frame_NNN.png``, ``metadata.csv`` and ``focus_sweep.csv`` of one run, atomically.
 
     The folder is built under a temporary name beside ``out_dir`` and swapped in whole,
-    with its completeness marker (:mod:`blurlib._io`, :func:`blurlib._io.atomic_folder`)
+    with its completeness marker (:mod:`blurlib.io.atomic`, :func:`blurlib.io.atomic.atomic_folder`)
     written last, so an interrupted write never leaves a sequence that looks complete: at
     ``out_dir`` there is the previous complete sequence, or none. The bytes depend only on
     the frames and ``info``.
 
     Parameters
     ----------
-    frames : sequence of blurlib.camera.Frame
+    frames : sequence of blurlib.simulate.camera.Frame
         The rendered frames (:data:`FRAME_FIELDS`; images uint8 or uint16).
     info : dict
         ``seed``, ``lens``, ``test`` and ``sweep`` (a DataFrame), as from
@@ -475,7 +475,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
 
     Parameters
     ----------
-    sequence : blurlib.datasets.ImageSequence
+    sequence : blurlib.io.datasets.ImageSequence
         Frames in approach order (read lazily), with optional ``range_mm``. Its
         ``settings`` (estimator keyword arguments chosen for that camera) are used unless
         ``settings`` is given.
@@ -495,7 +495,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         measured column and its reason in an ``error`` column (``""`` for the frames that
         were measured), a ``RuntimeWarning`` names the frame and its file, and every other
         row is kept; the same in the serial and the ``workers`` paths. Only the errors of a
-        frame count (:data:`blurlib._images.FRAME_ERRORS`: OSError, ValueError, TypeError,
+        frame count (:data:`blurlib.io.images.FRAME_ERRORS`: OSError, ValueError, TypeError,
         cv2.error); an interrupt or a bug still stops the run.
 
     Returns
@@ -507,7 +507,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         count columns float.) :func:`looming_table` treats a NaN row as a dropped frame.
     """
     if not isinstance(sequence, ImageSequence):
-        raise TypeError(f"sequence must be a blurlib.datasets.ImageSequence, got {type(sequence).__name__}")
+        raise TypeError(f"sequence must be a blurlib.io.datasets.ImageSequence, got {type(sequence).__name__}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if settings is not None and not isinstance(settings, dict):
@@ -525,7 +525,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
                         f"got settings {shown!r}")
     n = len(sequence.frames)
-    from .estimate.blurmap import _resolve_window
+    from ..estimate.blurmap import _resolve_window
 
     # fail on a bad window now, naming it, not in a worker at frame k: checked on the first
     # frame that reads (with "nan", unreadable ones are skipped here and reported below)
@@ -540,12 +540,12 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         if isinstance(first, np.ndarray) and first.ndim >= 2:
             _resolve_window(window, first.shape[:2])
             if opts.get("defects") is not None:  # a mask of another shape: one error, not a NaN row a frame
-                from .estimate.defects import _check_mask
+                from ..estimate.sensor.defects import _check_mask
 
                 _check_mask(opts["defects"], first.shape[:2])
             if opts.get("noise") is not None:  # a bad noise: one error, not a NaN row a frame
-                from ._images import estimator_input
-                from .estimate.noise import noise_in_luminance
+                from ..io.images import estimator_input
+                from ..estimate.sensor.noise import noise_in_luminance
 
                 noise_in_luminance(first, estimator_input(first), opts["noise"])
         break
@@ -600,7 +600,7 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
     dt : float
         Time per frame (the paper: 1).
     ma_window, ma_mode
-        Moving average (:func:`blurlib.filters.moving_average`).
+        Moving average (:func:`blurlib.collision.filters.moving_average`).
     offset : float
         Finite-focus correction c_f in the blur's units (0: the paper's L = dr/r).
     zero_at_mm : float, optional
@@ -657,8 +657,8 @@ def _synthetic_sequences(config: ApproachConfig, data_root):
 
 def _data_fingerprint(data_root, config) -> str:
     h = hashlib.sha1(config.key().encode())
-    est_dir = Path(__file__).parent / "estimate"  # the estimator's code and inversion tables
-    for src in sorted([*est_dir.glob("*.py"), *est_dir.glob("tables/*.npz")]):
+    est_dir = Path(__file__).resolve().parents[1] / "estimate"  # the estimator's code and inversion tables
+    for src in sorted([*est_dir.rglob("*.py"), *est_dir.glob("tables/*.npz")]):
         h.update(src.read_bytes())
     root = Path(data_root)
     if not root.is_absolute():
