@@ -39,6 +39,7 @@ import warnings
 from pathlib import Path
 
 from ._version import __version__
+from .estimate import PSF_NAMES, EstimatorSettings
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_INPUT", "EXIT_USAGE", "EXIT_BUG", "EXIT_INTERRUPTED",
            "IMAGE_SUFFIXES"]
@@ -200,34 +201,9 @@ def _window(text: str):
     raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
 
 
-def _psf_models() -> tuple[str, ...]:
-    """The PSF models the estimator knows (its ``psf=`` choices), or () if it has none."""
-    from . import estimate
-
-    for name in ("PSF_NAMES", "PSF_MODELS"):
-        models = getattr(estimate, name, None)
-        if models:
-            return tuple(models)
-    return ()
-
-
-def _psf_default():
-    """The estimator's default ``psf=`` (None if it has no such argument)."""
-    import inspect
-
-    from .estimate import blur_map
-
-    p = inspect.signature(blur_map).parameters.get("psf")
-    return None if p is None or p.default is inspect.Parameter.empty else p.default
-
-
 def _psf(text: str) -> str:
-    models = _psf_models()
-    if not models:
-        raise argparse.ArgumentTypeError(
-            f"this version of the estimator has no PSF models (it assumes a Gaussian), got {text!r}")
-    if text not in models:
-        raise argparse.ArgumentTypeError(f"expected one of {', '.join(models)}, got {text!r}")
+    if text not in PSF_NAMES:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(PSF_NAMES)}, got {text!r}")
     return text
 
 
@@ -472,11 +448,9 @@ def _measure_options(parser) -> None:
     parser.add_argument("--window", type=_window, default=0.5, metavar="F",
                         help="averaging window: a fraction of each side, centred (the paper's central "
                              "rectangle), or x0,y0,x1,y1 in px")
-    models = _psf_models()
     parser.add_argument("--psf", type=_psf, default=None, metavar="MODEL",
-                        help=(f"PSF model the estimator inverts: {', '.join(models)} (default: "
-                              f"{_psf_default() or models[0]}); docs/own-camera.md says which to pick")
-                        if models else "PSF model the estimator inverts (this estimator has only a Gaussian)")
+                        help=f"PSF model the estimator inverts: {', '.join(PSF_NAMES)} (default: "
+                             f"{EstimatorSettings().psf}); docs/own-camera.md says which to pick")
     parser.add_argument("--lines", action="store_true",
                         help="also measure bars, thin lines and gratings (the line model, off by default: "
                              "docs/lines_and_texture.md says when it misleads)")
@@ -779,10 +753,7 @@ def _cmd_blur(args) -> int:
     if args.fit_psf and readable:
         from .estimate import psf_fit
 
-        models = _psf_models()
-        if len(models) < 2:
-            raise ValueError(f"--fit-psf needs at least two PSF models, this estimator has {list(models)}")
-        fit = psf_fit(readable, models=models)
+        fit = psf_fit(readable, models=PSF_NAMES)
         print(f"PSF models on {len(readable)} image{'s' if len(readable) != 1 else ''} "
               "(misfit: how much the re-blur levels disagree; the smaller fits better):")
         print(fit.table())

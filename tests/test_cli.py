@@ -365,7 +365,7 @@ def test_the_window_argument_parses_fractions_and_rectangles():
 def test_blur_psf_passes_every_model_of_the_estimator_through(run_dir, capsys):
     frame = run_dir[0] / "frame_003.png"
     image = blurlib.read_image(frame)
-    models = cli._psf_models()
+    models = blurlib.estimate.PSF_NAMES
     assert "gaussian" in models
     for model in models:
         assert cli.main(["blur", str(frame), "--psf", model]) == 0
@@ -378,7 +378,7 @@ def test_blur_fit_psf_prints_the_estimators_fit(run_dir, capsys):
     frames = [run_dir[0] / f"frame_{i:03d}.png" for i in (1, 3)]
     assert cli.main(["blur", *map(str, frames), "--fit-psf"]) == 0
     out = capsys.readouterr().out
-    fit = blurlib.psf_fit([blurlib.read_image(p) for p in frames], models=cli._psf_models())
+    fit = blurlib.psf_fit([blurlib.read_image(p) for p in frames], models=blurlib.estimate.PSF_NAMES)
     assert out.endswith(fit.table() + "\n")
     assert "PSF models on 2 images" in out and "<- best" in out
 

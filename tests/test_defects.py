@@ -354,4 +354,4 @@ def test_cli_mask_images_read_as_masks_and_fit_psf_sees_the_repair(tmp_path, cap
     assert cli.main(["blur", str(tmp_path / "img.png"), "--fit-psf", "--defects", str(tmp_path / "rgba.png")]) == 0
     table = capsys.readouterr().out.split("smaller fits better):\n")[1]
     fixed = blurlib.repair_defects(img, truth)
-    assert table.strip() == blurlib.psf_fit([fixed], models=cli._psf_models()).table().strip()
+    assert table.strip() == blurlib.psf_fit([fixed], models=blurlib.estimate.PSF_NAMES).table().strip()

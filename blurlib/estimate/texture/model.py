@@ -85,13 +85,6 @@ FOLD_GAMMA_RATIO = 0.75
 #: See :data:`FOLD_GAMMA_RATIO` (3 px with the default levels: the finest level's largest
 #: scale is 4 px).
 FOLD_ONSET = 0.75
-#: Levels that read a block must agree: the chi-square per degree of freedom of their log
-#: sigmas about the blend, against their predicted precisions, at most this (else no number).
-#: Off (inf): the levels also disagree where the PSF is not the model's (a real lens), as
-#: the edge blend's misfit does (:func:`blurlib.psf_fit`), and a gate at 4 took the
-#: fpd-xp005 far side from rho 0.999 to 0.990 (docs/lines_and_texture.md); the misfit is in
-#: ``BlurMap.misfit`` instead.
-MAX_MISFIT_CHI2 = math.inf
 #: A block is read as texture only where the edge models read at most this share of the
 #: blocks it pools with.
 MAX_STEP_SHARE = 0.5
@@ -701,23 +694,23 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
         logs = np.where(use, np.log(np.where(use, lest, 1.0)), 0.0)
         sigma = np.where(wsum > 0, np.exp((wgt * logs).sum(axis=0) / wsum), np.nan)
         eps = np.where(wsum > 0, 1.0 / np.sqrt(wsum), np.inf)
-        # how far the levels disagree: the weighted std of log sigma (the edge blend's misfit)
-        # and the chi-square of their spread against their predicted precisions
+        # how far the levels disagree: the weighted std of log sigma (the edge blend's misfit),
+        # reported (BlurMap.misfit), not a gate: the levels also disagree where the PSF is not
+        # the model's (a real lens), and a gate on it took the fpd-xp005 far side from rho
+        # 0.999 to 0.990 (docs/lines_and_texture.md)
         dev = np.where(use, logs - np.log(np.where(wsum > 0, sigma, 1.0))[None, :], 0.0)
         nuse = use.sum(axis=0)
         misfit = np.where(nuse >= 2, np.sqrt((wgt * dev * dev).sum(axis=0) / np.maximum(wsum, 1e-300)), np.nan)
-        chi2 = np.where(nuse >= 2, (wgt * dev * dev).sum(axis=0) / np.maximum(nuse - 1, 1), 0.0)
     best = np.argmax(wgt, axis=0)
     level = np.where(wsum > 0, np.array([j for j, _, _ in levels])[best], -1)
-    fits = chi2 <= MAX_MISFIT_CHI2
-    found = (wsum > 0) & fits
+    found = wsum > 0
     out = {"sigma": np.where(found, sigma, np.nan), "eps": eps, "level": np.where(found, level, -1),
-           "misfit": np.where(found, misfit, np.nan), "nofit": (wsum > 0) & ~fits,
+           "misfit": np.where(found, misfit, np.nan),
            "below": below0 & ~(wsum > 0), "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
            "unstable": any_reading & ~(wsum > 0)}
     if sel is not None:  # back on the grid; the blocks not wanted: no reading
         for key, none in (("sigma", np.nan), ("eps", np.inf), ("level", -1), ("misfit", np.nan),
-                          ("nofit", False), ("below", False), ("beyond", False), ("noisy", False),
+                          ("below", False), ("beyond", False), ("noisy", False),
                           ("unstable", False)):
             full = np.full(nb, none, out[key].dtype)
             full[sel] = out[key]
