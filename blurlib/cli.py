@@ -38,8 +38,33 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import cv2
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
 from ._version import __version__
-from .estimate import PSF_NAMES, EstimatorSettings
+from .analysis import coverage
+from .analysis.experiment import ApproachConfig, simulate_approach, write_sequence
+from .collision.looming import true_looming
+from .collision.monitor import LoomingMonitor
+from .estimate import (
+    PSF_NAMES,
+    BlockStatus,
+    EstimatorSettings,
+    blur_map,
+    jpeg_steps,
+    measure_noise,
+    psf_fit,
+)
+from .estimate import repair_defects as blurlib_repair
+from .estimate.luminance import _image_noise, as_luminance
+from .estimate.sensor.defects import DEFECT_THRESHOLD, check_defects, find_defects
+from .estimate.sensor.noise import _grey_scale
+from .io.atomic import atomic_open
+from .io.datasets import load_image_folder, load_video, natural_sort_key, read_image
+from .io.images import estimator_input
+from .simulate import optics
 
 __all__ = ["main", "build_parser", "EXIT_OK", "EXIT_INPUT", "EXIT_USAGE", "EXIT_BUG", "EXIT_INTERRUPTED",
            "IMAGE_SUFFIXES"]
@@ -303,7 +328,6 @@ is reported and the others are still measured (exit status 1).
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``blurlib`` (subcommands ``simulate``, ``blur``, ``loom``, ``defects``,
     ``noise``, ``scene``)."""
-    from .simulate import optics
 
     lenses = getattr(optics, "LENS_PRESETS", optics.PAPER_LENSES)  # every preset the camera knows
 
@@ -574,7 +598,6 @@ def _atomic_write(path, write, mode: str = "wb") -> Path:
     A reader (or a re-run after an interruption) never sees a half-written ``path``: it is
     either the old file, absent, or the complete new one (:func:`blurlib.io.atomic.atomic_open`).
     """
-    from .io.atomic import atomic_open
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -590,8 +613,6 @@ def _written_files(folder: Path):
 
 
 def _cmd_simulate(args) -> int:
-    from .analysis.experiment import ApproachConfig, simulate_approach, write_sequence
-
     config = ApproachConfig(start_mm=args.start_mm, step_mm=args.step_mm, stop_mm=args.stop_mm,
                             lenses=(args.lens,), tests=args.test, focus_settings=args.focus_settings,
                             psf=args.render_psf, seed=args.seed)
@@ -640,10 +661,6 @@ def _read_defects(path: Path):
     """A defect mask written by ``blurlib defects``, or any mask image: with two grey levels
     at most (0/1, 0/255, any bit depth) nonzero is defective, with more (a lossy copy's
     ringing) above half the grey scale; an alpha channel is ignored."""
-    import numpy as np
-
-    from .io.datasets import read_image
-    from .estimate.sensor.defects import check_defects
 
     if not path.is_file():
         raise FileNotFoundError(f"--defects file not found: {str(path)!r} (write one with 'blurlib defects')")
@@ -664,9 +681,6 @@ def _read_defects(path: Path):
 
 
 def _reasons(bm, window) -> str:
-    from .estimate import BlockStatus
-    import numpy as np
-
     m = bm.block_mask(window)
     codes, counts = np.unique(bm.status[m], return_counts=True)
     return ", ".join(f"{BlockStatus(int(c)).name}: {int(k)}" for c, k in zip(codes, counts))
@@ -679,8 +693,6 @@ TEXTURE_HINT_SHARE = 0.5
 
 def _texture_share(bm, window) -> float:
     """Share of the window's blocks with structure that are AMBIGUOUS or TOO_FINE."""
-    from .estimate import BlockStatus
-    import numpy as np
 
     st = bm.status[bm.block_mask(window)]
     structured = st != BlockStatus.NO_EDGE
@@ -698,10 +710,6 @@ def _map_png_path(template: str, image: Path, several: bool) -> Path:
 
 
 def _cmd_blur(args) -> int:
-    from .io.datasets import read_image
-    from .estimate import blur_map
-    from .estimate import repair_defects as blurlib_repair
-
     paths = [Path(p).expanduser() for p in args.images]
     _check_csv(args.csv)
     if args.map_png is not None and not Path(args.map_png).suffix:
@@ -711,7 +719,6 @@ def _cmd_blur(args) -> int:
     width = max(len(str(p)) for p in paths)
     it = paths
     if args.progress and len(paths) > 1:
-        from tqdm import tqdm
 
         it = tqdm(paths, desc="blur", unit="image", leave=False, file=sys.stderr)
     for p in it:
@@ -751,14 +758,12 @@ def _cmd_blur(args) -> int:
              "structure are AMBIGUOUS or TOO_FINE (fine texture, thin lines, junctions), which the edge "
              "models do not read: try --texture (docs/lines_and_texture.md, 'The texture model')")
     if args.fit_psf and readable:
-        from .estimate import psf_fit
 
         fit = psf_fit(readable, models=PSF_NAMES)
         print(f"PSF models on {len(readable)} image{'s' if len(readable) != 1 else ''} "
               "(misfit: how much the re-blur levels disagree; the smaller fits better):")
         print(fit.table())
     if args.csv is not None:
-        import pandas as pd
 
         table = pd.DataFrame(rows)
         _atomic_write(Path(args.csv).expanduser(),
@@ -771,7 +776,7 @@ def _cmd_blur(args) -> int:
 
 
 def _draw_blur_map(image, bm, window, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazily: only when a drawing is asked for (heavy, and the only GUI-capable import)
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -789,7 +794,6 @@ def _draw_blur_map(image, bm, window, path: Path) -> None:
 # --- loom ---------------------------------------------------------------------------------------
 def _folder_frames(folder: Path, pattern):
     """The frame files of ``folder`` in natural order (every image file, or those matching)."""
-    from .io.datasets import load_image_folder, natural_sort_key
 
     if pattern is not None:
         return list(load_image_folder(folder, pattern).paths)
@@ -880,7 +884,6 @@ def _source_frames(src: Path, pattern):
         return files, [f.name for f in files], ranges, None
     if pattern is not None:
         raise ValueError(f"--pattern selects files in a folder, but SOURCE {str(src)!r} is a file (a video)")
-    from .io.datasets import load_video
 
     video = load_video(src)
     return video.frames, [f"{src.name}#{i}" for i in range(len(video.frames))], None, video
@@ -888,7 +891,6 @@ def _source_frames(src: Path, pattern):
 
 def _check_defects_shape(mask, frames, video, name) -> None:
     """A --defects mask of another shape than the frames fails once, not as a NaN per frame."""
-    from .io.datasets import read_image
 
     for i in range(min(len(frames), 5)):  # the first readable frame decides
         try:
@@ -903,12 +905,6 @@ def _check_defects_shape(mask, frames, video, name) -> None:
 
 
 def _cmd_loom(args) -> int:
-    import numpy as np
-    import pandas as pd
-
-    from .collision.looming import true_looming
-    from .collision.monitor import LoomingMonitor
-
     src = Path(args.source).expanduser()
     frames, labels, ranges, video = _source_frames(src, args.pattern)
     n = len(frames)
@@ -923,7 +919,6 @@ def _cmd_loom(args) -> int:
     rows = []
     it = range(n)
     if args.progress:
-        from tqdm import tqdm
 
         it = tqdm(it, desc="loom", unit="frame", leave=False, file=sys.stderr)
     with warnings.catch_warnings():
@@ -994,9 +989,6 @@ def _pick_frames(frames, labels, video, max_frames: int, source, min_side: int =
     """Up to ``max_frames`` readable frames of one shape, evenly spaced over ``frames``; an
     unreadable one (or one of another size, or smaller than ``min_side``) is reported and
     replaced by the next frame not yet used. Returns ``(used arrays, skipped indices)``."""
-    import numpy as np
-
-    from .io.datasets import read_image
 
     n = len(frames)
     picks = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int)).tolist()
@@ -1041,13 +1033,6 @@ _INTRA_CODECS = ("MJPG", "MJPEG", "FFV1", "HFYU", "PNG", "MPNG", "RAW", "I420", 
 
 
 def _cmd_noise(args) -> int:
-    import numpy as np
-
-    from .io.images import estimator_input
-    from .estimate import jpeg_steps, measure_noise
-    from .estimate.luminance import _image_noise, as_luminance
-    from .estimate.sensor.noise import _grey_scale
-
     src = Path(args.source).expanduser()
     if src.is_file() and src.suffix.lower() in IMAGE_SUFFIXES:
         raise ValueError(f"SOURCE {args.source!r} is one image: the noise is measured from two or more frames of "
@@ -1099,10 +1084,6 @@ def _check_csv(value) -> None:
 
 
 def _cmd_scene(args) -> int:
-    import pandas as pd
-
-    from .analysis import coverage
-
     _check_csv(args.csv)
     for photo in args.photos:
         if photo in coverage.BUNDLED_TEXTURES and Path(photo).exists():
@@ -1113,7 +1094,6 @@ def _cmd_scene(args) -> int:
     tables, failed = [], 0
     it = args.photos
     if args.progress and len(args.photos) > 1:
-        from tqdm import tqdm
 
         it = tqdm(args.photos, desc="scene", unit="photo", leave=False, file=sys.stderr)
     for photo in it:
@@ -1173,12 +1153,6 @@ def _cmd_scene(args) -> int:
 
 # --- defects ------------------------------------------------------------------------------------
 def _cmd_defects(args) -> int:
-    import cv2
-    import numpy as np
-
-    from .io.datasets import read_image
-    from .estimate.sensor.defects import DEFECT_THRESHOLD, find_defects
-
     out = Path(args.out).expanduser()
     if out.suffix.lower() not in (".png", ".tif", ".tiff", ".bmp", ".pgm"):
         raise ValueError(f"--out must be a lossless image file (.png, .tif, .bmp, .pgm), got {args.out!r}")
@@ -1220,7 +1194,7 @@ def _cmd_defects(args) -> int:
 
 
 def _draw_looming(table, threshold: float, title: str, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazily: only when a drawing is asked for (heavy, and the only GUI-capable import)
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
