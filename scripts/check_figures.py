@@ -13,8 +13,8 @@ What "reproducible" means here (README, "Reproducible"):
 * **Another machine** (another CPU, another Python of those supported): floating-point
   results may differ in their last bits (the BLAS kernel, the vector width and the compiled
   kernels are chosen per processor; JPEG decoding and ``libm`` may differ too). Every number
-  in every CSV beside a figure (and ``summary.csv``, ``claims.csv``) must then agree within
-  ``RTOL`` relative to the value, or within ``RTOL`` of the column's largest magnitude for a
+  in every CSV beside a figure (and ``summary.csv``) must then agree within ``RTOL`` relative
+  to the value, or within ``RTOL`` of the column's typical (median) magnitude for a
   value near zero; every text cell and every NaN must be where it was. An image (PNG, GIF) is
   not compared byte for byte: it must keep its size, and be pixel-identical where its data
   are byte-identical, or, where its data moved within the tolerance, differ by more than
@@ -41,12 +41,13 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parent.parent
-# What another CPU moves (docs/notes/2026-12-23-reproducibility.md): the blur itself by at
-# most 2e-5 relative; looming, a difference quotient of the blur (L ~ 0.1), amplifies that by
-# about 1/L: up to 2.1e-4 (fig. 33's moving average, on an emulated CPU without AVX2). 1e-3
-# leaves a margin of five over that and still catches any change a reader could see on a
-# figure (a thousandth of the axis is below a pixel of every plot).
-RTOL = 1e-3
+# What another CPU moves (docs/notes/2026-12-23-reproducibility.md), each value against
+# itself (or the column's median size near zero): up to 9e-5 on another AVX2 CPU; on an
+# emulated CPU without AVX2 up to 7.7e-4 (fig. 33's moving-average looming near zero: looming,
+# a difference quotient of the blur, amplifies the blur's last bits by about 1/L). 2e-3
+# leaves a margin of 2.6 over that and still catches any change a reader could see (it is
+# about one pixel of a curve that spans a plot's axis).
+RTOL = 2e-3
 # An image whose data moved within RTOL may differ in many antialiased pixels by a little (an
 # axis whose limit moved by a millionth shifts every curve by a fraction of a pixel: 0.9 % of
 # fig. 33's pixels, nearly all by less than 32 grey levels); a changed label, curve or colour
@@ -111,20 +112,25 @@ def _git(root: Path, *args: str) -> bytes:
     try:
         return subprocess.run(["git", *args], cwd=root, check=True, capture_output=True).stdout
     except FileNotFoundError:
-        raise SystemExit("check_figures: error: git not found (use --reference DIR)") from None
+        print("check_figures: error: git not found (use --reference DIR)", file=sys.stderr)
+        raise SystemExit(2) from None
     except subprocess.CalledProcessError as exc:
         msg = exc.stderr.decode().strip().splitlines()
-        raise SystemExit(f"check_figures: error: git {' '.join(args[:2])}: {msg[-1] if msg else exc}") from None
+        print(f"check_figures: error: git {' '.join(args[:2])}: {msg[-1] if msg else exc}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 # --- comparing one table -----------------------------------------------------------------------
 def compare_tables(ref: pd.DataFrame, new: pd.DataFrame, rtol: float = RTOL) -> list[str]:
     """What differs between two tables beyond ``rtol``; an empty list when they agree.
 
-    Columns and row count must match. A numeric column agrees where both values are NaN, or
-    ``|new - ref| <= rtol * max(|ref|, |new|, scale)`` with ``scale`` the column's largest
-    finite magnitude in ``ref`` times ``rtol`` (so a value near zero is judged against the
-    column's size, not its own). Any other column must be equal cell for cell.
+    Columns and row count must match. A float column agrees where both values are NaN, or
+    ``|new - ref| <= rtol * max(|ref|, |new|, typical)`` with ``typical`` the median of the
+    column's finite magnitudes in ``ref``: each value is judged against itself, and a value
+    near zero (a looming error crossing zero) against the column's typical size, never
+    against its largest value (a spike would hide a change of every small value). An integer
+    column (a count, a range in mm, a frame number) and any other column must be equal cell
+    for cell.
     """
     if list(ref.columns) != list(new.columns):
         return [f"columns differ: {list(ref.columns)} -> {list(new.columns)}"]
@@ -133,8 +139,10 @@ def compare_tables(ref: pd.DataFrame, new: pd.DataFrame, rtol: float = RTOL) -> 
     found = []
     for col in ref.columns:
         a, b = ref[col], new[col]
-        if pd.api.types.is_numeric_dtype(a) and pd.api.types.is_numeric_dtype(b) \
-                and not pd.api.types.is_bool_dtype(a) and not pd.api.types.is_bool_dtype(b):
+        if _is_float(a) or _is_float(b):
+            if not (_is_number(a) and _is_number(b)):
+                found.append(f"{col}: numbers in one table, text in the other ({a.dtype} -> {b.dtype})")
+                continue
             found += _compare_numbers(col, a.to_numpy(float), b.to_numpy(float), rtol)
         else:
             # missing cells are equal to each other (pandas' string dtype keeps them NaN)
@@ -148,6 +156,20 @@ def compare_tables(ref: pd.DataFrame, new: pd.DataFrame, rtol: float = RTOL) -> 
     return found
 
 
+def _is_number(s: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
+
+
+def _is_float(s: pd.Series) -> bool:
+    return pd.api.types.is_float_dtype(s)
+
+
+def _typical(a: np.ndarray) -> float:
+    """The median finite magnitude of a column (0 if it has none)."""
+    fin = np.abs(a[np.isfinite(a)])
+    return float(np.median(fin)) if fin.size else 0.0
+
+
 def _compare_numbers(col: str, a: np.ndarray, b: np.ndarray, rtol: float) -> list[str]:
     na, nb = np.isnan(a), np.isnan(b)
     found = []
@@ -159,7 +181,7 @@ def _compare_numbers(col: str, a: np.ndarray, b: np.ndarray, rtol: float) -> lis
     fin = both & np.isfinite(a) & np.isfinite(b)
     if (both & ~fin).any() and not np.array_equal(a[both & ~fin], b[both & ~fin]):
         found.append(f"{col}: an infinite value changed")
-    scale = float(np.max(np.abs(a[fin]))) if fin.any() else 0.0
+    scale = _typical(a)
     diff = np.abs(b - a)
     limit = rtol * np.maximum(np.maximum(np.abs(a), np.abs(b)), scale)
     moved = fin & (diff > limit)
@@ -175,14 +197,13 @@ def largest_move(ref: pd.DataFrame, new: pd.DataFrame) -> float:
     """The largest relative move of any number (as :func:`compare_tables` measures it), 0 if none."""
     worst = 0.0
     for col in ref.columns:
-        if col in new and pd.api.types.is_numeric_dtype(ref[col]) and pd.api.types.is_numeric_dtype(new[col]) \
-                and not pd.api.types.is_bool_dtype(ref[col]):
+        if col in new and _is_number(ref[col]) and _is_number(new[col]):
             a, b = ref[col].to_numpy(float), new[col].to_numpy(float)
             if a.shape != b.shape:
                 continue
             fin = np.isfinite(a) & np.isfinite(b)
             if fin.any():
-                scale = max(float(np.max(np.abs(a[fin]))), np.finfo(float).tiny)
+                scale = max(_typical(a), np.finfo(float).tiny)
                 den = np.maximum(np.maximum(np.abs(a[fin]), np.abs(b[fin])), scale)
                 worst = max(worst, float(np.max(np.abs(b[fin] - a[fin]) / den)))
     return worst
@@ -201,24 +222,26 @@ def _pixels(data: bytes) -> np.ndarray:
 
 
 def compare_images(ref: bytes, new: bytes, data_identical: bool,
-                   max_share: float = MAX_PIXEL_SHARE) -> tuple[list[str], float]:
+                   max_share: float = MAX_PIXEL_SHARE) -> tuple[list[str], float, float]:
     """What is wrong with an image that is not byte-identical to its reference ([] if nothing),
-    and the share of its pixels that differ by more than :data:`STRONG` grey levels (NaN where
-    the two cannot be compared)."""
+    the share of its pixels that differ by more than :data:`STRONG` grey levels and the share
+    that differ at all, in its worst frame (NaN where the two cannot be compared)."""
     try:
         a, b = _pixels(ref), _pixels(new)
     except ValueError as exc:
-        return [str(exc)], math.nan
+        return [str(exc)], math.nan, math.nan
     if a.shape != b.shape:
-        return [f"size differs: {a.shape} -> {b.shape}"], math.nan
+        return [f"size differs: {a.shape} -> {b.shape}"], math.nan, math.nan
     step = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1)  # per pixel of every frame
-    share, strong = float((step > 0).mean()), float((step > STRONG).mean())
+    # the worst frame of an animation (a change in one frame is not diluted by the others)
+    share = float((step > 0).mean(axis=(1, 2)).max())
+    strong = float((step > STRONG).mean(axis=(1, 2)).max())
     if data_identical and share > 0:
-        return [f"{share:.3%} of the pixels differ although the data beside it are identical"], strong
+        return [f"{share:.3%} of the pixels differ although the data beside it are identical"], strong, share
     if strong > max_share:
         return [f"{strong:.3%} of the pixels differ by more than {STRONG} grey levels (at most "
-                f"{max_share:.1%} allowed where the data moved; {share:.2%} differ at all)"], strong
-    return [], strong
+                f"{max_share:.1%} allowed where the data moved; {share:.2%} differ at all)"], strong, share
+    return [], strong, share
 
 
 # --- the whole folder ------------------------------------------------------------------------------
@@ -263,11 +286,13 @@ def check(folder: Path, reference, rtol: float = RTOL, exact: bool = False) -> l
         if data is not None and not data.ok:
             rep.fail("its data moved beyond the tolerance (see the CSV)")
             continue
-        problems, share = compare_images(reference.read(name), (folder / name).read_bytes(), data_identical)
+        problems, strong, share = compare_images(reference.read(name), (folder / name).read_bytes(),
+                                                 data_identical)
         for p in problems:
             rep.fail(p)
         if not problems:
-            rep.lines.append(f"{share:.3%} of the pixels differ by more than {STRONG} grey levels "
+            rep.lines.append("the same pixels (only the file's bytes differ)" if share == 0 else
+                             f"{strong:.3%} of the pixels differ by more than {STRONG} grey levels "
                              "(its data moved within tolerance)")
     return [reports[k] for k in sorted(reports)]
 

@@ -143,3 +143,28 @@ def test_the_committed_figures_are_read_from_git():
     assert "summary.csv" in names
     table = pd.read_csv(io.BytesIO(ref.read("summary.csv")))
     assert {"method", "lens", "mean_abs_error"} <= set(table.columns)
+
+
+def test_a_spike_in_a_column_does_not_hide_a_change_of_its_small_values():
+    # the spread of fig. 4: 0.02 px at most ranges, one spike of 2 px; a 10 % change of the
+    # small values must fail although it is far below the tolerance times the spike
+    ref = pd.DataFrame({"blur_std": [0.02, 0.021, 2.0, 0.019, 0.02]})
+    new = ref.copy()
+    new.loc[0, "blur_std"] = 0.022
+    assert any("blur_std" in p for p in cf.compare_tables(ref, new))
+    new.loc[0, "blur_std"] = 0.02 * (1 + 2e-4)  # a last-bit move of the same value passes
+    assert cf.compare_tables(ref, new) == []
+
+
+def test_integer_columns_must_be_equal():
+    ref = pd.DataFrame({"range_mm": [1000, 980, 960], "n_valid_blocks": [17, 16, 14]})
+    new = ref.copy()
+    new.loc[1, "range_mm"] = 981  # within the float tolerance of 980, but a range is an integer
+    assert any("range_mm" in p for p in cf.compare_tables(ref, new))
+    assert cf.compare_tables(ref, ref.copy()) == []
+
+
+def test_a_revision_git_does_not_know_is_a_bad_argument(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cf.GitReference("no-such-revision-anywhere")
+    assert exc.value.code == 2 and "git" in capsys.readouterr().err
