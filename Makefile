@@ -2,10 +2,13 @@
 # the environment first if it is missing or out of date.  `make help` lists every target.
 
 # Python 3.11, 3.12 and 3.13 are supported. The default (the first of python3.11, python3.12,
-# python3.13, python3 that runs and is one of them) lives in .venv; `PYTHON=python3.12 make test` builds and uses its
-# own .venv-3.12 beside it, so two versions never share (or rebuild) one environment.
+# python3.13, python3 that runs and is one of them) lives in .venv; `PYTHON=python3.12 make test`
+# builds and uses its own .venv-3.12 beside it, so two versions never share (or rebuild) one
+# environment (PYTHON given on the command line or in the environment always selects .venv-X.Y).
 SUPPORTED := python3.11 python3.12 python3.13 python3
-PYTHON ?= $(firstword $(foreach p,$(SUPPORTED),$(shell $(p) -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 13))' >/dev/null 2>&1 && echo $(p))))
+ifndef PYTHON
+PYTHON := $(firstword $(foreach p,$(SUPPORTED),$(shell $(p) -c 'import sys; sys.exit(not (3, 11) <= sys.version_info[:2] <= (3, 13))' >/dev/null 2>&1 && echo $(p))))
+endif
 PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
 VENV   := $(if $(filter file,$(origin PYTHON)),.venv,$(if $(filter environment command,$(origin PYTHON)),.venv-$(PYVER),.venv))
 BIN    := $(VENV)/bin
@@ -44,14 +47,14 @@ $(WARM): $(STAMP) blurlib/estimate/_kernels.py
 
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
-$(DATA_STAMP): $(STAMP) $(WARM) $(wildcard blurlib/simulate/*.py) $(shell find blurlib/estimate -name "*.py") $(wildcard blurlib/estimate/tables/*.npz) blurlib/analysis/experiment.py blurlib/analysis/report.py blurlib/io/atomic.py
+$(DATA_STAMP): $(STAMP) $(WARM) $(wildcard blurlib/_*.py blurlib/io/*.py blurlib/simulate/*.py) $(shell find blurlib/estimate -name "*.py") $(wildcard blurlib/estimate/tables/*.npz) blurlib/analysis/experiment.py blurlib/analysis/report.py blurlib/io/atomic.py
 	$(BIN)/python -m blurlib.analysis.report make-data --out data/synthetic
 	@touch $@
 
 data-real:  ## fetch the real fpd-xp005 frames into data/fpd-xp005 (needs internet and git)
 	bash scripts/fetch_fpd_xp005.sh data/fpd-xp005
 
-build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP)
+build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP) $(shell find blurlib -name "*.py")
 	@mkdir -p build/notebooks figures
 	$(BIN)/papermill -k python3 --cwd notebooks --log-output $< $@ > $@.log 2>&1 || { tail -40 $@.log; exit 1; }
 	@echo "  ran $<"

@@ -9,8 +9,8 @@ Imports are read from the code, module level and inside functions alike. Three r
   name is not a submodule): the face re-exports, it is never a source.
 
 The walls follow from the layers: the estimator and the online monitor never see the
-simulation or the experiment (the ground truth), and nothing in the library imports
-``plotting`` or the command line.
+simulation or the experiment (the ground truth); nothing below ``plotting`` draws and
+nothing but ``__main__`` imports the command line.
 """
 
 import ast

@@ -922,7 +922,7 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
     of the STEP and LINE blocks of the central window (``blur_map(lines=True)``), and the
     median spacing ``d`` and ratio ``r`` of the finest level's bar readings (plane px; the
     estimator's own sums, recorded through the ``measure`` seam of the estimator), with every
-    Gaussian and disc bar ``(sigma, w)`` that gives them (:func:`.estimate.lines.bar_solutions`).
+    Gaussian and disc bar ``(sigma, w)`` that gives them (:func:`blurlib.estimate.lines.model.bar_solutions`).
     ``w_expected``: the grid line's width scaled from the first frame's Gaussian solution by
     the range (the lines narrow as the camera backs away), or from ``in_focus_width`` (px);
     ``gaussian_s_at_w_expected``: the Gaussian blur whose bar of that width has the measured

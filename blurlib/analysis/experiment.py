@@ -361,7 +361,8 @@ def make_data(out_dir="data/synthetic", config: ApproachConfig = PAPER, *, worke
     """Render every (lens, test) sequence of ``config`` into ``out_dir``.
 
     Deterministic: the same config gives byte-identical PNGs. ``workers`` processes render
-    runs in parallel (default: the machine's cores, at most the number of runs).
+    runs in parallel (default: the machine's cores, at most the number of runs; spawned, so a
+    script calling this needs the ``if __name__ == "__main__":`` guard).
 
     Nothing is half-written: each sequence is written atomically (:func:`write_sequence`),
     ``config.json`` too, and ``<out_dir>/.complete`` (the configuration key and the
@@ -486,7 +487,9 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
     progress : bool, optional
         Show a tqdm progress bar; default: for sequences of more than 50 frames.
     workers : int
-        Processes (frames are independent); results are identical to serial.
+        Processes (frames are independent); results are identical to serial. The workers are
+        spawned, so a script that asks for more than one needs the usual
+        ``if __name__ == "__main__":`` guard (a notebook does not).
     on_error : {"raise", "nan"}
         What a frame that cannot be read (missing, truncated or corrupt file) or measured
         (not an image the estimator accepts: a wrong dtype, shape or size, a window that
@@ -657,8 +660,13 @@ def _synthetic_sequences(config: ApproachConfig, data_root):
 
 def _data_fingerprint(data_root, config) -> str:
     h = hashlib.sha1(config.key().encode())
-    est_dir = Path(__file__).resolve().parents[1] / "estimate"  # the estimator's code and inversion tables
-    for src in sorted([*est_dir.rglob("*.py"), *est_dir.glob("tables/*.npz")]):
+    # the code that measures and filters (the estimator, its tables, the looming and its
+    # filters, frame input, this module), not the figures' or the command line's
+    pkg = Path(__file__).resolve().parents[1]
+    code = [*(pkg / "estimate").rglob("*.py"), *(pkg / "estimate").glob("tables/*.npz"),
+            *(pkg / "collision").rglob("*.py"), *(pkg / "io").rglob("*.py"), pkg / "_checks.py",
+            Path(__file__).resolve()]
+    for src in sorted(code):
         h.update(src.read_bytes())
     root = Path(data_root)
     if not root.is_absolute():

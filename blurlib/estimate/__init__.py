@@ -116,7 +116,8 @@ from .models import DISC, GAUSSIAN, PSF_NAMES, PSFModel, invert_ratio, reblur_ra
 from .pipeline import EstimatorSettings, PSFFit, blur_map, mean_blur, psf_fit
 from .scales import DEFAULT_LEVELS, TABULATED_LEVELS
 from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
-from .sensor.noise import JPEGWarning, jpeg_steps, measure_noise
+from .jpeg import JPEGWarning, jpeg_steps
+from .sensor.noise import measure_noise
 from .texture.window import TextureTracker, WindowTexture, track_texture, window_texture
 
 __all__ = [

@@ -114,7 +114,7 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
             out["sw"][bid] += den * c2
             cnt[bid] += 1
     mc2 = np.where(out["sden"] > 0, out["sw"] / np.where(out["sden"] > 0, out["sden"], 1.0), 1.0)
-    # the line model's measurement is the fast path's own (estimate.lines): the reference
+    # the line model's measurement is the fast path's own (estimate.lines.model): the reference
     # checks the step path and which pixels reach the line model
     res = {"snum": out["snum"], "sden": out["sden"], "cnt": cnt, "mc2": mc2, **had}
     if lines_model:

@@ -4,7 +4,7 @@ Part of :mod:`blurlib.estimate` (:func:`jpeg_steps`, :class:`JPEGWarning`). A JP
 quantises each 8 x 8 block's cosine coefficients, so a decoded frame's coefficients fall on
 the steps of the quantiser; :func:`jpeg_steps` finds those steps, and the estimator warns when
 such a frame is measured with its own noise estimate, which the compression makes wrong
-(:mod:`.noise` says why and measures the camera's noise instead; docs/own-camera.md, "JPEG
+(:mod:`.sensor.noise` says why and measures the camera's noise instead; docs/own-camera.md, "JPEG
 frames: give the camera's noise").
 """
 

@@ -335,8 +335,8 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
 
 
 def _fine_line_reading(rd):
-    """The line model's finer level (:data:`.lines.FINE_LEVEL`) with only its line and
-    grating readings precise to :data:`.lines.FINE_MAX_EPS`: its step readings and the less
+    """The line model's finer level (:data:`.lines.model.FINE_LEVEL`) with only its line and
+    grating readings precise to :data:`.lines.model.FINE_MAX_EPS`: its step readings and the less
     precise ones are left out, as if the level had not measured the block."""
     if rd.model is None:
         drop = np.ones(rd.est.shape, bool)

@@ -12,8 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .lines import model as lines
-from .lines import model as line_model# (the name `lines` is also a flag of _measure_levels)
+from .lines import model as line_model  # (not `lines`: that is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _gradient_noise_aniso, _half_kernels, _kn, _Pyramid, _pyramid_depth
 from .edges import _NONE_U8, LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plane, _near_saturated, _plane_setup
 from .models import SIGMA_MIN, _lut
@@ -210,11 +209,11 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
     too_fine = nofit = None
     if "lines" in m:
         # the line model (lines/model.py) where it has more edge pixels than the step model
-        ln = lines.invert_level(m["lines"], scl, f, pl, min_edge_pixels, psf=m.get("lines_psf"))
+        ln = line_model.invert_level(m["lines"], scl, f, pl, min_edge_pixels, psf=m.get("lines_psf"))
         use = np.isfinite(ln["est"]) & ((ln["cnt"] > cnt) | ~np.isfinite(est))
         est, eps, cnt = est.copy(), eps.copy(), cnt.copy()
         est[use], eps[use], cnt[use] = ln["est"][use], ln["eps"][use], ln["cnt"][use]
-        model[use] = np.where(ln["kind"][use] == lines.BAR, 2, 3)  # BlockModel.LINE / GRATING
+        model[use] = np.where(ln["kind"][use] == line_model.BAR, 2, 3)  # BlockModel.LINE / GRATING
         below, over = below.copy(), over.copy()
         below[use] = False
         over[use] = ln["est"][use] > LEVEL_UPPER * pair[0]

@@ -1,7 +1,8 @@
-"""Stage 0 of the estimator, when a frame cannot tell its own noise: JPEG frames.
+"""Before the estimator, when a frame cannot tell its own noise (JPEG frames): the camera's noise.
 
-Part of :mod:`blurlib.estimate` (:func:`measure_noise`, :func:`jpeg_steps`,
-:class:`JPEGWarning`; ``blur_map(image, noise=...)`` and every estimator that takes
+Part of :mod:`blurlib.estimate` (:func:`measure_noise`; the JPEG check itself,
+:func:`~blurlib.estimate.jpeg.jpeg_steps` and :class:`~blurlib.estimate.jpeg.JPEGWarning`, is
+:mod:`blurlib.estimate.jpeg`; ``blur_map(image, noise=...)`` and every estimator that takes
 ``noise=`` use the noise given instead of the frame's own estimate). docs/own-camera.md,
 "JPEG frames: give the camera's noise", says when it matters and what was measured.
 
@@ -40,10 +41,10 @@ from ...io.images import estimator_input, frame_sequence
 from ..jpeg import JPEGWarning, jpeg_steps
 from ..luminance import as_luminance
 
-__all__ = ["JPEGWarning", "jpeg_steps", "measure_noise", "NOISE_SCALE"]
+__all__ = ["measure_noise", "NOISE_SCALE"]
 
 #: Gradient scale (px) :func:`measure_noise` reads the fluctuation at: the finest scale of
-#: the texture model's levels (``texture.default_levels``: 1, 2 and 4 px on each plane).
+#: the texture model's levels (``texture.model.default_levels``: 1, 2 and 4 px on each plane).
 NOISE_SCALE = 1.0
 #: Tiles (:data:`_MOTION_TILE` px) whose mean frame-to-frame gradient energy exceeds this
 #: many times the other tiles' are left out of :func:`measure_noise` (something changed in

@@ -432,7 +432,7 @@ def default_levels(model: PSFModel, pyramid: bool = True, *, sigma_a=None, sigma
     them). ``texture_tables(model, default_levels(model))`` builds the tables a first
     ``blur_map(..., texture=True)`` would (a few seconds; :class:`blurlib.LoomingMonitor`
     does it when it is made, so that its first frame does not wait). ``max_depth``: the
-    deepest plane (default :data:`MAX_DEPTH`; the window reading of :mod:`.texture_window`
+    deepest plane (default :data:`MAX_DEPTH`; the window reading of :mod:`.window`
     goes one plane deeper)."""
     from ..scales import _resolve_levels
 

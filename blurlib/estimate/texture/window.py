@@ -14,9 +14,9 @@ blur of the last frame is known. This module uses both:
    scale must keep at least as much, and :data:`MIN_ENERGY`), and the ratio ``q`` read
    through that level's table (:func:`window_tables`), one plane deeper than per block
    (:data:`WINDOW_MAX_DEPTH`). A level whose predicted relative std is at most
-   :data:`.texture.TEXTURE_MAX_EPS` is usable; the precision includes how far the reading
+   :data:`.model.TEXTURE_MAX_EPS` is usable; the precision includes how far the reading
    moves with the noise's energy known to :data:`NOISE_ENERGY_ERROR`. (The per-block
-   :data:`.texture.GAMMA_RANGE` test is not applied: it guards readings of levels far beyond
+   :data:`.model.GAMMA_RANGE` test is not applied: it guards readings of levels far beyond
    their range, which weigh nothing here, and a photograph's spectrum steepening at coarse
    scales fails it where the reading is sound.) Where the finest level that reads says the
    blur is below its table, the window is sharper than any level reads: NaN.
@@ -71,7 +71,7 @@ WINDOW_SUPPORT = 128.0
 #: Half-width (octaves) of a level's triangular weight about its centre.
 WINDOW_BLEND_OCTAVES = 1.0
 #: A level's centre, in its middle scale (at full resolution): its weight is zero from
-#: twice that, :data:`.texture.FOLD_ONSET` times its largest scale, where a disc's side lobes
+#: twice that, :data:`.model.FOLD_ONSET` times its largest scale, where a disc's side lobes
 #: begin to fold its reading (docs/lines_and_texture.md, "Where it fails").
 WINDOW_LEVEL_CENTRE = 0.75
 #: Side (px) of the window tables' textures: the plane-3 level's scales see frequencies a
@@ -190,7 +190,7 @@ def _no_match(reference: float, centres: np.ndarray) -> str:
 
 def window_tables(model: PSFModel, levels) -> tuple:
     """The window reading's texture tables of ``model`` for ``levels``
-    (:func:`.texture.texture_tables` with :data:`WINDOW_SUPPORT`, :data:`WINDOW_TABLE_SIZE`
+    (:func:`.model.texture_tables` with :data:`WINDOW_SUPPORT`, :data:`WINDOW_TABLE_SIZE`
     and :data:`WINDOW_TABLE_SIGMAS`; built at first use, about 10 s, and cached)."""
     return _tx.texture_tables(model, levels, WINDOW_SUPPORT, WINDOW_TABLE_SIZE, WINDOW_TABLE_SIGMAS)
 
