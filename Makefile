@@ -42,13 +42,13 @@ $(STAMP): environment.txt pyproject.toml
 
 # numba compiles the fast path once (about 30 s) and caches it: no test or notebook compiles
 $(WARM): $(STAMP) blurlib/estimate/_kernels.py
-	$(BIN)/python -m blurlib.estimate warm
+	$(BIN)/python -m blurlib dev warm
 	@touch $@
 
 data: $(DATA_STAMP)  ## render the synthetic approach sequences (4 lenses x 2 tests) into data/synthetic/
 
 $(DATA_STAMP): $(STAMP) $(WARM) $(wildcard blurlib/_*.py blurlib/io/*.py blurlib/simulate/*.py) $(shell find blurlib/estimate -name "*.py") $(wildcard blurlib/estimate/tables/*.npz) blurlib/analysis/experiment.py blurlib/analysis/report.py blurlib/io/atomic.py
-	$(BIN)/python -m blurlib.analysis.report make-data --out data/synthetic
+	$(BIN)/python -m blurlib dev make-data --out data/synthetic
 	@touch $@
 
 data-real:  ## fetch the real fpd-xp005 frames into data/fpd-xp005 (needs internet and git)
@@ -60,8 +60,8 @@ build/notebooks/%.ipynb: notebooks/%.ipynb $(DATA_STAMP) $(shell find blurlib -n
 	@echo "  ran $<"
 
 figures: $(STAMP) $(WARM) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and every figure (figures/*.png + .csv, summary.csv, the approach GIF)
-	$(BIN)/python -m blurlib.analysis.report summary --figures figures
-	$(BIN)/python -m blurlib.plotting animate --data data/synthetic --out figures/approach_8mm.gif
+	$(BIN)/python -m blurlib dev summary --figures figures
+	$(BIN)/python -m blurlib dev animate --data data/synthetic --out figures/approach_8mm.gif
 	@echo "figures written to figures/"
 
 check-figures: figures  ## regenerate every figure, then check figures/ against the last commit (README, "Reproducible")

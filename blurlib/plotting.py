@@ -27,8 +27,15 @@ from pathlib import Path
 import matplotlib.pyplot as plt  # the backend comes from MPLBACKEND (Agg in headless runs)
 import numpy as np
 import pandas as pd
-from matplotlib.patches import Ellipse, Rectangle
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.colors import ListedColormap
+from matplotlib.patches import Circle, Ellipse, Patch, Rectangle
+from PIL import Image
 
+from . import teaching
+from .analysis import calibrate, experiment
+from .estimate import MAX_SIGMA_PX, BlockStatus, BlurMap, central_window
+from .io.datasets import load_synthetic
 from .simulate.optics import blur_circle_px, paper_camera
 
 __all__ = [
@@ -259,7 +266,6 @@ def fig02_blur_map(image, bmap, window=0.5):
     fig, data : one row per block: ``row``, ``col``, ``x0_px``, ``y0_px``, ``sigma_px``,
         ``status`` (name), ``in_window``.
     """
-    from .estimate import BlockStatus, BlurMap, central_window
 
     if not isinstance(bmap, BlurMap):
         raise TypeError(f"bmap must be a blurlib.BlurMap (blurlib.blur_map(image)), got {type(bmap).__name__}")
@@ -472,8 +478,9 @@ def error_table(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 # --- figures 11-14: the real fixed-focus camera (notebook 07) ----------------------------------
-#: Colours of :class:`blurlib.estimate.BlockStatus` codes 0..5 in the status panels.
-STATUS_COLORS = ("#4c72b0", "#dddddd", "#c44e52", "#8172b2", "#dd8452", "#55a868")
+#: Colours of :class:`blurlib.estimate.BlockStatus` codes 0..7 in the status panels, one per
+#: status (a test checks there is one for every status).
+STATUS_COLORS = ("#4c72b0", "#dddddd", "#c44e52", "#8172b2", "#dd8452", "#55a868", "#e8c547", "#222222")
 
 
 def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: float = 10.0):
@@ -497,10 +504,7 @@ def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: flo
     fig, data : one row per block and frame: ``z_mm``, ``range_mm``, ``block_row``,
         ``block_col``, ``sigma_px``, ``status`` (name), ``level``, ``in_window``.
     """
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
 
-    from .estimate import BlockStatus, BlurMap
 
     images, bmaps = list(images), list(bmaps)
     bad = [i for i, b in enumerate(bmaps) if not isinstance(b, BlurMap)]
@@ -512,9 +516,11 @@ def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: flo
         raise ValueError(f"images, bmaps, z_mm and range_mm must have the same non-zero length, got "
                          f"{len(images)}, {len(bmaps)}, {len(z_mm)}, {len(range_mm)}")
     names = [s.name for s in BlockStatus]
+    if len(STATUS_COLORS) < len(names):
+        raise RuntimeError(f"STATUS_COLORS has {len(STATUS_COLORS)} colours for {len(names)} statuses")
     cmap_status = ListedColormap(list(STATUS_COLORS[: len(names)]))
     k = len(images)
-    fig, ax = plt.subplots(3, k, figsize=(3.2 * k, 9.6), squeeze=False)
+    fig, ax = plt.subplots(3, k, figsize=(3.4 * k, 10.4), squeeze=False)
     parts, im = [], None
     for j, (img, bm, z, r) in enumerate(zip(images, bmaps, z_mm, range_mm)):
         in_win = bm.block_mask(window)
@@ -526,7 +532,8 @@ def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: flo
         codes = np.repeat(np.repeat(bm.status, bm.block, 0), bm.block, 1)[:h, :w]
         ax[2, j].imshow(codes, cmap=cmap_status, vmin=-0.5, vmax=len(names) - 0.5,
                         interpolation="nearest")
-        ax[2, j].set_title(", ".join(f"{n[:6]} {c}" for n, c in bm.reasons().items()), fontsize=7)
+        counts = [f"{n.lower()} {c}" for n, c in bm.reasons().items()]
+        ax[2, j].set_title("\n".join(", ".join(counts[i:i + 2]) for i in range(0, len(counts), 2)), fontsize=7)
         for a in ax[:, j]:
             a.set_xticks([]), a.set_yticks([])
             a.grid(False)
@@ -537,7 +544,8 @@ def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: flo
             "level": bm.level.ravel().astype(int), "in_window": in_win.ravel()}))
     fig.colorbar(im, ax=ax[1, :].tolist(), shrink=0.8, label="blur σ (px)")
     fig.legend(handles=[Patch(color=cmap_status(i), label=n) for i, n in enumerate(names)],
-               loc="lower center", ncol=len(names))
+               loc="lower center", ncol=4, fontsize=8, title="block status (bottom row)")
+    fig.subplots_adjust(bottom=0.1, hspace=0.45)
     return fig, pd.concat(parts, ignore_index=True)
 
 
@@ -576,9 +584,12 @@ def fig12_real_blur_vs_range(blur: pd.DataFrame, model: pd.DataFrame | None = No
             a.axvline(focus_mm, color="grey", lw=0.8)
             a.annotate("focus R_f", (focus_mm, 0.97), xycoords=("data", "axes fraction"),
                        xytext=(3, 0), textcoords="offset points", color="grey", va="top")
-        a.set_xlabel("range R (mm)")
         a.set_title(f"window {stat} of block σ")
         a.legend(fontsize=8)
+    for a in ax:
+        a.set_xlabel("range R (mm), approach from left to right")
+        if not a.xaxis_inverted():
+            a.invert_xaxis()  # sharey only: each panel's own x axis, range decreasing as in the approach
     ax[0].set_ylabel("blur σ (px)")
     fig.tight_layout()
     data = blur[cols].rename(columns={"blur_mean": "blur_mean_px", "blur_median": "blur_median_px",
@@ -656,7 +667,7 @@ def fig14_real_range_from_blur(ranges: pd.DataFrame, title: str = "", calibratio
     ax[0].plot([0, hi], [0, hi], "k--", lw=0.8)
     ax[0].set_xlabel("true range (mm)"), ax[0].set_ylabel("range from blur (mm)")
     ax[1].axhline(0, color="k", lw=0.8)
-    ax[1].set_xlabel("true range (mm)"), ax[1].set_ylabel("relative error (R_blur - R) / R")
+    ax[1].set_xlabel("true range (mm)"), ax[1].set_ylabel("relative range error (R_blur − R) / R\n(estimate − true)")
     for a in ax:
         a.legend(fontsize=8)
     if title:
@@ -769,8 +780,9 @@ def fig21_own_camera(blur: pd.DataFrame, model: pd.DataFrame, history: pd.DataFr
 
 
 # --- teaching: the defocus explorer (notebook 10) and the approach animation --------------------
-#: Top of the estimator's measuring range (px), drawn as a guide (:func:`blurlib.blur_map`).
-ESTIMATOR_TOP_PX = 12.0
+#: Top of the estimator's measuring range (px) for the disc the explorer renders and measures,
+#: drawn as a guide: :data:`blurlib.estimate.MAX_SIGMA_PX` (docs/theory.md, "Notation and units").
+ESTIMATOR_TOP_PX = MAX_SIGMA_PX["disc"]
 _FORM_COLORS = {"true": "black", "paper": "#d1495b", "finite": "#1f4e9c"}
 
 
@@ -808,7 +820,6 @@ def _ray_panel(ax, view) -> None:
 
 def _coc_panel(ax, view) -> None:
     """The blur circle on the sensor's pixel grid, to scale, with the Gaussian model sigma."""
-    from matplotlib.patches import Circle
 
     o = view.optics
     c, sig = o["blur_circle_px"], o["sigma_px"]
@@ -854,7 +865,6 @@ def fig20_defocus_explorer(view):
     _coc_panel(a_coc, view)
 
     img, bm = view.frame.image, view.bmap
-    from .estimate import central_window
 
     x0, y0, x1, y1 = central_window(img.shape, st.window)
     a_img.imshow(img, cmap="gray", vmin=0, vmax=255)
@@ -875,7 +885,7 @@ def fig20_defocus_explorer(view):
                    min(o["dof_far_mm"], cur["range_mm"].max()), color="#2a9d5c", alpha=0.15,
                    label="depth of field (c ≤ 1 px)")
     a_blur.plot(cur["range_mm"], cur["sigma_px"], color="#1f4e9c", lw=1.4, label="model σ (thin lens + floor)")
-    a_blur.axhline(ESTIMATOR_TOP_PX, color="0.4", ls=":", lw=1, label="estimator's range ends")
+    a_blur.axhline(ESTIMATOR_TOP_PX, color="0.4", ls=":", lw=1, label=f"estimator's range ends (σ_max = {ESTIMATOR_TOP_PX:.0f} px, disc)")
     a_blur.axvline(st.focus_mm, color="grey", ls="--", lw=0.8)
     a_blur.plot([st.range_mm], [o["sigma_px"]], "o", color="#1f4e9c", ms=6)
     if np.isfinite(m.mean):
@@ -891,7 +901,7 @@ def fig20_defocus_explorer(view):
     a_loom.plot(cur["range_mm"], cur["looming_paper"], color=_FORM_COLORS["paper"], lw=1.3,
                 label="paper's form dc / c")
     a_loom.plot(cur["range_mm"], cur["looming_finite"], color=_FORM_COLORS["finite"], lw=1.3, ls="--",
-                label="finite-focus form dc / (c ± c_f)")
+                label="finite-focus form dc / (c ± c_∞)")
     a_loom.axvline(st.focus_mm, color="grey", ls="--", lw=0.8)
     a_loom.axvline(st.range_mm, color="#ffb000", lw=1.2)
     for key in ("true", "paper", "finite"):
@@ -920,9 +930,8 @@ def defocus_explorer(focal_length_mm: float = 25.0, f_number: float = 2.8, focus
     -------
     fig, data : as :func:`fig20_defocus_explorer`.
     """
-    from .teaching import explore
 
-    return fig20_defocus_explorer(explore(focal_length_mm=focal_length_mm, f_number=f_number,
+    return fig20_defocus_explorer(teaching.explore(focal_length_mm=focal_length_mm, f_number=f_number,
                                           focus_mm=focus_mm, range_mm=range_mm, **state))
 
 
@@ -932,8 +941,6 @@ def _gif_writer(fps: float, colors: int, hold_last_s: float):
     Median-cut quantisation without dithering is deterministic, so the same frames give the
     same bytes; fewer colours and no dither noise also make the GIF much smaller.
     """
-    from matplotlib.animation import PillowWriter
-    from PIL import Image
 
     class _Writer(PillowWriter):
         def finish(self):
@@ -980,7 +987,6 @@ def approach_animation(movie, out_path, *, fps: float = 4.0, dpi: int = 90, colo
     pathlib.Path
         The GIF. Deterministic: the same movie gives the same bytes.
     """
-    from matplotlib.animation import FuncAnimation
 
     if not (isinstance(fps, (int, float)) and fps > 0):
         raise ValueError(f"fps must be a positive number, got {fps!r}")
@@ -990,7 +996,6 @@ def approach_animation(movie, out_path, *, fps: float = 4.0, dpi: int = 90, colo
     if out.suffix.lower() != ".gif":
         raise ValueError(f"out_path must end in .gif, got {str(out_path)!r}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    from .estimate import central_window
 
     tab = movie.table
     r = tab["range_mm"].to_numpy(float)
@@ -1063,63 +1068,43 @@ def approach_animation(movie, out_path, *, fps: float = 4.0, dpi: int = 90, colo
     return out
 
 
-def main(argv=None) -> int:
-    """``python -m blurlib.plotting animate``: the approach GIF that ``make figures`` writes.
+def write_approach_animation(data="data/synthetic", out="figures/approach_8mm.gif", *, lens: str = "8mm",
+                             test: int = 1, calibrate_test: int = 2, r_min_mm: float = 400.0,
+                             ma_window: int = 15, every: int = 2, cache="build/cache"):
+    """The approach GIF that ``make figures`` writes (``blurlib dev animate``), with its table.
 
     Measures the rendered approach ``<data>/<lens>/test<test>`` (``make data``; the measured
-    table is :func:`blurlib.analysis.experiment.paper_results`, cached), calibrates the finite-focus
-    offset c_f on another test of the same lens (:func:`blurlib.analysis.calibrate.calibrate_focus_offset`),
-    and writes :func:`approach_animation` of :func:`blurlib.teaching.approach_movie` with a
-    CSV of the plotted table beside the GIF.
+    table is :func:`blurlib.analysis.experiment.paper_results`, cached in ``cache``), calibrates
+    the finite-focus offset c_f (px) on another test of the same lens
+    (:func:`blurlib.analysis.calibrate.calibrate_focus_offset`; ``calibrate_test=0``: the
+    paper's form, c_f = 0), and writes :func:`approach_animation` of
+    :func:`blurlib.teaching.approach_movie` to ``out`` with a CSV of the plotted table beside it.
+
+    Returns
+    -------
+    (pathlib.Path, blurlib.teaching.ApproachMovie, float)
+        The GIF written, the movie drawn and the offset c_f used (px).
+
+    Raises
+    ------
+    ValueError
+        ``data`` holds no run of ``lens`` and ``test`` (or of ``calibrate_test``).
     """
-    import argparse
-    import sys
-    import time
-
-    from .analysis import calibrate, experiment
-    from . import teaching
-    from .io.datasets import load_synthetic
-
-    p = argparse.ArgumentParser(prog="python -m blurlib.plotting",
-                                description="figures that are not a notebook's: the approach animation")
-    sub = p.add_subparsers(dest="command", required=True)
-    a = sub.add_parser("animate", help="write a GIF of an approach (frame, blur map, looming, warning)")
-    a.add_argument("--data", default="data/synthetic", help="the rendered approaches (make data)")
-    a.add_argument("--lens", default="8mm", help="lens preset of the sequence shown (default 8mm)")
-    a.add_argument("--test", type=int, default=1, help="test shown (default 1)")
-    a.add_argument("--calibrate-test", type=int, default=2,
-                   help="test whose blur-vs-1/R line gives c_f (default 2); 0: the paper's form, c_f = 0")
-    a.add_argument("--r-min-mm", type=float, default=400.0, help="minimum safe range R_min (mm)")
-    a.add_argument("--ma-window", type=int, default=15, help="trailing moving-average window (frames)")
-    a.add_argument("--every", type=int, default=2, help="show every N-th frame (default 2)")
-    a.add_argument("--out", default="figures/approach_8mm.gif", help="the GIF to write")
-    args = p.parse_args(argv)
-    t0 = time.time()
     config = experiment.PAPER
-    results = experiment.paper_results(config, args.data, cache="build/cache")
-    run = results[(results["lens"] == args.lens) & (results["test"] == args.test)].reset_index(drop=True)
+    results = experiment.paper_results(config, data, cache=cache)
+    run = results[(results["lens"] == lens) & (results["test"] == test)].reset_index(drop=True)
     if run.empty:
-        print(f"error: no run lens={args.lens!r} test={args.test} in {args.data}", file=sys.stderr)
-        return 2
+        raise ValueError(f"no run lens={lens!r} test={test} in data {str(data)!r} (make data renders them)")
     offset = 0.0
-    if args.calibrate_test:
-        cal = results[(results["lens"] == args.lens) & (results["test"] == args.calibrate_test)]
+    if calibrate_test:
+        cal = results[(results["lens"] == lens) & (results["test"] == calibrate_test)]
         if cal.empty:
-            print(f"error: no run lens={args.lens!r} test={args.calibrate_test} to calibrate on",
-                  file=sys.stderr)
-            return 2
+            raise ValueError(f"calibrate_test={calibrate_test}: no run of lens {lens!r} with that test in "
+                             f"{str(data)!r} to calibrate on (0 uses the paper's form)")
         offset = float(calibrate.calibrate_focus_offset(cal)["offset"].iloc[0])
-    seq = load_synthetic(args.data, lens=args.lens, test=args.test)
-    movie = teaching.approach_movie(seq, r_min_mm=args.r_min_mm, offset_px=offset, ma_window=args.ma_window,
-                                    every=args.every, window=config.window, blur=run)
-    out = approach_animation(movie, args.out)
-    movie.table.to_csv(out.with_suffix(".csv"), index=False, float_format="%.6g")
-    fw = movie.first_warning
-    when = f"at frame {fw}, {movie.table['range_mm'].iloc[fw]:.0f} mm" if fw >= 0 else "never"
-    print(f"{out}: {len(movie.shown)} frames, {out.stat().st_size / 1e6:.2f} MB, warning {when}, "
-          f"c_f = {offset:.3f} px, {time.time() - t0:.1f} s")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    seq = load_synthetic(data, lens=lens, test=test)
+    movie = teaching.approach_movie(seq, r_min_mm=r_min_mm, offset_px=offset, ma_window=ma_window,
+                                    every=every, window=config.window, blur=run)
+    path = approach_animation(movie, out)
+    movie.table.to_csv(path.with_suffix(".csv"), index=False, float_format="%.6g")
+    return path, movie, offset

@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 
 from blurlib.analysis import coverage as cov
-from blurlib.cli import _amount_radius
+from blurlib.cli._args import amount_radius as _amount_radius
 
 
 def _pct(x) -> str:

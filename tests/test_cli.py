@@ -343,7 +343,7 @@ def test_an_unexpected_exception_is_reported_as_a_bug(monkeypatch, capsys, tmp_p
     def boom(args):
         raise KeyError("oops")
 
-    monkeypatch.setattr(cli, "_cmd_blur", boom)
+    monkeypatch.setattr(cli.blur, "run", boom)
     image = tmp_path / "x.png"
     cv2.imwrite(str(image), np.zeros((32, 32), np.uint8))
     assert cli.main(["blur", str(image)]) == cli.EXIT_BUG
@@ -354,11 +354,11 @@ def test_an_unexpected_exception_is_reported_as_a_bug(monkeypatch, capsys, tmp_p
 
 
 def test_the_window_argument_parses_fractions_and_rectangles():
-    assert cli._window("0.8") == 0.8
-    assert cli._window("10, 20, 300, 200") == (10, 20, 300, 200)
+    assert cli._args.window_arg("0.8") == 0.8
+    assert cli._args.window_arg("10, 20, 300, 200") == (10, 20, 300, 200)
     for bad in ("0", "1.5", "-0.2", "a", "1,2,3", "5,5,5,9", "1,2,x,4"):
         with pytest.raises(Exception) as info:
-            cli._window(bad)
+            cli._args.window_arg(bad)
         assert bad in str(info.value)
 
 
@@ -402,7 +402,7 @@ def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
     assert blurlib.blur_map(image, texture=True).stats(0.5).n_valid > blurlib.blur_map(image).stats(0.5).n_valid
     parser = cli.build_parser()
     args = parser.parse_args(["loom", str(tmp_path), "--speed", "1", "--r-min", "1", "--texture", "--psf", "disc"])
-    assert cli._settings(args) == {"psf": "disc", "texture": True}
+    assert cli._frames.estimator_settings(args) == {"psf": "disc", "texture": True}
 
 
 def test_blur_suggests_the_texture_model_where_the_edge_models_leave_most_blocks(tmp_path, capsys):
@@ -413,7 +413,7 @@ def test_blur_suggests_the_texture_model_where_the_edge_models_leave_most_blocks
     board = tmp_path / "board.png"
     cv2.imwrite(str(fine), random_phase_texture(1.5, 1.0, shape=(192, 192), seed=3))
     cv2.imwrite(str(board), checkerboard(2.0, 24.0, (192, 192), seed=1))
-    assert cli._texture_share(blurlib.blur_map(blurlib.read_image(fine)), 0.5) > cli.TEXTURE_HINT_SHARE
+    assert cli.blur._texture_share(blurlib.blur_map(blurlib.read_image(fine)), 0.5) > cli.blur.TEXTURE_HINT_SHARE
     assert cli.main(["blur", str(fine), str(board)]) == 0
     err = capsys.readouterr().err
     assert "hint: in 1 of 2 images" in err and "--texture" in err

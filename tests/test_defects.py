@@ -346,7 +346,7 @@ def test_cli_mask_images_read_as_masks_and_fit_psf_sees_the_repair(tmp_path, cap
     cv2.imwrite(str(tmp_path / "zero_one.png"), truth.astype(np.uint8))  # 0/1: nonzero is defective
     cv2.imwrite(str(tmp_path / "deep.png"), truth.astype(np.uint16) * 255)  # 16 bit, 0/255
     for name in ("rgba.png", "lossy.jpg", "zero_one.png", "deep.png"):
-        assert np.array_equal(cli._read_defects(tmp_path / name), truth), name
+        assert np.array_equal(cli._frames.read_defects(tmp_path / name), truth), name
     cv2.imwrite(str(tmp_path / "small.png"), grey[:30, :30])
     assert cli.main(["blur", str(tmp_path / "img.png"), "--defects", str(tmp_path / "small.png")]) == cli.EXIT_INPUT
     err = capsys.readouterr().err

@@ -188,7 +188,7 @@ print(misses, hits)
 
 
 def test_compiled_kernels_are_cached_for_later_processes():
-    # make env compiles them (python -m blurlib.estimate warm); whatever ran before, the
+    # make env compiles them (blurlib dev warm); whatever ran before, the
     # second process must load every kernel it runs from the cache, compiling none
     env = dict(os.environ, NUMBA_DISABLE_JIT="0")
     runs = [subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True, env=env)

@@ -5,22 +5,18 @@ approach sequences (:func:`blurlib.analysis.experiment.make_data`), reads the pe
 :func:`blurlib.analysis.experiment.paper_results`, applies the corrections of :mod:`blurlib.analysis.calibrate`
 and writes ``figures/summary.csv``. ``make data`` and ``make figures`` run it::
 
-    python -m blurlib.analysis.report make-data --out data/synthetic
-    python -m blurlib.analysis.report summary --data data/synthetic --figures figures
-
-Like :mod:`blurlib.plotting`, it is a consumer: ``import blurlib`` does not import it.
+    blurlib dev make-data --out data/synthetic
+    blurlib dev summary --data data/synthetic --figures figures
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 import pandas as pd
 
 from .calibrate import calibrate_focus_offset, calibrate_quadrature, corrected_results, quadrature_results
-from .experiment import PAPER, ApproachConfig, make_data, paper_results, summarise
+from .experiment import PAPER, ApproachConfig, paper_results, summarise
 
 
 def summary_table(results: pd.DataFrame) -> pd.DataFrame:
@@ -174,25 +170,3 @@ def write_summary(data_root="data/synthetic", figures="figures",
     out.mkdir(parents=True, exist_ok=True)
     summ.to_csv(out / "summary.csv", index=False, float_format="%.6g")
     return summ
-
-
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m blurlib.analysis.report",
-                                description="render the approach data; write figures/summary.csv")
-    sub = p.add_subparsers(dest="cmd", required=True)
-    d = sub.add_parser("make-data", help="render the synthetic approach sequences")
-    d.add_argument("--out", default="data/synthetic", help="output folder")
-    d.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    s = sub.add_parser("summary", help="write summary.csv (looming errors per method)")
-    s.add_argument("--data", default="data/synthetic", help="rendered sequences (make data)")
-    s.add_argument("--figures", default="figures", help="output folder")
-    a = p.parse_args(argv)
-    if a.cmd == "make-data":
-        make_data(a.out, PAPER, workers=a.workers)
-    else:
-        print(write_summary(a.data, a.figures).to_string(index=False))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

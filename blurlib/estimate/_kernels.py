@@ -3,7 +3,7 @@
 Part of :mod:`blurlib.estimate` (see its docstring for the method, and docs/realtime.md, "How the
 fast path works"). Five families, each a plain loop that numba compiles once per machine (the
 compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms the cache with
-``python -m blurlib.estimate warm``, so no test or notebook pays the compilation):
+``blurlib dev warm``, so no test or notebook pays the compilation):
 
 * **Filters** over a rectangle of a pyramid plane (:func:`smooth_y`, :func:`smooth_x`,
   :func:`deriv_x`, :func:`deriv_y`, and :func:`deriv_x_at`, :func:`deriv_y_at` at one pixel).
@@ -1434,7 +1434,7 @@ def pool_sums(a, k, nby, nbx, out):
 def warm() -> None:
     """Compile every kernel for the argument types the estimator passes (and cache it).
 
-    ``python -m blurlib.estimate warm`` runs this as the last step of ``make env``: numba
+    ``blurlib dev warm`` runs this as the last step of ``make env``: numba
     compiles each kernel once per machine (some seconds) and keeps the result in
     ``blurlib/estimate/__pycache__``, so later processes (tests, notebooks) load it in
     milliseconds. Calling it again is cheap.

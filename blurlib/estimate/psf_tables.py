@@ -14,7 +14,7 @@ ratio is inverted on its orientation's curve.
 The tables are deterministic (no noise, fixed grids). The disc's tables for the
 levels of :data:`.scales.TABULATED_LEVELS` ship with the package in ``tables/disc.npz``, made by::
 
-    python -m blurlib.estimate build-tables
+    blurlib dev tables --build
 
 (a few minutes); any other model, level set or setting is built at first use and kept in
 memory (:func:`save_tables` / :func:`load_tables` keep them on disk). The machinery only
@@ -23,7 +23,6 @@ needs a model's ``profile(size, theta)``, so other edge-like structures can reus
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import dataclass
@@ -38,7 +37,7 @@ from .models import DISC, PSFModel
 from .scales import LEVEL_UPPER, TABULATED_LEVELS, _measure_levels
 
 __all__ = ["LevelTable", "level_table", "model_tables", "save_tables", "load_tables",
-           "THETAS", "N_OFFSETS", "TABLE_DIR"]
+           "THETAS", "N_OFFSETS", "TABLE_DIR", "rebuild_shipped", "describe_tables"]
 
 #: Edge-normal orientations (radians) of the table-building edges: 0 to 45 degrees (the
 #: others follow by the pixel grid's symmetries).
@@ -294,26 +293,23 @@ def _load_shipped() -> None:
         load_tables(DISC, p)
 
 
-def main(argv=None) -> int:
-    """``python -m blurlib.estimate build-tables [--out DIR]``: rebuild the shipped tables.
+def rebuild_shipped(out=TABLE_DIR) -> Path:
+    """Measure the disc's tables afresh (never from the shipped file) and write ``out/disc.npz``.
 
-    ``show-tables`` prints what the shipped tables hold.
+    ``blurlib dev tables --build`` runs this (a few minutes); returns the file written.
     """
-    ap = argparse.ArgumentParser(prog="python -m blurlib.estimate",
-                                 description="Build the inversion tables shipped with blurlib.")
-    ap.add_argument("command", choices=["build-tables", "show-tables"])
-    ap.add_argument("--out", default=str(TABLE_DIR), help="directory (default: the package's)")
-    args = ap.parse_args(argv)
-    if args.command == "build-tables":
-        _load_shipped.done = True  # measure afresh, never reuse the shipped file
-        p = save_tables(DISC, Path(args.out) / "disc.npz")
-        print(f"wrote {p}")
+    _load_shipped.done = True  # measure afresh, never reuse the shipped file
+    return save_tables(DISC, Path(out) / "disc.npz")
+
+
+def describe_tables() -> list[str]:
+    """One line per tabulated level of the disc: its sigma range (px), reach and spread."""
     _load_shipped()
+    lines = []
     for pair in TABULATED_LEVELS:
         t = level_table(DISC, pair)
         top = [float(t.sigma[np.isfinite(row)][-1]) for row in t.ratio]
-        print(f"disc ({pair[0]:.3g}, {pair[1]:.3g}): sigma {t.sigma[0]:.3f}-{t.sigma[-1]:.2f} px (reach per "
-              f"orientation {min(top):.1f}-{max(top):.1f} px), max relative spread over "
-              f"offsets {np.nanmax(t.spread):.4f}")
-    return 0
-
+        lines.append(f"disc ({pair[0]:.3g}, {pair[1]:.3g}): sigma {t.sigma[0]:.3f}-{t.sigma[-1]:.2f} px (reach per "
+                     f"orientation {min(top):.1f}-{max(top):.1f} px), max relative spread over "
+                     f"offsets {np.nanmax(t.spread):.4f}")
+    return lines
