@@ -227,10 +227,14 @@ def _loomings(camera: Camera, ranges: np.ndarray) -> dict:
 
 @lru_cache(maxsize=16)
 def _frame_and_map(camera: Camera, range_mm: float, square_mm: float, seed: int):
-    """Render and measure one frame; cached, since a widget redraws the same state often."""
+    """Render and measure one frame; cached, since a widget redraws the same state often.
+
+    The frame is rendered with the defocus disc and measured with the same PSF model
+    (``psf=frame.psf``): read as a Gaussian, a disc-blurred edge reads about 10-20 % high
+    (docs/psf-models.md)."""
     frame = render(camera, Checkerboard(square_mm=square_mm), range_mm, seed=seed)
     frame.image.setflags(write=False)
-    return frame, blur_map(frame.image)
+    return frame, blur_map(frame.image, psf=frame.psf)
 
 
 def explore(state: DefocusState | None = None, **changes) -> DefocusView:

@@ -255,6 +255,19 @@ def test_load_synthetic_reads_folder_and_csv(tmp_path):
     assert seq.z_mm is None and seq.settings == {}
 
 
+@pytest.mark.parametrize("psfs, settings", [(["disc"] * 3, {"psf": "disc"}),
+                                            (["gaussian"] * 3, {"psf": "gaussian"}),
+                                            (["disc", "gaussian", "disc"], {}), (["moffat"] * 3, {})])
+def test_load_synthetic_settings_name_the_rendered_psf(tmp_path, psfs, settings):
+    # frames rendered with the disc must be measured with the disc (issue 31: notebooks 01 and
+    # 10 read disc frames with the default Gaussian); a mixed or unknown column gives the defaults
+    folder = _make_synthetic(tmp_path, n=3)
+    rows = (folder / "metadata.csv").read_text().splitlines()
+    rows = [rows[0] + ",psf"] + [r + f",{p}" for r, p in zip(rows[1:], psfs)]
+    (folder / "metadata.csv").write_text("\n".join(rows) + "\n")
+    assert load_synthetic(tmp_path, "25mm", 1).settings == settings
+
+
 def test_load_synthetic_frame_column_as_file_name(tmp_path):
     _make_synthetic(tmp_path, lens="8mm", test=2, n=3, frame_col=lambda k: f"frame_{k:03d}.png")
     seq = load_synthetic(tmp_path, lens="8mm", test=2)

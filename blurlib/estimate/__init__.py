@@ -73,7 +73,7 @@ fixed point). Every part of this is continuous, so the estimate has no steps whe
 passes from one level to the next. How far the blended levels disagree is
 ``BlurMap.misfit`` (small when the PSF model fits, :func:`psf_fit`). A block whose blur
 exceeds what the coarsest level resolves is ``BEYOND_RANGE`` (NaN): a Gaussian is measured
-to about ``3 x 32`` px, a disc to about 45 px (the coarsest table ends at 48 px; a ratio
+to about ``3 x 32`` px, a disc to about 46 px (:data:`MAX_SIGMA_PX`; the coarsest table ends at 48 px; a ratio
 within its noise of the large-blur limit is beyond a level's range, and a block beyond a
 coarser level's range is beyond every finer one's), depending on noise and contrast. A pair given by the caller is used as it is,
 as one level.
@@ -114,7 +114,7 @@ from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, central_wind
 from .luminance import as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, PSF_NAMES, PSFModel, invert_ratio, reblur_ratio
 from .pipeline import EstimatorSettings, PSFFit, blur_map, mean_blur, psf_fit
-from .scales import DEFAULT_LEVELS, TABULATED_LEVELS
+from .scales import DEFAULT_LEVELS, MAX_SIGMA_PX, TABULATED_LEVELS
 from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .jpeg import JPEGWarning, jpeg_steps
 from .sensor.noise import measure_noise
@@ -134,6 +134,7 @@ __all__ = [
     "noise_sigma",
     "DEFAULT_LEVELS",
     "TABULATED_LEVELS",
+    "MAX_SIGMA_PX",
     "EstimatorSettings",
     "PSF_NAMES",
     "PSFModel",

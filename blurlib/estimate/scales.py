@@ -18,13 +18,13 @@ from .edges import _NONE_U8, LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plan
 from .models import SIGMA_MIN, _lut
 
 __all__ = ["DEFAULT_LEVELS", "TABULATED_LEVELS", "LEVEL_CENTRE", "BLEND_OCTAVES", "BLEND_STEPS", "LEVEL_UPPER",
-           "MIN_SUPPORT"]
+           "MIN_SUPPORT", "DISC_REACH", "MAX_SIGMA_PX"]
 
 #: Default re-blur pairs (sigma_a, sigma_b) in pixels, finest first. A Gaussian edge is
 #: measured by a level to about LEVEL_UPPER * sigma_a, a defocus disc only to about sigma_a
 #: (its derivative is a flat-topped semicircle 4 sigma wide, which the ratio of a pair
 #: cannot tell from a wider one once it outgrows the pair's kernels): the two coarse levels
-#: carry the disc to 30 px and more (docs/psf-models.md).
+#: carry the disc to about 46 px (:data:`MAX_SIGMA_PX`, docs/psf-models.md).
 DEFAULT_LEVELS: tuple[tuple[float, float], ...] = (
     (2.0, 4.0), (4.0, 8.0), (8.0, 16.0), (16.0, 32.0), (32.0, 64.0)
 )
@@ -46,6 +46,18 @@ BLEND_OCTAVES = 2.0
 BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
+#: A defocus disc is measured by a level to about this multiple of its sigma_a: there its
+#: ratio reaches the large-blur limit of every PSF (:func:`ratio_limit`) and stops bounding
+#: the blur (docs/psf-models.md, "Where a level stops").
+DISC_REACH = 1.45
+#: The estimator's largest measurable blur sigma (px) per built-in PSF model: the coarsest
+#: level's sigma_a times the model's reach, LEVEL_UPPER x 32 = 96 px for the Gaussian and
+#: DISC_REACH x 32 = 46.4 px for the disc (TABULATED_LEVELS). Past it a block is
+#: BEYOND_RANGE (NaN). Noise and contrast move the end a little: the rendered 50 mm approach
+#: reads valid disc frames to 44 px (420 mm) and none at 48 px (400 mm). The one number the
+#: notebooks and figures print as "the estimator's range" (docs/theory.md, "Notation").
+MAX_SIGMA_PX: dict = {"gaussian": LEVEL_UPPER * DEFAULT_LEVELS[-1][0],
+                      "disc": DISC_REACH * TABULATED_LEVELS[-1][0]}
 #: A block's measurement at a level covers at least this many plane pixels per side: where a
 #: block is smaller on the level's pyramid plane, its sums are pooled with its neighbours'.
 MIN_SUPPORT = 4.0

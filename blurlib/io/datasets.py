@@ -638,6 +638,14 @@ def _parse_column(values: list[str]):
     return list(values)
 
 
+def _rendered_psf_settings(columns: dict) -> dict:
+    """``{"psf": name}`` when every frame was rendered with the same built-in PSF (the CSV's
+    ``psf`` column), so that ``blur_map(frame, **seq.settings)`` inverts the model the frames
+    were drawn with; ``{}`` (the library defaults) when the column is absent or mixed."""
+    names = {str(v) for v in columns.get("psf", [])}
+    return {"psf": names.pop()} if len(names) == 1 and names <= {"disc", "gaussian"} else {}
+
+
 def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> ImageSequence:
     """A rendered approach sequence written by ``make data``.
 
@@ -660,6 +668,9 @@ def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> 
         Lazy frames in frame-number order (the approach order); ``range_mm`` from the CSV;
         ``metadata["columns"]`` holds every CSV column as an array in the same order
         (``focus_mm`` (mm), ``blur_circle_px`` (px), ``sigma_px`` (px), ``seed``, ...).
+        ``settings`` is ``{"psf": name}`` when the CSV's ``psf`` column names one built-in
+        PSF for every frame (``make data`` writes ``disc``): the estimator then inverts the
+        model the frames were rendered with; otherwise ``{}``.
 
     Raises
     ------
@@ -755,7 +766,7 @@ def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> 
     return ImageSequence(
         paths=tuple(files[n] for n, _ in numbered),
         range_mm=np.asarray(columns["range_mm"], dtype=float),
-        settings={},
+        settings=_rendered_psf_settings(columns),
         name=f"synthetic {lens} test{int(test)}",
         metadata={"source": str(folder), "lens": lens, "test": int(test), "columns": columns},
     )

@@ -215,10 +215,12 @@ def blur_circle_px(camera: Camera, distance_mm):
 
 
 def blur_sigma_px(camera: Camera, distance_mm, *, include_floor: bool = True):
-    """Gaussian blur sigma (pixels) of an object at ``distance_mm``.
+    """Moment-matched blur sigma (px) of an object at ``distance_mm``.
 
-    ``sigma = k (c/2) / p`` for the defocus alone; with ``include_floor`` the in-focus floor
-    is added in quadrature: ``sqrt(sigma_d**2 + sigma0**2)``.
+    ``sigma_d = k c / 2`` (c the blur-circle diameter in px) for the defocus alone, which for
+    the default ``k = 0.5`` is ``c / 4``, the per-axis standard deviation of the defocus disc
+    (docs/theory.md, "Notation and units"); with ``include_floor`` the in-focus floor is added
+    in quadrature: ``sqrt(sigma_d**2 + sigma0**2)``.
     """
     sd = camera.psf_factor * 0.5 * np.asarray(blur_circle_px(camera, distance_mm))
     if include_floor:
@@ -287,7 +289,7 @@ PAPER_LENSES: dict[str, Lens] = {"25mm": LENS_25MM, "8mm": LENS_8MM, "4.3mm": LE
 #: focal length alone. Blur then scales as f^2 (``K = A f s_f / (s_f - f)``, ``A = f / N``).
 #: Hand-worked, focused at 1 m on 7.4 um pixels: A = 17.86 mm, K = 939.8 mm^2; at 800 mm
 #: c = 939.8 (1/800 - 1/1000) = 0.235 mm = 31.8 px (the 25 mm lens: 7.7 px), a moment-matched
-#: sigma c / 4 of 7.9 px, reaching 30 px near 510 mm; c_f = K / s_f = 127 px (25 mm: 31 px).
+#: sigma c / 4 of 7.9 px, reaching the estimator's largest measurable disc (about 46 px) near 410 mm; c_f = K / s_f = 127 px (25 mm: 31 px).
 LENS_50MM = Lens(50.0, 2.8, "50mm")
 
 #: Every lens preset :func:`paper_camera` knows: the paper's three and the 50 mm lens.
@@ -302,7 +304,8 @@ machine-vision apertures f/2.8 (25 mm) and f/2 (8 mm, 4.3 mm) on a 1/3-inch VGA 
 pixels the blur-circle diameters at the close end are (docs/theory.md, "Thin lens and the circle of confusion"):
 25 mm at 800 mm: 7.7 px, at 500 mm: 31 px; 8 mm at 400 mm: 6.5 px; 4.3 mm at 200 mm: 5.0 px.
 With k = 0.5 these are Gaussian sigmas of about 1.9, 7.7, 1.6 and 1.25 px: the 25 mm lens
-reaches about 31 px at 200 mm (near the end of the estimator's range, about 30 px), the 8 mm
+reaches about 31 px at 200 mm (inside the estimator's range for the disc, ``MAX_SIGMA_PX['disc']``
+of about 46 px), the 8 mm
 lens a few pixels, and the 4.3 mm lens stays near the in-focus floor. No number was chosen to fit a figure.
 """
 
