@@ -21,7 +21,9 @@ Nothing in the library imports this module (figures are a consumer, not a depend
 
 from __future__ import annotations
 
+import math
 import re
+import warnings
 from pathlib import Path
 
 import matplotlib.pyplot as plt  # the backend comes from MPLBACKEND (Agg in headless runs)
@@ -33,7 +35,9 @@ from matplotlib.patches import Circle, Ellipse, Patch, Rectangle
 from PIL import Image
 
 from . import teaching
-from .analysis import calibrate, experiment
+from .analysis import calibrate, coverage, experiment
+from .collision.filters import moving_average
+from .collision.looming import looming
 from .estimate import MAX_SIGMA_PX, BlockStatus, BlurMap, central_window
 from .io.datasets import load_synthetic
 from .simulate.optics import blur_circle_px, paper_camera
@@ -1108,3 +1112,136 @@ def write_approach_animation(data="data/synthetic", out="figures/approach_8mm.gi
     path = approach_animation(movie, out)
     movie.table.to_csv(path.with_suffix(".csv"), index=False, float_format="%.6g")
     return path, movie, offset
+
+
+# --- the studies of lines and texture (notebooks 11 and 13; blurlib.analysis.coverage measures) ---
+def plot_texture_approach(approaches, *, ma_window: int = 15):
+    """Figure: per approach (rows of :func:`texture_approach`, one per lens), the blur of each
+    setting against the truth, and its moving-average looming against the true looming.
+
+    Returns
+    -------
+    (matplotlib.figure.Figure, pandas.DataFrame)
+        The figure and its data: one row per (lens, setting, frame) with ``blur_mean``,
+        ``sigma_total_px``, ``looming_ma``, ``looming_true`` (``v / R``) and
+        ``looming_true_blur_ma`` (the moving-average looming of the true blur: what a perfect
+        blur estimator gives, dashed).
+    """
+
+
+    fig, axes = plt.subplots(len(approaches), 2, figsize=(11, 3.4 * len(approaches)), squeeze=False,
+                             constrained_layout=True)
+    data = []
+    for (axb, axl), df in zip(axes, approaches):
+        lens, tex = df["lens"].iloc[0], df["texture"].iloc[0]
+        first = df[df["setting"] == df["setting"].iloc[0]].sort_values("frame")
+        axb.plot(first["range_mm"], first["sigma_total_px"], "k-", lw=2, label="truth")
+        for label, g in df.groupby("setting", sort=False):
+            lt = experiment.looming_table(g.sort_values("frame").reset_index(drop=True), ma_window=ma_window)
+            b = lt["blur_mean"].where(lt["blur_valid"])
+            axb.plot(lt["range_mm"], b, "o-", ms=3, label=f"{label} ({100 * lt['blur_valid'].mean():.0f} % frames)")
+            axl.plot(lt["range_mm"], lt["looming_ma"], "-", label=label)
+            lt["looming_true_blur_ma"] = moving_average(looming(lt["sigma_total_px"].to_numpy(float)), ma_window, mode="centred")
+            data.append(lt[["lens", "setting", "frame", "range_mm", "blur_mean", "sigma_total_px",
+                            "looming_ma", "looming_true", "looming_true_blur_ma"]])
+        axl.plot(first["range_mm"], data[-1]["looming_true"], "k-", lw=2, label="true (v / R)")
+        axl.plot(first["range_mm"], data[-1]["looming_true_blur_ma"], "k--", lw=1.5, label="true blur's")
+        axb.set(xlabel="range (mm)", ylabel="blur sigma (px)", title=f"{tex}, {lens} lens: blur",
+                xlim=(first["range_mm"].max(), first["range_mm"].min()))
+        axl.set(xlabel="range (mm)", ylabel="looming (1/frame)",
+                title=f"looming, moving average {ma_window}", xlim=axb.get_xlim())
+        axb.legend(fontsize=8)
+        axl.legend(fontsize=8)
+    return fig, pd.concat(data, ignore_index=True)
+
+
+def plot_blur_map_pair(frame, table: pd.DataFrame, after: str = "after (step + line)"):
+    """Figure: the frame, its blur map before and after the line model (or the texture model:
+    ``after`` is the third panel's title), and the models used."""
+
+    ny, nx = int(table["row"].max()) + 1, int(table["col"].max()) + 1
+    fig, axes = plt.subplots(1, 4, figsize=(13, 3.6), constrained_layout=True)
+    axes[0].imshow(frame.image, cmap="gray", vmin=0, vmax=255)
+    axes[0].set_title(f"frame, true blur {frame.sigma_total_px:.2f} px")
+    vmax = 2.0 * frame.sigma_total_px
+    for ax, col, title in ((axes[1], "sigma_before", "before (step)"),
+                           (axes[2], "sigma_after", after)):
+        im = ax.imshow(table[col].to_numpy().reshape(ny, nx), vmin=0, vmax=vmax, cmap="viridis")
+        fin = np.isfinite(table[col]).mean()
+        ax.set_title(f"{title}: {100 * fin:.0f} % blocks")
+    fig.colorbar(im, ax=axes[1:3], label="blur sigma (px)", shrink=0.8)
+    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3, "TEXTURE": 4}
+    m = table["model"].map(codes).to_numpy().reshape(ny, nx)
+    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"])
+    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=4.5)
+    if (table["model"] == "TEXTURE").any():
+        axes[3].set_title("model: grey none, blue step, orange line,\ngreen grating, red texture")
+    else:
+        axes[3].set_title("model: grey none, blue step,\norange line, green grating")
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.grid(False)
+    return fig
+
+
+def plot_coverage(table: pd.DataFrame):
+    """Figure: % finite and median error against sigma per input, before (dashed) and after."""
+
+    t = table[table["model"].isin(["all", "patch"])]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for i, (inp, g) in enumerate(t.groupby("input")):
+        c = f"C{i}"
+        for tag, ls in (("before", "--"), ("after", "-")):
+            h = g[g["lines"] == tag].sort_values("sigma")
+            axes[0].plot(h["sigma"], 100 * h["finite"], ls, color=c, marker="o",
+                         label=f"{inp} ({tag})")
+            axes[1].plot(h["sigma"], 100 * h["err"], ls, color=c, marker="o")
+    axes[0].axhline(80, color="k", lw=0.8, ls=":")
+    axes[1].axhline(10, color="k", lw=0.8, ls=":")
+    axes[1].axhline(15, color="grey", lw=0.8, ls=":")
+    axes[0].set(xlabel="true blur sigma (px)", ylabel="blocks / patches with an estimate (%)", ylim=(0, 105))
+    axes[1].set(xlabel="true blur sigma (px)", ylabel="median relative error (%)", yscale="log")
+    axes[0].legend(fontsize=7, ncol=2)
+    return fig
+
+
+def plot_scene(df: pd.DataFrame):
+    """Figure: each patch's estimate against the true blur over a :func:`texture_rows` sweep,
+    one panel per scene and PSF: the patches (thin), their median (bold), the truth (dashed)
+    and the truth with the scene's own blur in quadrature (dotted, ``floor_px`` of
+    :func:`scene_summary`).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`texture_rows`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+
+    _, by_scene = coverage.scene_summary(df)
+    groups = list(df.groupby(["texture", "psf"]))
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8), squeeze=False,
+                             constrained_layout=True)
+    for ax, ((tex, psf), g) in zip(axes[0], groups):
+        for _, p in g.groupby("patch"):
+            p = p.sort_values("truth")
+            ax.plot(p["truth"], p["est"], color="0.7", lw=0.7)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med = g.groupby("truth")["est"].median()
+        ax.plot(med.index, med.to_numpy(), "o-", color="C0", lw=2, label="median patch")
+        t = np.linspace(0.0, float(g["truth"].max()), 100)
+        ax.plot(t, t, "k--", lw=1, label="truth")
+        r = by_scene[(by_scene["texture"] == tex) & (by_scene["psf"] == psf)].iloc[0]
+        if math.isfinite(r.floor_px):
+            ax.plot(t, np.sqrt(t**2 + r.floor_px**2), "k:", lw=1,
+                    label=f"truth and the scene's own {r.floor_px:.2f} px")
+        rho = f"rho {r.rho_median:.2f}" if math.isfinite(r.rho_median) else "no rho"
+        ax.set(xlabel="true blur sigma (px)", ylabel="patch estimate (px)", xlim=(0, None), ylim=(0, None),
+               title=f"{tex}, {psf}: {100 * r.finite:.0f} % finite, {rho}")
+        ax.legend(fontsize=7)
+    return fig

@@ -47,6 +47,8 @@ import numpy as np
 import pandas as pd
 
 from blurlib.analysis import coverage as cov
+
+import studies  # scripts/studies.py: the study code only the scripts use
 from blurlib.cli._args import amount_radius as _amount_radius
 
 
@@ -58,7 +60,7 @@ def bars(quick: bool, lines: bool, psf: str = "gaussian", texture: bool = False)
     sig = (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 3.0, 4.0)
     wid = (2.0, 4.0, 8.0) if quick else (2.0, 3.0, 4.0, 6.0, 8.0)
     df = cov.bar_grating_rows(sig, wid, repeats=2 if quick else 4, lines=lines, psf=psf, texture=texture)
-    s = cov.summarise_bars(df)
+    s = studies.summarise_bars(df)
     print(f"\n## (a) bars and gratings blurred by the {psf} PSF, blur_map(psf={psf!r}, lines={lines}, texture={texture}): "
           "block estimates on the structure")
     print(f"{'kind':>8} {'sigma':>5} {'w':>4} | {'err':>6} {'finite':>6} {'ambig':>6} {'n':>4}")
@@ -105,7 +107,7 @@ def fpd_lines() -> None:
     if not os.environ.get("BLURLIB_FPD_XP005"):
         print("\n## (c') fpd-xp005 grid lines: BLURLIB_FPD_XP005 not set, skipped")
         return
-    df = cov.fpd_line_readings((-48, -30, -10, 0, 10, 20))
+    df = studies.fpd_line_readings((-48, -30, -10, 0, 10, 20))
     print("\n## (c') fpd-xp005 far side, the grid lines' readings at the finest level (d, r) and the bars "
           "that fit them (plane px)")
     with pd.option_context("display.width", 250, "display.max_colwidth", 60):
@@ -163,7 +165,7 @@ def real(quick: bool, lines: bool, texture: bool = False) -> None:
     if not os.environ.get("BLURLIB_FPD_XP005"):
         print("\n## (c) fpd-xp005: BLURLIB_FPD_XP005 not set, skipped")
         return
-    df = cov.fpd_rho(frames=(1,) if quick else (1, 2, 3), lines=lines, texture=texture)
+    df = studies.fpd_rho(frames=(1,) if quick else (1, 2, 3), lines=lines, texture=texture)
     print(f"\n## (c) fpd-xp005: Spearman rho of mean blur with |1/R - 1/R_f| (target >= 0.99), lines={lines}, "
           f"texture={texture}")
     with pd.option_context("display.width", 120):

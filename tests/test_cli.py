@@ -385,7 +385,7 @@ def test_blur_fit_psf_prints_the_estimators_fit(run_dir, capsys):
 
 @pytest.mark.slow  # over 5 s
 def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
-    from blurlib.analysis.coverage import random_phase_texture
+    from blurlib.simulate.patterns import random_phase_texture
 
     image = random_phase_texture(2.0, 2.0, shape=(192, 192), seed=3)
     path = tmp_path / "texture.png"
@@ -406,7 +406,7 @@ def test_blur_lines_and_texture_flags_reach_the_estimator(tmp_path, capsys):
 
 
 def test_blur_suggests_the_texture_model_where_the_edge_models_leave_most_blocks(tmp_path, capsys):
-    from blurlib.analysis.coverage import random_phase_texture
+    from blurlib.simulate.patterns import random_phase_texture
     from blurlib.simulate.patterns import checkerboard
 
     fine = tmp_path / "fine.png"

@@ -6,7 +6,9 @@ import pytest
 import blurlib
 from blurlib import BlockModel, BlockStatus
 from blurlib.estimate.lines import model as L
+from blurlib.simulate import patterns
 from blurlib.simulate.patterns import bar, checkerboard, grating, step_edge
+from scripts import studies
 
 
 def _valid(bm, model):
@@ -163,7 +165,7 @@ def test_coverage_scores_bars_and_names_its_textures():
     from blurlib.analysis import coverage
 
     df = coverage.bar_grating_rows((1.0,), (4.0,), repeats=1, kinds=("bar",))
-    s = coverage.summarise_bars(df)
+    s = studies.summarise_bars(df)
     assert len(s) == 1 and s["n"].iloc[0] == len(df) > 0
     assert set(df["model"]) <= {"NONE", "LINE", "STEP", "GRATING"}
     assert s["finite"].iloc[0] >= 0.8 and s["err"].iloc[0] < 0.10
@@ -210,5 +212,5 @@ def test_grating_bound_and_random_texture_slope():
     assert np.isinf(g[(1.0, 3.0)]) and np.isinf(g[(0.5, 2.0)])  # one harmonic below Nyquist
     assert g[(2.0, 4.0)] > 1.0 and g[(3.0, 8.0)] > 0.1
     for beta in (1.5, 2.5):
-        img = coverage.random_phase_texture(beta, 0.5, (256, 256), seed=1)
+        img = patterns.random_phase_texture(beta, 0.5, (256, 256), seed=1)
         assert abs(coverage.spectral_slope(img) - beta) < 0.3

@@ -18,7 +18,7 @@ import pytest
 from scipy.special import erf
 
 from blurlib import blur_map, mean_blur
-from blurlib.analysis.coverage import random_phase_texture
+from blurlib.simulate.patterns import random_phase_texture
 from blurlib.io.datasets import load_fpd_xp005
 from blurlib.estimate import GAUSSIAN, BlockModel, BlockStatus
 from blurlib.estimate.texture import model as tx
@@ -268,7 +268,8 @@ def test_lines_and_texture_together_fill_what_the_line_model_leaves():
 def test_texture_approach_is_reproducible_and_the_texture_model_reads_more_frames():
     import pandas as pd
 
-    from blurlib.analysis.coverage import plot_texture_approach, texture_approach, texture_approach_summary
+    from blurlib.analysis.coverage import texture_approach, texture_approach_summary
+    from blurlib.plotting import plot_texture_approach
 
     kw = dict(start_mm=1000.0, stop_mm=700.0, step_mm=50.0, seed=2)
     a = texture_approach("grass", "8mm", **kw)

@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from blurlib.analysis.coverage import random_phase_texture
+from blurlib.simulate.patterns import random_phase_texture
 from blurlib.estimate import GAUSSIAN
 from blurlib.estimate.texture import model as tx
 

@@ -36,6 +36,7 @@ from ..collision.cues import projected_scale
 from ..collision.looming import looming_threshold, true_looming
 from ..collision.monitor import LoomingMonitor
 from ..simulate.optics import Camera
+from ..simulate.optics import paper_camera
 
 __all__ = ["CUES", "AvoidanceResult", "closed_loop", "closed_loop_cues", "stop_table"]
 
@@ -290,7 +291,6 @@ def stop_table(lenses=("25mm", "8mm", "4.3mm"), *, offsets_px=None, ma_windows=(
     logs : pandas.DataFrame
         The per-frame logs, with ``lens``, ``ma_window`` and ``cue`` columns.
     """
-    from ..simulate.optics import paper_camera
 
     cues = list(cues)
     if "blur_finite" in cues and not isinstance(offsets_px, dict):

@@ -3,7 +3,6 @@
 Thin lens (docs/theory.md, "Thin lens and the circle of confusion" and "Looming"): a target at range R seen through a lens focused at
 R_f has a blur-circle diameter proportional to the defocus ``|1/R - 1/R_f|``. Nearer than
 focus the blur is therefore a straight line in ``1/R``::
-
     blur = K / R + b,        b = -K / R_f (plus the estimator's in-focus floor),
 
 and ``c_f = -b`` is the finite-focus offset of the looming ``L = dc / (c + c_f)``. This module
@@ -40,6 +39,9 @@ import pandas as pd
 
 from .._checks import _abbrev, _number, _positive, _series
 from .experiment import looming_table
+from ..simulate.optics import paper_camera
+from ..simulate.optics import Camera, blur_constant_mm2
+from ..collision.looming import looming as _looming
 
 __all__ = [
     "BlurRangeCalibration",
@@ -686,7 +688,6 @@ class QuadratureCalibration:
         >>> round(cal.slope_px_mm, 1), cal.focus_mm, round(cal.floor_px, 4)
         (7734.4, 1000.0, 0.4933)
         """
-        from ..simulate.optics import Camera, blur_constant_mm2
 
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a blurlib.simulate.optics.Camera, got {type(camera).__name__}")
@@ -741,7 +742,6 @@ class QuadratureCalibration:
         numpy.ndarray
             Looming (1/time unit); ``L[0]`` is NaN.
         """
-        from ..collision.looming import looming as _looming
 
         _side(side)
         c = np.atleast_1d(self.defocus_px(_series("blur", blur)))
@@ -1145,7 +1145,6 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
     >>> t["finite_focus_factor"].round(6).tolist()     # the same for every lens: 1000 / 100
     [10.0, 10.0]
     """
-    from ..simulate.optics import paper_camera
 
     r = _series("ranges_mm", ranges_mm)
     top = _positive("max_blur_px", max_blur_px)

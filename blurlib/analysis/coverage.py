@@ -21,8 +21,8 @@ issue on thin lines and texture). Three kinds of input:
   blocks. The scene's own blur (the photograph's, and a spectrum that falls faster than a
   power law at the finest scales: 0.7-1.2 px for most textures) is not in the truth: it makes
   the smallest sigmas read high (:func:`scene_floor` measures it and takes it out).
-* **real frames** (:func:`fpd_rho`): the fpd-xp005 focal sweep, as ``tests/test_real_frames.py``
-  measures it.
+The real frames' studies (the fpd-xp005 focal sweep) are ``scripts/studies.py``; the figures
+of these measurements are :mod:`blurlib.plotting`'s (``plot_coverage``, ``plot_scene``, ...).
 
 Nothing here asserts: the functions measure and return tables (pandas DataFrames).
 """
@@ -30,14 +30,26 @@ Nothing here asserts: the functions measure and return tables (pandas DataFrames
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pandas as pd
+from scipy.stats import spearmanr
 
+from ..collision.filters import moving_average
+from ..collision.looming import looming
 from ..estimate import BlockModel, BlockStatus, JPEGWarning, blur_map, measure_noise
-from ..simulate.patterns import bar, grating
+from ..estimate.models import DISC, _disc_radius
+from ..estimate.texture.window import TextureTracker
+from ..io.datasets import read_image
+from ..io.images import bit_depth
+from ..simulate.camera import TextureTarget, render
+from ..simulate.optics import magnification, paper_camera
+from ..simulate.patterns import bar, grating, random_phase_texture
+from .experiment import _blur_row, looming_table, summarise
 
 __all__ = [
     "DEV_TEXTURES",
@@ -47,7 +59,6 @@ __all__ = [
     "load_texture",
     "disc_structure",
     "bar_grating_rows",
-    "summarise_bars",
     "render_texture",
     "texture_rows",
     "summarise_textures",
@@ -57,18 +68,11 @@ __all__ = [
     "approach_frames",
     "texture_approach",
     "texture_approach_summary",
-    "plot_texture_approach",
-    "fpd_rho",
-    "fpd_line_readings",
     "grating_bound",
-    "random_phase_texture",
     "spectral_slope",
     "random_texture_rows",
     "blur_map_pair",
-    "plot_blur_map_pair",
     "coverage_table",
-    "plot_coverage",
-    "plot_scene",
 ]
 
 #: scikit-image images used to develop the estimator (bundled, no download).
@@ -126,7 +130,6 @@ def disc_structure(kind: str, sigma: float, width: float, shape=(160, 160), *, t
     the disc model's exact edge (:data:`blurlib.estimate.models.DISC`, pixel aperture at the
     structure's orientation ``theta``) summed over the structure's edges, with the grey
     levels, noise and 8-bit rounding of :func:`blurlib.simulate.patterns.bar`."""
-    from ..estimate.models import DISC, _disc_radius
 
     if kind not in ("bar", "grating"):
         raise ValueError(f"kind must be 'bar' or 'grating', got {kind!r}")
@@ -213,24 +216,8 @@ def bar_grating_rows(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.
 
 
 def _model_name(model, i, j) -> str:
-    from ..estimate import BlockModel
 
     return BlockModel(int(model[i, j])).name
-
-
-def summarise_bars(df: pd.DataFrame) -> pd.DataFrame:
-    """Per (kind, sigma, width): median |est / sigma - 1| and fraction of finite blocks."""
-    def agg(g):
-        ok = np.isfinite(g["est"])
-        rel = np.abs(g["est"][ok] / g["truth"][ok] - 1.0)
-        return pd.Series({
-            "err": float(np.median(rel)) if ok.any() else math.nan,
-            "finite": float(ok.mean()),
-            "n": int(len(g)),
-            "ambiguous": float((g["status"] == "AMBIGUOUS").mean()),
-        })
-
-    return df.groupby(["kind", "sigma", "width"]).apply(agg, include_groups=False).reset_index()
 
 
 def grating_bound(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 8.0), *,
@@ -266,27 +253,6 @@ def grating_bound(sigmas=(0.5, 1.0, 2.0, 3.0, 4.0), widths=(2.0, 3.0, 4.0, 6.0, 
             rows.append({"sigma": s, "width": w, "a1": amp[1], "a3": amp.get(3, 0.0),
                          "harmonics": len(ks), "crb": crb})
     return pd.DataFrame(rows)
-
-
-def random_phase_texture(beta: float, sigma: float, shape=(512, 512), *, std: float = 30.0,
-                         noise: float = 1.0, seed: int = 0) -> np.ndarray:
-    """A Gaussian random texture of power spectrum ``f^-beta`` (no edges, no bars: random
-    phases), Gaussian-blurred by ``sigma`` (px) in the Fourier domain, grey std ``std`` at
-    sigma 0.5 px, mean 125, plus noise, 8-bit. Natural images have ``beta`` about 2; the
-    same ``seed`` gives the same texture at every sigma."""
-    rng = np.random.default_rng(seed)
-    h, w = shape
-    fy = np.fft.fftfreq(h)[:, None]
-    fx = np.fft.fftfreq(w)[None, :]
-    f = np.hypot(fx, fy)
-    f[0, 0] = 1.0
-    amp = f ** (-beta / 2.0)
-    amp[0, 0] = 0.0
-    white = np.fft.fft2(rng.normal(size=shape))
-    base = np.real(np.fft.ifft2(white * amp * np.exp(-2.0 * math.pi**2 * 0.25 * f**2)))
-    img = np.real(np.fft.ifft2(white * amp * np.exp(-2.0 * math.pi**2 * sigma**2 * f**2)))
-    img = 125.0 + img * (std / base.std()) + rng.normal(0.0, noise, shape)
-    return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
 
 def spectral_slope(image, f_lo: float = 0.02, f_hi: float = 0.12) -> float:
@@ -356,8 +322,7 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
         The file is not a readable image, holds signed integers or floats outside [0, 1], or
         ``max_side`` is not a positive integer.
     """
-    import os
-
+    # scikit-image lazily: only the scene study needs it (declared in pyproject.toml)
     from skimage.color import rgb2gray
     from skimage.util import img_as_ubyte
 
@@ -365,11 +330,10 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
                                  or max_side < 1):
         raise ValueError(f"max_side must be a positive integer number of pixels or None, got {max_side!r}")
     if isinstance(source, str) and source in BUNDLED_TEXTURES:
-        import skimage.data
+        import skimage.data  # lazily, as above
 
         img = getattr(skimage.data, source)()
     elif isinstance(source, (str, os.PathLike)):
-        from ..io.datasets import read_image
 
         p = os.path.expanduser(os.fspath(source))
         if not os.path.exists(p) and not os.path.splitext(p)[1] and os.sep not in p:
@@ -386,14 +350,11 @@ def load_texture(source, *, max_side: int | None = None) -> np.ndarray:
     else:
         raise TypeError(f"source must be a bundled image's name or a path, got {type(source).__name__}")
     scale = None
-    if img.dtype == np.uint16:
-        # a 10-, 12- or 14-bit camera's values in a 16-bit file: scaled by that depth, judged
-        # from the whole image's largest grey or colour value (alpha left out), not by the
-        # file's 16 bits; said, since a dark photograph of full 16-bit depth reads so too
-        top = int((img[..., :3] if img.ndim == 3 else img).max())
-        bits = next(b for b in (10, 12, 14, 16) if top < 2**b)
+    if img.dtype == np.uint16:  # a 10-, 12- or 14-bit camera's values in a 16-bit file
+        bits = bit_depth(img)
         scale = float(2**bits - 1)
         if bits < 16:
+            top = int((img[..., :3] if img.ndim == 3 else img).max())
             warnings.warn(f"image {os.fspath(source)!r} is 16-bit with values up to {top}: read as {bits}-bit "
                           f"data (0-{2**bits - 1} is the full range)", UserWarning, stacklevel=2)
     if max_side is not None:  # the centre, before anything is converted (a large photograph)
@@ -420,8 +381,6 @@ def render_texture(texture: np.ndarray, sigma: float, psf: str = "gaussian", *, 
     -------
     blurlib.simulate.camera.Frame
     """
-    from ..simulate.camera import TextureTarget, render
-    from ..simulate.optics import magnification, paper_camera
 
     rows, cols = texture.shape
     H = int(rows / TEXELS_PER_PX) // PATCH * PATCH
@@ -456,8 +415,6 @@ def _patch_estimates(bm, H, W):
 
 def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
     """``image`` stored as a JPEG of ``quality`` (1-100, OpenCV's encoder) and decoded."""
-    import cv2
-
     if isinstance(quality, bool) or not isinstance(quality, (int, np.integer)) or not 1 <= quality <= 100:
         raise ValueError(f"jpeg quality must be an integer 1-100, got {quality!r}")
     ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
@@ -473,8 +430,6 @@ NOISE_FRAMES = 5
 def unsharp_mask(image: np.ndarray, amount: float, radius: float) -> np.ndarray:
     """``image`` sharpened as a camera's processing does: ``image + amount * (image - G_radius *
     image)`` (a Gaussian of std ``radius`` px), rounded and clipped to its 8-bit range."""
-    import cv2
-
     if not (isinstance(amount, (int, float)) and math.isfinite(amount) and amount >= 0):
         raise ValueError(f"sharpen amount must be a non-negative number, got {amount!r}")
     if not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
@@ -577,8 +532,6 @@ def patch_rank_correlation(df: pd.DataFrame) -> pd.DataFrame:
     sigma sweep (patches finite at 4 or more sigmas), its median and minimum over patches, and
     the fraction of finite patch estimates over the sweep: the stand-in, on rendered textures,
     for the per-patch rank correlation with defocus on a real focal sweep."""
-    from scipy.stats import spearmanr
-
     out = []
     for (tex, psf), g in df.groupby(["texture", "psf"]):
         rhos = []
@@ -718,14 +671,10 @@ def approach_frames(texture="grass", lens: str = "25mm", *, psf: str = "disc",
         The range (mm) and the frame (``frame.image``, ``frame.sigma_total_px``), each
         rendered when it is reached (the arguments are checked at the call).
     """
-    from ..simulate.camera import TextureTarget, render
-    from ..simulate.optics import magnification, paper_camera
 
     if not start_mm > stop_mm > 0 or not step_mm > 0:
         raise ValueError(f"need start_mm > stop_mm > 0 and step_mm > 0, got start_mm={start_mm!r}, "
                          f"stop_mm={stop_mm!r}, step_mm={step_mm!r}")
-    import os
-
     tex = load_texture(texture) if isinstance(texture, (str, os.PathLike)) else np.asarray(texture)
     if tex.ndim != 2:
         raise ValueError(f"texture must be a name, an image file or a 2-D grey image, got an array of shape "
@@ -777,8 +726,6 @@ def texture_approach(texture="grass", lens: str = "25mm", *, psf: str = "disc",
         ``sigma_total_px`` (the truth, px), and the columns of
         :func:`blurlib.analysis.experiment.sequence_blur` (``blur_mean`` etc.).
     """
-    from ..estimate.texture.window import TextureTracker
-    from .experiment import _blur_row
 
     settings = APPROACH_SETTINGS if settings is None else settings
     name = label if label is not None else (texture if isinstance(texture, str) else "custom")
@@ -814,11 +761,6 @@ def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.Dat
         a perfect blur estimator gives; near the focus distance blur looms faster than ``v /
         R``, docs/theory.md "The corrected form", so this is the estimator's own error).
     """
-    from scipy.stats import spearmanr
-
-    from .experiment import looming_table, summarise
-    from ..collision.filters import moving_average
-    from ..collision.looming import looming
 
     out = []
     for label, g in df.groupby("setting", sort=False):
@@ -842,155 +784,7 @@ def texture_approach_summary(df: pd.DataFrame, *, ma_window: int = 15) -> pd.Dat
     return pd.DataFrame(out)
 
 
-def plot_texture_approach(approaches, *, ma_window: int = 15):
-    """Figure: per approach (rows of :func:`texture_approach`, one per lens), the blur of each
-    setting against the truth, and its moving-average looming against the true looming.
-
-    Returns
-    -------
-    (matplotlib.figure.Figure, pandas.DataFrame)
-        The figure and its data: one row per (lens, setting, frame) with ``blur_mean``,
-        ``sigma_total_px``, ``looming_ma``, ``looming_true`` (``v / R``) and
-        ``looming_true_blur_ma`` (the moving-average looming of the true blur: what a perfect
-        blur estimator gives, dashed).
-    """
-    import matplotlib.pyplot as plt
-
-    from .experiment import looming_table
-    from ..collision.filters import moving_average
-    from ..collision.looming import looming
-
-    fig, axes = plt.subplots(len(approaches), 2, figsize=(11, 3.4 * len(approaches)), squeeze=False,
-                             constrained_layout=True)
-    data = []
-    for (axb, axl), df in zip(axes, approaches):
-        lens, tex = df["lens"].iloc[0], df["texture"].iloc[0]
-        first = df[df["setting"] == df["setting"].iloc[0]].sort_values("frame")
-        axb.plot(first["range_mm"], first["sigma_total_px"], "k-", lw=2, label="truth")
-        for label, g in df.groupby("setting", sort=False):
-            lt = looming_table(g.sort_values("frame").reset_index(drop=True), ma_window=ma_window)
-            b = lt["blur_mean"].where(lt["blur_valid"])
-            axb.plot(lt["range_mm"], b, "o-", ms=3, label=f"{label} ({100 * lt['blur_valid'].mean():.0f} % frames)")
-            axl.plot(lt["range_mm"], lt["looming_ma"], "-", label=label)
-            lt["looming_true_blur_ma"] = moving_average(looming(lt["sigma_total_px"].to_numpy(float)), ma_window, mode="centred")
-            data.append(lt[["lens", "setting", "frame", "range_mm", "blur_mean", "sigma_total_px",
-                            "looming_ma", "looming_true", "looming_true_blur_ma"]])
-        axl.plot(first["range_mm"], data[-1]["looming_true"], "k-", lw=2, label="true (v / R)")
-        axl.plot(first["range_mm"], data[-1]["looming_true_blur_ma"], "k--", lw=1.5, label="true blur's")
-        axb.set(xlabel="range (mm)", ylabel="blur sigma (px)", title=f"{tex}, {lens} lens: blur",
-                xlim=(first["range_mm"].max(), first["range_mm"].min()))
-        axl.set(xlabel="range (mm)", ylabel="looming (1/frame)",
-                title=f"looming, moving average {ma_window}", xlim=axb.get_xlim())
-        axb.legend(fontsize=8)
-        axl.legend(fontsize=8)
-    return fig, pd.concat(data, ignore_index=True)
-
-
 # --- real frames ------------------------------------------------------------------------------
-#: fpd-xp005 focus range (mm) and the near/far z ranges of tests/test_real_frames.py.
-FPD_FOCUS_MM = 56.0
-FPD_SIDES = {"near": (-95, -52), "far": (-48, 20)}
-
-
-def fpd_rho(frames=(1, 2, 3), workers: int = 2, lines: bool = False, texture: bool = False) -> pd.DataFrame:
-    """Spearman rho of the window's mean blur with the defocus |1/R - 1/R_f| per side of
-    focus on the fpd-xp005 frames (needs ``BLURLIB_FPD_XP005``), as tests/test_real_frames.py."""
-    from scipy.stats import spearmanr
-
-    from ..io.datasets import load_fpd_xp005
-    from .experiment import sequence_blur
-
-    out = []
-    for fr in frames:
-        seq = load_fpd_xp005(frame=fr)
-        df = sequence_blur(seq, window=0.5, progress=False, workers=workers,
-                           settings={**(seq.settings or {}), "lines": lines, "texture": texture})
-        z = np.asarray(seq.z_mm, float)
-        for side, (lo, hi) in FPD_SIDES.items():
-            sel = (z >= lo) & (z <= hi)
-            d = np.abs(1 / df["range_mm"][sel] - 1 / FPD_FOCUS_MM)
-            out.append({"frame": fr, "side": side,
-                        "rho": float(spearmanr(df["blur_mean"][sel], d).statistic),
-                        "n_valid_blocks_median": float(df["n_valid_blocks"][sel].median())})
-    return pd.DataFrame(out)
-
-
-def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_width=None) -> pd.DataFrame:
-    """Why the line model drops the fpd-xp005 far-side rho: the grid lines' own readings.
-
-    For the frame nearest each ``z`` (mm) of the far side: the range (mm), the median blur
-    of the STEP and LINE blocks of the central window (``blur_map(lines=True)``), and the
-    median spacing ``d`` and ratio ``r`` of the finest level's bar readings (plane px; the
-    estimator's own sums, recorded through the ``measure`` seam of the estimator), with every
-    Gaussian and disc bar ``(sigma, w)`` that gives them (:func:`blurlib.estimate.lines.model.bar_solutions`).
-    ``w_expected``: the grid line's width scaled from the first frame's Gaussian solution by
-    the range (the lines narrow as the camera backs away), or from ``in_focus_width`` (px);
-    ``gaussian_s_at_w_expected``: the Gaussian blur whose bar of that width has the measured
-    spacing, and ``its_r`` the ratio such a bar would show.
-    """
-    from ..io.datasets import load_fpd_xp005
-    from ..estimate import BlockModel
-    from ..estimate.pipeline import _blur_map_impl
-    from ..estimate.lines import model as L
-    from ..estimate.edges import _measure_plane
-    from ..estimate.models import DISC
-
-    seq = load_fpd_xp005(frame=frame)
-    z = np.asarray(seq.z_mm, float)
-    rng_mm = np.asarray(seq.range_mm, float)
-    disc_bar, _ = L.model_profiles(DISC)
-    rows, w0, r0 = [], in_focus_width, None
-    for zq in z_values:
-        i = int(np.argmin(np.abs(z - zq)))
-        sums = []
-
-        def measure(pl, scl, d, *a, **k):
-            m = _measure_plane(pl, scl, d, *a, **k)
-            # the finest default level (plane scales 1, 2, 4), not the line model's finer level
-            if d == 0 and "line_pixels" in m and tuple(float(t) for t in scl) == (1.0, 2.0, 4.0):
-                sums.append(L.measure_plane_lines(pl, scl, *m["line_pixels"])[L.BAR])
-            return m
-
-        img = np.asarray(seq.frames[i])
-        settings = {k: v for k, v in (seq.settings or {}).items() if k not in ("lines", "psf")}
-        bm = _blur_map_impl(img, settings.get("sigma_a"), settings.get("sigma_b"), settings.get("block", 16),
-                            settings.get("inversion", "exact"), presmooth=settings.get("presmooth"),
-                            snr=settings.get("snr", 8.0), min_edge_pixels=settings.get("min_edge_pixels", 4),
-                            precision=settings.get("precision", 0.05), pyramid=settings.get("pyramid", True),
-                            measure=measure, lines=True)
-        H, W = bm.sigma.shape
-        win = np.zeros((H, W), bool)
-        win[H // 4: 3 * H // 4, W // 4: 3 * W // 4] = True
-        st = win & bm.valid & (bm.model == BlockModel.STEP)
-        ln = win & bm.valid & (bm.model == BlockModel.LINE)
-        m = sums[0]
-        ok = (m["cnt"] >= 4) & (m["sden"] > 0)
-        r = float(np.median(m["snum"][ok] / m["sden"][ok]))
-        d = float(np.median(m["sd"][ok] / m["sden"][ok]))
-        gs = L.bar_solutions(r, d)
-        ds = L.bar_solutions(r, d, profile=disc_bar)
-        if w0 is None and gs:
-            w0, r0 = gs[0][1], rng_mm[i]
-        elif r0 is None:
-            r0 = rng_mm[i]
-        w_exp = (w0 * r0 / rng_mm[i]) if w0 is not None else math.nan
-        # the blur a Gaussian bar of the expected width needs for the measured spacing, and
-        # the ratio it would then show
-        s_w = r_w = math.nan
-        if np.isfinite(w_exp):
-            grid = np.geomspace(0.3, 6.0, 60)
-            dd = np.array([L.bar_reading(s_, w_exp)[0] for s_ in grid])
-            if dd.min() <= d <= dd.max():
-                s_w = float(np.exp(np.interp(d, dd, np.log(grid))))
-                r_w = L.bar_reading(s_w, w_exp)[1]
-        rows.append({"z_mm": float(z[i]), "range_mm": float(rng_mm[i]),
-                     "step_blur": float(np.median(bm.sigma[st])) if st.any() else math.nan,
-                     "line_blur": float(np.median(bm.sigma[ln])) if ln.any() else math.nan,
-                     "d": d, "r": r,
-                     "gaussian_bars": "; ".join(f"s {a:.2f} w {b:.2f}" for a, b in gs) or "none",
-                     "disc_bars": "; ".join(f"s {a:.2f} w {b:.2f}" for a, b in ds) or "none",
-                     "w_expected": w_exp, "gaussian_s_at_w_expected": s_w, "its_r": r_w})
-    return pd.DataFrame(rows)
 
 
 # --- notebook 13: before / after -------------------------------------------------------------
@@ -1010,7 +804,6 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
         invalid), ``status_before``, ``status_after`` (names), ``model`` (name, after),
         ``truth`` (the frame's ``sigma_total_px``).
     """
-    from ..estimate import BlockModel
 
     fr = render_texture(load_texture(texture), sigma, psf, seed=seed)
     before = blur_map(fr.image, **({"lines": False} if before is None else before), **_estimate_kwargs(psf))
@@ -1025,38 +818,6 @@ def blur_map_pair(texture: str = "brick", sigma: float = 2.0, psf: str = "gaussi
         "truth": fr.sigma_total_px,
     })
     return fr, table
-
-
-def plot_blur_map_pair(frame, table: pd.DataFrame, after: str = "after (step + line)"):
-    """Figure: the frame, its blur map before and after the line model (or the texture model:
-    ``after`` is the third panel's title), and the models used."""
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-
-    ny, nx = int(table["row"].max()) + 1, int(table["col"].max()) + 1
-    fig, axes = plt.subplots(1, 4, figsize=(13, 3.6), constrained_layout=True)
-    axes[0].imshow(frame.image, cmap="gray", vmin=0, vmax=255)
-    axes[0].set_title(f"frame, true blur {frame.sigma_total_px:.2f} px")
-    vmax = 2.0 * frame.sigma_total_px
-    for ax, col, title in ((axes[1], "sigma_before", "before (step)"),
-                           (axes[2], "sigma_after", after)):
-        im = ax.imshow(table[col].to_numpy().reshape(ny, nx), vmin=0, vmax=vmax, cmap="viridis")
-        fin = np.isfinite(table[col]).mean()
-        ax.set_title(f"{title}: {100 * fin:.0f} % blocks")
-    fig.colorbar(im, ax=axes[1:3], label="blur sigma (px)", shrink=0.8)
-    codes = {"NONE": 0, "STEP": 1, "LINE": 2, "GRATING": 3, "TEXTURE": 4}
-    m = table["model"].map(codes).to_numpy().reshape(ny, nx)
-    cmap = ListedColormap(["#dddddd", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"])
-    axes[3].imshow(m, cmap=cmap, vmin=-0.5, vmax=4.5)
-    if (table["model"] == "TEXTURE").any():
-        axes[3].set_title("model: grey none, blue step, orange line,\ngreen grating, red texture")
-    else:
-        axes[3].set_title("model: grey none, blue step,\norange line, green grating")
-    for ax in axes:
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.grid(False)
-    return fig
 
 
 def coverage_table(textures=("brick", "camera"), sigmas=(0.5, 1.0, 2.0, 4.0), psfs=("gaussian", "disc"),
@@ -1095,65 +856,3 @@ def coverage_table(textures=("brick", "camera"), sigmas=(0.5, 1.0, 2.0, 4.0), ps
     return pd.DataFrame(out)
 
 
-def plot_coverage(table: pd.DataFrame):
-    """Figure: % finite and median error against sigma per input, before (dashed) and after."""
-    import matplotlib.pyplot as plt
-
-    t = table[table["model"].isin(["all", "patch"])]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    for i, (inp, g) in enumerate(t.groupby("input")):
-        c = f"C{i}"
-        for tag, ls in (("before", "--"), ("after", "-")):
-            h = g[g["lines"] == tag].sort_values("sigma")
-            axes[0].plot(h["sigma"], 100 * h["finite"], ls, color=c, marker="o",
-                         label=f"{inp} ({tag})")
-            axes[1].plot(h["sigma"], 100 * h["err"], ls, color=c, marker="o")
-    axes[0].axhline(80, color="k", lw=0.8, ls=":")
-    axes[1].axhline(10, color="k", lw=0.8, ls=":")
-    axes[1].axhline(15, color="grey", lw=0.8, ls=":")
-    axes[0].set(xlabel="true blur sigma (px)", ylabel="blocks / patches with an estimate (%)", ylim=(0, 105))
-    axes[1].set(xlabel="true blur sigma (px)", ylabel="median relative error (%)", yscale="log")
-    axes[0].legend(fontsize=7, ncol=2)
-    return fig
-
-
-def plot_scene(df: pd.DataFrame):
-    """Figure: each patch's estimate against the true blur over a :func:`texture_rows` sweep,
-    one panel per scene and PSF: the patches (thin), their median (bold), the truth (dashed)
-    and the truth with the scene's own blur in quadrature (dotted, ``floor_px`` of
-    :func:`scene_summary`).
-
-    Parameters
-    ----------
-    df : pandas.DataFrame
-        Rows of :func:`texture_rows`.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    import matplotlib.pyplot as plt
-
-    _, by_scene = scene_summary(df)
-    groups = list(df.groupby(["texture", "psf"]))
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.8), squeeze=False,
-                             constrained_layout=True)
-    for ax, ((tex, psf), g) in zip(axes[0], groups):
-        for _, p in g.groupby("patch"):
-            p = p.sort_values("truth")
-            ax.plot(p["truth"], p["est"], color="0.7", lw=0.7)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            med = g.groupby("truth")["est"].median()
-        ax.plot(med.index, med.to_numpy(), "o-", color="C0", lw=2, label="median patch")
-        t = np.linspace(0.0, float(g["truth"].max()), 100)
-        ax.plot(t, t, "k--", lw=1, label="truth")
-        r = by_scene[(by_scene["texture"] == tex) & (by_scene["psf"] == psf)].iloc[0]
-        if math.isfinite(r.floor_px):
-            ax.plot(t, np.sqrt(t**2 + r.floor_px**2), "k:", lw=1,
-                    label=f"truth and the scene's own {r.floor_px:.2f} px")
-        rho = f"rho {r.rho_median:.2f}" if math.isfinite(r.rho_median) else "no rho"
-        ax.set(xlabel="true blur sigma (px)", ylabel="patch estimate (px)", xlim=(0, None), ylim=(0, None),
-               title=f"{tex}, {psf}: {100 * r.finite:.0f} % finite, {rho}")
-        ax.legend(fontsize=7)
-    return fig

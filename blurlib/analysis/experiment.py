@@ -41,6 +41,10 @@ from ..estimate import BlockStatus, blur_map
 from ..collision.filters import kalman_filter, moving_average
 from ..collision.looming import looming, true_looming
 from ..simulate.optics import LENS_PRESETS, PAPER_LENSES, blur_at_infinity_mm, paper_camera
+from ..estimate.blurmap import _resolve_window
+from ..estimate.sensor.defects import _check_mask
+from ..io.images import estimator_input
+from ..estimate.sensor.noise import noise_in_luminance
 
 __all__ = [
     "ApproachConfig",
@@ -174,7 +178,6 @@ def _window_blur(image, window, **settings):
 
 def _crop_window(image, window, margin: int = 48):
     """The window plus a margin (px) for the re-blur kernels, and the window inside it."""
-    from ..estimate.blurmap import _resolve_window
 
     h, w = image.shape[:2]
     x0, y0, x1, y1 = _resolve_window(window, (h, w))
@@ -528,7 +531,6 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
                         f"got settings {shown!r}")
     n = len(sequence.frames)
-    from ..estimate.blurmap import _resolve_window
 
     # fail on a bad window now, naming it, not in a worker at frame k: checked on the first
     # frame that reads (with "nan", unreadable ones are skipped here and reported below)
@@ -543,13 +545,8 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         if isinstance(first, np.ndarray) and first.ndim >= 2:
             _resolve_window(window, first.shape[:2])
             if opts.get("defects") is not None:  # a mask of another shape: one error, not a NaN row a frame
-                from ..estimate.sensor.defects import _check_mask
-
                 _check_mask(opts["defects"], first.shape[:2])
             if opts.get("noise") is not None:  # a bad noise: one error, not a NaN row a frame
-                from ..io.images import estimator_input
-                from ..estimate.sensor.noise import noise_in_luminance
-
                 noise_in_luminance(first, estimator_input(first), opts["noise"])
         break
     show = (n > 50) if progress is None else bool(progress)

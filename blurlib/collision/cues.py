@@ -35,6 +35,8 @@ import pandas as pd
 from .._checks import _abbrev, _number
 from .filters import moving_average
 from .looming import looming, true_looming
+from ..io.datasets import ImageSequence
+from ..io.datasets import load_synthetic
 
 __all__ = ["projected_scale", "edge_line_positions", "sequence_cues", "cue_looming_table", "synthetic_cues",
            "compare_cues", "cue_errors", "COMPARED_FORMS"]
@@ -248,7 +250,6 @@ def sequence_cues(sequence, window=0.5, **kwargs) -> pd.DataFrame:
         ``frame``, ``range_mm`` (mm; NaN if unknown), ``scale_px`` (px), ``area_px2``
         (``scale_px**2``, px²), ``scale_x_px``, ``scale_y_px``, ``n_lines_x``, ``n_lines_y``.
     """
-    from ..io.datasets import ImageSequence
 
     if isinstance(sequence, ImageSequence):
         frames, rng = sequence.frames, sequence.range_mm
@@ -331,7 +332,6 @@ def synthetic_cues(data_root="data/synthetic", lenses=("25mm", "8mm", "4.3mm"), 
     pandas.DataFrame
         ``lens``, ``test`` and the columns of :func:`cue_looming_table`, one row per frame.
     """
-    from ..io.datasets import load_synthetic
 
     parts = []
     for lens in lenses:

@@ -51,6 +51,8 @@ from ..estimate.pipeline import _window_map
 from ..estimate.sensor.defects import DefectMap, check_defects
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
+from ..estimate.texture import model as _texture
+from ..io.datasets import ImageSequence
 
 __all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
 
@@ -356,7 +358,6 @@ class LoomingMonitor:
         blur_map(np.zeros((side, side)), **checked)
         if self.settings.get("texture", False):
             # the texture model's tables are built at first use (seconds): now, not at frame 0
-            from ..estimate.texture import model as _texture
 
             s = self.settings
             _texture.texture_tables(_check_psf(self.psf), _texture.default_levels(
@@ -599,7 +600,6 @@ class LoomingMonitor:
         pandas.DataFrame
             One row per frame of this call (see :meth:`history`).
         """
-        from ..io.datasets import ImageSequence
 
         if isinstance(frames, ImageSequence):
             frames = frames.frames

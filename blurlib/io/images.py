@@ -173,3 +173,25 @@ def frame_error_reason(exc: BaseException) -> str:
     """One line saying why a frame was skipped: ``"<ExceptionType>: <message>"``."""
     msg = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def bit_depth(image) -> int:
+    """The bit depth a 16-bit image's data were recorded with: 10, 12, 14 or 16.
+
+    A 10-, 12- or 14-bit camera stores its values in a 16-bit file; judged from the image's
+    largest grey or colour value (an alpha channel left out): the smallest of 10, 12, 14, 16
+    bits that holds it. A dark photograph of full 16-bit depth reads as fewer bits too, so a
+    caller that rescales by it should say so. The estimator itself never rescales
+    (:func:`estimator_input`: 65535 is white); :func:`blurlib.analysis.coverage.load_texture`
+    does, to print a photograph as a scene.
+
+    Raises
+    ------
+    TypeError
+        ``image`` is not a uint16 array.
+    """
+    arr = np.asarray(image)
+    if arr.dtype != np.uint16:
+        raise TypeError(f"image must be a uint16 array, got {_describe(image)}")
+    top = int((arr[..., :3] if arr.ndim == 3 else arr).max()) if arr.size else 0
+    return next(b for b in (10, 12, 14, 16) if top < 2**b)

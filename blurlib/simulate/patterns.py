@@ -15,8 +15,11 @@ import math
 import numpy as np
 from scipy.special import erf
 
+from .camera import Checkerboard, TextureTarget, optical_image
+from .optics import paper_camera
+
 __all__ = ["step_edge", "checkerboard", "bar", "grating", "disc_step_edge", "disc_checkerboard",
-           "disc_diameter"]
+           "disc_diameter", "random_phase_texture"]
 
 
 def _rng(seed):
@@ -151,7 +154,6 @@ def disc_diameter(sigma: float) -> float:
 def _disc_camera(shape):
     from dataclasses import replace
 
-    from .optics import paper_camera
 
     h, w = shape
     return replace(paper_camera("25mm"), width_px=int(w), height_px=int(h), sigma0_px=0.0)
@@ -184,7 +186,6 @@ def disc_checkerboard(
     in-focus floor) with the disc of :func:`disc_diameter`, so the image's moment-matched
     blur, pixel area included, is ``sigma`` (px). Other parameters as in :func:`checkerboard`.
     """
-    from .camera import Checkerboard, optical_image
 
     if not square_px > 0:
         raise ValueError(f"square_px must be > 0, got {square_px!r}")
@@ -222,7 +223,6 @@ def disc_step_edge(
     the moment-matched blur, pixel area included, is ``sigma`` (px); the texture's bilinear
     sampling adds about ``1 / (6 texels_per_px^2)`` px^2. Parameters as in :func:`step_edge`.
     """
-    from .camera import TextureTarget, optical_image
 
     c = disc_diameter(sigma)
     h, w = shape
@@ -326,3 +326,24 @@ def grating(
     d = _signed_distance(shape, theta, offset)
     wave = _blurred_square_wave(d, 2.0 * width, sigma)
     return _finish(low + amplitude * 0.5 * (1.0 + wave), noise, quantise, _rng(seed))
+
+
+def random_phase_texture(beta: float, sigma: float, shape=(512, 512), *, std: float = 30.0,
+                         noise: float = 1.0, seed: int = 0) -> np.ndarray:
+    """A Gaussian random texture of power spectrum ``f^-beta`` (no edges, no bars: random
+    phases), Gaussian-blurred by ``sigma`` (px) in the Fourier domain, grey std ``std`` at
+    sigma 0.5 px, mean 125, plus noise, 8-bit. Natural images have ``beta`` about 2; the
+    same ``seed`` gives the same texture at every sigma."""
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    fy = np.fft.fftfreq(h)[:, None]
+    fx = np.fft.fftfreq(w)[None, :]
+    f = np.hypot(fx, fy)
+    f[0, 0] = 1.0
+    amp = f ** (-beta / 2.0)
+    amp[0, 0] = 0.0
+    white = np.fft.fft2(rng.normal(size=shape))
+    base = np.real(np.fft.ifft2(white * amp * np.exp(-2.0 * math.pi**2 * 0.25 * f**2)))
+    img = np.real(np.fft.ifft2(white * amp * np.exp(-2.0 * math.pi**2 * sigma**2 * f**2)))
+    img = 125.0 + img * (std / base.std()) + rng.normal(0.0, noise, shape)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)

@@ -61,6 +61,7 @@ import numpy as np
 from scipy import ndimage
 
 from ...io.images import estimator_input, frame_sequence
+from ..luminance import noise_sigma
 
 __all__ = ["DEFECT_THRESHOLD", "DEFECT_NEIGHBOURHOOD", "NOISE_RESIDUAL", "DefectMap", "find_defects",
            "repair_defects", "check_defects"]
@@ -139,7 +140,6 @@ def _planes(frame, i: int):
     """A frame as ``(H, W, C)`` grey levels in its own dtype (C = 1 grey, 3 colour; floats
     as float64), its scale's floor (one grey level for an integer frame, else 0) and the
     noise std of each channel (grey levels)."""
-    from ..luminance import noise_sigma
 
     try:
         image = estimator_input(frame)

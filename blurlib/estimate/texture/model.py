@@ -57,6 +57,8 @@ from .. import _kernels as _jit
 from ..blurmap import BlockModel, BlockStatus
 from ..derivatives import PYRDOWN_VAR, _kernels, _Pyramid, _pyramid_depth
 from ..models import PSFModel
+from ..models import GAUSSIAN
+from ..scales import _resolve_levels
 
 __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
            "GAMMA_RANGE", "FOLD_GAMMA_RATIO", "FOLD_ONSET", "BETA_TOL", "MAX_STEP_SHARE",
@@ -202,7 +204,6 @@ def power_law_texture(beta: float, sigma: float = 0.0, shape=(TABLE_SIZE, TABLE_
     numpy.ndarray
         float64, zero mean, unit std before blurring (periodic: no border).
     """
-    from ..models import GAUSSIAN
 
     psf = GAUSSIAN if psf is None else psf
     shape = tuple(int(v) for v in shape)
@@ -434,7 +435,6 @@ def default_levels(model: PSFModel, pyramid: bool = True, *, sigma_a=None, sigma
     does it when it is made, so that its first frame does not wait). ``max_depth``: the
     deepest plane (default :data:`MAX_DEPTH`; the window reading of :mod:`.window`
     goes one plane deeper)."""
-    from ..scales import _resolve_levels
 
     pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth, not model.analytic)
     return tuple((scl, d) for _, scl, d in _levels_key(pairs, scales, pyramid, max_depth))
