@@ -332,3 +332,30 @@ def test_bad_L(value, exc):
         collision_warning(value, 20.0, 400.0)
     with pytest.raises(exc, match=r"^L must be a numeric 1-D array-like or a number"):
         time_to_contact(value)
+
+
+def test_focus_looming_is_the_looming_of_a_cue_proportional_to_the_focus_offset():
+    # blur focused at R_f is proportional to |1/R - 1/R_f| (thin lens): looming() of such a
+    # cue is focus_looming, to rounding, on both sides of focus, and ~ L R_f / (R_f - R)
+    from blurlib.collision.looming import FOCUS_MARGIN, focus_looming
+
+    near = np.arange(780.0, 199.0, -20.0)
+    cue = 7.7e3 * np.abs(1.0 / near - 1.0 / 1000.0)
+    Lf = focus_looming(near, 1000.0)
+    np.testing.assert_allclose(Lf[1:], looming(cue)[1:], rtol=1e-12)
+    # the continuous form L R_f / (R_f - R), to first order in the 20 mm step (a step is up to
+    # 10 % of the distance to focus, and of the range, here)
+    L = true_looming(near)
+    np.testing.assert_allclose(Lf[1:], L[1:] * 1000.0 / (1000.0 - near[1:]), rtol=0.1)
+    far = np.arange(3000.0, 1300.0, -20.0)  # approaching from beyond focus: the blur shrinks
+    assert np.all(focus_looming(far, 1000.0)[1:] < 0)
+    # inside the margin and across focus there is no value, not a huge number
+    cross = np.arange(1400.0, 599.0, -20.0)
+    Lc = focus_looming(cross, 1000.0)
+    inside = np.abs(cross - 1000.0) < FOCUS_MARGIN * 1000.0
+    assert np.isnan(Lc[inside]).all() and np.isfinite(Lc[1:][~inside[1:]]).all()
+    assert np.isnan(focus_looming([1010.0, 990.0], 1000.0, margin=0.0)[1])  # crosses focus
+    with pytest.raises(ValueError, match="margin must be in"):
+        focus_looming(near, 1000.0, margin=1.0)
+    with pytest.raises(ValueError, match="focus_mm must be a positive"):
+        focus_looming(near, -1.0)

@@ -20,7 +20,8 @@ def _runs():
             rows.append(df)
     from blurlib.analysis.experiment import looming_table
 
-    return pd.concat([looming_table(g.drop(columns=["lens", "test", "focus_mm"]).reset_index(drop=True))
+    return pd.concat([looming_table(g.drop(columns=["lens", "test", "focus_mm"]).reset_index(drop=True),
+                                    focus_mm=1000.0)
                       .assign(lens=g["lens"].iloc[0], test=g["test"].iloc[0], focus_mm=1000.0)
                       for g in rows], ignore_index=True)
 
@@ -30,9 +31,19 @@ def test_looming_forms_and_summary_rows():
     forms = report.looming_forms(res)
     assert list(forms) == ["paper", "finite_focus", "corrected"]
     summ = report.summary_table(res)
-    assert set(summ["method"]) == set(forms) and len(summ) == 3 * 2 * 2 * 3
-    ma = summ[summ["filter"] == "raw"].groupby("method")["mean_abs_error"].max()
+    assert set(summ["method"]) == set(forms) and len(summ) == 3 * 2 * 2 * 2 * 3  # methods, truths, lenses, tests, filters
+    assert set(summ["truth"]) == {"object", "focus"} and set(summ["estimator"]) == {"exact"}
+    obj = summ[(summ["filter"] == "raw") & (summ["truth"] == "object")]
+    ma = obj.groupby("method")["mean_abs_error"].max()
     assert ma["corrected"] < 1e-6 < ma["finite_focus"] < ma["paper"]  # exact for an exact blur
+    # the paper's dc / c measures the focus-referenced looming, less the floor's share: closer
+    # to L_f than to the object's looming, and below L_f (the floor only pulls it down)
+    foc = summ[(summ["filter"] == "raw") & (summ["truth"] == "focus") & (summ["method"] == "paper")]
+    assert foc["mean_abs_error"].max() < obj[obj["method"] == "paper"]["mean_abs_error"].min()
+    assert (foc["mean_error"] < 0).all()
+    # a table of two estimators is summarised per estimator
+    both = pd.concat([res.assign(estimator="exact"), res.assign(estimator="hu2006")], ignore_index=True)
+    assert report.summary_table(both).groupby("estimator").size().to_dict() == {"exact": len(summ), "hu2006": len(summ)}
 
 
 def test_looming_ratio_table_paper_form_rises_faster_near_focus():

@@ -365,7 +365,7 @@ _BLUR_COLUMNS = ["frame", "range_mm", "blur_mean", "blur_std", "blur_median", "n
 
 
 def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window: int = 15,
-                      ma_mode: str = "centred", zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+                      ma_mode: str = "centred", focus_mm: float | None = 1000.0) -> pd.DataFrame:
     """The looming columns recomputed with the finite-focus offset, ``L = dc / (c + c_f)``.
 
     Calls :func:`blurlib.analysis.experiment.looming_table` per run with ``offset`` from ``offsets``
@@ -381,8 +381,9 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
         Moving-average window (frames).
     ma_mode : str
         Moving-average mode (:func:`blurlib.collision.filters.moving_average`).
-    zero_at_mm : float, optional
-        Range (mm) at which the zeroed true looming is zero (the paper's 1 m).
+    focus_mm : float, optional
+        Focus distance R_f (mm) of the focus-referenced truth (the paper's 1 m;
+        :func:`blurlib.analysis.experiment.looming_table`).
 
     Returns
     -------
@@ -399,7 +400,7 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
                              f"got none for lens {lens!r} test {int(test)}")
         tab = looming_table(g[_BLUR_COLUMNS].reset_index(drop=True), ma_window=ma_window,
                                         ma_mode=ma_mode, offset=off[(lens, int(test))],
-                                        zero_at_mm=zero_at_mm)
+                                        focus_mm=focus_mm)
         out = g.reset_index(drop=True).copy()
         for col in tab.columns.difference(_BLUR_COLUMNS):
             out[col] = tab[col].to_numpy()
@@ -908,7 +909,7 @@ def calibrate_quadrature(results: pd.DataFrame, *, focus: str = "fit") -> pd.Dat
 
 
 def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: int = 15,
-                       ma_mode: str = "centred", zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+                       ma_mode: str = "centred", focus_mm: float | None = 1000.0) -> pd.DataFrame:
     """The looming columns recomputed with the corrected form ``L = dc / (c + c_f)``.
 
     Per run, ``c = sqrt(max(blur_mean^2 - sigma0^2, 0))`` is the defocus part of the blur and
@@ -922,7 +923,7 @@ def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: 
         Tidy per-frame table (:func:`blurlib.analysis.experiment.paper_results`).
     fits : pandas.DataFrame
         ``lens``, ``test``, ``floor_px`` (px), ``offset`` (px), one row per run of ``results``.
-    ma_window, ma_mode, zero_at_mm
+    ma_window, ma_mode, focus_mm
         As in :func:`corrected_results`.
 
     Returns
@@ -942,7 +943,7 @@ def quadrature_results(results: pd.DataFrame, fits: pd.DataFrame, *, ma_window: 
                              f"got none for lens {lens!r} test {int(test)}")
         s0, cf = consts[(lens, int(test))]
         tab = _corrected_looming(g[_BLUR_COLUMNS].reset_index(drop=True), s0, cf, "near",
-                                 ma_window=ma_window, ma_mode=ma_mode, zero_at_mm=zero_at_mm)
+                                 ma_window=ma_window, ma_mode=ma_mode, focus_mm=focus_mm)
         out = g.reset_index(drop=True).copy()
         for col in tab.columns.difference(_BLUR_COLUMNS):
             out[col] = tab[col].to_numpy()

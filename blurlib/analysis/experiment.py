@@ -26,7 +26,7 @@ import os
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
@@ -38,9 +38,10 @@ from ..io.images import FRAME_ERRORS, frame_error_reason
 from ..io.atomic import MARKER, atomic_folder, atomic_open, atomic_write_text
 from ..io.datasets import ImageSequence, load_synthetic, read_image
 from ..estimate import BlockStatus, blur_map
+from ..estimate.hu2006 import hu2006_map
 from ..collision.filters import kalman_filter, moving_average
-from ..collision.looming import looming, true_looming
-from ..simulate.optics import LENS_PRESETS, PAPER_LENSES, blur_at_infinity_mm, paper_camera
+from ..collision.looming import focus_looming, looming, true_looming
+from ..simulate.optics import LENS_PRESETS, PAPER_LENSES, paper_camera
 from ..estimate.blurmap import _resolve_window
 from ..estimate.sensor.defects import _check_mask
 from ..io.images import estimator_input
@@ -59,6 +60,7 @@ __all__ = [
     "sequence_blur",
     "looming_table",
     "paper_results",
+    "paper_results_by_estimator",
     "summarise",
     "run_seed",
 ]
@@ -168,8 +170,13 @@ def _target(config: ApproachConfig):
     return _camera.Checkerboard(square_mm=config.square_mm)
 
 
-def _window_blur(image, window, **settings):
-    bm = blur_map(image, **settings)
+#: The estimators the experiment can run: blurlib's exact multi-scale one and the paper's
+#: (Hu & de Haan as published, :mod:`blurlib.estimate.hu2006`).
+ESTIMATORS = {"exact": blur_map, "hu2006": hu2006_map}
+
+
+def _window_blur(image, window, estimator: str = "exact", **settings):
+    bm = ESTIMATORS[estimator](image, **settings)
     st = bm.stats(window)
     m = bm.block_mask(window)
     beyond = int(np.sum(bm.status[m] == BlockStatus.BEYOND_RANGE))
@@ -410,8 +417,8 @@ def _process_pool(workers: int) -> ProcessPoolExecutor:
 
 
 # --- measuring a sequence ---------------------------------------------------------------------
-def _blur_row(image, window, settings):
-    bm, st, beyond = _window_blur(image, window, **settings)
+def _blur_row(image, window, settings, estimator: str = "exact"):
+    bm, st, beyond = _window_blur(image, window, estimator, **settings)
     return {
         "blur_mean": st.mean,
         "blur_std": st.std,
@@ -438,12 +445,12 @@ class _Unreadable:
 def _blur_frame(args):
     """One frame's row: the image (or its path) measured; with ``on_error="nan"`` a frame
     that cannot be read or measured gives NaN in every measured column and its reason."""
-    item, window, settings, on_error, name = args
+    item, window, settings, on_error, name, estimator = args
     try:
         if isinstance(item, _Unreadable):
             raise item.exc
         image = read_image(item) if isinstance(item, (str, Path)) else item
-        row = _blur_row(image, window, settings)
+        row = _blur_row(image, window, settings, estimator)
     except FRAME_ERRORS as exc:
         if on_error == "raise":
             exc.add_note(f"sequence_blur: while measuring {name}")  # here, in the worker,
@@ -474,7 +481,7 @@ def _fetch(sequence: ImageSequence, i: int, on_error: str):
 
 def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None = None,
                   progress: bool | None = None, workers: int = 1,
-                  on_error: str = "raise") -> pd.DataFrame:
+                  on_error: str = "raise", estimator: str = "exact") -> pd.DataFrame:
     """Per-frame blur statistics of an image sequence, one row per frame.
 
     Parameters
@@ -486,7 +493,8 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
     window : float or (x0, y0, x1, y1)
         The averaging window (:func:`blurlib.estimate.mean_blur`). Default: central half.
     settings : dict, optional
-        Keyword arguments for :func:`blurlib.estimate.blur_map`, overriding the sequence's.
+        Keyword arguments for the estimator (:func:`blurlib.estimate.blur_map`), overriding
+        the sequence's.
     progress : bool, optional
         Show a tqdm progress bar; default: for sequences of more than 50 frames.
     workers : int
@@ -503,6 +511,11 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         row is kept; the same in the serial and the ``workers`` paths. Only the errors of a
         frame count (:data:`blurlib.io.images.FRAME_ERRORS`: OSError, ValueError, TypeError,
         cv2.error); an interrupt or a bug still stops the run.
+    estimator : {"exact", "hu2006"}
+        ``"exact"`` (default): blurlib's :func:`blurlib.estimate.blur_map` with the sequence's
+        settings. ``"hu2006"``: the paper's estimator as published
+        (:func:`blurlib.estimate.hu2006.hu2006_map`; ``settings`` are its keyword arguments,
+        the sequence's, which are blur_map's, are not used).
 
     Returns
     -------
@@ -522,13 +535,17 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise TypeError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
     if on_error not in _ON_ERROR:
         raise ValueError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
-    opts = dict(sequence.settings)
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"estimator must be one of {sorted(ESTIMATORS)}, got {estimator!r}")
+    fn = ESTIMATORS[estimator]
+    # the sequence's settings are blur_map's (chosen for its camera); the paper's estimator has its own
+    opts = dict(sequence.settings) if estimator == "exact" else {}
     if settings:
         opts.update(settings)
-    unknown = sorted(set(opts) - set(inspect.signature(blur_map).parameters) - {"image"})
+    unknown = sorted(set(opts) - set(inspect.signature(fn).parameters) - {"image"})
     if unknown:  # a typo must not turn every frame into a NaN row
         shown = {k: (f"<array {v.shape}>" if isinstance(v, np.ndarray) else v) for k, v in opts.items()}
-        raise TypeError(f"settings has keys {unknown} that blur_map does not take, "
+        raise TypeError(f"settings has keys {unknown} that {fn.__name__} does not take, "
                         f"got settings {shown!r}")
     n = len(sequence.frames)
 
@@ -553,7 +570,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
     if workers > 1:
         with _process_pool(workers) as ex:
             # send paths when the frames are on disk (cheap to pickle), else the arrays
-            args = ((_fetch(sequence, i, on_error), window, opts, on_error, _frame_name(sequence, i))
+            args = ((_fetch(sequence, i, on_error), window, opts, on_error, _frame_name(sequence, i), estimator)
                     for i in range(n))
             rows = list(_progress(ex.map(_blur_frame, args, chunksize=4), n, show, sequence.name))
     else:
@@ -566,7 +583,7 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
                     exc.add_note(f"sequence_blur: while reading {_frame_name(sequence, i)}")
                     raise
                 item = _Unreadable(exc)
-            rows.append(_blur_frame((item, window, opts, on_error, _frame_name(sequence, i))))
+            rows.append(_blur_frame((item, window, opts, on_error, _frame_name(sequence, i), estimator)))
     df = pd.DataFrame(rows, columns=list(BLUR_COLUMNS) + (["error"] if on_error == "nan" else []))
     df.insert(0, "frame", np.arange(n))
     rng = sequence.range_mm if sequence.range_mm is not None else np.full(n, np.nan)
@@ -588,7 +605,7 @@ def _progress(iterable, total, show, name, prefix="blur "):
 
 # --- looming tables ---------------------------------------------------------------------------
 def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, ma_mode: str = "centred",
-                  offset: float = 0.0, zero_at_mm: float | None = None, min_valid_blocks: int = 3,
+                  offset: float = 0.0, focus_mm: float | None = None, min_valid_blocks: int = 3,
                   max_beyond_fraction: float = 0.5) -> pd.DataFrame:
     """Add looming columns to a per-frame blur table.
 
@@ -603,8 +620,11 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
         Moving average (:func:`blurlib.collision.filters.moving_average`).
     offset : float
         Finite-focus correction c_f in the blur's units (0: the paper's L = dr/r).
-    zero_at_mm : float, optional
-        Also give the true looming 'zeroed' at this range (the paper's 1 m).
+    focus_mm : float, optional
+        The focus distance R_f (mm, the paper's 1 m): also give the focus-referenced truth
+        L_f (:func:`blurlib.collision.looming.focus_looming`, the looming blur measures
+        without an offset; NaN within :data:`blurlib.collision.looming.FOCUS_MARGIN` of focus)
+        and the errors against it. docs/theory.md, "Two readings of the truth".
     min_valid_blocks, max_beyond_fraction
         A frame's blur is *valid* when its window holds at least ``min_valid_blocks`` valid
         blocks and fewer than ``max_beyond_fraction`` of its edge blocks are beyond the
@@ -615,8 +635,10 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
     -------
     pandas.DataFrame
         The input plus ``blur_valid``, ``looming_raw``, ``looming_ma``, ``looming_kalman``,
-        ``looming_true`` (and ``looming_true_zeroed``), and ``error_raw``, ``error_ma``,
-        ``error_kalman`` (estimate minus true).
+        ``looming_true`` (the object's looming ``v / R``), and ``error_raw``, ``error_ma``,
+        ``error_kalman`` (estimate minus that truth); with ``focus_mm`` also
+        ``looming_true_focus`` and ``error_focus_raw``, ``error_focus_ma``,
+        ``error_focus_kalman`` (estimate minus the focus-referenced truth).
     """
     if not isinstance(blur, pd.DataFrame):
         raise TypeError(f"blur must be a pandas DataFrame from sequence_blur, got {type(blur).__name__}")
@@ -642,10 +664,12 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
     rng = df["range_mm"].to_numpy(float)
     if np.all(np.isfinite(rng)):
         df["looming_true"] = true_looming(rng, dt)
-        if zero_at_mm is not None:
-            df["looming_true_zeroed"] = true_looming(rng, dt, zero_at_mm=zero_at_mm)
         for f in ("raw", "ma", "kalman"):
             df[f"error_{f}"] = df[f"looming_{f}"] - df["looming_true"]
+        if focus_mm is not None:
+            df["looming_true_focus"] = focus_looming(rng, focus_mm, dt)
+            for f in ("raw", "ma", "kalman"):
+                df[f"error_focus_{f}"] = df[f"looming_{f}"] - df["looming_true_focus"]
     return df
 
 
@@ -680,7 +704,8 @@ def _data_fingerprint(data_root, config) -> str:
 
 
 def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *, cache="build/cache",
-                  workers: int | None = None, zero_at_mm: float | None = 1000.0) -> pd.DataFrame:
+                  workers: int | None = None, focus_mm: float | None = 1000.0,
+                  estimator: str = "exact") -> pd.DataFrame:
     """The paper's experiment measured on the rendered sequences: one tidy table.
 
     Reads ``<data_root>/<lens>/test<k>`` (``make data``), measures every frame
@@ -688,8 +713,12 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     frame with columns ``lens``, ``test``, ``focus_mm`` (the hand focus), ``sigma_true_px``
     (the rendered blur, for reference only) and those of :func:`looming_table`.
 
-    The estimator inverts the PSF model the frames were rendered with (``config.psf``, checked
-    against each sequence's metadata): the experiment measures what its camera makes.
+    ``estimator="exact"`` (default) is blurlib's: it inverts the PSF model the frames were
+    rendered with (``config.psf``, checked against each sequence's metadata), so the
+    experiment measures what its camera makes. ``estimator="hu2006"`` is the paper's
+    (:mod:`blurlib.estimate.hu2006`, its defaults), which assumes a Gaussian whatever the
+    lens. ``focus_mm`` is the focus distance of the focus-referenced truth
+    (:func:`looming_table`; None: the object's truth only).
 
     The measured table is cached under ``cache`` (relative to the repository), keyed by the
     configuration, the estimator's source and the data files; ``cache=None`` disables it.
@@ -701,7 +730,8 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
         cdir = Path(cache)
         if not cdir.is_absolute():
             cdir = REPO_ROOT / cdir
-        cache_file = cdir / f"paper_results_{_data_fingerprint(data_root, config)}.csv"
+        tag = "" if estimator == "exact" else f"_{estimator}"
+        cache_file = cdir / f"paper_results{tag}_{_data_fingerprint(data_root, config)}_{focus_mm}.csv"
         if cache_file.exists():
             return pd.read_csv(cache_file)
     tables = []
@@ -712,9 +742,10 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
         if rendered != [config.psf]:
             raise ValueError(f"config.psf is {config.psf!r} but {lens} test {test} in {data_root} was "
                              f"rendered with psf {rendered}: re-render it (make data) or pass its config")
-        blur = sequence_blur(seq, window=config.window, settings={"psf": config.psf}, workers=workers,
+        settings = {"psf": config.psf} if estimator == "exact" else {}
+        blur = sequence_blur(seq, window=config.window, settings=settings, estimator=estimator, workers=workers,
                              progress=False)
-        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, zero_at_mm=zero_at_mm)
+        tab = looming_table(blur, ma_window=config.ma_window, ma_mode=config.ma_mode, focus_mm=focus_mm)
         tab.insert(0, "lens", lens)
         tab.insert(1, "test", test)
         tab.insert(2, "focus_mm", np.asarray(cols["focus_mm"], float))
@@ -731,28 +762,69 @@ def paper_results(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
     return df
 
 
-def summarise(results: pd.DataFrame, method: str = "paper") -> pd.DataFrame:
+#: The estimators of :func:`paper_results_by_estimator`, the paper's first.
+ESTIMATOR_LABELS = {"hu2006": "Hu & de Haan (2006), the paper's estimator", "exact": "blurlib's exact estimator"}
+
+
+def paper_results_by_estimator(config: ApproachConfig = PAPER, data_root="data/synthetic", *,
+                               cache="build/cache", workers: int | None = None,
+                               focus_mm: float | None = 1000.0, estimators=("hu2006", "exact")) -> pd.DataFrame:
+    """:func:`paper_results` for each estimator, one table with an ``estimator`` column.
+
+    The figures of the paper (3-10) are drawn from it, a panel per estimator: the paper's as
+    published beside blurlib's (:data:`ESTIMATOR_LABELS`).
+    """
+    bad = [e for e in estimators if e not in ESTIMATORS]
+    if bad or not estimators:
+        raise ValueError(f"estimators must be a non-empty sequence of {sorted(ESTIMATORS)}, got {estimators!r}")
+    parts = [paper_results(config, data_root, cache=cache, workers=workers, focus_mm=focus_mm, estimator=e)
+             .assign(estimator=e) for e in estimators]
+    df = pd.concat(parts, ignore_index=True)
+    return df[["estimator"] + [c for c in df.columns if c != "estimator"]]
+
+
+#: The truths :func:`summarise` measures errors against: the object's looming ``v / R``
+#: (``error_*``) and the focus-referenced looming L_f (``error_focus_*``, docs/theory.md).
+TRUTHS = {"object": "error_{}", "focus": "error_focus_{}"}
+
+
+def summarise(results: pd.DataFrame, method: str = "paper", truth: str = "object") -> pd.DataFrame:
     """Looming error per lens x test x filter over the frames where the blur is valid.
 
-    Columns: ``method``, ``lens``, ``test``, ``filter`` (raw, ma, kalman),
-    ``mean_abs_error``, ``max_abs_error``, ``min_range_mm``, ``max_range_mm``, ``n_frames``.
+    ``truth`` is ``"object"`` (errors against ``v / R``, the columns ``error_*``) or
+    ``"focus"`` (against the focus-referenced L_f, ``error_focus_*``: only frames where L_f
+    is defined, :func:`blurlib.collision.looming.focus_looming`). A table with an
+    ``estimator`` column is summarised per estimator too.
+
+    Columns: ``estimator`` (when ``results`` has it), ``method``, ``truth``, ``lens``,
+    ``test``, ``filter`` (raw, ma, kalman), ``mean_abs_error``, ``max_abs_error``,
+    ``mean_error`` (signed: estimate minus true), ``min_range_mm``, ``max_range_mm``,
+    ``n_frames``.
     """
     if not isinstance(results, pd.DataFrame):
         raise TypeError(f"results must be a pandas DataFrame (paper_results), got {type(results).__name__}")
-    need = ["lens", "test", "range_mm", "blur_valid"] + [f"error_{f}" for f in ("raw", "ma", "kalman")]
+    if truth not in TRUTHS:
+        raise ValueError(f"truth must be one of {sorted(TRUTHS)}, got {truth!r}")
+    cols = [TRUTHS[truth].format(f) for f in ("raw", "ma", "kalman")]
+    need = ["lens", "test", "range_mm", "blur_valid"] + cols
     missing = [c for c in need if c not in results]
     if missing:
-        raise ValueError(f"results is missing the columns {missing} (expected paper_results' table)")
+        hint = " (pass focus_mm to looming_table / paper_results)" if truth == "focus" else ""
+        raise ValueError(f"results is missing the columns {missing} (expected paper_results' table){hint}")
+    keys = (["estimator"] if "estimator" in results else []) + ["lens", "test"]
     rows = []
-    for (lens, test), g in results.groupby(["lens", "test"], sort=False):
-        for f in ("raw", "ma", "kalman"):
-            e = g[f"error_{f}"]
+    for key, g in results.groupby(keys, sort=False):
+        key = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
+        for f, col in zip(("raw", "ma", "kalman"), cols):
+            e = g[col]
             m = g["blur_valid"].astype(bool) & e.notna()
-            ee = e[m].abs()
+            ee = e[m]
             rows.append({
-                "method": method, "lens": lens, "test": int(test), "filter": f,
-                "mean_abs_error": float(ee.mean()) if len(ee) else math.nan,
-                "max_abs_error": float(ee.max()) if len(ee) else math.nan,
+                **({"estimator": key["estimator"]} if "estimator" in key else {}),
+                "method": method, "truth": truth, "lens": key["lens"], "test": int(key["test"]), "filter": f,
+                "mean_abs_error": float(ee.abs().mean()) if len(ee) else math.nan,
+                "max_abs_error": float(ee.abs().max()) if len(ee) else math.nan,
+                "mean_error": float(ee.mean()) if len(ee) else math.nan,
                 "min_range_mm": float(g.loc[m, "range_mm"].min()) if m.any() else math.nan,
                 "max_range_mm": float(g.loc[m, "range_mm"].max()) if m.any() else math.nan,
                 "n_frames": int(m.sum()),

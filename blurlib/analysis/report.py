@@ -16,30 +16,42 @@ from pathlib import Path
 import pandas as pd
 
 from .calibrate import calibrate_focus_offset, calibrate_quadrature, corrected_results, quadrature_results
-from .experiment import PAPER, ApproachConfig, paper_results, summarise
+from .experiment import PAPER, TRUTHS, ApproachConfig, paper_results_by_estimator, summarise
 
 
 def summary_table(results: pd.DataFrame) -> pd.DataFrame:
-    """Looming errors of every method, one row per method x lens x test x filter.
+    """Looming errors of every method, against both truths, one row per method x truth x lens x test x filter.
 
     Parameters
     ----------
     results : pandas.DataFrame
-        Per-frame table of :func:`blurlib.analysis.experiment.paper_results`.
+        Per-frame table of :func:`blurlib.analysis.experiment.paper_results` (with
+        ``focus_mm`` given, so that it holds the focus-referenced truth), or of
+        :func:`blurlib.analysis.experiment.paper_results_by_estimator` (an ``estimator``
+        column: each estimator's runs are calibrated and summarised on their own).
 
     Returns
     -------
     pandas.DataFrame
-        :func:`blurlib.analysis.experiment.summarise` rows for ``method="paper"`` (the paper's
-        ``L = dc / c``), ``method="finite_focus"`` (``L = dc / (c + c_f)`` with ``c_f``
-        from a per-run straight-line fit of blur against 1 / range) and
-        ``method="corrected"`` (the same form on the defocus part
-        ``c = sqrt(sigma^2 - sigma0^2)``, with ``sigma0`` and ``c_f = K / R_f`` from a
-        per-run fit of the floor in quadrature, :func:`blurlib.analysis.calibrate.calibrate_quadrature`;
-        docs/theory.md, "The corrected form").
+        :func:`blurlib.analysis.experiment.summarise` rows (column ``estimator``, ``exact``
+        when ``results`` has none; ``truth``: ``object`` for ``v / R``, ``focus`` for the
+        focus-referenced L_f) for ``method="paper"`` (the paper's ``L = dc / c``),
+        ``method="finite_focus"`` (``L = dc / (c + c_f)`` with ``c_f`` from a per-run
+        straight-line fit of blur against 1 / range) and ``method="corrected"`` (the same
+        form on the defocus part ``c = sqrt(sigma^2 - sigma0^2)``, with ``sigma0`` and
+        ``c_f = K / R_f`` from a per-run fit of the floor in quadrature,
+        :func:`blurlib.analysis.calibrate.calibrate_quadrature`; docs/theory.md, "The
+        corrected form").
     """
-    return pd.concat([summarise(t, method) for method, t in looming_forms(results).items()],
-                     ignore_index=True)
+    by = results.groupby("estimator", sort=False) if "estimator" in results else [("exact", results)]
+    parts = []
+    for estimator, res in by:
+        res = res.drop(columns="estimator", errors="ignore").reset_index(drop=True)
+        for method, t in looming_forms(res).items():
+            for truth in TRUTHS:
+                parts.append(summarise(t, method, truth).assign(estimator=estimator))
+    out = pd.concat(parts, ignore_index=True)
+    return out[["estimator"] + [c for c in out.columns if c != "estimator"]]
 
 
 def looming_forms(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: str = "centred") -> dict:
@@ -96,7 +108,7 @@ def perfect_cue_results(results: pd.DataFrame, *, ma_window: int = 15, ma_mode: 
     for _, g in results.groupby(["lens", "test"], sort=False):
         g = g.reset_index(drop=True)
         cue = g[cols].assign(blur_mean=1000.0 / g["range_mm"])
-        tab = looming_table(cue, ma_window=ma_window, ma_mode=ma_mode, zero_at_mm=1000.0)
+        tab = looming_table(cue, ma_window=ma_window, ma_mode=ma_mode, focus_mm=1000.0)
         out = g.copy()
         for col in tab.columns.difference(cols):
             out[col] = tab[col].to_numpy()
@@ -149,7 +161,7 @@ def looming_ratio_table(forms: dict, edges_mm=(1000.0, 900.0, 800.0, 700.0, 600.
 
 def write_summary(data_root="data/synthetic", figures="figures",
                   config: ApproachConfig = PAPER) -> pd.DataFrame:
-    """Compute :func:`summary_table` on the rendered approaches and write ``summary.csv``.
+    """Compute :func:`summary_table` on the rendered approaches (both estimators) and write ``summary.csv``.
 
     Parameters
     ----------
@@ -165,7 +177,7 @@ def write_summary(data_root="data/synthetic", figures="figures",
     pandas.DataFrame
         The table written.
     """
-    summ = summary_table(paper_results(config, data_root))
+    summ = summary_table(paper_results_by_estimator(config, data_root))
     out = Path(figures)
     out.mkdir(parents=True, exist_ok=True)
     summ.to_csv(out / "summary.csv", index=False, float_format="%.6g")

@@ -38,6 +38,8 @@ from .._checks import _abbrev, _number, _positive, _series
 __all__ = [
     "looming",
     "true_looming",
+    "focus_looming",
+    "FOCUS_MARGIN",
     "looming_threshold",
     "collision_warning",
     "time_to_contact",
@@ -205,6 +207,74 @@ def true_looming(range_mm, dt=1.0, *, zero_at_mm=None) -> np.ndarray:
     out[1:] = step / (dt * R[1:])
     if z0 is not None:
         out[1:] -= step / (dt * z0)
+    return out
+
+
+#: :func:`focus_looming` is given where the object is at least this fraction of the focus
+#: distance away from the focus plane (nearer or farther); closer to focus it diverges.
+FOCUS_MARGIN = 0.2
+
+
+def focus_looming(range_mm, focus_mm, dt=1.0, *, margin=FOCUS_MARGIN) -> np.ndarray:
+    """Looming of the inverse range measured from the focus plane: what blur looms at.
+
+    Blur is proportional to ``g = |1/R - 1/R_f|`` with the lens focused at ``R_f`` (the thin
+    lens, docs/theory.md, "Two readings of the truth"), as it is to ``1/R`` focused at infinity.
+    Its looming, ``L_f = -(dg/dt) / g = L R_f / (R_f - R)`` near side, is the truth the paper's
+    ``L = Δr / r`` measures without an offset. The discrete form mirrors :func:`true_looming`:
+    ``L_f[k] = (g[k] / g[k-1] - 1) / dt``, so a cue exactly proportional to ``g`` gives it to
+    rounding through :func:`looming`.
+
+    Parameters
+    ----------
+    range_mm : array_like, shape (n,)
+        Range to the object per frame (mm), positive, finite, strictly monotone.
+    focus_mm : float
+        Focus distance ``R_f`` (mm), > 0: where the lens is focused (the paper: 1 m).
+    dt : float, optional
+        Sampling interval (time units; default 1, one frame).
+    margin : float, optional
+        ``L_f`` diverges at focus (``g = 0``). It is given only at frames at least
+        ``margin * R_f`` from the focus plane (``|R - R_f| >= margin R_f``), NaN elsewhere;
+        0 gives every frame whose step does not start at or cross focus. Default
+        :data:`FOCUS_MARGIN` (the paper's approach from 1 m: frames at 800 mm and nearer).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        ``L_f`` (1/time unit): positive while the blur grows (object nearer than focus and
+        approaching), negative while it shrinks (farther than focus, approaching). ``L_f[0]``
+        is NaN, and so is every step inside the margin or across focus.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`true_looming` for ``range_mm`` and ``dt``; ``focus_mm`` not positive and
+        finite; ``margin`` not in [0, 1).
+
+    Examples
+    --------
+    >>> L = focus_looming([820.0, 800.0], 1000.0)
+    >>> g = lambda r: 1 / r - 1 / 1000.0
+    >>> round(float(L[1]), 12) == round(g(800.0) / g(820.0) - 1, 12)
+    True
+    """
+    true_looming(range_mm, dt)  # checks range_mm and dt as it does (same errors)
+    R = _series("range_mm", range_mm)
+    rf = _positive("focus_mm", focus_mm)
+    dt = _positive("dt", dt)
+    m = _number("margin", margin, "a fraction in [0, 1)")
+    if not 0 <= m < 1:
+        raise ValueError(f"margin must be in [0, 1) (a fraction of focus_mm), got {margin!r}")
+    out = np.full(R.shape, np.nan)
+    if R.size < 2:
+        return out
+    g = 1.0 / R - 1.0 / rf
+    a, b = g[:-1], g[1:]
+    ok = (np.abs(R[1:] - rf) >= m * rf) & (a != 0) & (np.sign(a) == np.sign(b))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = (np.abs(b) / np.abs(a) - 1.0) / dt
+    out[1:] = np.where(ok, step, np.nan)
     return out
 
 

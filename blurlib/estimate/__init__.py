@@ -91,6 +91,8 @@ its tables; texture: the model and its reading over a whole window, tracked from
 frame). Before stage 0, :mod:`.sensor` holds what a real sensor needs (:mod:`.sensor.defects`
 repairs defective pixels, :mod:`.sensor.noise` measures a camera's noise from still frames,
 for ``noise=``, which JPEG frames need), and :mod:`.jpeg` tells a frame decoded from a JPEG.
+:mod:`.hu2006` is the paper's estimator as Hu & de Haan published it (one re-blur pair, the
+closed form, the block maximum), beside this one for the reproduction's comparison.
 :mod:`.pipeline` holds :func:`blur_map`,
 :func:`mean_blur` and :func:`psf_fit`, which run the stages in that order; this module only
 names what a user calls. The per-pixel work of stages 1-4 (the filters, the edge pixels, their peaks and
@@ -117,6 +119,7 @@ from .pipeline import EstimatorSettings, PSFFit, blur_map, mean_blur, psf_fit
 from .scales import DEFAULT_LEVELS, MAX_SIGMA_PX, TABULATED_LEVELS
 from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .jpeg import JPEGWarning, jpeg_steps
+from .hu2006 import hu2006_map, hu2006_pixel_map
 from .sensor.noise import measure_noise
 from .texture.window import TextureTracker, WindowTexture, track_texture, window_texture
 
@@ -151,6 +154,8 @@ __all__ = [
     "repair_defects",
     "measure_noise",
     "jpeg_steps",
+    "hu2006_map",
+    "hu2006_pixel_map",
     "JPEGWarning",
     "DEFECT_THRESHOLD",
 ]
