@@ -546,10 +546,11 @@ def fig11_real_blur_maps(images, bmaps, z_mm, range_mm, window=0.5, vmax_px: flo
             "z_mm": float(z), "range_mm": float(r), "block_row": ii.ravel(), "block_col": jj.ravel(),
             "sigma_px": bm.sigma.ravel(), "status": [BlockStatus(int(c)).name for c in bm.status.ravel()],
             "level": bm.level.ravel().astype(int), "in_window": in_win.ravel()}))
-    fig.colorbar(im, ax=ax[1, :].tolist(), shrink=0.8, label="blur σ (px)")
+    fig.subplots_adjust(bottom=0.1, hspace=0.45, right=0.9)
+    pos = ax[1, -1].get_position()  # the colour bar beside the middle row, never over a panel
+    fig.colorbar(im, cax=fig.add_axes([0.92, pos.y0, 0.012, pos.height]), label="blur σ (px)")
     fig.legend(handles=[Patch(color=cmap_status(i), label=n) for i, n in enumerate(names)],
                loc="lower center", ncol=4, fontsize=8, title="block status (bottom row)")
-    fig.subplots_adjust(bottom=0.1, hspace=0.45)
     return fig, pd.concat(parts, ignore_index=True)
 
 
