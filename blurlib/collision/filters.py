@@ -179,7 +179,8 @@ def kalman_filter(
     State ``x = [L, dL/dt]``, transition ``F = [[1, dt], [0, 1]]``, measurement
     ``H = [[1, 0]]`` (docs/theory.md, "Filters"), process noise
     ``Q = Q_discrete_white_noise(dim=2, dt=dt, var=q)`` (a white, piecewise-constant
-    acceleration of L), measurement noise ``R = [[r]]``, run with
+    acceleration of L, variance ``q`` = q_proc), measurement-noise variance ``r`` = r_meas
+    (written so that it cannot be read as the range R; docs/theory.md, "Notation and units"), run with
     :class:`filterpy.kalman.KalmanFilter`.
 
     Parameters
