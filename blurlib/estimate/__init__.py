@@ -122,6 +122,7 @@ from .jpeg import JPEGWarning, jpeg_steps
 from .hu2006 import hu2006_map, hu2006_pixel_map
 from .sensor.noise import measure_noise
 from .texture.window import TextureTracker, WindowTexture, track_texture, window_texture
+from .psf_measure import MeasuredPSF, load_psf, measure_psf, save_psf
 
 __all__ = [
     "BlockStatus",
@@ -158,4 +159,8 @@ __all__ = [
     "hu2006_pixel_map",
     "JPEGWarning",
     "DEFECT_THRESHOLD",
+    "measure_psf",
+    "MeasuredPSF",
+    "save_psf",
+    "load_psf",
 ]
