@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 
 import blurlib
+from blurlib.collision.monitor import warmed_up
 from blurlib import cli
 from blurlib.io.atomic import MARKER, is_complete
 from blurlib.analysis.experiment import looming_table, sequence_blur
@@ -147,8 +148,10 @@ def test_loom_on_a_folder_gives_the_offline_numbers_and_the_first_warning(run_di
     np.testing.assert_allclose(table["blur_mean"], ref["blur_mean"], rtol=1e-8)
     np.testing.assert_allclose(table["looming_raw"], ref["looming_raw"], rtol=1e-8, equal_nan=True)
     np.testing.assert_allclose(table["looming_ma"], ref["looming_ma"], rtol=1e-8, equal_nan=True)
-    warn = blurlib.collision_warning(ref["looming_ma"].to_numpy(), 40.0, 100000.0)
-    assert list(table["warning"]) == list(warn)
+    # no warning while the average fills (issue 28): the monitor's warm-up, offline
+    ready = warmed_up(ref["looming_raw"].to_numpy(), 3)
+    warn = blurlib.collision_warning(ref["looming_ma"].to_numpy(), 40.0, 100000.0) & ready
+    assert list(table["warning"]) == list(warn) and list(table["warming_up"]) == list(~ready)
     np.testing.assert_allclose(table["looming_true"][1:], 40.0 / table["range_mm"][1:], rtol=1e-9)
     assert warn.any(), "threshold 4e-4 per frame: the approach's blur growth must exceed it"
     k = int(np.argmax(warn))

@@ -15,7 +15,7 @@ from blurlib.io.datasets import ImageSequence, load_synthetic
 from blurlib.estimate import mean_blur
 from blurlib.collision.filters import kalman_filter, moving_average
 from blurlib.collision.looming import collision_warning, looming, time_to_contact
-from blurlib.collision.monitor import BlurMeasurement, LoomingMonitor, MonitorState
+from blurlib.collision.monitor import BlurMeasurement, LoomingMonitor, MonitorState, warmed_up
 
 SPEED, R_MIN = 20.0, 400.0
 
@@ -79,7 +79,9 @@ def test_monitor_equals_offline_pipeline_on_an_approach(offline, online):
     _eq(hist["looming_raw"], raw)
     _eq(hist["looming"], ma)
     _eq(hist["looming_kalman"], kalman_filter(raw))
-    np.testing.assert_array_equal(hist["warning"].to_numpy(bool), collision_warning(ma, SPEED, R_MIN))
+    np.testing.assert_array_equal(hist["warning"].to_numpy(bool),
+                                  collision_warning(ma, SPEED, R_MIN) & warmed_up(raw, 15))
+    np.testing.assert_array_equal(hist["warming_up"].to_numpy(bool), ~warmed_up(raw, 15))
     _eq(hist["time_to_contact"], time_to_contact(ma))
     _eq(hist["n_valid_blocks"], offline["n_valid_blocks"])
     _eq(hist["n_window_blocks"], offline["n_window_blocks"])
@@ -129,7 +131,9 @@ def test_cue_path_equals_offline_with_gaps(kw):
     _eq([s.looming for s in states], ma)
     _eq([s.looming_kalman for s in states], kalman_filter(raw, dt))
     _eq([s.time_to_contact for s in states], time_to_contact(ma))
-    assert [s.warning for s in states] == list(collision_warning(ma, SPEED, R_MIN))
+    ready = warmed_up(raw, kw["ma_window"])
+    assert [s.warning for s in states] == list(collision_warning(ma, SPEED, R_MIN) & ready)
+    assert [s.warming_up for s in states] == list(~ready)
     assert states[0].reason == "no cue value" and states[2].reason == ""
 
 
@@ -147,7 +151,8 @@ def test_looming_table_rules_and_kalman_warning(offline):
     _eq(hist["looming_raw"], tab["looming_raw"])
     _eq(hist["looming"], tab["looming_ma"])
     _eq(hist["looming_kalman"], tab["looming_kalman"])
-    np.testing.assert_array_equal(hist["warning"], collision_warning(tab["looming_kalman"].to_numpy(), SPEED, R_MIN))
+    np.testing.assert_array_equal(hist["warning"], collision_warning(tab["looming_kalman"].to_numpy(), SPEED, R_MIN)
+                                  & warmed_up(tab["looming_raw"].to_numpy(), 15))
     _eq(hist["time_to_contact"], time_to_contact(tab["looming_kalman"].to_numpy()))
 
 
@@ -296,3 +301,30 @@ def test_floor_gives_the_corrected_form_offline():
 def test_floor_must_be_finite_and_non_negative(bad):
     with pytest.raises(ValueError, match="floor must be a finite number >= 0"):
         LoomingMonitor(speed=20.0, r_min=300.0, floor=bad)
+
+
+# --- warming up (issue 28) ----------------------------------------------------------------------
+def test_no_warning_while_the_average_fills():
+    """A series above the threshold from its first looming value: the default (ma_window)
+    holds the warning off until the window has taken ma_window values; warmup=1 does not."""
+    g = 5.0 * 1.2 ** np.arange(12)  # looming 1/6 per frame, far above 20 / 400
+    late = LoomingMonitor(speed=SPEED, r_min=R_MIN, ma_window=5)
+    states = [late.update_cue(v) for v in g]
+    assert [s.warning for s in states] == [False] * 5 + [True] * 7
+    assert [s.warming_up for s in states] == [True] * 5 + [False] * 7
+    early = LoomingMonitor(speed=SPEED, r_min=R_MIN, ma_window=5, warmup=1)
+    assert [early.update_cue(v).warning for v in g] == [False] + [True] * 11
+
+
+def test_warmup_counts_finite_values_and_restarts_on_reset():
+    mon = LoomingMonitor(speed=SPEED, r_min=R_MIN, ma_window=3, warmup=2)
+    g = [1.0, np.nan, 2.0, 4.0, 8.0, 16.0]  # finite looming from frame 3 on
+    assert [mon.update_cue(v).warming_up for v in g] == [True, True, True, True, False, False]
+    mon.reset()
+    assert mon.update_cue(1.0).warming_up
+
+
+@pytest.mark.parametrize("bad, exc", [(0, ValueError), (2.0, TypeError), (True, TypeError)])
+def test_warmup_is_checked(bad, exc):
+    with pytest.raises(exc, match="warmup"):
+        LoomingMonitor(speed=SPEED, r_min=R_MIN, warmup=bad)

@@ -17,6 +17,17 @@ frames so far) and dropped frames (a NaN blur costs two looming values and shrin
 average's count). Memory and time per frame are constant: the monitor keeps the previous
 blur, the last ``ma_window`` running sums and, if asked, a bounded history of states.
 
+Warming up. A filter that has not started says nothing: the average of the first one or two
+looming values is that value, as noisy as the raw looming, and near focus the paper's form
+reads it several times too high (a warning at frame 1 that then goes off). So the warning is
+held off until the filter has taken ``warmup`` finite looming values since the start (or
+the last :meth:`LoomingMonitor.reset`), by default ``ma_window``, the moving average's full
+window; ``MonitorState.warming_up`` says so. :func:`warmed_up` is the same rule offline. An
+approach that starts inside ``r_min`` is therefore warned at the end of the warm-up, not
+before: ``warming_up`` means *no verdict yet*, never *clear*, and a robot should not move
+faster than it could stop within the warm-up (``warmup`` frames) until it ends. Set
+``warmup=1`` for the old behaviour (a warning from the first looming value).
+
 See docs/realtime.md (a robot's loop, a live camera, videos) and docs/theory.md
 ("Looming", "Filters").
 
@@ -54,7 +65,7 @@ from .looming import collision_warning, looming, looming_threshold, time_to_cont
 from ..estimate.texture import model as _texture
 from ..io.datasets import ImageSequence
 
-__all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR"]
+__all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR", "warmed_up"]
 
 #: Exceptions that make one frame unusable (an unreadable file, an array that is not an image)
 #: rather than the run: what ``on_error="nan"`` turns into a NaN state with its reason.
@@ -63,6 +74,33 @@ _FRAME_ERRORS = (OSError, ValueError, TypeError, cv2.error)
 #: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
 ON_ERROR = ("raise", "nan")
 _WARN_ON = ("ma", "kalman")
+
+
+def warmed_up(looming_raw, warmup: int) -> np.ndarray:
+    """Offline form of the monitor's warm-up: True from the frame where ``warmup`` finite
+    looming values have been seen (the monitor's ``not warming_up``).
+
+    Parameters
+    ----------
+    looming_raw : array_like, shape (n,)
+        Raw looming per frame (1/time unit), NaN where a frame has none.
+    warmup : int
+        Finite looming values the filter needs before it may warn (>= 1).
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+
+    Examples
+    --------
+    >>> warmed_up([np.nan, 0.1, np.nan, 0.2, 0.3], 2).tolist()
+    [False, False, False, True, True]
+    """
+    n = _int("warmup", warmup, 1)
+    raw = np.asarray(looming_raw, dtype=float)
+    if raw.ndim != 1:
+        raise ValueError(f"looming_raw must be 1-D, got shape {raw.shape}")
+    return np.cumsum(np.isfinite(raw)) >= n
 
 
 class _SettingMismatch(Exception):
@@ -139,11 +177,14 @@ class MonitorState:
         The Kalman filter's level (NaN when the monitor runs without Kalman, and before the
         first finite ``looming_raw``).
     warning : bool
-        ``looming_used > speed / r_min``: the object is nearer than ``r_min``. NaN looming
-        gives False.
+        ``looming_used > speed / r_min`` once the filter has warmed up: the object is nearer
+        than ``r_min``. NaN looming, and any frame while ``warming_up``, gives False.
     time_to_contact : float
         ``1 / looming_used`` (time units; frames by default); +inf when not approaching, NaN
         when the looming is NaN.
+    warming_up : bool
+        Fewer than the monitor's ``warmup`` finite looming values so far: no verdict yet (the
+        warning is held off; module docstring, "Warming up").
     """
 
     frame: int
@@ -157,6 +198,7 @@ class MonitorState:
     looming_kalman: float
     warning: bool
     time_to_contact: float
+    warming_up: bool = False
 
     @property
     def blur_valid(self) -> bool:
@@ -257,6 +299,9 @@ class LoomingMonitor:
     warn_on : {"ma", "kalman"}, optional
         Which smoothed looming the warning and the time to contact use. Default ``"ma"``, the
         paper's; ``"kalman"`` needs ``kalman=True``.
+    warmup : int or None, optional
+        Finite looming values the filter takes before the warning may fire (>= 1; module
+        docstring, "Warming up"). Default None: ``ma_window``, the average's full window.
     on_error : {"raise", "nan"}, optional
         A frame that cannot be read or measured (a missing or corrupt file, ``None`` from a
         camera, an array that is not an image): ``"raise"`` (default) raises the error;
@@ -284,7 +329,7 @@ class LoomingMonitor:
     * ``looming_raw``: ``looming(blur, dt, power=power, offset=offset)``;
     * ``looming``: ``moving_average(looming_raw, ma_window, mode="trailing")``;
     * ``looming_kalman``: ``kalman_filter(looming_raw, dt, q=kalman_q, r=kalman_r)``;
-    * ``warning``: ``collision_warning(looming, speed, r_min)``;
+    * ``warning``: ``collision_warning(looming, speed, r_min) & warmed_up(looming_raw, warmup)``;
     * ``time_to_contact``: ``time_to_contact(looming)``,
 
     the same floating-point operations in the same order, so the numbers are identical
@@ -300,7 +345,7 @@ class LoomingMonitor:
 
     def __init__(self, speed, r_min, ma_window=15, offset=0.0, window=0.5, psf="gaussian", *,
                  floor=0.0, dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
-                 kalman_q=KALMAN_Q, kalman_r=KALMAN_R, warn_on="ma", on_error="raise",
+                 kalman_q=KALMAN_Q, kalman_r=KALMAN_R, warn_on="ma", warmup=None, on_error="raise",
                  history=1000, **settings):
         self.speed = _positive("speed", speed)
         self.r_min = _positive("r_min", r_min)
@@ -338,6 +383,7 @@ class LoomingMonitor:
         self.warn_on = _choice("warn_on", warn_on, _WARN_ON)
         if self.warn_on == "kalman" and not self.kalman:
             raise ValueError("warn_on='kalman' needs kalman=True, got kalman=False")
+        self.warmup = self.ma_window if warmup is None else _int("warmup", warmup, 1)
         self.on_error = _choice("on_error", on_error, ON_ERROR)
         if history is not None:
             history = _int("history", history, 0)
@@ -550,11 +596,12 @@ class LoomingMonitor:
             ma = math.nan
         kal = self._kalman_step(raw, finite) if self.kalman else math.nan
         used = kal if self.warn_on == "kalman" else ma
+        warming = self._ccount < self.warmup
         state = MonitorState(
             frame=k, blur=m.blur, n_valid_blocks=m.n_valid_blocks, n_window_blocks=m.n_window_blocks,
             n_beyond_range=m.n_beyond_range, reason=m.reason, looming_raw=raw, looming=ma,
-            looming_kalman=kal, warning=bool(collision_warning(used, self.speed, self.r_min)),
-            time_to_contact=float(time_to_contact(used)),
+            looming_kalman=kal, warning=bool(collision_warning(used, self.speed, self.r_min)) and not warming,
+            time_to_contact=float(time_to_contact(used)), warming_up=warming,
         )
         self._k = k + 1
         self._states.append(state)
@@ -621,13 +668,14 @@ class LoomingMonitor:
 
         Columns: ``frame``, ``blur`` (px), ``n_valid_blocks``, ``n_window_blocks``,
         ``n_beyond_range``, ``reason``, ``looming_raw``, ``looming``, ``looming_kalman``
-        (1/time unit), ``warning``, ``time_to_contact`` (time units).
+        (1/time unit), ``warning``, ``time_to_contact`` (time units), ``warming_up``.
         """
         return _frame(self._states)
 
     def __repr__(self) -> str:
         return (f"LoomingMonitor(speed={self.speed:g}, r_min={self.r_min:g}, ma_window={self.ma_window}, "
-                f"offset={self.offset:g}, floor={self.floor:g}, window={self.window!r}, psf={self.psf!r}, kalman={self.kalman}, "
+                f"offset={self.offset:g}, floor={self.floor:g}, window={self.window!r}, psf={getattr(self.psf, 'name', self.psf)!r}, "
+                f"kalman={self.kalman}, warmup={self.warmup}, "
                 f"n_frames={self._k})")
 
 
