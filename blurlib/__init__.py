@@ -53,9 +53,13 @@ from .estimate import (
     find_defects,
     invert_ratio,
     jpeg_steps,
+    MeasuredPSF,
+    load_psf,
     mean_blur,
     measure_noise,
+    measure_psf,
     psf_fit,
+    save_psf,
     reblur_ratio,
     repair_defects,
     track_texture,
@@ -84,5 +88,6 @@ from .simulate.optics import (
 # the online monitor, videos and many recordings (docs/realtime.md)
 from .analysis.batch import blur_sequences
 from .collision.monitor import BlurMeasurement, LoomingMonitor, MonitorState
+from .analysis.calibrate import LensCalibration, calibrate_lens, load_calibration
 
 from ._version import __version__

@@ -3,6 +3,7 @@
 Thin lens (docs/theory.md, "Thin lens and the circle of confusion" and "Looming"): a target at range R seen through a lens focused at
 R_f has a blur-circle diameter proportional to the defocus ``|1/R - 1/R_f|``. Nearer than
 focus the blur is therefore a straight line in ``1/R``::
+
     blur = K / R + b,        b = -K / R_f (plus the estimator's in-focus floor),
 
 and ``c_f = -b`` is the finite-focus offset of the looming ``L = dc / (c + c_f)``. This module
@@ -31,8 +32,12 @@ Visual Looming as a Basis for Mobile Robot Obstacle Avoidance".
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -42,6 +47,11 @@ from .experiment import looming_table
 from ..simulate.optics import paper_camera
 from ..simulate.optics import Camera, blur_constant_mm2
 from ..collision.looming import looming as _looming
+from ..collision.monitor import LoomingMonitor
+from ..estimate.models import _check_psf
+from ..estimate.psf_measure import MeasuredPSF, measure_psf, psf_from_dict
+from ..estimate.psf_tables import load_tables, save_tables
+from ..io.datasets import read_image
 
 __all__ = [
     "BlurRangeCalibration",
@@ -65,6 +75,13 @@ __all__ = [
     "frame_set",
     "range_from_blur_test",
     "range_error_summary",
+    "LensCalibration",
+    "CALIBRATION_VERSION",
+    "FRAME_RULES",
+    "calibrate_lens",
+    "load_calibration",
+    "measure_frames",
+    "range_table",
 ]
 
 SIDES = ("near", "far")
@@ -643,8 +660,6 @@ class QuadratureCalibration:
             r[ok] = 1.0 / (1.0 / self.focus_mm + sign * c[ok] / self.slope_px_mm)
         bad = {k: int(np.sum(reasons == k)) for k in ("at_floor", "beyond_infinity", "no_fit")}
         if warn and any(bad.values()):
-            import warnings
-
             text = "; ".join(f"{n} value(s): {RANGE_REASONS[k]}" for k, n in bad.items() if n)
             warnings.warn(f"range_from_blur gave NaN for {text}", CalibrationWarning, stacklevel=2)
         return float(r[0]) if np.ndim(blur) == 0 else r
@@ -1163,3 +1178,253 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
             "offset_px": cal.focus_offset_px, "floor_px": cal.floor_px,
             "max_range_mm": cal.range_from_blur(top, "near", warn=False)}))
     return pd.concat(rows, ignore_index=True)
+
+
+# --- a lens calibration kept on disk (issue 28) ---------------------------------------------------
+#: Version of the calibration file :meth:`LensCalibration.save` writes.
+CALIBRATION_VERSION = 1
+#: The per-frame rules of ``blurlib loom`` (and :func:`blurlib.analysis.experiment.looming_table`).
+FRAME_RULES = {"window": 0.5, "min_valid_blocks": 3, "max_beyond_fraction": 0.5}
+
+
+@dataclass(frozen=True)
+class LensCalibration:
+    """A camera's calibration: its measured PSF, K, R_f and sigma0, and how to measure a frame.
+
+    What ``blurlib calibrate`` writes and ``blurlib loom --calibration`` / ``blurlib range``
+    read (:meth:`save`, :func:`load_calibration`); built by :func:`calibrate_lens`.
+
+    Attributes
+    ----------
+    psf : blurlib.estimate.psf_measure.MeasuredPSF or str
+        The PSF model the blur is measured with (a measured one, or a built-in name).
+    lens : QuadratureCalibration
+        ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` fitted on the calibration frames.
+    rules : dict
+        ``window``, ``min_valid_blocks``, ``max_beyond_fraction`` of each frame's blur
+        (:data:`FRAME_RULES`).
+    settings : dict
+        Other estimator settings (``noise``, ...), JSON-plain values only.
+    holdout : dict
+        The held-out test: ``rule``, ``side``, ``n_frames``, ``median_abs_rel_error``,
+        ``p90_abs_rel_error`` (of range from blur on the held-out frames of that side).
+    source : str
+        Where the frames came from.
+    """
+
+    psf: object
+    lens: QuadratureCalibration
+    rules: dict = field(default_factory=lambda: dict(FRAME_RULES))
+    settings: dict = field(default_factory=dict)
+    holdout: dict = field(default_factory=dict)
+    source: str = ""
+
+    def monitor(self, speed, r_min, **kwargs):
+        """A :class:`blurlib.LoomingMonitor` with this PSF, the corrected form (``offset``
+        ``c_f = K / R_f`` and ``floor`` sigma0; the near side of focus) and the frame rules."""
+        kw = dict(self.rules, psf=self.psf, offset=self.lens.focus_offset_px, floor=self.lens.floor_px,
+                  **self.settings)
+        kw.update(kwargs)
+        return LoomingMonitor(speed, r_min, **kw)
+
+    def to_dict(self, tables: str | None = None) -> dict:
+        """The JSON-ready dict :meth:`save` writes (``tables``: the PSF tables' file name)."""
+        psf = self.psf.to_dict() if isinstance(self.psf, MeasuredPSF) else str(self.psf)
+        lens = {"slope_px_mm": self.lens.slope_px_mm, "focus_mm": self.lens.focus_mm,
+                "floor_px": self.lens.floor_px, "focus_offset_px": self.lens.focus_offset_px,
+                "focus_fitted": self.lens.focus_fitted, "n_frames": self.lens.n_frames,
+                "rms_residual_px": self.lens.rms_residual_px, "status": self.lens.status}
+        return {"format": "blurlib-calibration", "version": CALIBRATION_VERSION,
+                "model": "sigma^2 = floor_px^2 + (slope_px_mm * |1/R - 1/focus_mm|)^2; sigma the window's "
+                         "mean blur (px) under psf, R the range (mm)",
+                "source": self.source, "psf": psf, "psf_tables": tables, "lens": lens,
+                "frame_rules": dict(self.rules), "settings": dict(self.settings), "holdout": dict(self.holdout)}
+
+    def save(self, path) -> Path:
+        """Write the calibration to ``path`` (JSON) and a measured PSF's tables beside it
+        (``<stem>.psf-tables.npz``, built now if they are not yet); returns ``path``."""
+        path = Path(path)
+        tables = None
+        if isinstance(self.psf, MeasuredPSF):
+            tables = path.with_suffix("").name + ".psf-tables.npz"
+            save_tables(self.psf, path.parent / tables)
+        path.write_text(json.dumps(self.to_dict(tables), indent=1, allow_nan=True) + "\n")
+        return path
+
+
+def load_calibration(path) -> LensCalibration:
+    """Read a calibration written by :meth:`LensCalibration.save` (and its PSF tables)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"calibration file not found: {str(path)!r} (write one with 'blurlib calibrate')")
+    try:
+        d = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"calibration file {str(path)!r} is not JSON: {exc}") from None
+    if not isinstance(d, dict) or d.get("format") != "blurlib-calibration":
+        raise ValueError(f"{str(path)!r} is not a blurlib calibration (format 'blurlib-calibration')")
+    if d.get("version") != CALIBRATION_VERSION:
+        raise ValueError(f"calibration {str(path)!r} is version {d.get('version')!r}; this blurlib reads "
+                         f"version {CALIBRATION_VERSION}")
+    try:
+        psf = psf_from_dict(d["psf"]) if isinstance(d["psf"], dict) else _check_psf(d["psf"]).name
+        ln = d["lens"]
+        lens = QuadratureCalibration(float(ln["slope_px_mm"]), float(ln["focus_mm"]), float(ln["floor_px"]),
+                                     bool(ln["focus_fitted"]), int(ln["n_frames"]), (), str(ln["status"]))
+        rules = {k: d["frame_rules"][k] for k in FRAME_RULES}
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"calibration {str(path)!r} is missing a field or has a wrong one: {exc!r}") from None
+    if isinstance(psf, MeasuredPSF) and d.get("psf_tables"):
+        tp = path.parent / d["psf_tables"]
+        if tp.is_file():
+            load_tables(psf, tp)  # else built at first use
+    return LensCalibration(psf, lens, rules, dict(d.get("settings") or {}), dict(d.get("holdout") or {}),
+                           str(d.get("source", "")))
+
+
+def measure_frames(frames, psf="gaussian", *, rules=None, labels=None, **settings) -> pd.DataFrame:
+    """Each frame's blur as ``blurlib loom`` measures it (:meth:`LoomingMonitor.measure`).
+
+    Parameters
+    ----------
+    frames : sequence
+        Arrays or file paths; a frame that cannot be read is a NaN row with its reason.
+    psf : str or PSFModel
+    rules : dict, optional
+        :data:`FRAME_RULES` (the default) or another ``window`` / ``min_valid_blocks`` /
+        ``max_beyond_fraction``.
+    labels : sequence of str, optional
+        A name per frame (the ``file`` column).
+    **settings
+        Estimator settings (:func:`blurlib.estimate.blur_map`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``frame``, ``file``, ``blur_mean`` (px), ``n_valid_blocks``, ``n_window_blocks``,
+        ``n_beyond_range``, ``reason``.
+    """
+    mon = LoomingMonitor(1.0, 1.0, psf=psf, on_error="nan", history=0, **dict(rules or FRAME_RULES), **settings)
+    rows = []
+    for i, f in enumerate(frames):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            s = mon.update(f)
+        rows.append({"frame": i, "file": str(labels[i]) if labels is not None else str(i), "blur_mean": s.blur,
+                     "n_valid_blocks": s.n_valid_blocks, "n_window_blocks": s.n_window_blocks,
+                     "n_beyond_range": s.n_beyond_range, "reason": s.reason})
+    return pd.DataFrame(rows)
+
+
+def range_table(blur: pd.DataFrame, calibration: LensCalibration, side: str = "near") -> pd.DataFrame:
+    """Range from blur per frame: ``frame``, ``blur_mean``, ``range_from_blur_mm`` and ``reason``.
+
+    ``blur`` is :func:`measure_frames`'s table; ``reason`` is the frame's own (why it has no
+    blur) or the text of :data:`RANGE_REASONS` where the calibration cannot invert it (inside
+    the depth of field, past the far limit), empty where a range is given.
+    """
+    if not isinstance(calibration, LensCalibration):
+        raise TypeError(f"calibration must be a LensCalibration, got {type(calibration).__name__}")
+    _require(blur, ["frame", "blur_mean"], "blur")
+    g = blur["blur_mean"].to_numpy(float)
+    keys = np.atleast_1d(calibration.lens.range_reasons(g, _side(side)))
+    own = blur["reason"].fillna("").astype(str).to_numpy() if "reason" in blur else np.full(len(g), "")
+    out = blur[[c for c in ("frame", "file") if c in blur]].copy()
+    out["blur_mean"] = g
+    out["range_from_blur_mm"] = calibration.lens.range_from_blur(g, side, warn=False) if len(g) else []
+    out["reason"] = [o if k == "nan_blur" and o else ("" if k == "ok" else RANGE_REASONS[k]) for k, o in zip(keys, own)]
+    return out
+
+
+def _relative_rms(lens: QuadratureCalibration, r, g) -> float:
+    ok = np.isfinite(r) & np.isfinite(g) & (g > 0)
+    return float(np.sqrt(np.mean(((lens.blur_at(r[ok]) - g[ok]) / g[ok]) ** 2))) if ok.any() else math.inf
+
+
+def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", side: str = "near",
+                   labels=None, source: str = "", rules=None, **settings):
+    """Calibrate a camera from frames of known range: PSF, K, R_f and sigma0, a held-out test.
+
+    The route of ``blurlib calibrate`` (docs/own-camera.md, "Calibrate"):
+
+    1. frames are split: with ``holdout="alternate"`` every second frame (the 2nd, 4th, ...)
+       is held out, the others calibrate (``"none"``: all calibrate, no test);
+    2. the PSF is measured on the calibration frames
+       (:func:`blurlib.estimate.psf_measure.measure_psf`; ``psf`` may instead name a built-in
+       model or be a :class:`~blurlib.estimate.PSFModel`); with ``psf="auto"`` (default) the
+       measured model, the Gaussian and the disc are each measured and fitted (steps 3-4) and
+       the one whose calibration-frame blur follows the thin-lens model best (smallest rms
+       relative residual; the held-out frames play no part) is kept, recorded in
+       ``holdout["psf_choice"]``;
+    3. every frame's blur is measured as ``blurlib loom`` does (:func:`measure_frames`);
+    4. :func:`fit_blur_quadrature` fits K, R_f and sigma0 on the calibration frames, both
+       sides of focus together where they cross it (the model is symmetric in defocus);
+    5. range from blur is inverted on the held-out frames on ``side`` of the fitted focus
+       (nearer than R_f for ``"near"``) and compared with their ranges.
+
+    Parameters
+    ----------
+    frames : sequence
+        Arrays or paths, in any order.
+    range_mm : array_like
+        Each frame's range (mm).
+    psf : "auto", "measure", str or PSFModel
+    holdout : {"alternate", "none"}
+    side : {"near", "far"}
+        The side of focus the held-out test (and the range of ``blurlib range``) is for.
+    labels : sequence of str, optional
+    source : str
+        Recorded in the calibration.
+    rules : dict, optional
+        :data:`FRAME_RULES` by default.
+    **settings
+        Estimator settings (``noise``, ``defects``, ...).
+
+    Returns
+    -------
+    calibration : LensCalibration
+    table : pandas.DataFrame
+        :func:`measure_frames`'s table with ``range_mm``, ``role`` (``"calibration"`` or
+        ``"held out"``), ``range_from_blur_mm``, ``rel_error`` and the range ``reason``.
+    """
+    frames = list(frames)
+    r = _series("range_mm", range_mm)
+    if r.size != len(frames):
+        raise ValueError(f"range_mm must give one range per frame, got {r.size} for {len(frames)} frames")
+    if holdout not in ("alternate", "none"):
+        raise ValueError(f"holdout must be 'alternate' or 'none', got {_abbrev(holdout)}")
+    _side(side)
+    held = (np.arange(len(frames)) % 2 == 1) if holdout == "alternate" else np.zeros(len(frames), bool)
+    if isinstance(psf, str) and psf in ("measure", "auto"):
+        measured = measure_psf([f if isinstance(f, np.ndarray) else read_image(f)
+                                for f, h in zip(frames, held) if not h], **settings)
+        candidates = [measured] + (["gaussian", "disc"] if psf == "auto" else [])
+    else:
+        _check_psf(psf)
+        candidates = [psf]
+    rc = np.where(held, np.nan, r)
+    choice = {}
+    for cand in candidates:
+        tab = measure_frames(frames, cand, rules=rules, labels=labels, **settings)
+        fit = fit_blur_quadrature(rc, np.where(held, np.nan, tab["blur_mean"].to_numpy(float)))
+        score = _relative_rms(fit, rc, np.where(held, np.nan, tab["blur_mean"].to_numpy(float)))
+        choice[getattr(cand, "name", cand)] = score
+        if score <= min(choice.values()):
+            psf, table, lens = cand, tab, fit
+    table.insert(2, "range_mm", r)
+    table.insert(3, "role", np.where(held, "held out", "calibration"))
+    cal = LensCalibration(psf, lens, dict(rules or FRAME_RULES),
+                          {k: v for k, v in settings.items() if isinstance(v, (int, float, str, bool))},
+                          {}, str(source))
+    rt = range_table(table, cal, side)
+    table["range_from_blur_mm"] = rt["range_from_blur_mm"].to_numpy()
+    table["rel_error"] = (table["range_from_blur_mm"] - r) / r
+    table["range_reason"] = rt["reason"].to_numpy()
+    on_side = (r < lens.focus_mm) if side == "near" else (r > lens.focus_mm)
+    test = table["rel_error"].abs()[held & on_side]
+    cal = dataclasses.replace(cal, holdout={
+        "rule": holdout, "side": side, "n_frames": int(test.size), "n_inverted": int(test.count()),
+        "psf_choice": {k: float(v) for k, v in choice.items()},
+        "median_abs_rel_error": float(test.median()) if test.count() else math.nan,
+        "p90_abs_rel_error": float(test.quantile(0.9)) if test.count() else math.nan})
+    return cal, table

@@ -1,6 +1,6 @@
 """The ``blurlib`` command line: simulate an approach, measure blur, get looming and a warning.
 
-Six subcommands, each a thin layer over the library (docs/cli.md shows what a user types
+Eight subcommands (and ``dev``), each a thin layer over the library (docs/cli.md shows what a user types
 and sees)::
 
     blurlib simulate --lens 25mm --out run/          # render an approach: PNG frames + metadata.csv
@@ -9,6 +9,8 @@ and sees)::
     blurlib defects run/ --out defects.png            # the camera's hot/dead pixels, for --defects
     blurlib noise still/                              # the camera's noise, for --noise (JPEG frames)
     blurlib scene my_scene.jpg                        # how the estimator reads your scene at known blurs
+    blurlib calibrate fpd.csv --out cal.json          # the lens: measured PSF, K, R_f, sigma0, a held-out test
+    blurlib range fpd2.csv --calibration cal.json     # range from blur per frame (range.csv)
 
 ``python -m blurlib`` is the same program; the console script ``blurlib`` is installed with
 the package (``[project.scripts]`` in pyproject.toml).
@@ -32,7 +34,8 @@ they share (``_args``, ``_frames``), how a command is run and its errors reporte
 and the program that puts them together (``program``).
 """
 
-from . import blur, defects, dev, loom, noise, program, scene, simulate  # noqa: F401
+from . import blur, calibrate, defects, dev, loom, noise, program, scene, simulate  # noqa: F401
+from . import range as range_  # noqa: F401  (the module of 'blurlib range'; not the builtin)
 from ._run import EXIT_BUG, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from .program import build_parser, main
 

@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 from .. import plotting
 from ..collision.looming import true_looming
+from ..analysis.calibrate import load_calibration
 from ..collision.monitor import LoomingMonitor
 from ._args import Formatter, finite_float, measure_options, positive_float, positive_int
 from ._frames import check_defects_shape, estimator_settings, source_frames
@@ -26,6 +27,7 @@ examples:
   blurlib loom my_frames --pattern 'img_*.jpg' --speed 5 --r-min 150 --offset-px 1.2
   blurlib loom approach.avi --speed 20 --r-min 400 --out loom_video
   blurlib loom frames.txt --speed 2 --r-min 30
+  blurlib loom fpd2.csv --speed 1 --r-min 30 --ma-window 5 --calibration calibration.json
 
 SOURCE is a folder of frames in approach order (natural sort: img_2 before img_10; by
 default every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file), a frame list (.txt: one image
@@ -36,7 +38,11 @@ the window, looming L = dr/r (or dr/(r + r_f) with --offset-px), its trailing mo
 and OUT/looming.png and prints the first frame where the warning fires. A frame that cannot
 be read becomes a NaN row (it costs two looming values) and is counted as skipped. If the
 folder holds a metadata.csv with frame and range_mm columns (as `blurlib simulate` writes),
-or a .csv list has range_mm, the true range and looming are added.
+or a .csv list has range_mm, the true range and looming are added. With --calibration
+(`blurlib calibrate`) the frames are measured with its PSF and window, and the looming is
+the corrected form dc / (c + c_f) on the defocus part c = sqrt(blur^2 - sigma0^2) (the near
+side of focus). No warning while the average fills (--warmup frames of looming, default
+--ma-window): the warming_up column says so.
 """
 
 
@@ -57,6 +63,11 @@ def add_parser(sub, common) -> None:
                     help="trailing moving-average window (frames)")
     lo.add_argument("--offset-px", type=finite_float, default=0.0, metavar="PX",
                     help="finite-focus correction r_f (px): L = dr / (r + r_f); 0 is the paper's dr/r")
+    lo.add_argument("--calibration", metavar="FILE", default=None,
+                    help="a calibration ('blurlib calibrate'): its PSF, window and the corrected form "
+                         "(c_f and sigma0); not with --psf, --offset-px or --window")
+    lo.add_argument("--warmup", type=positive_int, default=None, metavar="FRAMES",
+                    help="looming values the average takes before the warning may fire (default: --ma-window)")
     measure_options(lo)
     lo.set_defaults(func=run)
 
@@ -68,11 +79,19 @@ def run(args) -> int:
     kwargs = estimator_settings(args)
     if "defects" in kwargs and n:
         check_defects_shape(kwargs["defects"], frames, video, args.defects)
-    # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
-    # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
-    monitor = LoomingMonitor(args.speed, args.r_min, ma_window=args.ma_window, offset=args.offset_px,
-                             window=args.window, min_valid_blocks=3, max_beyond_fraction=0.5,
-                             on_error="nan", history=0, **kwargs)
+    common = dict(ma_window=args.ma_window, warmup=args.warmup, on_error="nan", history=0)
+    if args.calibration is not None:
+        clash = [f"--{o}" for o, given in (("psf", args.psf is not None), ("offset-px", args.offset_px != 0.0),
+                                           ("window", args.window != 0.5)) if given]
+        if clash:
+            raise ValueError(f"--calibration sets the PSF, the offset and the window; drop {', '.join(clash)}")
+        cal = load_calibration(Path(args.calibration).expanduser())
+        monitor = cal.monitor(args.speed, args.r_min, **common, **kwargs)
+    else:
+        # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
+        # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
+        monitor = LoomingMonitor(args.speed, args.r_min, offset=args.offset_px, window=args.window,
+                                 min_valid_blocks=3, max_beyond_fraction=0.5, **common, **kwargs)
     rows = []
     it = range(n)
     if args.progress:
@@ -96,7 +115,7 @@ def run(args) -> int:
                 "n_beyond_range": state.n_beyond_range, "blur_valid": state.blur_valid,
                 "looming_raw": state.looming_raw, "looming_ma": state.looming,
                 "warning": bool(state.warning), "time_to_contact": state.time_to_contact,
-                "reason": state.reason,
+                "warming_up": bool(state.warming_up), "reason": state.reason,
             })
     table = pd.DataFrame(rows)
     if ranges is not None:
@@ -119,6 +138,10 @@ def run(args) -> int:
     no_blur = int((~table["blur_valid"]).sum()) - len(skipped)
     print(f"{n} frame{'s' if n != 1 else ''} from {src}; threshold v / R_min = {args.speed:g} / {args.r_min:g} = "
           f"{monitor.threshold:.4g} per frame")
+    warm = table.index[table["warming_up"]].tolist()
+    if warm:
+        print(f"warming up: frames {warm[0]}-{warm[-1]} (no warning until the average has taken "
+              f"{monitor.warmup} looming values)")
     fired = table.index[table["warning"]].tolist()
     if fired:
         k = fired[0]

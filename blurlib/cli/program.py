@@ -11,12 +11,13 @@ import sys
 import warnings
 
 from .._version import __version__
-from . import blur, defects, dev, loom, noise, scene, simulate
+from . import blur, calibrate, defects, dev, loom, noise, scene, simulate
+from . import range as range_
 from ._run import EXIT_BUG, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_USAGE, PROG, one_line, quiet_opencv, say, show_warning
 from ._args import Formatter, Parser
 
 #: The subcommands, in the order ``blurlib --help`` lists them.
-COMMANDS = (simulate, blur, loom, defects, noise, scene, dev)
+COMMANDS = (simulate, blur, loom, calibrate, range_, defects, noise, scene, dev)
 
 
 def build_parser() -> argparse.ArgumentParser:
