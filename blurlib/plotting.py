@@ -36,6 +36,7 @@ from PIL import Image
 
 from . import teaching
 from .analysis import calibrate, coverage, experiment
+from .analysis.experiment import ESTIMATOR_LABELS
 from .collision.filters import moving_average
 from .collision.looming import looming
 from .estimate import MAX_SIGMA_PX, BlockStatus, BlurMap, central_window
@@ -61,7 +62,7 @@ LENS_COLORS = {"25mm": "#1f4e9c", "8mm": "#d1495b", "4.3mm": "#2a9d5c", "50mm": 
 #: One line style per test.
 TEST_STYLES = {1: "-", 2: ":"}
 _TRUE_STYLE = {"color": "black", "lw": 1.6, "alpha": 0.8}
-_ZEROED_STYLE = {"color": "black", "lw": 1.4, "ls": "--", "alpha": 0.8}
+_FOCUS_STYLE = {"color": "black", "lw": 1.4, "ls": "--", "alpha": 0.8}
 _NAME = re.compile(r"^fig\d\d_[A-Za-z0-9_]+$")
 
 
@@ -155,37 +156,84 @@ def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool =
     return pd.concat(parts, ignore_index=True)
 
 
-def _true_curves(ax, results: pd.DataFrame, zeroed: bool = True) -> pd.DataFrame:
-    """The true looming (and the zeroed one) of the first run: the same approach for all."""
+def _true_curves(ax, results: pd.DataFrame, focus: bool = True) -> pd.DataFrame:
+    """Both truths of the first run (the same approach for all): the object's looming ``v / R``
+    and, where the table has it, the focus-referenced L_f (docs/theory.md, "Two readings of the
+    truth")."""
     _require(results, ["lens", "test", "range_mm", "looming_true"], "results", rows=True)
     lens, test = results[["lens", "test"]].iloc[0]
     g = results[(results["lens"] == lens) & (results["test"] == test)]
     out = pd.DataFrame({"range_mm": g["range_mm"].to_numpy(float),
                         "looming_true": g["looming_true"].to_numpy(float)})
-    ax.plot(out["range_mm"], out["looming_true"], label="true looming 20/R", **_TRUE_STYLE)
-    if zeroed and "looming_true_zeroed" in g:
-        out["looming_true_zeroed"] = g["looming_true_zeroed"].to_numpy(float)
-        ax.plot(out["range_mm"], out["looming_true_zeroed"], label="true looming, zeroed at 1 m",
-                **_ZEROED_STYLE)
+    ax.plot(out["range_mm"], out["looming_true"], label="truth: object's looming v/R", **_TRUE_STYLE)
+    if focus and "looming_true_focus" in g:
+        out["looming_true_focus"] = g["looming_true_focus"].to_numpy(float)
+        ax.plot(out["range_mm"], out["looming_true_focus"], label="truth: focus-referenced L_f (R_f = 1 m)",
+                **_FOCUS_STYLE)
     return out
+
+
+def _estimator_panels(results, n_rows: int = 1, height: float = 4.2):
+    """The figure's panels: one column per estimator of ``results`` (its ``estimator`` column,
+    the paper's first), or one when it has none. Returns ``(fig, axes, groups)``."""
+    if "estimator" in results and results["estimator"].nunique() > 1:
+        order = [e for e in ESTIMATOR_LABELS if e in set(results["estimator"])]
+        order += sorted(set(results["estimator"]) - set(order))
+        groups = [(e, results[results["estimator"] == e]) for e in order]
+    else:
+        groups = [(None, results)]
+    k = len(groups)
+    fig, axes = plt.subplots(n_rows, k, figsize=(6.4 * k if k > 1 else 6.4, height * n_rows), squeeze=False,
+                             sharex=True, sharey="row")
+    return fig, axes, groups
+
+
+def _panel_title(estimator, title):
+    return title if estimator is None else f"{title}\n{ESTIMATOR_LABELS.get(estimator, estimator)}"
 
 
 def _per_frame_figure(results, column, ylabel, title, *, truth=False, zero_line=False, ylim=None):
     need = ["lens", "test", "frame", "range_mm", column] + (["looming_true"] if truth else [])
     _require(results, need, "results", rows=True)  # before a figure is opened
-    fig, ax = plt.subplots()
-    data = lines_vs_range(ax, results, column)
-    if truth:
-        t = _true_curves(ax, results)
-        data = data.merge(t, on="range_mm", how="left")
-    if zero_line:
-        ax.axhline(0.0, color="black", lw=0.8)
-    if ylim is not None:
-        ax.set_ylim(*ylim)
-    _approach_axis(ax, ylabel, title)
-    ax.legend(ncol=2, loc="best")
+    fig, axes, groups = _estimator_panels(results)
+    parts = []
+    for ax, (estimator, res) in zip(axes[0], groups):
+        data = lines_vs_range(ax, res, column)
+        if truth:
+            data = data.merge(_true_curves(ax, res), on="range_mm", how="left")
+        if zero_line:
+            ax.axhline(0.0, color="black", lw=0.8)
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        _approach_axis(ax, ylabel, _panel_title(estimator, title))
+        ax.legend(ncol=2, loc="best", fontsize=7)
+        parts.append(data if estimator is None else data.assign(estimator=estimator))
     fig.tight_layout()
-    return fig, data
+    return fig, pd.concat(parts, ignore_index=True)
+
+
+def _error_figure(results, filt: str, title: str):
+    """Error (estimate − true) of one filter's looming, a row per truth, a column per estimator."""
+    rows = [("error_" + filt, "against the object's looming v/R")]
+    if "error_focus_" + filt in results:
+        rows.append(("error_focus_" + filt, "against the focus-referenced L_f (R_f = 1 m)"))
+    _require(results, ["lens", "test", "frame", "range_mm"] + [c for c, _ in rows], "results", rows=True)
+    fig, axes, groups = _estimator_panels(results, n_rows=len(rows), height=3.6)
+    parts = []
+    for i, (column, against) in enumerate(rows):
+        for ax, (estimator, res) in zip(axes[i], groups):
+            data = lines_vs_range(ax, res, column)
+            ax.axhline(0.0, color="black", lw=0.8)
+            _approach_axis(ax, "looming error, estimate − true (1/frame)",
+                           _panel_title(estimator, f"{title}, {against}"))
+            ax.title.set_fontsize(9)
+            if i < len(rows) - 1:
+                ax.set_xlabel("")
+            ax.legend(ncol=2, loc="best", fontsize=7)
+            d = data.rename(columns={column: "error"}).assign(truth="object" if i == 0 else "focus")
+            parts.append(d if estimator is None else d.assign(estimator=estimator))
+    fig.tight_layout()
+    return fig, pd.concat(parts, ignore_index=True)
 
 
 # --- figure 1: the thin lens ------------------------------------------------------------------
@@ -364,49 +412,75 @@ def looming_warning(table: pd.DataFrame, threshold: float, title: str = ""):
 
 # --- figures 3-10: per-frame series -------------------------------------------------------------
 def fig03_blur_mean(results):
-    """Mean blur sigma (px) in the central window vs range, valid frames only."""
-    return _per_frame_figure(results, "blur_mean", "mean blur sigma (px)", "mean blur vs range")
+    """Mean blur σ (px) in the central window vs range, valid frames only; a panel per estimator
+    when ``results`` has an ``estimator`` column (:func:`blurlib.analysis.experiment.paper_results_by_estimator`).
+
+    σ is the moment-matched blur, a quarter of the blur circle's diameter c of Fig. 1 for a
+    disc (σ = c/4; docs/theory.md, "Notation and units")."""
+    return _per_frame_figure(results, "blur_mean", "mean blur σ (px), σ = c/4 for a disc",
+                             "mean blur vs range")
 
 
 def fig04_blur_std(results):
-    """Standard deviation of the block blur (px) in the window vs range, valid frames only."""
-    return _per_frame_figure(results, "blur_std", "std of block blur (px)", "spread of blur vs range")
+    """Spread of the block blur in the window vs range: the std (px) and, beside it, the
+    relative spread std / mean (the paper's "variance largest at the sharpest image" is a
+    statement about either). Valid frames only; one row per estimator when ``results`` has
+    an ``estimator`` column."""
+    _require(results, ["lens", "test", "frame", "range_mm", "blur_std", "blur_mean"], "results", rows=True)
+    res = results.assign(blur_rel_spread=results["blur_std"] / results["blur_mean"])
+    if "estimator" in res and res["estimator"].nunique() > 1:
+        order = [e for e in ESTIMATOR_LABELS if e in set(res["estimator"])]
+        groups = [(e, res[res["estimator"] == e]) for e in order]
+    else:
+        groups = [(None, res)]
+    fig, axes = plt.subplots(len(groups), 2, figsize=(12.0, 3.9 * len(groups)), squeeze=False, sharex=True)
+    parts = []
+    for i, (estimator, g) in enumerate(groups):
+        a = lines_vs_range(axes[i, 0], g, "blur_std")
+        r = lines_vs_range(axes[i, 1], g, "blur_rel_spread")
+        _approach_axis(axes[i, 0], "std of block blur σ (px)", _panel_title(estimator, "spread of blur vs range"))
+        _approach_axis(axes[i, 1], "relative spread, std / mean", _panel_title(estimator, "relative spread vs range"))
+        for ax in axes[i]:
+            ax.title.set_fontsize(9)
+            ax.legend(ncol=2, loc="best", fontsize=7)
+        d = a.merge(r, on=["lens", "test", "frame", "range_mm"], how="outer")
+        parts.append(d if estimator is None else d.assign(estimator=estimator))
+    fig.tight_layout()
+    return fig, pd.concat(parts, ignore_index=True)
 
 
 def fig05_looming_raw(results):
-    """Raw looming L = Δr/r vs range, with the true looming and the zeroed true looming."""
+    """Raw looming L = Δσ/σ vs range, with both truths: the object's v/R and the
+    focus-referenced L_f; a panel per estimator."""
     return _per_frame_figure(results, "looming_raw", "looming (1/frame)", "raw looming vs range",
                              truth=True)
 
 
 def fig06_looming_ma(results):
-    """Moving-average looming vs range, with the true and zeroed true looming."""
+    """Moving-average looming vs range, with both truths; a panel per estimator."""
     return _per_frame_figure(results, "looming_ma", "looming (1/frame)",
                              "moving-average looming vs range", truth=True)
 
 
 def fig07_looming_kalman(results):
-    """Kalman-filtered looming vs range, with the true and zeroed true looming."""
+    """Kalman-filtered looming vs range, with both truths; a panel per estimator."""
     return _per_frame_figure(results, "looming_kalman", "looming (1/frame)",
                              "Kalman-filtered looming vs range", truth=True)
 
 
 def fig08_error_raw(results):
-    """Raw looming error (estimate minus true) vs range."""
-    return _per_frame_figure(results, "error_raw", "looming error (1/frame)",
-                             "raw looming error vs range", zero_line=True)
+    """Raw looming error (estimate − true) vs range: a row per truth, a panel per estimator."""
+    return _error_figure(results, "raw", "raw looming error")
 
 
 def fig09_error_ma(results):
-    """Moving-average looming error (estimate minus true) vs range."""
-    return _per_frame_figure(results, "error_ma", "looming error (1/frame)",
-                             "moving-average looming error vs range", zero_line=True)
+    """Moving-average looming error (estimate − true) vs range, per truth and estimator."""
+    return _error_figure(results, "ma", "moving-average looming error")
 
 
 def fig10_error_kalman(results):
-    """Kalman looming error (estimate minus true) vs range."""
-    return _per_frame_figure(results, "error_kalman", "looming error (1/frame)",
-                             "Kalman looming error vs range", zero_line=True)
+    """Kalman looming error (estimate − true) vs range, per truth and estimator."""
+    return _error_figure(results, "kalman", "Kalman looming error")
 
 
 # --- finite-focus correction (the offsets and tables come from blurlib.analysis.calibrate) ----------------
@@ -427,7 +501,7 @@ def fig15_looming_corrected(corrected, ylim=None):
     Returns
     -------
     fig, data : the plotted rows (``lens``, ``test``, ``frame``, ``range_mm``, ``looming_ma``,
-        ``looming_true``, ``looming_true_zeroed``), with a ``form`` column (the panel title)
+        ``looming_true``, ``looming_true_focus``), with a ``form`` column (the panel title)
         when a dict was given.
     """
     if isinstance(corrected, pd.DataFrame):

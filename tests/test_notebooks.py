@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NB_DIR.glob("[0-9][0-9]_*.ipynb"))
 
-LOOM = ["lens", "test", "range_mm", "looming_true", "looming_true_zeroed"]
+LOOM = ["lens", "test", "range_mm", "looming_true", "looming_true_focus"]
 ERR = ["lens", "test", "range_mm"]
 EXPECTED = {
     "01_thin_lens_and_blur_map": {

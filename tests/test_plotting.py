@@ -9,8 +9,9 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from blurlib.analysis import calibrate
-from blurlib import plotting# noqa: E402
+from blurlib import plotting  # noqa: E402
+from blurlib.analysis import calibrate  # noqa: E402
+from blurlib.collision.looming import focus_looming  # noqa: E402
 from blurlib.estimate import blur_map  # noqa: E402
 from blurlib.simulate.patterns import checkerboard  # noqa: E402
 
@@ -32,7 +33,9 @@ def _results():
                 df[f"looming_{f}"] = scale * true
                 df[f"error_{f}"] = df[f"looming_{f}"] - true
             df["looming_true"] = true
-            df["looming_true_zeroed"] = true - 0.02
+            df["looming_true_focus"] = focus_looming(rng, 1000.0)
+            for f in ("raw", "ma", "kalman"):
+                df[f"error_focus_{f}"] = df[f"looming_{f}"] - df["looming_true_focus"]
             df["sigma_true_px"] = blur
             rows.append(df)
     return pd.concat(rows, ignore_index=True)
@@ -48,10 +51,25 @@ def test_per_frame_figures_return_figure_and_data(name):
     fig, data = getattr(plotting, name)(res)
     assert isinstance(fig, Figure)
     assert isinstance(data, pd.DataFrame) and len(data) > 0
-    # invalid frames are left out of the plotted data
-    assert len(data) <= int(res["blur_valid"].sum())
+    # invalid frames are left out of the plotted data (an error figure: once per truth)
+    per_truth = data.groupby("truth").size() if "truth" in data else pd.Series([len(data)])
+    assert (per_truth <= int(res["blur_valid"].sum())).all()
     assert {"lens", "test", "range_mm"} <= set(data.columns)
     assert fig.axes[0].xaxis_inverted()  # approach: range decreasing left to right
+    if name.startswith(("fig08", "fig09", "fig10")):  # a row per truth, the axis says what is subtracted
+        assert set(data["truth"]) == {"object", "focus"} and len(fig.axes) == 2
+        assert "estimate − true" in fig.axes[0].get_ylabel()
+
+
+@pytest.mark.parametrize("name", FIGS)
+def test_per_frame_figures_draw_a_panel_per_estimator(name):
+    res = _results()
+    both = pd.concat([res.assign(estimator="hu2006"), res.assign(estimator="exact")], ignore_index=True)
+    fig, data = getattr(plotting, name)(both)
+    one, _ = getattr(plotting, name)(res)
+    assert len(fig.axes) == 2 * len(one.axes)
+    assert set(data["estimator"]) == {"hu2006", "exact"}
+    assert "Hu & de Haan" in fig.axes[0].get_title()  # the paper's estimator first
 
 
 def test_fig01_blur_circle_zero_at_focus_and_ordered_by_focal_length():
@@ -91,7 +109,7 @@ def test_fig15_plots_a_corrected_table():
     cor = calibrate.corrected_results(res, calibrate.calibrate_focus_offset(res))
     fig, data = plotting.fig15_looming_corrected(cor)
     assert isinstance(fig, Figure) and len(data) == int(cor["blur_valid"].sum())
-    assert {"looming_ma", "looming_true", "looming_true_zeroed"} <= set(data.columns)
+    assert {"looming_ma", "looming_true", "looming_true_focus"} <= set(data.columns)
 
 
 def test_plotting_no_longer_holds_the_calibration():
