@@ -3,6 +3,15 @@
     python scripts/compare_maps.py save REF.npz      (on the code before the change)
     python scripts/compare_maps.py compare REF.npz   (on the code after it)
 
+The two checkouts: the script measures the ``blurlib`` of the checkout it lies in (its root goes
+first on ``sys.path``, ahead of the environment's editable install of the main checkout), so
+the code before a change can be a worktree of it, e.g.::
+
+    git worktree add --detach /tmp/before HEAD
+    (cd /tmp/before && ../path/to/.venv/bin/python -m blurlib.estimate warm)   # its own cache
+    .venv/bin/python /tmp/before/scripts/compare_maps.py save /tmp/ref.npz
+    .venv/bin/python scripts/compare_maps.py compare /tmp/ref.npz
+
 The inputs: the benchmark's rendered checkerboard (640x480 and 1920x1080), the camera's
 rendered disc frames at several ranges, pattern images (Gaussian and disc steps, checkerboards,
 bars, gratings, an RGB and a uint16 frame, a clipped one, a noiseless float one), the
@@ -27,11 +36,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-import blurlib
-from blurlib.simulate import camera, optics, patterns
-from blurlib.analysis import coverage
-
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # this checkout's blurlib, not the editable install's
+    sys.path.insert(0, str(ROOT))
+
+import blurlib  # noqa: E402
+from blurlib.simulate import camera, optics, patterns  # noqa: E402
+from blurlib.analysis import coverage  # noqa: E402
+
 KEYS = ("sigma", "status", "level", "model", "n_edge", "misfit")
 
 
