@@ -9,6 +9,8 @@ log-quadratic interpolation.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 from functools import lru_cache
 
@@ -69,6 +71,28 @@ def _ge_norm2() -> float:
 
 
 _KN = None
+#: Threads measuring one frame (``blur_map(..., workers=)``): set for the duration of a call
+#: by :func:`using_workers`, read where a plane is measured (1: one thread, the default).
+_WORKERS: contextvars.ContextVar = contextvars.ContextVar("blurlib_workers", default=1)
+
+
+def current_workers() -> int:
+    """The threads the current call may use for one frame (``workers=`` of :func:`blur_map`)."""
+    return _WORKERS.get()
+
+
+@contextlib.contextmanager
+def using_workers(workers):
+    """Measure with ``workers`` threads (an int >= 1) inside the ``with``; ``None`` keeps the
+    current setting. The maps are the same bit for bit whatever the number."""
+    if workers is None:
+        yield
+        return
+    token = _WORKERS.set(_kn().check_workers(workers))
+    try:
+        yield
+    finally:
+        _WORKERS.reset(token)
 
 
 def _kn():

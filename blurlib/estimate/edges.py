@@ -15,7 +15,7 @@ import math
 import cv2
 import numpy as np
 
-from .derivatives import ALONG_EDGE, _expand, _gradient_noise_aniso, _half_kernels, _kn, _Plane
+from .derivatives import ALONG_EDGE, _expand, _gradient_noise_aniso, _half_kernels, _kn, _Plane, current_workers
 
 __all__ = ["LINE_REACH", "LINE_RATIO", "STRAIGHT_REACH", "STRAIGHT_TOL"]
 
@@ -153,11 +153,13 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
         edge = np.zeros((H, W), bool)
         amb_idx = np.empty(max(1, (ey1 - ey0) * (ex1 - ex0)), np.int64)
         amb_bid = np.empty_like(amb_idx)
-    snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb = kn.measure_plane(
-        sx, sy, gxi, gyi, g1x, g1y, k0, k2, near, np.float32(thr), int(ey0), int(ey1), int(ex0), int(ex1),
-        int(yin), int(xin), int(f), int(block), gr0, gc0, int(nby), int(nbx), reach,
-        np.float32(LINE_RATIO), bool(straight), float(sreach), float(STRAIGHT_TOL), float(slack),
-        edge, amb_idx, amb_bid)
+    planes = (sx, sy, gxi, gyi, g1x, g1y)
+    rect6 = (int(ey0), int(ey1), int(ex0), int(ex1), int(yin), int(xin))
+    grid = (int(f), int(block), gr0, gc0, int(nby), int(nbx))
+    checks = (np.float32(thr), reach, np.float32(LINE_RATIO), bool(straight), float(sreach), float(STRAIGHT_TOL),
+              float(slack))
+    snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb = kn.run_measure_plane(
+        planes, k0, k2, near, rect6, grid, checks, (edge, amb_idx, amb_bid), current_workers())
     mc2 = np.ones_like(sw)
     np.divide(sw, sden, out=mc2, where=sden > 0)  # sw / sden where sden > 0, else 1
     out = {"snum": snum, "sden": sden, "cnt": cnt, "mc2": mc2,

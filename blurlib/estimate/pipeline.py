@@ -21,7 +21,7 @@ from . import _window
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _block_models, _classify_blocks, _resolve_window, central_window
 from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .sensor.noise import JPEGWarning, jpeg_steps, measure_noise, noise_in_luminance
-from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth
+from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth, using_workers
 from .edges import _measure_plane
 from .luminance import _check_block, _prepare, as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, PSF_MODELS, PSF_NAMES, SIGMA_MIN, PSFModel, _check_psf, invert_ratio, reblur_ratio
@@ -98,6 +98,7 @@ def blur_map(
     texture: bool = False,
     defects=None,
     noise: float | None = None,
+    workers: int | None = None,
 ) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
@@ -182,6 +183,10 @@ def blur_map(
         "JPEG frames"). :func:`measure_noise` measures it from a few still frames of the
         camera. Default None: the image's own; a JPEG frame (:func:`jpeg_steps`) then
         gives a :class:`JPEGWarning`.
+    workers : int, optional
+        Threads measuring this one frame (the rows of each pyramid plane in bands, one per
+        thread; docs/realtime.md). The map is the same bit for bit for any number. Default
+        None: one, or the number a calling :func:`mean_blur` was given.
 
     Returns
     -------
@@ -221,10 +226,11 @@ def blur_map(
     """
     if defects is not None:
         image = repair_defects(image, defects)
-    return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
-                          min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane, psf=psf, lines=lines, texture=texture,
-                          noise=_given_noise(image, noise))
+    with using_workers(workers):
+        return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
+                              min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
+                              measure=_measure_plane, psf=psf, lines=lines, texture=texture,
+                              noise=_given_noise(image, noise))
 
 
 def _given_noise(image, noise):
@@ -426,6 +432,10 @@ def _window_map(image, window, kwargs):
     window's blocks, each exactly as in the whole map. Frames of a shape, window and settings
     seen before take the planned path of :mod:`._window` (the same map, bit for bit).
     """
+    if "workers" in kwargs:  # threads for the frame (blur_map's workers): the same map
+        kwargs = dict(kwargs)
+        with using_workers(kwargs.pop("workers")):
+            return _window_map(image, window, kwargs)
     if "defects" in kwargs:  # the repaired frame is what every path measures (None: as it is)
         kwargs = dict(kwargs)
         defects = kwargs.pop("defects")

@@ -14,6 +14,7 @@ import numpy as np
 
 from .lines import model as line_model  # (not `lines`: that is also a flag of _measure_levels)
 from .derivatives import ALONG_EDGE, _diff_noise, _gradient_noise_aniso, _half_kernels, _kn, _Pyramid, _pyramid_depth
+from .derivatives import current_workers
 from .edges import _NONE_U8, LINE_RATIO, LINE_REACH, STRAIGHT_TOL, _measure_plane, _near_saturated, _plane_setup
 from .models import SIGMA_MIN, _lut
 
@@ -403,7 +404,7 @@ def _run_level_plan(plan, pl, contrast, snr):
     args[_A_SLACK] = float(3.0 * math.sqrt(2.0) * noise * gn)
     args[_A_NOISE] = float(noise)
     args[_A_STRONG] = float(10.0 * noise * sq_den)
-    return _kn().gaussian_level(*args)
+    return _kn().run_level(args, current_workers())  # workers > 1: the plane's rows in bands, same bits
 
 
 def _gaussian_level(pl, scl, d, pair, f, block, prep, snr, min_edge_pixels, grid0, active, k_pool, flags):
