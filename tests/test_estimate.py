@@ -556,3 +556,41 @@ def test_mean_blur_of_a_window_equals_the_whole_map(window, psf):
     whole = blur_map(img, psf=psf).stats(window)
     assert whole.n_valid > 0
     assert mean_blur(img, window=window, psf=psf) == whole.mean
+
+
+# --- blocks far from their truth (issue: "a confident wrong number") ---------------------------
+@pytest.mark.slow  # VGA frames with the disc's tables, ~10 s
+@pytest.mark.parametrize("sigma", [12.0, 16.0, 20.0])
+def test_no_valid_block_reads_far_from_a_wide_disc_edge(sigma):
+    # VGA-sized disc checkerboards at blur the coarse levels read: a block beside a wide edge,
+    # whose fine levels' edge pixels sit on the ramp's plateau off its centre, is NaN (UNSTABLE)
+    # rather than a fraction of the blur. Seeds and phases none of the estimator's constants
+    # were chosen on (scripts/outlier_blocks.py measures more).
+    from blurlib.simulate.patterns import disc_checkerboard
+
+    rng = np.random.default_rng(int(sigma) + 300)
+    for seed in (300, 301):
+        img = disc_checkerboard(sigma, 8 * sigma, shape=(480, 640), seed=seed,
+                                phase=tuple(float(x) for x in rng.uniform(0, 1, 2)))
+        bm = blur_map(img, psf="disc")
+        v = bm.sigma[bm.valid]
+        assert v.size >= 10
+        assert np.all((v >= sigma / 2) & (v <= 2 * sigma)), np.sort(v)[:5]
+
+
+def test_a_lone_level_reading_is_kept_only_where_it_is_precise(monkeypatch):
+    # the rule in scales._blend_levels: a block one level alone measures keeps its value only
+    # within LONE_LEVEL_PRECISION x precision; with the check off, the same image keeps more
+    # valid blocks, and every block the check removes is a lone level's imprecise reading
+    from blurlib.estimate import BlockStatus, scales
+    from blurlib.simulate.patterns import disc_checkerboard
+
+    img = disc_checkerboard(6.0, 48.0, shape=(480, 640), seed=8, phase=(0.5, 0.1))
+    on = blur_map(img, psf="disc")
+    monkeypatch.setattr(scales, "LONE_LEVEL_PRECISION", math.inf)
+    off = blur_map(img, psf="disc")
+    removed = off.valid & ~on.valid
+    assert removed.any() and not (on.valid & ~off.valid).any()
+    assert np.all(off.sigma[removed] < 6.0 / 2)  # what it removes are the readings far from the blur
+    assert np.array_equal(on.sigma[on.valid], off.sigma[on.valid])  # the others untouched
+    assert np.all(np.isin(on.status[removed], (BlockStatus.UNSTABLE, BlockStatus.BEYOND_RANGE)))

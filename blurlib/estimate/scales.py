@@ -47,6 +47,11 @@ BLEND_OCTAVES = 2.0
 BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
+#: A block that one level alone measures keeps its reading only where that level's predicted
+#: relative std is at most this many times ``precision`` (the middle of the fade, which runs
+#: from 1 to 4 times it): with no second level to agree with, a poorer reading is as likely
+#: an off-centre edge pixel on a wide edge's plateau as the block's blur (UNSTABLE instead).
+LONE_LEVEL_PRECISION = 2.5
 #: A defocus disc is measured by a level to about this multiple of its sigma_a: there its
 #: ratio reaches the large-blur limit of every PSF (:func:`ratio_limit`) and stops bounding
 #: the blur (docs/psf-models.md, "Where a level stops").
@@ -281,6 +286,18 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float, first
     first = np.zeros(est.shape[1], np.int64) if first is None else np.ascontiguousarray(first, np.int64)
     w, blended, misfit = kn.blend_blocks(est, eps, cnt, over, a_arr, int(min_edge_pixels), float(precision),
                                          float(LEVEL_CENTRE), float(BLEND_OCTAVES), int(BLEND_STEPS), first)
+    # "levels that cannot agree": where two or more levels weigh, their misfit says how far they
+    # agree; where one alone does, nothing checks it, so it must be precise on its own
+    # (LONE_LEVEL_PRECISION). A wide disc edge's plateau leaves the fine levels' edge pixels off
+    # its centre, in the next block, where the coarse levels that see the centre have too few
+    # pixels to read: one fine level then reads a fraction of the blur, poorly.
+    weighs = w > 0
+    lone = (weighs.sum(axis=0) == 1) & (np.where(weighs, eps, 0.0).max(axis=0) > LONE_LEVEL_PRECISION * precision)
+    if lone.any():
+        w, blended, misfit = w.copy(), blended.copy(), misfit.copy()
+        w[:, lone] = 0.0
+        blended[lone] = np.nan
+        misfit[lone] = np.nan
     return w, blended, misfit
 
 
