@@ -136,11 +136,13 @@ def _approach_axis(ax, ylabel: str, title: str) -> None:
         ax.invert_xaxis()
 
 
-def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool = True) -> pd.DataFrame:
+def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool = True,
+                   focus_in_label: bool = False) -> pd.DataFrame:
     """Draw one line per lens x test of ``column`` against ``range_mm``; return the plotted rows.
 
     Frames with ``blur_valid`` False are left out when ``valid_only`` (their points are set to
     NaN, so the line has a gap); rows where ``column`` is NaN are dropped from the returned data.
+    ``focus_in_label`` adds each run's hand focus (``focus_mm``) to its legend entry.
     """
     _require(results, ["lens", "test", "frame", "range_mm", column], "results", rows=True)
     parts = []
@@ -148,8 +150,11 @@ def lines_vs_range(ax, results: pd.DataFrame, column: str, *, valid_only: bool =
         y = g[column].to_numpy(float).copy()
         if valid_only and "blur_valid" in g:
             y[~g["blur_valid"].astype(bool).to_numpy()] = np.nan
+        label = f"{lens} test {int(test)}"
+        if focus_in_label and "focus_mm" in g:
+            label += f", focused at {float(g['focus_mm'].iloc[0]):.0f} mm"
         ax.plot(g["range_mm"], y, color=LENS_COLORS.get(lens, "grey"),
-                ls=TEST_STYLES.get(int(test), "-."), lw=1.3, label=f"{lens} test {int(test)}")
+                ls=TEST_STYLES.get(int(test), "-."), lw=1.3, label=label)
         d = pd.DataFrame({"lens": lens, "test": int(test), "frame": g["frame"].to_numpy(),
                           "range_mm": g["range_mm"].to_numpy(float), column: y})
         parts.append(d[np.isfinite(y)])
@@ -192,13 +197,14 @@ def _panel_title(estimator, title):
     return title if estimator is None else f"{title}\n{ESTIMATOR_LABELS.get(estimator, estimator)}"
 
 
-def _per_frame_figure(results, column, ylabel, title, *, truth=False, zero_line=False, ylim=None):
+def _per_frame_figure(results, column, ylabel, title, *, truth=False, zero_line=False, ylim=None,
+                      focus_in_label=False):
     need = ["lens", "test", "frame", "range_mm", column] + (["looming_true"] if truth else [])
     _require(results, need, "results", rows=True)  # before a figure is opened
     fig, axes, groups = _estimator_panels(results)
     parts = []
     for ax, (estimator, res) in zip(axes[0], groups):
-        data = lines_vs_range(ax, res, column)
+        data = lines_vs_range(ax, res, column, focus_in_label=focus_in_label)
         if truth:
             data = data.merge(_true_curves(ax, res), on="range_mm", how="left")
         if zero_line:
@@ -294,15 +300,23 @@ def fig01_circle_of_confusion(lenses=("25mm", "8mm", "4.3mm"), focus_mm: float =
     a1.axvline(focus_mm, color="grey", ls="--", lw=0.8)
     a1.set_yscale("log")
     a1.set_ylim(0.05, None)
-    _approach_axis(a1, "blur-circle diameter c (px)", f"thin-lens blur, focused at {focus_mm:g} mm")
+    _approach_axis(a1, "blur-circle diameter c (px); σ = c/4 for a disc (Fig. 3)",
+                   f"thin-lens blur, focused at {focus_mm:g} mm")
     a1.legend()
     fig.tight_layout()
     return fig, data
 
 
 # --- figure 2: an image and its blur map --------------------------------------------------------
-def fig02_blur_map(image, bmap, window=0.5):
-    """Image beside its block blur map (light = more blur, NaN blocks hatched red, window drawn).
+def fig02_blur_map(image, bmap, window=0.5, pixel_map=None):
+    """Image beside its blur maps (light = more blur, NaN blocks orange, window drawn).
+
+    The paper's Fig. 2 is its estimator's map: with ``pixel_map`` (per-pixel blur, px, e.g.
+    :func:`blurlib.estimate.hu2006_pixel_map`) a middle panel shows it, its colour scale from
+    0 to its 99th percentile, so the edges and their penumbra show. blurlib's block map is on
+    a scale from 0 to twice the window's median blur: a planar target at one range is blurred
+    uniformly, and its map then reads as one grey (the title says so), not as noise stretched
+    over the whole scale.
 
     Parameters
     ----------
@@ -312,16 +326,21 @@ def fig02_blur_map(image, bmap, window=0.5):
         Its blur map (:func:`blurlib.blur_map`).
     window : float or (x0, y0, x1, y1)
         The averaging window drawn as a rectangle (fraction of each side, or px).
+    pixel_map : numpy.ndarray, optional
+        ``(H, W)`` per-pixel blur (px), NaN where none.
 
     Returns
     -------
     fig, data : one row per block: ``row``, ``col``, ``x0_px``, ``y0_px``, ``sigma_px``,
-        ``status`` (name), ``in_window``.
+        ``status`` (name), ``in_window``; with ``pixel_map`` also ``pixel_sigma_px`` (the
+        median of the block's pixel values, NaN where none).
     """
 
     if not isinstance(bmap, BlurMap):
         raise TypeError(f"bmap must be a blurlib.BlurMap (blurlib.blur_map(image)), got {type(bmap).__name__}")
     h, w = bmap.image_shape
+    if pixel_map is not None and np.shape(pixel_map) != (h, w):
+        raise ValueError(f"pixel_map must be {h} x {w} like the image, got shape {np.shape(pixel_map)}")
     x0, y0, x1, y1 = central_window((h, w), window) if np.isscalar(window) else tuple(window)
     in_win = bmap.block_mask((x0, y0, x1, y1))
     ii, jj = np.indices(bmap.sigma.shape)
@@ -331,15 +350,32 @@ def fig02_blur_map(image, bmap, window=0.5):
         "status": [BlockStatus(int(s)).name for s in bmap.status.ravel()],
         "in_window": in_win.ravel(),
     })
-    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4.0))
+    panels = 3 if pixel_map is not None else 2
+    fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4.0))
+    a0, a1 = axes[0], axes[-1]
     a0.imshow(image, cmap="gray", vmin=0, vmax=255 if np.asarray(image).dtype == np.uint8 else None)
     a0.set_title("input image")
-    img = bmap.to_image()
     cmap = plt.get_cmap("gray").with_extremes(bad="#e07a5f")  # NaN blocks: a colour no blur takes
-    im = a1.imshow(np.ma.masked_invalid(img), cmap=cmap, interpolation="nearest")
-    fig.colorbar(im, ax=a1, label="blur sigma (px)", fraction=0.04)
-    a1.set_title("blur map (light = more blur; orange = no estimate)")
-    for a in (a0, a1):
+    if pixel_map is not None:
+        pm = np.asarray(pixel_map, float)
+        b = bmap.block
+        tiles = pm[: ii.shape[0] * b, : ii.shape[1] * b].reshape(ii.shape[0], b, ii.shape[1], b)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # blocks without a pixel value
+            data["pixel_sigma_px"] = np.nanmedian(tiles.transpose(0, 2, 1, 3).reshape(*ii.shape, -1), axis=2).ravel()
+        top = float(np.nanpercentile(pm, 99)) if np.isfinite(pm).any() else 1.0
+        im = axes[1].imshow(np.ma.masked_invalid(pm), cmap=cmap, vmin=0.0, vmax=top, interpolation="nearest")
+        fig.colorbar(im, ax=axes[1], label="blur σ (px)", fraction=0.04)
+        axes[1].set_title("the paper's estimator, per pixel:\nlight = more blur, the penumbra beside edges",
+                          fontsize=9)
+    img = bmap.to_image()
+    med = bmap.stats((x0, y0, x1, y1)).median
+    top = 2.0 * med if math.isfinite(med) and med > 0 else None
+    im = a1.imshow(np.ma.masked_invalid(img), cmap=cmap, vmin=0.0, vmax=top, interpolation="nearest")
+    fig.colorbar(im, ax=a1, label="blur σ (px)", fraction=0.04)
+    a1.set_title("blurlib's block map (scale 0 to 2x its median):\nuniform, as a planar target's blur; "
+                 "orange = none", fontsize=9)
+    for a in axes:
         a.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#ffb000", lw=1.5))
         a.set_xticks([]), a.set_yticks([])
         a.grid(False)
@@ -418,7 +454,7 @@ def fig03_blur_mean(results):
     σ is the moment-matched blur, a quarter of the blur circle's diameter c of Fig. 1 for a
     disc (σ = c/4; docs/theory.md, "Notation and units")."""
     return _per_frame_figure(results, "blur_mean", "mean blur σ (px), σ = c/4 for a disc",
-                             "mean blur vs range")
+                             "mean blur vs range", focus_in_label=True)
 
 
 def fig04_blur_std(results):

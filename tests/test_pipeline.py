@@ -159,6 +159,8 @@ def test_run_seed_hand_focus_and_summarise_reject_bad_input():
         experiment.hand_focus(cam, camera.Checkerboard(), 1000.0, settings=1)
     with pytest.raises(ValueError, match="near_mm"):
         experiment.hand_focus(cam, camera.Checkerboard(), 1000.0, near_mm=2000.0, far_mm=1000.0)
+    with pytest.raises(ValueError, match="jnd must be a relative decrease"):
+        experiment.hand_focus(cam, camera.Checkerboard(), 1000.0, jnd=1.5)
     with pytest.raises(TypeError, match="results must be a pandas DataFrame"):
         experiment.summarise([1, 2])
     with pytest.raises(ValueError, match="missing the columns"):
@@ -180,3 +182,30 @@ def test_paper_results_measures_with_the_rendering_psf(tmp_path):
     with pytest.raises(ValueError, match="rendered with psf"):
         experiment.paper_results(experiment.ApproachConfig(**{**SMALL.__dict__, "psf": "gaussian"}), tmp_path,
                                  cache=None)
+
+
+def _focus(lens, seed, **kw):
+    cam = optics.paper_camera(lens)
+    return experiment.hand_focus(cam, camera.Checkerboard(), 1000.0, seed=seed, **kw)
+
+
+def test_hand_focus_turns_a_continuous_ring_until_the_blur_stops_visibly_falling():
+    f, sweep = _focus("25mm", 11)
+    assert list(sweep.columns) == ["focus_mm", "blur_mean", "kept"] and 2 <= len(sweep) <= 25
+    kept = sweep[sweep["kept"]]["blur_mean"].to_numpy()
+    # each kept turn lowered the returned blur by more than the JND; the focus is the last kept
+    assert np.all(kept[1:] < kept[:-1] * (1 - experiment.FOCUS_JND))
+    assert f == pytest.approx(sweep[sweep["kept"]]["focus_mm"].iloc[-1])
+    assert _focus("25mm", 11)[0] == f  # seeded: the same hand twice
+    assert _focus("25mm", 12)[0] != f  # another test, another hand
+    # a long lens is focused near the target; its blur there is within a JND-ish of the floor
+    assert abs(1 / f - 1 / 1000.0) < 0.15 * abs(1 / 600.0 - 1 / 2500.0)
+    assert len(_focus("25mm", 11, settings=3)[1]) == 3  # at most `settings` readings
+
+
+def test_a_short_lens_is_left_visibly_off_focus_by_some_hand():
+    # the 4.3 mm lens's blur barely changes with focus (its floor hides the defocus), so the
+    # operator stops where turns no longer show: over a few hands, the focus spreads far wider
+    # than the 25 mm lens's (in 1/s_f, the ring's scale)
+    spread = {lens: np.ptp([1 / _focus(lens, s)[0] for s in range(20, 26)]) for lens in ("25mm", "4.3mm")}
+    assert spread["4.3mm"] > 3 * spread["25mm"]

@@ -69,6 +69,13 @@ __all__ = [
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
+#: The operator's just-noticeable difference in the returned blur (relative): a turn of the
+#: focus ring that lowers the blur by less than this is not seen as an improvement.
+FOCUS_JND = 0.05
+#: The operator's first turn, and the finest, as fractions of the focus ring's travel.
+FOCUS_FIRST_TURN, FOCUS_FINEST_TURN = 1.0 / 8.0, 1.0 / 128.0
+
+
 @dataclass(frozen=True)
 class ApproachConfig:
     """The paper's experiment, every number in one place.
@@ -94,8 +101,10 @@ class ApproachConfig:
         Central window, as a fraction of each image side (the paper: "a rectangle in the
         centre"). Default 0.5: the middle half of the width and of the height.
     focus_settings : int
-        Focus-ring positions tried by hand focusing, evenly spaced in 1/s_f between
-        ``focus_near_mm`` and ``focus_far_mm``.
+        The most readings of the returned blur the hand focusing takes
+        (:func:`hand_focus`: a continuous ring between ``focus_near_mm`` and ``focus_far_mm``).
+    focus_jnd : float
+        The operator's just-noticeable relative decrease of the returned blur (:data:`FOCUS_JND`).
     focus_near_mm, focus_far_mm : float
         The range of the focus sweep (mm).
     ma_window : int
@@ -119,6 +128,7 @@ class ApproachConfig:
     square_mm: float = 30.0
     window: float = 0.5
     focus_settings: int = 25
+    focus_jnd: float = FOCUS_JND
     focus_near_mm: float = 600.0
     focus_far_mm: float = 2500.0
     ma_window: int = 15
@@ -194,12 +204,28 @@ def _crop_window(image, window, margin: int = 48):
 
 
 def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_mm: float = 600.0,
-               far_mm: float = 2500.0, window=0.5, psf: str = "disc", seed=None, progress: bool = False):
-    """Focus 'by hand': the focus setting that minimises the estimated mean blur.
+               far_mm: float = 2500.0, jnd: float = FOCUS_JND, window=0.5, psf: str = "disc", seed=None,
+               progress: bool = False):
+    """Focus 'by hand' as the paper's operator did: turn the ring while the returned blur visibly falls.
 
-    Like the paper's operator, the sweep looks only at the returned blur of the target, so
-    focusing errors come out of the estimator and the noise: a short lens whose blur barely
-    changes with focus is focused poorly.
+    The focus ring is continuous, from ``far_mm`` to ``near_mm`` (evenly in 1/s_f, as a real
+    ring's scale runs), and the operator looks only at the estimator's returned mean blur of
+    the target (the paper: "relying on decreasing the returned value of blur ... until a
+    minimum had been reached"). From a starting position and direction drawn from ``seed``
+    (where the last user left the ring), the operator turns by :data:`FOCUS_FIRST_TURN` of the
+    travel; a turn that lowers the returned blur by more than ``jnd`` (relative) is kept and
+    the next goes the same way; one that does not is undone, and the operator turns the other
+    way by half as much. The operator stops when the turn would be finer than
+    :data:`FOCUS_FINEST_TURN` of the travel, or after ``settings`` readings.
+
+    The just-noticeable difference, 5 % by default, is the smallest relative change a person
+    reliably calls smaller between two successive readings of a noisy number: the Weber
+    fraction of blur discrimination is about 0.1-0.2 for blurred edges seen by eye (Watt &
+    Morgan 1983, Vision Research 23(12)), and an operator reading the returned value does
+    better than the eye. A lens whose blur barely changes with focus (a short one, whose floor
+    hides the defocus: its depth of field) is stopped where turns no longer show, which may be
+    far from the best focus; a long lens is focused closely. Two tests (two seeds) focus
+    differently.
 
     Parameters
     ----------
@@ -209,43 +235,67 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     distance_mm : float
         Where the target is (mm).
     settings : int
-        Focus positions tried, evenly spaced in 1/s_f between ``near_mm`` and ``far_mm``.
+        The most readings the operator takes (the first included), >= 2.
+    near_mm, far_mm : float
+        The focus ring's travel (mm), ``0 < near_mm < far_mm``.
+    jnd : float
+        The just-noticeable relative decrease of the returned blur, in (0, 1).
     window : float or tuple
         The averaging window (see :func:`blurlib.estimate.mean_blur`).
     psf : str
         Simulated defocus PSF, and the PSF model the estimator inverts.
     seed : int or numpy.random.SeedSequence
-        Noise seed of the sweep (one independent draw per setting).
+        Seed of the starting position and direction and of each reading's noise.
     progress : bool
-        Show a tqdm progress bar (on stderr) over the focus settings. Default False.
+        Show a tqdm progress bar (on stderr) over the readings. Default False.
 
     Returns
     -------
     focus_mm : float
         The chosen focus distance (mm).
     sweep : pandas.DataFrame
-        ``focus_mm`` and ``blur_mean`` (px) of every setting tried.
+        One row per reading, in order: ``focus_mm``, ``blur_mean`` (px) and ``kept`` (the
+        operator kept that position).
     """
     if isinstance(settings, bool) or not isinstance(settings, (int, np.integer)) or settings < 2:
-        raise ValueError(f"settings must be an integer >= 2 (focus positions to try), got {settings!r}")
+        raise ValueError(f"settings must be an integer >= 2 (readings the operator takes), got {settings!r}")
     if not (0 < near_mm < far_mm):
         raise ValueError(f"need 0 < near_mm < far_mm (mm), got near_mm={near_mm!r}, far_mm={far_mm!r}")
-    inv = np.linspace(1.0 / far_mm, 1.0 / near_mm, int(settings))
-    focus = 1.0 / inv
+    if not (isinstance(jnd, (int, float)) and 0 < jnd < 1):
+        raise ValueError(f"jnd must be a relative decrease in (0, 1), got {jnd!r}")
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    blurs = []
-    pairs = _progress(zip(focus, ss.spawn(len(focus))), len(focus), progress, "hand focus", "")
-    for sf, child in pairs:
-        fr = _camera.render(camera.focused_at(float(sf)), target, distance_mm, psf=psf,
-                            seed=np.random.default_rng(child))
+    ss_start, ss_noise = ss.spawn(2)
+    start = np.random.default_rng(ss_start)
+    u, direction = float(start.uniform(0.0, 1.0)), float(start.choice([-1.0, 1.0]))
+    noise = iter(ss_noise.spawn(int(settings)))
+
+    def focus_at(pos):  # ring position (0 far, 1 near) -> focus distance (mm)
+        return 1.0 / (1.0 / far_mm + pos * (1.0 / near_mm - 1.0 / far_mm))
+
+    def reading(pos):
+        fr = _camera.render(camera.focused_at(focus_at(pos)), target, distance_mm, psf=psf,
+                            seed=np.random.default_rng(next(noise)))
         crop, inner = _crop_window(fr.image, window)
-        _, st, _ = _window_blur(crop, inner, psf=psf)
-        blurs.append(st.mean)
-    blurs = np.array(blurs)
-    if not np.any(np.isfinite(blurs)):
+        return _window_blur(crop, inner, psf=psf)[1].mean
+
+    rows = [(focus_at(u), reading(u), True)]
+    best, turn = rows[0][1], FOCUS_FIRST_TURN
+    bar = _progress(range(int(settings) - 1), int(settings) - 1, progress, "hand focus", "")
+    for _ in bar:
+        if turn < FOCUS_FINEST_TURN:
+            break
+        pos = min(max(u + direction * turn, 0.0), 1.0)
+        b = reading(pos)
+        seen = math.isfinite(b) and (not math.isfinite(best) or b < best * (1.0 - jnd))
+        rows.append((focus_at(pos), b, seen))
+        if seen:
+            u, best = pos, b
+        else:
+            direction, turn = -direction, turn / 2.0
+    sweep = pd.DataFrame(rows, columns=["focus_mm", "blur_mean", "kept"])
+    if not np.any(np.isfinite(sweep["blur_mean"])):
         raise RuntimeError("hand_focus: no focus setting gave a measurable blur")
-    best = int(np.nanargmin(blurs))
-    return float(focus[best]), pd.DataFrame({"focus_mm": focus, "blur_mean": blurs})
+    return float(focus_at(u)), sweep
 
 
 def simulate_approach(config: ApproachConfig, lens: str, test: int, *, progress: bool = False):
@@ -264,7 +314,7 @@ def simulate_approach(config: ApproachConfig, lens: str, test: int, *, progress:
     cam0 = paper_camera(lens)
     target = _target(config)
     focus_mm, sweep = hand_focus(cam0, target, config.start_mm, settings=config.focus_settings,
-                                 near_mm=config.focus_near_mm, far_mm=config.focus_far_mm,
+                                 near_mm=config.focus_near_mm, far_mm=config.focus_far_mm, jnd=config.focus_jnd,
                                  window=config.window, psf=config.psf, seed=ss_focus, progress=progress)
     cam = cam0.focused_at(focus_mm)
     ranges = config.ranges_mm
@@ -797,7 +847,7 @@ def summarise(results: pd.DataFrame, method: str = "paper", truth: str = "object
     ``estimator`` column is summarised per estimator too.
 
     Columns: ``estimator`` (when ``results`` has it), ``method``, ``truth``, ``lens``,
-    ``test``, ``filter`` (raw, ma, kalman), ``mean_abs_error``, ``max_abs_error``,
+    ``test``, ``focus_mm`` (the run's hand focus, when ``results`` has it), ``filter`` (raw, ma, kalman), ``mean_abs_error``, ``max_abs_error``,
     ``mean_error`` (signed: estimate minus true), ``min_range_mm``, ``max_range_mm``,
     ``n_frames``.
     """
@@ -821,7 +871,8 @@ def summarise(results: pd.DataFrame, method: str = "paper", truth: str = "object
             ee = e[m]
             rows.append({
                 **({"estimator": key["estimator"]} if "estimator" in key else {}),
-                "method": method, "truth": truth, "lens": key["lens"], "test": int(key["test"]), "filter": f,
+                "method": method, "truth": truth, "lens": key["lens"], "test": int(key["test"]),
+                **({"focus_mm": float(g["focus_mm"].iloc[0])} if "focus_mm" in g else {}), "filter": f,
                 "mean_abs_error": float(ee.abs().mean()) if len(ee) else math.nan,
                 "max_abs_error": float(ee.abs().max()) if len(ee) else math.nan,
                 "mean_error": float(ee.mean()) if len(ee) else math.nan,

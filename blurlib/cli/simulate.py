@@ -43,7 +43,7 @@ def add_parser(sub, common) -> None:
     s.add_argument("--test", type=positive_int, default=1, metavar="K",
                    help="test number: an independent hand focus and noise draw")
     s.add_argument("--focus-settings", type=int_at_least(2), default=25, metavar="N",
-                   help="focus positions tried by the hand focus")
+                   help="the most readings of the returned blur the hand focus takes (a continuous ring, turned while the blur visibly falls: blurlib.analysis.experiment.hand_focus)")
     s.add_argument("--psf", dest="render_psf", choices=("disc", "gaussian"), default="disc",
                    help="defocus PSF of the simulated lens")
     s.set_defaults(func=run)
