@@ -25,15 +25,16 @@ ERR = ["lens", "test", "range_mm"]
 EXPECTED = {
     "01_thin_lens_and_blur_map": {
         "fig01_circle_of_confusion": ["lens", "range_mm", "blur_circle_px"],
-        "fig02_blur_map": ["row", "col", "sigma_px", "status", "in_window"],
+        "fig02_blur_map": ["row", "col", "sigma_px", "status", "in_window", "pixel_sigma_px"],
     },
-    "02_blur_vs_range": {"fig03_blur_mean": ERR + ["blur_mean"]},
-    "03_blur_spread_vs_range": {"fig04_blur_std": ERR + ["blur_std"]},
-    "04_looming_raw": {"fig05_looming_raw": LOOM + ["looming_raw"], "fig08_error_raw": ERR + ["error_raw"]},
-    "05_looming_moving_average": {"fig06_looming_ma": LOOM + ["looming_ma"],
-                                  "fig09_error_ma": ERR + ["error_ma"]},
-    "06_looming_kalman": {"fig07_looming_kalman": LOOM + ["looming_kalman"],
-                          "fig10_error_kalman": ERR + ["error_kalman"],
+    "02_blur_vs_range": {"fig03_blur_mean": ERR + ["blur_mean", "estimator"]},
+    "03_blur_spread_vs_range": {"fig04_blur_std": ERR + ["blur_std", "blur_rel_spread", "estimator"]},
+    "04_looming_raw": {"fig05_looming_raw": LOOM + ["looming_raw", "estimator"],
+                       "fig08_error_raw": ERR + ["error", "truth", "estimator"]},
+    "05_looming_moving_average": {"fig06_looming_ma": LOOM + ["looming_ma", "estimator"],
+                                  "fig09_error_ma": ERR + ["error", "truth", "estimator"]},
+    "06_looming_kalman": {"fig07_looming_kalman": LOOM + ["looming_kalman", "estimator"],
+                          "fig10_error_kalman": ERR + ["error", "truth", "estimator"],
                           "fig15_looming_corrected": LOOM + ["looming_ma", "form"]},
     "07_real_camera": {
         "fig11_real_blur_maps": ["z_mm", "range_mm", "block_row", "block_col", "sigma_px", "status",
@@ -79,8 +80,22 @@ def _check_explorer(out_dir):
     assert (data.loc[~data["current"], "looming_finite"] - data.loc[~data["current"], "looming_true"]).abs().max() < 1e-6
 
 
+def _check_claims(out_dir):
+    """Notebook 00: claims.csv has every claim, a number and a verdict for each estimator and truth."""
+    from blurlib.analysis import claims
+
+    table = pd.read_csv(out_dir / "claims.csv")
+    assert list(table["claim"]) == [c.key for c in claims.CLAIMS]
+    for e in ("hu2006", "exact"):
+        for truth in ("object", "focus"):
+            assert table[f"verdict {e}/{truth}"].isin(claims.VERDICTS).all()
+            measured = table[f"verdict {e}/{truth}"] != "not measured"
+            assert measured.all(), table.loc[~measured, ["claim", f"reason {e}/{truth}"]]
+            assert table.loc[measured, f"{e}/{truth}"].notna().all()
+
+
 #: Checks of a notebook's CSVs beyond their columns, given its output folder.
-CSV_CHECKS = {"10_interactive_defocus_and_looming": _check_explorer}
+CSV_CHECKS = {"10_interactive_defocus_and_looming": _check_explorer, "00_the_paper_claim_by_claim": _check_claims}
 
 
 def test_every_expected_notebook_exists():
