@@ -42,6 +42,7 @@ from .io.datasets import ImageSequence
 from .estimate import BlurMap, WindowStats, blur_map
 from .analysis.experiment import looming_table, sequence_blur
 from .collision.looming import collision_warning, looming, looming_threshold, true_looming
+from .collision.monitor import warmed_up
 from .simulate.optics import (
     SENSOR_PITCH_MM,
     Camera,
@@ -314,7 +315,7 @@ class ApproachMovie:
     table : pandas.DataFrame
         One row per frame: ``frame``, ``range_mm``, ``blur_mean`` (px), ``blur_valid``,
         ``looming_raw``, ``looming_ma`` (trailing moving average), ``looming_true``
-        (1/frame), ``warning`` (``looming_ma > v / R_min``) and ``shown`` (the frame is in
+        (1/frame), ``warning`` (``looming_ma > v / R_min`` once the average holds ``ma_window`` values, as the monitor) and ``shown`` (the frame is in
         the animation).
     shown : tuple of int
         Indices of the frames the animation shows, in order.
@@ -430,7 +431,9 @@ def approach_movie(sequence: ImageSequence, *, r_min_mm: float = 400.0, offset_p
     base = blur[cols].reset_index(drop=True).copy()
     base["range_mm"] = np.asarray(rng, float)
     tab = looming_table(base, ma_window=ma_window, ma_mode="trailing", offset=off)
-    warn = np.asarray(collision_warning(tab["looming_ma"].to_numpy(float), speed, r_min), bool)
+    # as the monitor: no warning before the trailing average holds its window (warmed_up)
+    warn = (np.asarray(collision_warning(tab["looming_ma"].to_numpy(float), speed, r_min), bool)
+            & warmed_up(tab["looming_raw"].to_numpy(float), ma_window))
     first = int(np.flatnonzero(warn)[0]) if warn.any() else -1
     shown = set(range(0, n, every)) | {n - 1} | ({first} if first >= 0 else set())
     shown = tuple(sorted(shown))
