@@ -47,10 +47,11 @@ BLEND_OCTAVES = 2.0
 BLEND_STEPS = 6
 #: A level is trusted up to this multiple of its sigma_a.
 LEVEL_UPPER = 3.0
-#: A block that one level alone measures keeps its reading only where that level's predicted
-#: relative std is at most this many times ``precision`` (the middle of the fade, which runs
-#: from 1 to 4 times it): with no second level to agree with, a poorer reading is as likely
-#: an off-centre edge pixel on a wide edge's plateau as the block's blur (UNSTABLE instead).
+#: With a tabulated PSF model, a block that one level alone measures keeps its reading only
+#: where that level's predicted relative std is at most this many times ``precision`` (the
+#: middle of the fade, which runs from 1 to 4 times it): with no second level to agree with, a
+#: poorer reading is as likely an off-centre edge pixel on a wide edge's plateau as the block's
+#: blur (UNSTABLE instead).
 LONE_LEVEL_PRECISION = 2.5
 #: A defocus disc is measured by a level to about this multiple of its sigma_a: there its
 #: ratio reaches the large-blur limit of every PSF (:func:`ratio_limit`) and stops bounding
@@ -287,12 +288,16 @@ def _blend_levels(readings, pairs, min_edge_pixels: int, precision: float, first
     w, blended, misfit = kn.blend_blocks(est, eps, cnt, over, a_arr, int(min_edge_pixels), float(precision),
                                          float(LEVEL_CENTRE), float(BLEND_OCTAVES), int(BLEND_STEPS), first)
     # "levels that cannot agree": where two or more levels weigh, their misfit says how far they
-    # agree; where one alone does, nothing checks it, so it must be precise on its own
-    # (LONE_LEVEL_PRECISION). A wide disc edge's plateau leaves the fine levels' edge pixels off
+    # agree; where one alone does, nothing checks it, so with a tabulated model (the disc, a
+    # measured PSF) it must be precise on its own (LONE_LEVEL_PRECISION). Such a model's wide
+    # edge is a ramp whose fine derivatives have a plateau: the fine levels' edge pixels land off
     # its centre, in the next block, where the coarse levels that see the centre have too few
-    # pixels to read: one fine level then reads a fraction of the blur, poorly.
+    # pixels to read, and one fine level reads a fraction of the blur, poorly. (A Gaussian's
+    # derivative peaks at the centre: its lone readings are kept, as before.)
     weighs = w > 0
-    lone = (weighs.sum(axis=0) == 1) & (np.where(weighs, eps, 0.0).max(axis=0) > LONE_LEVEL_PRECISION * precision)
+    tabulated = any(getattr(rd, "past", None) is not None for rd in readings)
+    lone = tabulated & (weighs.sum(axis=0) == 1) & (
+        np.where(weighs, eps, 0.0).max(axis=0) > LONE_LEVEL_PRECISION * precision)
     if lone.any():
         w, blended, misfit = w.copy(), blended.copy(), misfit.copy()
         w[:, lone] = 0.0
