@@ -211,9 +211,9 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     The focus ring is continuous, from ``far_mm`` to ``near_mm`` (evenly in 1/s_f, as a real
     ring's scale runs), and the operator looks only at the estimator's returned mean blur of
     the target (the paper: "relying on decreasing the returned value of blur ... until a
-    minimum had been reached"). From a starting position and direction drawn from ``seed``
-    (where the last user left the ring), the operator turns by :data:`FOCUS_FIRST_TURN` of the
-    travel; a turn that lowers the returned blur by more than ``jnd`` (relative) is kept and
+    minimum had been reached"). The operator first sets the ring by its distance scale to
+    about the target's distance, within :data:`FOCUS_FIRST_TURN` of the travel either way
+    (drawn from ``seed``, as is the first direction), then turns by that much; a turn that lowers the returned blur by more than ``jnd`` (relative) is kept and
     the next goes the same way; one that does not is undone, and the operator turns the other
     way by half as much. The operator stops when the turn would be finer than
     :data:`FOCUS_FINEST_TURN` of the travel, or after ``settings`` readings.
@@ -266,7 +266,9 @@ def hand_focus(camera, target, distance_mm: float, *, settings: int = 25, near_m
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     ss_start, ss_noise = ss.spawn(2)
     start = np.random.default_rng(ss_start)
-    u, direction = float(start.uniform(0.0, 1.0)), float(start.choice([-1.0, 1.0]))
+    aim = (1.0 / distance_mm - 1.0 / far_mm) / (1.0 / near_mm - 1.0 / far_mm)  # the distance scale
+    u = float(np.clip(aim + start.uniform(-FOCUS_FIRST_TURN, FOCUS_FIRST_TURN), 0.0, 1.0))
+    direction = float(start.choice([-1.0, 1.0]))
     noise = iter(ss_noise.spawn(int(settings)))
 
     def focus_at(pos):  # ring position (0 far, 1 near) -> focus distance (mm)

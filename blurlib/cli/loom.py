@@ -75,10 +75,26 @@ def add_parser(sub, common) -> None:
 def run(args) -> int:
     src = Path(args.source).expanduser()
     frames, labels, ranges, video = source_frames(src, args.pattern)
-    n = len(frames)
     kwargs = estimator_settings(args)
-    if "defects" in kwargs and n:
+    if "defects" in kwargs and frames:
         check_defects_shape(kwargs["defects"], frames, video, args.defects)
+    monitor = _monitor(args, kwargs)
+    table = _loom_table(monitor, frames, labels, video, ranges, args.progress)
+    out = Path(args.out).expanduser()
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out must be a folder, got the file {str(out)!r}")
+    csv_path = atomic_write(out / "looming.csv",
+                            lambda fh: table.to_csv(fh, index=False, float_format="%.9g"), mode="w")
+    png_path = out / "looming.png"
+    _draw_looming(table, monitor.threshold, f"{src.name}: v = {args.speed:g} mm/frame, "
+                                            f"R_min = {args.r_min:g} mm", png_path)
+    _report(table, monitor, src, labels, args, ranges is not None)
+    print(f"wrote {csv_path} and {png_path}")
+    return EXIT_OK
+
+
+def _monitor(args, kwargs) -> LoomingMonitor:
+    """The online monitor of the options: a calibration's (its PSF, offset and window) or the paper's form."""
     common = dict(ma_window=args.ma_window, warmup=args.warmup, on_error="nan", history=0)
     if args.calibration is not None:
         clash = [f"--{o}" for o, given in (("psf", args.psf is not None), ("offset-px", args.offset_px != 0.0),
@@ -86,19 +102,20 @@ def run(args) -> int:
         if clash:
             raise ValueError(f"--calibration sets the PSF, the offset and the window; drop {', '.join(clash)}")
         cal = load_calibration(Path(args.calibration).expanduser())
-        monitor = cal.monitor(args.speed, args.r_min, **common, **kwargs)
-    else:
-        # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
-        # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
-        monitor = LoomingMonitor(args.speed, args.r_min, offset=args.offset_px, window=args.window,
-                                 min_valid_blocks=3, max_beyond_fraction=0.5, **common, **kwargs)
-    rows = []
-    it = range(n)
-    if args.progress:
+        return cal.monitor(args.speed, args.r_min, **common, **kwargs)
+    # min_valid_blocks and max_beyond_fraction as in experiment.looming_table, so the numbers
+    # are those of the offline pipeline (sequence_blur + looming_table with a trailing average)
+    return LoomingMonitor(args.speed, args.r_min, offset=args.offset_px, window=args.window,
+                          min_valid_blocks=3, max_beyond_fraction=0.5, **common, **kwargs)
 
-        it = tqdm(it, desc="loom", unit="frame", leave=False, file=sys.stderr)
+
+def _loom_table(monitor, frames, labels, video, ranges, progress: bool) -> pd.DataFrame:
+    """Every frame through the monitor, one row each (a frame that cannot be read: NaN and why)."""
+    n = len(frames)
+    rows = []
+    it = tqdm(range(n), desc="loom", unit="frame", leave=False, file=sys.stderr) if progress else range(n)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # skipped frames are listed below
+        warnings.simplefilter("ignore", RuntimeWarning)  # skipped frames are listed by _report
         for i in it:
             if video is None:
                 state = monitor.update(frames[i])
@@ -125,14 +142,12 @@ def run(args) -> int:
             truth = np.full(n, np.nan)
         table.insert(2, "range_mm", ranges)
         table["looming_true"] = truth
-    out = Path(args.out).expanduser()
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"--out must be a folder, got the file {str(out)!r}")
-    csv_path = atomic_write(out / "looming.csv",
-                             lambda fh: table.to_csv(fh, index=False, float_format="%.9g"), mode="w")
-    png_path = out / "looming.png"
-    _draw_looming(table, monitor.threshold, f"{src.name}: v = {args.speed:g} mm/frame, "
-                                             f"R_min = {args.r_min:g} mm", png_path)
+    return table
+
+
+def _report(table, monitor, src, labels, args, has_ranges: bool) -> None:
+    """What ``loom`` prints: the threshold, the warm-up, the first warning, the frames it skipped."""
+    n = len(table)
     # unreadable: no image to measure (no block at all), as opposed to an image without a valid blur
     skipped = table.index[table["blur_mean"].isna() & (table["n_window_blocks"] <= 0)].tolist()
     no_blur = int((~table["blur_valid"]).sum()) - len(skipped)
@@ -145,7 +160,7 @@ def run(args) -> int:
     fired = table.index[table["warning"]].tolist()
     if fired:
         k = fired[0]
-        where = f", true range {table.loc[k, 'range_mm']:g} mm" if ranges is not None else ""
+        where = f", true range {table.loc[k, 'range_mm']:g} mm" if has_ranges else ""
         print(f"warning first fires at frame {k} ({labels[k]}{where}): looming_ma "
               f"{table.loc[k, 'looming_ma']:.4g} > {monitor.threshold:.4g}")
     else:
@@ -161,8 +176,7 @@ def run(args) -> int:
     if no_blur > 0:
         print(f"{no_blur} frame{'s' if no_blur != 1 else ''} read but without a valid blur "
               "(too few valid blocks or most edges beyond range): NaN looming there")
-    print(f"wrote {csv_path} and {png_path}")
-    return EXIT_OK
+
 
 def _draw_looming(table, threshold: float, title: str, path: Path) -> None:
     matplotlib.use("Agg")  # a file, never a window, whatever backend the user's matplotlib chose
