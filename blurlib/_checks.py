@@ -97,3 +97,23 @@ def _series(name: str, value, *, allow_scalar: bool = False) -> np.ndarray:
             f"(dtype {arr.dtype})"
         )
     return arr.astype(float, copy=False)
+
+
+def _int(name: str, value, lo: int, hi: int | None = None) -> int:
+    """``value`` as an int in ``[lo, hi]`` (``hi`` None: no upper bound), or TypeError (not an
+    integer; a bool is refused) / ValueError (out of range) naming ``name``."""
+    expected = f"an int >= {lo}" if hi is None else f"an int in [{lo}, {hi}]"
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be {expected}, got {_abbrev(value)} ({type(value).__name__})")
+    if value < lo or (hi is not None and value > hi):
+        raise ValueError(f"{name} must be {expected}, got {value!r}")
+    return int(value)
+
+
+def _choice(name: str, value, options):
+    """``value`` if it is one of ``options`` (strings), else TypeError / ValueError naming ``name``."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be one of {options}, got {_abbrev(value)} ({type(value).__name__})")
+    if value not in options:
+        raise ValueError(f"{name} must be one of {options}, got {value!r}")
+    return value

@@ -36,7 +36,7 @@ from functools import lru_cache
 import numpy as np
 import pandas as pd
 
-from ._checks import _abbrev, _number, _positive
+from ._checks import _abbrev, _int, _number, _positive
 from .simulate.camera import Checkerboard, Frame, render
 from .io.datasets import ImageSequence
 from .estimate import BlurMap, WindowStats, blur_map
@@ -59,12 +59,6 @@ from .simulate.optics import (
 __all__ = ["DefocusState", "DefocusView", "explore", "ApproachMovie", "approach_movie"]
 
 
-def _count(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {_abbrev(value)} ({type(value).__name__})")
-    if not lo <= value <= hi:
-        raise ValueError(f"{name} must be between {lo} and {hi}, got {value!r}")
-    return int(value)
 
 
 # --- one camera state -------------------------------------------------------------------------
@@ -125,13 +119,13 @@ class DefocusState:
         if self.speed_mm >= self.start_mm - self.stop_mm:
             raise ValueError(f"speed_mm must be smaller than start_mm - stop_mm "
                              f"({self.start_mm - self.stop_mm:g} mm), got {self.speed_mm!r}")
-        _count("width_px", self.width_px, 32, 4096)
-        _count("height_px", self.height_px, 32, 4096)
+        _int("width_px", self.width_px, 32, 4096)
+        _int("height_px", self.height_px, 32, 4096)
         _positive("square_mm", self.square_mm)
         w = _positive("window", self.window)
         if w > 1:
             raise ValueError(f"window must be a fraction in (0, 1], got {self.window!r}")
-        _count("seed", self.seed, 0, 2**63 - 1)
+        _int("seed", self.seed, 0, 2**63 - 1)
 
     @property
     def camera(self) -> Camera:
@@ -411,8 +405,8 @@ def approach_movie(sequence: ImageSequence, *, r_min_mm: float = 400.0, offset_p
     off = _number("offset_px", offset_px, "a finite number (px)")
     if not math.isfinite(off):
         raise ValueError(f"offset_px must be a finite number (px), got {offset_px!r}")
-    ma_window = _count("ma_window", ma_window, 1, 100)
-    every = _count("every", every, 1, 20)
+    ma_window = _int("ma_window", ma_window, 1, 100)
+    every = _int("every", every, 1, 20)
     w = _positive("window", window)
     if w > 1:
         raise ValueError(f"window must be a fraction in (0, 1], got {window!r}")

@@ -37,9 +37,11 @@ def test_one_drive_equals_separate_runs():
 
 
 @pytest.mark.parametrize("cue", avoidance.CUES)
-def test_absurd_r_min_stops_at_once(cue):
-    r = avoidance.closed_loop(CAM, cue, offset_px=0.3, seed=3, start_mm=600.0, r_min_mm=1e6)
-    assert r.stopped and r.stop_frame == 1 and r.stop_range_mm == 580.0
+def test_absurd_r_min_stops_as_soon_as_the_filter_is_warm(cue):
+    # the monitor warns only once its trailing average holds ma_window looming values (frames
+    # 1 .. ma_window: frame 0 has none); an absurd R_min then stops the robot at that frame
+    r = avoidance.closed_loop(CAM, cue, offset_px=0.3, seed=3, start_mm=600.0, r_min_mm=1e6, ma_window=5)
+    assert r.stopped and r.stop_frame == 5 and r.stop_range_mm == 500.0
 
 
 def test_never_fires_crashes_at_bumper():

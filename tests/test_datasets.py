@@ -425,9 +425,9 @@ def test_fpd_rep_and_frame_validation(no_env):
         load_fpd_xp005(FPD, rep=2)
     with pytest.raises(ValueError, match=r"frame must be in 1\.\.3.*4"):
         load_fpd_xp005(FPD, frame=4)
-    with pytest.raises(ValueError, match="rep must be an integer >= 1"):
+    with pytest.raises(ValueError, match="rep must be an int >= 1"):
         load_fpd_xp005(FPD, rep=0)
-    with pytest.raises(TypeError, match="frame must be an integer"):
+    with pytest.raises(TypeError, match="frame must be an int >= 1"):
         load_fpd_xp005(FPD, frame=1.0)
 
 

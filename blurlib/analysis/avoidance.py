@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .._checks import _abbrev, _number, _positive
+from .._checks import _abbrev, _int, _number, _positive
 from ..simulate.camera import Checkerboard, render
 from ..collision.cues import projected_scale
 from ..collision.looming import looming_threshold, true_looming
@@ -91,12 +91,6 @@ class AvoidanceResult:
                                               "threshold")}
 
 
-def _int(name, value, lo, hi):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an int in [{lo}, {hi}], got {_abbrev(value)}")
-    if not lo <= value <= hi:
-        raise ValueError(f"{name} must be an int in [{lo}, {hi}], got {value!r}")
-    return int(value)
 
 
 def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start_mm: float = 1000.0,

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .._checks import _abbrev, _number
+from .._checks import _abbrev, _int, _number
 from .filters import moving_average
 from .looming import looming, true_looming
 from ..io.datasets import ImageSequence
@@ -213,10 +213,7 @@ def projected_scale(image, window=0.5, *, min_lines: int = 2, rel_threshold: flo
     True
     """
     img = _image(image)
-    if isinstance(min_lines, bool) or not isinstance(min_lines, (int, np.integer)):
-        raise TypeError(f"min_lines must be an int >= 2, got {_abbrev(min_lines)}")
-    if min_lines < 2:
-        raise ValueError(f"min_lines must be an int >= 2, got {min_lines!r}")
+    min_lines = _int("min_lines", min_lines, 2)
     x0, y0, x1, y1 = _window(window, img.shape)
     sub = img[y0:y1, x0:x1]
     gx = np.abs(np.diff(sub, axis=1)).sum(axis=0)  # at x0 + i + 0.5

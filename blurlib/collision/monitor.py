@@ -53,7 +53,7 @@ from dataclasses import asdict, dataclass, fields
 import cv2
 import numpy as np
 
-from .._checks import _abbrev, _number, _positive
+from .._checks import _abbrev, _choice, _int, _number, _positive
 from ..io.datasets import read_image
 from ..estimate import BlockStatus, blur_map
 from ..estimate.blurmap import _resolve_window
@@ -206,21 +206,8 @@ class MonitorState:
         return not math.isnan(self.blur)
 
 
-def _int(name, value, lo, hi=None):
-    expected = f"an int >= {lo}" if hi is None else f"an int in [{lo}, {hi}]"
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be {expected}, got {_abbrev(value)} ({type(value).__name__})")
-    if value < lo or (hi is not None and value > hi):
-        raise ValueError(f"{name} must be {expected}, got {value!r}")
-    return int(value)
 
 
-def _choice(name, value, options):
-    if not isinstance(value, str):
-        raise TypeError(f"{name} must be one of {options}, got {_abbrev(value)} ({type(value).__name__})")
-    if value not in options:
-        raise ValueError(f"{name} must be one of {options}, got {value!r}")
-    return value
 
 
 def _check_window(window):

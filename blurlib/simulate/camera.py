@@ -72,6 +72,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .._checks import _int
 from .optics import Camera, blur_circle_px as _blur_circle_px, magnification as _magnification
 
 __all__ = [
@@ -154,12 +155,6 @@ def _unit(name: str, value) -> float:
     return v
 
 
-def _count(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
-    if value < 1:
-        raise ValueError(f"{name} must be >= 1, got {value!r}")
-    return int(value)
 
 
 # --- targets --------------------------------------------------------------------------------
@@ -198,8 +193,8 @@ class Checkerboard:
 
     def __post_init__(self):
         _positive("square_mm", self.square_mm)
-        _count("n_cols", self.n_cols)
-        _count("n_rows", self.n_rows)
+        _int("n_cols", self.n_cols, 1)
+        _int("n_rows", self.n_rows, 1)
         for name in ("dark", "light", "background"):
             _unit(name, getattr(self, name))
         off = self.offset_mm
@@ -584,7 +579,7 @@ def _check_common(camera, target, distance_mm, psf, supersample):
         raise TypeError(f"psf must be 'disc' or 'gaussian', got {psf!r}")
     if psf not in ("disc", "gaussian"):
         raise ValueError(f"psf must be 'disc' or 'gaussian', got {psf!r}")
-    q = _count("supersample", supersample)
+    q = _int("supersample", supersample, 1)
     if q > _MAX_SUPERSAMPLE:
         raise ValueError(f"supersample must be between 1 and {_MAX_SUPERSAMPLE}, got {supersample!r}")
     return s, q
