@@ -236,26 +236,21 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
     -----
     The method, and why a sequence is read further than a frame, are in the module
     docstring (:mod:`blurlib.estimate.texture.window`) and docs/lines_and_texture.md,
-    "Tracking a texture's blur".
+    "Tracking a texture's blur". The stages: :func:`_prepare_frame` (the frame at the door),
+    :func:`_unclipped_blocks`, :func:`_read_window_level` per level, :func:`_unread_reason`,
+    :func:`_own_reference` (without a ``prior``) and :func:`_blend_levels`.
     """
     p = _check_prior(prior)
     model: PSFModel = _check_psf(psf)
-    if defects is not None:
-        image = repair_defects(image, defects)
-    given = None if noise is None else noise_in_luminance(image, estimator_input(image), noise)
-    prep = _prepare(image, None, None, block, "exact", None, 8.0, 4, noise=given, tabulated=not model.analytic)
+    prep = _prepare_frame(image, model, block, defects, noise)
     r0, r1, c0, c1 = grid = _window_blocks(window, prep.shape, block)
     n_blocks = (r1 - r0) * (c1 - c0)
     levels = _tx._levels_key(prep.pairs, prep.scales, True, WINDOW_MAX_DEPTH)
     tables = window_tables(model, tuple((scl, d) for _, scl, d in levels))
     centres = np.array([WINDOW_LEVEL_CENTRE * float(scl[1]) * 2.0**d for _, scl, d in levels])
     nl = len(levels)
-    est = np.full(nl, np.nan)
+    est = np.full(nl, np.nan)  # each level's reading (px) and its relative std
     eps = np.full(nl, np.inf)
-    sharp = np.zeros(nl, bool)  # the level reads the blur below its precise range, whatever the noise
-    loud = np.zeros(nl, bool)
-    below = np.zeros(nl, bool)
-    beyond = np.zeros(nl, bool)
 
     def result(sigma, e, ref, w, reason):
         return WindowTexture(float(sigma), float(e), float(ref), p, tuple(float(v) for v in est),
@@ -267,84 +262,167 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
 
     if n_blocks == 0:
         return none("the window holds no block")
-    # blocks holding clipped pixels are left out: their texture is cut off at the grey-level limit
-    keep = np.ones(n_blocks, bool)
-    if prep.sat is not None:
-        clipped = prep.sat[r0 * block:r1 * block, c0 * block:c1 * block]
-        keep = ~clipped.reshape(r1 - r0, block, c1 - c0, block).any(axis=(1, 3)).ravel()
-        if not keep.any():
-            return none(f"every block of the window ({n_blocks}) holds clipped pixels")
+    keep = _unclipped_blocks(prep, grid, block)
+    if not keep.any():
+        return none(f"every block of the window ({n_blocks}) holds clipped pixels")
     planes = _Pyramid(prep.lum, None, 0.0)
-    for il, ((_, scl, d), tab) in enumerate(zip(levels, tables)):
-        f = 2**d
-        sums, npix = _tx._block_energies(planes.get(d).lum, scl, f, block, grid)
-        total, n = sums[:, keep].sum(axis=1), float(npix[keep].sum())
-        noise = np.array([_tx._noise_gain(t, d) for t in scl]) * float(prep.noise) ** 2
-        sig = total - n * noise
-        loud[il] = n > 0 and bool(np.all(sig >= np.maximum(_tx.NOISE_FLOOR * n * noise, MIN_ENERGY * n)))
-        if not loud[il]:
-            continue
-        lowest = tab.precise_range()[0]
-        e, lo, hi = tab.invert(_tx._q(sig[:, None]))
-        below[il], beyond[il] = bool(lo[0]), bool(hi[0])
-        e = float(e[0])
-        # the noise's energy is known only as well as its std: the readings with
-        # NOISE_ENERGY_ERROR more and less of it subtracted bound the reading (more of it
-        # subtracted takes more from the fine scales: a larger blur)
-        span, span_below = [], []
-        for k in (1.0 - NOISE_ENERGY_ERROR, 1.0 + NOISE_ENERGY_ERROR):
-            v = total - k * n * noise
-            ev, lv, _ = tab.invert(_tx._q(v[:, None])) if np.all(v > 0) else (np.array([np.nan]), [False], None)
-            span.append(float(ev[0]))
-            span_below.append(bool(lv[0]) or float(ev[0]) < lowest)
-        sharp[il] = (below[il] or e < lowest) and span_below[1]
-        if not math.isfinite(e):
-            continue
-        est[il] = e
-        e_noise = abs(math.log(span[1] / span[0])) / 2.0 if all(math.isfinite(v) for v in span) else math.inf
-        eps[il] = math.hypot(float(tab.precision(np.array([e]), np.array([n]))[0]), e_noise)
+    readings = [_read_window_level(planes.get(d).lum, scl, d, tab, block, grid, keep, prep.noise)
+                for (_, scl, d), tab in zip(levels, tables)]
+    loud, sharp, beyond = (np.array([r[i] for r in readings], bool) for i in range(3))
+    est, eps = np.array([r[3] for r in readings], float), np.array([r[4] for r in readings], float)
     if not loud.any():
         return none("the window's texture is at the noise floor at every level")
     usable = np.isfinite(est) & (eps <= _tx.TEXTURE_MAX_EPS)
-    # the finest level that reads: where it reads the blur below its table, or below where it
-    # reads precisely, even with the noise's energy overestimated, no coarser level can read
-    # it (their readings there are their floors), unless a coarser level reads precisely a
-    # blur beyond that level's table (the ranges nest: under a large disc a fine level's fold
-    # can read anything)
+    reason = _unread_reason(tables, est, usable, loud, sharp, beyond)
+    if reason:
+        return none(reason)
+    ref = p if math.isfinite(p) else _own_reference(tables, est, usable)
+    sigma, e, ref, w = _blend_levels(ref, centres, usable, est, eps)
+    if w is None:
+        return none(_no_match(ref, centres), ref)
+    return result(sigma, e, ref, w, "")
+
+
+def _prepare_frame(image, model: PSFModel, block: int, defects, noise):
+    """The frame at the door: its defective pixels repaired (``defects``), the given noise
+    std (grey levels) put in luminance units, and the luminance, levels and noise std the
+    estimator reads (``luminance._prepare``, exact inversion, the default SNR 8 and 4 edge
+    pixels)."""
+    if defects is not None:
+        image = repair_defects(image, defects)
+    given = None if noise is None else noise_in_luminance(image, estimator_input(image), noise)
+    return _prepare(image, None, None, block, "exact", None, 8.0, 4, noise=given, tabulated=not model.analytic)
+
+
+def _unclipped_blocks(prep, grid, block: int) -> np.ndarray:
+    """Flat over the window's blocks (``grid = (r0, r1, c0, c1)``, block rows and columns):
+    True where a block holds no clipped pixel (a clipped block's texture is cut off at the
+    grey-level limit, so it is left out of the sums)."""
+    r0, r1, c0, c1 = grid
+    if prep.sat is None:
+        return np.ones((r1 - r0) * (c1 - c0), bool)
+    clipped = prep.sat[r0 * block:r1 * block, c0 * block:c1 * block]
+    return ~clipped.reshape(r1 - r0, block, c1 - c0, block).any(axis=(1, 3)).ravel()
+
+
+def _read_window_level(lum: np.ndarray, scl, d: int, tab, block: int, grid, keep: np.ndarray,
+                       noise_std: float) -> tuple:
+    """One level's reading of the window: its three gradient energies summed over the kept
+    blocks, the noise's energy subtracted, and the ratio read through its table ``tab``.
+
+    Parameters
+    ----------
+    lum : numpy.ndarray
+        The level's pyramid plane (luminance, plane ``d``: ``2**d`` full px per plane px).
+    scl : tuple of float
+        The level's three scales (plane px).
+    d : int
+        The pyramid plane.
+    tab : TextureTable
+        The level's window table.
+    block, grid, keep
+        Block size (full px), the window's block rows and columns, the blocks summed.
+    noise_std : float
+        The image's noise std (luminance units).
+
+    Returns
+    -------
+    (loud, sharp, beyond, sigma, eps)
+        ``loud``: every scale holds more than the noise floor (else the rest are False, NaN,
+        inf); ``sharp``: the reading is below the table's precise range even with the
+        noise's energy overestimated by :data:`NOISE_ENERGY_ERROR`; ``beyond``: the ratio is
+        beyond the table; ``sigma`` the reading (px, NaN where none) and ``eps`` its relative
+        std (the table's precision and the spread the noise's energy error makes; inf).
+    """
+    sums, npix = _tx._block_energies(lum, scl, 2**d, block, grid)
+    total, n = sums[:, keep].sum(axis=1), float(npix[keep].sum())
+    noise = np.array([_tx._noise_gain(t, d) for t in scl]) * float(noise_std) ** 2
+    sig = total - n * noise
+    loud = n > 0 and bool(np.all(sig >= np.maximum(_tx.NOISE_FLOOR * n * noise, MIN_ENERGY * n)))
+    if not loud:
+        return False, False, False, math.nan, math.inf
+    lowest = tab.precise_range()[0]
+    e, lo, hi = tab.invert(_tx._q(sig[:, None]))
+    below, beyond = bool(lo[0]), bool(hi[0])
+    e = float(e[0])
+    # the noise's energy is known only as well as its std: the readings with
+    # NOISE_ENERGY_ERROR more and less of it subtracted bound the reading (more of it
+    # subtracted takes more from the fine scales: a larger blur)
+    span, span_below = [], []
+    for k in (1.0 - NOISE_ENERGY_ERROR, 1.0 + NOISE_ENERGY_ERROR):
+        v = total - k * n * noise
+        ev, lv, _ = tab.invert(_tx._q(v[:, None])) if np.all(v > 0) else (np.array([np.nan]), [False], None)
+        span.append(float(ev[0]))
+        span_below.append(bool(lv[0]) or float(ev[0]) < lowest)
+    sharp = (below or e < lowest) and span_below[1]
+    if not math.isfinite(e):
+        return True, sharp, beyond, math.nan, math.inf
+    e_noise = abs(math.log(span[1] / span[0])) / 2.0 if all(math.isfinite(v) for v in span) else math.inf
+    return True, sharp, beyond, e, math.hypot(float(tab.precision(np.array([e]), np.array([n]))[0]), e_noise)
+
+
+def _unread_reason(tables, est: np.ndarray, usable: np.ndarray, loud: np.ndarray, sharp: np.ndarray,
+                   beyond: np.ndarray) -> str:
+    """Why the window has no reading, or ``""`` where the usable levels can be blended.
+
+    The finest level that reads decides first: where it reads the blur below its table, or
+    below where it reads precisely, even with the noise's energy overestimated, no coarser
+    level can read it (their readings there are their floors), unless a coarser level reads
+    precisely a blur (px) beyond that level's table (the ranges nest: under a large disc a
+    fine level's fold can read anything). Then: no usable level at all (none precise enough,
+    beyond every table, or energies no blurred texture has).
+    """
     j = int(np.flatnonzero(loud)[0])
     lowest, top = tables[j].precise_range()
     if sharp[j] and not np.any(usable[j + 1:] & (est[j + 1:] > top)):
-        return none(f"the blur is below level {j}'s range (it reads precisely from {lowest:.2g} px): "
-                    f"the window is sharper than the levels read")
-    if not usable.any():
-        if np.isfinite(est).any():
-            return none(f"no level reads the window precisely enough (relative std above {_tx.TEXTURE_MAX_EPS:g})")
-        if beyond[loud].all():
-            return none("the blur is beyond every level's table")
-        return none("no level's energies fall as a blurred texture's do")
-    if math.isfinite(p):
-        ref = p
-    else:
-        # the finest usable level that no coarser usable one reads beyond its table (the
-        # ranges nest: a disc's ratio past a level's range reads as a smaller blur)
-        ok = usable.copy()
-        for il in range(nl - 2, -1, -1):
-            tab = tables[il]
-            top = tab.precise_range()[1]
-            if np.any(usable[il + 1:] & (est[il + 1:] > top)):
-                ok[il] = False
-        ref = float(est[np.flatnonzero(ok)[0]])  # (the coarsest usable level is never vetoed)
+        return (f"the blur is below level {j}'s range (it reads precisely from {lowest:.2g} px): "
+                f"the window is sharper than the levels read")
+    if usable.any():
+        return ""
+    if np.isfinite(est).any():
+        return f"no level reads the window precisely enough (relative std above {_tx.TEXTURE_MAX_EPS:g})"
+    if beyond[loud].all():
+        return "the blur is beyond every level's table"
+    return "no level's energies fall as a blurred texture's do"
+
+
+def _own_reference(tables, est: np.ndarray, usable: np.ndarray) -> float:
+    """The reference blur (px) of a frame read alone: the finest usable level's reading that
+    no coarser usable level reads beyond that level's table (the ranges nest: a disc's ratio
+    past a level's range reads as a smaller blur). The coarsest usable level is never
+    vetoed, so there is always one."""
+    ok = usable.copy()
+    for il in range(len(tables) - 2, -1, -1):
+        top = tables[il].precise_range()[1]
+        if np.any(usable[il + 1:] & (est[il + 1:] > top)):
+            ok[il] = False
+    return float(est[np.flatnonzero(ok)[0]])
+
+
+def _blend_levels(ref: float, centres: np.ndarray, usable: np.ndarray, est: np.ndarray,
+                  eps: np.ndarray) -> tuple:
+    """The usable levels' readings ``est`` (px) blended in log blur with :func:`_weights`
+    about ``ref`` (px), the weights then taken again at the blend itself
+    (:data:`WINDOW_BLEND_STEPS` fixed-point steps).
+
+    Returns
+    -------
+    (sigma, eps, reference, weights)
+        The blend (px), its relative std, the blur (px) the final weights are centred on and
+        the weights (sum 1); ``weights`` None (``sigma`` NaN) where no usable level matches
+        ``reference``.
+    """
     logs = np.log(np.where(usable, est, 1.0))
     sigma = ref
     for _ in range(1 + WINDOW_BLEND_STEPS):
         ref = sigma
         w = _weights(ref, centres, usable, eps)
         if w.sum() <= 0:
-            return none(_no_match(ref, centres), ref)
+            return math.nan, math.inf, ref, None
         w = w / w.sum()
         sigma = float(np.exp((w * logs).sum()))
     e = float(math.sqrt(float(np.sum((w * np.where(usable, eps, 0.0)) ** 2))))
-    return result(sigma, e, ref, w, "")
+    return sigma, e, ref, w
 
 
 class TextureTracker:
