@@ -613,6 +613,12 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
         relative std), ``level`` (index into ``prep.pairs``, -1), ``below`` / ``beyond`` (the
         ratio says the blur is below / beyond every level), ``noisy`` (every level's energy at
         the noise floor), ``unstable`` (readings, none precise enough).
+
+    Notes
+    -----
+    The stages: per level, :func:`_level_sums` (the blocks' pooled energies) and
+    :func:`_read_level` (through the level's table); then :func:`_usable_levels` (the fold
+    and nesting vetoes) and :func:`_blend_blocks` (the inverse-variance blend in log blur).
     """
     levels = _levels_key(prep.pairs, prep.scales, pyramid)
     tables = _tables_of(prep, pyramid, model)
@@ -622,7 +628,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
     nb = nby * nbx
     k = pool_radius(block)
     planes = _Pyramid(prep.lum, None, 0.0)
-    want = need = sel = None
+    need = sel = None
     n = nb
     if blocks is not None:
         want = np.asarray(blocks, bool).reshape(nb)
@@ -637,35 +643,11 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
     beyond_last = np.zeros(n, bool)
     quiet = np.ones(n, bool)
     for il, ((j, scl, d), tab) in enumerate(zip(levels, tables)):
-        f = 2**d
-        lum = planes.get(d).lum
-        if need is None:
-            sums, npix = _block_energies(lum, scl, f, block, grid)
-        else:
-            sums, npix = np.zeros((3, nb)), np.zeros(nb)
-            for a, b, c, e in _cover(need, _tile_cost(lum.shape, scl, f, block, grid)):
-                ts, tn = _block_energies(lum, scl, f, block, (grid[0] + a, grid[0] + b, grid[2] + c, grid[2] + e))
-                idx = (np.arange(a, b)[:, None] * nbx + np.arange(c, e)[None, :]).ravel()
-                sums[:, idx] = ts
-                npix[idx] = tn
-        sums, npix = _pool(sums, k, nby, nbx), _pool(npix, k, nby, nbx)
+        sums, npix = _level_sums(planes.get(d).lum, scl, d, block, grid, k, need)
         if sel is not None:
             sums, npix = sums[:, sel], npix[sel]
-        noise = np.array([_noise_gain(t, d) for t in scl]) * float(prep.noise) ** 2
-        sig = sums - npix[None, :] * noise[:, None]
-        loud = np.all(sig >= NOISE_FLOOR * npix[None, :] * noise[:, None], axis=0) & (npix > 0)
-        q = np.where(loud, _q(sig), np.nan)
-        est, below, beyond = tab.invert(q)
-        # the slope the energies' fall implies at that blur, E(t1)/E(t2) = ((s + t2^2) /
-        # (s + t1^2))^gamma (s on the plane, the pyramid's blur added): a fall that no
-        # power law of GAMMA_RANGE gives (a ratio of two tiny differences, under a blur far
-        # beyond the level) is no reading
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sp = (est * est + (4.0**d - 1.0) / 3.0 * PYRDOWN_VAR) / float(f * f)
-            gam = np.log(sig[1] / sig[2]) / np.log((sp + scl[2] ** 2) / (sp + scl[1] ** 2))
-            est = np.where((gam >= GAMMA_RANGE[0]) & (gam <= GAMMA_RANGE[1]), est, np.nan)
+        est, eps, gam, loud, below, beyond = _read_level(tab, sums, npix, scl, d, prep.noise)
         lgam[il] = np.where(np.isfinite(est), gam, np.nan)
-        eps = tab.precision(est, npix)
         lest[il] = est
         leps[il] = np.where(np.isfinite(est), eps, np.inf)
         any_reading |= np.isfinite(est)
@@ -673,6 +655,107 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
         if il == 0:
             below0 = below & loud
         beyond_last = np.where(loud, beyond, beyond_last)
+    use = _usable_levels(levels, tables, lest, leps, lgam)
+    sigma, eps, level, misfit, found = _blend_blocks(levels, use, lest, leps)
+    out = {"sigma": np.where(found, sigma, np.nan), "eps": eps, "level": np.where(found, level, -1),
+           "misfit": np.where(found, misfit, np.nan),
+           "below": below0 & ~found, "beyond": beyond_last & ~found & ~below0, "noisy": quiet,
+           "unstable": any_reading & ~found}
+    if sel is not None:  # back on the grid; the blocks not wanted: no reading
+        for key, none in (("sigma", np.nan), ("eps", np.inf), ("level", -1), ("misfit", np.nan),
+                          ("below", False), ("beyond", False), ("noisy", False),
+                          ("unstable", False)):
+            full = np.full(nb, none, out[key].dtype)
+            full[sel] = out[key]
+            out[key] = full
+    return out
+
+
+def _level_sums(lum: np.ndarray, scl, d: int, block: int, grid, k: int, need) -> tuple:
+    """One level's three gradient energies per block of ``grid``, pooled over the
+    ``(2k+1)^2`` neighbouring blocks.
+
+    Parameters
+    ----------
+    lum : numpy.ndarray
+        The level's pyramid plane ``d`` (luminance; ``2**d`` full px per plane px).
+    scl : tuple of float
+        The level's three scales (plane px).
+    d, block, grid, k
+        The plane, the block size (full px), the block rows and columns ``(r0, r1, c0, c1)``
+        and the pooling radius (blocks).
+    need : 2-D bool array or None
+        The blocks (relative to ``grid``) to measure, in the rectangles :func:`_cover`
+        chooses; None: the whole grid in one call. The others' sums are 0 before pooling.
+
+    Returns
+    -------
+    sums : numpy.ndarray
+        ``(3, nblocks)`` pooled energies (luminance units squared, summed over pixels).
+    npix : numpy.ndarray
+        Pooled pixel counts per block.
+    """
+    f = 2**d
+    nby, nbx = grid[1] - grid[0], grid[3] - grid[2]
+    if need is None:
+        sums, npix = _block_energies(lum, scl, f, block, grid)
+    else:
+        nb = nby * nbx
+        sums, npix = np.zeros((3, nb)), np.zeros(nb)
+        for a, b, c, e in _cover(need, _tile_cost(lum.shape, scl, f, block, grid)):
+            ts, tn = _block_energies(lum, scl, f, block, (grid[0] + a, grid[0] + b, grid[2] + c, grid[2] + e))
+            idx = (np.arange(a, b)[:, None] * nbx + np.arange(c, e)[None, :]).ravel()
+            sums[:, idx] = ts
+            npix[idx] = tn
+    return _pool(sums, k, nby, nbx), _pool(npix, k, nby, nbx)
+
+
+def _read_level(tab: TextureTable, sums: np.ndarray, npix: np.ndarray, scl, d: int, noise_std: float) -> tuple:
+    """One level's reading of each block from its pooled energies: the noise's energy
+    subtracted, the ratio ``q`` read through ``tab``, and readings whose energies fall with
+    a slope outside :data:`GAMMA_RANGE` dropped.
+
+    Parameters
+    ----------
+    tab : TextureTable
+        The level's table.
+    sums, npix : numpy.ndarray
+        ``(3, n)`` pooled energies and ``(n,)`` pooled pixel counts (:func:`_level_sums`).
+    scl : tuple of float
+        The level's scales (plane px); ``d`` its pyramid plane.
+    noise_std : float
+        The image's noise std (luminance units).
+
+    Returns
+    -------
+    (sigma, eps, gamma, loud, below, beyond)
+        Per block: the reading (px, NaN where none), its predicted relative std, the slope
+        the energies' fall implies, whether every scale is above :data:`NOISE_FLOOR` times
+        the noise's energy, and whether the ratio is below / beyond the table.
+    """
+    f = 2**d
+    noise = np.array([_noise_gain(t, d) for t in scl]) * float(noise_std) ** 2
+    sig = sums - npix[None, :] * noise[:, None]
+    loud = np.all(sig >= NOISE_FLOOR * npix[None, :] * noise[:, None], axis=0) & (npix > 0)
+    q = np.where(loud, _q(sig), np.nan)
+    est, below, beyond = tab.invert(q)
+    # the slope the energies' fall implies at that blur, E(t1)/E(t2) = ((s + t2^2) /
+    # (s + t1^2))^gamma (s on the plane, the pyramid's blur added): a fall that no
+    # power law of GAMMA_RANGE gives (a ratio of two tiny differences, under a blur far
+    # beyond the level) is no reading
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sp = (est * est + (4.0**d - 1.0) / 3.0 * PYRDOWN_VAR) / float(f * f)
+        gam = np.log(sig[1] / sig[2]) / np.log((sp + scl[2] ** 2) / (sp + scl[1] ** 2))
+        est = np.where((gam >= GAMMA_RANGE[0]) & (gam <= GAMMA_RANGE[1]), est, np.nan)
+    return est, tab.precision(est, npix), gam, loud, below, beyond
+
+
+def _usable_levels(levels, tables, lest: np.ndarray, leps: np.ndarray, lgam: np.ndarray) -> np.ndarray:
+    """``(levels, n)`` bool: the readings that enter the blend. A reading is usable where it
+    is finite and its relative std at most :data:`TEXTURE_MAX_EPS`, except (a) the finest
+    level's where its energies fall more slowly than the next level's imply and that level
+    reads a blur past :data:`FOLD_ONSET` of the finest level's largest scale (a disc's side
+    lobes: a fold), and (b) a level's where a coarser one reads beyond its table."""
     use = np.isfinite(lest) & (leps <= TEXTURE_MAX_EPS)
     if len(levels) >= 2:
         # the finest level's energies fall more slowly with scale than the next level's,
@@ -688,6 +771,19 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
         top = tab.precise_range()[1]
         coarse = use[il + 1:] & (lest[il + 1:] > top)
         use[il] &= ~np.any(coarse, axis=0)
+    return use
+
+
+def _blend_blocks(levels, use: np.ndarray, lest: np.ndarray, leps: np.ndarray) -> tuple:
+    """The usable readings of each block blended in log blur with inverse-variance weights.
+
+    Returns
+    -------
+    (sigma, eps, level, misfit, found)
+        Per block: the blend (px), its relative std (inf where none), the level weighing most
+        (index into the prepared pairs), the weighted std of the levels' log sigma (NaN with
+        fewer than two levels) and whether any level weighs.
+    """
     wgt = np.where(use, 1.0 / np.maximum(leps, 1e-6) ** 2, 0.0)
     wsum = wgt.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -703,19 +799,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
         misfit = np.where(nuse >= 2, np.sqrt((wgt * dev * dev).sum(axis=0) / np.maximum(wsum, 1e-300)), np.nan)
     best = np.argmax(wgt, axis=0)
     level = np.where(wsum > 0, np.array([j for j, _, _ in levels])[best], -1)
-    found = wsum > 0
-    out = {"sigma": np.where(found, sigma, np.nan), "eps": eps, "level": np.where(found, level, -1),
-           "misfit": np.where(found, misfit, np.nan),
-           "below": below0 & ~(wsum > 0), "beyond": beyond_last & ~(wsum > 0) & ~below0, "noisy": quiet,
-           "unstable": any_reading & ~(wsum > 0)}
-    if sel is not None:  # back on the grid; the blocks not wanted: no reading
-        for key, none in (("sigma", np.nan), ("eps", np.inf), ("level", -1), ("misfit", np.nan),
-                          ("below", False), ("beyond", False), ("noisy", False),
-                          ("unstable", False)):
-            full = np.full(nb, none, out[key].dtype)
-            full[sel] = out[key]
-            out[key] = full
-    return out
+    return sigma, eps, level, misfit, wsum > 0
 
 
 def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, status, level, bmodel,
