@@ -34,6 +34,7 @@ import json
 import math
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.ndimage import correlate1d
@@ -365,6 +366,12 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
     too_fine : numpy.ndarray of bool
         The spacing is below what any tabulated blur produces (finer than the sampling), or
         the ratio says more blur than a structure of that spacing still shows.
+
+    Notes
+    -----
+    The stages: :func:`_table_columns` (the table's ratio against log sigma at each spacing),
+    :func:`_column_ends` (where each column's blurred-line limit lies) and, per reading,
+    :func:`_invert_column`.
     """
     if end_tol is None:
         end_tol = END_TOL
@@ -373,97 +380,144 @@ def invert_line(r, d, scales, kind: int = BAR, profile=None, end_tol: float | No
     d = np.atleast_1d(np.asarray(d, float))
     out = np.full(r.shape, np.nan)
     fin = np.isfinite(r) & np.isfinite(d) & (d > 0)
-    ld = np.log(TABLE_D)
-    # the column of r at each block's spacing: interpolate each sigma's row in log d
     dd = np.log(d[fin])
-
-    def columns(table):
-        out = np.full((dd.size, sig.size), np.nan)
-        for i in range(sig.size):
-            row = table[i]
-            ok = np.isfinite(row)
-            if ok.sum() < 2:
-                continue
-            lo, hi = ld[ok][0], ld[ok][-1]
-            v = np.interp(dd, ld[ok], row[ok])
-            v[(dd < lo) | (dd > hi)] = np.nan
-            out[:, i] = v
-        return out
-
-    col, col_raw = columns(tab), columns(raw)
+    col, col_raw = _table_columns(tab, dd), _table_columns(raw, dd)
     smallest = np.nanmin(d_start)
     too_fine = np.zeros(r.shape, bool)
     too_fine[fin] = d[fin] < smallest
     rf = r[fin]
     res = np.full(rf.shape, np.nan)
     lsig = np.log(sig)
-    # each column ends where the spacing is the narrowest structure's at that sigma (between
-    # two grid sigmas): that end point, interpolated from the rows' starts, closes the column
-    st = np.isfinite(d_start) & (kind == BAR)  # a grating's spacing is its w at any sigma
+    end_ls, end_r = _column_ends(d_start, r_start, lsig, kind, dd)
+    fine_idx = np.zeros(rf.size, bool)
+    for k in range(rf.size):
+        res[k], fine_idx[k] = _invert_column(col[k], col_raw[k], rf[k], end_ls[k], end_r[k], lsig, kind,
+                                             end_tol)
+    out[fin] = res
+    too_fine[np.flatnonzero(fin)[fine_idx]] = True
+    return out, too_fine
+
+
+def _table_columns(table: np.ndarray, dd: np.ndarray) -> np.ndarray:
+    """The table's ratio at each reading's spacing: ``(len(dd), sigmas)``, each sigma's row
+    (over :data:`TABLE_D`) interpolated in log spacing at ``dd`` (log plane px); NaN outside
+    the row's finite span."""
+    ld = np.log(TABLE_D)
+    out = np.full((dd.size, table.shape[0]), np.nan)
+    for i in range(table.shape[0]):
+        row = table[i]
+        ok = np.isfinite(row)
+        if ok.sum() < 2:
+            continue
+        lo, hi = ld[ok][0], ld[ok][-1]
+        v = np.interp(dd, ld[ok], row[ok])
+        v[(dd < lo) | (dd > hi)] = np.nan
+        out[:, i] = v
+    return out
+
+
+def _column_ends(d_start: np.ndarray, r_start: np.ndarray, lsig: np.ndarray, kind: int,
+                 dd: np.ndarray) -> tuple:
+    """Where each reading's column ends: a bar column ends where its spacing is the narrowest
+    bar's at that sigma (between two grid sigmas), interpolated from the rows' starts
+    (``d_start`` in plane px, ``r_start`` the ratio there) at ``dd`` (log plane px).
+
+    Returns
+    -------
+    (end_ls, end_r)
+        The end's log sigma (plane px) and its ratio per reading; NaN for a grating (its
+        spacing is its period's half at any sigma) or outside the starts' span.
+    """
+    st = np.isfinite(d_start) & (kind == BAR)
     inc = st.copy()
     inc[st] = np.concatenate([[True], np.diff(d_start[st]) > 0])
     lds, lss, rs = np.log(d_start[inc]), lsig[inc], r_start[inc]
     if lds.size >= 2:
-        end_ls = np.interp(dd, lds, lss, left=np.nan, right=np.nan)
-        end_r = np.interp(dd, lds, rs, left=np.nan, right=np.nan)
-    else:
-        end_ls = end_r = np.full(dd.size, np.nan)
-    fine_idx = np.zeros(rf.size, bool)
-    for k in range(rf.size):
-        c = col[k]
-        ok = np.isfinite(c)
-        if ok.sum() < 1:
-            continue
-        cs, ls = c[ok], lsig[ok]
-        # a fold: where the column's end (the blurred-line limit) has a higher ratio than its
-        # last falling point, the ratio rises again between them (a line much thinner than
-        # the PSF: the disc's lines, the Gaussian's below about 0.8 px) and a ratio in that
-        # range has a second solution there, at nearly the blur the spacing alone gives
-        fold = None
-        if np.isfinite(end_ls[k]) and end_ls[k] > ls[-1] and np.isfinite(end_r[k]):
-            if end_r[k] < cs[-1]:
-                cs, ls = np.append(cs, end_r[k]), np.append(ls, end_ls[k])
-            elif end_r[k] > cs[-1] * (1.0 + end_tol) and cs[-1] <= rf[k] <= end_r[k]:
-                t = (rf[k] - cs[-1]) / (end_r[k] - cs[-1])
-                fold = ls[-1] + t * (end_ls[k] - ls[-1])
-        if cs.size < 2:
-            continue
-        # r falls with sigma: find the bracketing pair (first crossing from above)
-        above = cs >= rf[k]
-        idx = np.nonzero(above[:-1] & ~above[1:])[0]
-        if idx.size == 0:
-            # Near the blurred-line limit the spacing alone fixes sigma (d ~ the middle scale's
-            # profile width) and r folds over slightly with w: a ratio a little below the
-            # column's end is that end (within END_TOL).
-            if np.isfinite(end_ls[k]) and ls[-1] == end_ls[k] and rf[k] >= cs[-1] * (1.0 - end_tol):
-                res[k] = math.exp(end_ls[k])
-            elif rf[k] < cs[-1]:
-                # more blur than a structure of this spacing still shows (a grating tends to
-                # a sinusoid, whose ratio no longer depends on the blur)
-                fine_idx[k] = True
-            continue
-        j = idx[0]
-        t = (cs[j] - rf[k]) / (cs[j] - cs[j + 1])
-        res[k] = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
-        if kind == GRATING and res[k] > GRATING_CUT_FRAC * math.exp(ls[-1]):
-            res[k] = np.nan
-            fine_idx[k] = True
-            continue
-        # beyond the cut the uncut column may come back to this ratio (the disc's lines and
-        # gratings: its transfer function has side lobes): a second solution there too
-        raw_k = col_raw[k]
-        beyond = np.nonzero(np.isfinite(raw_k) & (lsig > ls[-1] + 1e-12))[0]
-        if beyond.size:
-            above_r = raw_k[beyond] >= rf[k]
-            prev = cs[-1] >= rf[k]
-            flips = np.nonzero(np.concatenate([[above_r[0] != prev], above_r[1:] != above_r[:-1]]))[0]
-            if flips.size:
-                fold = lsig[beyond[flips[0]]] if fold is None else min(fold, lsig[beyond[flips[0]]])
-        if fold is not None and abs(fold - math.log(res[k])) > FOLD_TOL:
-            res[k] = np.nan  # two structures fit, a wide sharp bar and a thin blurred line
-    out[fin] = res
-    too_fine[np.flatnonzero(fin)[fine_idx]] = True
-    return out, too_fine
+        return (np.interp(dd, lds, lss, left=np.nan, right=np.nan),
+                np.interp(dd, lds, rs, left=np.nan, right=np.nan))
+    end = np.full(dd.size, np.nan)
+    return end, end
+
+
+def _invert_column(c: np.ndarray, c_raw: np.ndarray, r: float, end_ls: float, end_r: float,
+                   lsig: np.ndarray, kind: int, end_tol: float) -> tuple:
+    """One reading's ratio ``r`` inverted along its column ``c`` (the ratio at each of
+    ``lsig``, the table's log sigmas; ``c_raw`` the column before its cut at
+    :data:`MIN_SLOPE`), closed at its end ``(end_ls, end_r)`` (:func:`_column_ends`).
+
+    Returns
+    -------
+    (sigma, too_fine)
+        The blur (plane px; NaN where no model fits uniquely: the ratio outside the column,
+        or a second solution beyond a fold more than :data:`FOLD_TOL` away) and whether the
+        ratio says more blur than the structure still shows.
+    """
+    ok = np.isfinite(c)
+    if ok.sum() < 1:
+        return math.nan, False
+    cs, ls, fold = _close_column(c[ok], lsig[ok], r, end_ls, end_r, end_tol)
+    if cs.size < 2:
+        return math.nan, False
+    # r falls with sigma: find the bracketing pair (first crossing from above)
+    above = cs >= r
+    idx = np.nonzero(above[:-1] & ~above[1:])[0]
+    if idx.size == 0:
+        # Near the blurred-line limit the spacing alone fixes sigma (d ~ the middle scale's
+        # profile width) and r folds over slightly with w: a ratio a little below the
+        # column's end is that end (within END_TOL).
+        if np.isfinite(end_ls) and ls[-1] == end_ls and r >= cs[-1] * (1.0 - end_tol):
+            return math.exp(end_ls), False
+        # else, below the end: more blur than a structure of this spacing still shows (a
+        # grating tends to a sinusoid, whose ratio no longer depends on the blur)
+        return math.nan, bool(r < cs[-1])
+    j = idx[0]
+    t = (cs[j] - r) / (cs[j] - cs[j + 1])
+    res = math.exp(ls[j] + t * (ls[j + 1] - ls[j]))
+    if kind == GRATING and res > GRATING_CUT_FRAC * math.exp(ls[-1]):
+        return math.nan, True
+    fold = _raw_fold(c_raw, lsig, cs[-1], ls[-1], r, fold)
+    if fold is not None and abs(fold - math.log(res)) > FOLD_TOL:
+        return math.nan, False  # two structures fit, a wide sharp bar and a thin blurred line
+    return res, False
+
+
+def _close_column(cs: np.ndarray, ls: np.ndarray, r: float, end_ls: float, end_r: float,
+                  end_tol: float) -> tuple:
+    """A column's ratios ``cs`` at log sigmas ``ls`` closed by its end point.
+
+    Where the column's end (the blurred-line limit) has a lower ratio than its last falling
+    point, the end is appended. Where it has a higher one, the ratio rises again between
+    them (a line much thinner than the PSF: the disc's lines, the Gaussian's below about
+    0.8 px), and a ratio ``r`` in that range has a second solution there, at nearly the blur
+    the spacing alone gives: its log sigma is returned as ``fold`` (else None).
+
+    Returns
+    -------
+    (cs, ls, fold)
+    """
+    fold = None
+    if np.isfinite(end_ls) and end_ls > ls[-1] and np.isfinite(end_r):
+        if end_r < cs[-1]:
+            cs, ls = np.append(cs, end_r), np.append(ls, end_ls)
+        elif end_r > cs[-1] * (1.0 + end_tol) and cs[-1] <= r <= end_r:
+            t = (r - cs[-1]) / (end_r - cs[-1])
+            fold = ls[-1] + t * (end_ls - ls[-1])
+    return cs, ls, fold
+
+
+def _raw_fold(c_raw: np.ndarray, lsig: np.ndarray, c_last: float, ls_last: float, r: float, fold):
+    """The nearest second solution's log sigma: beyond the cut (``ls_last``, the column's
+    last log sigma, its ratio ``c_last``) the uncut column ``c_raw`` may come back to the
+    ratio ``r`` (the disc's lines and gratings: its transfer function has side lobes).
+    Returns the smaller of that and ``fold`` (either may be None)."""
+    beyond = np.nonzero(np.isfinite(c_raw) & (lsig > ls_last + 1e-12))[0]
+    if beyond.size:
+        above_r = c_raw[beyond] >= r
+        prev = c_last >= r
+        flips = np.nonzero(np.concatenate([[above_r[0] != prev], above_r[1:] != above_r[:-1]]))[0]
+        if flips.size:
+            fold = lsig[beyond[flips[0]]] if fold is None else min(fold, lsig[beyond[flips[0]]])
+    return fold
 
 
 # --- shipped tables ---------------------------------------------------------------------------
@@ -534,81 +588,212 @@ def save_line_tables(model, path=None, scales=SHIPPED_SCALES) -> Path:
 
 
 # --- the estimator's side: per-plane measurement and per-level inversion -----------------------
-def measure_plane_lines(pl, scl, edge, ys, xs, h, v0, bid, nblocks, reach, sx1, sy1, ax1, ay1):
+class LinePixels(NamedTuple):
+    """The ambiguous edge pixels of one plane that the line model measures, with the planes
+    it reads them on (``edges._measure_plane`` hands them over as ``line_pixels``, a tuple
+    of these fields in this order). Positions and distances are in plane px.
+
+    Attributes
+    ----------
+    edge : numpy.ndarray
+        ``(H, W)`` bool: the plane's edge pixels (middle-scale maxima above the threshold).
+    ys, xs : numpy.ndarray
+        Rows and columns of the ambiguous edge pixels.
+    horiz : numpy.ndarray
+        Bool per pixel: its profile runs along x (else along y).
+    v0 : numpy.ndarray
+        Its signed middle-scale derivative along that axis (luminance per plane px).
+    block_id : numpy.ndarray
+        Its block (flat index over the grid).
+    nblocks : int
+        Blocks in the grid.
+    reach : int
+        How far (plane px) the ambiguity test looked for an opposite-signed neighbour.
+    sx1, sy1 : numpy.ndarray
+        ``(H, W)`` signed middle-scale derivatives along x and y.
+    ax1, ay1 : numpy.ndarray
+        ``(H, W)`` middle-scale gradient planes the sub-pixel edge offsets are read from.
+    """
+
+    edge: np.ndarray
+    ys: np.ndarray
+    xs: np.ndarray
+    horiz: np.ndarray
+    v0: np.ndarray
+    block_id: np.ndarray
+    nblocks: int
+    reach: int
+    sx1: np.ndarray
+    sy1: np.ndarray
+    ax1: np.ndarray
+    ay1: np.ndarray
+
+
+def measure_plane_lines(pl, scl, *line_pixels):
     """Line-model sums per block for the edge pixels that have an opposite edge within reach.
 
-    ``edge`` is the plane's edge-pixel map (middle-scale maxima above threshold); ``ys, xs,
-    h, v0, bid`` are the ambiguous edge pixels, their axis (True: x), signed middle-scale
-    derivative and block. Returns a dict of per-block sums for each kind (BAR, GRATING) and
-    counts of the pixels no model fits.
+    Parameters
+    ----------
+    pl : blurlib.estimate.derivatives plane
+        The pyramid plane (its axis map, signed derivatives at the level's scales, cos^2).
+    scl : tuple of float
+        The level's three scales (plane px).
+    *line_pixels
+        One :class:`LinePixels`, or its twelve fields in order (the ``line_pixels`` tuple
+        ``edges._measure_plane`` returns, splatted).
+
+    Returns
+    -------
+    dict
+        Per-block sums for each kind (BAR, GRATING: :func:`_block_line_sums`) and ``nofit``,
+        the counts of the pixels no model fits.
+
+    Notes
+    -----
+    The stages: :func:`_opposite_strength` (how strong the opposite-signed derivative is on
+    each side), :func:`_opposite_edges` (the nearest opposite-signed edge pixel on each
+    side), :func:`_edge_distances` (their sub-pixel distances), :func:`_line_kind` (bar,
+    grating or none, and the spacing) and :func:`_block_line_sums`.
     """
-    H, W = edge.shape
-    horiz = pl.horiz
-    pos_x = edge & horiz & (sx1 > 0)
-    neg_x = edge & horiz & (sx1 < 0)
-    pos_y = edge & ~horiz & (sy1 > 0)
-    neg_y = edge & ~horiz & (sy1 < 0)
-    R = reach + SEARCH_EXTRA
-    n = ys.size
-    right = np.zeros(n, np.int64)
-    left = np.zeros(n, np.int64)
-    pos = v0 > 0
-    # the strongest opposite-signed middle-scale derivative within reach on each side: a side
-    # is empty only if it stays below LINE_RATIO of the edge's own (as the ambiguity test)
+    px = LinePixels(*(line_pixels[0] if len(line_pixels) == 1 else line_pixels))
+    opp_r, opp_l = _opposite_strength(px)
+    right, left = _opposite_edges(pl, px)
+    d_r, d_l, ysafe, xsafe, delta = _edge_distances(px, right, left)
+    kind, d = _line_kind(px, scl, d_r, d_l, opp_r, opp_l)
+    return _block_line_sums(pl, scl, px, kind, d, ysafe, xsafe, delta)
+
+
+def _step_along(px: LinePixels, sgn: int, k) -> tuple:
+    """The pixels ``k`` plane px from each edge pixel along its own axis (``sgn`` +1: right
+    or down, -1: left or up), clipped to the plane: ``(rows, columns)``."""
+    H, W = px.edge.shape
+    yy = np.where(px.horiz, px.ys, np.clip(px.ys + sgn * k, 0, H - 1))
+    xx = np.where(px.horiz, np.clip(px.xs + sgn * k, 0, W - 1), px.xs)
+    return yy, xx
+
+
+def _opposite_strength(px: LinePixels) -> tuple:
+    """The strongest opposite-signed middle-scale derivative within ``px.reach`` on each side
+    of each edge pixel (right/down, left/up; luminance per plane px): a side is empty only
+    if it stays below :data:`LINE_RATIO` of the edge's own (as the ambiguity test)."""
+    n = px.ys.size
     opp_r = np.zeros(n, np.float32)
     opp_l = np.zeros(n, np.float32)
-    sgn0 = np.where(pos, 1.0, -1.0).astype(np.float32)
-    for k in range(1, reach + 1):
+    sgn0 = np.where(px.v0 > 0, 1.0, -1.0).astype(np.float32)
+    for k in range(1, px.reach + 1):
         for sgn, acc in ((1, opp_r), (-1, opp_l)):
-            yy = np.where(h, ys, np.clip(ys + sgn * k, 0, H - 1))
-            xx = np.where(h, np.clip(xs + sgn * k, 0, W - 1), xs)
-            v = np.where(h, sx1[yy, xx], sy1[yy, xx])
+            yy, xx = _step_along(px, sgn, k)
+            v = np.where(px.horiz, px.sx1[yy, xx], px.sy1[yy, xx])
             np.maximum(acc, -sgn0 * v, out=acc)
-    for k in range(1, R + 1):
+    return opp_r, opp_l
+
+
+def _opposite_edges(pl, px: LinePixels) -> tuple:
+    """The distance (whole plane px, 0 for none) to the nearest opposite-signed edge pixel
+    of the same axis on each side (right/down, left/up), searched to ``px.reach`` plus
+    :data:`SEARCH_EXTRA`."""
+    edge, horiz = px.edge, pl.horiz
+    pos_x = edge & horiz & (px.sx1 > 0)
+    neg_x = edge & horiz & (px.sx1 < 0)
+    pos_y = edge & ~horiz & (px.sy1 > 0)
+    neg_y = edge & ~horiz & (px.sy1 < 0)
+    n = px.ys.size
+    right = np.zeros(n, np.int64)
+    left = np.zeros(n, np.int64)
+    pos = px.v0 > 0
+    h = px.horiz
+    for k in range(1, px.reach + SEARCH_EXTRA + 1):
         for sgn, found in ((1, right), (-1, left)):
             need = found == 0
             if not need.any():
                 continue
-            yy = np.where(h, ys, np.clip(ys + sgn * k, 0, H - 1))
-            xx = np.where(h, np.clip(xs + sgn * k, 0, W - 1), xs)
+            yy, xx = _step_along(px, sgn, k)
             opp = np.where(h, np.where(pos, neg_x[yy, xx], pos_x[yy, xx]),
                            np.where(pos, neg_y[yy, xx], pos_y[yy, xx]))
             found[need & opp] = k
+    return right, left
+
+
+def _edge_offsets(px: LinePixels, yy, xx):
+    """The sub-pixel offsets (plane px) of the edge maxima at ``(yy, xx)`` along each edge
+    pixel's axis."""
+    h = px.horiz
     ones, zeros = np.ones_like(h), np.zeros_like(h)
+    return np.where(h, _edge_offset(px.ax1, yy, xx, ones), _edge_offset(px.ay1, yy, xx, zeros))
 
-    def offs(yy, xx):
-        return np.where(h, _edge_offset(ax1, yy, xx, ones), _edge_offset(ay1, yy, xx, zeros))
 
+def _edge_distances(px: LinePixels, right, left) -> tuple:
+    """The sub-pixel distances (plane px) from each edge pixel to its opposite neighbours.
+
+    Returns
+    -------
+    (d_r, d_l, ysafe, xsafe, delta)
+        The distances to the right/down and left/up (NaN where none was found), the edge
+        pixels' positions kept one pixel inside the plane and their own sub-pixel offsets.
+    """
+    H, W = px.edge.shape
+    h, ys, xs = px.horiz, px.ys, px.xs
     ysafe = np.clip(ys, 1, H - 2)
     xsafe = np.clip(xs, 1, W - 2)
-    delta = offs(ysafe, xsafe)
+    delta = _edge_offsets(px, ysafe, xsafe)
     dist = []
     for sgn, found in ((1, right), (-1, left)):
         yy = np.clip(np.where(h, ys, ys + sgn * found), 1, H - 2)
         xx = np.clip(np.where(h, xs + sgn * found, xs), 1, W - 2)
-        dn = offs(yy, xx)
+        dn = _edge_offsets(px, yy, xx)
         dist.append(np.where(found > 0, found + sgn * (dn - delta), np.nan))
     d_r, d_l = dist
+    return d_r, d_l, ysafe, xsafe, delta
+
+
+def _line_kind(px: LinePixels, scl, d_r, d_l, opp_r, opp_l) -> tuple:
+    """Each edge pixel's structure and spacing: a grating where both sides have a neighbour
+    at spacings within :data:`GRATING_TOL`, a bar where one side has one and the other is
+    empty (searched wholly inside the plane's edge region and quiet: :func:`_opposite_strength`),
+    else none (-1).
+
+    Returns
+    -------
+    (kind, d)
+        ``BAR``, ``GRATING`` or -1 per pixel, and the spacing (plane px): the mean of the two
+        for a grating, else the one found.
+    """
+    H, W = px.edge.shape
+    h, reach = px.horiz, px.reach
     both = np.isfinite(d_r) & np.isfinite(d_l)
     one = np.isfinite(d_r) ^ np.isfinite(d_l)
     # a side searched in vain only counts as empty when its whole search lay inside the
     # region where edge pixels exist (the estimator's border margin): near the border a
     # grating's last edge would otherwise pass for a bar
     margin = int(math.ceil(2.0 * scl[2])) + 1
-    pos_ax = np.where(h, xs, ys)
+    pos_ax = np.where(h, px.xs, px.ys)
     size_ax = np.where(h, W, H)
     room_r = pos_ax + reach < size_ax - margin
     room_l = pos_ax - reach >= margin
-    quiet_r = opp_r < LINE_RATIO * np.abs(v0)
-    quiet_l = opp_l < LINE_RATIO * np.abs(v0)
+    quiet_r = opp_r < LINE_RATIO * np.abs(px.v0)
+    quiet_l = opp_l < LINE_RATIO * np.abs(px.v0)
     one &= np.where(np.isfinite(d_r), room_l & quiet_l, room_r & quiet_r)
     with np.errstate(invalid="ignore"):
         ratio = np.maximum(d_r, d_l) / np.minimum(d_r, d_l)
     grating = both & (ratio <= GRATING_TOL)
-    kind = np.full(n, -1)
+    kind = np.full(px.ys.size, -1)
     kind[one] = BAR
     kind[grating] = GRATING
     d = np.where(grating, 0.5 * (d_r + d_l), np.where(np.isfinite(d_r), d_r, d_l))
+    return kind, d
+
+
+def _block_line_sums(pl, scl, px: LinePixels, kind, d, ysafe, xsafe, delta) -> dict:
+    """The per-block sums the line model inverts (:func:`invert_level`).
+
+    Each pixel's signed derivative peaks at the three scales give the ratio's numerator
+    ``p0 - p1`` and denominator ``p1 - p2`` (kept where both are positive); per kind (BAR,
+    GRATING) and block: ``snum``, ``sden``, ``sd`` (spacing times denominator, plane px),
+    ``sw`` (cos^2 of the profile's angle times denominator) and ``cnt`` (pixels); ``nofit``
+    counts the pixels of no kind or not monotonic.
+    """
+    h, bid, nblocks = px.horiz, px.block_id, px.nblocks
+    ones, zeros = np.ones_like(h), np.zeros_like(h)
     p = []
     for t in scl:
         gx, gy = pl.signed(t)
