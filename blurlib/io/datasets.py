@@ -33,6 +33,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._checks import _int
+
 __all__ = [
     "ImageSequence",
     "LazyFrames",
@@ -693,7 +695,23 @@ def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> 
         raise ValueError(f"lens must be a lens folder name such as '25mm', got {lens!r}")
     if isinstance(test, bool) or not isinstance(test, (int, np.integer)) or test < 1:
         raise ValueError(f"test must be an integer >= 1, got {test!r}")
-    base = _repo_path(root)
+    folder = _synthetic_folder(_repo_path(root), lens, test)
+    csv_path = folder / "metadata.csv"
+    header, rows = _read_synthetic_csv(csv_path)
+    files, numbered = _synthetic_frames(folder, csv_path, rows)
+    columns = {c: _parse_column([row.get(c, "") for _, row in numbered]) for c in header}
+    return ImageSequence(
+        paths=tuple(files[n] for n, _ in numbered),
+        range_mm=np.asarray(columns["range_mm"], dtype=float),
+        settings=_rendered_psf_settings(columns),
+        name=f"synthetic {lens} test{int(test)}",
+        metadata={"source": str(folder), "lens": lens, "test": int(test), "columns": columns},
+    )
+
+
+def _synthetic_folder(base: Path, lens: str, test: int) -> Path:
+    """The folder ``<base>/<lens>/test<k>`` of one rendered sequence, or FileNotFoundError
+    naming the sequences ``base`` does hold and saying to run ``make data``."""
     folder = base / lens / f"test{int(test)}"
     if not folder.is_dir():
         have = ""
@@ -706,7 +724,20 @@ def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> 
             f"synthetic sequence folder not found: {str(folder)!r} (lens={lens!r}, test={test!r})."
             f"{have} Run `make data` to render the synthetic sequences."
         )
-    csv_path = folder / "metadata.csv"
+    return folder
+
+
+def _read_synthetic_csv(csv_path: Path) -> tuple[list[str], list[dict]]:
+    """A sequence's ``metadata.csv``: its header (stripped column names) and rows (dicts of
+    stripped strings), ``#`` comment lines and blank lines skipped.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file is missing (the sequence is incomplete: run ``make data``).
+    ValueError
+        A column of :data:`SYNTHETIC_COLUMNS` is missing, or there are no rows.
+    """
     if not csv_path.is_file():
         raise FileNotFoundError(
             f"{str(csv_path)!r} not found: the sequence is incomplete. "
@@ -726,7 +757,27 @@ def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> 
         )
     if not rows:
         raise ValueError(f"{str(csv_path)!r} has a header but no rows; expected one row per frame")
+    return header, rows
 
+
+def _synthetic_frames(folder: Path, csv_path: Path, rows: list[dict]) -> tuple[dict, list]:
+    """The CSV's rows matched to the folder's ``frame_NNN.png`` files by frame number.
+
+    Returns
+    -------
+    files : dict
+        Frame number -> file path, every frame file of the folder.
+    numbered : list of (int, dict)
+        ``(frame number, row)`` in frame-number order (the approach order).
+
+    Raises
+    ------
+    ValueError
+        A row's ``frame`` is neither a number nor ``frame_NNN.png``, a frame is listed
+        twice, or the folder holds frames the CSV does not list.
+    FileNotFoundError
+        A frame the CSV lists has no file (run ``make data``).
+    """
     files = {}
     for q in folder.iterdir():
         m = _SYNTH_FRAME.match(q.name)
@@ -762,14 +813,7 @@ def load_synthetic(root="data/synthetic", lens: str = "25mm", test: int = 1) -> 
             "that metadata.csv does not list"
         )
     numbered.sort(key=lambda t: t[0])
-    columns = {c: _parse_column([row.get(c, "") for _, row in numbered]) for c in header}
-    return ImageSequence(
-        paths=tuple(files[n] for n, _ in numbered),
-        range_mm=np.asarray(columns["range_mm"], dtype=float),
-        settings=_rendered_psf_settings(columns),
-        name=f"synthetic {lens} test{int(test)}",
-        metadata={"source": str(folder), "lens": lens, "test": int(test), "columns": columns},
-    )
+    return files, numbered
 
 
 # --- the real frames: fpd-xp005 ------------------------------------------------------------
@@ -835,18 +879,12 @@ def fpd_xp005_frames(root=None, rep: int = 1) -> list[int]:
     data set (``make data-real``) gives ``[1, 2, 3]``. ``root`` is resolved as in
     :func:`fpd_xp005_root`; a missing repetition gives an empty list.
     """
-    rep = _positive_int("rep", rep)
+    rep = _int("rep", rep, 1)
     rep_dir = fpd_xp005_root(root) / "img" / f"rep{rep}"
     return [n for n in range(1, FPD_XP005_FRAMES_PER_Z + 1)
             if any(_FPD_NAME.match(q.name) for q in (rep_dir / f"img{n}").glob("XP005_Z*.jpg"))]
 
 
-def _positive_int(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer >= 1, got {value!r} ({type(value).__name__})")
-    if value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    return int(value)
 
 
 def _read_gridx(path: Path) -> dict[float, float]:
@@ -918,8 +956,8 @@ def load_fpd_xp005(
     .. [1] firepick1, *fpd-vision*, XP005-focal-range, https://github.com/firepick1/fpd-vision
            (MIT licence, (c) 2014 firepick1).
     """
-    rep = _positive_int("rep", rep)
-    frame = _positive_int("frame", frame)
+    rep = _int("rep", rep, 1)
+    frame = _int("frame", frame, 1)
     if frame > FPD_XP005_FRAMES_PER_Z:
         raise ValueError(
             f"frame must be in 1..{FPD_XP005_FRAMES_PER_Z} "
