@@ -1,9 +1,7 @@
-"""The edge measurement's row derivatives (issue 29): where a row holds many edge pixels the
-fine and coarse derivatives are filtered over their span in one vectorised pass
-(``_kernels._xrow``, ``_kernels._ycols``) instead of three sums per pixel; both must be the
-plane's values bit for bit (``deriv_x_at`` / ``deriv_y_at``, themselves the whole-plane
-filters' values: tests/test_kernels.py), at the border (reflected) and inside, for the radii
-passed as literals and another.
+"""The per-plane edge measurement in bands of rows (issue 29): ``_kernels.run_measure_plane``
+with several workers against one, on planes of a real pattern, with a saturated patch, the
+straightness check and the line model's outputs (edge pixels, the ambiguous pixels' list in
+its order): the same sums, flags and lists, bit for bit.
 """
 
 import numpy as np
@@ -12,36 +10,6 @@ import pytest
 from blurlib.estimate import _kernels as kn
 from blurlib.estimate.derivatives import ALONG_EDGE, _half_kernels
 from blurlib.simulate.patterns import checkerboard
-
-RNG = np.random.default_rng(29)
-
-
-@pytest.mark.parametrize("t", [1.0, 1.41421356, 2.0, 2.82842712, 4.0, 5.65685425, 3.1])
-def test_a_rows_x_derivatives_are_the_pixels_bit_for_bit(t):
-    c = _half_kernels(t)[1]
-    S = (RNG.random((40, 90), dtype=np.float32) * 3 - 1).astype(np.float32)
-    r = c.size - 1
-    buf = np.empty(90 + 2 * r + 4, np.float32)
-    for x0, x1 in ((0, 90), (1, 30), (50, 89), (17, 18)):
-        dst = np.empty(x1 - x0, np.float32)
-        kn._xrow(S, c, 7, x0, x1, buf, dst)
-        ref = np.array([kn.deriv_x_at(S, c, 7, x) for x in range(x0, x1)], np.float32)
-        assert np.array_equal(dst.view(np.uint32), ref.view(np.uint32))
-
-
-@pytest.mark.parametrize("t", [1.0, 1.41421356, 2.0, 2.82842712, 4.0, 5.65685425, 3.1])
-def test_a_rows_y_derivatives_are_the_pixels_bit_for_bit(t):
-    c = _half_kernels(t)[1]
-    r = c.size - 1
-    H = 2 * r + 9
-    S = (RNG.random((H, 70), dtype=np.float32) * 3 - 1).astype(np.float32)
-    work = np.full((9, 80), np.nan, np.float32)
-    for y in range(r + 1, H - r - 1):
-        kn._ycols(S, c, y, 3, 66, work, 3)
-        for k in range(3):
-            ref = np.array([kn.deriv_y_at(S, c, y - 1 + k, x) for x in range(3, 66)], np.float32)
-            assert np.array_equal(work[3 + k, :63].view(np.uint32), ref.view(np.uint32))
-
 
 @pytest.mark.parametrize("lines", [False, True])
 def test_measuring_a_plane_in_bands_is_measuring_it_whole(lines):

@@ -17,10 +17,7 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   only where the measurement needs it.
 * **The per-plane measurement** (:func:`measure_plane`): the steps of
   :func:`blurlib.estimate.edges._measure_plane` fused into one pass over the plane's pixels,
-  touching only edge pixels beyond the non-maximum suppression; per row, the candidates'
-  checks first, then the fine and coarse derivatives of those that pass, filtered over their
-  span in one vectorised pass where they are dense (:func:`_row_derivs`), else read pixel by
-  pixel. :func:`gaussian_level` is one level in one call (:func:`level_sums` then
+  touching only edge pixels beyond the non-maximum suppression. :func:`gaussian_level` is one level in one call (:func:`level_sums` then
   :func:`level_finish`); :func:`run_level` and :func:`run_measure_plane` split a plane's rows
   into bands on threads (``workers``), each block in one band: the same sums, bit for bit.
 * **The exact median** of the noise estimate (:func:`noise_median`).
@@ -487,260 +484,6 @@ def _straight_at(gxi, gyi, g, y, x, sreach_px, tol, slack, v0):
     return True
 
 
-# Row derivatives for the edge pixels of a row: where a row holds many edge pixels, the fine and
-# coarse derivatives at them and their two neighbours are filtered over the span they occupy in
-# one vectorised pass (the operations of deriv_x / deriv_y, so the values of deriv_x_at /
-# deriv_y_at bit for bit) instead of three scalar sums per pixel. Radii 4, 6, 8, 12, 16, 23
-# (those the levels use) are passed as literals so that LLVM unrolls the taps and vectorises.
-@njit(inline="always", **_JIT)
-def _xrow(S, c, y, x0, x1, buf, dst):
-    """``dst[i] = deriv_x(S, c)[y, x0 + i]`` for ``x0 <= x0 + i < x1``."""
-    r = c.size - 1
-    n = x1 - x0
-    _padded_row(S[y], buf, x0, x1, r)
-    if r == 4:
-        _anti_row(buf, c, dst, n, 4)
-    elif r == 6:
-        _anti_row(buf, c, dst, n, 6)
-    elif r == 8:
-        _anti_row(buf, c, dst, n, 8)
-    elif r == 12:
-        _anti_row(buf, c, dst, n, 12)
-    elif r == 16:
-        _anti_row(buf, c, dst, n, 16)
-    elif r == 23:
-        _anti_row(buf, c, dst, n, 23)
-    else:
-        _anti_row(buf, c, dst, n, r)
-
-
-@njit(inline="always", **_JIT)
-def _ycols_r(S, c, y, x0, n, work, row0, r):
-    """``work[row0 + k, i] = deriv_y(S, c)[y - 1 + k, x0 + i]`` for k = 0, 1, 2 (rows +-(r + 1)
-    inside the plane)."""
-    ux0 = np.uint64(x0)
-    for k in range(3):
-        uy = np.uint64(y - 1 + k)
-        ur = np.uint64(row0 + k)
-        for x in range(n):
-            ux = np.uint64(x)
-            acc = np.float32(0.0)
-            for j in range(1, r + 1):
-                uj = np.uint64(j)
-                acc += c[j] * (S[uy + uj, ux0 + ux] - S[uy - uj, ux0 + ux])
-            work[ur, ux] = acc
-
-
-@njit(inline="always", **_JIT)
-def _ycols(S, c, y, x0, x1, work, row0):
-    r = c.size - 1
-    n = x1 - x0
-    if r == 4:
-        _ycols_r(S, c, y, x0, n, work, row0, 4)
-    elif r == 6:
-        _ycols_r(S, c, y, x0, n, work, row0, 6)
-    elif r == 8:
-        _ycols_r(S, c, y, x0, n, work, row0, 8)
-    elif r == 12:
-        _ycols_r(S, c, y, x0, n, work, row0, 12)
-    elif r == 16:
-        _ycols_r(S, c, y, x0, n, work, row0, 16)
-    elif r == 23:
-        _ycols_r(S, c, y, x0, n, work, row0, 23)
-    else:
-        _ycols_r(S, c, y, x0, n, work, row0, r)
-
-
-@njit(inline="always", **_JIT)
-def _nms_row(g1x, g1y, gxi, gyi, y, ex0, ex1, thr, cand):
-    """The non-maximum suppression of row ``y`` over ``ex0..ex1`` into ``cand`` (1: a maximum
-    along x on a pixel whose axis is x, 2: along y on one whose axis is y, 0: neither),
-    branch-free over the row so that it vectorises."""
-    n = ex1 - ex0
-    gxr = g1x[y, ex0 - 1: ex1 + 1]
-    gyr = g1y[y, ex0:ex1]
-    gyu = g1y[y - 1, ex0:ex1]
-    gyd = g1y[y + 1, ex0:ex1]
-    ixr = gxi[y, ex0:ex1]
-    iyr = gyi[y, ex0:ex1]
-    for i in range(n):
-        ax = abs(gxr[i + 1])
-        ay = abs(gyr[i])
-        hz = np.uint8(abs(ixr[i]) >= abs(iyr[i]))
-        okx = np.uint8((ax > thr) & (ax >= abs(gxr[i])) & (ax > abs(gxr[i + 2])))
-        oky = np.uint8((ay > thr) & (ay >= abs(gyu[i])) & (ay > abs(gyd[i])))
-        cand[i] = (okx & hz) | ((oky & (np.uint8(1) - hz)) << np.uint8(1))
-
-
-@njit(inline="always", **_JIT)
-def _row_candidates(cand, words, n8, xs):
-    """The candidates of a row in increasing x (offsets into the row) into ``xs``; returns
-    their number and how many have the x axis (skips eight non-candidates at a time)."""
-    m = 0
-    nh = 0
-    for w in range(n8):
-        if words[w] == 0:
-            continue
-        for i in range(8 * w, 8 * w + 8):
-            ci = cand[i]
-            if ci != 0:
-                xs[m] = i
-                m += 1
-                nh += ci == 1
-    return m, nh
-
-
-@njit(inline="always", **_JIT)
-def _peak3(vm, v0, vp, delta):
-    """The log-quadratic peak through ``|vm|, |v0|, |vp|`` at the sub-pixel offset ``delta``."""
-    lm = _log_abs(vm)
-    l0 = _log_abs(v0)
-    lp = _log_abs(vp)
-    return math.exp(l0 + 0.5 * delta * (lp - lm) + 0.5 * delta * delta * (lp - 2.0 * l0 + lm))
-
-
-@njit(inline="always", **_JIT)
-def _row_spans(cand, xs, m, code):
-    """First and last + 1 candidate offsets of the given code among ``xs[:m]`` (0, 0: none)."""
-    lo = -1
-    hi = 0
-    for k in range(m):
-        if cand[xs[k]] == code:
-            if lo < 0:
-                lo = xs[k]
-            hi = xs[k] + 1
-    return (lo, hi) if lo >= 0 else (0, 0)
-
-
-#: A row's fine and coarse derivatives are filtered over a span when it holds at least one
-#: edge pixel of that axis per VECTOR_SPAN px of it (the vectorised pass costs about a
-#: twentieth of the three scalar sums per pixel at the coarse radius; either way the same bits).
-VECTOR_SPAN = 12
-
-
-#: Rows of the scratch array of :func:`_row_derivs`: the padded row, the fine and coarse
-#: derivatives along x, the fine and coarse ones across y (three rows each).
-_W_BUF, _W_X0, _W_X2, _W_Y0, _W_Y2 = 0, 1, 2, 3, 6
-
-
-@njit(inline="always", **_JIT)
-def _row_derivs(Sx, Sy, c0, c2, y, ex0, cand, keep, ns, nsh, work):
-    """Per row: where the x-axis (y-axis) pixels to measure, ``keep[:ns]`` (``nsh`` along x),
-    are dense enough, the fine and coarse derivatives over their span (:func:`_xrow`,
-    :func:`_ycols`) into ``work``'s rows. Returns the spans' starts (plane px; -1: not
-    filtered, read pixel by pixel)."""
-    H = Sx.shape[0]
-    xa = -1
-    ya = -1
-    if nsh > 0:
-        lo, hi = _row_spans(cand, keep, ns, 1)
-        if nsh * VECTOR_SPAN >= hi - lo:
-            xa = ex0 + lo - 1
-            if c0.size > 0:
-                _xrow(Sy, c0, y, xa, ex0 + hi + 1, work[_W_BUF], work[_W_X0])
-            _xrow(Sy, c2, y, xa, ex0 + hi + 1, work[_W_BUF], work[_W_X2])
-    nv = ns - nsh
-    r = max(c0.size, c2.size) - 1
-    if nv > 0 and y - 1 - r >= 0 and y + 1 + r < H:
-        lo, hi = _row_spans(cand, keep, ns, 2)
-        if nv * VECTOR_SPAN >= hi - lo:
-            ya = ex0 + lo
-            if c0.size > 0:
-                _ycols(Sx, c0, y, ya, ex0 + hi, work, _W_Y0)
-            _ycols(Sx, c2, y, ya, ex0 + hi, work, _W_Y2)
-    return xa, ya
-
-
-@njit(inline="always", **_JIT)
-def _pixel_derivs(S, gi, c0, c2, y, x, hz, off, work):
-    """The fine and coarse derivatives at an edge pixel and its two neighbours along its axis
-    (``S``: ``Sy`` for the x axis, ``Sx`` for y; ``gi`` the isotropic gradient along it): from
-    the row's filtered span starting at ``off`` (:func:`_row_derivs`) or, with ``off < 0``,
-    by three sums at the pixel."""
-    dy, dx = (0, 1) if hz else (1, 0)
-    if off >= 0 and hz:
-        i = x - off
-        vm2, v02, vp2 = work[_W_X2, i - 1], work[_W_X2, i], work[_W_X2, i + 1]
-        if c0.size > 0:
-            return work[_W_X0, i - 1], work[_W_X0, i], work[_W_X0, i + 1], vm2, v02, vp2
-    elif off >= 0:
-        i = x - off
-        vm2, v02, vp2 = work[_W_Y2, i], work[_W_Y2 + 1, i], work[_W_Y2 + 2, i]
-        if c0.size > 0:
-            return work[_W_Y0, i], work[_W_Y0 + 1, i], work[_W_Y0 + 2, i], vm2, v02, vp2
-    elif hz:
-        vm2, v02, vp2 = _deriv3_x(S, c2, y, x)
-        if c0.size > 0:
-            vm0, v00, vp0 = _deriv3_x(S, c0, y, x)
-            return vm0, v00, vp0, vm2, v02, vp2
-    else:
-        vm2, v02, vp2 = _deriv3_y(S, c2, y, x)
-        if c0.size > 0:
-            vm0, v00, vp0 = _deriv3_y(S, c0, y, x)
-            return vm0, v00, vp0, vm2, v02, vp2
-    # the fine scale is ALONG_EDGE: the isotropic gradient's planes
-    return gi[y - dy, x - dx], gi[y, x], gi[y + dy, x + dx], vm2, v02, vp2
-
-
-#: What :func:`_edge_checks` found: to be measured, or why not.
-_PASS, _SAT, _AMBIG, _AMBIG_BENT = 0, 1, 2, 3
-
-
-@njit(inline="always", **_JIT)
-def _edge_checks(g, gxi, gyi, near, y, x, hz, checks):
-    """The checks before an edge pixel's measurement (``g``: the middle scale along its
-    axis): near a clipped pixel (``_SAT``), an opposite-signed edge within reach
-    (``_AMBIG``), not straight (``_AMBIG_BENT``) or ``_PASS``."""
-    thr, reach, line_ratio, straight, sreach_px, stol, slack = checks
-    if near.shape[0] > 0 and near[y, x] != 0:
-        return _SAT
-    v0 = g[y, x]
-    dy, dx = (0, 1) if hz else (1, 0)
-    # an opposite-signed edge within reach: the step model does not hold
-    if _opposite_edge(g, y, x, dy, dx, reach, v0, line_ratio * abs(v0)):
-        return _AMBIG
-    if straight and not _straight_at(gxi, gyi, g, y, x, sreach_px, stol, slack, v0):
-        return _AMBIG_BENT
-    return _PASS
-
-
-@njit(inline="always", **_JIT)
-def _edge_peaks(g, S, gi, c0, c2, y, x, hz, off, work):
-    """An edge pixel's ``(num, den)``: the differences of its three log-quadratic peaks
-    (fine - middle, middle - coarse; unstable unless both are positive). ``g, S, gi`` and
-    ``off`` as in :func:`_edge_checks` and :func:`_pixel_derivs`."""
-    dy, dx = (0, 1) if hz else (1, 0)
-    # sub-pixel offset from the middle scale, then the three log-quadratic peaks
-    lm1 = _log_abs(g[y - dy, x - dx])
-    l01 = _log_abs(g[y, x])
-    lp1 = _log_abs(g[y + dy, x + dx])
-    curv = lm1 - 2.0 * l01 + lp1
-    delta = 0.0
-    if curv < -1e-9:
-        delta = min(max((lm1 - lp1) / (2.0 * curv), -0.5), 0.5)
-    vm0, v00, vp0, vm2, v02, vp2 = _pixel_derivs(S, gi, c0, c2, y, x, hz, off, work)
-    p0 = _peak3(vm0, v00, vp0, delta)
-    p1 = math.exp(l01 + 0.5 * delta * (lp1 - lm1) + 0.5 * delta * delta * (lp1 - 2.0 * l01 + lm1))
-    p2 = _peak3(vm2, v02, vp2, delta)
-    return p0 - p1, p1 - p2
-
-
-@njit(inline="always", **_JIT)
-def _cos2(gxi, gyi, y, x, hz):
-    """cos^2 of the angle between the pixel's gradient and its axis."""
-    gxa = np.float64(gxi[y, x])
-    gya = np.float64(gyi[y, x])
-    c2x = gxa * gxa / max(gxa * gxa + gya * gya, 1e-30)
-    return c2x if hz else 1.0 - c2x
-
-
-@njit(inline="always", **_JIT)
-def _work_rows(n, c0, c2):
-    """The scratch array of :func:`_row_derivs` for rows of ``n`` candidates' px."""
-    r = max(c0.size, c2.size)
-    return np.empty((9, n + 2 * r + 4), np.float32)
-
-
 @njit(**_JIT)
 def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
     """Edge pixels of one level on one plane, and their per-block sums.
@@ -790,18 +533,21 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
 
     Notes
     -----
-    Per row: the candidates (:func:`_nms_row`), their checks (:func:`_edge_checks`), the
-    derivatives of those that pass (:func:`_row_derivs`) and their peaks (:func:`_edge_peaks`),
-    all inlined into one compiled loop; the sums add
+    One loop over the plane's rows: the non-maximum suppression, then at each maximum the
+    checks and the peaks; the sums add
     the pixels of a block in row-major order, so a split of the rows at block boundaries
     (:func:`measure_plane_rows`) gives the same sums, bit for bit.
     """
+    # One function, over the 80-line rule: the same steps split into inlined helpers
+    # (_edge_checks, _edge_peaks, _pixel_derivs: tried in issue 29) made this kernel 18-26 %
+    # slower on every benchmark frame (measured on the captured planes of the four frames,
+    # interleaved in one process), so they stay fused here.
     Sx, Sy, gxi, gyi, g1x, g1y = planes
     ey0, ey1, ex0, ex1, yin, xin = rect
     f, block, gr0, gc0, nby, nbx = grid
+    thr, reach, line_ratio, straight, sreach_px, stol, slack = checks
     edge, amb_idx, amb_bid = outs
-    thr = checks[0]
-    W = gxi.shape[1]
+    H, W = gxi.shape
     nblocks = nby * nbx
     snum = np.zeros(nblocks)
     sden = np.zeros(nblocks)
@@ -810,6 +556,7 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
     had_sat = np.zeros(nblocks, np.bool_)
     had_unstable = np.zeros(nblocks, np.bool_)
     had_ambiguous = np.zeros(nblocks, np.bool_)
+    use_near = near.shape[0] > 0
     want_edge = edge.shape[0] > 0
     want_amb = amb_idx.shape[0] > 0
     n_amb = 0
@@ -817,59 +564,95 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
     n8 = (n + 7) // 8
     cand = np.zeros(8 * n8, np.uint8)
     words = cand.view(np.uint64)  # to skip eight non-candidates at a time
-    xs = np.empty(8 * n8, np.int64)
-    bcol = np.empty(n, np.int64)  # each column's block, without a division per pixel
-    for i in range(n):
-        bcol[i] = (ex0 + i) * f // block - gc0
-    work = _work_rows(n, c0, c2)
-    keep = np.empty(8 * n8, np.int64)
     for y in range(ey0, ey1):
-        brow = (y * f // block - gr0) * nbx
-        _nms_row(g1x, g1y, gxi, gyi, y, ex0, ex1, thr, cand)
-        m, _ = _row_candidates(cand, words, n8, xs)
-        ns = 0  # the row's candidates that pass the checks, into keep (nsh of them along x)
-        nsh = 0
-        for k in range(m):
-            i = xs[k]
-            x = ex0 + i
-            hz = cand[i] == 1
-            if want_edge:
-                edge[y, x] = True
-            if y >= yin or x >= xin:
+        brow = (y * f // block - gr0) * nbx - gc0
+        # non-maximum suppression on the middle derivative along the dominant axis, for the
+        # whole row at once (branch-free, so it vectorises); then only the maxima go on
+        gxr = g1x[y, ex0 - 1: ex1 + 1]
+        gyr = g1y[y, ex0:ex1]
+        gyu = g1y[y - 1, ex0:ex1]
+        gyd = g1y[y + 1, ex0:ex1]
+        ixr = gxi[y, ex0:ex1]
+        iyr = gyi[y, ex0:ex1]
+        for i in range(n):
+            ax = abs(gxr[i + 1])
+            ay = abs(gyr[i])
+            hz = np.uint8(abs(ixr[i]) >= abs(iyr[i]))
+            okx = np.uint8((ax > thr) & (ax >= abs(gxr[i])) & (ax > abs(gxr[i + 2])))
+            oky = np.uint8((ay > thr) & (ay >= abs(gyu[i])) & (ay > abs(gyd[i])))
+            cand[i] = (okx & hz) | (oky & (np.uint8(1) - hz))
+        for w in range(n8):
+            if words[w] == 0:
                 continue
-            bid = brow + bcol[i]
-            code = _edge_checks(g1x if hz else g1y, gxi, gyi, near, y, x, hz, checks)
-            if code == _PASS:
-                keep[ns] = i
-                ns += 1
-                nsh += 1 if hz else 0
-            elif code == _SAT:
-                had_sat[bid] = True
-            else:
-                had_ambiguous[bid] = True
-                if code == _AMBIG:
+            for i in range(8 * w, 8 * w + 8):
+                if cand[i] == 0:
+                    continue
+                x = ex0 + i
+                hz = abs(gxi[y, x]) >= abs(gyi[y, x])
+                v0 = g1x[y, x] if hz else g1y[y, x]
+                if want_edge:
+                    edge[y, x] = True
+                if y >= yin or x >= xin:
+                    continue
+                bid = brow + x * f // block
+                if use_near and near[y, x] != 0:
+                    had_sat[bid] = True
+                    continue
+                dy, dx = (0, 1) if hz else (1, 0)
+                g = g1x if hz else g1y
+                # an opposite-signed edge within reach: the step model does not hold
+                if _opposite_edge(g, y, x, dy, dx, reach, v0, line_ratio * abs(v0)):
+                    had_ambiguous[bid] = True
                     if want_amb:
                         amb_idx[n_amb] = y * W + x
                         amb_bid[n_amb] = bid
                     n_amb += 1
-        if ns == 0:
-            continue
-        xa, ya = _row_derivs(Sx, Sy, c0, c2, y, ex0, cand, keep, ns, nsh, work)
-        for k in range(ns):
-            i = keep[k]
-            x = ex0 + i
-            bid = brow + bcol[i]
-            if cand[i] == 1:
-                num, den = _edge_peaks(g1x, Sy, gxi, c0, c2, y, x, True, xa, work)
-            else:
-                num, den = _edge_peaks(g1y, Sx, gyi, c0, c2, y, x, False, ya, work)
-            if not (num > 0 and den > 0):
-                had_unstable[bid] = True
-                continue
-            snum[bid] += num
-            sden[bid] += den
-            sw[bid] += den * _cos2(gxi, gyi, y, x, cand[i] == 1)
-            cnt[bid] += 1
+                    continue
+                if straight and not _straight_at(gxi, gyi, g, y, x, sreach_px, stol, slack, v0):
+                    had_ambiguous[bid] = True
+                    continue
+                # sub-pixel offset from the middle scale, then the three log-quadratic peaks
+                lm1 = _log_abs(g[y - dy, x - dx])
+                l01 = _log_abs(v0)
+                lp1 = _log_abs(g[y + dy, x + dx])
+                curv = lm1 - 2.0 * l01 + lp1
+                delta = 0.0
+                if curv < -1e-9:
+                    delta = min(max((lm1 - lp1) / (2.0 * curv), -0.5), 0.5)
+                if c0.size == 0:  # the fine scale is ALONG_EDGE: the isotropic gradient's planes
+                    gi = gxi if hz else gyi
+                    vm0, v00, vp0 = gi[y - dy, x - dx], gi[y, x], gi[y + dy, x + dx]
+                elif hz:
+                    vm0, v00, vp0 = _deriv3_x(Sy, c0, y, x)
+                else:
+                    vm0, v00, vp0 = _deriv3_y(Sx, c0, y, x)
+                if hz:
+                    vm2, v02, vp2 = _deriv3_x(Sy, c2, y, x)
+                else:
+                    vm2, v02, vp2 = _deriv3_y(Sx, c2, y, x)
+                lm0 = _log_abs(vm0)
+                l00 = _log_abs(v00)
+                lp0 = _log_abs(vp0)
+                lm2 = _log_abs(vm2)
+                l02 = _log_abs(v02)
+                lp2 = _log_abs(vp2)
+                p0 = math.exp(l00 + 0.5 * delta * (lp0 - lm0) + 0.5 * delta * delta * (lp0 - 2.0 * l00 + lm0))
+                p1 = math.exp(l01 + 0.5 * delta * (lp1 - lm1) + 0.5 * delta * delta * (lp1 - 2.0 * l01 + lm1))
+                p2 = math.exp(l02 + 0.5 * delta * (lp2 - lm2) + 0.5 * delta * delta * (lp2 - 2.0 * l02 + lm2))
+                num = p0 - p1
+                den = p1 - p2
+                if not (num > 0 and den > 0):
+                    had_unstable[bid] = True
+                    continue
+                gxa = np.float64(gxi[y, x])
+                gya = np.float64(gyi[y, x])
+                c2x = gxa * gxa / max(gxa * gxa + gya * gya, 1e-30)
+                if not hz:
+                    c2x = 1.0 - c2x  # cos^2 of the angle to the profile's axis
+                snum[bid] += num
+                sden[bid] += den
+                sw[bid] += den * c2x
+                cnt[bid] += 1
     return snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb
 
 
