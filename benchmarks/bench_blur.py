@@ -1,35 +1,45 @@
-"""Time the blur estimator, the central window and a monitor update; print, assert nothing.
+"""Time the blur estimator on the frames a robot sees; print the targets met or not, assert nothing.
 
     python benchmarks/bench_blur.py [--runs N] [--csv benchmarks/results.csv]   (make bench)
 
-For 640x480, 1920x1080 and 4000x3000 frames (the paper camera's checkerboard at 800 mm,
-rendered at 640x480 and resized, i.e. the same scene at a higher resolution), one thread
-(cv2.setNumThreads(1)); N rounds after a warm-up (fewer at the larger sizes), each round timing
-every operation once (interleaved, so a busy machine's interruptions hit all alike); the best
-round is reported (frames/s and ratios), the median beside it:
+One thread (cv2.setNumThreads(1), ``workers=1``) unless a row says ``workers=2``; N rounds
+after a warm-up (fewer at the larger sizes), each round timing every operation once
+(interleaved, so a busy machine's interruptions hit all alike); the best round is reported
+(frames/s and ratios), the median beside it. At 640x480, four frames (issue 29):
 
-* ``blur_map``: the full per-block map;
-* ``mean_blur``: the paper's central window (the central half of each side);
-* ``monitor``: one :meth:`blurlib.LoomingMonitor.update` on the same frame (blur, looming,
-  moving average, warning);
-* ``map texture``, ``win texture`` (640x480 only): ``blur_map`` and the central window with
-  the opt-in texture model (``texture=True``), whose cost the targets do not cover; the
-  summary prints their ratios to the re-blurs and to ``texture=False``;
-* ``two re-blurs``: ``cv2.GaussianBlur`` of the float32 grey frame at sigma 1 and 2 px, timed in
-  the same run: the yardstick of the ratios, which compare across machines far better than
-  frames/s on a shared, busy one;
+* ``bench``: the paper camera's 25 mm checkerboard rendered at 800 mm (few edges: big
+  squares, about 7 px of blur);
+* ``dense``: an edge-dense checkerboard (``patterns.checkerboard``: squares of 24 px, a 2 px
+  Gaussian blur, noise std 1 grey level, seed 0);
+* ``grass``: a natural texture (scikit-image's grass, resized, blurred by 1.5 px, noise 1:
+  :func:`texture_frame`);
+* ``fpd``: a real frame of the fpd-xp005 sample (``data/fpd-xp005``, 400x400 JPEG, resized
+  to 640x480 by linear interpolation; left out if the sample is missing);
+
+each with four settings, ``default`` (the Gaussian model), ``disc`` (``psf="disc"``),
+``texture`` (``texture=True``) and ``disc+texture``, and two operations, ``map`` (the full
+``blur_map``) and ``win`` (``mean_blur`` over the central window, the central half of each
+side). Beside them, in the same rounds:
+
+* ``two re-blurs``: ``cv2.GaussianBlur`` of the float32 grey frame at sigma 1 and 2 px: the
+  yardstick of the ratios, which compare across machines far better than frames/s on a
+  shared, busy one;
 * ``own filters``: exactly the filtering the estimator performs
-  (``blurlib.estimate.pipeline._reblur_filters``), so ``blur_map / own filters`` shows what the rest
-  (noise, edges, peaks, inversion, blending) costs on top;
+  (``blurlib.estimate.pipeline._reblur_filters``), so ``map / own filters`` shows what the
+  rest (noise, edges, peaks, inversion, blending) costs on top;
+* ``monitor``: one :meth:`blurlib.LoomingMonitor.update` on the bench frame;
 * ``b2b ms`` (640x480 only): the best of the same number of calls of each operation timed back
-  to back (warm caches, no other operation in between), beside the interleaved rounds: on a
-  shared machine the interleaved rounds scatter by 30 % and more, and the two views together
-  say more than either; the targets are read from the interleaved rounds, as before;
-* peak memory: ``tracemalloc``'s peak of one call (NumPy and OpenCV arrays; OpenCV's internal
-  scratch buffers are not traced) and, at 4000x3000, the peak resident memory (VmHWM) of a
-  fresh process that makes the frame and runs ``blur_map`` once.
+  to back (warm caches), beside the interleaved rounds: on a shared machine the interleaved
+  rounds scatter by 30 % and more; the targets are read from the interleaved rounds.
 
-Every row also goes to ``benchmarks/results.csv`` (overwritten; git keeps the earlier runs).
+At 1920x1080 (the bench frame resized) the default map and window with one and with two
+workers (``blur_map(..., workers=2)``: the levels' measurement split over two threads), and
+at 4000x3000 one round of the map and the peak resident memory (VmHWM) of a fresh process
+running it; ``peak MiB`` is ``tracemalloc``'s peak of one call (NumPy and OpenCV arrays).
+
+Every row also goes to ``benchmarks/results.csv`` (overwritten; git keeps the earlier runs);
+the targets of issue 29 (and of issue 13 before it) are printed last, each as met / NOT met
+with the measured ratio.
 """
 
 from __future__ import annotations
@@ -50,15 +60,17 @@ import cv2
 import numpy as np
 
 import blurlib
-from blurlib.simulate import camera, optics
+from blurlib.simulate import camera, optics, patterns
 from blurlib import estimate
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 SIZES = {"640x480": (640, 480), "1920x1080": (1920, 1080), "4000x3000": (4000, 3000)}
-TARGETS = (
-    "targets (issue 13): full-frame VGA blur_map <= 5x two re-blurs; central-window mean_blur <= 2x; "
-    "monitor update <= 1.3x mean_blur; 4000x3000 peak memory < 1.5 GB"
-)
+#: the real frame of the benchmark (one of the fpd-xp005 sample's, in focus about mid-way)
+FPD_FRAME = ROOT / "data" / "fpd-xp005" / "img" / "rep1" / "img1" / "XP005_Z-30X0Y0@1#1.jpg"
+#: the settings each 640x480 frame is measured with (keyword arguments of blur_map, mean_blur)
+SETTINGS = {"default": {}, "disc": {"psf": "disc"}, "texture": {"texture": True},
+            "disc+texture": {"psf": "disc", "texture": True}}
 CSV_HEADER = """\
 # blurlib benchmark: written by `make bench` (benchmarks/bench_blur.py); overwritten each run.
 # A record, not a target: measured on whatever machine ran it, often a shared, busy one, so
@@ -111,8 +123,15 @@ def _traced_peak(fn) -> float:
 
 
 def base_frame() -> np.ndarray:
+    """The bench frame: the paper camera's 25 mm checkerboard rendered at 800 mm (640x480 RGB)."""
     cam = optics.paper_camera("25mm")
     return camera.render(cam, camera.Checkerboard(), 800.0, seed=1).image
+
+
+def dense_frame() -> np.ndarray:
+    """An edge-dense 640x480 checkerboard (uint8): squares of 24 px, blurred by a 2 px
+    Gaussian, noise std 1 grey level (seed 0)."""
+    return patterns.checkerboard(2.0, 24.0, (480, 640), noise=1.0, seed=0)
 
 
 def texture_frame() -> np.ndarray:
@@ -123,6 +142,23 @@ def texture_frame() -> np.ndarray:
     img = cv2.resize(load_texture("grass").astype(np.float32), (640, 480), interpolation=cv2.INTER_LINEAR)
     img = cv2.GaussianBlur(img, (0, 0), 1.5) + np.random.default_rng(0).normal(0.0, 1.0, img.shape)
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def fpd_frame() -> np.ndarray | None:
+    """:data:`FPD_FRAME` (RGB) resized to 640x480 by linear interpolation; None if missing."""
+    img = cv2.imread(str(FPD_FRAME), cv2.IMREAD_COLOR)
+    if img is None:
+        return None
+    return cv2.resize(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), (640, 480), interpolation=cv2.INTER_LINEAR)
+
+
+def vga_frames() -> dict:
+    """The 640x480 frames by name (``fpd`` only where the sample is present)."""
+    out = {"bench": base_frame(), "dense": dense_frame(), "grass": texture_frame()}
+    fpd = fpd_frame()
+    if fpd is not None:
+        out["fpd"] = fpd
+    return out
 
 
 def frame(size: str, vga=None) -> np.ndarray:
@@ -156,9 +192,78 @@ def fresh_process_peak():
     return float(out[-2]), float(out[-1])
 
 
+def _grey(img: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float32) if img.ndim == 3 else img.astype(np.float32)
+
+
+def _reblurs(img: np.ndarray):
+    """The yardstick: two cv2.GaussianBlur re-blurs (sigma 1 and 2 px) of the float32 grey frame."""
+    grey = _grey(img)
+
+    def run():
+        cv2.GaussianBlur(grey, (0, 0), 1.0)
+        cv2.GaussianBlur(grey, (0, 0), 2.0)
+
+    return run
+
+
+def _ops_vga(frames: dict) -> dict:
+    """The 640x480 operations, keyed by (frame, setting, operation, workers)."""
+    bench = frames["bench"]
+    mon = blurlib.LoomingMonitor(speed=20.0, r_min=300.0, history=0)
+    ops = {("bench", "-", "two re-blurs", 1): _reblurs(bench),
+           ("bench", "-", "own filters", 1): lambda: estimate.pipeline._reblur_filters(bench),
+           ("bench", "default", "monitor", 1): lambda: mon.update(bench)}
+    for name, img in frames.items():
+        for setting, kw in SETTINGS.items():
+            ops[(name, setting, "map", 1)] = lambda img=img, kw=kw: blurlib.blur_map(img, **kw)
+            ops[(name, setting, "win", 1)] = lambda img=img, kw=kw: blurlib.mean_blur(img, 0.5, **kw)
+    return ops
+
+
+def _ops_large(img: np.ndarray, size: str) -> dict:
+    """The operations at 1920x1080 (one and two workers) and 4000x3000 (the map only)."""
+    ops = {("bench", "-", "two re-blurs", 1): _reblurs(img),
+           ("bench", "-", "own filters", 1): lambda: estimate.pipeline._reblur_filters(img),
+           ("bench", "default", "map", 1): lambda: blurlib.blur_map(img)}
+    if size == "1920x1080":
+        ops[("bench", "default", "map", 2)] = lambda: blurlib.blur_map(img, workers=2)
+        ops[("bench", "default", "win", 1)] = lambda: blurlib.mean_blur(img, 0.5)
+        ops[("bench", "default", "win", 2)] = lambda: blurlib.mean_blur(img, 0.5, workers=2)
+    return ops
+
+
+def _targets(res: dict, frames, hwm: float) -> list:
+    """(text, measured, limit, kind) per target: kind "<=" (ratio at most the limit) or ">="."""
+    v, h = res["640x480"], res["1920x1080"]
+    reb = v[("bench", "-", "two re-blurs", 1)]
+    out = []
+    for name in frames:
+        def r(setting, op):
+            return v[(name, setting, op, 1)] / reb
+
+        out.append((f"{name}: default blur_map / two re-blurs", r("default", "map"), 5.0, "<="))
+        out.append((f"{name}: default central-window mean_blur / two re-blurs", r("default", "win"), 2.0, "<="))
+        out.append((f"{name}: psf='disc' blur_map / two re-blurs", r("disc", "map"), 6.0, "<="))
+        if name == "grass":
+            out.append((f"{name}: texture=True blur_map / two re-blurs", r("texture", "map"), 8.0, "<="))
+        out.append((f"{name}: disc + texture blur_map / two re-blurs", r("disc+texture", "map"), 10.0, "<="))
+    hreb = h[("bench", "-", "two re-blurs", 1)]
+    m1, m2 = h[("bench", "default", "map", 1)], h[("bench", "default", "map", 2)]
+    out.append((f"1920x1080: default blur_map / two re-blurs ({1 / m1:.1f} frames/s)", m1 / hreb, 5.0, "<="))
+    out.append((f"1920x1080: blur_map, two workers' speed-up over one ({1 / m2:.1f} frames/s)", m1 / m2, 1.7, ">="))
+    w1, w2 = h[("bench", "default", "win", 1)], h[("bench", "default", "win", 2)]
+    out.append(("1920x1080: mean_blur, two workers' speed-up over one (no target)", w1 / w2, float("nan"), ">="))
+    out.append(("bench: monitor update / mean_blur, same frame (issue 13)",
+                v[("bench", "default", "monitor", 1)] / v[("bench", "default", "win", 1)], 1.3, "<="))
+    out.append(("4000x3000: peak memory, fresh process RSS (GB; issue 13)", hwm / 1024, 1.5, "<="))
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--runs", type=int, default=9, help="timed runs at 640x480 (a third at 1920x1080, 1 at 4000x3000)")
+    p.add_argument("--runs", type=int, default=9,
+                   help="timed runs at 640x480 (half as many at 1920x1080, 1 at 4000x3000)")
     p.add_argument("--csv", default=str(HERE / "results.csv"), help="results file ('' for none)")
     p.add_argument("--child-peak", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
@@ -170,79 +275,60 @@ def main(argv=None):
     cv2.setNumThreads(1)
     started = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"# {started}, {platform.machine()} {os.cpu_count()} CPUs, load average {load:.1f}, one thread")
-    print(f"# {TARGETS}")
-    vga = base_frame()
-    head = (f"{'frame':10s} {'operation':12s} {'best ms':>9s} {'median ms':>9s} {'frames/s':>9s} "
-            f"{'x re-blurs':>10s} {'peak MiB':>9s} {'b2b ms':>8s} {'b2b x':>6s}")
+    print(f"# {started}, {platform.machine()} {os.cpu_count()} CPUs, load average {load:.1f}, "
+          "one thread unless workers=2")
+    frames = vga_frames()
+    if "fpd" not in frames:
+        print(f"# {FPD_FRAME} missing (make data-real): the fpd rows are left out")
+    head = (f"{'size':9s} {'frame':6s} {'setting':12s} {'operation':12s} {'wk':>2s} {'best ms':>8s} "
+            f"{'median':>8s} {'frames/s':>8s} {'x re-blurs':>10s} {'peak MiB':>8s} {'b2b ms':>8s} {'b2b x':>6s}")
     print(head)
     rows, res = [], {}
     for size in SIZES:
-        img = frame(size, vga)
-        runs = max(1, a.runs if size == "640x480" else a.runs // 3 if size == "1920x1080" else 1)
-        warm = size != "4000x3000"  # caches are warm from the smaller sizes
-        grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float32) if img.ndim == 3 else img.astype(np.float32)
-        mon = blurlib.LoomingMonitor(speed=20.0, r_min=300.0, history=0)
-
-        def reblurs():
-            cv2.GaussianBlur(grey, (0, 0), 1.0)
-            cv2.GaussianBlur(grey, (0, 0), 2.0)
-
-        ops = {
-            "two re-blurs": reblurs,
-            "own filters": lambda: estimate.pipeline._reblur_filters(img),
-            "blur_map": lambda: blurlib.blur_map(img),
-            "mean_blur": lambda: blurlib.mean_blur(img, 0.5),
-            "monitor": lambda: mon.update(img),
-        }
-        if size == "640x480":  # the opt-in texture model (its tables are built in the warm-up)
-            ops["map texture"] = lambda: blurlib.blur_map(img, texture=True)
-            ops["win texture"] = lambda: blurlib.mean_blur(img, 0.5, texture=True)
-        times = _interleaved_times(ops, runs, warm)
-        t = {name: min(ts) for name, ts in times.items()}
+        img = frames["bench"] if size == "640x480" else frame(size, frames["bench"])
+        runs = a.runs if size == "640x480" else max(1, a.runs // 2) if size == "1920x1080" else 1
+        ops = _ops_vga(frames) if size == "640x480" else _ops_large(img, size)
+        times = _interleaved_times(ops, runs, warm=size != "4000x3000")  # warm from the smaller sizes
+        t = {k: min(ts) for k, ts in times.items()}
+        med = {k: statistics.median(ts) for k, ts in times.items()}
         b2b = _back_to_back(ops, runs) if size == "640x480" else {}
-        med = {name: statistics.median(ts) for name, ts in times.items()}
-        traced = ("blur_map", "mean_blur", "monitor") if size != "4000x3000" else ("blur_map",)
-        peaks = {name: _traced_peak(ops[name]) for name in traced}
-        for name in ops:
-            ratio = t[name] / t["two re-blurs"]
-            pk = peaks.get(name, float("nan"))
-            bb = b2b.get(name, float("nan"))
-            bbr = bb / b2b["two re-blurs"] if b2b else float("nan")
-            print(f"{size:10s} {name:12s} {1e3 * t[name]:9.1f} {1e3 * med[name]:9.1f} {1 / t[name]:9.1f} "
-                  f"{ratio:10.2f} {pk:9.0f} {1e3 * bb:8.2f} {bbr:6.2f}")
-            rows.append({"utc": started, "cpus": os.cpu_count(), "load_1min": round(load, 2),
-                         "frame": size, "operation": name, "runs": runs, "ms_best": round(1e3 * t[name], 3),
-                         "ms_median": round(1e3 * med[name], 3), "frames_per_s": round(1 / t[name], 3),
-                         "ratio_to_two_reblurs": round(ratio, 3), "peak_traced_MiB": round(pk, 1),
-                         "ms_back_to_back": round(1e3 * bb, 3), "ratio_back_to_back": round(bbr, 3)})
+        yard = ("bench", "-", "two re-blurs", 1)
+        traced = [k for k in ops if k[0] == "bench" and k[1] == "default" and k[3] == 1]
+        peaks = {k: _traced_peak(ops[k]) for k in (traced if size != "4000x3000" else traced[:1])}
+        for k in ops:
+            name, setting, op, wk = k
+            ratio = t[k] / t[yard]
+            pk = peaks.get(k, float("nan"))
+            bb = b2b.get(k, float("nan"))
+            bbr = bb / b2b[yard] if b2b else float("nan")
+            print(f"{size:9s} {name:6s} {setting:12s} {op:12s} {wk:2d} {1e3 * t[k]:8.2f} {1e3 * med[k]:8.2f} "
+                  f"{1 / t[k]:8.1f} {ratio:10.2f} {pk:8.0f} {1e3 * bb:8.2f} {bbr:6.2f}")
+            rows.append({"utc": started, "cpus": os.cpu_count(), "load_1min": round(load, 2), "size": size,
+                         "frame": name, "setting": setting, "operation": op, "workers": wk, "runs": runs,
+                         "ms_best": round(1e3 * t[k], 3), "ms_median": round(1e3 * med[k], 3),
+                         "frames_per_s": round(1 / t[k], 3), "ratio_to_two_reblurs": round(ratio, 3),
+                         "peak_traced_MiB": round(pk, 1), "ms_back_to_back": round(1e3 * bb, 3),
+                         "ratio_back_to_back": round(bbr, 3)})
         res[size] = t
-        if b2b:
-            res["b2b"] = b2b
     before, hwm = fresh_process_peak()
     print(f"4000x3000 blur_map in a fresh process: resident {before:.0f} MiB before, peak {hwm:.0f} MiB "
           f"(+{hwm - before:.0f} MiB)")
-    rows.append({"utc": started, "cpus": os.cpu_count(), "load_1min": round(load, 2), "frame": "4000x3000",
-                 "operation": "blur_map peak RSS (fresh process)", "runs": 1, "ms_best": float("nan"),
-                 "ms_median": float("nan"),
-                 "frames_per_s": float("nan"), "ratio_to_two_reblurs": float("nan"),
-                 "peak_traced_MiB": round(hwm, 1), "ms_back_to_back": float("nan"),
-                 "ratio_back_to_back": float("nan")})
-    v = res["640x480"]
-    print("targets:")
-    print(f"  full-frame VGA blur_map / two re-blurs     = {v['blur_map'] / v['two re-blurs']:6.2f}   (target <= 5)")
-    print(f"  central-window mean_blur / two re-blurs    = {v['mean_blur'] / v['two re-blurs']:6.2f}   (target <= 2)")
-    print(f"  monitor update / mean_blur, same frame     = {v['monitor'] / v['mean_blur']:6.2f}   (target <= 1.3)")
-    print(f"  4000x3000 peak memory (fresh process RSS)  = {hwm / 1024:6.2f} GB (target < 1.5)")
-    print(f"  texture=True: blur_map / two re-blurs {v['map texture'] / v['two re-blurs']:.2f} "
-          f"({v['map texture'] / v['blur_map']:.2f}x texture=False), central window "
-          f"{v['win texture'] / v['two re-blurs']:.2f} ({v['win texture'] / v['mean_blur']:.2f}x)  (no target)")
-    w = res["b2b"]
-    print(f"  (back to back: blur_map {w['blur_map'] / w['two re-blurs']:.2f}, "
-          f"mean_blur {w['mean_blur'] / w['two re-blurs']:.2f}, "
-          f"monitor / mean_blur {w['monitor'] / w['mean_blur']:.2f})")
-    print(f"fps_vga={1 / v['blur_map']:.1f} ratio_vga={v['blur_map'] / v['two re-blurs']:.2f} "
-          f"ratio_vga_own_filters={v['blur_map'] / v['own filters']:.2f}")
+    nan = float("nan")
+    rows.append({**{k: nan for k in rows[0]}, "utc": started, "cpus": os.cpu_count(), "load_1min": round(load, 2),
+                 "size": "4000x3000", "frame": "bench", "setting": "default",
+                 "operation": "blur_map peak RSS (fresh process)", "workers": 1, "runs": 1,
+                 "peak_traced_MiB": round(hwm, 1)})
+    print("targets (issue 29; one thread unless said; ratios to the two re-blurs of the same frame size):")
+    n_met = 0
+    targets = _targets(res, frames, hwm)
+    for text, val, lim, kind in targets:
+        if lim != lim:
+            print(f"  {'':8s} {text:72s} {val:6.2f}")
+            continue
+        ok = val <= lim if kind == "<=" else val >= lim
+        n_met += ok
+        print(f"  {'met' if ok else 'NOT met':8s} {text:72s} {val:6.2f}  (target {kind} {lim:g})")
+    print(f"  {n_met} of {sum(1 for t in targets if t[2] == t[2])} targets met")
     if a.csv:
         with open(a.csv, "w", newline="") as fh:
             fh.write(CSV_HEADER)
