@@ -137,15 +137,23 @@ def test_sequence_blur_checks_window_before_processing():
 
 
 def test_summary_cli_writes_every_looming_form(tmp_path, synthetic_data):
-    assert report.main(["summary", "--data", str(synthetic_data), "--figures", str(tmp_path)]) == 0
+    from blurlib import cli
+
+    assert cli.main(["dev", "summary", "--data", str(synthetic_data), "--figures", str(tmp_path)]) == 0
     summ = pd.read_csv(tmp_path / "summary.csv")
-    assert list(summ.columns) == ["method", "lens", "test", "filter", "mean_abs_error", "max_abs_error",
-                                  "min_range_mm", "max_range_mm", "n_frames"]
+    assert list(summ.columns) == ["estimator", "method", "truth", "lens", "test", "focus_mm", "filter",
+                                  "mean_abs_error", "max_abs_error", "mean_error", "min_range_mm",
+                                  "max_range_mm", "n_frames"]
     assert set(summ["method"]) == {"paper", "finite_focus", "corrected"}
-    assert len(summ) == 3 * 4 * 2 * 3  # methods x lenses x tests x filters
+    assert set(summ["estimator"]) == {"hu2006", "exact"} and set(summ["truth"]) == {"object", "focus"}
+    # blurlib's estimator in three forms, the paper's in the paper's form; x truths, lenses, tests, filters
+    assert len(summ) == (3 + 1) * 2 * 4 * 2 * 3
+    assert set(summ.loc[summ["estimator"] == "hu2006", "method"]) == {"paper"}
     assert set(summ["lens"]) == {"25mm", "8mm", "4.3mm", "50mm"}
-    for method, g in summ.groupby("method"):  # every lens, test and filter, once
-        assert len(g.drop_duplicates(["lens", "test", "filter"])) == len(g) == 24, method
+    for key, g in summ.groupby(["estimator", "method", "truth"]):  # every lens, test and filter, once
+        assert len(g.drop_duplicates(["lens", "test", "filter"])) == len(g) == 24, key
+    # the focus-referenced truth starts 20 % inside focus: 800 mm for the paper's approach
+    assert summ.loc[summ["truth"] == "focus", "max_range_mm"].max() <= 800.0
     assert summ["mean_abs_error"].notna().all() and (summ["n_frames"] > 0).all()
 
 
@@ -171,16 +179,18 @@ def test_run_seed_hand_focus_and_summarise_reject_bad_input():
 def test_paper_results_measures_with_the_rendering_psf(tmp_path):
     """The experiment measures what its camera makes: frames rendered with a disc are measured
     with the disc model (issue 11, item 4), not the estimator's Gaussian default."""
-    assert SMALL.psf == "disc"
-    experiment.make_data(tmp_path, SMALL, workers=1, verbose=False)
-    res = experiment.paper_results(SMALL, tmp_path, cache=None, workers=1)
+    # frames 80 mm apart from the hand focus at 1 m: blur of 1-5 px, where the two models differ
+    wide = experiment.ApproachConfig(**{**SMALL.__dict__, "step_mm": 80.0, "stop_mm": 600.0})
+    assert wide.psf == "disc"
+    experiment.make_data(tmp_path, wide, workers=1, verbose=False)
+    res = experiment.paper_results(wide, tmp_path, cache=None, workers=1)
     seq = load_synthetic(tmp_path, "25mm", 1)
     disc = experiment.sequence_blur(seq, settings={"psf": "disc"})
-    gauss = experiment.sequence_blur(seq)
+    gauss = experiment.sequence_blur(seq, settings={"psf": "gaussian"})  # the sequence's own is the disc
     np.testing.assert_allclose(res["blur_mean"], disc["blur_mean"], rtol=1e-12)
     assert not np.allclose(res["blur_mean"], gauss["blur_mean"], rtol=1e-3)
     with pytest.raises(ValueError, match="rendered with psf"):
-        experiment.paper_results(experiment.ApproachConfig(**{**SMALL.__dict__, "psf": "gaussian"}), tmp_path,
+        experiment.paper_results(experiment.ApproachConfig(**{**wide.__dict__, "psf": "gaussian"}), tmp_path,
                                  cache=None)
 
 

@@ -41,9 +41,11 @@ def test_looming_forms_and_summary_rows():
     foc = summ[(summ["filter"] == "raw") & (summ["truth"] == "focus") & (summ["method"] == "paper")]
     assert foc["mean_abs_error"].max() < obj[obj["method"] == "paper"]["mean_abs_error"].min()
     assert (foc["mean_error"] < 0).all()
-    # a table of two estimators is summarised per estimator
+    # a table of two estimators is summarised per estimator, the paper's in the paper's form only
     both = pd.concat([res.assign(estimator="exact"), res.assign(estimator="hu2006")], ignore_index=True)
-    assert report.summary_table(both).groupby("estimator").size().to_dict() == {"exact": len(summ), "hu2006": len(summ)}
+    two = report.summary_table(both)
+    assert two.groupby("estimator").size().to_dict() == {"exact": len(summ), "hu2006": len(summ) // 3}
+    assert set(two.loc[two["estimator"] == "hu2006", "method"]) == {"paper"}
 
 
 def test_looming_ratio_table_paper_form_rises_faster_near_focus():

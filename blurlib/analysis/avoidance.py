@@ -248,8 +248,8 @@ def closed_loop(camera: Camera, cue: str = "blur", **kwargs) -> AvoidanceResult:
     --------
     >>> from blurlib.simulate.optics import paper_camera
     >>> r = closed_loop(paper_camera("4.3mm"), "scale", start_mm=500.0, r_min_mm=1000.0, seed=1)
-    >>> r.stopped, r.stop_frame
-    (True, 1)
+    >>> r.stopped, r.stop_frame   # at once, once the trailing average holds its 15 values
+    (True, 15)
     """
     if not isinstance(cue, str):
         raise TypeError(f"cue must be one of {CUES}, got {_abbrev(cue)}")

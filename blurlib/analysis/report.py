@@ -28,7 +28,9 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
         Per-frame table of :func:`blurlib.analysis.experiment.paper_results` (with
         ``focus_mm`` given, so that it holds the focus-referenced truth), or of
         :func:`blurlib.analysis.experiment.paper_results_by_estimator` (an ``estimator``
-        column: each estimator's runs are calibrated and summarised on their own).
+        column: each estimator's runs are summarised on their own; the paper's, ``hu2006``, in
+        the paper's form only, since the calibrated forms need a blur that follows the thin
+        lens, which its closed form's ceiling does not).
 
     Returns
     -------
@@ -47,7 +49,10 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
     parts = []
     for estimator, res in by:
         res = res.drop(columns="estimator", errors="ignore").reset_index(drop=True)
-        for method, t in looming_forms(res).items():
+        # the paper's estimator gets the paper's form only: the calibrated forms fit the blur of
+        # an estimator that reads the truth, which its ceiling does not (the fits fail, NaN)
+        forms = looming_forms(res) if estimator == "exact" else {"paper": res}
+        for method, t in forms.items():
             for truth in TRUTHS:
                 parts.append(summarise(t, method, truth).assign(estimator=estimator))
     out = pd.concat(parts, ignore_index=True)

@@ -166,8 +166,10 @@ def hu2006_map(image, *, sigma_a: float = HU2006_SIGMAS[0], sigma_b: float = HU2
     Examples
     --------
     >>> from blurlib.simulate.patterns import step_edge
-    >>> bm = hu2006_map(step_edge(1.0, shape=(64, 64), noise=0.0))
-    >>> bool(0.8 < float(np.nanmedian(bm.sigma[bm.valid])) < 1.2)
+    >>> bm = hu2006_map(step_edge(1.0, shape=(64, 64), noise=0.0))   # a vertical edge at x = 32
+    >>> bool(0.8 < float(np.nanmedian(bm.sigma[:, 3:5])) < 1.2)      # the blocks on the edge
+    True
+    >>> bool(np.nanmin(bm.sigma[:, [2, 5]]) > 2.5)                    # beside it: the penumbra
     True
     """
     _check(sigma_a, sigma_b, block, min_difference)
