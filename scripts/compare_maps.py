@@ -8,7 +8,7 @@ first on ``sys.path``, ahead of the environment's editable install of the main c
 the code before a change can be a worktree of it, e.g.::
 
     git worktree add --detach /tmp/before HEAD
-    (cd /tmp/before && ../path/to/.venv/bin/python -m blurlib.estimate warm)   # its own cache
+    (cd /tmp/before && ../path/to/.venv/bin/python -m blurlib dev warm)        # its own cache
     .venv/bin/python /tmp/before/scripts/compare_maps.py save /tmp/ref.npz
     .venv/bin/python scripts/compare_maps.py compare /tmp/ref.npz
 
