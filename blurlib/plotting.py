@@ -542,7 +542,7 @@ def fig15_looming_corrected(corrected, ylim=None):
     """
     if isinstance(corrected, pd.DataFrame):
         return _per_frame_figure(corrected, "looming_ma", "looming (1/frame)",
-                                 "MA looming, corrected L = dc/(c + c_f)", truth=True, ylim=ylim)
+                                 "MA looming, corrected L = Δσ_d/(σ_d + c_f)", truth=True, ylim=ylim)
     if not isinstance(corrected, dict) or not corrected:
         raise TypeError(f"corrected must be a DataFrame or a non-empty dict of DataFrames, "
                         f"got {type(corrected).__name__}")

@@ -12,7 +12,7 @@ section 2.1).
 Cues (``cue``):
 
 * ``"blur"``: the paper's ``L = Δr / r`` on the mean blur (:func:`blurlib.estimate.mean_blur`);
-* ``"blur_finite"``: the finite-focus form ``L = Δr / (r + r_f)``, ``r_f = offset_px`` given
+* ``"blur_finite"``: the finite-focus form ``L = Δσ / (σ + c_f)``, ``c_f = offset_px`` given
   by the caller (docs/theory.md, "Looming"; e.g. from :func:`blurlib.analysis.calibrate.calibrate_focus_offset`
   or the optics);
 * ``"scale"``: the projected texture scale (:func:`blurlib.collision.cues.projected_scale`), ``power=1``.
@@ -106,7 +106,7 @@ def closed_loop_cues(camera: Camera, cues=CUES, *, offset_px: float = 0.0, start
     cues : sequence of str
         Any of :data:`CUES`, each at most once.
     offset_px : float
-        Blur offset ``r_f`` (px, the unit of :func:`blurlib.estimate.mean_blur`) of the
+        Blur offset ``c_f`` (px, the unit of :func:`blurlib.estimate.mean_blur`) of the
         ``"blur_finite"`` cue, finite. Usually >= 0; a fitted offset can be slightly
         negative when the in-focus floor outweighs the focus term (the 4.3 mm lens).
     start_mm : float
@@ -265,7 +265,7 @@ def stop_table(lenses=("25mm", "8mm", "4.3mm"), *, offsets_px=None, ma_windows=(
     lenses : sequence of str
         Paper lens names (:func:`blurlib.simulate.optics.paper_camera`).
     offsets_px : dict of str to float, optional
-        ``r_f`` (px) per lens for ``"blur_finite"``; required if that cue is run.
+        ``c_f`` (px) per lens for ``"blur_finite"``; required if that cue is run.
     ma_windows : sequence of int
         Trailing moving-average windows (frames); one drive per lens and window.
     cues : sequence of str
@@ -288,7 +288,7 @@ def stop_table(lenses=("25mm", "8mm", "4.3mm"), *, offsets_px=None, ma_windows=(
 
     cues = list(cues)
     if "blur_finite" in cues and not isinstance(offsets_px, dict):
-        raise TypeError(f"offsets_px must be a dict lens -> r_f (px) for the 'blur_finite' cue, "
+        raise TypeError(f"offsets_px must be a dict lens -> c_f (px) for the 'blur_finite' cue, "
                         f"got {_abbrev(offsets_px)}")
     rows, logs = [], []
     for lens in lenses:

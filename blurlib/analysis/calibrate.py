@@ -428,10 +428,10 @@ def corrected_results(results: pd.DataFrame, offsets: pd.DataFrame, *, ma_window
 def focus_from_both_sides(near: BlurRangeCalibration, far: BlurRangeCalibration) -> dict:
     """Focus distance and in-focus floor from the blur-vs-1/R lines fitted on each side.
 
-    With the thin lens and an additive floor f0, nearer than focus ``blur = K/R - K/R_f + f0``
-    and beyond focus ``blur = -K/R + K/R_f + f0``: the two slopes are ``+K`` and ``-K`` and
-    the intercepts ``f0 -/+ K/R_f``. So ``K = (K_near - K_far) / 2``,
-    ``f0 = (b_near + b_far) / 2`` and ``R_f = K / ((b_far - b_near) / 2)``.
+    With the thin lens and an additive floor b_0, nearer than focus ``blur = K/R - K/R_f + b_0``
+    and beyond focus ``blur = -K/R + K/R_f + b_0``: the two slopes are ``+K`` and ``-K`` and
+    the intercepts ``b_0 -/+ K/R_f``. So ``K = (K_near - K_far) / 2``,
+    ``b_0 = (b_near + b_far) / 2`` and ``R_f = K / ((b_far - b_near) / 2)``.
 
     Parameters
     ----------
@@ -442,7 +442,7 @@ def focus_from_both_sides(near: BlurRangeCalibration, far: BlurRangeCalibration)
     -------
     dict
         ``slope_px_mm`` (K, px mm), ``slope_asymmetry`` ((K_near + K_far) / K, 0 for a
-        symmetric lens), ``floor_px`` (f0, px) and ``focus_mm`` (R_f, mm; NaN unless the
+        symmetric lens), ``floor_px`` (b_0, px) and ``focus_mm`` (R_f, mm; NaN unless the
         intercepts straddle the floor).
 
     Examples
