@@ -156,8 +156,8 @@ def measure_options(parser) -> None:
                         help="also measure bars, thin lines and gratings (the line model, off by default: "
                              "docs/lines_and_texture.md says when it misleads)")
     parser.add_argument("--texture", action="store_true",
-                        help="also read dense texture no edge model fits (the texture model; about 1.6-2.2x "
-                             "slower; docs/lines_and_texture.md)")
+                        help="also read dense texture no edge model fits (the texture model; slower, "
+                             "docs/realtime.md says how much; docs/lines_and_texture.md)")
     parser.add_argument("--noise", type=noise_level, default=None, metavar="DN",
                         help="the camera's noise std in grey levels, instead of each frame's own estimate: "
                              "give it for JPEG frames ('blurlib noise' measures it; docs/own-camera.md)")

@@ -163,7 +163,7 @@ def blur_map(
         blur move from 0.2-0.7 % to 0.6-0.7 % median error), it reads textures with a size
         of their own (bricks) and small blur (below about 1.5 px) high (the scene's own
         apparent blur adds in quadrature: docs/lines_and_texture.md, "Small blur"), and it
-        takes 1.6-2.2 x the edge estimator's time (a 640 x 480 map). Under a disc-like lens (``psf="disc"``, or disc-blurred
+        costs extra time (measured by ``make bench``: docs/realtime.md). Under a disc-like lens (``psf="disc"``, or disc-blurred
         frames read with the Gaussian) it holds only to about 4 px: beyond, the disc's
         energy ratio folds and texture blocks read 3-5 px whatever the blur
         (docs/lines_and_texture.md, "Where it fails"). With ``lines=True`` too, the map is
