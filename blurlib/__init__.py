@@ -42,6 +42,7 @@ from .estimate import (
     BlockStatus,
     BlurMap,
     DefectMap,
+    EstimatorSettings,
     JPEGWarning,
     PSFFit,
     PSFModel,

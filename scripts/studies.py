@@ -19,7 +19,9 @@ from blurlib.estimate import BlockModel
 from blurlib.estimate.edges import _measure_plane
 from blurlib.estimate.lines import model as L
 from blurlib.estimate.models import DISC
+from blurlib.estimate.frame import prepare_frame
 from blurlib.estimate.pipeline import _blur_map_impl
+from blurlib.estimate.settings import settings_of
 from blurlib.io.datasets import load_fpd_xp005
 
 
@@ -96,12 +98,9 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
             return m
 
         img = np.asarray(seq.frames[i])
-        settings = {k: v for k, v in (seq.settings or {}).items() if k not in ("lines", "psf")}
-        bm = _blur_map_impl(img, settings.get("sigma_a"), settings.get("sigma_b"), settings.get("block", 16),
-                            settings.get("inversion", "exact"), presmooth=settings.get("presmooth"),
-                            snr=settings.get("snr", 8.0), min_edge_pixels=settings.get("min_edge_pixels", 4),
-                            precision=settings.get("precision", 0.05), pyramid=settings.get("pyramid", True),
-                            measure=measure, lines=True)
+        settings = settings_of({k: v for k, v in (seq.settings or {}).items() if k not in ("lines", "psf")},
+                               "fpd_line_readings").replace(lines=True)
+        bm = _blur_map_impl(prepare_frame(img), settings, measure)
         H, W = bm.sigma.shape
         win = np.zeros((H, W), bool)
         win[H // 4: 3 * H // 4, W // 4: 3 * W // 4] = True

@@ -23,6 +23,10 @@ from blurlib.estimate import _kernels as kn
 from blurlib.estimate.derivatives import ALONG_EDGE, _half_kernels, _kernels, _Plane
 from blurlib.estimate.luminance import as_luminance, noise_sigma
 from blurlib.simulate.patterns import checkerboard
+from blurlib.estimate import GAUSSIAN
+from blurlib.estimate.frame import prepare_frame
+from blurlib.estimate.pipeline import window_blur_map
+from blurlib.estimate.settings import settings_of
 
 RNG = np.random.default_rng(13)
 
@@ -204,7 +208,6 @@ def test_a_planned_window_is_the_normal_window_bit_for_bit(kwargs, monkeypatch):
     # a plan learnt on one frame (estimate._window) measures the next frames of that shape: the
     # same map as the normal path, field for field; grey, RGB, 16-bit, clipped and float frames
     from blurlib.estimate import _window
-    from blurlib.estimate.pipeline import _window_map
 
     shape = (333, 517)
     a = checkerboard(3.0, 30.0, shape, seed=3)
@@ -222,12 +225,13 @@ def test_a_planned_window_is_the_normal_window_bit_for_bit(kwargs, monkeypatch):
         fa, fb = make(a), make(b)
         for window in (None, 0.3, (0, 0, 160, 160), (W - 100, H - 90, W, H), (5, 7, W // 3, H - 3)):
             monkeypatch.setattr(_window, "_PLANS", {})
-            _window_map(fa, window, dict(kwargs))  # learns the plan
-            planned = _window.window_map(fb, window, dict(kwargs))
+            settings = settings_of(dict(kwargs), "test")
+            window_blur_map(prepare_frame(fa), window, settings)  # learns the plan
+            planned = _window.window_map(prepare_frame(fb), window, settings)
             assert planned is not None, (name, window)
             planned_calls += 1
             monkeypatch.setattr(_window, "_PLANS", {})
-            normal = _window_map(fb, window, dict(kwargs))
+            normal = window_blur_map(prepare_frame(fb), window, settings)
             assert planned[1] == normal[1]
             p, q = planned[0], normal[0]
             for field in ("sigma", "status", "level", "n_edge", "misfit", "model"):
@@ -241,19 +245,16 @@ def test_a_planned_window_is_the_normal_window_bit_for_bit(kwargs, monkeypatch):
 
 def test_settings_a_plan_does_not_cover_go_the_normal_way(monkeypatch):
     from blurlib.estimate import _window
-    from blurlib.estimate.pipeline import _window_map
 
     monkeypatch.setattr(_window, "_PLANS", {})
-    img = checkerboard(3.0, 30.0, (200, 240), seed=5)
+    img = prepare_frame(checkerboard(3.0, 30.0, (200, 240), seed=5))
     for kwargs in ({"psf": "disc"}, {"lines": True}, {"sigma_a": 2.0, "sigma_b": 4.0}, {"inversion": "approx"},
-                   {"pyramid": False}, {"presmooth": 0.5}, {"block": 16.0}, {"texture": True},
-                   {"texture": np.True_}):
+                   {"pyramid": False}, {"presmooth": 0.5}, {"texture": True}, {"texture": np.True_},
+                   {"psf": GAUSSIAN}):
+        settings = settings_of(dict(kwargs), "test")
         for _ in range(2):
-            try:
-                _window_map(img, None, dict(kwargs))
-            except TypeError:  # block=16.0: refused the normal way, every time
-                assert kwargs == {"block": 16.0}
-            assert _window.window_map(img, None, dict(kwargs)) is None, kwargs
+            window_blur_map(img, None, settings)
+            assert _window.window_map(img, None, settings) is None, kwargs
+    window_blur_map(img, None, settings_of({"block": 16}, "test"))  # learnt for 16 ...
     with pytest.raises(TypeError, match="block"):
-        _window_map(img, None, {"block": 16})  # learnt for int 16 ...
-        _window_map(img, None, {"block": 16.0})  # ... a float block is still refused
+        settings_of({"block": 16.0}, "test")  # ... a float block is refused at the door, every time

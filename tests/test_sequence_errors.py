@@ -107,5 +107,5 @@ def test_bad_on_error_and_settings_are_errors_not_nan_rows(folder):
         sequence_blur(seq, on_error="skip")
     with pytest.raises(TypeError, match="on_error"):
         sequence_blur(seq, on_error=True)
-    with pytest.raises(TypeError, match=r"settings has keys \['blok'\]"):
+    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\) \['blok'\]"):
         sequence_blur(seq, on_error="nan", settings={"blok": 8})

@@ -20,9 +20,10 @@ from blurlib.estimate.texture import model as tx
 
 
 def _prepared(img, block):
-    from blurlib.estimate.luminance import _prepare
+    from blurlib.estimate.frame import _prepare, prepare_frame
+    from blurlib.estimate.settings import EstimatorSettings
 
-    return _prepare(img, None, None, block, "exact", None, 8.0, 4)
+    return _prepare(prepare_frame(img), EstimatorSettings(block=block))
 
 
 def _masks(nby, nbx, rng):

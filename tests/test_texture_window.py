@@ -212,13 +212,14 @@ def test_the_noise_energy_error_covers_the_noise_estimate_on_blurred_textures():
     # it matters (blurred texture): measured 0.85-0.99 of the true std (quantisation
     # included) on 8-bit power-law textures blurred 2-12 px with noise std 0.5-4
     from blurlib.estimate.texture import window as tw
-    from blurlib.estimate.luminance import _prepare
+    from blurlib.estimate.frame import _prepare, prepare_frame
+    from blurlib.estimate.settings import EstimatorSettings
 
     rng = np.random.default_rng(3)
     for sigma in (2.0, 8.0):
         for noise in (0.5, 1.0, 4.0):
             tex = power_law_texture(2.0, sigma, (256, 256), seed=3)
             img = np.clip(np.round(128 + 30 * tex / tex.std() + rng.normal(0, noise, tex.shape)), 0, 255)
-            est = _prepare(img.astype(np.uint8), None, None, 16, "exact", None, 8.0, 4).noise * 255
+            est = _prepare(prepare_frame(img.astype(np.uint8)), EstimatorSettings()).noise * 255
             energy = (est / math.sqrt(noise**2 + 1 / 12)) ** 2
             assert abs(energy - 1.0) <= tw.NOISE_ENERGY_ERROR, (sigma, noise, energy)

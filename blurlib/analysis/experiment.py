@@ -46,6 +46,7 @@ from ..estimate.blurmap import _resolve_window
 from ..estimate.sensor.defects import _check_mask
 from ..io.images import estimator_input
 from ..estimate.sensor.noise import noise_in_luminance
+from ..estimate.settings import EstimatorSettings, settings_of
 
 __all__ = [
     "ApproachConfig",
@@ -544,9 +545,11 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         ``settings`` is given.
     window : float or (x0, y0, x1, y1)
         The averaging window (:func:`blurlib.estimate.mean_blur`). Default: central half.
-    settings : dict, optional
-        Keyword arguments for the estimator (:func:`blurlib.estimate.blur_map`), overriding
-        the sequence's.
+    settings : EstimatorSettings or dict, optional
+        The estimator's settings (:class:`blurlib.EstimatorSettings`, replacing the
+        sequence's), or keyword arguments of :func:`blurlib.estimate.blur_map` (its settings
+        by name, ``defects``, ``noise``) updating the sequence's. Checked once, before any
+        frame: an unknown name is a TypeError.
     progress : bool, optional
         Show a tqdm progress bar; default: for sequences of more than 50 frames.
     workers : int
@@ -581,24 +584,16 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
         raise TypeError(f"sequence must be a blurlib.io.datasets.ImageSequence, got {type(sequence).__name__}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    if settings is not None and not isinstance(settings, dict):
-        raise TypeError(f"settings must be a dict of blur_map keyword arguments or None, got {settings!r}")
+    if settings is not None and not isinstance(settings, (dict, EstimatorSettings)):
+        raise TypeError(f"settings must be a blurlib.EstimatorSettings, a dict of blur_map keyword arguments "
+                        f"or None, got {settings!r}")
     if not isinstance(on_error, str):
         raise TypeError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
     if on_error not in _ON_ERROR:
         raise ValueError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {sorted(ESTIMATORS)}, got {estimator!r}")
-    fn = ESTIMATORS[estimator]
-    # the sequence's settings are blur_map's (chosen for its camera); the paper's estimator has its own
-    opts = dict(sequence.settings) if estimator == "exact" else {}
-    if settings:
-        opts.update(settings)
-    unknown = sorted(set(opts) - set(inspect.signature(fn).parameters) - {"image"})
-    if unknown:  # a typo must not turn every frame into a NaN row
-        shown = {k: (f"<array {v.shape}>" if isinstance(v, np.ndarray) else v) for k, v in opts.items()}
-        raise TypeError(f"settings has keys {unknown} that {fn.__name__} does not take, "
-                        f"got settings {shown!r}")
+    opts = _estimator_options(sequence, settings, estimator)  # checked once: a typo is one error, not NaN rows
     n = len(sequence.frames)
 
     # fail on a bad window now, naming it, not in a worker at frame k: checked on the first
@@ -645,6 +640,38 @@ def sequence_blur(sequence: ImageSequence, *, window=0.5, settings: dict | None 
             warnings.warn(f"sequence_blur: {_frame_name(sequence, int(i))} skipped, its row is NaN: "
                           f"{df['error'].iat[i]}", RuntimeWarning, stacklevel=2)
     return df
+
+
+def _estimator_options(sequence: ImageSequence, settings, estimator: str) -> dict:
+    """The keyword arguments every frame is measured with. For blurlib's estimator: the
+    sequence's settings (chosen for its camera) updated by ``settings``, made one
+    :class:`blurlib.EstimatorSettings` (``settings=``) beside the camera's ``defects`` and
+    ``noise``; the paper's estimator has its own keywords (the sequence's are not used)."""
+    if estimator == "exact":
+        camera = {k: v for k, v in sequence.settings.items() if k in _CAMERA_OPTIONS}
+        given = dict(sequence.settings)
+        if isinstance(settings, EstimatorSettings):
+            est = settings
+        else:
+            given.update(settings or {})
+            camera.update({k: v for k, v in (settings or {}).items() if k in _CAMERA_OPTIONS})
+            est = settings_of({k: v for k, v in given.items() if k not in _CAMERA_OPTIONS}, "sequence_blur")
+        return {"settings": est, **camera}
+    if isinstance(settings, EstimatorSettings):
+        raise TypeError(f"settings: the paper's estimator (estimator={estimator!r}) takes its own keyword "
+                        f"arguments, not blur_map's EstimatorSettings")
+    opts = dict(settings or {})
+    fn = ESTIMATORS[estimator]
+    unknown = sorted(set(opts) - set(inspect.signature(fn).parameters) - {"image"})
+    if unknown:  # a typo must not turn every frame into a NaN row
+        shown = {k: (f"<array {v.shape}>" if isinstance(v, np.ndarray) else v) for k, v in opts.items()}
+        raise TypeError(f"settings has keys {unknown} that {fn.__name__} does not take, "
+                        f"got settings {shown!r}")
+    return opts
+
+
+#: blur_map's keywords that are the camera's, not the estimator's settings.
+_CAMERA_OPTIONS = ("defects", "noise")
 
 
 def _progress(iterable, total, show, name, prefix="blur "):

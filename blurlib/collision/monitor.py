@@ -42,7 +42,6 @@ References
 
 from __future__ import annotations
 
-import inspect
 import math
 import os
 import warnings
@@ -57,9 +56,12 @@ from .._checks import _abbrev, _choice, _int, _number, _positive
 from ..io.datasets import read_image
 from ..estimate import BlockStatus, blur_map
 from ..estimate.blurmap import _resolve_window
-from ..estimate.models import _check_psf
-from ..estimate.pipeline import _window_map
+from ..estimate.derivatives import using_workers
+from ..estimate.frame import prepare_frame
+from ..estimate.pipeline import window_blur_map
 from ..estimate.sensor.defects import DefectMap, check_defects
+from ..estimate.sensor.noise import noise_in_luminance
+from ..estimate.settings import EstimatorSettings, settings_of
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
 from ..estimate.texture import model as _texture
@@ -118,10 +120,6 @@ def _fits(window, shape) -> bool:
     except (TypeError, ValueError):
         return False
     return True
-
-
-#: The blur_map keyword arguments the monitor does not take as blur settings.
-_NOT_SETTINGS = {"image", "psf"}  # psf is the monitor's own argument
 
 
 @dataclass(frozen=True)
@@ -234,7 +232,6 @@ def _check_window(window):
     return tuple(vals)
 
 
-_BLUR_MAP_PARAMS = set(inspect.signature(blur_map).parameters) - _NOT_SETTINGS
 
 
 class LoomingMonitor:
@@ -261,10 +258,10 @@ class LoomingMonitor:
         form"; ``floor`` and ``offset = K / R_f`` from
         :func:`blurlib.analysis.calibrate.fit_blur_quadrature`), equal to
         ``QuadratureCalibration.looming``. Default 0: the blur itself.
-    psf : str, optional
-        The point-spread-function model of the blur estimator, one of
-        :data:`blurlib.estimate.PSF_NAMES`, passed to :func:`blurlib.estimate.blur_map`.
-        Default ``"gaussian"``, the model of the paper's re-blur estimator.
+    psf : str or PSFModel, optional
+        The point-spread-function model of the blur estimator (one of
+        :data:`blurlib.estimate.PSF_NAMES`, or a measured model), one of its settings. Default
+        None: ``settings``'s, else ``"gaussian"``, the model of the paper's re-blur estimator.
     dt : float, optional
         Time between frames (time units; default 1, one frame).
     power : float, optional
@@ -297,10 +294,19 @@ class LoomingMonitor:
     history : int or None, optional
         States kept for :meth:`history` (a bounded deque): the last ``history`` frames
         (default 1000; 0 keeps none). None keeps every state (memory grows with the run).
-    **settings
-        Keyword arguments for :func:`blurlib.estimate.blur_map` (``block``, ``snr``,
-        ``min_edge_pixels``, ``precision``, ``defects`` (the camera's defective pixels,
-        :func:`blurlib.find_defects`, repaired in every frame), ...).
+    settings : EstimatorSettings, optional
+        The blur estimator's settings as one object; or give them by name (``**kwargs``).
+    defects : DefectMap or numpy.ndarray, optional
+        The camera's defective pixels (:func:`blurlib.find_defects`), repaired in every frame.
+    noise : float, optional
+        The camera's noise std in grey levels (:func:`blurlib.measure_noise`), used instead
+        of each frame's own estimate (a JPEG camera needs it).
+    workers : int, optional
+        Threads measuring each frame (:func:`blurlib.estimate.blur_map`'s ``workers``: the
+        same numbers for any count). Default None: one.
+    **kwargs
+        The estimator's settings by name (``block``, ``snr``, ``min_edge_pixels``,
+        ``precision``, ``texture``, ...: :class:`blurlib.EstimatorSettings`).
 
     Raises
     ------
@@ -312,7 +318,8 @@ class LoomingMonitor:
     -----
     Equality with the offline pipeline: for frames ``f`` the states give
 
-    * ``blur``: ``mean_blur(f, window, **settings)`` (NaN for an invalid frame);
+    * ``blur``: ``mean_blur(f, window, settings, defects=defects, noise=noise)`` (NaN for an
+      invalid frame);
     * ``looming_raw``: ``looming(blur, dt, power=power, offset=offset)``;
     * ``looming``: ``moving_average(looming_raw, ma_window, mode="trailing")``;
     * ``looming_kalman``: ``kalman_filter(looming_raw, dt, q=kalman_q, r=kalman_r)``;
@@ -330,10 +337,11 @@ class LoomingMonitor:
     [0.02, 0.0294]
     """
 
-    def __init__(self, speed, r_min, ma_window=15, offset=0.0, window=0.5, psf="gaussian", *,
+    def __init__(self, speed, r_min, ma_window=15, offset=0.0, window=0.5, psf=None, *,
                  floor=0.0, dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
                  kalman_q=KALMAN_Q, kalman_r=KALMAN_R, warn_on="ma", warmup=None, on_error="raise",
-                 history=1000, **settings):
+                 history=1000, settings: EstimatorSettings | None = None, defects=None, noise=None,
+                 workers=None, **kwargs):
         self.speed = _positive("speed", speed)
         self.r_min = _positive("r_min", r_min)
         self.threshold = looming_threshold(self.speed, self.r_min)
@@ -347,8 +355,6 @@ class LoomingMonitor:
             raise ValueError(f"floor must be a finite number >= 0 (px), got {_abbrev(floor)}")
         self.floor = fl
         self.window = _check_window(window)
-        _check_psf(psf)  # the estimator's own check: a name of PSF_NAMES (or its model object)
-        self.psf = psf
         self.dt = _positive("dt", dt)
         p = _number("power", power, "a nonzero finite number")
         if p == 0 or not math.isfinite(p):
@@ -375,28 +381,34 @@ class LoomingMonitor:
         if history is not None:
             history = _int("history", history, 0)
         self._history_len = history
-        unknown = sorted(set(settings) - _BLUR_MAP_PARAMS)
-        if unknown:
-            raise TypeError(
-                f"unknown blur setting(s) {unknown}: expected keyword arguments of "
-                f"blurlib.estimate.blur_map, one of {sorted(_BLUR_MAP_PARAMS)}"
-            )
-        self.settings = dict(settings, psf=self.psf)
-        # a bad setting fails here, naming itself, not at every frame (nor as a NaN frame)
-        blk = self.settings.get("block", 16)
-        side = 2 * int(blk) if isinstance(blk, (int, np.integer)) and 32 <= blk <= 4096 else 64
-        checked = {k: v for k, v in self.settings.items() if k != "defects"}
-        if settings.get("defects") is not None:
-            check_defects(settings["defects"])  # its shape is each frame's to match
-        blur_map(np.zeros((side, side)), **checked)
-        if self.settings.get("texture", False):
+        if psf is not None:
+            kwargs["psf"] = psf
+        self.settings = settings_of(kwargs, "LoomingMonitor", settings)  # checked here, once
+        if defects is not None:
+            check_defects(defects)  # its shape is each frame's to match
+        self.defects = defects
+        if noise is not None:
+            noise_in_luminance(np.zeros(1, np.uint8), np.zeros(1, np.uint8), noise)  # checked now
+        self.noise = noise
+        if workers is not None:
+            with using_workers(workers):  # checked now: an int >= 1
+                pass
+        self.workers = workers
+        # the block against a frame, and a tabulated model's tables: now, not at frame 0
+        blk = self.settings.block
+        side = 2 * blk if 32 <= blk <= 4096 else 64
+        blur_map(np.zeros((side, side)), self.settings)
+        if self.settings.texture:
             # the texture model's tables are built at first use (seconds): now, not at frame 0
-
             s = self.settings
-            _texture.texture_tables(_check_psf(self.psf), _texture.default_levels(
-                _check_psf(self.psf), bool(s.get("pyramid", True)), sigma_a=s.get("sigma_a"),
-                sigma_b=s.get("sigma_b"), presmooth=s.get("presmooth")))
+            _texture.texture_tables(s.model, _texture.default_levels(
+                s.model, s.pyramid, sigma_a=s.sigma_a, sigma_b=s.sigma_b, presmooth=s.presmooth))
         self.reset()
+
+    @property
+    def psf(self):
+        """The estimator's PSF model (its name, or the model object given)."""
+        return self.settings.psf
 
     # --- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -452,19 +464,21 @@ class LoomingMonitor:
             raise TypeError("frame must be an image array or a file path, got None (no frame)")
         image = read_image(frame) if isinstance(frame, (str, os.PathLike)) else frame
         shape = np.shape(image)[:2]
-        mask = self.settings.get("defects")
+        mask = self.defects
         if mask is not None and isinstance(image, np.ndarray) and image.ndim in (2, 3):
             mshape = np.shape(mask.mask if isinstance(mask, DefectMap) else mask)
             if tuple(mshape) != tuple(shape):  # a setting's error, whatever on_error
                 raise _SettingMismatch(ValueError(
                     f"defects is a mask of {mshape[0]} x {mshape[1]} px, but frame {self._k} is "
                     f"{shape[0]} x {shape[1]} px: find the defects on this camera's frames"))
-        if self.settings.get("lines") or not _fits(self.window, shape):
-            # the line model measures whole planes; a rectangle that does not fit is refused
-            # in _summarise, whatever on_error
-            bm = blur_map(image, **self.settings)
-            return bm, self.window, bm.image_shape
-        bm, win = _window_map(image, self.window, {k: v for k, v in self.settings.items() if k != "lines"})
+        prepared = prepare_frame(image, defects=mask, noise=self.noise)  # the door, once
+        with using_workers(self.workers):
+            if self.settings.lines or not _fits(self.window, shape):
+                # the line model measures whole planes; a rectangle that does not fit is refused
+                # in _summarise, whatever on_error
+                bm = blur_map(prepared, self.settings)
+                return bm, self.window, bm.image_shape
+            bm, win = window_blur_map(prepared, self.window, self.settings)
         return bm, win, shape
 
     def _summarise(self, measured) -> BlurMeasurement:

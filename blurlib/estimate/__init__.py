@@ -115,7 +115,8 @@ from __future__ import annotations
 from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, central_window
 from .luminance import as_luminance, noise_sigma
 from .models import DISC, GAUSSIAN, PSF_NAMES, PSFModel, invert_ratio, reblur_ratio
-from .pipeline import EstimatorSettings, PSFFit, blur_map, mean_blur, psf_fit
+from .pipeline import PSFFit, blur_map, mean_blur, psf_fit
+from .settings import EstimatorSettings
 from .scales import DEFAULT_LEVELS, MAX_SIGMA_PX, TABULATED_LEVELS
 from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
 from .jpeg import JPEGWarning, jpeg_steps

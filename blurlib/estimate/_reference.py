@@ -20,7 +20,9 @@ import math
 
 import numpy as np
 
+from .frame import prepare_frame
 from .pipeline import _blur_map_impl
+from .settings import settings_of
 from .derivatives import _gradient_noise_aniso
 from .lines import model as lines
 from .edges import LINE_RATIO, LINE_REACH, _straight
@@ -126,10 +128,8 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
     return res
 
 
-def reference_blur_map(image, sigma_a=None, sigma_b=None, block=16, inversion="exact", *,
-                       presmooth=None, snr=8.0, min_edge_pixels=4, precision=0.05, pyramid=True,
-                       psf="gaussian", lines=False):
-    """:func:`blurlib.estimate.blur_map` with the loop-by-loop edge measurement."""
-    return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
-                          min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                          measure=_measure_plane_reference, psf=psf, lines=lines)
+def reference_blur_map(image, settings=None, **kwargs):
+    """:func:`blurlib.estimate.blur_map` (its settings, as an object or by name) with the
+    loop-by-loop edge measurement."""
+    return _blur_map_impl(prepare_frame(image), settings_of(kwargs, "reference_blur_map", settings),
+                          _measure_plane_reference)

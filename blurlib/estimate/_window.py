@@ -5,7 +5,7 @@ Part of :mod:`blurlib.estimate`. A monitor, a video or a folder of frames measur
 window on frames of one shape with the same settings, frame after frame. What depends only on
 that (the window's block grid, each level's plane, rectangles, kernels, inversion table and
 constants: :func:`.scales._level_plan`) is worked out once, after a first call made the normal
-way (:func:`blurlib.estimate.pipeline._window_map`, which also checks the settings and the window);
+way (:func:`blurlib.estimate.pipeline.window_blur_map`, which also checks the window);
 later frames run only the per-frame work: the luminance, its noise and grey-level span, the
 pyramid, one compiled call per level, the blending and the classification, the same functions
 on the same values as the normal path, so the map is the same bit for bit
@@ -20,17 +20,13 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..io.images import estimator_input
 from .blurmap import BlockStatus, BlurMap, _block_models, _classify_blocks, _resolve_window
-from .derivatives import ALONG_EDGE, PYRDOWN_VAR, _kn, _Plane, _Pyramid, _pyramid_depth
-from .luminance import _contrast, _image_noise, as_luminance
-from .sensor.noise import noise_in_luminance
+from .derivatives import ALONG_EDGE, PYRDOWN_VAR, _Plane, _Pyramid, _pyramid_depth
+from .frame import Frame
+from .luminance import _contrast
 from .scales import DEFAULT_LEVELS, _blend_levels, _level_plan, _pool_radius, _run_level_plan
+from .settings import EstimatorSettings
 
-#: Settings the planned path takes (the others must be at their defaults), and the defaults.
-_FREE = ("block", "snr", "min_edge_pixels", "precision")
-_DEFAULTS = {"sigma_a": None, "sigma_b": None, "inversion": "exact", "presmooth": None, "pyramid": True,
-             "psf": "gaussian", "lines": False, "texture": False}
 _PLANS: dict = {}
 #: Frames each plan has measured (for the JPEG check of frames whose noise is not given).
 _SEEN: dict = {}
@@ -44,66 +40,46 @@ _Reading = namedtuple("_Reading", "est eps cnt below over beyond model too_fine 
 _Plan = namedtuple("_Plan", "grid inner shape levels pairs depths block snr min_edge_pixels precision")
 
 
-def _settings(kwargs):
-    """The settings' part of a plan's key, or None when they do not take the planned path."""
-    for k, v in kwargs.items():
-        if k in _FREE or k == "noise":  # the noise is each frame's (given or estimated), not the plan's
-            continue
-        if k not in _DEFAULTS:
-            return None
-        dv = _DEFAULTS[k]
-        if not (v is dv or (type(v) is type(dv) and v == dv)):
-            return None
+def _plannable(settings: EstimatorSettings) -> bool:
+    """Whether these settings take the planned path: the Gaussian at the default levels, exact
+    inversion, default pre-smoothing, the pyramid, no line or texture model (the block, the
+    SNR, the edge pixels a block needs and the precision are free)."""
+    s = settings
+    return (s.sigma_a is None and s.sigma_b is None and s.inversion == "exact" and s.presmooth is None
+            and s.pyramid and isinstance(s.psf, str) and s.psf == "gaussian" and not s.lines and not s.texture)
+
+
+def _key(frame: Frame, window, settings: EstimatorSettings):
     # whether the noise is given is in the key (a plan learned from a frame whose noise was
     # estimated has checked that the camera's frames are not JPEG); its value is not
-    return tuple((k, type(kwargs[k]), kwargs[k]) for k in _FREE if k in kwargs) + (
-        ("noise given", kwargs.get("noise") is not None),)
+    return (frame.shape, type(window), window, settings, frame.given_noise is not None)
 
 
-def _key(shape, window, settings):
-    return (shape, type(window), window, settings)
-
-
-def window_map(image, window, kwargs):
-    """``(map, window in its coordinates)`` as :func:`blurlib.estimate.pipeline._window_map` gives
-    them, by a plan made earlier; None when there is none for this frame shape, window and
-    settings (the caller goes the normal way, then :func:`learn`)."""
-    if len(_PLANS) == 0:
+def window_map(frame: Frame, window, settings: EstimatorSettings):
+    """``(map, window in its coordinates)`` as :func:`blurlib.estimate.pipeline.window_blur_map`
+    gives them, by a plan made earlier; None when there is none for this frame shape, window
+    and settings (the caller goes the normal way, then :func:`learn`)."""
+    if len(_PLANS) == 0 or not _plannable(settings):
         return None
-    settings = _settings(kwargs)
-    if settings is None:
-        return None
-    raw = image
-    image = estimator_input(image)
     try:
-        key = _key(image.shape, window, settings)
+        key = _key(frame, window, settings)
         plan = _PLANS.get(key)
-    except TypeError:  # an unhashable window or setting: the normal way
+    except TypeError:  # an unhashable window: the normal way
         return None
     if not plan:
         return None
-    # _prepare's per-frame part: luminance, clipped pixels, noise, grey-level span
-    if image.ndim == 2 and image.dtype in (np.uint8, np.uint16):
-        # as_luminance's grey path, keeping the kernel's "any clipped": an image without
-        # clipped pixels is measured as with clipped=None (noise_sigma, _prepare: the same)
-        hi = np.iinfo(image.dtype).max
-        lum, clipped, anyc = _kn().luminance_int(image, np.float32(1.0 / hi), image.dtype.type(0),
-                                                 image.dtype.type(hi))
-        if not anyc:
-            clipped = None
-    else:
-        lum, clipped = as_luminance(image)
-    given = kwargs.get("noise")
-    if given is not None:
-        noise = noise_in_luminance(raw, image, given)
+    # _prepare's per-frame part: the noise (the frame's luminance and clipped pixels are the door's)
+    lum = frame.lum
+    if frame.given_noise is not None:
+        noise = frame.given_noise
     else:
         # the first frame (the normal path) was checked for JPEG; then every JPEG_CHECK_EVERY-th
         # (about 1 ms a grey VGA frame: not every frame's cost, but a stream that turns JPEG is told)
         n_seen = _SEEN.get(key, 0) + 1
         _SEEN[key] = n_seen
-        noise = _image_noise(image, lum, clipped, check_jpeg=n_seen % JPEG_CHECK_EVERY == 0)
+        noise = frame.noise(check_jpeg=n_seen % JPEG_CHECK_EVERY == 0)
     contrast = _contrast(lum)
-    sat = clipped.astype(np.uint8) if clipped is not None and clipped.any() else None
+    sat = None if frame.clipped is None else frame.clipped.astype(np.uint8)
     planes = _Pyramid(lum, sat, noise)
     g = plan.grid
     nb = (g[1] - g[0]) * (g[3] - g[2])
@@ -151,16 +127,14 @@ def window_map(image, window, kwargs):
     return bm, (0, 0, bm.image_shape[1], bm.image_shape[0])
 
 
-def learn(image, window, kwargs, grid, inner) -> None:
-    """After a normal :func:`blurlib.estimate.pipeline._window_map` call that measured ``grid`` (with
-    the window's blocks ``inner``): the plan for the next frames of this shape, window and
-    settings (or a note that they take the normal way)."""
-    settings = _settings(kwargs)
-    if settings is None:
+def learn(frame: Frame, window, settings: EstimatorSettings, grid, inner) -> None:
+    """After a normal :func:`blurlib.estimate.pipeline.window_blur_map` call that measured
+    ``grid`` (with the window's blocks ``inner``): the plan for the next frames of this
+    shape, window and settings (or a note that they take the normal way)."""
+    if not _plannable(settings):
         return
-    image = estimator_input(image)
     try:
-        key = _key(image.shape, window, settings)
+        key = _key(frame, window, settings)
         if key in _PLANS:
             return
     except TypeError:
@@ -168,10 +142,8 @@ def learn(image, window, kwargs, grid, inner) -> None:
     if len(_PLANS) > 64:  # many shapes or windows: start over rather than grow
         _PLANS.clear()
         _SEEN.clear()
-    block = int(kwargs.get("block", 16))
-    snr = kwargs.get("snr", 8.0)
-    min_edge_pixels = kwargs.get("min_edge_pixels", 4)
-    H, W = image.shape[:2]
+    block, snr, min_edge_pixels = settings.block, settings.snr, settings.min_edge_pixels
+    H, W = frame.shape
     _resolve_window(window, (H, W))
     # the geometry of scales._measure_levels for this grid: a stand-in for each pyramid plane
     # (_Pyramid's shapes, cv2.pyrDown's (n + 1) // 2, and blur; no pixels: a zero-stride view,
@@ -203,4 +175,4 @@ def learn(image, window, kwargs, grid, inner) -> None:
                                   act, k_pool))
         depths.append(d)
     _PLANS[key] = _Plan(tuple(grid), tuple(inner), (H, W), tuple(levels), tuple(DEFAULT_LEVELS), tuple(depths),
-                        block, snr, min_edge_pixels, kwargs.get("precision", 0.05))
+                        block, snr, min_edge_pixels, settings.precision)

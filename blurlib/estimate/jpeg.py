@@ -110,7 +110,11 @@ def jpeg_steps(image) -> dict:
     >>> jpeg_steps(cv2.imdecode(buf, cv2.IMREAD_UNCHANGED))[(0, 1)]
     6
     """
-    image = estimator_input(image)
+    return _jpeg_steps(estimator_input(image))
+
+
+def _jpeg_steps(image) -> dict:
+    """:func:`jpeg_steps` of an image in :func:`blurlib.io.images.estimator_input`'s form."""
     if image.dtype != np.uint8:
         return {}
     H, W = image.shape[0] // 8, image.shape[1] // 8
@@ -171,7 +175,7 @@ def _warn_jpeg(image) -> None:
     """:class:`JPEGWarning` if ``image`` (as :func:`blurlib.io.images.estimator_input` gives
     it) is a decoded JPEG. The message is the same for every frame (Python shows it once
     per place, not once per frame)."""
-    if not jpeg_steps(image):
+    if not _jpeg_steps(image):
         return
     warnings.warn(
         "the frame looks JPEG-compressed (its 8 x 8 blocks' cosine coefficients fall on a quantiser's steps): "

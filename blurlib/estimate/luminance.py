@@ -8,14 +8,12 @@ from __future__ import annotations
 
 import math
 
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from ..io.images import estimator_input
 from .jpeg import _warn_jpeg
-from .scales import _resolve_levels
 
 __all__ = ["as_luminance", "noise_sigma"]
 
@@ -39,15 +37,20 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
         Pixels at 0 or at the maximum of uint8/uint16 (the dtype an integer image is read
         as) in any colour channel; None for floats.
     """
-    image = estimator_input(image)  # the dtype rule (blurlib.io.images): uint8, uint16 or float
+    lum, clipped, _ = _luminance(estimator_input(image))  # the dtype rule (blurlib.io.images)
+    return lum, clipped
+
+
+def _luminance(image):
+    """:func:`as_luminance` of an image already in :func:`blurlib.io.images.estimator_input`'s
+    form, and whether any pixel is clipped."""
     if image.ndim == 2 and image.dtype in (np.uint8, np.uint16):
         # a grey integer frame (a camera's): both in one compiled pass, the same float32 values
         from . import _kernels
 
         hi = np.iinfo(image.dtype).max
-        lum, clipped, _ = _kernels.luminance_int(np.ascontiguousarray(image), np.float32(1.0 / hi),
-                                                 image.dtype.type(0), image.dtype.type(hi))
-        return lum, clipped
+        return _kernels.luminance_int(np.ascontiguousarray(image), np.float32(1.0 / hi),
+                                      image.dtype.type(0), image.dtype.type(hi))
     rgb = image if image.ndim == 3 else None
     clipped = None
     if image.dtype.kind in "ui":
@@ -65,7 +68,7 @@ def as_luminance(image) -> tuple[np.ndarray, np.ndarray | None]:
     else:
         w = np.array([0.299, 0.587, 0.114], np.float32) * np.float32(scale)
         lum = rgb.astype(np.float32) @ w
-    return np.ascontiguousarray(lum, dtype=np.float32), clipped
+    return np.ascontiguousarray(lum, dtype=np.float32), clipped, clipped is not None and bool(clipped.any())
 
 
 def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int | None = None) -> float:
@@ -106,7 +109,7 @@ def noise_sigma(lum: np.ndarray, clipped: np.ndarray | None = None, levels: int 
     return est
 
 
-# --- argument checks and the prepared image --------------------------------------------------------------------------
+# --- argument checks and the image's noise --------------------------------------------------------------------------
 def _check_block(block, shape):
     if isinstance(block, bool) or not isinstance(block, (int, np.integer)):
         raise TypeError(f"block must be an integer number of pixels, got {block!r}")
@@ -133,55 +136,3 @@ def _contrast(lum) -> float:
     images."""
     sub = lum[::4, ::4]
     return float(sub.max() - sub.min())
-
-
-@dataclass(frozen=True)
-class _Prepared:
-    """An image ready for the per-level measurement, and the resolved settings."""
-
-    lum: np.ndarray
-    sat: np.ndarray | None
-    pairs: tuple
-    scales: list
-    shape: tuple
-    nby: int
-    nbx: int
-    noise: float
-    contrast: float
-    inversion: str
-
-
-def _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels, *,
-             noise=None, contrast=None, tabulated: bool = False) -> _Prepared:
-    """Stage 0: luminance, argument checks, the levels, the image's noise and grey-level span.
-
-    ``noise`` and ``contrast`` override the image's own (a crop measured as part of a larger
-    image takes that image's, so that its blocks come out exactly as in the whole map).
-    """
-    image = estimator_input(image)  # the quantisation levels below are read from its dtype
-    lum, clipped = as_luminance(image)
-    if inversion not in ("exact", "approx"):
-        raise ValueError(f"inversion must be 'exact' or 'approx', got {inversion!r}")
-    if presmooth is None and inversion == "approx":
-        presmooth = 0.0  # the published method works on the original image
-    pairs, scales = _resolve_levels(sigma_a, sigma_b, presmooth, tabulated)  # levels per model kind
-    H, W = lum.shape
-    if min(H, W) < 8:
-        raise ValueError(
-            f"image must be at least 8 x 8 px to hold an edge and its re-blur kernels, got {H} x {W}"
-        )
-    _check_block(block, (H, W))
-    if isinstance(min_edge_pixels, bool) or not isinstance(min_edge_pixels, (int, np.integer)) or min_edge_pixels < 1:
-        raise ValueError(f"min_edge_pixels must be a positive integer, got {min_edge_pixels!r}")
-    if not (isinstance(snr, (int, float, np.integer, np.floating)) and math.isfinite(snr) and snr >= 0):
-        raise ValueError(f"snr must be a non-negative number, got {snr!r}")
-    nby, nbx = H // block, W // block
-    if nby == 0 or nbx == 0:
-        raise ValueError(f"block {block} px is larger than the image {H} x {W}")
-    sig_n = _image_noise(image, lum, clipped) if noise is None else float(noise)
-    if contrast is None:
-        contrast = _contrast(lum)
-    sat = None
-    if clipped is not None and clipped.any():
-        sat = clipped.astype(np.uint8)
-    return _Prepared(lum, sat, tuple(pairs), scales, (H, W), nby, nbx, sig_n, contrast, inversion)

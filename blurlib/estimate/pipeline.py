@@ -16,90 +16,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..io.images import estimator_input
 from . import _window
-from .blurmap import BlockModel, BlockStatus, BlurMap, WindowStats, _block_models, _classify_blocks, _resolve_window, central_window
-from .sensor.defects import DEFECT_THRESHOLD, DefectMap, find_defects, repair_defects
-from .sensor.noise import JPEGWarning, jpeg_steps, measure_noise, noise_in_luminance
-from .derivatives import ALONG_EDGE, PYRAMID_MIN_SIGMA_A, PYRDOWN_VAR, _Pyramid, _pyramid_depth, using_workers
+from .blurmap import BlockModel, BlockStatus, BlurMap, _block_models, _classify_blocks, _resolve_window
+from .derivatives import ALONG_EDGE, _Pyramid, _pyramid_depth, using_workers
 from .edges import _measure_plane
-from .luminance import _check_block, _prepare, as_luminance, noise_sigma
-from .models import DISC, GAUSSIAN, PSF_MODELS, PSF_NAMES, SIGMA_MIN, PSFModel, _check_psf, invert_ratio, reblur_ratio
+from .frame import Frame, _prepare, prepare_frame
+from .luminance import _check_block, as_luminance
+from .models import PSFModel, _check_psf
 from .psf_tables import model_tables
 from .lines import model as line_model
 from .texture import model as texture_model
-from .texture.window import TextureTracker, WindowTexture, track_texture, window_texture
-from .scales import (
-    BLEND_OCTAVES,
-    BLEND_STEPS,
-    DEFAULT_LEVELS,
-    TABULATED_LEVELS,
-    LEVEL_CENTRE,
-    LEVEL_UPPER,
-    _blend_levels,
-    _invert_level,
-    _measure_levels,
-    _pool_radius,
-    _resolve_levels,
-)
+from .scales import DEFAULT_LEVELS, _blend_levels, _measure_levels, _pool_radius, _resolve_levels
+from .settings import EstimatorSettings, settings_of
 
 
-@dataclass(frozen=True)
-class EstimatorSettings:
-    """Settings of :func:`blur_map` (all lengths in pixels).
-
-    Parameters
-    ----------
-    levels : tuple of (sigma_a, sigma_b)
-        Re-blur pairs, finest first.
-    presmooth : float or None
-        Pre-smoothing sigma (px); None means sigma_a / 2 of each level.
-    block : int
-        Block size (px) of the map's grid.
-    snr : float
-        Edge pixels need a middle-scale gradient of at least ``snr`` times its noise std.
-    min_edge_pixels : int
-        Edge pixels a block needs at a level.
-    inversion : {"exact", "approx"}
-    psf : str
-        PSF model (see :func:`blur_map`).
-    lines : bool
-        Measure bars and gratings with the line model (see :func:`blur_map`).
-    texture : bool
-        Measure texture no edge model fits with the texture model (see :func:`blur_map`).
-    """
-
-    levels: tuple = DEFAULT_LEVELS
-    presmooth: float | None = None
-    block: int = 16
-    snr: float = 8.0
-    min_edge_pixels: int = 4
-    inversion: str = "exact"
-    lines: bool = False
-    texture: bool = False
-
-    psf: str = "gaussian"
-
-
-def blur_map(
-    image,
-    sigma_a: float | None = None,
-    sigma_b: float | None = None,
-    block: int = 16,
-    inversion: str = "exact",
-    *,
-    presmooth: float | None = None,
-    snr: float = 8.0,
-    min_edge_pixels: int = 4,
-    precision: float = 0.05,
-    pyramid: bool = True,
-    psf: str = "gaussian",
-    lines: bool = False,
-    texture: bool = False,
-    defects=None,
-    noise: float | None = None,
-    workers: int | None = None,
-) -> BlurMap:
+def blur_map(image, settings: EstimatorSettings | None = None, *, defects=None, noise: float | None = None,
+             workers: int | None = None, **kwargs) -> BlurMap:
     """Per-block blur sigma (px) of an image by the re-blur method of Hu & de Haan.
 
     Parameters
@@ -108,68 +40,14 @@ def blur_map(
         Grey ``(H, W)``, RGB ``(H, W, 3)`` or RGBA ``(H, W, 4)`` (alpha ignored), of any
         integer or float dtype (see "Input dtypes" in the Notes). RGB is converted to
         luminance (Rec. 601 weights).
-    sigma_a, sigma_b : float, optional
-        Re-blur scales (px), ``0 < sigma_a < sigma_b``. ``None`` (default) blends the levels
-        of :data:`DEFAULT_LEVELS` per block (:data:`TABULATED_LEVELS` for a tabulated ``psf``),
-        measuring blur from below 0.5 px to about 3 x 32 px (Gaussian) or 45 px (disc).
-    block : int
-        Block size (px) of the output grid. Default 16.
-    inversion : {"exact", "approx"}
-        Exact inversion of the edge model (default) or Hu & de Haan's closed form.
-    presmooth : float, optional
-        Gaussian pre-smoothing (px) of the image before the ratio; default ``sigma_a / 2``
-        per level with the exact inversion, 0 (the original image, differentiated by
-        central differences, as published) with the approximate one.
-    snr : float
-        Edge pixels need a gradient (at ``sigma_a``) of at least ``snr`` times the noise std
-        of that gradient; the noise is estimated from the image. Default 8.
-    min_edge_pixels : int
-        Edge pixels a block needs to be measured. Default 4.
-    precision : float
-        Scale selection: each block takes the finest level whose predicted relative std
-        (from the image's noise and the block's edge strength) is at most ``precision``,
-        else the most precise level if within four times that. Default 0.05.
-
-    pyramid : bool
-        Run each level whose sigma_a is 4 px or more on a Gaussian pyramid plane (halved
-        until sigma_a is 2 plane px), where the same small kernels serve: the estimator is
-        scale invariant and the pyramid's own blur is removed in the inversion. Default
-        True; False filters the full image at every scale (slower; the same model).
-    psf : {"gaussian", "disc"} or PSFModel
-        The point-spread function the edges are inverted for: ``"gaussian"`` (default, the
-        edge model of Hu & de Haan, inverted in closed form), ``"disc"`` (the uniform
-        circle of confusion of a defocused lens, seen through square pixels) or a
-        :class:`PSFModel` (e.g. a measured lens, :meth:`PSFModel.from_kernel`). Non-Gaussian
-        models are inverted by tables measured with this estimator (docs/psf-models.md):
-        shipped for the disc and the default settings, built once per session otherwise
-        (seconds to minutes). Whatever the model, ``sigma`` is its moment-matched sigma.
-    lines : bool
-        Also measure edges that have an opposite edge within reach (bars, thin lines,
-        gratings) with the line model of :mod:`blurlib.estimate.lines.model`, instead of marking
-        them ``AMBIGUOUS``; :attr:`BlurMap.model` says which model each block used. The
-        line tables are those of ``psf`` (the disc's ship with the package). Default False:
-        on a real lens (the fpd-xp005 frames) thin lines far from focus read as wide sharp
-        bars, too little blur, and the window's mean stops following defocus
-        (docs/lines_and_texture.md).
-    texture : bool
-        Measure the blocks no edge model fits (``AMBIGUOUS``, ``TOO_FINE``: dense texture,
-        junctions) with the texture model of :mod:`blurlib.estimate.texture.model`: the ratio of
-        the log gradient energies at the level's three scales, pooled over about 80 px,
-        which depends on the blur alone for a texture of power-law spectrum, whatever its
-        slope (docs/lines_and_texture.md, "The texture model"). Such blocks say
-        ``BlockModel.TEXTURE``; every block an edge model reads keeps its value. Its tables
-        are those of ``psf``, measured on random textures at first use (about 4 s).
-        Default False: it also reads some checkerboard corners (checkerboards of 8-12 px
-        blur move from 0.2-0.7 % to 0.6-0.7 % median error), it reads textures with a size
-        of their own (bricks) and small blur (below about 1.5 px) high (the scene's own
-        apparent blur adds in quadrature: docs/lines_and_texture.md, "Small blur"), and it
-        costs extra time (measured by ``make bench``: docs/realtime.md). Under a disc-like lens (``psf="disc"``, or disc-blurred
-        frames read with the Gaussian) it holds only to about 4 px: beyond, the disc's
-        energy ratio folds and texture blocks read 3-5 px whatever the blur
-        (docs/lines_and_texture.md, "Where it fails"). With ``lines=True`` too, the map is
-        ``lines=True``'s, and a block it leaves without a value takes the texture model's
-        reading of the step-model-only map (one more pass of the edge estimator;
-        docs/lines_and_texture.md, "With the line model on").
+    settings : EstimatorSettings, optional
+        The estimator's settings as one object; or give them as keyword arguments (below).
+    **kwargs
+        The estimator's settings by name: ``sigma_a``, ``sigma_b``, ``block`` (default 16
+        px), ``inversion``, ``presmooth``, ``snr``, ``min_edge_pixels``, ``precision``,
+        ``pyramid``, ``psf`` (``"gaussian"``, ``"disc"`` or a :class:`PSFModel`), ``lines``,
+        ``texture``. Each is described, with its default and where it fails, once, in
+        :class:`EstimatorSettings`; an unknown name is a TypeError.
     defects : DefectMap or numpy.ndarray, optional
         The camera's defective (hot, dead, stuck) pixels, from :func:`find_defects` or a
         bool ``(H, W)`` mask: the image is measured as :func:`repair_defects` repairs it
@@ -179,10 +57,10 @@ def blur_map(
         float image), used instead of the estimate from the image itself (its finest
         frequencies: :func:`noise_sigma`). Give it for a JPEG frame, whose compression
         removes those frequencies' noise but not its own errors: the estimate then reads
-        4-5 x too low and large blurs from texture read 0.5-0.9 x (docs/own-camera.md,
-        "JPEG frames"). :func:`measure_noise` measures it from a few still frames of the
-        camera. Default None: the image's own; a JPEG frame (:func:`jpeg_steps`) then
-        gives a :class:`JPEGWarning`.
+        too low and large blurs from texture read low (docs/own-camera.md, "JPEG frames").
+        :func:`measure_noise` measures it from a few still frames of the camera. Default
+        None: the image's own; a JPEG frame (:func:`jpeg_steps`) then gives a
+        :class:`JPEGWarning`.
     workers : int, optional
         Threads measuring this one frame (the rows of each pyramid plane in bands, one per
         thread; docs/realtime.md). The map is the same bit for bit for any number. Default
@@ -224,29 +102,18 @@ def blur_map(
     >>> round(float(np.nanmedian(blur_map(img).sigma)), 1)
     3.0
     """
-    if defects is not None:
-        image = repair_defects(image, defects)
+    settings = settings_of(kwargs, "blur_map", settings)
+    frame = prepare_frame(image, defects=defects, noise=noise)  # the door: checked and converted once
     with using_workers(workers):
-        return _blur_map_impl(image, sigma_a, sigma_b, block, inversion, presmooth=presmooth, snr=snr,
-                              min_edge_pixels=min_edge_pixels, precision=precision, pyramid=pyramid,
-                              measure=_measure_plane, psf=psf, lines=lines, texture=texture,
-                              noise=_given_noise(image, noise))
+        return _blur_map_impl(frame, settings, _measure_plane)
 
 
-def _given_noise(image, noise):
-    """A user's ``noise=`` (grey levels of ``image``) in the estimator's luminance units, or
-    None (the image's own estimate)."""
-    if noise is None:
-        return None
-    return noise_in_luminance(image, estimator_input(image), noise)
-
-
-def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr, min_edge_pixels,
-                   precision, pyramid, measure, psf="gaussian", noise=None, contrast=None,
-                   lines=False, grid=None, inner=None, texture=False, wanted=None) -> BlurMap:
-    """The body of :func:`blur_map`, stage by stage; ``measure`` is the per-plane edge
-    measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop reference in
-    :mod:`blurlib.estimate._reference`).
+def _blur_map_impl(frame: Frame, settings: EstimatorSettings, measure, *, noise=None, contrast=None,
+                   grid=None, inner=None, wanted=None) -> BlurMap:
+    """The body of :func:`blur_map`, stage by stage, on a prepared frame; ``measure`` is the
+    per-plane edge measurement (the fast :func:`.edges._measure_plane`, or the loop-by-loop
+    reference in :mod:`blurlib.estimate._reference`). ``noise`` and ``contrast`` override the
+    frame's own (luminance units).
 
     ``grid = (r0, r1, c0, c1)`` measures only those rows and columns of the block grid (the
     fast measurement only): the map returned covers them, and each block in it whose pooling
@@ -256,27 +123,23 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
     blocks the texture model reads (those of a window; ``inner`` adds the neighbours whose
     edge-model statuses it pools).
     """
-    # the switches first: a bad one fails before a user PSF's tables are built (minutes)
-    if not isinstance(lines, (bool, np.bool_)):
-        raise TypeError(f"lines must be True or False, got {lines!r}")
-    if not isinstance(texture, (bool, np.bool_)):
-        raise TypeError(f"texture must be True or False, got {texture!r}")
-    model = _check_psf(psf)
-    prep = _prepare(image, sigma_a, sigma_b, block, inversion, presmooth, snr, min_edge_pixels,
-                    noise=noise, contrast=contrast, tabulated=not model.analytic)
+    s = settings
+    model, block, snr, min_edge_pixels, pyramid = s.model, s.block, s.snr, s.min_edge_pixels, s.pyramid
+    lines, texture = s.lines, s.texture
+    prep = _prepare(frame, s, noise=noise, contrast=contrast)
     if grid is not None:
         r0, r1, c0, c1 = grid
         prep = dataclasses.replace(prep, nby=r1 - r0, nbx=c1 - c0)
         measure = functools.partial(measure, grid0=(r0, c0))
-    tables = model_tables(model, prep.pairs, presmooth=presmooth, inversion=inversion, pyramid=pyramid)
+    tables = model_tables(model, prep.pairs, presmooth=s.presmooth, inversion=s.inversion, pyramid=pyramid)
     active = None if grid is None or inner is None else (
         inner[0] - grid[0], inner[1] - grid[0], inner[2] - grid[2], inner[3] - grid[2])
 
     # the line model's pass: with the Gaussian's default levels, a finer level too (lines/model.py),
     # measured on its own: it adds only its precise line and grating readings
     prep_f = None
-    ps = 0.0 if presmooth is None and inversion == "approx" else presmooth  # as _prepare resolves it
-    if lines and model.analytic and sigma_a is None and sigma_b is None and (
+    ps = s.presmooth_used
+    if lines and model.analytic and s.sigma_a is None and s.sigma_b is None and (
             ps is None or ps < line_model.FINE_LEVEL[0]):
         pairs_f, scales_f = _resolve_levels(*line_model.FINE_LEVEL, ps)
         prep_f = dataclasses.replace(prep, pairs=tuple(pairs_f), scales=list(scales_f))
@@ -297,7 +160,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
             first = np.where(np.isfinite(fine.est), 0, 1)
             below = np.where(first == 0, fine.below, below[0])[None, :]
         w, blended, misfit = _blend_levels(readings, levels_l if with_lines else prep.pairs, min_edge_pixels,
-                                           precision, first=first)
+                                           s.precision, first=first)
         cnt = np.stack([rd.cnt for rd in readings])
         over = np.stack([rd.over if rd.beyond is None else rd.beyond for rd in readings])
         sigma, status, level, n_edge = _classify_blocks(
@@ -332,7 +195,7 @@ def _blur_map_impl(image, sigma_a, sigma_b, block, inversion, *, presmooth, snr,
         block=int(block),
         image_shape=prep.shape if grid is None else (prep.nby * int(block), prep.nbx * int(block)),
         levels=tuple(levels_l if lines else prep.pairs),
-        inversion=inversion,
+        inversion=s.inversion,
         noise_sigma=prep.noise,
         psf=model.name,
         misfit=np.where(status == BlockStatus.VALID, misfit, np.nan).reshape(shape),
@@ -372,19 +235,21 @@ def _reblur_filters(image, levels=DEFAULT_LEVELS, pyramid: bool = True) -> None:
         pl.derivatives(ALONG_EDGE, sc[1] / 2.0**d, pl.full)
 
 
-def mean_blur(image, window=None, **kwargs) -> float:
+def mean_blur(image, window=None, settings: EstimatorSettings | None = None, *, defects=None,
+              noise: float | None = None, workers: int | None = None, **kwargs) -> float:
     """Average blur sigma (px) over the valid blocks in a window: the paper's blur measure.
 
     Parameters
     ----------
     image : numpy.ndarray or BlurMap
-        An image (see :func:`blur_map`) or a map already computed.
+        An image (see :func:`blur_map`) or a map already computed (then no settings,
+        ``defects``, ``noise`` or ``workers``: the map has been measured).
     window : None, float or (x0, y0, x1, y1)
         ``None``: the central half of the width and height (:func:`central_window`); a float:
         that fraction of each side, centred; a tuple: a rectangle in pixels. Blocks whose
         centre lies inside count.
-    **kwargs
-        Passed to :func:`blur_map`.
+    settings, **kwargs, defects, noise, workers
+        As :func:`blur_map` takes them.
 
     Returns
     -------
@@ -401,9 +266,17 @@ def mean_blur(image, window=None, **kwargs) -> float:
     ``blur_map(image).stats(window).mean`` exactly.
     """
     if isinstance(image, BlurMap):
+        given = sorted(kwargs) + [k for k, v in (("settings", settings), ("defects", defects), ("noise", noise),
+                                                 ("workers", workers)) if v is not None]
+        if given:
+            raise TypeError(f"mean_blur: image is a BlurMap, measured already; it takes no estimator "
+                            f"arguments, got {given}")
         bm, win = image, window
     else:
-        bm, win = _window_map(image, window, kwargs)
+        settings = settings_of(kwargs, "mean_blur", settings)
+        frame = prepare_frame(image, defects=defects, noise=noise)
+        with using_workers(workers):
+            bm, win = window_blur_map(frame, window, settings)
     # the mean of BlurMap.stats (its std and median are not needed here)
     m = bm.block_mask(win)
     vals = bm.sigma[m & bm.valid]
@@ -419,51 +292,29 @@ def mean_blur(image, window=None, **kwargs) -> float:
     return float(vals.mean())
 
 
-_BLUR_MAP_KEYS = ("sigma_a", "sigma_b", "block", "inversion", "presmooth", "snr", "min_edge_pixels",
-                  "precision", "pyramid", "psf", "lines", "texture", "defects", "noise")
-
-
-def _window_map(image, window, kwargs):
+def window_blur_map(frame: Frame, window, settings: EstimatorSettings):
     """The map of only the blocks a window holds, and the window in its coordinates.
 
-    The window's blocks (those whose centre lies inside) and the neighbours the coarse levels
-    pool them with form a sub-grid, measured with the whole image's luminance, pyramid, noise
-    and grey-level span (:func:`_blur_map_impl` with ``grid``); the map returned is the
-    window's blocks, each exactly as in the whole map. Frames of a shape, window and settings
-    seen before take the planned path of :mod:`._window` (the same map, bit for bit).
+    ``frame`` is the image at the door (:func:`.frame.prepare_frame`), ``settings`` the
+    estimator's. The window's blocks (those whose centre lies inside) and the neighbours the
+    coarse levels pool them with form a sub-grid, measured with the whole image's luminance,
+    pyramid, noise and grey-level span (:func:`_blur_map_impl` with ``grid``); the map
+    returned is the window's blocks, each exactly as in the whole map. Frames of a shape,
+    window and settings seen before take the planned path of :mod:`._window` (the same map,
+    bit for bit). With the line model (which measures whole planes), or a window that holds
+    no block, it is the whole map and the window as given.
     """
-    if "workers" in kwargs:  # threads for the frame (blur_map's workers): the same map
-        kwargs = dict(kwargs)
-        with using_workers(kwargs.pop("workers")):
-            return _window_map(image, window, kwargs)
-    if "defects" in kwargs:  # the repaired frame is what every path measures (None: as it is)
-        kwargs = dict(kwargs)
-        defects = kwargs.pop("defects")
-        if defects is not None:
-            image = repair_defects(image, defects)
-    planned = _window.window_map(image, window, kwargs)
+    planned = _window.window_map(frame, window, settings)
     if planned is not None:
         return planned
-    unknown = set(kwargs) - set(_BLUR_MAP_KEYS)
-    if unknown:
-        raise TypeError(f"mean_blur got unexpected keyword arguments {sorted(unknown)}")
-    given_noise = _given_noise(image, kwargs.get("noise"))  # in the units of the image as given
-    as_given = image  # blur_map below takes it so: noise= is in its units, not the rescaled ones
-    image = estimator_input(image)  # the dtype rule, as blur_map applies it
-    H, W = image.shape[:2]
+    H, W = frame.shape
     x0, y0, x1, y1 = _resolve_window(window, (H, W))
-    block = kwargs.get("block", 16)
+    block = settings.block
     _check_block(block, (H, W))
-    block = int(block)
-    presmooth = kwargs.get("presmooth")
-    if presmooth is None and kwargs.get("inversion", "exact") == "approx":
-        presmooth = 0.0
-    tabulated = not _check_psf(kwargs.get("psf", "gaussian")).analytic
-    pairs, _ = _resolve_levels(kwargs.get("sigma_a"), kwargs.get("sigma_b"), presmooth, tabulated)
-    pyramid = kwargs.get("pyramid", True)
-    k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if pyramid else 0)) for a, b in pairs)
+    k = max(_pool_radius(block, 2 ** (_pyramid_depth((a / 2.0, a, b)) if settings.pyramid else 0))
+            for a, b in settings.pairs)
     kt = 0
-    if isinstance(kwargs.get("texture", False), (bool, np.bool_)) and kwargs.get("texture", False):
+    if settings.texture:
         # the texture model pools neighbours whose statuses need the edge model's neighbours
         kt = texture_model.pool_radius(block)
         k = k + kt
@@ -474,21 +325,17 @@ def _window_map(image, window, kwargs):
         return (int(inside[0]), int(inside[-1]) + 1) if inside.size else None
 
     rows, cols = span(y0, y1, H), span(x0, x1, W)
-    if rows is None or cols is None or kwargs.get("lines", False) is not False:
+    if rows is None or cols is None or settings.lines:
         # no block in the window (the whole map says why not), or the line model, which
         # measures whole planes (its spacings reach past any block)
-        return blur_map(as_given, **kwargs), window
+        return _blur_map_impl(frame, settings, _measure_plane), window
     nby, nbx = H // block, W // block
     grid = (max(0, rows[0] - k), min(nby, rows[1] + k), max(0, cols[0] - k), min(nbx, cols[1] + k))
     sub = _blur_map_impl(
-        image, kwargs.get("sigma_a"), kwargs.get("sigma_b"), block, kwargs.get("inversion", "exact"),
-        presmooth=kwargs.get("presmooth"), snr=kwargs.get("snr", 8.0),
-        min_edge_pixels=kwargs.get("min_edge_pixels", 4), precision=kwargs.get("precision", 0.05),
-        pyramid=pyramid, measure=_measure_plane, psf=kwargs.get("psf", "gaussian"), grid=grid,
+        frame, settings, _measure_plane, grid=grid,
         inner=(max(grid[0], rows[0] - kt), min(grid[1], rows[1] + kt),
                max(grid[2], cols[0] - kt), min(grid[3], cols[1] + kt)),
-        texture=kwargs.get("texture", False), wanted=(rows[0], rows[1], cols[0], cols[1]),
-        noise=given_noise,
+        wanted=(rows[0], rows[1], cols[0], cols[1]),
     )
     i = slice(rows[0] - grid[0], rows[1] - grid[0])
     j = slice(cols[0] - grid[2], cols[1] - grid[2])
@@ -497,7 +344,7 @@ def _window_map(image, window, kwargs):
         n_edge=sub.n_edge[i, j], misfit=sub.misfit[i, j], model=sub.model[i, j],
         image_shape=((rows[1] - rows[0]) * block, (cols[1] - cols[0]) * block),
     )
-    _window.learn(image, window, kwargs, grid, (rows[0], rows[1], cols[0], cols[1]))
+    _window.learn(frame, window, settings, grid, (rows[0], rows[1], cols[0], cols[1]))
     return bm, (0, 0, bm.image_shape[1], bm.image_shape[0])
 
 
@@ -540,7 +387,8 @@ class PSFFit:
         return self.table()
 
 
-def psf_fit(images, models=("gaussian", "disc"), **kwargs) -> PSFFit:
+def psf_fit(images, models=("gaussian", "disc"), *, settings: EstimatorSettings | None = None, defects=None,
+            noise: float | None = None, **kwargs) -> PSFFit:
     """Which PSF model fits a set of frames: the one whose levels agree best.
 
     With the right model every level that sees a block measures the same sigma; with a
@@ -555,8 +403,9 @@ def psf_fit(images, models=("gaussian", "disc"), **kwargs) -> PSFFit:
         apart best, in-focus ones hardly at all.
     models : sequence of str or PSFModel
         The candidates. Default ``("gaussian", "disc")``.
-    **kwargs
-        Passed to :func:`blur_map` (not ``psf``).
+    settings, defects, noise, **kwargs
+        As :func:`blur_map` takes them (each candidate replaces the settings' ``psf``; not
+        ``psf=`` by name).
 
     Returns
     -------
@@ -565,6 +414,7 @@ def psf_fit(images, models=("gaussian", "disc"), **kwargs) -> PSFFit:
     """
     if "psf" in kwargs:
         raise TypeError("psf_fit takes the candidate models in models=, not psf=")
+    settings = settings_of(kwargs, "psf_fit", settings)
     if isinstance(images, np.ndarray) and images.ndim == 2:
         images = [images]
     elif isinstance(images, np.ndarray) and images.ndim == 3 and images.shape[2] not in (3, 4):
@@ -579,11 +429,13 @@ def psf_fit(images, models=("gaussian", "disc"), **kwargs) -> PSFFit:
     resolved = [_check_psf(m) for m in models]
     if not resolved:
         raise ValueError("models must name at least one PSF model, got an empty sequence")
+    frames = [prepare_frame(img, defects=defects, noise=noise) for img in images]  # each once, for every model
     names, fits, counts, sigmas = [], [], [], []
     for model in resolved:
         mis, sig = [], []
-        for img in images:
-            bm = blur_map(img, psf=model, **kwargs)
+        by_model = settings.replace(psf=model)
+        for frame in frames:
+            bm = _blur_map_impl(frame, by_model, _measure_plane)
             # the texture model's spread between its levels is not the edge levels' misfit
             own = bm.model != BlockModel.TEXTURE if bm.model is not None else True
             v = bm.misfit[np.isfinite(bm.misfit) & own]

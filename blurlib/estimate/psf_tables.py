@@ -32,9 +32,10 @@ import numpy as np
 
 from .derivatives import _pyramid_depth
 from .edges import _measure_plane
-from .luminance import _prepare
+from .frame import _prepare, prepare_frame
 from .models import DISC, PSFModel
 from .scales import LEVEL_UPPER, TABULATED_LEVELS, _measure_levels
+from .settings import EstimatorSettings
 
 __all__ = ["LevelTable", "level_table", "model_tables", "save_tables", "load_tables",
            "THETAS", "N_OFFSETS", "TABLE_DIR", "rebuild_shipped", "describe_tables"]
@@ -145,7 +146,8 @@ def _edge_side(pair, sigma: float, f: float) -> int:
 def _reading(img: np.ndarray, pair, presmooth, inversion: str, pyramid: bool) -> float:
     """The level's ratio of a noiseless image: all its (straight) edge pixels as one block."""
     side = min(img.shape)
-    prep = _prepare(img, pair[0], pair[1], side, inversion, presmooth, 8.0, 1)
+    prep = _prepare(prepare_frame(img), EstimatorSettings(sigma_a=pair[0], sigma_b=pair[1], block=side,
+                                                      inversion=inversion, presmooth=presmooth, min_edge_pixels=1))
     readings, _ = _measure_levels(prep, side, 8.0, 1, pyramid, _measure_plane, straight=True)
     return float(readings[0].ratio[0])
 

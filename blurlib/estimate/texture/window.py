@@ -49,13 +49,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ...io.images import estimator_input
 from ..blurmap import _resolve_window
-from ..sensor.defects import check_defects, repair_defects
+from ..sensor.defects import check_defects
 from ..sensor.noise import noise_in_luminance
 from ..derivatives import _Pyramid
-from ..luminance import _check_block, _prepare
+from ..frame import _prepare, prepare_frame
+from ..luminance import _check_block
 from ..models import PSFModel, _check_psf
+from ..settings import EstimatorSettings
 from . import model as _tx
 
 __all__ = ["WINDOW_MAX_DEPTH", "WINDOW_SUPPORT", "WINDOW_BLEND_OCTAVES", "WINDOW_LEVEL_CENTRE",
@@ -286,12 +287,10 @@ def window_texture(image, window=None, *, prior=None, psf="gaussian", block: int
 def _prepare_frame(image, model: PSFModel, block: int, defects, noise):
     """The frame at the door: its defective pixels repaired (``defects``), the given noise
     std (grey levels) put in luminance units, and the luminance, levels and noise std the
-    estimator reads (``luminance._prepare``, exact inversion, the default SNR 8 and 4 edge
+    estimator reads (``frame._prepare``, exact inversion, the default SNR 8 and 4 edge
     pixels)."""
-    if defects is not None:
-        image = repair_defects(image, defects)
-    given = None if noise is None else noise_in_luminance(image, estimator_input(image), noise)
-    return _prepare(image, None, None, block, "exact", None, 8.0, 4, noise=given, tabulated=not model.analytic)
+    frame = prepare_frame(image, defects=defects, noise=noise)
+    return _prepare(frame, EstimatorSettings(block=block, psf=model))
 
 
 def _unclipped_blocks(prep, grid, block: int) -> np.ndarray:
