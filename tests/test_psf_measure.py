@@ -78,3 +78,20 @@ def test_flat_frames_are_refused_and_files_checked(tmp_path):
 
 def test_the_face_exports_it():
     assert blurlib.measure_psf is measure_psf and blurlib.estimate.measure_psf is measure_psf
+
+
+@pytest.mark.slow
+def test_its_tables_read_its_own_wide_edges_at_any_offset_to_the_block_grid():
+    # the measured model's tables at large blur (issue 28: the window of the real frames read
+    # 5-10 px edges low under it): on straight edges the model draws, 8-bit with noise, at four
+    # offsets to the 16 px block grid, the window's mean reads the model's sigma
+    model = _model("wide", [1.0, 3.0, 9.0], [1.2, 2.5, 4.2], 20.0, {})
+    rng = np.random.default_rng(3)
+    for s in (6.0, 9.0):
+        for off in (0.3, 4.3, 8.3, 12.3):
+            e = model.edge_image(s, (256, 256), theta=0.02, offset=off)
+            img = np.clip(np.round(255 * (0.3 + 0.43 * e) + rng.normal(0, 1.0, e.shape)), 0, 255).astype(np.uint8)
+            bm = blurlib.blur_map(img, psf=model)
+            v = bm.sigma[bm.block_mask(0.5) & bm.valid]
+            assert v.size >= 4
+            assert np.mean(v) == pytest.approx(s, rel=0.02), (s, off)
