@@ -1,7 +1,7 @@
 """Why the fpd-xp005 blur series steps at large blur: per-level readings, ESF fits, window statistics.
 
     .venv/bin/python scripts/blur_steps.py [--frames DIR] [--psf-file FILE] [--synthetic DIR]
-                                           [--report levels,profile,stats,synthetic]
+                                           [--report levels,profile,stats,synthetic] [--noise DN]
 
 Measures and prints; changes nothing and asserts nothing (docs/notes/2026-12-24-real-approach-steps.md
 reads its output). ``--frames`` is a folder holding ``rep1/img1`` (and ``img2``, ``img3``): by
@@ -84,12 +84,16 @@ def _spy():
         pipeline._blend_levels = orig
 
 
+#: Estimator settings every map is measured with (``--noise`` sets ``noise``).
+SETTINGS: dict = {}
+
+
 def measure(img, psf) -> dict:
     """One frame's map and its per-level readings (window: the central half, as the monitor's)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with _spy() as got:
-            bm = blur_map(img, psf=psf)
+            bm = blur_map(img, psf=psf, **SETTINGS)
     win = bm.block_mask(FRAME_RULES["window"])
     return dict(bm=bm, win=win, est=got["est"], w=got["w"], pairs=got["pairs"])
 
@@ -289,6 +293,15 @@ def report_stats(seqs, models, cache):
 
 
 def report_synthetic(models, synthetic: Path, seed: int):
+    saved = dict(SETTINGS)
+    SETTINGS.clear()  # --noise is the fpd camera's: the synthetic frames take their own estimate
+    try:
+        _report_synthetic(models, synthetic, seed)
+    finally:
+        SETTINGS.update(saved)
+
+
+def _report_synthetic(models, synthetic: Path, seed: int):
     print("\n# synthetic: the measured model's own edges (8-bit, noise 1 grey level, four offsets to the 16 px grid)")
     mm = [p for p in models if not isinstance(p, str)]
     rng = np.random.default_rng(seed)
@@ -331,7 +344,11 @@ def main(argv=None) -> int:
     ap.add_argument("--synthetic", default=str(ROOT / "data" / "synthetic" / "25mm" / "test1"))
     ap.add_argument("--report", default="levels,profile,stats,synthetic")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--noise", type=float, default=None,
+                    help="the camera's noise std (grey levels, 'blurlib noise'), for every map and the PSF measurement")
     args = ap.parse_args(argv)
+    if args.noise is not None:
+        SETTINGS["noise"] = args.noise
     reports = set(args.report.split(","))
     sample = frames_of(ROOT / "data" / "fpd-xp005" / "img" / "rep1" / "img1")
     root = Path(args.frames)
@@ -346,8 +363,9 @@ def main(argv=None) -> int:
             load_tables(model, tp)
     else:  # calibrate_lens's route: the sample's img1, every second frame held out
         zc = sorted((z for z in sample if -95 <= z <= 20), reverse=True)
-        model = measure_psf([read_image(sample[z]) for i, z in enumerate(zc) if i % 2 == 0])
-    print(f"frames: {root} ({', '.join(f'{k} {len(v)}' for k, v in seqs.items())}); measured model {model.name}")
+        model = measure_psf([read_image(sample[z]) for i, z in enumerate(zc) if i % 2 == 0], **SETTINGS)
+    print(f"frames: {root} ({', '.join(f'{k} {len(v)}' for k, v in seqs.items())}); measured model {model.name}; "
+          f"settings {SETTINGS or 'defaults'}")
     models = ["gaussian", model]
     store = {}
 
