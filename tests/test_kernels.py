@@ -258,3 +258,96 @@ def test_settings_a_plan_does_not_cover_go_the_normal_way(monkeypatch):
     window_blur_map(img, None, settings_of({"block": 16}, "test"))  # learnt for 16 ...
     with pytest.raises(TypeError, match="block"):
         settings_of({"block": 16.0}, "test")  # ... a float block is refused at the door, every time
+
+
+def _table_invert_numpy(t, r, cos2=None):
+    """The NumPy reading of a tabulated level that ``LevelTable.invert`` compiled (issue 29):
+    the reference its compiled pass must equal bit for bit."""
+    x_all = -np.asarray(r, dtype=float).ravel()
+    nb_all = x_all.size
+    c2 = np.ones(nb_all) if cos2 is None else np.clip(np.broadcast_to(np.asarray(cos2, float).ravel(), (nb_all,)),
+                                                      0.5, 1.0)
+    rows_in = np.nonzero(np.isfinite(x_all))[0]
+    out_all, lo_all, hi_all = np.full(nb_all, np.nan), np.zeros(nb_all, bool), np.zeros(nb_all, bool)
+    if rows_in.size == 0:
+        return out_all, lo_all, hi_all
+    x, c2 = x_all[rows_in], c2[rows_in]
+    m = t.thetas.size
+    pos = np.interp(np.arccos(np.sqrt(c2)), t.thetas, np.arange(m, dtype=float))
+    i0 = np.minimum(np.floor(pos).astype(int), max(m - 2, 0))
+    w = (pos - i0)[:, None]
+    Q = -t.ratio
+    curve = (1.0 - w) * Q[i0] + w * Q[np.minimum(i0 + 1, m - 1)]
+    S = np.log(t.sigma)
+    valid = np.isfinite(curve)
+    fin = np.isfinite(x) & valid.any(axis=1)
+    first = np.argmax(valid, axis=1)
+    last = valid.shape[1] - 1 - np.argmax(valid[:, ::-1], axis=1)
+    with np.errstate(invalid="ignore"):
+        below_n = np.sum(valid & (curve < x[:, None]), axis=1)
+    k = first + below_n
+    lo, hi = fin & (below_n == 0), fin & (k > last)
+    good = fin & ~lo & ~hi
+    out = np.full(x.size, np.nan)
+    rows = np.nonzero(good)[0]
+    kk = k[rows]
+    c0, c1 = curve[rows, kk - 1], curve[rows, kk]
+    out[rows] = np.exp(S[kk - 1] + (x[rows] - c0) / (c1 - c0) * (S[kk] - S[kk - 1]))
+    out_all[rows_in], lo_all[rows_in], hi_all[rows_in] = out, lo, hi
+    return out_all, lo_all, hi_all
+
+
+def _same_bits(a, b):
+    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+
+
+def _table_inputs(t, n=4000):
+    """Ratios over and beyond the table (the nodes themselves, NaN, inf) and cos^2 over and
+    beyond 0.5-1 (the orientations' nodes and their ends too)."""
+    fin = t.ratio[np.isfinite(t.ratio)]
+    r = np.concatenate([RNG.uniform(fin.min() - 0.2, fin.max() + 0.2, n), fin, [np.nan, np.inf, -np.inf]])
+    c2 = np.concatenate([RNG.uniform(0.4, 1.1, n), np.cos(np.resize(t.thetas, fin.size)) ** 2, [0.5, 1.0, 0.7]])
+    return r, c2
+
+
+def test_a_tabulated_levels_compiled_inversion_is_the_numpy_one_bit_for_bit():
+    from blurlib.estimate.models import DISC
+    from blurlib.estimate.psf_tables import level_table
+    from blurlib.estimate.scales import TABULATED_LEVELS
+
+    for pair in TABULATED_LEVELS:
+        t = level_table(DISC, pair)
+        r, c2 = _table_inputs(t)
+        for cos2 in (c2, None, 0.8):
+            got, want = t.invert(r, cos2), _table_invert_numpy(t, r, cos2)
+            assert all(_same_bits(a, b) for a, b in zip(got, want)), (pair, cos2 is None)
+        assert 0 < np.isfinite(got[0]).sum() < r.size and got[1].any() and got[2].any()  # all three cases met
+
+
+def test_a_tabulated_levels_blocks_are_read_as_before():
+    """``LevelTable.invert_level`` (one compiled pass) against the NumPy steps of
+    ``scales._invert_level`` it replaced: the table at r, r - dr and r + dr, eps and the flags."""
+    from blurlib.estimate.models import DISC
+    from blurlib.estimate.psf_tables import level_table
+    from blurlib.estimate.scales import TABULATED_LEVELS, ratio_limit
+
+    pair = TABULATED_LEVELS[1]
+    t = level_table(DISC, pair)
+    r, c2 = _table_inputs(t)
+    nb = r.size
+    dr = np.abs(RNG.normal(0.0, 0.05, nb))
+    dr[::97] = np.nan
+    ok = np.isfinite(r) & (RNG.uniform(size=nb) < 0.9)
+    r = np.where(ok, r, np.nan)
+    strong = RNG.uniform(size=nb) < 0.7
+    limit = ratio_limit((pair[0] / 2.0, pair[0], pair[1]))
+    s3, lo3, hi3 = _table_invert_numpy(t, np.concatenate([r, r - dr, r + dr]), np.concatenate([c2, c2, c2]))
+    est, lo, hi = s3[:nb], lo3[:nb], hi3[:nb]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eps = 0.5 * (s3[nb:2 * nb] - s3[2 * nb:]) / est
+    eps[~np.isfinite(eps)] = np.inf
+    with np.errstate(invalid="ignore"):
+        want = (est, eps, ok & lo & strong, ok & hi, ok & (r - dr <= limit))
+    got = t.invert_level(r, dr, c2, ok, strong, limit)
+    assert all(_same_bits(a, b) for a, b in zip(got, want))
+    assert np.isfinite(got[1]).sum() > nb // 2 and got[2].any() and got[3].any() and got[4].any()

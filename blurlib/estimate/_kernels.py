@@ -22,9 +22,9 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   into bands on threads (``workers``), each block in one band: the same sums, bit for bit.
 * **The exact median** of the noise estimate (:func:`noise_median`).
 * **The per-block stages** (:func:`pool_blocks`, :func:`invert_blocks`, :func:`blend_blocks`,
-  :func:`classify_blocks`): the pooling of a coarse level's sums, a level's inversion and
-  predicted precision, the blending of the levels with the misfit and the blocks' status,
-  block by block in
+  :func:`classify_blocks`, and a tabulated model's :func:`invert_table_level`): the pooling of
+  a coarse level's sums, a level's inversion and predicted precision, the blending of the
+  levels with the misfit and the blocks' status, block by block in
   float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
   their call overhead, as much for a window as for the whole frame).
 * **The texture model's block energies** (:func:`block_energy`, :func:`pool_sums`): the
@@ -440,12 +440,11 @@ def _opposite_edge(g, y, x, dy, dx, reach, v0, level):
     H, W = g.shape
     pos = v0 > 0
     if y - reach * dy >= 0 and y + reach * dy < H and x - reach * dx >= 0 and x + reach * dx < W:
-        for k in range(-reach, reach + 1):  # inside the plane: no clamping
-            v = g[y + k * dy, x + k * dx]
-            if pos:
-                if -v >= level:
-                    return True
-            elif v >= level:
+        # inside the plane: no clamping; -v >= level as (-1) * v >= level (an exact negation),
+        # without a branch on the sign in the loop
+        sg = np.float32(-1.0) if pos else np.float32(1.0)
+        for k in range(-reach, reach + 1):
+            if sg * g[y + k * dy, x + k * dx] >= level:
                 return True
         return False
     for k in range(-reach, reach + 1):
@@ -564,6 +563,10 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
     n8 = (n + 7) // 8
     cand = np.zeros(8 * n8, np.uint8)
     words = cand.view(np.uint64)  # to skip eight non-candidates at a time
+    lst = np.empty(8 * n8, np.int64)  # a row's candidates (their column offsets)
+    bcol = np.empty(max(n, 1), np.int64)  # each candidate column's block column, made once
+    for i in range(n):
+        bcol[i] = (ex0 + i) * f // block
     for y in range(ey0, ey1):
         brow = (y * f // block - gr0) * nbx - gc0
         # non-maximum suppression on the middle derivative along the dominant axis, for the
@@ -580,79 +583,84 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
             hz = np.uint8(abs(ixr[i]) >= abs(iyr[i]))
             okx = np.uint8((ax > thr) & (ax >= abs(gxr[i])) & (ax > abs(gxr[i + 2])))
             oky = np.uint8((ay > thr) & (ay >= abs(gyu[i])) & (ay > abs(gyd[i])))
-            cand[i] = (okx & hz) | (oky & (np.uint8(1) - hz))
+            cand[i] = (okx & hz) | ((oky & (np.uint8(1) - hz)) << 1)  # 1: along x, 2: along y
+        # the row's candidates listed without a branch per pixel (a test per pixel mispredicts
+        # where candidates are scattered, as on natural texture), then visited in order
+        nc = 0
         for w in range(n8):
             if words[w] == 0:
                 continue
             for i in range(8 * w, 8 * w + 8):
-                if cand[i] == 0:
-                    continue
-                x = ex0 + i
-                hz = abs(gxi[y, x]) >= abs(gyi[y, x])
-                v0 = g1x[y, x] if hz else g1y[y, x]
-                if want_edge:
-                    edge[y, x] = True
-                if y >= yin or x >= xin:
-                    continue
-                bid = brow + x * f // block
-                if use_near and near[y, x] != 0:
-                    had_sat[bid] = True
-                    continue
-                dy, dx = (0, 1) if hz else (1, 0)
-                g = g1x if hz else g1y
-                # an opposite-signed edge within reach: the step model does not hold
-                if _opposite_edge(g, y, x, dy, dx, reach, v0, line_ratio * abs(v0)):
-                    had_ambiguous[bid] = True
-                    if want_amb:
-                        amb_idx[n_amb] = y * W + x
-                        amb_bid[n_amb] = bid
-                    n_amb += 1
-                    continue
-                if straight and not _straight_at(gxi, gyi, g, y, x, sreach_px, stol, slack, v0):
-                    had_ambiguous[bid] = True
-                    continue
-                # sub-pixel offset from the middle scale, then the three log-quadratic peaks
-                lm1 = _log_abs(g[y - dy, x - dx])
-                l01 = _log_abs(v0)
-                lp1 = _log_abs(g[y + dy, x + dx])
-                curv = lm1 - 2.0 * l01 + lp1
-                delta = 0.0
-                if curv < -1e-9:
-                    delta = min(max((lm1 - lp1) / (2.0 * curv), -0.5), 0.5)
-                if c0.size == 0:  # the fine scale is ALONG_EDGE: the isotropic gradient's planes
-                    gi = gxi if hz else gyi
-                    vm0, v00, vp0 = gi[y - dy, x - dx], gi[y, x], gi[y + dy, x + dx]
-                elif hz:
-                    vm0, v00, vp0 = _deriv3_x(Sy, c0, y, x)
-                else:
-                    vm0, v00, vp0 = _deriv3_y(Sx, c0, y, x)
-                if hz:
-                    vm2, v02, vp2 = _deriv3_x(Sy, c2, y, x)
-                else:
-                    vm2, v02, vp2 = _deriv3_y(Sx, c2, y, x)
-                lm0 = _log_abs(vm0)
-                l00 = _log_abs(v00)
-                lp0 = _log_abs(vp0)
-                lm2 = _log_abs(vm2)
-                l02 = _log_abs(v02)
-                lp2 = _log_abs(vp2)
-                p0 = math.exp(l00 + 0.5 * delta * (lp0 - lm0) + 0.5 * delta * delta * (lp0 - 2.0 * l00 + lm0))
-                p1 = math.exp(l01 + 0.5 * delta * (lp1 - lm1) + 0.5 * delta * delta * (lp1 - 2.0 * l01 + lm1))
-                p2 = math.exp(l02 + 0.5 * delta * (lp2 - lm2) + 0.5 * delta * delta * (lp2 - 2.0 * l02 + lm2))
-                num = p0 - p1
-                den = p1 - p2
-                if not (num > 0 and den > 0):
-                    had_unstable[bid] = True
-                    continue
-                gxa = np.float64(gxi[y, x])
-                gya = np.float64(gyi[y, x])
-                c2x = gxa * gxa / max(gxa * gxa + gya * gya, 1e-30)
-                if not hz:
-                    c2x = 1.0 - c2x  # cos^2 of the angle to the profile's axis
-                snum[bid] += num
-                sden[bid] += den
-                sw[bid] += den * c2x
-                cnt[bid] += 1
+                lst[nc] = i
+                nc += cand[i] != 0
+        for t in range(nc):
+            i = lst[t]
+            x = ex0 + i
+            hz = cand[i] == 1
+            v0 = g1x[y, x] if hz else g1y[y, x]
+            if want_edge:
+                edge[y, x] = True
+            if y >= yin or x >= xin:
+                continue
+            bid = brow + bcol[i]
+            if use_near and near[y, x] != 0:
+                had_sat[bid] = True
+                continue
+            dy, dx = (0, 1) if hz else (1, 0)
+            g = g1x if hz else g1y
+            # an opposite-signed edge within reach: the step model does not hold
+            if _opposite_edge(g, y, x, dy, dx, reach, v0, line_ratio * abs(v0)):
+                had_ambiguous[bid] = True
+                if want_amb:
+                    amb_idx[n_amb] = y * W + x
+                    amb_bid[n_amb] = bid
+                n_amb += 1
+                continue
+            if straight and not _straight_at(gxi, gyi, g, y, x, sreach_px, stol, slack, v0):
+                had_ambiguous[bid] = True
+                continue
+            # sub-pixel offset from the middle scale, then the three log-quadratic peaks
+            lm1 = _log_abs(g[y - dy, x - dx])
+            l01 = _log_abs(v0)
+            lp1 = _log_abs(g[y + dy, x + dx])
+            curv = lm1 - 2.0 * l01 + lp1
+            delta = 0.0
+            if curv < -1e-9:
+                delta = min(max((lm1 - lp1) / (2.0 * curv), -0.5), 0.5)
+            if c0.size == 0:  # the fine scale is ALONG_EDGE: the isotropic gradient's planes
+                gi = gxi if hz else gyi
+                vm0, v00, vp0 = gi[y - dy, x - dx], gi[y, x], gi[y + dy, x + dx]
+            elif hz:
+                vm0, v00, vp0 = _deriv3_x(Sy, c0, y, x)
+            else:
+                vm0, v00, vp0 = _deriv3_y(Sx, c0, y, x)
+            if hz:
+                vm2, v02, vp2 = _deriv3_x(Sy, c2, y, x)
+            else:
+                vm2, v02, vp2 = _deriv3_y(Sx, c2, y, x)
+            lm0 = _log_abs(vm0)
+            l00 = _log_abs(v00)
+            lp0 = _log_abs(vp0)
+            lm2 = _log_abs(vm2)
+            l02 = _log_abs(v02)
+            lp2 = _log_abs(vp2)
+            p0 = math.exp(l00 + 0.5 * delta * (lp0 - lm0) + 0.5 * delta * delta * (lp0 - 2.0 * l00 + lm0))
+            p1 = math.exp(l01 + 0.5 * delta * (lp1 - lm1) + 0.5 * delta * delta * (lp1 - 2.0 * l01 + lm1))
+            p2 = math.exp(l02 + 0.5 * delta * (lp2 - lm2) + 0.5 * delta * delta * (lp2 - 2.0 * l02 + lm2))
+            num = p0 - p1
+            den = p1 - p2
+            if not (num > 0 and den > 0):
+                had_unstable[bid] = True
+                continue
+            gxa = np.float64(gxi[y, x])
+            gya = np.float64(gyi[y, x])
+            c2x = gxa * gxa / max(gxa * gxa + gya * gya, 1e-30)
+            if not hz:
+                c2x = 1.0 - c2x  # cos^2 of the angle to the profile's axis
+            snum[bid] += num
+            sden[bid] += den
+            sw[bid] += den * c2x
+            cnt[bid] += 1
     return snum, sden, sw, cnt, had_sat, had_unstable, had_ambiguous, n_amb
 
 
@@ -946,6 +954,96 @@ def invert_blocks(snum, sden, cnt, mc2, min_edge_pixels, approx, rr, ss, sa, sb,
         eps[i] = ep if math.isfinite(ep) else np.inf
         below[i] = bel and st
     return ok, r, est, eps, below, over, dr, strong
+
+
+@njit(inline="always", **_JITB)
+def _table_read(x, c2, thetas, nodes, q, logs):
+    """:meth:`blurlib.estimate.psf_tables.LevelTable.invert` of one value ``x = -r``: ``(sigma,
+    lo, hi)``, with the float64 operations of its NumPy passes in their order (the angle's
+    node by ``numpy.interp``'s algorithm, the curve between two orientations, the count of
+    nodes below ``x``, the log-linear reading)."""
+    if not math.isfinite(x):
+        return np.nan, False, False
+    m = thetas.size
+    th = math.acos(math.sqrt(min(max(c2, 0.5), 1.0)))  # np.clip, then np.arccos(np.sqrt(.))
+    if th < thetas[0]:  # numpy.interp's left and right: the end nodes
+        pos = nodes[0]
+    elif th > thetas[m - 1]:
+        pos = nodes[m - 1]
+    else:
+        pos = _interp(th, thetas, nodes, -1)[0]
+    if pos != pos:  # a NaN cos^2 (no block has one): no reading
+        return np.nan, False, False
+    i0 = min(int(math.floor(pos)), max(m - 2, 0))
+    i1 = min(i0 + 1, m - 1)
+    w = pos - i0
+    first = -1
+    last = -1
+    below_n = 0
+    for j in range(q.shape[1]):
+        cj = (1.0 - w) * q[i0, j] + w * q[i1, j]
+        if math.isfinite(cj):
+            if first < 0:
+                first = j
+            last = j
+            if cj < x:
+                below_n += 1
+    if first < 0:  # no curve at this orientation
+        return np.nan, False, False
+    k = first + below_n
+    if below_n == 0:
+        return np.nan, True, False
+    if k > last:
+        return np.nan, False, True
+    ca = (1.0 - w) * q[i0, k - 1] + w * q[i1, k - 1]
+    cb = (1.0 - w) * q[i0, k] + w * q[i1, k]
+    t = (x - ca) / (cb - ca)
+    return math.exp(logs[k - 1] + t * (logs[k] - logs[k - 1])), False, False
+
+
+@njit(**_JITB)
+def invert_table(x, c2, thetas, nodes, q, logs):
+    """:meth:`blurlib.estimate.psf_tables.LevelTable.invert` value by value: ``x = -r`` and
+    ``c2`` (cos^2, unclipped) float64 ``(n,)``; ``thetas`` the table's angles, ``nodes`` their
+    indices as floats, ``q = -ratio`` ``(m, k)`` and ``logs = log(sigma)`` ``(k,)`` (NumPy's
+    logarithm, made once per table). Returns ``sigma, lo, hi``."""
+    n = x.size
+    out = np.full(n, np.nan)
+    lo = np.zeros(n, np.bool_)
+    hi = np.zeros(n, np.bool_)
+    for i in range(n):
+        out[i], lo[i], hi[i] = _table_read(x[i], c2[i], thetas, nodes, q, logs)
+    return out, lo, hi
+
+
+@njit(**_JITB)
+def invert_table_level(r, dr, mc2, ok, strong, limit, thetas, nodes, q, logs):
+    """The tabulated model's inversion of one level, per block (the ``table`` branch of
+    :func:`blurlib.estimate.scales._invert_level`): the table read at ``r``, ``r - dr`` and
+    ``r + dr`` (:func:`_table_read`), the predicted relative std ``0.5 (s(r - dr) - s(r + dr))
+    / s(r)`` (inf where not finite) and the flags. Returns ``est, eps, below, over, past``:
+    ``below = ok & lo & strong``, ``over = ok & hi``, ``past = ok & (r - dr <= limit)``.
+    """
+    n = r.size
+    est = np.full(n, np.nan)
+    eps = np.full(n, np.inf)
+    below = np.zeros(n, np.bool_)
+    over = np.zeros(n, np.bool_)
+    past = np.zeros(n, np.bool_)
+    for i in range(n):
+        ri = r[i]
+        di = dr[i]
+        c2 = mc2[i]
+        e, lo, hi = _table_read(-ri, c2, thetas, nodes, q, logs)
+        s_hi = _table_read(-(ri - di), c2, thetas, nodes, q, logs)[0]
+        s_lo = _table_read(-(ri + di), c2, thetas, nodes, q, logs)[0]
+        ep = 0.5 * (s_hi - s_lo) / e
+        est[i] = e
+        eps[i] = ep if math.isfinite(ep) else np.inf
+        below[i] = ok[i] and lo and strong[i]
+        over[i] = ok[i] and hi
+        past[i] = ok[i] and ri - di <= limit
+    return est, eps, below, over, past
 
 
 @njit(inline="always", **_JITB)
@@ -1611,6 +1709,10 @@ def warm() -> None:
     ok, r, est, eps, below, over, dr, strong = invert_blocks(
         sums, sums[::-1].copy(), cnts, sums, 4, False, rr, rr[::-1].copy(), 1.0, 2.0, 0.5, 1.0, 1.0, 0.0,
         0.05, 6.0, 1e-3, 1.0, 1.0, 2.0, 1e-2)
+    th6 = np.linspace(0.0, math.pi / 4.0, 6)
+    q6 = -np.linspace(2.0, 0.5, 6 * 5).reshape(6, 5)
+    invert_table(-r, sums, th6, np.arange(6.0), q6, np.log(rr[1:6]))
+    invert_table_level(r, dr, sums, ok, strong, 0.25, th6, np.arange(6.0), q6, np.log(rr[1:6]))
     stack = np.stack([est, est])
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
                  np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6, np.zeros(est.shape[0], np.int64))

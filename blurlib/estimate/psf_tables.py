@@ -26,11 +26,12 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from .derivatives import _pyramid_depth
+from .derivatives import _kn, _pyramid_depth
 from .edges import _measure_plane
 from .frame import _prepare, prepare_frame
 from .models import DISC, PSFModel
@@ -85,53 +86,38 @@ class LevelTable:
     ratio: np.ndarray
     spread: np.ndarray
 
+    @cached_property
+    def _compiled(self) -> tuple:
+        """The table as :func:`._kernels.invert_table` reads it: ``(thetas, their indices as
+        floats, -ratio, log(sigma))``, made once (NumPy's logarithm, as the reading's)."""
+        th = np.ascontiguousarray(self.thetas, dtype=float)
+        return (th, np.arange(th.size, dtype=float), np.ascontiguousarray(-self.ratio, dtype=float),
+                np.log(np.asarray(self.sigma, dtype=float)))
+
     def invert(self, r, cos2=None):
         """Model sigma (px) of ratios ``r``, and masks: ratio above the table (blur below its
         range), below it (blur beyond its range).
 
         ``cos2``: cos^2 of the angle between edge normal and profile axis per value (0.5-1;
-        default 1). Log sigma is interpolated linearly in the ratio along the curve.
+        default 1). Log sigma is interpolated linearly in the ratio along the curve between
+        the two nearest orientations. Each value is read on its own (NaN ratios read NaN and
+        neither mask), in one compiled pass (:func:`._kernels.invert_table`).
         """
-        x_all = -np.asarray(r, dtype=float).ravel()  # increasing with sigma
-        nb_all = x_all.size
-        c2 = np.ones(nb_all) if cos2 is None else np.clip(np.broadcast_to(np.asarray(cos2, float).ravel(), (nb_all,)), 0.5, 1.0)
-        # only the finite ratios (a map's blocks are mostly without one): each value's reading
-        # depends on itself alone, NaN ratios read NaN and neither mask
-        rows_in = np.nonzero(np.isfinite(x_all))[0]
-        out_all = np.full(nb_all, np.nan)
-        lo_all = np.zeros(nb_all, bool)
-        hi_all = np.zeros(nb_all, bool)
-        if rows_in.size == 0:
-            return out_all, lo_all, hi_all
-        x, c2 = x_all[rows_in], c2[rows_in]
-        nb = x.size
-        th = np.arccos(np.sqrt(c2))
-        m = self.thetas.size
-        pos = np.interp(th, self.thetas, np.arange(m, dtype=float))
-        i0 = np.minimum(np.floor(pos).astype(int), max(m - 2, 0))
-        w = (pos - i0)[:, None]
-        Q = -self.ratio
-        curve = (1.0 - w) * Q[i0] + w * Q[np.minimum(i0 + 1, m - 1)]  # (nb, n), NaN outside
-        S = np.log(self.sigma)
-        valid = np.isfinite(curve)
-        fin = np.isfinite(x) & valid.any(axis=1)
-        first = np.argmax(valid, axis=1)
-        last = valid.shape[1] - 1 - np.argmax(valid[:, ::-1], axis=1)
-        with np.errstate(invalid="ignore"):
-            below_n = np.sum(valid & (curve < x[:, None]), axis=1)
-        k = first + below_n
-        lo = fin & (below_n == 0)
-        hi = fin & (k > last)
-        good = fin & ~lo & ~hi
-        out = np.full(nb, np.nan)
-        if good.any():
-            rows = np.nonzero(good)[0]
-            kk = k[rows]
-            c0, c1 = curve[rows, kk - 1], curve[rows, kk]
-            t = (x[rows] - c0) / (c1 - c0)
-            out[rows] = np.exp(S[kk - 1] + t * (S[kk] - S[kk - 1]))
-        out_all[rows_in], lo_all[rows_in], hi_all[rows_in] = out, lo, hi
-        return out_all, lo_all, hi_all
+        x = np.ascontiguousarray(-np.asarray(r, dtype=float).ravel())  # increasing with sigma
+        c2 = np.ones(x.size) if cos2 is None else np.ascontiguousarray(
+            np.broadcast_to(np.asarray(cos2, float).ravel(), (x.size,)))
+        return _kn().invert_table(x, c2, *self._compiled)
+
+    def invert_level(self, r, dr, cos2, ok, strong, limit: float):
+        """A level's blocks read on the table (:func:`blurlib.estimate.scales._invert_level`):
+        ``est, eps, below, over, past`` from the ratios ``r``, their noise ``dr``, the blocks'
+        ``cos2``, ``ok`` (a ratio) and ``strong`` (well out of the noise), and the large-blur
+        limit of the ratio (:func:`.scales.ratio_limit`); one compiled pass
+        (:func:`._kernels.invert_table_level`)."""
+        nb = r.size
+        c2 = np.ascontiguousarray(np.broadcast_to(np.asarray(cos2, float).ravel(), (nb,)))
+        return _kn().invert_table_level(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(dr, dtype=float),
+                                        c2, ok, strong, float(limit), *self._compiled)
 
 
 def _edge_side(pair, sigma: float, f: float) -> int:

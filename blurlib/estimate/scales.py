@@ -203,25 +203,13 @@ def _invert_level(m: dict, pl, scl, pair, f: float, inversion: str, min_edge_pix
         np.ascontiguousarray(cnt, np.int64), np.ascontiguousarray(mc2, np.float64), int(min_edge_pixels),
         *_invert_args(pl, scl, pair, f, inversion))
     if table is not None:
-        # a tabulated model: the ratio itself is inverted, per orientation (psf_tables)
-        # (r, r - dr, r + dr in one call: each value's reading depends on itself alone)
-        nb = r.size
-        c2 = np.broadcast_to(np.asarray(mc2, float).ravel(), (nb,))
-        s3, lo3, hi3 = table.invert(np.concatenate([r, r - dr, r + dr]), np.concatenate([c2, c2, c2]))
-        est, lo, hi = s3[:nb], lo3[:nb], hi3[:nb]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s_hi = s3[nb:2 * nb]
-            s_lo = s3[2 * nb:]
-            eps = 0.5 * (s_hi - s_lo) / est
-        eps[~np.isfinite(eps)] = np.inf
-        below = ok & lo & strong
-        # past the fold where the ratio is within its noise (dr, one std, as for eps) of the
-        # large-blur limit of every PSF (ratio_limit): a measured curve that dips below the
-        # limit (the disc's does, past ~2 sigma_a) rises back to it, so such a ratio is as
-        # likely a blur far beyond the level as the one the table gives (_nest_ranges)
-        over = ok & hi
-        with np.errstate(invalid="ignore"):
-            past = ok & (r - dr <= ratio_limit(scl))
+        # a tabulated model: the ratio itself is inverted, per orientation (psf_tables), at
+        # r and r -+ dr (one std, for eps) in one compiled pass; 'blur below range' only where
+        # the edge is strong; 'past' where the ratio is within its noise of the large-blur
+        # limit of every PSF (ratio_limit): a measured curve that dips below the limit (the
+        # disc's does, past ~2 sigma_a) rises back to it, so such a ratio is as likely a blur
+        # far beyond the level as the one the table gives (_nest_ranges)
+        est, eps, below, over, past = table.invert_level(r, dr, mc2, ok, strong, ratio_limit(scl))
     else:
         past = None
     model = np.where(ok & np.isfinite(est), 1, 0).astype(np.int8)  # BlockModel.STEP / NONE
