@@ -107,7 +107,7 @@ def test_blur_equals_mean_blur_on_one_frame(approach, online):
 def test_psf_is_passed_to_the_estimator(approach, psf):
     mon = LoomingMonitor(speed=SPEED, r_min=R_MIN, psf=psf, block=32)
     frame = approach.frames[3]
-    assert mon.settings["psf"] == psf
+    assert mon.settings.psf == psf and mon.psf == psf
     assert mon.update(frame).blur == mean_blur(frame, 0.5, psf=psf, block=32)
 
 
