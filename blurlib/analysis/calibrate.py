@@ -42,12 +42,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .._checks import _abbrev, _number, _positive, _series
+from .._checks import _abbrev, _choice, _number, _positive, _series
 from .experiment import looming_table
 from ..simulate.optics import paper_camera
 from ..simulate.optics import Camera, blur_constant_mm2
 from ..collision.looming import looming as _looming
-from ..collision.monitor import LoomingMonitor
+from ..collision.monitor import STATISTICS, LoomingMonitor
 from ..estimate.models import _check_psf
 from ..estimate.psf_measure import MeasuredPSF, measure_psf, psf_from_dict
 from ..estimate.psf_tables import load_tables, save_tables
@@ -77,7 +77,9 @@ __all__ = [
     "range_error_summary",
     "LensCalibration",
     "CALIBRATION_VERSION",
+    "CALIBRATION_VERSIONS_READ",
     "FRAME_RULES",
+    "blur_column",
     "calibrate_lens",
     "load_calibration",
     "measure_frames",
@@ -1181,10 +1183,22 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
 
 
 # --- a lens calibration kept on disk (issue 28) ---------------------------------------------------
-#: Version of the calibration file :meth:`LensCalibration.save` writes.
-CALIBRATION_VERSION = 1
-#: The per-frame rules of ``blurlib loom`` (and :func:`blurlib.analysis.experiment.looming_table`).
-FRAME_RULES = {"window": 0.5, "min_valid_blocks": 3, "max_beyond_fraction": 0.5}
+#: Version of the calibration file :meth:`LensCalibration.save` writes. Version 2 added
+#: ``frame_rules["statistic"]``; a version-1 file (without it) reads as ``"mean"``.
+CALIBRATION_VERSION = 2
+#: The calibration file versions :func:`load_calibration` reads.
+CALIBRATION_VERSIONS_READ = (1, 2)
+#: The per-frame rules of ``blurlib loom`` (and :func:`blurlib.analysis.experiment.looming_table`):
+#: the window, the validity rules and the window statistic (``"mean"``, the paper's, or
+#: ``"median"``: :class:`blurlib.LoomingMonitor`'s ``statistic``).
+FRAME_RULES = {"window": 0.5, "min_valid_blocks": 3, "max_beyond_fraction": 0.5, "statistic": "mean"}
+
+
+def blur_column(rules=None) -> str:
+    """The name of the blur column a table measured with ``rules`` holds: ``"blur_mean"``
+    (the default statistic) or ``"blur_median"`` (``rules["statistic"] == "median"``)."""
+    stat = (rules or {}).get("statistic", "mean")
+    return f"blur_{_choice('statistic', stat, STATISTICS)}"
 
 
 @dataclass(frozen=True)
@@ -1201,7 +1215,8 @@ class LensCalibration:
     lens : QuadratureCalibration
         ``sigma^2 = sigma0^2 + (K |1/R - 1/R_f|)^2`` fitted on the calibration frames.
     rules : dict
-        ``window``, ``min_valid_blocks``, ``max_beyond_fraction`` of each frame's blur
+        ``window``, ``min_valid_blocks``, ``max_beyond_fraction`` and ``statistic`` (the
+        window's mean or median blur, the one the lens was fitted to) of each frame's blur
         (:data:`FRAME_RULES`).
     settings : dict
         Other estimator settings (``noise``, ...), JSON-plain values only.
@@ -1219,9 +1234,15 @@ class LensCalibration:
     holdout: dict = field(default_factory=dict)
     source: str = ""
 
+    @property
+    def statistic(self) -> str:
+        """The window statistic the calibration was fitted with (``"mean"`` or ``"median"``)."""
+        return self.rules.get("statistic", "mean")
+
     def monitor(self, speed, r_min, **kwargs):
         """A :class:`blurlib.LoomingMonitor` with this PSF, the corrected form (``offset``
-        ``c_f = K / R_f`` and ``floor`` sigma0; the near side of focus) and the frame rules."""
+        ``c_f = K / R_f`` and ``floor`` sigma0; the near side of focus) and the frame rules
+        (its window statistic among them; ``statistic=`` in ``kwargs`` overrides it)."""
         kw = dict(self.rules, psf=self.psf, offset=self.lens.focus_offset_px, floor=self.lens.floor_px,
                   **self.settings)
         kw.update(kwargs)
@@ -1236,9 +1257,9 @@ class LensCalibration:
                 "rms_residual_px": self.lens.rms_residual_px, "status": self.lens.status}
         return {"format": "blurlib-calibration", "version": CALIBRATION_VERSION,
                 "model": "sigma^2 = floor_px^2 + (slope_px_mm * |1/R - 1/focus_mm|)^2; sigma the window's "
-                         "mean blur (px) under psf, R the range (mm)",
+                         f"{self.statistic} blur (px; frame_rules.statistic) under psf, R the range (mm)",
                 "source": self.source, "psf": psf, "psf_tables": tables, "lens": lens,
-                "frame_rules": dict(self.rules), "settings": dict(self.settings), "holdout": dict(self.holdout)}
+                "frame_rules": dict(self.rules, statistic=self.statistic), "settings": dict(self.settings), "holdout": dict(self.holdout)}
 
     def save(self, path) -> Path:
         """Write the calibration to ``path`` (JSON) and a measured PSF's tables beside it
@@ -1263,17 +1284,21 @@ def load_calibration(path) -> LensCalibration:
         raise ValueError(f"calibration file {str(path)!r} is not JSON: {exc}") from None
     if not isinstance(d, dict) or d.get("format") != "blurlib-calibration":
         raise ValueError(f"{str(path)!r} is not a blurlib calibration (format 'blurlib-calibration')")
-    if d.get("version") != CALIBRATION_VERSION:
+    if d.get("version") not in CALIBRATION_VERSIONS_READ:
         raise ValueError(f"calibration {str(path)!r} is version {d.get('version')!r}; this blurlib reads "
-                         f"version {CALIBRATION_VERSION}")
+                         f"versions {', '.join(map(str, CALIBRATION_VERSIONS_READ))}")
     try:
         psf = psf_from_dict(d["psf"]) if isinstance(d["psf"], dict) else _check_psf(d["psf"]).name
         ln = d["lens"]
         lens = QuadratureCalibration(float(ln["slope_px_mm"]), float(ln["focus_mm"]), float(ln["floor_px"]),
                                      bool(ln["focus_fitted"]), int(ln["n_frames"]), (), str(ln["status"]))
-        rules = {k: d["frame_rules"][k] for k in FRAME_RULES}
-    except (KeyError, TypeError) as exc:
+        rules = {k: d["frame_rules"][k] for k in FRAME_RULES if k != "statistic"}
+        rules["statistic"] = d["frame_rules"].get("statistic", "mean")  # version 1: the mean
+    except (KeyError, TypeError, AttributeError) as exc:
         raise ValueError(f"calibration {str(path)!r} is missing a field or has a wrong one: {exc!r}") from None
+    if rules["statistic"] not in STATISTICS:
+        raise ValueError(f"calibration {str(path)!r} has frame_rules.statistic {rules['statistic']!r}; "
+                         f"expected one of {STATISTICS}")
     if isinstance(psf, MeasuredPSF) and d.get("psf_tables"):
         tp = path.parent / d["psf_tables"]
         if tp.is_file():
@@ -1292,7 +1317,7 @@ def measure_frames(frames, psf="gaussian", *, rules=None, labels=None, **setting
     psf : str or PSFModel
     rules : dict, optional
         :data:`FRAME_RULES` (the default) or another ``window`` / ``min_valid_blocks`` /
-        ``max_beyond_fraction``.
+        ``max_beyond_fraction`` / ``statistic``.
     labels : sequence of str, optional
         A name per frame (the ``file`` column).
     **settings
@@ -1301,16 +1326,18 @@ def measure_frames(frames, psf="gaussian", *, rules=None, labels=None, **setting
     Returns
     -------
     pandas.DataFrame
-        ``frame``, ``file``, ``blur_mean`` (px), ``n_valid_blocks``, ``n_window_blocks``,
+        ``frame``, ``file``, ``blur_mean`` (px; ``blur_median`` with ``rules["statistic"] ==
+        "median"``, :func:`blur_column`), ``n_valid_blocks``, ``n_window_blocks``,
         ``n_beyond_range``, ``reason``.
     """
+    col = blur_column(rules)
     mon = LoomingMonitor(1.0, 1.0, psf=psf, on_error="nan", history=0, **dict(rules or FRAME_RULES), **settings)
     rows = []
     for i, f in enumerate(frames):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             s = mon.update(f)
-        rows.append({"frame": i, "file": str(labels[i]) if labels is not None else str(i), "blur_mean": s.blur,
+        rows.append({"frame": i, "file": str(labels[i]) if labels is not None else str(i), col: s.blur,
                      "n_valid_blocks": s.n_valid_blocks, "n_window_blocks": s.n_window_blocks,
                      "n_beyond_range": s.n_beyond_range, "reason": s.reason})
     return pd.DataFrame(rows)
@@ -1319,18 +1346,21 @@ def measure_frames(frames, psf="gaussian", *, rules=None, labels=None, **setting
 def range_table(blur: pd.DataFrame, calibration: LensCalibration, side: str = "near") -> pd.DataFrame:
     """Range from blur per frame: ``frame``, ``blur_mean``, ``range_from_blur_mm`` and ``reason``.
 
-    ``blur`` is :func:`measure_frames`'s table; ``reason`` is the frame's own (why it has no
+    ``blur`` is :func:`measure_frames`'s table, measured with the calibration's rules: its
+    blur column is ``blur_median`` for a calibration fitted on the window median
+    (:func:`blur_column`), and so is the output's. ``reason`` is the frame's own (why it has no
     blur) or the text of :data:`RANGE_REASONS` where the calibration cannot invert it (inside
     the depth of field, past the far limit), empty where a range is given.
     """
     if not isinstance(calibration, LensCalibration):
         raise TypeError(f"calibration must be a LensCalibration, got {type(calibration).__name__}")
-    _require(blur, ["frame", "blur_mean"], "blur")
-    g = blur["blur_mean"].to_numpy(float)
+    col = blur_column(calibration.rules)
+    _require(blur, ["frame", col], "blur")
+    g = blur[col].to_numpy(float)
     keys = np.atleast_1d(calibration.lens.range_reasons(g, _side(side)))
     own = blur["reason"].fillna("").astype(str).to_numpy() if "reason" in blur else np.full(len(g), "")
     out = blur[[c for c in ("frame", "file") if c in blur]].copy()
-    out["blur_mean"] = g
+    out[col] = g
     out["range_from_blur_mm"] = calibration.lens.range_from_blur(g, side, warn=False) if len(g) else []
     out["reason"] = [o if k == "nan_blur" and o else ("" if k == "ok" else RANGE_REASONS[k]) for k, o in zip(keys, own)]
     return out
@@ -1376,7 +1406,8 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     source : str
         Recorded in the calibration.
     rules : dict, optional
-        :data:`FRAME_RULES` by default.
+        :data:`FRAME_RULES` by default (its ``statistic``, the window's mean or median blur,
+        is the one the lens is fitted to and recorded).
     **settings
         Estimator settings (``noise``, ``defects``, ...).
 
@@ -1402,18 +1433,20 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     else:
         _check_psf(psf)
         candidates = [psf]
+    rules = dict(rules) if rules is not None else dict(FRAME_RULES)
+    col = blur_column(rules)
     rc = np.where(held, np.nan, r)
     choice = {}
     for cand in candidates:
         tab = measure_frames(frames, cand, rules=rules, labels=labels, **settings)
-        fit = fit_blur_quadrature(rc, np.where(held, np.nan, tab["blur_mean"].to_numpy(float)))
-        score = _relative_rms(fit, rc, np.where(held, np.nan, tab["blur_mean"].to_numpy(float)))
+        fit = fit_blur_quadrature(rc, np.where(held, np.nan, tab[col].to_numpy(float)))
+        score = _relative_rms(fit, rc, np.where(held, np.nan, tab[col].to_numpy(float)))
         choice[getattr(cand, "name", cand)] = score
         if score <= min(choice.values()):
             psf, table, lens = cand, tab, fit
     table.insert(2, "range_mm", r)
     table.insert(3, "role", np.where(held, "held out", "calibration"))
-    cal = LensCalibration(psf, lens, dict(rules or FRAME_RULES),
+    cal = LensCalibration(psf, lens, rules,
                           {k: v for k, v in settings.items() if isinstance(v, (int, float, str, bool))},
                           {}, str(source))
     rt = range_table(table, cal, side)

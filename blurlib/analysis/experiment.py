@@ -685,14 +685,14 @@ def _progress(iterable, total, show, name, prefix="blur "):
 # --- looming tables ---------------------------------------------------------------------------
 def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, ma_mode: str = "centred",
                   offset: float = 0.0, focus_mm: float | None = None, min_valid_blocks: int = 3,
-                  max_beyond_fraction: float = 0.5) -> pd.DataFrame:
+                  max_beyond_fraction: float = 0.5, statistic: str = "mean") -> pd.DataFrame:
     """Add looming columns to a per-frame blur table.
 
     Parameters
     ----------
     blur : pandas.DataFrame
-        From :func:`sequence_blur`: ``range_mm``, ``blur_mean``, ``n_valid_blocks``,
-        ``n_window_blocks``, ``n_beyond_range``.
+        From :func:`sequence_blur`: ``range_mm``, ``blur_mean`` (or ``blur_median``, see
+        ``statistic``), ``n_valid_blocks``, ``n_window_blocks``, ``n_beyond_range``.
     dt : float
         Time per frame (the paper: 1).
     ma_window, ma_mode
@@ -709,6 +709,10 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
         blocks and fewer than ``max_beyond_fraction`` of its edge blocks are beyond the
         estimator's range. Invalid frames keep their row but their blur enters the looming
         as NaN (a dropped frame).
+    statistic : {"mean", "median"}
+        Which window blur the looming is formed from: the ``blur_mean`` column (default, the
+        paper's) or ``blur_median``, as :class:`blurlib.collision.monitor.LoomingMonitor`'s
+        ``statistic`` (with ``ma_mode="trailing"`` the monitor's numbers).
 
     Returns
     -------
@@ -721,7 +725,10 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
     """
     if not isinstance(blur, pd.DataFrame):
         raise TypeError(f"blur must be a pandas DataFrame from sequence_blur, got {type(blur).__name__}")
-    missing = [c for c in ("range_mm", "blur_mean", "n_valid_blocks", "n_beyond_range") if c not in blur]
+    if not isinstance(statistic, str) or statistic not in ("mean", "median"):
+        raise ValueError(f"statistic must be one of ('mean', 'median'), got {statistic!r}")
+    column = f"blur_{statistic}"
+    missing = [c for c in ("range_mm", column, "n_valid_blocks", "n_beyond_range") if c not in blur]
     if missing:
         raise ValueError(f"blur is missing the columns {missing} (expected sequence_blur's table), "
                          f"got columns {list(blur.columns)}")
@@ -735,7 +742,7 @@ def looming_table(blur: pd.DataFrame, *, dt: float = 1.0, ma_window: int = 15, m
     frac_beyond = df["n_beyond_range"] / edge_blocks.where(edge_blocks > 0, np.nan)
     valid = (df["n_valid_blocks"] >= min_valid_blocks) & ~(frac_beyond >= max_beyond_fraction)
     df["blur_valid"] = valid.to_numpy()
-    g = df["blur_mean"].where(valid, np.nan).to_numpy(float)
+    g = df[column].where(valid, np.nan).to_numpy(float)
     raw = looming(g, dt, offset=offset)
     df["looming_raw"] = raw
     df["looming_ma"] = moving_average(raw, ma_window, mode=ma_mode)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from ..collision.monitor import STATISTICS
 from ..estimate import PSF_NAMES, EstimatorSettings
 from ._run import EXIT_USAGE, PROG
 
@@ -144,6 +145,20 @@ def psf_arg(text: str) -> str:
     if text not in PSF_NAMES:
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(PSF_NAMES)}, got {text!r}")
     return text
+
+def statistic_arg(text: str) -> str:
+    """A window statistic: ``mean`` or ``median`` (:data:`blurlib.collision.monitor.STATISTICS`)."""
+    if text not in STATISTICS:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(STATISTICS)} (the window's blur "
+                                         f"statistic), got {text!r}")
+    return text
+
+def statistic_option(parser, default, extra: str = "") -> None:
+    """``--statistic {mean,median}``: the window statistic of each frame's blur."""
+    parser.add_argument("--statistic", type=statistic_arg, default=default, metavar="{mean,median}",
+                        help="the window's blur of each frame: mean (the paper's) or median of its valid "
+                             "blocks; the median is steadier when a few blocks read far too low "
+                             "(docs/own-camera.md, 'Mean or median')" + extra)
 
 def measure_options(parser) -> None:
     parser.add_argument("--window", type=window_arg, default=0.5, metavar="F",

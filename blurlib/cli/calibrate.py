@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..analysis.calibrate import calibrate_lens
+from ..analysis.calibrate import blur_column, calibrate_lens
 from ..estimate.models import PSF_NAMES
-from ._args import Formatter, noise_level, window_arg
+from ._args import Formatter, noise_level, statistic_option, window_arg
 from ._frames import read_defects, source_frames
 from ._run import EXIT_OK
 
@@ -21,7 +21,8 @@ examples:
 SOURCE is what `blurlib loom` takes, with the range of every frame: a folder whose
 metadata.csv has frame and range_mm, or a .csv frame list with a range_mm column. Every second
 frame is held out; the PSF is measured on the others (blurlib.measure_psf: straight step edges
-at a spread of blurs), every frame's blur is measured as `loom` measures it, K, R_f and sigma0
+at a spread of blurs), every frame's blur is measured as `loom` measures it (the window's
+mean, or with --statistic median its median: the file records which), K, R_f and sigma0
 are fitted on the calibration frames (both sides of focus where they cross it), and range from
 blur is tested on the held-out frames of --side. Writes OUT (JSON, docs/own-camera.md,
 "Calibrate") and, for a measured PSF, its tables beside it (OUT's stem + .psf-tables.npz).
@@ -48,6 +49,7 @@ def add_parser(sub, common) -> None:
                     help="hold out every second frame for the test, or none")
     ca.add_argument("--window", type=window_arg, default=0.5, metavar="F",
                     help="averaging window: a fraction of each side, centred, or x0,y0,x1,y1 in px")
+    statistic_option(ca, "mean", "; recorded in the file, and `loom --calibration` and `range` use it")
     ca.add_argument("--noise", type=noise_level, default=None, metavar="DN",
                     help="the camera's noise std in grey levels ('blurlib noise'), for JPEG frames")
     ca.add_argument("--defects", metavar="MASK", default=None, help="the camera's defective pixels ('blurlib defects')")
@@ -65,14 +67,14 @@ def run(args) -> int:
         settings["noise"] = args.noise
     if args.defects is not None:
         settings["defects"] = read_defects(Path(args.defects).expanduser())
-    rules = {"window": args.window, "min_valid_blocks": 3, "max_beyond_fraction": 0.5}
+    rules = {"window": args.window, "min_valid_blocks": 3, "max_beyond_fraction": 0.5, "statistic": args.statistic}
     cal, table = calibrate_lens(frames, ranges, psf=args.psf, holdout=args.holdout, side=args.side,
                                 labels=labels, source=str(src), rules=rules, **settings)
     n_held = int((table["role"] == "held out").sum())
     psf_name = getattr(cal.psf, "name", cal.psf)
     how = "measured on the calibration frames" if hasattr(cal.psf, "info") else "built in"
     print(f"{len(frames)} frames from {src} ({len(frames) - n_held} calibrate, {n_held} held out); "
-          f"PSF {psf_name} ({how})")
+          f"PSF {psf_name} ({how})" + ("" if cal.statistic == "mean" else f"; window statistic {cal.statistic}"))
     choice = cal.holdout.get("psf_choice", {})
     if len(choice) > 1:
         print("  rms relative residual of the thin-lens fit on the calibration frames: "
@@ -85,7 +87,7 @@ def run(args) -> int:
     ln = cal.lens
     if ln.status != "ok":
         raise ValueError(f"the blur could not be fitted against range: {ln.status} "
-                         f"({int(table['blur_mean'].notna().sum())} frames with a blur)")
+                         f"({int(table[blur_column(cal.rules)].notna().sum())} frames with a blur)")
     print(f"lens: K = {ln.slope_px_mm:.4g} px mm, R_f = {ln.focus_mm:.4g} mm, sigma0 = {ln.floor_px:.3g} px, "
           f"c_f = K / R_f = {ln.focus_offset_px:.3g} px (rms residual {ln.rms_residual_px:.3g} px over "
           f"{ln.n_frames} frames)")

@@ -17,7 +17,7 @@ from .. import plotting
 from ..collision.looming import true_looming
 from ..analysis.calibrate import load_calibration
 from ..collision.monitor import LoomingMonitor
-from ._args import Formatter, finite_float, measure_options, positive_float, positive_int
+from ._args import Formatter, finite_float, measure_options, positive_float, positive_int, statistic_option
 from ._frames import check_defects_shape, estimator_settings, source_frames
 from ._run import EXIT_OK, atomic_write, one_line
 
@@ -33,7 +33,8 @@ SOURCE is a folder of frames in approach order (natural sort: img_2 before img_1
 default every .png/.jpg/.jpeg/.tif/.tiff/.bmp/.pgm/.ppm file), a frame list (.txt: one image
 path a line; .csv: a "frame" column and optionally "range_mm"; paths relative to the list's
 folder) or a video file. Frames go one by one through blurlib.LoomingMonitor: mean blur in
-the window, looming L = dr/r (or dr/(r + r_f) with --offset-px), its trailing moving average
+the window (--statistic median: the median of its blocks; the CSV's column is then
+blur_median), looming L = dr/r (or dr/(r + r_f) with --offset-px), its trailing moving average
 (what a robot can run online) and the warning L_ma > speed / r_min. Writes OUT/looming.csv
 and OUT/looming.png and prints the first frame where the warning fires. A frame that cannot
 be read becomes a NaN row (it costs two looming values) and is counted as skipped. If the
@@ -41,8 +42,9 @@ folder holds a metadata.csv with frame and range_mm columns (as `blurlib simulat
 or a .csv list has range_mm, the true range and looming are added. With --calibration
 (`blurlib calibrate`) the frames are measured with its PSF and window, and the looming is
 the corrected form dc / (c + c_f) on the defocus part c = sqrt(blur^2 - sigma0^2) (the near
-side of focus). No warning while the average fills (--warmup frames of looming, default
---ma-window): the warming_up column says so.
+side of focus), and the window statistic the calibration was fitted with (--statistic
+overrides it: the fit is then for another statistic). No warning while the average fills
+(--warmup frames of looming, default --ma-window): the warming_up column says so.
 """
 
 
@@ -68,6 +70,7 @@ def add_parser(sub, common) -> None:
                          "(c_f and sigma0); not with --psf, --offset-px or --window")
     lo.add_argument("--warmup", type=positive_int, default=None, metavar="FRAMES",
                     help="looming values the average takes before the warning may fire (default: --ma-window)")
+    statistic_option(lo, None, " (default: mean; with --calibration, the calibration's)")
     measure_options(lo)
     lo.set_defaults(func=run)
 
@@ -87,7 +90,7 @@ def run(args) -> int:
                             lambda fh: table.to_csv(fh, index=False, float_format="%.9g"), mode="w")
     png_path = out / "looming.png"
     _draw_looming(table, monitor.threshold, f"{src.name}: v = {args.speed:g} mm/frame, "
-                                            f"R_min = {args.r_min:g} mm", png_path)
+                                            f"R_min = {args.r_min:g} mm", png_path, monitor.statistic)
     _report(table, monitor, src, labels, args, ranges is not None)
     print(f"wrote {csv_path} and {png_path}")
     return EXIT_OK
@@ -96,6 +99,8 @@ def run(args) -> int:
 def _monitor(args, kwargs) -> LoomingMonitor:
     """The online monitor of the options: a calibration's (its PSF, offset and window) or the paper's form."""
     common = dict(ma_window=args.ma_window, warmup=args.warmup, on_error="nan", history=0)
+    if args.statistic is not None:
+        common["statistic"] = args.statistic
     if args.calibration is not None:
         clash = [f"--{o}" for o, given in (("psf", args.psf is not None), ("offset-px", args.offset_px != 0.0),
                                            ("window", args.window != 0.5)) if given]
@@ -127,7 +132,7 @@ def _loom_table(monitor, frames, labels, video, ranges, progress: bool) -> pd.Da
                 else:
                     state = monitor.update(frame)
             rows.append({
-                "frame": i, "file": labels[i], "blur_mean": state.blur,
+                "frame": i, "file": labels[i], f"blur_{monitor.statistic}": state.blur,
                 "n_valid_blocks": state.n_valid_blocks, "n_window_blocks": state.n_window_blocks,
                 "n_beyond_range": state.n_beyond_range, "blur_valid": state.blur_valid,
                 "looming_raw": state.looming_raw, "looming_ma": state.looming,
@@ -149,10 +154,12 @@ def _report(table, monitor, src, labels, args, has_ranges: bool) -> None:
     """What ``loom`` prints: the threshold, the warm-up, the first warning, the frames it skipped."""
     n = len(table)
     # unreadable: no image to measure (no block at all), as opposed to an image without a valid blur
-    skipped = table.index[table["blur_mean"].isna() & (table["n_window_blocks"] <= 0)].tolist()
+    skipped = table.index[table[f"blur_{monitor.statistic}"].isna() & (table["n_window_blocks"] <= 0)].tolist()
     no_blur = int((~table["blur_valid"]).sum()) - len(skipped)
     print(f"{n} frame{'s' if n != 1 else ''} from {src}; threshold v / R_min = {args.speed:g} / {args.r_min:g} = "
           f"{monitor.threshold:.4g} per frame")
+    if monitor.statistic != "mean":
+        print(f"window statistic: {monitor.statistic} (looming.csv's blur_{monitor.statistic} column)")
     warm = table.index[table["warming_up"]].tolist()
     if warm:
         print(f"warming up: frames {warm[0]}-{warm[-1]} (no warning until the average has taken "
@@ -178,10 +185,14 @@ def _report(table, monitor, src, labels, args, has_ranges: bool) -> None:
               "(too few valid blocks or most edges beyond range): NaN looming there")
 
 
-def _draw_looming(table, threshold: float, title: str, path: Path) -> None:
+def _draw_looming(table, threshold: float, title: str, path: Path, statistic: str = "mean") -> None:
     matplotlib.use("Agg")  # a file, never a window, whatever backend the user's matplotlib chose
     plotting.use_style()
+    if statistic != "mean":  # the figure draws the blur_mean column: give it the median, say so
+        table = table.rename(columns={f"blur_{statistic}": "blur_mean"})
     fig, _ = plotting.looming_warning(table, threshold, title=title)
+    if statistic != "mean":
+        fig.axes[0].set_ylabel(f"{statistic} blur (px)")
     try:
         atomic_write(path, lambda fh: fig.savefig(fh, dpi=plotting.DPI, format="png"))
     finally:

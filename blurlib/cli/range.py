@@ -16,9 +16,11 @@ examples:
   blurlib range fpd2.csv --calibration calibration.json --out fpd2_range
   blurlib range approach.avi --calibration calibration.json
 
-Each frame's blur is measured as the calibration says (its PSF, window and rules, as `loom`
-measures it) and inverted for range on --side of focus (blur alone cannot tell the side).
-Writes OUT/range.csv: frame, file, blur_mean (px), range_from_blur_mm and reason (why a frame
+Each frame's blur is measured as the calibration says (its PSF, window, rules and window
+statistic, as `loom` measures it) and inverted for range on --side of focus (blur alone cannot
+tell the side). The statistic is always the calibration's: the lens was fitted to it.
+Writes OUT/range.csv: frame, file, blur_mean (px; blur_median for a calibration made with
+`calibrate --statistic median`), range_from_blur_mm and reason (why a frame
 has no range: no valid blur, inside the depth of field, past the far limit); with known ranges
 also range_mm and rel_error.
 """
@@ -55,7 +57,8 @@ def run(args) -> int:
         raise NotADirectoryError(f"--out must be a folder, got the file {str(out)!r}")
     path = atomic_write(out / "range.csv", lambda fh: table.to_csv(fh, index=False, float_format="%.9g"), mode="w")
     got = int(table["range_from_blur_mm"].notna().sum())
-    print(f"{len(table)} frames from {src}; range from blur ({side} side of focus) for {got}")
+    print(f"{len(table)} frames from {src}; range from blur ({side} side of focus) for {got}"
+          + ("" if cal.statistic == "mean" else f"; window statistic {cal.statistic} (the calibration's)"))
     if got < len(table):
         why = table.loc[table["range_from_blur_mm"].isna(), "reason"].value_counts()
         for text, n in why.items():

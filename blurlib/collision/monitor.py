@@ -2,7 +2,8 @@
 
 :class:`LoomingMonitor` is the offline pipeline of the paper run one frame at a time, in the
 spirit of filterpy's ``predict``/``update`` objects: each :meth:`LoomingMonitor.update`
-measures the frame's mean blur over a central window (:func:`blurlib.estimate.mean_blur`),
+measures the frame's mean blur over a central window (:func:`blurlib.estimate.mean_blur`; or,
+with ``statistic="median"``, the median of the window's valid blocks),
 forms the looming against the previous frame (:func:`blurlib.collision.looming.looming`, ``L = Δr / r``
 or, with ``offset``, the finite-focus form ``Δr / (r + r_f)``), smooths it with the trailing
 moving average (:func:`blurlib.collision.filters.moving_average` with ``mode="trailing"``, only past
@@ -67,7 +68,7 @@ from .looming import collision_warning, looming, looming_threshold, time_to_cont
 from ..estimate.texture import model as _texture
 from ..io.datasets import ImageSequence
 
-__all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR", "warmed_up"]
+__all__ = ["LoomingMonitor", "MonitorState", "BlurMeasurement", "ON_ERROR", "STATISTICS", "warmed_up"]
 
 #: Exceptions that make one frame unusable (an unreadable file, an array that is not an image)
 #: rather than the run: what ``on_error="nan"`` turns into a NaN state with its reason.
@@ -76,6 +77,9 @@ _FRAME_ERRORS = (OSError, ValueError, TypeError, cv2.error)
 #: What :meth:`LoomingMonitor.update` does with a frame it cannot read or measure.
 ON_ERROR = ("raise", "nan")
 _WARN_ON = ("ma", "kalman")
+#: The window statistics a frame's blur can be: ``"mean"`` (the paper's measure, the default)
+#: or ``"median"`` of the window's valid blocks (:meth:`blurlib.estimate.BlurMap.stats`).
+STATISTICS = ("mean", "median")
 
 
 def warmed_up(looming_raw, warmup: int) -> np.ndarray:
@@ -129,9 +133,9 @@ class BlurMeasurement:
     Attributes
     ----------
     blur : float
-        Mean blur sigma (px) of the valid blocks in the window, as
-        :func:`blurlib.estimate.mean_blur` gives it; NaN when the frame is not valid (see
-        ``reason``).
+        Blur sigma (px) of the valid blocks in the window under the monitor's ``statistic``:
+        their mean, as :func:`blurlib.estimate.mean_blur` gives it (the default), or their
+        median; NaN when the frame is not valid (see ``reason``).
     n_valid_blocks : int
         Valid blocks in the window (0 when the frame could not be measured).
     n_window_blocks : int
@@ -158,7 +162,8 @@ class MonitorState:
     frame : int
         Index of the frame since the start or the last :meth:`LoomingMonitor.reset` (0 first).
     blur : float
-        The frame's cue: the mean blur (px) for :meth:`LoomingMonitor.update`, the value given
+        The frame's cue: the window's blur (px; its mean, or its median with
+        ``statistic="median"``) for :meth:`LoomingMonitor.update`, the value given
         to :meth:`LoomingMonitor.update_cue`; NaN when the frame is not valid.
     n_valid_blocks, n_window_blocks, n_beyond_range : int
         See :class:`BlurMeasurement` (-1 when a cue value was given without them).
@@ -251,6 +256,13 @@ class LoomingMonitor:
     window : float or (x0, y0, x1, y1), optional
         The blur window (:func:`blurlib.estimate.mean_blur`): a fraction of each side,
         centred, or a rectangle (px). Default 0.5, the central half.
+    statistic : {"mean", "median"}, optional
+        The window's blur of a frame: ``"mean"`` (default) of its valid blocks, the paper's
+        measure and :func:`blurlib.estimate.mean_blur`'s; ``"median"`` is robust to a
+        minority of blocks that read far from the rest, whose changing count makes the mean
+        step between frames (docs/own-camera.md says when to choose it). Offline, the
+        columns ``blur_mean`` / ``blur_median`` of
+        :func:`blurlib.analysis.experiment.sequence_blur`.
     floor : float, optional
         The camera's in-focus blur floor sigma0 (px), >= 0. With a floor the looming is taken
         on the defocus part ``c = sqrt(max(blur^2 - floor^2, 0))`` of each blur, the corrected
@@ -319,7 +331,9 @@ class LoomingMonitor:
     Equality with the offline pipeline: for frames ``f`` the states give
 
     * ``blur``: ``mean_blur(f, window, settings, defects=defects, noise=noise)`` (NaN for an
-      invalid frame);
+      invalid frame), the ``blur_mean`` column of
+      :func:`blurlib.analysis.experiment.sequence_blur`; with ``statistic="median"`` its
+      ``blur_median`` column (``looming_table(..., statistic="median")``);
     * ``looming_raw``: ``looming(blur, dt, power=power, offset=offset)``;
     * ``looming``: ``moving_average(looming_raw, ma_window, mode="trailing")``;
     * ``looming_kalman``: ``kalman_filter(looming_raw, dt, q=kalman_q, r=kalman_r)``;
@@ -338,7 +352,7 @@ class LoomingMonitor:
     """
 
     def __init__(self, speed, r_min, ma_window=15, offset=0.0, window=0.5, psf=None, *,
-                 floor=0.0, dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
+                 statistic="mean", floor=0.0, dt=1.0, power=1.0, min_valid_blocks=1, max_beyond_fraction=1.0, kalman=False,
                  kalman_q=KALMAN_Q, kalman_r=KALMAN_R, warn_on="ma", warmup=None, on_error="raise",
                  history=1000, settings: EstimatorSettings | None = None, defects=None, noise=None,
                  workers=None, **kwargs):
@@ -350,6 +364,7 @@ class LoomingMonitor:
         if not math.isfinite(off):
             raise ValueError(f"offset must be a finite number (px), got {_abbrev(offset)}")
         self.offset = off
+        self.statistic = _choice("statistic", statistic, STATISTICS)
         fl = _number("floor", floor, "a finite number >= 0 (px)")
         if not (math.isfinite(fl) and fl >= 0):
             raise ValueError(f"floor must be a finite number >= 0 (px), got {_abbrev(floor)}")
@@ -500,7 +515,7 @@ class LoomingMonitor:
         elif edge_blocks > 0 and beyond / edge_blocks >= self.max_beyond_fraction:
             reason = (f"{beyond} of {edge_blocks} edge blocks beyond the estimator's range, "
                       f"at least max_beyond_fraction={self.max_beyond_fraction:g}")
-        blur = math.nan if reason else float(st.mean)
+        blur = math.nan if reason else float(st.median if self.statistic == "median" else st.mean)
         return BlurMeasurement(blur, st.n_valid, st.n_blocks, beyond, reason)
 
     # --- updating -------------------------------------------------------------------------------
@@ -675,7 +690,7 @@ class LoomingMonitor:
 
     def __repr__(self) -> str:
         return (f"LoomingMonitor(speed={self.speed:g}, r_min={self.r_min:g}, ma_window={self.ma_window}, "
-                f"offset={self.offset:g}, floor={self.floor:g}, window={self.window!r}, psf={getattr(self.psf, 'name', self.psf)!r}, "
+                f"offset={self.offset:g}, statistic={self.statistic!r}, floor={self.floor:g}, window={self.window!r}, psf={getattr(self.psf, 'name', self.psf)!r}, "
                 f"kalman={self.kalman}, warmup={self.warmup}, "
                 f"n_frames={self._k})")
 
