@@ -57,9 +57,11 @@ def _luminance(image):
         info = np.iinfo(image.dtype)
         src = image
         hi = info.max
-        clipped = (src == hi) | (src == 0)
-        if clipped.ndim == 3:
-            clipped = clipped.any(axis=2)
+        if src.ndim == 3:  # any channel at 0 or at the top; three planes or'd (any(axis=2) is several x slower)
+            c = [(src[..., i] == hi) | (src[..., i] == 0) for i in range(3)]
+            clipped = c[0] | c[1] | c[2]
+        else:
+            clipped = (src == hi) | (src == 0)
         scale = 1.0 / hi
     else:
         scale = 1.0
