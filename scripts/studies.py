@@ -94,7 +94,7 @@ def fpd_line_readings(z_values=(-48, -30, -10, 10), frame: int = 1, *, in_focus_
             m = _measure_plane(pl, scl, d, *a, **k)
             # the finest default level (plane scales 1, 2, 4), not the line model's finer level
             if d == 0 and "line_pixels" in m and tuple(float(t) for t in scl) == (1.0, 2.0, 4.0):
-                sums.append(L.measure_plane_lines(pl, scl, *m["line_pixels"])[L.BAR])
+                sums.append(L.measure_plane_lines(pl, scl, m["line_pixels"])[L.BAR])
             return m
 
         img = np.asarray(seq.frames[i])

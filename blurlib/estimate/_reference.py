@@ -25,7 +25,7 @@ from .pipeline import _blur_map_impl
 from .settings import settings_of
 from .derivatives import _gradient_noise_aniso
 from .lines import model as lines
-from .edges import LINE_RATIO, LINE_REACH, _straight
+from .edges import LINE_RATIO, LINE_REACH, LinePixels, _straight
 
 __all__ = ["reference_blur_map"]
 
@@ -122,9 +122,10 @@ def _measure_plane_reference(pl, scl, d, block, nby, nbx, snr, contrast, straigh
     if lines_model:
         a = np.array(amb, dtype=float).reshape(-1, 5)
         ax1, ay1 = pl.grad(t1)
-        res["lines"] = lines.measure_plane_lines(
-            pl, scl, edge, a[:, 0].astype(np.intp), a[:, 1].astype(np.intp), a[:, 2].astype(bool),
-            a[:, 3].astype(np.float32), a[:, 4].astype(np.intp), nblocks, reach, gx1, gy1, ax1, ay1)
+        res["lines"] = lines.measure_plane_lines(pl, scl, LinePixels(
+            edge=edge, ys=a[:, 0].astype(np.intp), xs=a[:, 1].astype(np.intp), horiz=a[:, 2].astype(bool),
+            v0=a[:, 3].astype(np.float32), block_id=a[:, 4].astype(np.intp), nblocks=nblocks, reach=reach,
+            sx1=gx1, sy1=gy1, ax1=ax1, ay1=ay1))
     return res
 
 

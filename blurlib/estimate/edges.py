@@ -11,6 +11,7 @@ same steps one pixel at a time.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -171,8 +172,52 @@ def _measure_plane(pl: _Plane, scl, d, block, nby, nbx, snr, contrast, straight:
         ax1, ay1 = pl.grad(t1)
         h = pl.horiz[ys, xs]
         v0 = np.where(h, sx1[ys, xs], sy1[ys, xs])
-        out["line_pixels"] = (edge, ys, xs, h, v0, amb_bid[:n_amb], nblocks, reach, sx1, sy1, ax1, ay1)
+        out["line_pixels"] = LinePixels(edge=edge, ys=ys, xs=xs, horiz=h, v0=v0, block_id=amb_bid[:n_amb],
+                                        nblocks=nblocks, reach=reach, sx1=sx1, sy1=sy1, ax1=ax1, ay1=ay1)
     return out
+
+
+class LinePixels(NamedTuple):
+    """The ambiguous edge pixels of one plane that the line model measures, with the planes
+    it reads them on (:func:`_measure_plane` hands them over as ``line_pixels`` to
+    :func:`blurlib.estimate.lines.model.measure_plane_lines`). Positions and distances are in
+    plane px.
+
+    Attributes
+    ----------
+    edge : numpy.ndarray
+        ``(H, W)`` bool: the plane's edge pixels (middle-scale maxima above the threshold).
+    ys, xs : numpy.ndarray
+        Rows and columns of the ambiguous edge pixels.
+    horiz : numpy.ndarray
+        Bool per pixel: its profile runs along x (else along y).
+    v0 : numpy.ndarray
+        Its signed middle-scale derivative along that axis (luminance per plane px).
+    block_id : numpy.ndarray
+        Its block (flat index over the grid).
+    nblocks : int
+        Blocks in the grid.
+    reach : int
+        How far (plane px) the ambiguity test looked for an opposite-signed neighbour.
+    sx1, sy1 : numpy.ndarray
+        ``(H, W)`` signed middle-scale derivatives along x and y.
+    ax1, ay1 : numpy.ndarray
+        ``(H, W)`` middle-scale gradient planes the sub-pixel edge offsets are read from.
+    """
+
+    edge: np.ndarray
+    ys: np.ndarray
+    xs: np.ndarray
+    horiz: np.ndarray
+    v0: np.ndarray
+    block_id: np.ndarray
+    nblocks: int
+    reach: int
+    sx1: np.ndarray
+    sy1: np.ndarray
+    ax1: np.ndarray
+    ay1: np.ndarray
+
 
 
 _NONE_U8 = np.zeros((0, 0), np.uint8)

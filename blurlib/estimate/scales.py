@@ -346,7 +346,7 @@ def _measure_levels(prep, block, snr, min_edge_pixels, pyramid, measure, tables=
         m = measure(pl, scl, d, block, prep.nby, prep.nbx, snr, prep.contrast, straight=straight,
                     lines_model=lines is not False, **kw)  # the line model (lines/model.py) is opt-in: measured only then
         if "line_pixels" in m:
-            m["lines"] = line_model.measure_plane_lines(pl, scl, *m.pop("line_pixels"))
+            m["lines"] = line_model.measure_plane_lines(pl, scl, m.pop("line_pixels"))
         for k in flags:
             flags[k] |= m[k]
         m = _pool_blocks(m, k_pool, prep.nby, prep.nbx)

@@ -34,14 +34,14 @@ import json
 import math
 from functools import lru_cache
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 from scipy.ndimage import correlate1d
 from scipy.special import erf
 
 from ..derivatives import ALONG_EDGE, _diff_noise, _edge_offset, _kernels, _peak
-from ..edges import LINE_RATIO
+from ..edges import LINE_RATIO, LinePixels
+from .. import pooling
 
 #: Sigma grid of the line tables (plane px).
 TABLE_SIGMAS = np.geomspace(0.2, 12.0, 44)
@@ -588,48 +588,7 @@ def save_line_tables(model, path=None, scales=SHIPPED_SCALES) -> Path:
 
 
 # --- the estimator's side: per-plane measurement and per-level inversion -----------------------
-class LinePixels(NamedTuple):
-    """The ambiguous edge pixels of one plane that the line model measures, with the planes
-    it reads them on (``edges._measure_plane`` hands them over as ``line_pixels``, a tuple
-    of these fields in this order). Positions and distances are in plane px.
-
-    Attributes
-    ----------
-    edge : numpy.ndarray
-        ``(H, W)`` bool: the plane's edge pixels (middle-scale maxima above the threshold).
-    ys, xs : numpy.ndarray
-        Rows and columns of the ambiguous edge pixels.
-    horiz : numpy.ndarray
-        Bool per pixel: its profile runs along x (else along y).
-    v0 : numpy.ndarray
-        Its signed middle-scale derivative along that axis (luminance per plane px).
-    block_id : numpy.ndarray
-        Its block (flat index over the grid).
-    nblocks : int
-        Blocks in the grid.
-    reach : int
-        How far (plane px) the ambiguity test looked for an opposite-signed neighbour.
-    sx1, sy1 : numpy.ndarray
-        ``(H, W)`` signed middle-scale derivatives along x and y.
-    ax1, ay1 : numpy.ndarray
-        ``(H, W)`` middle-scale gradient planes the sub-pixel edge offsets are read from.
-    """
-
-    edge: np.ndarray
-    ys: np.ndarray
-    xs: np.ndarray
-    horiz: np.ndarray
-    v0: np.ndarray
-    block_id: np.ndarray
-    nblocks: int
-    reach: int
-    sx1: np.ndarray
-    sy1: np.ndarray
-    ax1: np.ndarray
-    ay1: np.ndarray
-
-
-def measure_plane_lines(pl, scl, *line_pixels):
+def measure_plane_lines(pl, scl, px: LinePixels):
     """Line-model sums per block for the edge pixels that have an opposite edge within reach.
 
     Parameters
@@ -638,9 +597,8 @@ def measure_plane_lines(pl, scl, *line_pixels):
         The pyramid plane (its axis map, signed derivatives at the level's scales, cos^2).
     scl : tuple of float
         The level's three scales (plane px).
-    *line_pixels
-        One :class:`LinePixels`, or its twelve fields in order (the ``line_pixels`` tuple
-        ``edges._measure_plane`` returns, splatted).
+    px : LinePixels
+        The plane's ambiguous edge pixels (``edges._measure_plane``'s ``line_pixels``).
 
     Returns
     -------
@@ -655,7 +613,6 @@ def measure_plane_lines(pl, scl, *line_pixels):
     side), :func:`_edge_distances` (their sub-pixel distances), :func:`_line_kind` (bar,
     grating or none, and the spacing) and :func:`_block_line_sums`.
     """
-    px = LinePixels(*(line_pixels[0] if len(line_pixels) == 1 else line_pixels))
     opp_r, opp_l = _opposite_strength(px)
     right, left = _opposite_edges(pl, px)
     d_r, d_l, ysafe, xsafe, delta = _edge_distances(px, right, left)
@@ -864,24 +821,19 @@ def invert_level(lines, scl, f, pl, min_edge_pixels, psf=None):
 
 
 def pool_sums(line_sums: dict, k: int, nby: int, nbx: int) -> dict:
-    """The line sums of a level pooled over the (2k+1)^2 neighbouring blocks, as the step
-    sums are (``scales._pool_blocks``): a block keeps a measurement only where it holds line
-    pixels of its own."""
+    """The line sums of a level pooled over the (2k+1)^2 neighbouring blocks by
+    :func:`blurlib.estimate.pooling.pool_sums`, as the step sums are: a block keeps a
+    measurement only where it holds line pixels of its own."""
     if k == 0:
         return line_sums
-
-    def box(v):
-        a = np.pad(v.reshape(nby, nbx).astype(float), k)
-        c = np.pad(np.cumsum(np.cumsum(a, axis=0), axis=1), ((1, 0), (1, 0)))
-        n = 2 * k + 1
-        return (c[n:, n:] - c[:-n, n:] - c[n:, :-n] + c[:-n, :-n]).ravel()
-
+    keys = ("snum", "sden", "sd", "sw", "cnt")
     out = dict(line_sums)
     for kd in (BAR, GRATING):
         m = line_sums[kd]
         own = m["cnt"] > 0
-        pooled = {key: np.where(own, box(m[key]), 0.0) for key in ("snum", "sden", "sd", "sw")}
-        pooled["cnt"] = np.where(own, np.rint(box(m["cnt"])).astype(np.int64), 0)
+        box = pooling.pool_sums(np.stack([np.asarray(m[key], float) for key in keys]), k, nby, nbx)
+        pooled = {key: np.where(own, box[i], 0.0) for i, key in enumerate(keys[:-1])}
+        pooled["cnt"] = np.where(own, np.rint(box[-1]).astype(np.int64), 0)
         out[kd] = pooled
     return out
 
