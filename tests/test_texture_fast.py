@@ -96,11 +96,3 @@ def test_compiled_block_energies_equal_the_numpy_sums(f, block):
         assert ref[0].any() and np.array_equal(ref[0], got[0]) and np.array_equal(ref[1], got[1]), grid
 
 
-@pytest.mark.parametrize("shape, k", [((30, 40), 2), ((7, 5), 3), ((1, 1), 2), ((2, 9), 1), ((4, 4), 6)])
-def test_compiled_pooling_equals_the_numpy_loop(shape, k):
-    rng = np.random.default_rng(k)
-    a = rng.random((3,) + (shape[0] * shape[1],)) * 10.0 ** rng.uniform(-8, 8, (3, shape[0] * shape[1]))
-    for arr in (a, a[0]):
-        ref = tx._pool(arr, k, *shape, fast=False)
-        got = tx._pool(arr, k, *shape)
-        assert got.shape == ref.shape and np.array_equal(got, ref)

@@ -21,16 +21,16 @@ compiled code is cached beside this file, in ``__pycache__``; ``make env`` warms
   :func:`level_finish`); :func:`run_level` and :func:`run_measure_plane` split a plane's rows
   into bands on threads (``workers``), each block in one band: the same sums, bit for bit.
 * **The exact median** of the noise estimate (:func:`noise_median`).
+* **The block pooling** (:func:`box_sums`), the one every model's per-block sums take.
 * **The per-block stages** (:func:`pool_blocks`, :func:`invert_blocks`, :func:`blend_blocks`,
   :func:`classify_blocks`, and a tabulated model's :func:`invert_table_level`): the pooling of
   a coarse level's sums, a level's inversion and predicted precision, the blending of the
   levels with the misfit and the blocks' status, block by block in
   float64 with NumPy's NaN semantics (on ~1,000 blocks the NumPy passes they replace cost
   their call overhead, as much for a window as for the whole frame).
-* **The texture model's block energies** (:func:`block_energy`, :func:`pool_sums`): the
-  gradient energy of :mod:`blurlib.estimate.texture.model` summed per block and pooled over the
-  neighbouring blocks, adding in the order of the NumPy code they replace
-  (``np.add.reduceat``'s pairwise sums, the pool's offsets one by one): the same bits.
+* **The texture model's block energies** (:func:`block_energy`): the gradient energy of
+  :mod:`blurlib.estimate.texture.model` summed per block, adding in the order of the NumPy
+  code it replaces (``np.add.reduceat``'s pairwise sums): the same bits.
 
 The argument types are fixed (float32 C-contiguous planes, int64 and float64 scalars), so each
 kernel has one compiled signature, the one the warm-up compiles.
@@ -1169,71 +1169,63 @@ def blend_blocks(est, eps, cnt, over, a, min_edge_pixels, precision, centre, oct
 
 
 @njit(**_JITB)
+def box_sums(a, k, nby, nbx, out):
+    """The estimator's one block pooling (:func:`blurlib.estimate.pooling.pool_sums`): sums of
+    ``a`` (float64 ``(m, nby * nbx)``, blocks row-major) over the (2k+1)^2 neighbouring blocks
+    into ``out`` (same shape). Along a row of blocks over dx (left to right), then those row
+    sums over dy (top to bottom), in that fixed order; neighbours beyond the grid are zeros.
+    A block's sum depends on its neighbours' values alone (not, as prefix sums would, on every
+    block above and to the left), so a window's blocks pool exactly as in the whole map."""
+    m = a.shape[0]
+    n = 2 * k + 1
+    rows = np.zeros((nby + 2 * k, nbx))  # per padded row of blocks: the sums over dx
+    for c in range(m):
+        for y in range(nby):
+            for x in range(nbx):
+                acc = 0.0
+                for dx in range(n):
+                    xx = x + dx - k
+                    v = a[c, y * nbx + xx] if 0 <= xx < nbx else 0.0
+                    if dx == 0:
+                        acc = v
+                    else:
+                        acc += v
+                rows[y + k, x] = acc
+        for y in range(nby):
+            for x in range(nbx):
+                b = rows[y, x]
+                for dy in range(1, n):
+                    b += rows[y + dy, x]
+                out[c, y * nbx + x] = b
+
+
+@njit(**_JITB)
 def pool_blocks(snum, sden, mc2, cnt, k, nby, nbx):
     """Per-block sums of a level pooled over the (2k+1)^2 neighbouring blocks
-    (:func:`blurlib.estimate.scales._pool_blocks`): ``snum, sden, cnt, mc2`` pooled.
-
-    Direct sums in NumPy's order: along a row of blocks over dx, then over dy (missing
-    neighbours beyond the grid are zero); a block keeps its pooled sums only where it holds an
-    edge pixel itself; the pooled ``mc2`` is the ``sden``-weighted mean (1 where no weight).
+    (:func:`blurlib.estimate.scales._pool_blocks`): ``snum, sden, cnt, mc2`` pooled by
+    :func:`box_sums`; a block keeps its pooled sums only where it holds an edge pixel itself;
+    the pooled ``mc2`` is the ``sden``-weighted mean (1 where no weight).
     """
     nb = nby * nbx
-    n = 2 * k + 1
+    vals = np.empty((4, nb))
+    for i in range(nb):
+        vals[0, i] = snum[i]
+        vals[1, i] = sden[i]
+        vals[2, i] = mc2[i] * sden[i]
+        vals[3, i] = np.float64(cnt[i])
+    pooled = np.empty((4, nb))
+    box_sums(vals, k, nby, nbx, pooled)
     ps = np.zeros(nb)
     pd = np.zeros(nb)
     pc = np.zeros(nb, np.int64)
     pm = np.ones(nb)
-    rows = np.zeros((nby + 2 * k, nbx, 4))  # per padded row: the sums over dx
-    for yy in range(nby + 2 * k):
-        y = yy - k
-        if y < 0 or y >= nby:
-            continue  # a row of zeros
-        for x in range(nbx):
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            a3 = 0.0
-            for dx in range(n):
-                xx = x + dx - k
-                v0 = 0.0
-                v1 = 0.0
-                v2 = 0.0
-                v3 = 0.0
-                if 0 <= xx < nbx:
-                    i = y * nbx + xx
-                    v0 = snum[i]
-                    v1 = sden[i]
-                    v2 = mc2[i] * sden[i]
-                    v3 = np.float64(cnt[i])
-                if dx == 0:
-                    a0, a1, a2, a3 = v0, v1, v2, v3
-                else:
-                    a0 += v0
-                    a1 += v1
-                    a2 += v2
-                    a3 += v3
-            rows[yy, x, 0] = a0
-            rows[yy, x, 1] = a1
-            rows[yy, x, 2] = a2
-            rows[yy, x, 3] = a3
-    for y in range(nby):
-        for x in range(nbx):
-            b0 = rows[y, x, 0]
-            b1 = rows[y, x, 1]
-            b2 = rows[y, x, 2]
-            b3 = rows[y, x, 3]
-            for dy in range(1, n):
-                b0 += rows[y + dy, x, 0]
-                b1 += rows[y + dy, x, 1]
-                b2 += rows[y + dy, x, 2]
-                b3 += rows[y + dy, x, 3]
-            i = y * nbx + x
-            if b1 > 0:
-                pm[i] = b2 / b1
-            if cnt[i] > 0:
-                ps[i] = b0
-                pd[i] = b1
-                pc[i] = np.int64(np.rint(b3))
+    for i in range(nb):
+        if pooled[1, i] > 0:
+            pm[i] = pooled[2, i] / pooled[1, i]
+        if cnt[i] > 0:
+            ps[i] = pooled[0, i]
+            pd[i] = pooled[1, i]
+            pc[i] = np.int64(np.rint(pooled[3, i]))
     return ps, pd, pc, pm
 
 
@@ -1644,34 +1636,6 @@ def block_energy(gx, gy, oy, ox, ny, nx, ry, rx, out):
             out[i, j] = _segment_sum(part, j, yb - ya, nrx)
 
 
-@njit(**_JIT)
-def pool_sums(a, k, nby, nbx, out):
-    """Sums of ``a`` (float64 ``(m, nby * nbx)``, blocks row-major) over the (2k+1)^2
-    neighbouring blocks into ``out`` (same shape), added one offset at a time in the order of
-    :func:`blurlib.estimate.texture.model._pool` (dy, then dx; neighbours beyond the grid are zeros,
-    whose additions change nothing): the same bits. The offsets are the outer loops, so the
-    inner one runs along a row of blocks without a test."""
-    m = a.shape[0]
-    out[:] = 0.0
-    for c in range(m):
-        ac = a[c]
-        oc = out[c]
-        for dy in range(-k, k + 1):
-            ya = max(0, -dy)
-            yb = min(nby, nby - dy)
-            for dx in range(-k, k + 1):
-                xa = max(0, -dx)
-                n = min(nbx, nbx - dx) - xa
-                if n <= 0:
-                    continue
-                for y in range(ya, yb):
-                    o = np.uint64(y * nbx + xa)  # unsigned: no negative-index test, vectorised
-                    i = np.uint64((y + dy) * nbx + dx + xa)
-                    for x in range(n):
-                        ux = np.uint64(x)
-                        oc[o + ux] += ac[i + ux]
-
-
 # --- compilation ahead of use -----------------------------------------------------------------
 def warm() -> None:
     """Compile every kernel for the argument types the estimator passes (and cache it).
@@ -1729,4 +1693,4 @@ def warm() -> None:
                     np.arange(7, dtype=np.int8))
     runs = np.array([0, 16, 32], np.int64)
     block_energy(lum, lum, 2, 0, 38, 40, runs, runs, np.zeros((3, 3)))
-    pool_sums(w2, 1, 2, 3, np.zeros_like(w2))
+    box_sums(w2, 1, 2, 3, np.zeros_like(w2))

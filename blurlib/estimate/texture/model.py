@@ -38,10 +38,11 @@ is. It is opt-in (``blur_map(..., texture=True)``): docs/lines_and_texture.md, "
 not on by default", gives the measurements.
 
 Only the blocks it is used on and the neighbours they pool with are measured
-(:func:`measure_blocks` with ``blocks``, the rectangles of :func:`_cover`), and the energies'
-block sums and pooling are compiled (:func:`._kernels.block_energy`, :func:`._kernels.pool_sums`,
-adding in NumPy's order): each block reads, bit for bit, what measuring the whole grid with
-NumPy gives (docs/realtime.md, "How the fast path works", 8).
+(:func:`measure_blocks` with ``blocks``, the rectangles of :func:`_cover`); the energies'
+block sums are compiled (:func:`._kernels.block_energy`, adding in NumPy's order) and pooled
+by the estimator's one block pooling (:func:`blurlib.estimate.pooling.pool_sums`): each block
+reads, bit for bit, what measuring the whole grid gives (docs/realtime.md, "How the fast path
+works", 8).
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ from ..blurmap import BlockModel, BlockStatus
 from ..derivatives import PYRDOWN_VAR, _kernels, _Pyramid, _pyramid_depth
 from ..models import PSFModel
 from ..models import GAUSSIAN
+from ..pooling import pool_sums
 from ..scales import _resolve_levels
 
 __all__ = ["TEXTURE_SUPPORT", "NOISE_FLOOR", "MAX_DEPTH", "TEXTURE_MAX_EPS", "TABLE_BETAS", "APPLIES_TO",
@@ -312,28 +314,6 @@ def _block_energies(lum: np.ndarray, scales, f: int, block: int, grid, *,
     return sums, npix
 
 
-def _pool(a: np.ndarray, k: int, nby: int, nbx: int, *, fast: bool = True) -> np.ndarray:
-    """Sums over the (2k+1)^2 neighbouring blocks (last axis: blocks, row-major), added in a
-    fixed order of offsets: a block's value depends on its neighbours' alone. ``fast``: the
-    compiled :func:`._kernels.pool_sums` (the same bits as the NumPy loop of ``False``)."""
-    if k == 0:
-        return a
-    lead = a.shape[:-1]
-    if fast:
-        flat = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, nby * nbx)
-        out = np.empty_like(flat)
-        _jit.pool_sums(flat, int(k), int(nby), int(nbx), out)
-        return out.reshape(lead + (nby * nbx,))
-    g = a.reshape(lead + (nby, nbx))
-    p = np.zeros(lead + (nby + 2 * k, nbx + 2 * k))
-    p[..., k:k + nby, k:k + nbx] = g
-    out = np.zeros_like(g)
-    for dy in range(2 * k + 1):
-        for dx in range(2 * k + 1):
-            out = out + p[..., dy:dy + nby, dx:dx + nbx]
-    return out.reshape(lead + (nby * nbx,))
-
-
 def _q(s: np.ndarray) -> np.ndarray:
     """q from pooled signal energies ``s`` (3, n); NaN unless they fall with scale."""
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -476,7 +456,7 @@ def texture_tables(model: PSFModel, levels, support: float | None = None,
                 for il, (scl, d) in enumerate(levels):
                     sums, npix = _block_energies(planes.get(d).lum, scl, 2**d, block, (0, n, 0, n))
                     qg[il, ib, iz, js] = _q(sums.sum(axis=1)[:, None])[0]
-                    ps, pp = _pool(sums, k, n, n), _pool(npix, k, n, n)
+                    ps, pp = pool_sums(sums, k, n, n), pool_sums(npix, k, n, n)
                     blocks[il][ib][iz][js] = _q(ps)[inner]
                     pix[il] = float(np.median(pp[inner]))
     qg = qg.mean(axis=2)  # per slope, over the seeds
@@ -632,7 +612,7 @@ def measure_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid=None, 
     n = nb
     if blocks is not None:
         want = np.asarray(blocks, bool).reshape(nb)
-        need = (_pool(want.astype(float)[None, :], k, nby, nbx)[0] > 0).reshape(nby, nbx)
+        need = (pool_sums(want.astype(float)[None, :], k, nby, nbx)[0] > 0).reshape(nby, nbx)
         sel = np.flatnonzero(want)  # the blocks read from the pooled sums on (element-wise)
         n = sel.size
     lest = np.full((len(levels), n), np.nan)
@@ -707,7 +687,7 @@ def _level_sums(lum: np.ndarray, scl, d: int, block: int, grid, k: int, need) ->
             idx = (np.arange(a, b)[:, None] * nbx + np.arange(c, e)[None, :]).ravel()
             sums[:, idx] = ts
             npix[idx] = tn
-    return _pool(sums, k, nby, nbx), _pool(npix, k, nby, nbx)
+    return pool_sums(sums, k, nby, nbx), pool_sums(npix, k, nby, nbx)
 
 
 def _read_level(tab: TextureTable, sums: np.ndarray, npix: np.ndarray, scl, d: int, noise_std: float) -> tuple:
@@ -826,8 +806,8 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
         # edges at the spacing of a pattern (a checkerboard's corners), not a texture
         nby, nbx = (prep.nby, prep.nbx)
         k = pool_radius(block)
-        read = _pool((status == BlockStatus.VALID).astype(float)[None, :], k, nby, nbx)[0]
-        every = _pool(np.ones((1, status.size)), k, nby, nbx)[0]
+        read = pool_sums((status == BlockStatus.VALID).astype(float)[None, :], k, nby, nbx)[0]
+        every = pool_sums(np.ones((1, status.size)), k, nby, nbx)[0]
         where &= read <= MAX_STEP_SHARE * every
         if not where.any():
             return
@@ -837,7 +817,7 @@ def fill_blocks(prep, block: int, pyramid: bool, model: PSFModel, grid, sigma, s
     top = max(t.precise_range()[1] for t in _tables_of(prep, pyramid, model))
     with np.errstate(invalid="ignore"):
         far = ((status == BlockStatus.VALID) & (sigma > top)).astype(float)[None, :]
-    where &= _pool(far, pool_radius(block), prep.nby, prep.nbx)[0] == 0
+    where &= pool_sums(far, pool_radius(block), prep.nby, prep.nbx)[0] == 0
     if not where.any():
         return
     rd = measure_blocks(prep, block, pyramid, model, grid, blocks=where)
