@@ -58,10 +58,9 @@ from ..io.datasets import read_image
 from ..estimate import BlockStatus, blur_map
 from ..estimate.blurmap import _resolve_window
 from ..estimate.derivatives import using_workers
-from ..estimate.frame import prepare_frame
+from ..estimate.frame import check_camera_options, prepare_frame
 from ..estimate.pipeline import window_blur_map
-from ..estimate.sensor.defects import DefectMap, check_defects
-from ..estimate.sensor.noise import noise_in_luminance
+from ..estimate.sensor.defects import DefectMap
 from ..estimate.settings import EstimatorSettings, settings_of
 from .filters import KALMAN_Q, KALMAN_R, _initial_cov
 from .looming import collision_warning, looming, looming_threshold, time_to_contact
@@ -399,12 +398,8 @@ class LoomingMonitor:
         if psf is not None:
             kwargs["psf"] = psf
         self.settings = settings_of(kwargs, "LoomingMonitor", settings)  # checked here, once
-        if defects is not None:
-            check_defects(defects)  # its shape is each frame's to match
-        self.defects = defects
-        if noise is not None:
-            noise_in_luminance(np.zeros(1, np.uint8), np.zeros(1, np.uint8), noise)  # checked now
-        self.noise = noise
+        check_camera_options(defects, noise)  # now, not at frame 0
+        self.defects, self.noise = defects, noise
         if workers is not None:
             with using_workers(workers):  # checked now: an int >= 1
                 pass

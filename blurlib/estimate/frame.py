@@ -19,7 +19,7 @@ import numpy as np
 
 from ..io.images import estimator_input
 from .luminance import _check_block, _contrast, _image_noise, _luminance
-from .sensor.defects import repair_defects
+from .sensor.defects import check_defects, repair_defects
 from .sensor.noise import noise_in_luminance
 from .settings import EstimatorSettings
 
@@ -90,6 +90,16 @@ def prepare_frame(image, *, defects=None, noise=None) -> Frame:
     lum, clipped, anyc = _luminance(converted)
     given = None if noise is None else noise_in_luminance(image, converted, noise)
     return Frame(converted, lum, clipped if anyc else None, given)
+
+
+def check_camera_options(defects=None, noise=None) -> None:
+    """The camera's options checked before any frame arrives (a monitor, a tracker): the
+    defect mask's type and that it is one 2-D mask (its shape is each frame's to match), the
+    noise a non-negative number. TypeError / ValueError naming the argument otherwise."""
+    if defects is not None:
+        check_defects(defects)
+    if noise is not None:
+        noise_in_luminance(np.zeros(1, np.uint8), np.zeros(1, np.uint8), noise)
 
 
 @dataclass(frozen=True)

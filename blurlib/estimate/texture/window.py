@@ -50,10 +50,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..blurmap import _resolve_window
-from ..sensor.defects import check_defects
-from ..sensor.noise import noise_in_luminance
 from ..derivatives import _Pyramid
-from ..frame import _prepare, prepare_frame
+from ..frame import _prepare, check_camera_options, prepare_frame
 from ..luminance import _check_block
 from ..models import PSFModel, _check_psf
 from ..settings import EstimatorSettings
@@ -483,12 +481,8 @@ class TextureTracker:
     def __init__(self, window=None, *, psf="gaussian", prior=None, block: int = 16, defects=None,
                  noise=None):
         model = _check_psf(psf)
-        if defects is not None:
-            check_defects(defects)  # its shape is each frame's to match
-        self.defects = defects
-        if noise is not None:
-            noise_in_luminance(np.zeros(1, np.uint8), np.zeros(1, np.uint8), noise)  # checked now
-        self.noise = noise
+        check_camera_options(defects, noise)  # now, not at frame 0
+        self.defects, self.noise = defects, noise
         # the window and the block are checked now (whether a rectangle fits is the frame's)
         if window is not None:
             _resolve_window(window, (1 << 30, 1 << 30))
