@@ -139,6 +139,15 @@ def test_a_frame_is_checked_and_converted_once_on_its_way(image, monkeypatch):
     assert len(calls) == 1
 
 
+def test_settings_sent_to_a_worker_resolve_the_psf_to_the_package_model():
+    import pickle
+
+    from blurlib.estimate import DISC
+
+    s = pickle.loads(pickle.dumps(EstimatorSettings(psf="disc", block=24)))
+    assert s == EstimatorSettings(psf="disc", block=24) and s.model is DISC  # its shipped tables, not new ones
+
+
 def test_the_package_face_exports_the_settings():
     assert blurlib.EstimatorSettings is EstimatorSettings
     assert settings_of({}, "x") == EstimatorSettings()

@@ -179,6 +179,12 @@ class EstimatorSettings:
         put(self, "_pairs", tuple(pairs))
         put(self, "_scales", list(scales))
 
+    def __reduce__(self):
+        # pickled as its fields and made anew (checked again): a worker process then resolves
+        # a PSF name to the package's own model object, whose shipped tables are found by
+        # identity, instead of receiving a copy of it (whose tables would be measured again)
+        return (EstimatorSettings, tuple(getattr(self, name) for name in SETTING_NAMES))
+
     @property
     def model(self) -> PSFModel:
         """The PSF model ``psf`` names (or ``psf`` itself)."""
