@@ -1,5 +1,7 @@
 """The estimator's run: :func:`blur_map`, :func:`mean_blur` and :func:`psf_fit` take a frame
-through the stages in order (docs/CONTRIBUTING.md draws them): the luminance and its noise,
+through the stages in order (docs/CONTRIBUTING.md draws them). Each makes one
+:class:`.settings.EstimatorSettings` of its settings and one :class:`.frame.Frame` of its image
+at the door, and passes those on: the luminance and its noise,
 the pyramid planes, per level the edge pixels and their block sums, the inversions, the blend
 of the levels and the blocks' classification; the opt-in line and texture models join where
 their flags say. The method itself is described in the subpackage's docstring
