@@ -59,16 +59,19 @@ def main():
     ap.add_argument("--psf", default="auto")
     ap.add_argument("--r-min", type=float, default=30.0)
     ap.add_argument("--ma-window", type=int, default=5)
+    ap.add_argument("--fit", choices=("side", "both"), default="side",
+                    help="fit the lens to the calibration frames on the near side of focus, or to both sides")
     ap.add_argument("--statistic", choices=("mean", "median"), default="mean",
                     help="the window statistic of each frame's blur")
     args = ap.parse_args()
     rules = dict(FRAME_RULES, statistic=args.statistic)
     col = blur_column(rules)
     cal_files, cal_z = frames_of(ROOT / "data" / "fpd-xp005" / "img" / "rep1" / "img1")
-    cal, table = calibrate_lens(cal_files, cal_z + OFFSET_MM, psf=args.psf, labels=[p.name for p in cal_files],
+    cal, table = calibrate_lens(cal_files, cal_z + OFFSET_MM, psf=args.psf, fit=args.fit,
+                                labels=[p.name for p in cal_files],
                                 rules=rules)
     ln = cal.lens
-    print(f"window statistic: {cal.statistic}")
+    print(f"window statistic: {cal.statistic}; lens fitted on: {cal.fitted_on}")
     print(f"calibration on the sample's img1 ({len(cal_files)} frames, every second held out), psf={args.psf}: "
           f"{getattr(cal.psf, 'name', cal.psf)}; choice {cal.holdout.get('psf_choice')}")
     print(f"  K = {ln.slope_px_mm:.1f} px mm, R_f = {ln.focus_mm:.2f} mm, sigma0 = {ln.floor_px:.3f} px; "

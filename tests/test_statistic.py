@@ -122,7 +122,7 @@ def _calibration(statistic="mean"):
 def test_calibration_file_round_trip_keeps_the_statistic(tmp_path, statistic):
     path = _calibration(statistic).save(tmp_path / "c.json")
     d = json.loads(path.read_text())
-    assert d["version"] == CALIBRATION_VERSION == 2
+    assert d["version"] == CALIBRATION_VERSION == 3
     assert d["frame_rules"]["statistic"] == statistic and f"window's {statistic} blur" in d["model"]
     back = load_calibration(path)
     assert back.statistic == statistic and back.rules == dict(FRAME_RULES, statistic=statistic)
@@ -140,9 +140,9 @@ def test_an_old_calibration_file_without_a_statistic_reads_as_the_mean(tmp_path)
     assert cal.statistic == "mean" and cal.rules == FRAME_RULES
     assert cal.monitor(1.0, 30.0).statistic == "mean"
     # a version this blurlib does not know, and a statistic it does not know, are refused
-    d["version"] = 3
+    d["version"] = 4
     old.write_text(json.dumps(d))
-    with pytest.raises(ValueError, match="version 3; this blurlib reads versions 1, 2"):
+    with pytest.raises(ValueError, match="version 4; this blurlib reads versions 1, 2, 3"):
         load_calibration(old)
     d["version"] = 2
     d["frame_rules"]["statistic"] = "mode"

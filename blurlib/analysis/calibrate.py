@@ -79,6 +79,7 @@ __all__ = [
     "CALIBRATION_VERSION",
     "CALIBRATION_VERSIONS_READ",
     "FRAME_RULES",
+    "FIT_CHOICES",
     "blur_column",
     "calibrate_lens",
     "load_calibration",
@@ -1185,9 +1186,9 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
 # --- a lens calibration kept on disk (issue 28) ---------------------------------------------------
 #: Version of the calibration file :meth:`LensCalibration.save` writes. Version 2 added
 #: ``frame_rules["statistic"]``; a version-1 file (without it) reads as ``"mean"``.
-CALIBRATION_VERSION = 2
+CALIBRATION_VERSION = 3
 #: The calibration file versions :func:`load_calibration` reads.
-CALIBRATION_VERSIONS_READ = (1, 2)
+CALIBRATION_VERSIONS_READ = (1, 2, 3)
 #: The per-frame rules of ``blurlib loom`` (and :func:`blurlib.analysis.experiment.looming_table`):
 #: the window, the validity rules and the window statistic (``"mean"``, the paper's, or
 #: ``"median"``: :class:`blurlib.LoomingMonitor`'s ``statistic``).
@@ -1225,6 +1226,9 @@ class LensCalibration:
         ``p90_abs_rel_error`` (of range from blur on the held-out frames of that side).
     source : str
         Where the frames came from.
+    fitted_on : {"both", "near", "far"}
+        The calibration frames ``lens`` was fitted to: both sides of focus, or the near or far
+        side alone (:data:`FIT_CHOICES`; a file of version 1 or 2 reads as ``"both"``).
     """
 
     psf: object
@@ -1233,6 +1237,7 @@ class LensCalibration:
     settings: dict = field(default_factory=dict)
     holdout: dict = field(default_factory=dict)
     source: str = ""
+    fitted_on: str = "both"
 
     @property
     def statistic(self) -> str:
@@ -1254,7 +1259,8 @@ class LensCalibration:
         lens = {"slope_px_mm": self.lens.slope_px_mm, "focus_mm": self.lens.focus_mm,
                 "floor_px": self.lens.floor_px, "focus_offset_px": self.lens.focus_offset_px,
                 "focus_fitted": self.lens.focus_fitted, "n_frames": self.lens.n_frames,
-                "rms_residual_px": self.lens.rms_residual_px, "status": self.lens.status}
+                "rms_residual_px": self.lens.rms_residual_px, "status": self.lens.status,
+                "fitted_on": self.fitted_on}
         return {"format": "blurlib-calibration", "version": CALIBRATION_VERSION,
                 "model": "sigma^2 = floor_px^2 + (slope_px_mm * |1/R - 1/focus_mm|)^2; sigma the window's "
                          f"{self.statistic} blur (px; frame_rules.statistic) under psf, R the range (mm)",
@@ -1294,17 +1300,20 @@ def load_calibration(path) -> LensCalibration:
                                      bool(ln["focus_fitted"]), int(ln["n_frames"]), (), str(ln["status"]))
         rules = {k: d["frame_rules"][k] for k in FRAME_RULES if k != "statistic"}
         rules["statistic"] = d["frame_rules"].get("statistic", "mean")  # version 1: the mean
+        fitted_on = str(ln.get("fitted_on", "both"))  # versions 1 and 2: both sides
     except (KeyError, TypeError, AttributeError) as exc:
         raise ValueError(f"calibration {str(path)!r} is missing a field or has a wrong one: {exc!r}") from None
     if rules["statistic"] not in STATISTICS:
         raise ValueError(f"calibration {str(path)!r} has frame_rules.statistic {rules['statistic']!r}; "
                          f"expected one of {STATISTICS}")
+    if fitted_on not in ("both", "near", "far"):
+        raise ValueError(f"calibration {str(path)!r} has lens.fitted_on {fitted_on!r}; expected 'both', 'near' or 'far'")
     if isinstance(psf, MeasuredPSF) and d.get("psf_tables"):
         tp = path.parent / d["psf_tables"]
         if tp.is_file():
             load_tables(psf, tp)  # else built at first use
     return LensCalibration(psf, lens, rules, dict(d.get("settings") or {}), dict(d.get("holdout") or {}),
-                           str(d.get("source", "")))
+                           str(d.get("source", "")), fitted_on)
 
 
 def measure_frames(frames, psf="gaussian", *, rules=None, labels=None, **settings) -> pd.DataFrame:
@@ -1366,13 +1375,50 @@ def range_table(blur: pd.DataFrame, calibration: LensCalibration, side: str = "n
     return out
 
 
+#: What :func:`calibrate_lens` fits K, R_f and sigma0 to: ``"side"``, the calibration frames on
+#: the side of focus the calibration is for, or ``"both"`` sides together.
+FIT_CHOICES = ("side", "both")
+#: Calibration frames a side fit needs: twice the constants it fits (K, R_f, sigma0), so that
+#: the fit is over-determined (with as many frames as constants it passes through them
+#: whatever their errors).
+MIN_SIDE_FRAMES = 6
+
+
+def _fit_lens(r, g, side: str, fit: str) -> tuple[QuadratureCalibration, str, np.ndarray]:
+    """K, R_f and sigma0 fitted to ranges ``r`` (mm, NaN: not a calibration frame) and blur
+    ``g`` (px), on both sides of focus or on ``side`` alone; returns the fit, the side it was
+    fitted on (``"both"``, ``"near"``, ``"far"``) and the frames it used.
+
+    The side fit finds the focus with a fit to both sides, then fits again to the frames
+    nearer (or farther) than it. The thin lens's blur is symmetric in the defocus, a real
+    lens's is not: its PSF, and so the estimator's reading of it, differs on the two sides
+    of focus, and a fit to both bends each side's curve toward the other's. Where the side
+    holds too few frames for a fit, both sides are used (a :class:`CalibrationWarning`).
+    """
+    both = fit_blur_quadrature(r, g)
+    used = np.isfinite(r)
+    if fit == "both" or both.status != "ok":
+        return both, "both", used
+    on = used & ((r < both.focus_mm) if side == "near" else (r > both.focus_mm))
+    lens = fit_blur_quadrature(np.where(on, r, np.nan), np.where(on, g, np.nan))
+    if lens.status == "ok" and lens.n_frames < MIN_SIDE_FRAMES:
+        lens = dataclasses.replace(lens, status=f"{lens.n_frames} frames with a blur, {MIN_SIDE_FRAMES} needed")
+    if lens.status != "ok":
+        warnings.warn(f"calibrate_lens: the {side} side of focus (R {'<' if side == 'near' else '>'} "
+                      f"{both.focus_mm:.1f} mm) holds {int(on.sum())} calibration frames, too few for a fit "
+                      f"({lens.status}); K, R_f and sigma0 are fitted to both sides", CalibrationWarning,
+                      stacklevel=3)
+        return both, "both", used
+    return lens, side, on
+
+
 def _relative_rms(lens: QuadratureCalibration, r, g) -> float:
     ok = np.isfinite(r) & np.isfinite(g) & (g > 0)
     return float(np.sqrt(np.mean(((lens.blur_at(r[ok]) - g[ok]) / g[ok]) ** 2))) if ok.any() else math.inf
 
 
 def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", side: str = "near",
-                   labels=None, source: str = "", rules=None, **settings):
+                   fit: str = "side", labels=None, source: str = "", rules=None, **settings):
     """Calibrate a camera from frames of known range: PSF, K, R_f and sigma0, a held-out test.
 
     The route of ``blurlib calibrate`` (docs/own-camera.md, "Calibrate"):
@@ -1387,8 +1433,11 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
        relative residual; the held-out frames play no part) is kept, recorded in
        ``holdout["psf_choice"]``;
     3. every frame's blur is measured as ``blurlib loom`` does (:func:`measure_frames`);
-    4. :func:`fit_blur_quadrature` fits K, R_f and sigma0 on the calibration frames, both
-       sides of focus together where they cross it (the model is symmetric in defocus);
+    4. :func:`fit_blur_quadrature` fits K, R_f and sigma0 on the calibration frames: with
+       ``fit="side"`` (default) those on ``side`` of the focus that a first fit to both sides
+       finds, with ``"both"`` both sides together. The thin-lens model is symmetric in the
+       defocus and a real lens is not, so a fit to both sides bends the side the camera
+       inverts (docs/own-camera.md, "One side of focus");
     5. range from blur is inverted on the held-out frames on ``side`` of the fitted focus
        (nearer than R_f for ``"near"``) and compared with their ranges.
 
@@ -1402,6 +1451,9 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     holdout : {"alternate", "none"}
     side : {"near", "far"}
         The side of focus the held-out test (and the range of ``blurlib range``) is for.
+    fit : {"side", "both"}
+        Fit the lens to the calibration frames on ``side`` of focus (default) or to both sides
+        (:data:`FIT_CHOICES`); recorded as ``fitted_on``.
     labels : sequence of str, optional
     source : str
         Recorded in the calibration.
@@ -1425,6 +1477,8 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     if holdout not in ("alternate", "none"):
         raise ValueError(f"holdout must be 'alternate' or 'none', got {_abbrev(holdout)}")
     _side(side)
+    if fit not in FIT_CHOICES:
+        raise ValueError(f"fit must be one of {FIT_CHOICES}, got {_abbrev(fit)}")
     held = (np.arange(len(frames)) % 2 == 1) if holdout == "alternate" else np.zeros(len(frames), bool)
     if isinstance(psf, str) and psf in ("measure", "auto"):
         measured = measure_psf([f if isinstance(f, np.ndarray) else read_image(f)
@@ -1439,16 +1493,17 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     choice = {}
     for cand in candidates:
         tab = measure_frames(frames, cand, rules=rules, labels=labels, **settings)
-        fit = fit_blur_quadrature(rc, np.where(held, np.nan, tab[col].to_numpy(float)))
-        score = _relative_rms(fit, rc, np.where(held, np.nan, tab[col].to_numpy(float)))
+        gc = np.where(held, np.nan, tab[col].to_numpy(float))
+        cand_lens, cand_on, used = _fit_lens(rc, gc, side, fit)
+        score = _relative_rms(cand_lens, np.where(used, rc, np.nan), gc)
         choice[getattr(cand, "name", cand)] = score
         if score <= min(choice.values()):
-            psf, table, lens = cand, tab, fit
+            psf, table, lens, fitted_on = cand, tab, cand_lens, cand_on
     table.insert(2, "range_mm", r)
     table.insert(3, "role", np.where(held, "held out", "calibration"))
     cal = LensCalibration(psf, lens, rules,
                           {k: v for k, v in settings.items() if isinstance(v, (int, float, str, bool))},
-                          {}, str(source))
+                          {}, str(source), fitted_on)
     rt = range_table(table, cal, side)
     table["range_from_blur_mm"] = rt["range_from_blur_mm"].to_numpy()
     table["rel_error"] = (table["range_from_blur_mm"] - r) / r

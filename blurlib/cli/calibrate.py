@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..analysis.calibrate import blur_column, calibrate_lens
+from ..analysis.calibrate import FIT_CHOICES, blur_column, calibrate_lens
 from ..estimate.models import PSF_NAMES
 from ._args import Formatter, noise_level, statistic_option, window_arg
 from ._frames import read_defects, source_frames
@@ -23,8 +23,8 @@ metadata.csv has frame and range_mm, or a .csv frame list with a range_mm column
 frame is held out; the PSF is measured on the others (blurlib.measure_psf: straight step edges
 at a spread of blurs), every frame's blur is measured as `loom` measures it (the window's
 mean, or with --statistic median its median: the file records which), K, R_f and sigma0
-are fitted on the calibration frames (both sides of focus where they cross it), and range from
-blur is tested on the held-out frames of --side. Writes OUT (JSON, docs/own-camera.md,
+are fitted on the calibration frames on --side of focus (--fit both: both sides), and range
+from blur is tested on the held-out frames of --side. Writes OUT (JSON, docs/own-camera.md,
 "Calibrate") and, for a measured PSF, its tables beside it (OUT's stem + .psf-tables.npz).
 """
 
@@ -45,6 +45,9 @@ def add_parser(sub, common) -> None:
                          "or a built-in model")
     ca.add_argument("--side", default="near", choices=("near", "far"),
                     help="the side of focus range from blur is tested (and used) on")
+    ca.add_argument("--fit", default="side", choices=FIT_CHOICES,
+                    help="fit K, R_f and sigma0 to the calibration frames on --side of focus (a real lens is "
+                         "not symmetric about focus) or to both sides")
     ca.add_argument("--holdout", default="alternate", choices=("alternate", "none"),
                     help="hold out every second frame for the test, or none")
     ca.add_argument("--window", type=window_arg, default=0.5, metavar="F",
@@ -68,7 +71,7 @@ def run(args) -> int:
     if args.defects is not None:
         settings["defects"] = read_defects(Path(args.defects).expanduser())
     rules = {"window": args.window, "min_valid_blocks": 3, "max_beyond_fraction": 0.5, "statistic": args.statistic}
-    cal, table = calibrate_lens(frames, ranges, psf=args.psf, holdout=args.holdout, side=args.side,
+    cal, table = calibrate_lens(frames, ranges, psf=args.psf, holdout=args.holdout, side=args.side, fit=args.fit,
                                 labels=labels, source=str(src), rules=rules, **settings)
     n_held = int((table["role"] == "held out").sum())
     psf_name = getattr(cal.psf, "name", cal.psf)
@@ -90,7 +93,8 @@ def run(args) -> int:
                          f"({int(table[blur_column(cal.rules)].notna().sum())} frames with a blur)")
     print(f"lens: K = {ln.slope_px_mm:.4g} px mm, R_f = {ln.focus_mm:.4g} mm, sigma0 = {ln.floor_px:.3g} px, "
           f"c_f = K / R_f = {ln.focus_offset_px:.3g} px (rms residual {ln.rms_residual_px:.3g} px over "
-          f"{ln.n_frames} frames)")
+          f"{ln.n_frames} frames, " + ("both sides of focus" if cal.fitted_on == "both" else
+                                       f"the {cal.fitted_on} side of focus") + ")")
     h = cal.holdout
     if h.get("n_frames"):
         side = "nearer than R_f" if args.side == "near" else "beyond R_f"

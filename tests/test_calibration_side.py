@@ -1,0 +1,91 @@
+"""calibrate_lens(fit=...): the lens fitted to the side of focus the camera inverts, or to both."""
+
+import json
+
+import numpy as np
+import pytest
+
+from blurlib import cli
+from blurlib.analysis.calibrate import (
+    FIT_CHOICES, LensCalibration, QuadratureCalibration, calibrate_lens, load_calibration)
+from blurlib.simulate.patterns import checkerboard
+
+K_NEAR, K_FAR, FOCUS, FLOOR = 220.0, 150.0, 56.0, 0.7
+
+
+def _asymmetric_blur(r):
+    """A lens whose blur grows faster nearer than focus than beyond it (px; r in mm)."""
+    k = np.where(r < FOCUS, K_NEAR, K_FAR)
+    return np.sqrt(FLOOR**2 + (k * (1 / r - 1 / FOCUS)) ** 2)
+
+
+@pytest.fixture(scope="module")
+def asymmetric():
+    # 40 frames from 22 to 120 mm with the blur of that lens (Gaussian checkerboards, seeds and
+    # phases of their own); every second one is held out by calibrate_lens
+    r = np.linspace(120.0, 22.0, 40)
+    rng = np.random.default_rng(41)
+    frames = [checkerboard(float(s), 64.0, (360, 480), phase=tuple(rng.uniform(0, 64, 2)), seed=500 + i)
+              for i, s in enumerate(_asymmetric_blur(r))]
+    return frames, r
+
+
+def test_a_side_fit_follows_the_side_it_is_for(asymmetric):
+    frames, r = asymmetric
+    side, _ = calibrate_lens(frames, r, psf="gaussian")
+    both, _ = calibrate_lens(frames, r, psf="gaussian", fit="both")
+    assert side.fitted_on == "near" and both.fitted_on == "both"
+    # the near side's slope: the side fit recovers it, the fit to both sides is pulled toward the far side's
+    err_side = abs(side.lens.slope_px_mm / K_NEAR - 1)
+    err_both = abs(both.lens.slope_px_mm / K_NEAR - 1)
+    assert err_side < 0.05 and err_side < err_both
+    # and range from blur on the held-out near frames follows
+    assert side.holdout["n_frames"] >= 6
+    assert side.holdout["median_abs_rel_error"] < both.holdout["median_abs_rel_error"]
+    assert side.holdout["median_abs_rel_error"] < 0.03
+
+
+def test_a_far_side_fit_uses_the_far_frames(asymmetric):
+    frames, r = asymmetric
+    far, _ = calibrate_lens(frames, r, psf="gaussian", side="far")
+    assert far.fitted_on == "far"
+    assert abs(far.lens.slope_px_mm / K_FAR - 1) < abs(far.lens.slope_px_mm / K_NEAR - 1)
+
+
+def test_a_side_with_too_few_frames_falls_back_to_both_with_a_warning(asymmetric):
+    frames, r = asymmetric
+    keep = (r < 28) | (r > FOCUS)  # at most two near frames left among the calibration frames
+    fr = [f for f, k in zip(frames, keep) if k]
+    with pytest.warns(UserWarning, match="too few for a fit"):
+        cal, _ = calibrate_lens(fr, r[keep], psf="gaussian")
+    assert cal.fitted_on == "both"
+
+
+def test_a_bad_fit_names_the_argument_and_the_choices():
+    with pytest.raises(ValueError, match=r"fit must be one of \('side', 'both'\), got 'sideways'"):
+        calibrate_lens([np.zeros((32, 32))], [50.0], psf="gaussian", fit="sideways")
+    assert FIT_CHOICES == ("side", "both")
+
+
+def test_the_file_keeps_the_side_and_an_older_file_reads_as_both(tmp_path):
+    lens = QuadratureCalibration(200.0, 56.0, 0.7, True, 20, (), "ok")
+    path = LensCalibration("gaussian", lens, fitted_on="near").save(tmp_path / "c.json")
+    assert load_calibration(path).fitted_on == "near"
+    d = json.loads(path.read_text())
+    assert d["lens"]["fitted_on"] == "near"
+    del d["lens"]["fitted_on"]
+    d["version"] = 2
+    path.write_text(json.dumps(d))
+    assert load_calibration(path).fitted_on == "both"
+    d["version"] = 3
+    d["lens"]["fitted_on"] = "sideways"
+    path.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="lens.fitted_on 'sideways'"):
+        load_calibration(path)
+
+
+def test_a_bad_fit_on_the_command_line_is_one_line(tmp_path, capsys):
+    assert cli.main(["calibrate", str(tmp_path / "none.csv"), "--fit", "sideways"]) == 2
+    err = capsys.readouterr().err
+    assert "--fit" in err and "'sideways'" in err and "'side', 'both'" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
