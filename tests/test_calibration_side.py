@@ -1,6 +1,7 @@
 """calibrate_lens(fit=...): the lens fitted to the side of focus the camera inverts, or to both."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -89,3 +90,23 @@ def test_a_bad_fit_on_the_command_line_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--fit" in err and "'sideways'" in err and "'side', 'both'" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_side_that_does_not_follow_the_thin_lens_falls_back_to_both():
+    # the near side's blur grows as the square root of the defocus (a model reading large blur
+    # low): fitted alone it sends the focus past far-side frames well outside its depth of
+    # field, so the lens is fitted to both sides, with a warning that says why
+    from blurlib.analysis.calibrate import CalibrationWarning, _fit_lens
+
+    r = np.linspace(120.0, 15.0, 43)
+    c = 200.0 * np.abs(1 / r - 1 / 56.0)
+    g = np.sqrt(0.7**2 + np.where(r < 56.0, 3 * np.sqrt(c), c) ** 2)
+    with pytest.warns(CalibrationWarning, match="moves the focus to .* past calibration frames outside its depth"):
+        lens, fitted_on, used = _fit_lens(r, g, "near", "side")
+    assert fitted_on == "both" and used.all() and lens.n_frames == r.size
+    # where the side follows the model, no warning and the side's frames only
+    ok = np.sqrt(0.7**2 + c**2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lens, fitted_on, used = _fit_lens(r, ok, "near", "side")
+    assert fitted_on == "near" and not used[r > 60].any() and lens.focus_mm == pytest.approx(56.0, rel=1e-6)

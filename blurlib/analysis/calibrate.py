@@ -1392,8 +1392,12 @@ def _fit_lens(r, g, side: str, fit: str) -> tuple[QuadratureCalibration, str, np
     The side fit finds the focus with a fit to both sides, then fits again to the frames
     nearer (or farther) than it. The thin lens's blur is symmetric in the defocus, a real
     lens's is not: its PSF, and so the estimator's reading of it, differs on the two sides
-    of focus, and a fit to both bends each side's curve toward the other's. Where the side
-    holds too few frames for a fit, both sides are used (a :class:`CalibrationWarning`).
+    of focus, and a fit to both bends each side's curve toward the other's. Both sides are
+    used instead, with a :class:`CalibrationWarning`, where the side holds fewer than
+    :data:`MIN_SIDE_FRAMES` frames, or where its fit moves the focus past calibration frames
+    that are outside the fit's depth of field (``K |1/R - 1/R_f| > sigma0``): then the side
+    alone does not follow the thin-lens model, and its fit would send those frames' range
+    to the wrong side.
     """
     both = fit_blur_quadrature(r, g)
     used = np.isfinite(r)
@@ -1401,13 +1405,23 @@ def _fit_lens(r, g, side: str, fit: str) -> tuple[QuadratureCalibration, str, np
         return both, "both", used
     on = used & ((r < both.focus_mm) if side == "near" else (r > both.focus_mm))
     lens = fit_blur_quadrature(np.where(on, r, np.nan), np.where(on, g, np.nan))
-    if lens.status == "ok" and lens.n_frames < MIN_SIDE_FRAMES:
-        lens = dataclasses.replace(lens, status=f"{lens.n_frames} frames with a blur, {MIN_SIDE_FRAMES} needed")
-    if lens.status != "ok":
+    why = ""
+    if lens.status != "ok" or lens.n_frames < MIN_SIDE_FRAMES:
+        why = (f"holds {lens.n_frames} calibration frames with a blur, too few for a fit "
+               f"({MIN_SIDE_FRAMES} needed)")
+    else:
+        # the side fit may move the focus, but only across frames inside its depth of field
+        # (defocus blur below the floor, where blur cannot tell the sides): a focus that moves
+        # past frames the first fit saw well defocused on the other side means this side alone
+        # does not follow the thin-lens model
+        moved = used & (on != ((r < lens.focus_mm) if side == "near" else (r > lens.focus_mm)))
+        if np.any(lens.slope_px_mm * defocus(r[moved], lens.focus_mm) > lens.floor_px):
+            why = (f"fitted alone, moves the focus to {lens.focus_mm:.1f} mm, past calibration frames "
+                   "outside its depth of field")
+    if why:
         warnings.warn(f"calibrate_lens: the {side} side of focus (R {'<' if side == 'near' else '>'} "
-                      f"{both.focus_mm:.1f} mm) holds {int(on.sum())} calibration frames, too few for a fit "
-                      f"({lens.status}); K, R_f and sigma0 are fitted to both sides", CalibrationWarning,
-                      stacklevel=3)
+                      f"{both.focus_mm:.1f} mm) {why}; K, R_f and sigma0 are fitted to both sides",
+                      CalibrationWarning, stacklevel=3)
         return both, "both", used
     return lens, side, on
 
