@@ -1,14 +1,16 @@
 """Issue 28's targets on the real fpd-xp005 frames: range from blur, the warning, the blur series.
 
     .venv/bin/python scripts/real_approach.py [--frames DIR] [--psf MODEL] [--statistic {mean,median}]
+                                              [--fit {side,both}]
 
 ``--frames`` is a folder holding ``rep1/img1``, ``rep1/img2`` (and, in a full copy, ``img3`` and
 the other positions): by default the repository's sample, data/fpd-xp005/img. The calibration
 is always made on the sample's img1 frames (``blurlib calibrate``'s route,
 ``calibrate.calibrate_lens``); every other sequence found is a test. ``--statistic`` is the
 window statistic of every frame's blur (``blurlib calibrate --statistic``): the mean (default,
-the paper's) or the median, for the calibration, the tests and the approach alike. Prints,
-measures only.
+the paper's) or the median, for the calibration, the tests and the approach alike. ``--fit``
+is ``blurlib calibrate --fit``: the lens fitted to the near side of focus (default) or to both
+sides. Prints, measures only.
 """
 
 from __future__ import annotations
