@@ -459,6 +459,159 @@ def _opposite_edge(g, y, x, dy, dx, reach, v0, level):
     return False
 
 
+#: A row's candidates along x are tested against its window maxima (:func:`_row_window_max`)
+#: when at least one pixel in this many of the row is one (else each is searched).
+ROW_MAX_EVERY = 32
+#: Likewise for a row's candidates along y and the window maxima down the columns.
+COL_MAX_EVERY = 32
+
+
+@njit(inline="always", **_JIT)
+def _fmax(a, b):
+    return a if a >= b else b
+
+
+@njit(**_JIT)
+def _row_window_max(g, y, x0, n, r, lv, nlv, mx, nmx):
+    """For the pixels ``x0 .. x0 + n - 1`` of row ``y`` of ``g``: ``mx[i]``, the largest ``g``, and
+    ``nmx[i]``, the largest ``-g``, within +-r px along the row (indices clamped at the plane's
+    border as :func:`_opposite_edge` clamps them; NaN counted as -inf, since ``NaN >= level``
+    is false there). ``lv, nlv`` are scratch, float32 (k, n + 2 r) with ``2^(k - 1) > r``.
+
+    The window's maximum by doubling: the maxima over 2, 4, 8, ... px up to the largest power
+    of two ``p <= 2 r + 1``, then two windows of ``p`` px overlapping to cover ``2 r + 1``; each
+    pass is one loop over the row, with unsigned indices and distinct source and destination
+    rows, which LLVM vectorises. A maximum is one of its values and ``-v`` an exact negation,
+    so ``mx[i] >= level`` holds exactly when some ``g >= level`` lies in the window, and
+    ``nmx[i] >= level`` when some ``(-1) * g >= level`` does: the search's answer.
+    """
+    W = g.shape[1]
+    m = n + 2 * r
+    ninf = np.float32(-np.inf)
+    row = g[y]
+    raw = lv[0]
+    lo = x0 - r
+    s0 = min(max(lo, 0), x0 + n + r)
+    s1 = max(min(x0 + n + r, W), s0)
+    v = row[0]
+    for j in range(s0 - lo):  # the clamped left border
+        raw[j] = v
+    off = np.uint64(s0 - lo)
+    us = np.uint64(s0)
+    for j in range(s1 - s0):
+        uj = np.uint64(j)
+        raw[off + uj] = row[us + uj]
+    v = row[W - 1]
+    for j in range(s1 - lo, m):  # the clamped right border
+        raw[j] = v
+    # windows of 2 px, NaN as -inf
+    d = lv[1]
+    e = nlv[1]
+    one = np.uint64(1)
+    for j in range(m - 1):  # one destination per loop: LLVM's alias checks stay few
+        uj = np.uint64(j)
+        a = raw[uj]
+        b = raw[uj + one]
+        d[uj] = _fmax(a if a == a else ninf, b if b == b else ninf)
+    for j in range(m - 1):
+        uj = np.uint64(j)
+        a = raw[uj]
+        b = raw[uj + one]
+        e[uj] = _fmax(-a if a == a else ninf, -b if b == b else ninf)
+    w = 2 * r + 1
+    p = 2
+    k = 1
+    while 2 * p <= w:
+        up = np.uint64(p)
+        sa = lv[k]
+        sb = nlv[k]
+        d = lv[k + 1]
+        e = nlv[k + 1]
+        for j in range(m - 2 * p + 1):
+            uj = np.uint64(j)
+            d[uj] = _fmax(sa[uj], sa[uj + up])
+        for j in range(m - 2 * p + 1):
+            uj = np.uint64(j)
+            e[uj] = _fmax(sb[uj], sb[uj + up])
+        k += 1
+        p *= 2
+    sh = np.uint64(w - p)
+    sa = lv[k]
+    sb = nlv[k]
+    for i in range(n):
+        ui = np.uint64(i)
+        mx[ui] = _fmax(sa[ui], sa[ui + sh])
+    for i in range(n):
+        ui = np.uint64(i)
+        nmx[ui] = _fmax(sb[ui], sb[ui + sh])
+
+
+@njit(**_JIT)
+def _col_window_block(g, t0, w, x0, n, S, nS):
+    """The suffix maxima of one block of ``w`` rows from row ``t0`` (rows clamped to the plane,
+    as :func:`_opposite_edge` clamps them) at the columns ``x0 .. x0 + n - 1``: ``S[k, i]`` the
+    largest ``g`` and ``nS[k, i]`` the largest ``-g`` of the rows ``t0 + k .. t0 + w - 1``, NaN as
+    -inf (van Herk / Gil-Werman's backward half, one vectorised pass across a row per row)."""
+    H = g.shape[0]
+    ninf = np.float32(-np.inf)
+    ux = np.uint64(x0)
+    row = g[min(H - 1, max(0, t0 + w - 1))]
+    d = S[w - 1]
+    e = nS[w - 1]
+    for i in range(n):  # one destination per loop: LLVM's alias checks stay few
+        ui = np.uint64(i)
+        v = row[ux + ui]
+        d[ui] = v if v == v else ninf
+    for i in range(n):
+        ui = np.uint64(i)
+        v = row[ux + ui]
+        e[ui] = -v if v == v else ninf
+    for k in range(w - 2, -1, -1):
+        row = g[min(H - 1, max(0, t0 + k))]
+        d = S[k]
+        sd = S[k + 1]
+        for i in range(n):
+            ui = np.uint64(i)
+            v = row[ux + ui]
+            d[ui] = _fmax(v if v == v else ninf, sd[ui])
+        e = nS[k]
+        se = nS[k + 1]
+        for i in range(n):
+            ui = np.uint64(i)
+            v = row[ux + ui]
+            e[ui] = _fmax(-v if v == v else ninf, se[ui])
+
+
+@njit(**_JIT)
+def _col_window_step(g, t, x0, n, P, nP, Q, nQ, first):
+    """The prefix maxima's next row: ``Q[i]`` (``nQ[i]``) becomes the largest ``g`` (``-g``) of
+    the block's rows up to row ``t`` (clamped), from the rows before it held in ``P`` (``nP``)
+    or afresh where ``first``; NaN as -inf. Distinct source and destination rows, and one
+    destination per loop, so that LLVM vectorises each loop."""
+    H = g.shape[0]
+    ninf = np.float32(-np.inf)
+    ux = np.uint64(x0)
+    row = g[min(H - 1, max(0, t))]
+    if first:
+        for i in range(n):
+            ui = np.uint64(i)
+            v = row[ux + ui]
+            Q[ui] = v if v == v else ninf
+        for i in range(n):
+            ui = np.uint64(i)
+            v = row[ux + ui]
+            nQ[ui] = -v if v == v else ninf
+    else:
+        for i in range(n):
+            ui = np.uint64(i)
+            v = row[ux + ui]
+            Q[ui] = _fmax(v if v == v else ninf, P[ui])
+        for i in range(n):
+            ui = np.uint64(i)
+            v = row[ux + ui]
+            nQ[ui] = _fmax(-v if v == v else ninf, nP[ui])
+
+
 @njit(inline="always", **_JIT)
 def _straight_at(gxi, gyi, g, y, x, sreach_px, tol, slack, v0):
     """:func:`blurlib.estimate.edges._straight` at one pixel (the same float64 operations)."""
@@ -533,7 +686,11 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
     Notes
     -----
     One loop over the plane's rows: the non-maximum suppression, then at each maximum the
-    checks and the peaks; the sums add
+    checks and the peaks. The opposite-edge check of a row's candidates along x is read from
+    the row's window maxima (:func:`_row_window_max`) and that of its candidates along y from
+    the columns' (:func:`_col_window_block`, :func:`_col_window_step`) where the row holds at
+    least one such candidate in :data:`ROW_MAX_EVERY` (:data:`COL_MAX_EVERY`) pixels, and by the
+    search :func:`_opposite_edge` elsewhere: the same True/False either way. The sums add
     the pixels of a block in row-major order, so a split of the rows at block boundaries
     (:func:`measure_plane_rows`) gives the same sums, bit for bit.
     """
@@ -567,6 +724,29 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
     bcol = np.empty(max(n, 1), np.int64)  # each candidate column's block column, made once
     for i in range(n):
         bcol[i] = (ex0 + i) * f // block
+    # the opposite-edge test of a row's candidates along x from the row's window maxima
+    # (_row_window_max) where the row holds enough of them to pay for it, else the search
+    nlev = 2
+    while 2 ** (nlev - 1) <= reach:
+        nlev += 1
+    lv = np.empty((nlev, n + 2 * reach), np.float32)
+    nlv = np.empty((nlev, n + 2 * reach), np.float32)
+    rmx = np.empty(max(n, 1), np.float32)
+    rnmx = np.empty(max(n, 1), np.float32)
+    # and of those along y from the window maxima down the columns (van Herk / Gil-Werman:
+    # blocks of 2 reach + 1 rows from ey0 - reach, a block's suffix maxima and the running
+    # prefix maxima of the block holding y + reach), made as the rows are visited
+    wv = 2 * reach + 1
+    Sv = np.empty((wv, max(n, 1)), np.float32)
+    nSv = np.empty((wv, max(n, 1)), np.float32)
+    Pv = np.empty(max(n, 1), np.float32)
+    nPv = np.empty(max(n, 1), np.float32)
+    Qv = np.empty(max(n, 1), np.float32)
+    nQv = np.empty(max(n, 1), np.float32)
+    sblk = -1
+    pblk = -1
+    pt = 0
+    ks = 0
     for y in range(ey0, ey1):
         brow = (y * f // block - gr0) * nbx - gc0
         # non-maximum suppression on the middle derivative along the dominant axis, for the
@@ -587,12 +767,36 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
         # the row's candidates listed without a branch per pixel (a test per pixel mispredicts
         # where candidates are scattered, as on natural texture), then visited in order
         nc = 0
+        nh = 0
         for w in range(n8):
             if words[w] == 0:
                 continue
             for i in range(8 * w, 8 * w + 8):
                 lst[nc] = i
                 nc += cand[i] != 0
+                nh += cand[i] == 1
+        rowmax = reach > 0 and nh * ROW_MAX_EVERY >= n
+        if rowmax:
+            _row_window_max(g1x, y, ex0, n, reach, lv, nlv, rmx, rnmx)
+        colmax = (nc - nh) * COL_MAX_EVERY >= n
+        if colmax:
+            js = (y - ey0) // wv
+            t0 = ey0 - reach + js * wv
+            if js != sblk:
+                _col_window_block(g1y, t0, wv, ex0, n, Sv, nSv)
+                sblk = js
+            ks = y - reach - t0
+            e = y + reach
+            jp = (e - (ey0 - reach)) // wv
+            if jp != pblk:
+                pt = ey0 - reach + jp * wv
+                _col_window_step(g1y, pt, ex0, n, Qv, nQv, Pv, nPv, True)
+                pblk = jp
+            while pt < e:
+                pt += 1
+                _col_window_step(g1y, pt, ex0, n, Pv, nPv, Qv, nQv, False)
+                Pv, Qv = Qv, Pv
+                nPv, nQv = nQv, nPv
         for t in range(nc):
             i = lst[t]
             x = ex0 + i
@@ -609,7 +813,17 @@ def measure_plane(planes, c0, c2, near, rect, grid, checks, outs):
             dy, dx = (0, 1) if hz else (1, 0)
             g = g1x if hz else g1y
             # an opposite-signed edge within reach: the step model does not hold
-            if _opposite_edge(g, y, x, dy, dx, reach, v0, line_ratio * abs(v0)):
+            level = line_ratio * abs(v0)
+            if hz and rowmax:
+                opp = (rnmx[i] >= level) if v0 > 0 else (rmx[i] >= level)
+            elif not hz and colmax:
+                if v0 > 0:
+                    opp = _fmax(nSv[ks, i], nPv[i]) >= level
+                else:
+                    opp = _fmax(Sv[ks, i], Pv[i]) >= level
+            else:
+                opp = _opposite_edge(g, y, x, dy, dx, reach, v0, level)
+            if opp:
                 had_ambiguous[bid] = True
                 if want_amb:
                     amb_idx[n_amb] = y * W + x
