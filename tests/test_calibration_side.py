@@ -110,3 +110,33 @@ def test_a_side_that_does_not_follow_the_thin_lens_falls_back_to_both():
         warnings.simplefilter("error")
         lens, fitted_on, used = _fit_lens(r, ok, "near", "side")
     assert fitted_on == "near" and not used[r > 60].any() and lens.focus_mm == pytest.approx(56.0, rel=1e-6)
+
+
+def test_only_the_kept_models_fallback_is_reported(monkeypatch):
+    # psf="auto" fits every candidate model; a candidate that is not kept must not warn about
+    # its own fit. Here the measured model (stood in by a name) reads a near side that does
+    # not follow the thin lens, the Gaussian one that does: the Gaussian is kept, no warning.
+    import pandas as pd
+
+    from blurlib.analysis import calibrate
+
+    r = np.linspace(120.0, 15.0, 86)
+    c = 200.0 * np.abs(1 / r - 1 / 56.0)
+    series = {"disc": np.sqrt(0.7**2 + np.where(r < 56.0, 3 * np.sqrt(c), c) ** 2),
+              "gaussian": np.sqrt(0.7**2 + c**2)}
+
+    def frames_table(frames, psf, **kw):
+        return pd.DataFrame({"frame": range(r.size), "file": [str(i) for i in range(r.size)],
+                             "blur_mean": series[psf], "reason": ""})
+
+    monkeypatch.setattr(calibrate, "measure_psf", lambda frames, **kw: "disc")
+    monkeypatch.setattr(calibrate, "measure_frames", frames_table)
+    frames = [np.zeros((8, 8))] * r.size
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cal, _ = calibrate.calibrate_lens(frames, r, psf="auto")
+    assert cal.psf == "gaussian" and cal.fitted_on == "near"
+    # kept anyway (the only candidate): its fallback is the user's to know
+    with pytest.warns(calibrate.CalibrationWarning, match="fitted to both sides"):
+        cal, _ = calibrate.calibrate_lens(frames, r, psf="disc")
+    assert cal.fitted_on == "both"

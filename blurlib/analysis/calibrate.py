@@ -1185,7 +1185,8 @@ def paper_form_bias(lenses, ranges_mm, *, focus_mm: float = 1000.0, max_blur_px:
 
 # --- a lens calibration kept on disk (issue 28) ---------------------------------------------------
 #: Version of the calibration file :meth:`LensCalibration.save` writes. Version 2 added
-#: ``frame_rules["statistic"]``; a version-1 file (without it) reads as ``"mean"``.
+#: ``frame_rules["statistic"]``; a version-1 file (without it) reads as ``"mean"``. Version 3
+#: added ``lens["fitted_on"]``; an older file reads as ``"both"``.
 CALIBRATION_VERSION = 3
 #: The calibration file versions :func:`load_calibration` reads.
 CALIBRATION_VERSIONS_READ = (1, 2, 3)
@@ -1449,7 +1450,8 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     3. every frame's blur is measured as ``blurlib loom`` does (:func:`measure_frames`);
     4. :func:`fit_blur_quadrature` fits K, R_f and sigma0 on the calibration frames: with
        ``fit="side"`` (default) those on ``side`` of the focus that a first fit to both sides
-       finds, with ``"both"`` both sides together. The thin-lens model is symmetric in the
+       finds, with ``"both"`` both sides together (step 2's choice compares each model's
+       residual on the frames its own fit used). The thin-lens model is symmetric in the
        defocus and a real lens is not, so a fit to both sides bends the side the camera
        inverts (docs/own-camera.md, "One side of focus");
     5. range from blur is inverted on the held-out frames on ``side`` of the fitted focus
@@ -1508,11 +1510,15 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     for cand in candidates:
         tab = measure_frames(frames, cand, rules=rules, labels=labels, **settings)
         gc = np.where(held, np.nan, tab[col].to_numpy(float))
-        cand_lens, cand_on, used = _fit_lens(rc, gc, side, fit)
+        with warnings.catch_warnings(record=True) as said:  # only the kept model's are the user's
+            warnings.simplefilter("always", CalibrationWarning)
+            cand_lens, cand_on, used = _fit_lens(rc, gc, side, fit)
         score = _relative_rms(cand_lens, np.where(used, rc, np.nan), gc)
         choice[getattr(cand, "name", cand)] = score
         if score <= min(choice.values()):
-            psf, table, lens, fitted_on = cand, tab, cand_lens, cand_on
+            psf, table, lens, fitted_on, kept_said = cand, tab, cand_lens, cand_on, said
+    for w in kept_said:
+        warnings.warn(w.message, w.category, stacklevel=2)
     table.insert(2, "range_mm", r)
     table.insert(3, "role", np.where(held, "held out", "calibration"))
     cal = LensCalibration(psf, lens, rules,
