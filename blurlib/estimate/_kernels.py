@@ -1908,3 +1908,201 @@ def warm() -> None:
     runs = np.array([0, 16, 32], np.int64)
     block_energy(lum, lum, 2, 0, 38, 40, runs, runs, np.zeros((3, 3)))
     box_sums(w2, 1, 2, 3, np.zeros_like(w2))
+    d = np.linspace(-3.0, 3.0, 4 * 9).reshape(4, 9)
+    steps = np.arange(2.0, 6.0)
+    cnt = np.zeros((4, 4), np.int64)
+    off = np.zeros((4, 4), np.int64)
+    args = np.zeros(d.size * steps.size)
+    _pairwise_flat(np.arange(300.0), 300)
+    jpeg_kinds(d, 32)
+    na = jpeg_fit(d, steps, 1, 1.0, cnt, np.zeros((4, 4)), off, args)
+    jpeg_choose(d, steps, cnt, off, np.cos(args[:na]), 0.5, 4, np.zeros((4, 4)), np.zeros(4, np.int64))
+
+
+# --- the JPEG check's lattice scores -----------------------------------------------------------
+@njit(**_JIT)
+def _pairwise_flat(a, n):
+    """``np.sum(a[0:n])`` (stride 1): 0 plus :func:`_pairwise` of the values, without recursion:
+    the same halves, each block of at most 128 values by :func:`_pairwise128`, each pair of
+    halves added as the recursion adds them (addition is commutative, so the order the halves
+    are finished in does not change a bit). A cached kernel that calls the recursive
+    :func:`_pairwise` on more than 128 values crashed when loaded from numba's cache in a later
+    process; this one is a plain loop."""
+    if n <= 128:
+        return 0.0 + _pairwise128(a, 0, n, 1)
+    ss = np.empty(128, np.int64)
+    nn = np.empty(128, np.int64)
+    done = np.zeros(128, np.bool_)
+    vals = np.empty(128)
+    top = 0
+    nv = 0
+    ss[0] = 0
+    nn[0] = n
+    while top >= 0:
+        m = nn[top]
+        if m <= 128:
+            vals[nv] = _pairwise128(a, ss[top], m, 1)
+            nv += 1
+            top -= 1
+        elif done[top]:
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            top -= 1
+        else:
+            done[top] = True
+            m2 = m // 2
+            m2 -= m2 % 8
+            ss[top + 1] = ss[top]
+            nn[top + 1] = m2
+            done[top + 1] = False
+            ss[top + 2] = ss[top] + m2
+            nn[top + 2] = m - m2
+            done[top + 2] = False
+            top += 2
+    return 0.0 + vals[0]
+
+
+@njit(**_JIT)
+def jpeg_kinds(d, need):
+    """The number of distinct kinds of block among the busy ones, counted up to ``need``.
+
+    ``d`` is ``(frequency, block)`` (float64, C-contiguous): the cosine coefficients
+    :func:`blurlib.estimate.jpeg._lattice_steps` reads. A block is busy where any of its
+    coefficients is at least 1 in magnitude; its kind is the row ``rint(2 d)`` of its
+    coefficients, two kinds the same where every value compares equal (``-0.0 == 0.0``), as
+    ``np.unique(..., axis=0)`` tells rows apart. Counting stops at ``need``: the caller only
+    asks whether there are that many.
+    """
+    nf, n = d.shape
+    seen = np.empty((max(need, 1), nf))
+    row = np.empty(nf)
+    m = 0
+    for b in range(n):
+        busy = False
+        for i in range(nf):
+            if abs(d[i, b]) >= 1.0:
+                busy = True
+        if not busy:
+            continue
+        for i in range(nf):
+            row[i] = np.rint(d[i, b] * 2.0)
+        new = True
+        for s in range(m):
+            same = True
+            for i in range(nf):
+                if seen[s, i] != row[i]:
+                    same = False
+                    break
+            if same:
+                new = False
+                break
+        if new:
+            seen[m] = row
+            m += 1
+            if m >= need:
+                return m
+    return m
+
+
+@njit(**_JIT)
+def jpeg_fit(d, steps, min_count, max_rms, cnt, rms, off, args):
+    """Per frequency and step: the coefficients far from 0, their RMS distance from the step's
+    multiples, and the cosine arguments of the candidates.
+
+    For frequency ``i`` (a row of ``d``, float64 ``(frequency, block)``) and step ``q =
+    steps[j]``: ``cnt[i, j]`` the blocks whose ``|d| >= q / 2`` (far from 0); where that is at
+    least ``min_count``, ``rms[i, j]`` the square root of the mean over them of ``(d - rint(d /
+    q) q)^2``, its sum taken over every block with 0 for the others, in NumPy's pairwise order
+    (:func:`_pairwise_flat`): the bits of the NumPy expression it replaces (NaN where the
+    count is too small: such a step cannot pass). Where ``rms <= max_rms`` too (the others
+    cannot pass, whatever their score) ``2 pi d / q`` of the far blocks, in block order, is
+    written to ``args`` from ``off[i, j]`` on (``off`` is -1 elsewhere), for the caller's
+    ``np.cos``. Returns the number of arguments written.
+    """
+    nf, n = d.shape
+    e2 = np.empty(n)
+    na = 0
+    for i in range(nf):
+        for j in range(steps.size):
+            q = steps[j]
+            h = q / 2.0
+            c = 0
+            for b in range(n):
+                c += abs(d[i, b]) >= h
+            cnt[i, j] = c
+            rms[i, j] = np.nan
+            off[i, j] = -1
+            if c < min_count:  # cannot pass, whatever its RMS distance
+                continue
+            for b in range(n):
+                x = d[i, b]
+                if abs(x) >= h:
+                    e = x - np.rint(x / q) * q
+                    e2[b] = e * e
+                else:
+                    e2[b] = 0.0
+            r = math.sqrt(_pairwise_flat(e2, n) / max(c, 1))
+            rms[i, j] = r
+            if r <= max_rms:
+                off[i, j] = na
+                for b in range(n):
+                    x = d[i, b]
+                    if abs(x) >= h:
+                        args[na] = 2.0 * math.pi * x / q
+                        na += 1
+    return na
+
+
+@njit(**_JIT)
+def jpeg_choose(d, steps, cnt, off, cosv, min_score, min_multiples, score, out):
+    """Per frequency, the largest candidate step of :func:`jpeg_fit` whose score and multiples
+    pass; 0 where none does.
+
+    A candidate (``off[i, j] >= 0``) scores the mean of ``cosv`` (the cosines of its
+    arguments) over its ``cnt[i, j]`` far blocks, their sum taken over every block with 0 for
+    the others, in NumPy's pairwise order; it passes where the score is at least
+    ``min_score`` and the far blocks' ``rint(d / q)`` take at least ``min_multiples``
+    distinct values (2 for a step of 2). ``out[i]`` gets the step as an integer; ``score[i, j]``
+    the score of each candidate looked at (the steps from the largest down to the one
+    chosen), and is left as it was elsewhere.
+    """
+    nf, n = d.shape
+    row = np.empty(n)
+    ks = np.empty(max(min_multiples, 2))
+    for i in range(nf):
+        out[i] = 0
+        for j in range(steps.size - 1, -1, -1):
+            p = off[i, j]
+            if p < 0:
+                continue
+            q = steps[j]
+            h = q / 2.0
+            for b in range(n):
+                if abs(d[i, b]) >= h:
+                    row[b] = cosv[p]
+                    p += 1
+                else:
+                    row[b] = 0.0
+            sc = _pairwise_flat(row, n) / max(cnt[i, j], 1)
+            score[i, j] = sc
+            if sc < min_score:
+                continue
+            need = min_multiples if q > 2.0 else 2
+            m = 0
+            for b in range(n):
+                x = d[i, b]
+                if abs(x) >= h:
+                    k = np.rint(x / q)
+                    new = True
+                    for s in range(m):
+                        if ks[s] == k:
+                            new = False
+                            break
+                    if new:
+                        ks[m] = k
+                        m += 1
+                        if m >= need:
+                            break
+            if m >= need:
+                out[i] = int(q)
+                break

@@ -59,6 +59,11 @@ _LUMA = np.array([0.299, 0.587, 0.114])
 #: The orthonormal 8-point DCT-II (rows: frequencies), JPEG's transform.
 _DCT = np.sqrt(2.0 / 8.0) * np.cos(np.pi * (2 * np.arange(8)[None, :] + 1) * np.arange(8)[:, None] / 16.0)
 _DCT[0] /= np.sqrt(2.0)
+#: The rows and columns of :data:`JPEG_FREQUENCIES` in the coefficient blocks.
+_U = [f[0] for f in JPEG_FREQUENCIES]
+_V = [f[1] for f in JPEG_FREQUENCIES]
+#: The steps looked for, 2 to :data:`_JPEG_MAX_STEP`.
+_STEPS = np.arange(2, _JPEG_MAX_STEP + 1, dtype=np.float64)
 
 
 class JPEGWarning(UserWarning):
@@ -96,8 +101,10 @@ def jpeg_steps(image) -> dict:
     :data:`_JPEG_MAX_STEP` (a multiple of the step scores ``P(even) - P(odd)``, not near 1,
     unless the coefficients happen to fill only the even multiples: then the step found is
     twice the encoder's, as on strongly blurred frames). Up to
-    :data:`JPEG_BLOCKS` blocks, evenly spread, are read (about 1 ms for a grey VGA frame, 2 ms for a
-    colour one, tried in both channel orders).
+    :data:`JPEG_BLOCKS` blocks, evenly spread, are read; a colour frame is tried in both channel
+    orders (the second only where the first does not show a step at every frequency). The
+    coefficients are NumPy's matrix products; the scores are compiled kernels that add in
+    NumPy's order, so the result is the one of the plain NumPy passes, bit for bit.
 
     Examples
     --------
@@ -120,48 +127,43 @@ def _jpeg_steps(image) -> dict:
     H, W = image.shape[0] // 8, image.shape[1] // 8
     if H * W < _JPEG_MIN_COUNT:
         return {}
-    # every k-th block row and column, up to JPEG_BLOCKS blocks
-    k = max(1, int(math.ceil(math.sqrt(H * W / JPEG_BLOCKS))))
-    rows = np.arange(0, H, k)
-    cols = np.arange(0, W, k)
-    px = (rows[:, None] * 8 + np.arange(8)[None, :]).ravel()
-    pc = (cols[:, None] * 8 + np.arange(8)[None, :]).ravel()
-    sub = image[np.ix_(px, pc)].astype(np.float64)
+    sub, nr, nc = _gathered(image)
     if sub.ndim == 2:
-        return _lattice_steps(sub, rows.size, cols.size)
+        return _lattice_steps(_blocks(sub, nr, nc))
     # JPEG's Y is the Rec. 601 luma of the colours in their true order; an array may hold them
-    # as RGB (blurlib.read_image) or BGR (cv2.imread): the order that shows more steps
-    found = [_lattice_steps(sub @ w, rows.size, cols.size) for w in (_LUMA, _LUMA[::-1])]
-    return max(found, key=len)
+    # as RGB (blurlib.read_image) or BGR (cv2.imread): the order that shows more steps (the
+    # first where both show as many, so the second is not needed where the first shows a
+    # step at every frequency)
+    first = _lattice_steps(_blocks(sub @ _LUMA, nr, nc))
+    if len(first) == len(JPEG_FREQUENCIES):
+        return first
+    second = _lattice_steps(_blocks(sub @ _LUMA[::-1], nr, nc))
+    return second if len(second) > len(first) else first
 
 
-def _lattice_steps(lum: np.ndarray, nr: int, nc: int) -> dict:
-    """:func:`jpeg_steps` on the luminance of ``nr x nc`` gathered 8 x 8 blocks."""
-    b = lum.reshape(nr, 8, nc, 8).transpose(0, 2, 1, 3).reshape(-1, 8, 8)
-    u = [f[0] for f in JPEG_FREQUENCIES]
-    v = [f[1] for f in JPEG_FREQUENCIES]
-    d = (_DCT @ b @ _DCT.T)[:, u, v].T  # (frequency, block)
-    # a noiseless periodic pattern (a synthetic checkerboard on the 8 px grid) has only a few
-    # kinds of block, whose few coefficient values may fall near a step's multiples by chance
-    busy = np.any(np.abs(d) >= 1.0, axis=0)
-    kinds = np.unique(np.rint(d[:, busy].T * 2.0), axis=0).shape[0] if busy.any() else 0
-    if kinds < _JPEG_MIN_KINDS:
-        return {}
-    q = np.arange(2, _JPEG_MAX_STEP + 1, dtype=np.float64)[None, :, None]
-    far = np.abs(d)[:, None, :] >= q / 2.0
-    cnt = far.sum(axis=2)
-    score = (np.cos(2.0 * np.pi * d[:, None, :] / q) * far).sum(axis=2) / np.maximum(cnt, 1)
-    k = np.rint(d[:, None, :] / q)
-    rms = np.sqrt(((d[:, None, :] - k * q) ** 2 * far).sum(axis=2) / np.maximum(cnt, 1))
-    ok = (cnt >= _JPEG_MIN_COUNT) & (score >= JPEG_SCORE) & (rms <= _JPEG_MAX_RMS)
-    out = {}
-    for i, f in enumerate(JPEG_FREQUENCIES):
-        for j in np.nonzero(ok[i])[0][::-1]:  # the largest step first
-            step = int(q[0, j, 0])
-            ks = np.unique(k[i, j][far[i, j]])
-            if ks.size >= (_JPEG_MIN_MULTIPLES if step > 2 else 2):
-                out[f] = step
-                break
+def _gathered(image: np.ndarray) -> tuple:
+    """Every k-th block row and column of a uint8 frame, up to :data:`JPEG_BLOCKS` blocks:
+    ``(sub, nr, nc)``, ``sub`` the ``nr x nc`` blocks' pixels side by side as a C-contiguous
+    float64 ``(8 nr, 8 nc)`` or ``(8 nr, 8 nc, 3)`` array, taken from a strided view of the
+    frame's blocks (rows and columns 0, k, 2k, ...)."""
+    H, W = image.shape[0] // 8, image.shape[1] // 8
+    k = max(1, int(math.ceil(math.sqrt(H * W / JPEG_BLOCKS))))
+    nr, nc = -(-H // k), -(-W // k)
+    grid = image[:H * 8, :W * 8].reshape(H, 8, W, 8, *image.shape[2:])[::k, :, ::k]
+    return np.ascontiguousarray(grid, dtype=np.float64).reshape(nr * 8, nc * 8, *image.shape[2:]), nr, nc
+
+
+def _blocks(lum: np.ndarray, nr: int, nc: int) -> np.ndarray:
+    """The ``nr x nc`` 8 x 8 blocks side by side in ``lum`` as a C-contiguous ``(nr nc, 8, 8)``
+    array, row by row."""
+    return lum.reshape(nr, 8, nc, 8).transpose(0, 2, 1, 3).reshape(-1, 8, 8)
+
+
+def _lattice_steps(b: np.ndarray) -> dict:
+    """:func:`jpeg_steps` on the luminance of gathered 8 x 8 blocks ``b`` (``(n, 8, 8)``
+    float64, C-contiguous)."""
+    found = _lattice_fit(b)[-1]
+    out = {f: int(s) for f, s in zip(JPEG_FREQUENCIES, found) if s}
     # a quantisation table steps the horizontal and vertical frequencies of one order alike;
     # a pattern's chance lattices fall on unrelated steps
     for a, b in _JPEG_PAIRS:
@@ -169,6 +171,55 @@ def _lattice_steps(lum: np.ndarray, nr: int, nc: int) -> dict:
                 out[a], out[b])):
             return out
     return {}
+
+
+def _lattice_fit(b: np.ndarray) -> tuple:
+    """The step found at each of :data:`JPEG_FREQUENCIES` in blocks ``b`` (as
+    :func:`_lattice_steps` takes them), before the pairs are compared, and what it was found
+    from.
+
+    Returns
+    -------
+    tuple
+        ``(d, kinds, cnt, rms, score, found)``: the coefficients ``(frequency, block)``; the
+        kinds of busy block, counted up to :data:`_JPEG_MIN_KINDS`; per frequency and step
+        (2 to :data:`_JPEG_MAX_STEP`) the blocks far from 0, their RMS distance from the
+        step's multiples and the score (each NaN where it was not needed); the step found per
+        frequency (0: none). ``cnt``, ``rms`` and ``score`` are None where there are too few
+        kinds of block, ``score`` too where no step has the count and RMS distance to pass.
+
+    Notes
+    -----
+    The coefficients are NumPy's matrix products; the kinds, counts, RMS distances, scores
+    and multiples are the compiled kernels :func:`._kernels.jpeg_kinds`,
+    :func:`._kernels.jpeg_fit` and :func:`._kernels.jpeg_choose`, which add in NumPy's pairwise
+    order over every block (0 for the blocks not counted), so each has the bits of the NumPy
+    expression it replaces. A step's RMS distance is computed only where its count passes,
+    its score only where the RMS distance passes too (it cannot pass otherwise), from the
+    largest step down to the one found, its cosines by ``np.cos`` on just its far blocks'
+    arguments.
+    """
+    from . import _kernels as kn
+
+    nf = len(JPEG_FREQUENCIES)
+    found = np.zeros(nf, np.int64)
+    d = np.ascontiguousarray((_DCT @ b @ _DCT.T)[:, _U, _V].T)  # (frequency, block)
+    # a noiseless periodic pattern (a synthetic checkerboard on the 8 px grid) has only a few
+    # kinds of block, whose few coefficient values may fall near a step's multiples by chance
+    kinds = kn.jpeg_kinds(d, _JPEG_MIN_KINDS)
+    if kinds < _JPEG_MIN_KINDS:
+        return d, kinds, None, None, None, found
+    shape = (nf, _STEPS.size)
+    cnt = np.empty(shape, np.int64)
+    rms = np.empty(shape)
+    off = np.empty(shape, np.int64)
+    args = np.empty(d.size * _STEPS.size)
+    na = kn.jpeg_fit(d, _STEPS, _JPEG_MIN_COUNT, _JPEG_MAX_RMS, cnt, rms, off, args)
+    if na == 0:
+        return d, kinds, cnt, rms, None, found
+    score = np.full(shape, np.nan)
+    kn.jpeg_choose(d, _STEPS, cnt, off, np.cos(args[:na]), JPEG_SCORE, _JPEG_MIN_MULTIPLES, score, found)
+    return d, kinds, cnt, rms, score, found
 
 
 def _warn_jpeg(image) -> None:
