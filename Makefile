@@ -67,11 +67,17 @@ figures: $(STAMP) $(WARM) $(DATA_STAMP) $(EXECUTED)  ## regenerate data and ever
 check-figures: figures  ## regenerate every figure, then check figures/ against the last commit (README, "Reproducible")
 	$(BIN)/python scripts/check_figures.py
 
+# the tests run in parallel, one process per core (pytest-xdist; TEST_JOBS=1 runs them in this
+# process); loadgroup keeps the notebooks that share one measured table in one process
+# (tests/conftest.py)
+TEST_JOBS ?= auto
+PYTEST_PARALLEL = $(if $(filter 0 1,$(TEST_JOBS)),-p no:xdist,-n $(TEST_JOBS) --dist loadgroup)
+
 test: $(STAMP) $(WARM)  ## run the test suite (unit, property, notebook execution)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL)
 
 test-fast: $(STAMP) $(WARM)  ## the tests a developer reruns while working (not the slow ones: notebooks, make data, Dask, table rebuilds)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL) -m "not slow"
 
 lab: $(STAMP) $(WARM)  ## open JupyterLab on the repository
 	env -u MPLBACKEND $(BIN)/jupyter lab --notebook-dir=.  # inline figures: not the headless Agg
