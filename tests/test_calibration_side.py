@@ -8,7 +8,8 @@ import pytest
 
 from blurlib import cli
 from blurlib.analysis.calibrate import (
-    FIT_CHOICES, LensCalibration, QuadratureCalibration, calibrate_lens, load_calibration)
+    FIT_CHOICES, CalibrationWarning, LensCalibration, QuadratureCalibration, _fit_lens, calibrate_lens,
+    load_calibration)
 from blurlib.simulate.patterns import checkerboard
 
 K_NEAR, K_FAR, FOCUS, FLOOR = 220.0, 150.0, 56.0, 0.7
@@ -140,3 +141,57 @@ def test_only_the_kept_models_fallback_is_reported(monkeypatch):
     with pytest.warns(calibrate.CalibrationWarning, match="fitted to both sides"):
         cal, _ = calibrate.calibrate_lens(frames, r, psf="disc")
     assert cal.fitted_on == "both"
+
+
+def test_a_side_without_defocus_falls_back_and_says_why():
+    # the near side has enough frames, but its blur shrinks toward the camera: no fit alone
+    r = np.linspace(120.0, 15.0, 86)
+    g = np.sqrt(0.7**2 + (200.0 * np.abs(1 / r - 1 / 56.0)) ** 2)
+    near = r < 56.0
+    g[near] = np.sqrt(30.0 - 4000.0 / r[near] ** 2)
+    with pytest.warns(CalibrationWarning, match=r"near side .* gives no fit alone \(status 'no defocus'\)"):
+        lens, fitted_on, _ = _fit_lens(r, g, "near", "side")
+    assert fitted_on == "both" and lens.status == "ok"
+
+
+def _blur_table(monkeypatch, r, series):
+    """Stand the frames' measurement in by the given blur per PSF model name."""
+    import pandas as pd
+
+    from blurlib.analysis import calibrate
+
+    def frames_table(frames, psf, **kw):
+        return pd.DataFrame({"frame": range(r.size), "file": [str(i) for i in range(r.size)],
+                             "blur_mean": series[psf], "reason": ""})
+
+    monkeypatch.setattr(calibrate, "measure_psf", lambda frames, **kw: "disc")
+    monkeypatch.setattr(calibrate, "measure_frames", frames_table)
+    return [np.zeros((8, 8))] * r.size
+
+
+def test_a_model_whose_fit_fails_is_not_kept_and_none_fitting_is_said(monkeypatch, tmp_path, capsys):
+    # the first candidate's blur does not grow with the defocus (no K, R_f, sigma0): it is
+    # scored as the worst, the next one is kept; with no candidate that fits, the calibration
+    # carries the status and the command line says so in one line
+    r = np.linspace(120.0, 15.0, 40)
+    fails = np.sqrt(30.0 - 4000.0 / r**2)
+    series = {"disc": fails, "gaussian": np.sqrt(0.7**2 + (200.0 * np.abs(1 / r - 1 / 56.0)) ** 2)}
+    frames = _blur_table(monkeypatch, r, series)
+    cal, _ = calibrate_lens(frames, r, psf="auto")
+    assert cal.psf == "gaussian" and cal.lens.status == "ok"
+    assert cal.holdout["psf_choice"]["disc"] == np.inf
+    bad, _ = calibrate_lens(frames, r, psf="disc")
+    assert bad.lens.status == "no defocus" and np.isnan(bad.lens.slope_px_mm)
+    assert bad.holdout["n_inverted"] == 0 and np.isnan(bad.holdout["median_abs_rel_error"])
+    import cv2
+
+    rows = ["file,range_mm"]
+    for i, ri in enumerate(r):
+        cv2.imwrite(str(tmp_path / f"f{i:02d}.png"), np.full((32, 32), 128, np.uint8))
+        rows.append(f"f{i:02d}.png,{ri}")
+    (tmp_path / "frames.csv").write_text("\n".join(rows) + "\n")
+    out = tmp_path / "cal.json"
+    assert cli.main(["calibrate", str(tmp_path / "frames.csv"), "--psf", "disc", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "could not be fitted against range: no defocus" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1 and not out.exists()

@@ -1407,14 +1407,16 @@ def _fit_lens(r, g, side: str, fit: str) -> tuple[QuadratureCalibration, str, np
     on = used & ((r < both.focus_mm) if side == "near" else (r > both.focus_mm))
     lens = fit_blur_quadrature(np.where(on, r, np.nan), np.where(on, g, np.nan))
     why = ""
-    if lens.status != "ok" or lens.n_frames < MIN_SIDE_FRAMES:
+    if lens.n_frames < MIN_SIDE_FRAMES:
         why = (f"holds {lens.n_frames} calibration frames with a blur, too few for a fit "
                f"({MIN_SIDE_FRAMES} needed)")
+    elif lens.status != "ok":
+        why = f"gives no fit alone (status {lens.status!r})"
     else:
         # the side fit may move the focus, but only across frames inside its depth of field
         # (defocus blur below the floor, where blur cannot tell the sides): a focus that moves
-        # past frames the first fit saw well defocused on the other side means this side alone
-        # does not follow the thin-lens model
+        # past calibration frames that the side fit's own K and sigma0 put outside it (blur
+        # that tells the sides apart) means this side alone does not follow the thin-lens model
         moved = used & (on != ((r < lens.focus_mm) if side == "near" else (r > lens.focus_mm)))
         if np.any(lens.slope_px_mm * defocus(r[moved], lens.focus_mm) > lens.floor_px):
             why = (f"fitted alone, moves the focus to {lens.focus_mm:.1f} mm, past calibration frames "
@@ -1428,6 +1430,10 @@ def _fit_lens(r, g, side: str, fit: str) -> tuple[QuadratureCalibration, str, np
 
 
 def _relative_rms(lens: QuadratureCalibration, r, g) -> float:
+    """RMS relative residual of ``lens`` over the frames with a range and a blur; inf where
+    there is none or where the lens has no fit (``status`` not ``"ok"``)."""
+    if lens.status != "ok":
+        return math.inf
     ok = np.isfinite(r) & np.isfinite(g) & (g > 0)
     return float(np.sqrt(np.mean(((lens.blur_at(r[ok]) - g[ok]) / g[ok]) ** 2))) if ok.any() else math.inf
 
@@ -1507,6 +1513,7 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
     col = blur_column(rules)
     rc = np.where(held, np.nan, r)
     choice = {}
+    best = None  # the kept candidate's score; a failed fit (inf) is kept only if none fits
     for cand in candidates:
         tab = measure_frames(frames, cand, rules=rules, labels=labels, **settings)
         gc = np.where(held, np.nan, tab[col].to_numpy(float))
@@ -1515,8 +1522,8 @@ def calibrate_lens(frames, range_mm, *, psf="auto", holdout: str = "alternate", 
             cand_lens, cand_on, used = _fit_lens(rc, gc, side, fit)
         score = _relative_rms(cand_lens, np.where(used, rc, np.nan), gc)
         choice[getattr(cand, "name", cand)] = score
-        if score <= min(choice.values()):
-            psf, table, lens, fitted_on, kept_said = cand, tab, cand_lens, cand_on, said
+        if best is None or score <= best:
+            psf, table, lens, fitted_on, kept_said, best = cand, tab, cand_lens, cand_on, said, score
     for w in kept_said:
         warnings.warn(w.message, w.category, stacklevel=2)
     table.insert(2, "range_mm", r)
