@@ -1,6 +1,7 @@
 """Time the per-plane edge measurement alone (``_kernels.measure_plane``) against another checkout's.
 
-    python benchmarks/bench_measure.py --ref /path/to/other/checkout [--runs 25] [--frames dense,grass]
+    python benchmarks/bench_measure.py --ref /path/to/other/checkout [--runs 25]
+        [--frames bench,dense,grass,fpd] [--models default,disc]
 
 The planes are captured from ``blur_map`` of the 640x480 frames of :mod:`bench_blur` (bench,
 dense, grass, fpd), every level of the default model (the one-call levels' arguments, their
@@ -9,8 +10,7 @@ arguments of ``_kernels.run_measure_plane``). Each plane is measured by this che
 and by the other checkout's (``--ref``, its ``blurlib/estimate/_kernels.py`` loaded as a module
 of its own), alternately, ``--runs`` rounds; the outputs are compared bit for bit and the best
 round of each printed per frame and model (the sum over the frame's levels), with the ratio
-new / ref. Also ``--stats``: the candidates of each plane and how many the opposite-edge search
-rejects (from the kernel's own counts, via the ambiguous pixels' list).
+new / ref.
 """
 
 from __future__ import annotations
@@ -116,9 +116,19 @@ def main(argv=None):
     p.add_argument("--frames", default="bench,dense,grass,fpd")
     p.add_argument("--models", default="default,disc")
     a = p.parse_args(argv)
+    if a.runs < 1:
+        p.error(f"--runs must be >= 1, got {a.runs}")
+    if not (Path(a.ref) / "blurlib" / "estimate" / "_kernels.py").is_file():
+        p.error(f"--ref must be a checkout holding blurlib/estimate/_kernels.py, got {a.ref!r}")
+    frames = bench_blur.vga_frames()
+    for name in a.frames.split(","):
+        if name not in frames:
+            p.error(f"--frames: unknown frame {name!r}; expected a comma-separated list of {', '.join(frames)}")
+    for model in a.models.split(","):
+        if model not in ("default", "disc"):
+            p.error(f"--models: unknown model {model!r}; expected a comma-separated list of default, disc")
     cv2.setNumThreads(1)
     ref = load_kernels(Path(a.ref))
-    frames = bench_blur.vga_frames()
     cases = {}
     for name in a.frames.split(","):
         for model in a.models.split(","):

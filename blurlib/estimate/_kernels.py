@@ -1967,7 +1967,7 @@ def jpeg_kinds(d, need):
     """The number of distinct kinds of block among the busy ones, counted up to ``need``.
 
     ``d`` is ``(frequency, block)`` (float64, C-contiguous): the cosine coefficients
-    :func:`blurlib.estimate.jpeg._lattice_steps` reads. A block is busy where any of its
+    :func:`blurlib.estimate.jpeg._lattice_fit` computes. A block is busy where any of its
     coefficients is at least 1 in magnitude; its kind is the row ``rint(2 d)`` of its
     coefficients, two kinds the same where every value compares equal (``-0.0 == 0.0``), as
     ``np.unique(..., axis=0)`` tells rows apart. Counting stops at ``need``: the caller only
