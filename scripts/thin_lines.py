@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/thin_lines.py [--seed S]
 
-Why the fpd-xp005 near-side frames hold a group of blocks that read 0.3-0.6 of the blur
+Why the fpd-xp005 near-side frames hold a group of blocks that read well below the blur
 (docs/notes/2026-12-24-real-approach-steps.md, "The cause"). It draws, on 640 x 480 frames
 (paper 180, ink 40, noise of 1 grey level, 8-bit):
 - thin dark lines of width w px, straight (two vertical bars) and curved (a ring of radius

@@ -138,7 +138,7 @@ def pytest_collection_modifyitems(items):
     """A test that uses the rendered data may render it (minutes): it is slow.
 
     In a parallel run (``make test``, ``--dist loadgroup``) the notebooks that read the measured
-    table run one after another in one process: the first measures it (a minute, on every
+    table run one after another in one process: the first measures it (slow, on every
     core) and caches it, the others read the cache, where two at once would each measure it."""
     for item in items:
         if "synthetic_data" in getattr(item, "fixturenames", ()):
