@@ -1171,15 +1171,17 @@ def invert_blocks(snum, sden, cnt, mc2, min_edge_pixels, approx, rr, ss, sa, sb,
 
 
 @njit(inline="always", **_JITB)
-def _table_read(x, c2, thetas, nodes, q, logs):
-    """:meth:`blurlib.estimate.psf_tables.LevelTable.invert` of one value ``x = -r``: ``(sigma,
-    lo, hi)``, with the float64 operations of its NumPy passes in their order (the angle's
-    node by ``numpy.interp``'s algorithm, the curve between two orientations, the count of
-    nodes below ``x``, the log-linear reading)."""
+def _table_read(x, th, thetas, nodes, q, logs):
+    """:meth:`blurlib.estimate.psf_tables.LevelTable.invert` of one value ``x = -r`` at the
+    angle ``th`` (rad): ``(log sigma, lo, hi)``, with the float64 operations of its NumPy passes
+    in their order (the angle's node by ``numpy.interp``'s algorithm, the curve between two
+    orientations, the count of nodes below ``x``, the log-linear reading). The angle's
+    ``arccos`` and the reading's ``exp`` stay NumPy's, applied by the callers: on a CPU with
+    AVX-512 NumPy's float64 ``arccos`` and ``exp`` are its own SIMD code, whose last bits
+    differ from the C library's that a compiled ``math.acos`` and ``math.exp`` call."""
     if not math.isfinite(x):
         return np.nan, False, False
     m = thetas.size
-    th = math.acos(math.sqrt(min(max(c2, 0.5), 1.0)))  # np.clip, then np.arccos(np.sqrt(.))
     if th < thetas[0]:  # numpy.interp's left and right: the end nodes
         pos = nodes[0]
     elif th > thetas[m - 1]:
@@ -1212,52 +1214,54 @@ def _table_read(x, c2, thetas, nodes, q, logs):
     ca = (1.0 - w) * q[i0, k - 1] + w * q[i1, k - 1]
     cb = (1.0 - w) * q[i0, k] + w * q[i1, k]
     t = (x - ca) / (cb - ca)
-    return math.exp(logs[k - 1] + t * (logs[k] - logs[k - 1])), False, False
+    return logs[k - 1] + t * (logs[k] - logs[k - 1]), False, False
 
 
 @njit(**_JITB)
-def invert_table(x, c2, thetas, nodes, q, logs):
+def invert_table(x, th, thetas, nodes, q, logs):
     """:meth:`blurlib.estimate.psf_tables.LevelTable.invert` value by value: ``x = -r`` and
-    ``c2`` (cos^2, unclipped) float64 ``(n,)``; ``thetas`` the table's angles, ``nodes`` their
-    indices as floats, ``q = -ratio`` ``(m, k)`` and ``logs = log(sigma)`` ``(k,)`` (NumPy's
-    logarithm, made once per table). Returns ``sigma, lo, hi``."""
+    ``th`` (the angle, ``arccos(sqrt(clip(cos^2, 0.5, 1)))``, rad) float64 ``(n,)``; ``thetas``
+    the table's angles, ``nodes`` their indices as floats, ``q = -ratio`` ``(m, k)`` and ``logs
+    = log(sigma)`` ``(k,)`` (NumPy's logarithm, made once per table). Returns ``log sigma, lo,
+    hi`` (the caller takes NumPy's ``exp``: :func:`_table_read`)."""
     n = x.size
     out = np.full(n, np.nan)
     lo = np.zeros(n, np.bool_)
     hi = np.zeros(n, np.bool_)
     for i in range(n):
-        out[i], lo[i], hi[i] = _table_read(x[i], c2[i], thetas, nodes, q, logs)
+        out[i], lo[i], hi[i] = _table_read(x[i], th[i], thetas, nodes, q, logs)
     return out, lo, hi
 
 
 @njit(**_JITB)
-def invert_table_level(r, dr, mc2, ok, strong, limit, thetas, nodes, q, logs):
+def invert_table_level(r, dr, th, ok, strong, limit, thetas, nodes, q, logs):
     """The tabulated model's inversion of one level, per block (the ``table`` branch of
-    :func:`blurlib.estimate.scales._invert_level`): the table read at ``r``, ``r - dr`` and
-    ``r + dr`` (:func:`_table_read`), the predicted relative std ``0.5 (s(r - dr) - s(r + dr))
-    / s(r)`` (inf where not finite) and the flags. Returns ``est, eps, below, over, past``:
-    ``below = ok & lo & strong``, ``over = ok & hi``, ``past = ok & (r - dr <= limit)``.
+    :func:`blurlib.estimate.scales._invert_level`): the table read (:func:`_table_read`) at
+    ``r``, ``r - dr`` and ``r + dr`` at the blocks' angles ``th`` (rad), and the flags.
+    Returns ``log_est, log_hi, log_lo, below, over, past``: the three readings' log sigma
+    (``log_hi`` at ``r - dr``, the larger blur), ``below = ok & lo & strong``, ``over = ok &
+    hi``, ``past = ok & (r - dr <= limit)``; the caller takes NumPy's ``exp`` and the
+    predicted relative std (:meth:`.psf_tables.LevelTable.invert_level`).
     """
     n = r.size
-    est = np.full(n, np.nan)
-    eps = np.full(n, np.inf)
+    le = np.full(n, np.nan)
+    lh = np.full(n, np.nan)
+    ll = np.full(n, np.nan)
     below = np.zeros(n, np.bool_)
     over = np.zeros(n, np.bool_)
     past = np.zeros(n, np.bool_)
     for i in range(n):
         ri = r[i]
         di = dr[i]
-        c2 = mc2[i]
-        e, lo, hi = _table_read(-ri, c2, thetas, nodes, q, logs)
-        s_hi = _table_read(-(ri - di), c2, thetas, nodes, q, logs)[0]
-        s_lo = _table_read(-(ri + di), c2, thetas, nodes, q, logs)[0]
-        ep = 0.5 * (s_hi - s_lo) / e
-        est[i] = e
-        eps[i] = ep if math.isfinite(ep) else np.inf
+        a = th[i]
+        e, lo, hi = _table_read(-ri, a, thetas, nodes, q, logs)
+        lh[i] = _table_read(-(ri - di), a, thetas, nodes, q, logs)[0]
+        ll[i] = _table_read(-(ri + di), a, thetas, nodes, q, logs)[0]
+        le[i] = e
         below[i] = ok[i] and lo and strong[i]
         over[i] = ok[i] and hi
         past[i] = ok[i] and ri - di <= limit
-    return est, eps, below, over, past
+    return le, lh, ll, below, over, past
 
 
 @njit(inline="always", **_JITB)
@@ -1889,8 +1893,8 @@ def warm() -> None:
         0.05, 6.0, 1e-3, 1.0, 1.0, 2.0, 1e-2)
     th6 = np.linspace(0.0, math.pi / 4.0, 6)
     q6 = -np.linspace(2.0, 0.5, 6 * 5).reshape(6, 5)
-    invert_table(-r, sums, th6, np.arange(6.0), q6, np.log(rr[1:6]))
-    invert_table_level(r, dr, sums, ok, strong, 0.25, th6, np.arange(6.0), q6, np.log(rr[1:6]))
+    invert_table(-r, th6[:6] * sums, th6, np.arange(6.0), q6, np.log(rr[1:6]))
+    invert_table_level(r, dr, th6[:6] * sums, ok, strong, 0.25, th6, np.arange(6.0), q6, np.log(rr[1:6]))
     stack = np.stack([est, est])
     blend_blocks(stack, np.stack([eps, eps]), np.stack([cnts, cnts]), np.stack([over, over]),
                  np.array([2.0, 4.0]), 4, 0.05, 0.5, 2.0, 6, np.zeros(est.shape[0], np.int64))

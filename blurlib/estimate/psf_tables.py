@@ -101,23 +101,38 @@ class LevelTable:
         ``cos2``: cos^2 of the angle between edge normal and profile axis per value (0.5-1;
         default 1). Log sigma is interpolated linearly in the ratio along the curve between
         the two nearest orientations. Each value is read on its own (NaN ratios read NaN and
-        neither mask), in one compiled pass (:func:`._kernels.invert_table`).
+        neither mask), in one compiled pass (:func:`._kernels.invert_table`) between NumPy's
+        ``arccos`` of the angle and ``exp`` of the reading (so the result is the NumPy
+        reading's on every CPU).
         """
         x = np.ascontiguousarray(-np.asarray(r, dtype=float).ravel())  # increasing with sigma
-        c2 = np.ones(x.size) if cos2 is None else np.ascontiguousarray(
-            np.broadcast_to(np.asarray(cos2, float).ravel(), (x.size,)))
-        return _kn().invert_table(x, c2, *self._compiled)
+        c2 = np.ones(x.size) if cos2 is None else np.broadcast_to(np.asarray(cos2, float).ravel(), (x.size,))
+        log_sigma, lo, hi = _kn().invert_table(x, _angle(c2), *self._compiled)
+        return np.exp(log_sigma), lo, hi
 
     def invert_level(self, r, dr, cos2, ok, strong, limit: float):
         """A level's blocks read on the table (:func:`blurlib.estimate.scales._invert_level`):
         ``est, eps, below, over, past`` from the ratios ``r``, their noise ``dr``, the blocks'
         ``cos2``, ``ok`` (a ratio) and ``strong`` (well out of the noise), and the large-blur
-        limit of the ratio (:func:`.scales.ratio_limit`); one compiled pass
-        (:func:`._kernels.invert_table_level`)."""
+        limit of the ratio (:func:`.scales.ratio_limit`); ``eps = 0.5 (s(r - dr) - s(r + dr)) /
+        s(r)``, inf where not finite. One compiled pass (:func:`._kernels.invert_table_level`)
+        between NumPy's ``arccos`` and ``exp``, as :meth:`invert`."""
         nb = r.size
-        c2 = np.ascontiguousarray(np.broadcast_to(np.asarray(cos2, float).ravel(), (nb,)))
-        return _kn().invert_table_level(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(dr, dtype=float),
-                                        c2, ok, strong, float(limit), *self._compiled)
+        c2 = np.broadcast_to(np.asarray(cos2, float).ravel(), (nb,))
+        le, lh, ll, below, over, past = _kn().invert_table_level(
+            np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(dr, dtype=float), _angle(c2), ok, strong,
+            float(limit), *self._compiled)
+        est = np.exp(le)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            eps = 0.5 * (np.exp(lh) - np.exp(ll)) / est
+        eps[~np.isfinite(eps)] = np.inf
+        return est, eps, below, over, past
+
+
+def _angle(cos2: np.ndarray) -> np.ndarray:
+    """The profile angle (rad) of each ``cos^2``, clipped to 0.5-1: NumPy's float64 ``arccos``,
+    whose last bits on an AVX-512 CPU are not the C library's (:func:`._kernels._table_read`)."""
+    return np.ascontiguousarray(np.arccos(np.sqrt(np.clip(cos2, 0.5, 1.0))))
 
 
 def _edge_side(pair, sigma: float, f: float) -> int:
